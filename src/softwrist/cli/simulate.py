@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
 from softwrist.control.reference import REFERENCE_KINDS, Reference
@@ -174,7 +175,7 @@ def metrics_table(rows: list[tuple[str, Metrics]]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the simulation and write its files; returns 0."""
+    """Run the simulation and write its files; 0, or 1 when the run diverged."""
     case = build_case(args)
     out = Path(args.out or f"out/simulate-{args.motion}")
     try:
@@ -183,8 +184,12 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
     result, metrics = run_case(case)
     write_trajectory(result, out / "trajectory.csv")
-    extra: dict[str, object] = {"motion": args.motion, "preset": args.preset,
-                                "design": args.design, "plant_set": args.plant_set}  # fmt: skip
+    extra: dict[str, object] = {
+        "motion": args.motion,
+        "preset": args.preset,
+        "design": resolved_design(args),
+        "plant_set": args.plant_set,
+    }
     circle = circle_direction_rmse(result, case)
     if circle is not None:
         extra["tip_direction_rmse_deg"] = circle
@@ -192,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_plots:
         from softwrist.viz.plots import save_figures
 
-        save_figures(result, out, title=f"{args.motion}: ID-MPC")
+        save_figures(result, out, title=f"{args.motion}: {resolved_design(args)} design")
     print(metrics_table([(case.name, metrics)]))
     if circle is not None:
         print(f"tip direction RMSE after spin-up: {circle:.3f} deg")
@@ -200,4 +205,19 @@ def run(args: argparse.Namespace) -> int:
         f"wrote {out}/trajectory.csv, metrics.json"
         + ("" if args.no_plots else ", response.png, error.png")
     )
+    if result.diverged:
+        print(
+            f"softwrist simulate: the run diverged at t = {result.diverged_at:.3f} s "
+            f"({result.divergence}) and was stopped",
+            file=sys.stderr,
+        )
+        return 1
     return 0
+
+
+def resolved_design(args: argparse.Namespace) -> str:
+    """The design that runs: ``--design``, or the default of the preset (the paper's ID-MPC
+    for ``--preset paper`` without ``--circle``, the default design otherwise)."""
+    if args.design is not None:
+        return str(args.design)
+    return "paper" if args.preset == "paper" and not args.circle else DEFAULT_CONTROLLER

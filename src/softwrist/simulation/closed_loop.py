@@ -13,7 +13,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
@@ -25,6 +25,7 @@ from softwrist.errors import SolverError
 from softwrist.model.compiled import CompiledWrist
 from softwrist.model.dynamics import _gravity_force, tip_jacobian
 from softwrist.model.params import WristParams
+from softwrist.simulation.divergence import divergence
 from softwrist.simulation.results import SimResult
 from softwrist.simulation.scenarios import Scenario
 
@@ -225,7 +226,8 @@ def simulate(plant: WristParams, controller: PlanarController, scenario: Scenari
     Returns
     -------
     SimResult
-        Logged on a uniform grid at ``scenario.log_rate_hz``.
+        Logged on a uniform grid at ``scenario.log_rate_hz``. A run that diverges
+        (:func:`~softwrist.simulation.divergence.divergence`) stops there and is marked.
     """
     run = _Runner(plant, controller, scenario)
     controller.reset(0.0, 0.0)
@@ -254,8 +256,14 @@ def simulate(plant: WristParams, controller: PlanarController, scenario: Scenari
             inside[0] = t0
         ys = _integrate(run.rhs, t0, t1, x, np.append(inside, t1))
         for k, tk in enumerate(inside):
+            why = divergence(ys[:, k])
+            if why is not None:
+                return replace(_result(run, scenario), diverged_at=float(tk), divergence=why)
             run.record(float(tk), ys[:, k])
         x = np.asarray(ys[:, -1])
+        why = divergence(x)
+        if why is not None:
+            return replace(_result(run, scenario), diverged_at=float(t1), divergence=why)
     if len(run.log.rows) < t_log.size:
         run.record(float(t_log[-1]), x)
     return _result(run, scenario)

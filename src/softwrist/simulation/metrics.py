@@ -6,7 +6,8 @@
 * steady-state error |alpha_ref(end) - alpha(end)| [rad];
 * peak |error| [rad];
 * recovery time after the disturbance: until |error| is back within the same band [s];
-* peak and RMS tendon tension [N]; solver statistics.
+* peak and RMS tendon tension [N]; solver statistics;
+* whether, and when, the run diverged (it then ends there).
 """
 
 from __future__ import annotations
@@ -72,6 +73,8 @@ class Metrics:
     solver_failures: int
     qp_iterations_max: int
     unreachable_points: int
+    diverged: bool = False
+    diverged_at_s: float | None = None
 
     def as_dict(self) -> dict[str, float | int | None]:
         """JSON-ready dictionary (NaN becomes None)."""
@@ -95,4 +98,6 @@ def compute_metrics(result: SimResult, band: float = 0.02) -> Metrics:
         solver_failures=int(np.count_nonzero(~result.step_ok)),
         qp_iterations_max=int(result.step_iterations.max()) if result.step_iterations.size else 0,
         unreachable_points=int(result.unreachable),
+        diverged=result.diverged,
+        diverged_at_s=result.diverged_at,
     )

@@ -48,6 +48,11 @@ class SimResult:
         Start of the disturbance pulse [s].
     motion_start : float
         Start of the reference move [s].
+    diverged_at : float or None
+        Time [s] at which the run diverged and was stopped (None: it did not); the arrays end
+        there (:mod:`~softwrist.simulation.divergence`).
+    divergence : str
+        Why it diverged (empty when it did not).
     """
 
     t: FloatArray
@@ -72,6 +77,13 @@ class SimResult:
     unreachable: int = 0
     disturbance_start: float | None = None
     motion_start: float = 0.0
+    diverged_at: float | None = None
+    divergence: str = ""
+
+    @property
+    def diverged(self) -> bool:
+        """True when the run diverged and was stopped early."""
+        return self.diverged_at is not None
 
     @property
     def error(self) -> FloatArray:

@@ -17,7 +17,7 @@ steps the MPC every ``Ts`` and evaluates the feedback linearisation at every inn
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,6 +28,7 @@ from softwrist.model.compiled import CompiledWrist
 from softwrist.model.dynamics import _gravity_force, actuation_matrix, tip_jacobian
 from softwrist.model.params import WristParams
 from softwrist.simulation.closed_loop import PlanarController, tip_force_vector
+from softwrist.simulation.divergence import divergence
 from softwrist.simulation.paths import LinePath
 from softwrist.simulation.results import SimResult
 from softwrist.simulation.rig import Camera, RigSettings, StepperBank
@@ -200,7 +201,8 @@ def simulate_rig(
     -------
     SimResult
         ``alpha`` is the plant's true angle; ``alpha_meas`` the last camera frame's,
-        ``alpha_est`` the controller's estimate; ``alpha_ref`` = |u_ref|.
+        ``alpha_est`` the controller's estimate; ``alpha_ref`` = |u_ref|. A run that diverges
+        (:func:`~softwrist.simulation.divergence.divergence`) stops there and is marked.
     """
     loop = _Loop(plant, rig, disturbance)
     camera = Camera(rig.sensor) if rig.sensor.rate_hz is not None else None
@@ -213,6 +215,7 @@ def simulate_rig(
     rows: list[list[float]] = []
     steps: list[tuple[float, float, float, int, bool]] = []
     cmd: Command | None = None
+    stop: tuple[float, str] | None = None
     for k in range(n + 1):
         t = k * dt
         if camera is not None and camera.due(t):
@@ -234,9 +237,14 @@ def simulate_rig(
         if loop.bank is not None:
             loop.bank.advance(dt)
         x = loop.rk4(t, x, dt)
-        if not np.all(np.isfinite(x)) or abs(x[0]) + abs(x[1]) > 10.0:
-            x = np.where(np.isfinite(x), np.clip(x, -10.0, 10.0), 10.0)
-    return _result(np.asarray(rows), steps, path, plant, disturbance, motion_start)
+        why = divergence(x)
+        if why is not None:
+            stop = (t + dt, why)
+            break
+    result = _result(np.asarray(rows), steps, path, plant, disturbance, motion_start)
+    if stop is None:
+        return result
+    return replace(result, diverged_at=stop[0], divergence=stop[1])
 
 
 def _apply(loop: _Loop, cmd: Command, first: bool) -> None:
