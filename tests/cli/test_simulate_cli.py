@@ -60,6 +60,7 @@ def test_simulate_writes_the_files(tmp_path: Path) -> None:
     assert all(k in metrics for k in METRICS)
     assert metrics["recovery_time_s"] is None
     assert (tmp_path / "response.png").stat().st_size > 1000 and (tmp_path / "error.png").exists()
+    assert (tmp_path / "tensions.png").stat().st_size > 1000
     assert "RMSE" in out.stdout
 
 

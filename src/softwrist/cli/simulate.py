@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
             "Closed-loop simulation of the paper's inverse-dynamics MPC on the full 2-DOF "
             "nonlinear wrist (error-controlled integration, controller sampled with zero-order "
             "hold). Writes DIR/trajectory.csv (1 kHz grid, SI units), DIR/metrics.json, "
-            "DIR/response.png and DIR/error.png, and prints the metrics."
+            "DIR/response.png, DIR/error.png and DIR/tensions.png, and prints the metrics."
         ),
     )
     p.add_argument(
@@ -203,7 +203,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"tip direction RMSE after spin-up: {circle:.3f} deg")
     print(
         f"wrote {out}/trajectory.csv, metrics.json"
-        + ("" if args.no_plots else ", response.png, error.png")
+        + ("" if args.no_plots else ", response.png, error.png, tensions.png")
     )
     if result.diverged:
         print(

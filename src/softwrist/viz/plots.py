@@ -10,7 +10,7 @@ import numpy as np
 
 from softwrist.simulation.results import SimResult
 
-__all__ = ["plot_error", "plot_response", "save_figures"]
+__all__ = ["plot_error", "plot_response", "plot_tensions", "save_figures"]
 
 
 def _axes(ax: Any, rows: int) -> tuple[Any, Any]:
@@ -42,12 +42,13 @@ def plot_response(result: SimResult, ax: Any = None, title: str = "") -> Any:
 
 
 def plot_error(result: SimResult, ax: Any = None, title: str = "") -> Any:
-    """Position [rad] and velocity [rad/s] tracking errors; returns the figure."""
+    """Position [deg] and velocity [deg/s] tracking errors, reference minus obtained; returns
+    the figure. Degrees, like :func:`plot_response`, so the two figures read together."""
     fig, (a1, a2) = _axes(ax, 2)
-    a1.plot(result.t, result.alpha_ref - result.alpha)
-    a1.set_ylabel("alpha error [rad]")
-    a2.plot(result.t, result.alpha_dot_ref - result.alpha_dot)
-    a2.set_ylabel("alpha' error [rad/s]")
+    a1.plot(result.t, np.degrees(result.alpha_ref - result.alpha))
+    a1.set_ylabel("alpha error [deg]")
+    a2.plot(result.t, np.degrees(result.alpha_dot_ref - result.alpha_dot))
+    a2.set_ylabel("alpha' error [deg/s]")
     a2.set_xlabel("t [s]")
     for a in (a1, a2):
         a.grid(True, alpha=0.3)
@@ -56,13 +57,39 @@ def plot_error(result: SimResult, ax: Any = None, title: str = "") -> Any:
     return fig
 
 
+def plot_tensions(result: SimResult, ax: Any = None, title: str = "") -> Any:
+    """Tendon tensions [N], one line per tendon labelled with the paper's tendon number, and
+    the external tip force [N]; returns the figure."""
+    fig, (a1, a2) = _axes(ax, 2)
+    for j, label in enumerate(result.tendon_labels):
+        a1.plot(result.t, result.tensions[:, j], label=f"F{label}")
+    a1.set_ylabel("tension [N]")
+    a1.legend(loc="best", ncol=len(result.tendon_labels))
+    a2.plot(result.t, result.tip_force, color="k")
+    a2.set_ylabel("tip force [N]")
+    a2.set_xlabel("t [s]")
+    for a in (a1, a2):
+        a.grid(True, alpha=0.3)
+    if title:
+        a1.set_title(title)
+    return fig
+
+
+FIGURES = (
+    ("response.png", plot_response),
+    ("error.png", plot_error),
+    ("tensions.png", plot_tensions),
+)  #: the figures :func:`save_figures` writes, by file name
+
+
 def save_figures(result: SimResult, out_dir: str | Path, title: str = "") -> list[Path]:
-    """Write ``response.png`` and ``error.png`` into ``out_dir``; returns their paths."""
+    """Write ``response.png``, ``error.png`` and ``tensions.png`` into ``out_dir``; returns
+    their paths."""
     import matplotlib.pyplot as plt
 
     out = Path(out_dir)
     paths = []
-    for name, fn in (("response.png", plot_response), ("error.png", plot_error)):
+    for name, fn in FIGURES:
         fig = fn(result, title=title)
         path = out / name
         fig.savefig(path, dpi=110)
