@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from softwrist.model.compiled import CompiledWrist
-from softwrist.model.dynamics import forward_dynamics
+from softwrist.model.dynamics import dynamics_terms, forward_dynamics
 from softwrist.model.inertia import inertia_profile
 from softwrist.model.params import PayloadParams, WristParams
 
@@ -48,3 +48,18 @@ def test_acceleration_matches_numpy_dynamics(p: WristParams) -> None:
         np.testing.assert_allclose(
             c.acceleration(*u, *ud, *q), forward_dynamics(u, ud, f, p), rtol=1e-10
         )
+
+
+@pytest.mark.parametrize("p", PARAMS)
+def test_inverse_dynamics_equals_the_equation_of_motion(p: WristParams) -> None:
+    """Q = M u'' + c + kb u + beta u' from the closed-form terms (dynamics_terms)."""
+    cw = CompiledWrist(p)
+    rng = np.random.default_rng(4)
+    for a in (0.0, 1e-7, 0.05, 0.3, 0.7, 1.2):
+        g = rng.uniform(-np.pi, np.pi)
+        u = a * np.array([np.cos(g), np.sin(g)])
+        ud, udd = rng.normal(0, 2, 2), rng.normal(0, 30, 2)
+        t = dynamics_terms(u, ud, replace(p, gravity_on=False))
+        want = t.M @ udd + t.coriolis + t.stiffness + t.damping
+        got = np.array(cw.inverse_dynamics(*u, *ud, *udd))
+        assert np.allclose(got, want, rtol=1e-10, atol=1e-12 * np.abs(want).max())

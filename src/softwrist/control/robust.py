@@ -112,20 +112,20 @@ def inverse_dynamics_u(
 ) -> FloatArray:
     """Q = M(u) u'' + c(u, u') + kb u + beta u' [N m], shape (2,) (no gravity).
 
-    The inverse of :meth:`~softwrist.model.compiled.CompiledWrist.acceleration`.
+    :meth:`~softwrist.model.compiled.CompiledWrist.inverse_dynamics` on arrays: the inverse
+    of :meth:`~softwrist.model.compiled.CompiledWrist.acceleration`.
     """
-    ux, uy = float(u[0]), float(u[1])
-    a = math.hypot(ux, uy)
-    ex, ey = (ux / a, uy / a) if a > 0 else (1.0, 0.0)
-    m, dm, w, dw = cw.profile(a)
-    pr = ex * ud[0] + ey * ud[1]
-    tr = -ey * ud[0] + ex * ud[1]
-    mw_a = (m - w) / a if a > 0 else 0.0
-    radial = 0.5 * dm * pr * pr + (mw_a - 0.5 * dw) * tr * tr
-    tang = dw * pr * tr
-    mass = w * np.eye(2) + (m - w) * np.outer([ex, ey], [ex, ey]) + sliding_inertia(cw.params)
-    cor = np.array([radial * ex - tang * ey, radial * ey + tang * ex])
-    return np.asarray(mass @ udd + cor + cw.kb * u + cw.beta * ud, dtype=float)
+    q = cw.inverse_dynamics(
+        float(u[0]), float(u[1]), float(ud[0]), float(ud[1]), float(udd[0]), float(udd[1])
+    )
+    return np.array(q)
+
+
+def _floats(
+    u: FloatArray, ud: FloatArray, v: FloatArray
+) -> tuple[float, float, float, float, float, float]:
+    """(u, u', v) of a plan point (2,) each, as six floats."""
+    return float(u[0]), float(u[1]), float(ud[0]), float(ud[1]), float(v[0]), float(v[1])
 
 
 def _antagonistic_pairs(b: FloatArray) -> tuple[list[int], list[int], FloatArray] | None:
@@ -169,6 +169,14 @@ class RobustController:
         self.allocator = TendonAllocator(model, s.pretension)
         self.B = self.allocator.B
         self._pairs = _antagonistic_pairs(self.B) if s.smooth_width > 0 else None
+        self._w2 = s.smooth_width * s.smooth_width
+        self._pair_rows: list[tuple[int, int, float, float]] = []
+        if self._pairs is not None:  # (i, j, row of the pinv) per pair, for the scalar loop
+            idx_i, idx_j, pinv = self._pairs
+            self._pair_rows = [
+                (i, j, float(pinv[k, 0]), float(pinv[k, 1]))
+                for k, (i, j) in enumerate(zip(idx_i, idx_j, strict=True))
+            ]
         self._fmax = float(model.tendons.tension_max)
         m0 = self._cw.profile(0.0)[0] + float(sliding_inertia(model)[0, 0])
         k_hold = model.stiffness
@@ -185,7 +193,7 @@ class RobustController:
         """Start at rest on the path's start, following ``path``."""
         self._path = path
         u0, ud0, _ = path(np.array([0.0]))
-        self._plan0 = (u0[0].copy(), ud0[0].copy(), np.zeros(2), 0.0)
+        self._plan0 = (_floats(u0[0], ud0[0], np.zeros(2)), 0.0)
         for i, mpc in enumerate(self._mpcs):
             mpc.reset(x0=np.array([ud0[0, i], u0[0, i]]), u_prev=np.zeros(1))
         self.observer.reset()
@@ -198,9 +206,14 @@ class RobustController:
 
     def plan(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """The plan u_p, u_p', v at time ``t`` [s] (quadratic within an MPC period)."""
-        u0, ud0, v, t0 = self._plan0
+        (ux, uy, vx, vy, ax, ay), t0 = self._plan0
         tau = t - t0
-        return u0 + ud0 * tau + 0.5 * v * tau * tau, ud0 + v * tau, v
+        h = 0.5 * tau * tau
+        return (
+            np.array((ux + vx * tau + ax * h, uy + vy * tau + ay * h)),
+            np.array((vx + ax * tau, vy + ay * tau)),
+            np.array((ax, ay)),
+        )
 
     def _outer(self, t: float) -> MPCStepResult:
         assert self._path is not None
@@ -213,28 +226,37 @@ class RobustController:
             ref = np.column_stack([ref_ud[:, i], ref_u[:, i]])
             res = mpc.step(None, ref, x=np.array([ud[i], u[i]]))
             v[i] = float(res.u[0])
-        self._plan0 = (u, ud, v, t)
+        self._plan0 = (_floats(u, ud, v), t)
         assert res is not None
         return res
 
-    def generalized_force(self, u: FloatArray, ud: FloatArray, v: FloatArray) -> FloatArray:
-        """Model torque along the plan plus the observer's correction, Q (2,) [N m]."""
+    def model_force(self, u: FloatArray, ud: FloatArray, v: FloatArray) -> FloatArray:
+        """The model's torque along the plan, inverse dynamics plus gravity, (2,) [N m]."""
         q = inverse_dynamics_u(self._cw, u, ud, v)
         if self.model.gravity_on:
             q = q + _gravity_force(self.model, u, math.hypot(u[0], u[1]))
-        return q - self.observer.torque(u) + self.observer.injected()
+        return q
+
+    def generalized_force(self, u: FloatArray, ud: FloatArray, v: FloatArray) -> FloatArray:
+        """Model torque along the plan plus the observer's correction, Q (2,) [N m]."""
+        return self._correct(self.model_force(u, ud, v), u)
+
+    def _correct(self, q_model: FloatArray, u: FloatArray) -> FloatArray:
+        return q_model - self.observer.torque(u) + self.observer.injected()
 
     def allocate(self, q: FloatArray) -> FloatArray:
         """Tendon tensions (N_t,) [N] for Q (2,) [N m] (settings ``smooth_width``)."""
         if self._pairs is None:
             return np.asarray(self.allocator.allocate(q).tensions, dtype=float)
-        idx_i, idx_j, pinv = self._pairs
-        net = pinv @ q
-        w = self.settings.smooth_width
-        f = np.empty(self.B.shape[1])
-        f[idx_i] = self.settings.pretension + 0.5 * (net + np.sqrt(net * net + w * w))
-        f[idx_j] = f[idx_i] - net
-        return np.clip(f, 0.0, self._fmax)
+        qx, qy = float(q[0]), float(q[1])
+        w2, pre, fmax = self._w2, self.settings.pretension, self._fmax
+        f = [0.0] * self.B.shape[1]
+        for i, j, px, py in self._pair_rows:
+            net = px * qx + py * qy
+            fi = pre + 0.5 * (net + math.sqrt(net * net + w2))
+            f[i] = min(max(fi, 0.0), fmax)
+            f[j] = min(max(fi - net, 0.0), fmax)
+        return np.array(f)
 
     def _quantise(self, travel: FloatArray) -> FloatArray:
         """Travel command with a dead band of ``hysteresis`` microsteps (settings)."""
@@ -248,21 +270,20 @@ class RobustController:
         self._held = np.where(move, np.rint(steps), self._held)
         return np.asarray(self._held * h, dtype=float)
 
-    def _stopping_lead(self, t: float, travel: FloatArray, q: FloatArray) -> FloatArray:
+    def _stopping_lead(
+        self, t: float, travel: FloatArray, q: FloatArray, u0: FloatArray, q0: FloatArray
+    ) -> FloatArray:
         """x' |x'| / (2 A) with x' the plan's travel rate (settings ``stepper_accel``).
 
         x' is the difference of the travel one period ahead on the plan, with the same
         disturbance offset (its jumps at the frames are not a motion to lead) and the
-        stiffness correction -theta u_p, which moves with the plan.
+        stiffness correction -theta u_p, which moves with the plan. ``u0`` and ``q0`` are the
+        plan and the model's torque at ``t``.
         """
         h = self.Ts
         u1, ud1, v1 = self.plan(t + h)
-        u0, ud0, v0 = self.plan(t)
-        dq = inverse_dynamics_u(self._cw, u1, ud1, v1) - inverse_dynamics_u(self._cw, u0, ud0, v0)
+        dq = self.model_force(u1, ud1, v1) - q0
         dq = dq - (self.observer.torque(u1) - self.observer.torque(u0))
-        if self.model.gravity_on:
-            dq = dq + _gravity_force(self.model, u1, math.hypot(u1[0], u1[1]))
-            dq = dq - _gravity_force(self.model, u0, math.hypot(u0[0], u0[1]))
         f1 = self.allocate(q + dq)
         rate = (self.B.T @ u1 + f1 / self.settings.tendon_stiffness - travel) / h
         return np.asarray(rate * np.abs(rate) / (2 * self.settings.stepper_accel), dtype=float)
@@ -274,11 +295,12 @@ class RobustController:
         u, ud, v = self.plan(t)
         if frame is not None:
             self.observer.correct(t, frame.t_exposure, frame.u, u, ud)
-        q = self.generalized_force(u, ud, v)
+        q_model = self.model_force(u, ud, v)
+        q = self._correct(q_model, u)
         f = self.allocate(q)
         travel = self.B.T @ u + f / self.settings.tendon_stiffness
         if self.settings.stepper_accel > 0:
-            travel = travel + self._stopping_lead(t, travel, q)
+            travel = travel + self._stopping_lead(t, travel, q, u, q_model)
         travel = self._quantise(travel)
         u_est = u + self.observer.deviation
         self.observer.predict(t, u)

@@ -166,14 +166,11 @@ class CompiledWrist:
         t = self.params.tendons
         return m + t.mass * t.radius**2 * cos2_sum, 0.5 * dm
 
-    def acceleration(
-        self, ux: float, uy: float, vx: float, vy: float, qx: float, qy: float
-    ) -> tuple[float, float]:
-        """u'' [rad / s^2] for state (u, u') and an applied generalised force Q [N m].
-
-        Q is everything but the model's own forces: tendons and external loads (gravity is
-        not included here). Same equations as :func:`~softwrist.model.dynamics.dynamics_terms`.
-        """
+    def _terms(
+        self, ux: float, uy: float, vx: float, vy: float
+    ) -> tuple[float, float, float, float, float]:
+        """Mass matrix (m11, m12, m22) [kg m^2] and the model's own forces
+        c + kb u + beta u' (bx, by) [N m] at (u, u')."""
         a = math.hypot(ux, uy)
         if a > 0.0:
             ex, ey = ux / a, uy / a
@@ -185,12 +182,30 @@ class CompiledWrist:
         mw_a = (m - w) / a if a > 0.0 else 0.0
         radial = 0.5 * dm * pr * pr + (mw_a - 0.5 * dw) * tr * tr
         tang = dw * pr * tr
-        fx = qx - (radial * ex - tang * ey) - self.kb * ux - self.beta * vx
-        fy = qy - (radial * ey + tang * ex) - self.kb * uy - self.beta * vy
+        bx = (radial * ex - tang * ey) + self.kb * ux + self.beta * vx
+        by = (radial * ey + tang * ex) + self.kb * uy + self.beta * vy
         d = m - w
         s11, s12, s22 = self._s
-        m11 = w + d * ex * ex + s11
-        m12 = d * ex * ey + s12
-        m22 = w + d * ey * ey + s22
+        return w + d * ex * ex + s11, d * ex * ey + s12, w + d * ey * ey + s22, bx, by
+
+    def acceleration(
+        self, ux: float, uy: float, vx: float, vy: float, qx: float, qy: float
+    ) -> tuple[float, float]:
+        """u'' [rad / s^2] for state (u, u') and an applied generalised force Q [N m].
+
+        Q is everything but the model's own forces: tendons and external loads (gravity is
+        not included here). Same equations as :func:`~softwrist.model.dynamics.dynamics_terms`.
+        """
+        m11, m12, m22, bx, by = self._terms(ux, uy, vx, vy)
+        fx, fy = qx - bx, qy - by
         det = m11 * m22 - m12 * m12
         return (m22 * fx - m12 * fy) / det, (m11 * fy - m12 * fx) / det
+
+    def inverse_dynamics(
+        self, ux: float, uy: float, vx: float, vy: float, ax: float, ay: float
+    ) -> tuple[float, float]:
+        """Q = M(u) u'' + c(u, u') + kb u + beta u' [N m] (no gravity): the generalised force
+        that gives the acceleration u'' = (ax, ay) [rad / s^2] at state (u, u'); the inverse
+        of :meth:`acceleration`."""
+        m11, m12, m22, bx, by = self._terms(ux, uy, vx, vy)
+        return m11 * ax + m12 * ay + bx, m12 * ax + m22 * ay + by
