@@ -195,6 +195,57 @@ def timer_overhead_ns() -> float:
     return float(np.median(d))
 
 
+# --------------------------------------------------------------------------- the default design
+
+
+def record_robust(params: WristParams) -> tuple[list[tuple[float, object]], object]:
+    """The (t, frame) inputs of the default design's every update in one rig-preset run
+    (ulnar 35 deg, kb x 0.7 plant, 3 s), and the path it followed."""
+    from softwrist.control.reference import Reference
+    from softwrist.io.config import apply_overrides
+    from softwrist.simulation.controllers import make_controller
+    from softwrist.simulation.paths import LinePath
+    from softwrist.simulation.rig import rig_preset
+    from softwrist.simulation.rig_loop import simulate_rig
+
+    rig = rig_preset()
+    ctrl = make_controller("robust", params, rig=rig)
+    calls: list[tuple[float, object]] = []
+    update = ctrl.update
+
+    def rec(t: float, frame: object) -> object:
+        calls.append((t, frame))
+        return update(t, frame)
+
+    ctrl.update = rec  # type: ignore[method-assign]
+    path = LinePath(Reference(target=math.radians(35.0), duration=1.3))
+    simulate_rig(apply_overrides(params, {"kb": "0.35"}), ctrl, path, rig, duration=3.0)
+    return calls, path
+
+
+def bench_robust(params: WristParams, n: int) -> Row:
+    from softwrist.simulation.controllers import make_controller
+    from softwrist.simulation.rig import rig_preset
+
+    calls, path = record_robust(params)
+    ctrl = make_controller("robust", params, rig=rig_preset())
+    clock = time.perf_counter_ns
+
+    def body(k: int) -> int:
+        t, frame = calls[k]
+        t0 = clock()
+        ctrl.update(t, frame)
+        return clock() - t0
+
+    times = timed_cycles(n, len(calls), lambda: ctrl.reset(path), body)
+    frames = sum(f is not None for _, f in calls)
+    return Row(
+        "default design (robust) update, 1 kHz",
+        times,
+        f"RobustController.update on a rig run ({len(calls)} steps, {frames} frames)",
+    )
+
+
 # --------------------------------------------------------------------------- rows 1-4
 
 
@@ -739,6 +790,7 @@ def main() -> int:
             rows.append(bench_nmpc(params, s, n_nmpc)[0])
         if s is seq:
             rows += bench_breakdown(params, s, N_CHEAP)
+            rows.append(bench_robust(params, N_CHEAP))
         print()
         print(f"== problem: {s.name} ({len(s)}-step closed-loop sequence, cycled) ==")
         table(rows, float(np.median(full.times_ns / 1e3)))
