@@ -201,10 +201,10 @@ def timer_overhead_ns() -> float:
 def record_robust(params: WristParams) -> tuple[list[tuple[float, object]], object]:
     """The (t, frame) inputs of the default design's every update in one rig-preset run
     (ulnar 35 deg, kb x 0.7 plant, 3 s), and the path it followed."""
+    from softwrist.control.paths import LinePath
     from softwrist.control.reference import Reference
     from softwrist.io.config import apply_overrides
     from softwrist.simulation.controllers import make_controller
-    from softwrist.simulation.paths import LinePath
     from softwrist.simulation.rig import rig_preset
     from softwrist.simulation.rig_loop import simulate_rig
 

@@ -22,10 +22,10 @@ from multiprocessing import Pool
 
 import numpy as np
 
+from softwrist.control.paths import CirclePath, LinePath, tip_direction_error
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.controllers import CONTROLLERS, make_controller
 from softwrist.simulation.metrics import compute_metrics, recovery_time
-from softwrist.simulation.paths import CirclePath, LinePath, tip_direction_error
 from softwrist.simulation.rig import rig_preset
 from softwrist.simulation.rig_loop import simulate_rig
 from softwrist.simulation.scenarios import Disturbance, paper_scenario

@@ -10,14 +10,14 @@ import pytest
 from scipy.linalg import expm
 
 from softwrist.control.disturbance_observer import DelayedESO, ObserverSettings
+from softwrist.control.paths import LinePath
 from softwrist.control.robust import RobustController, RobustSettings, inverse_dynamics_u
-from softwrist.hardware.stepper import StepperConfig
+from softwrist.model.actuation import StepperConfig
 from softwrist.model.compiled import CompiledWrist
 from softwrist.model.dynamics import actuation_matrix
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.controllers import CONTROLLERS, make_controller
 from softwrist.simulation.metrics import compute_metrics
-from softwrist.simulation.paths import LinePath
 from softwrist.simulation.rig import ActuationSettings, StepperBank, ideal_preset, rig_preset
 from softwrist.simulation.rig_loop import simulate_rig
 from softwrist.simulation.scenarios import paper_scenario

@@ -14,7 +14,7 @@ from softwrist.errors import DeviceError
 from softwrist.hardware.codec import Hello, encode
 from softwrist.hardware.emulator import DeviceEmulator, EmulatorConfig, Faults
 from softwrist.hardware.serial_link import LinkConfig, SerialLink
-from softwrist.hardware.stepper import StepperConfig
+from softwrist.model.actuation import StepperConfig
 
 FAST = StepperConfig(max_speed_steps_s=20000.0, max_accel_steps_s2=400000.0)
 GENEROUS = LinkConfig(reply_timeout_s=1.0, boot_timeout_s=5.0, retries=1)

@@ -11,11 +11,11 @@ import pytest
 
 from softwrist.hardware.estimation import AngleEstimator, EstimatorConfig, inplane_angle
 from softwrist.hardware.loop import RealTimeClock, SimulatedClock
-from softwrist.hardware.stepper import StepperConfig, TendonSpringConfig
 from softwrist.hardware.virtual import VirtualPlant
 from softwrist.io import rig_log
 from softwrist.io.config import load_wrist
 from softwrist.io.rig_log import RigLogWriter, TimingStats, log_columns, read_rig_log
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.simulation.metrics import compute_metrics
 
 

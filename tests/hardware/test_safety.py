@@ -16,7 +16,7 @@ from softwrist.hardware.safety import (
     ramp_targets,
     targets_for_tensions,
 )
-from softwrist.hardware.stepper import StepperConfig, TendonSpringConfig, steps_for_tension
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig, steps_for_tension
 from softwrist.model.params import TendonParams
 from softwrist.model.tendons import tendon_lengths_from_curvature
 

@@ -35,12 +35,12 @@ from softwrist.hardware.loop import (
 from softwrist.hardware.loop_2d import RigLoop2D
 from softwrist.hardware.safety import SafetyLimits
 from softwrist.hardware.serial_link import LinkConfig
-from softwrist.hardware.stepper import StepperConfig, TendonSpringConfig
 from softwrist.hardware.tracking import ArcTracker
 from softwrist.hardware.virtual import VirtualCamera, VirtualPlant, VirtualRig
 from softwrist.io import rig_log
 from softwrist.io.config import load_wrist
 from softwrist.io.rig_log import RigLogWriter, read_rig_log
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.simulation.metrics import compute_metrics
 
 MODEL = load_wrist()

@@ -11,13 +11,13 @@ import pytest
 
 from softwrist.control.allocation import Allocation
 from softwrist.control.command import Command
+from softwrist.control.paths import LinePath
 from softwrist.control.reference import Reference
 from softwrist.model.dynamics import actuation_matrix
 from softwrist.model.params import WristParams
 from softwrist.simulation.closed_loop import simulate
 from softwrist.simulation.divergence import DIVERGENCE_ALPHA_RAD, divergence
 from softwrist.simulation.metrics import compute_metrics
-from softwrist.simulation.paths import LinePath
 from softwrist.simulation.rig import ActuationSettings, ideal_preset
 from softwrist.simulation.rig_loop import simulate_rig
 from softwrist.simulation.scenarios import Scenario

@@ -8,11 +8,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from softwrist.hardware.stepper import StepperConfig
+from softwrist.control.paths import CirclePath, LinePath, tip_direction_error
+from softwrist.model.actuation import StepperConfig
 from softwrist.model.dynamics import actuation_matrix
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.controllers import make_controller
-from softwrist.simulation.paths import CirclePath, LinePath, tip_direction_error
 from softwrist.simulation.rig import ActuationSettings, Camera, StepperBank, rig_preset
 from softwrist.simulation.rig_loop import simulate_rig
 from softwrist.simulation.scenarios import SensorSettings

@@ -51,12 +51,12 @@ from softwrist.hardware.loop_2d import RigLoop2D
 from softwrist.hardware.ros_bridge import RosBridge
 from softwrist.hardware.safety import SafetyLimits
 from softwrist.hardware.serial_link import LinkConfig, SerialLink
-from softwrist.hardware.stepper import StepperConfig, TendonSpringConfig
 from softwrist.hardware.tracking import ArcTracker, TrackerConfig
 from softwrist.hardware.video import open_source
 from softwrist.hardware.virtual import VirtualCamera, VirtualPlant, VirtualRig
 from softwrist.io.config import apply_overrides, load_wrist
 from softwrist.io.rig_log import RigLogWriter, read_rig_log
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import WristParams
 from softwrist.simulation.closed_loop import PlanarController
 from softwrist.simulation.metrics import compute_metrics

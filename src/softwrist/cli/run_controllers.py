@@ -11,7 +11,7 @@ from softwrist.control.command import Controller2D
 from softwrist.control.inverse_dynamics import IDMPC, IDMPCSettings
 from softwrist.control.robust import RobustController, RobustSettings
 from softwrist.errors import ConfigError
-from softwrist.hardware.stepper import StepperConfig, TendonSpringConfig
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import WristParams
 from softwrist.simulation.closed_loop import PlanarController
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from softwrist.errors import ConfigError, DeviceError
 from softwrist.hardware import codec
-from softwrist.hardware.stepper import StepperConfig, step_towards
+from softwrist.model.actuation import StepperConfig, step_towards
 
 __all__ = ["DeviceEmulator", "EmulatorConfig", "Faults"]
 

@@ -46,10 +46,10 @@ from softwrist.hardware.safety import (
     targets_for_tensions,
 )
 from softwrist.hardware.serial_link import LinkCounters, SerialLink
-from softwrist.hardware.stepper import StepperConfig, TendonSpringConfig, clip_steps
 from softwrist.hardware.tracking import TrackResult
 from softwrist.io import rig_log
 from softwrist.io.rig_log import RigLogWriter, TimingStats
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig, clip_steps
 from softwrist.model.params import TendonParams, WristParams, check_range
 from softwrist.simulation.closed_loop import PlanarController
 

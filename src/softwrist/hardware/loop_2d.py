@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.control.command import Controller2D
+from softwrist.control.paths import LinePath
 from softwrist.control.reference import Reference
 from softwrist.errors import ConfigError
 from softwrist.hardware.loop import (
@@ -35,7 +36,6 @@ from softwrist.hardware.loop import (
 from softwrist.io import rig_log
 from softwrist.io.rig_log import RigLogWriter
 from softwrist.model.params import WristParams
-from softwrist.simulation.paths import LinePath
 
 __all__ = ["CurvatureFrame", "RigLoop2D"]
 

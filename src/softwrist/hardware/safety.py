@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from softwrist.errors import ConfigError
 from softwrist.hardware.codec import StatusFlag, StatusReply
-from softwrist.hardware.stepper import StepperConfig, TendonSpringConfig
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import TendonParams, check_range
 from softwrist.model.tendons import tendon_lengths_from_curvature
 

@@ -36,7 +36,7 @@ from softwrist.hardware.codec import StatusReply
 from softwrist.hardware.emulator import DeviceEmulator, EmulatorConfig, Faults
 from softwrist.hardware.render import RenderSettings, render_frame
 from softwrist.hardware.serial_link import LinkConfig, SerialLink
-from softwrist.hardware.stepper import StepperConfig, TendonSpringConfig, step_towards
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig, step_towards
 from softwrist.model.compiled import CompiledWrist
 from softwrist.model.params import WristParams
 

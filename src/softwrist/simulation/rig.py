@@ -6,7 +6,7 @@ Actuation (``ActuationSettings``):
   (zero-order) over the controller's inner period;
 * ``"stepper"``: as on the rig. The controller commands a tendon travel x_i [m] per motor; the
   motor position is quantised to whole microsteps, moves towards its target with the speed and
-  acceleration limits of a trapezoidal profile (:func:`~softwrist.hardware.stepper.step_towards`)
+  acceleration limits of a trapezoidal profile (:func:`~softwrist.model.actuation.step_towards`)
   and pulls a linear series-elastic tendon, whose tension is
 
       T_i = k_t max(x_i - q_i(u), 0),     q_i(u) = r n_i . u  (the true shortening),
@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.errors import ConfigError
-from softwrist.hardware.stepper import StepperConfig, TendonSpringConfig
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import check_range
 from softwrist.simulation.scenarios import SensorSettings
 
@@ -216,7 +216,7 @@ class StepperBank:
         """Move the motors for ``dt`` [s] and quantise the travel to whole microsteps.
 
         Each motor follows the time-optimal trapezoidal law of
-        :func:`~softwrist.hardware.stepper.step_towards` in discrete time: its speed moves by at
+        :func:`~softwrist.model.actuation.step_towards` in discrete time: its speed moves by at
         most A dt towards sign(d) min(V, sqrt(2 A |d|)), d the distance to go. (The exact
         phase-by-phase integration of ``step_towards`` costs ~0.7 ms a call, too slow here.)
         """

@@ -24,12 +24,12 @@ from numpy.typing import NDArray
 
 from softwrist.control.command import Command, Controller2D, Measurement, PathLike
 from softwrist.control.inverse_dynamics import IDMPC
+from softwrist.control.paths import LinePath
 from softwrist.model.compiled import CompiledWrist
 from softwrist.model.dynamics import _gravity_force, actuation_matrix, tip_jacobian
 from softwrist.model.params import WristParams
 from softwrist.simulation.closed_loop import PlanarController, tip_force_vector
 from softwrist.simulation.divergence import divergence
-from softwrist.simulation.paths import LinePath
 from softwrist.simulation.results import SimResult
 from softwrist.simulation.rig import Camera, RigSettings, StepperBank
 from softwrist.simulation.scenarios import Disturbance
@@ -187,7 +187,7 @@ def simulate_rig(
     controller : Controller2D
         A 2-D controller, or a planar one wrapped in :class:`PlanarAdapter`.
     path : PathLike
-        Reference u_ref(t) (for example :class:`~softwrist.simulation.paths.LinePath`).
+        Reference u_ref(t) (for example :class:`~softwrist.control.paths.LinePath`).
     rig : RigSettings
         Actuation, camera and integration step.
     duration : float

@@ -86,8 +86,8 @@ def with_payload(p: WristParams, payload: bool) -> WristParams:
 
 
 def _run_rig(case: Case, gamma: float, disturbance: Disturbance | None) -> SimResult:
+    from softwrist.control.paths import CirclePath, LinePath
     from softwrist.simulation.controllers import DEFAULT_CONTROLLER, make_controller
-    from softwrist.simulation.paths import CirclePath, LinePath
     from softwrist.simulation.rig import ideal_preset, rig_preset
     from softwrist.simulation.rig_loop import simulate_rig
 
@@ -104,7 +104,7 @@ def circle_direction_rmse(result: SimResult, case: Case) -> float | None:
     """RMSE of the tip direction after the circle's spin-up [deg] (None if not a circle)."""
     if not case.circle:
         return None
-    from softwrist.simulation.paths import CirclePath, tip_direction_error
+    from softwrist.control.paths import CirclePath, tip_direction_error
 
     path = CirclePath(gamma0=case.gamma or 0.0)
     steady = result.t >= path.steady_start

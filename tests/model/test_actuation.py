@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from softwrist.errors import ConfigError
-from softwrist.hardware.stepper import (
+from softwrist.model.actuation import (
     StepperConfig,
     TendonSpringConfig,
     clip_steps,

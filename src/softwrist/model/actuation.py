@@ -1,7 +1,8 @@
 """Tendon commands to stepper-motor steps, the series-elastic tendon and a trapezoidal move.
 
-Everything here is pure numpy: no I/O, no state. The same functions drive the device emulator,
-the firmware's reference behaviour and (later) a simulated plant.
+Everything here is pure numpy: no I/O, no state: actuator physics, so it lives in the model
+layer. The same functions drive the device emulator, the simulated rigs and the controllers'
+tendon travel.
 
 Conventions
 -----------
