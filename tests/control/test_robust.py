@@ -112,7 +112,7 @@ def test_stopping_lead_makes_a_stepper_follow_a_moving_target() -> None:
     speed = 0.02  # m/s, about the travel rate of the 35 deg move
     lags = []
     for lead in (False, True):
-        bank = StepperBank(ActuationSettings(mode="stepper", stepper=cfg), actuation_matrix(p))
+        bank = StepperBank(ActuationSettings(mode="stepper", stepper=cfg), p.tendons.count)
         bank.reset(np.zeros(4))
         for i in range(1, 1001):
             t = i * 5e-4

@@ -13,6 +13,7 @@ from softwrist.model.actuation import StepperConfig
 from softwrist.model.dynamics import actuation_matrix
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.controllers import make_controller
+from softwrist.simulation.plant import CCPlant
 from softwrist.simulation.rig import ActuationSettings, Camera, StepperBank, rig_preset
 from softwrist.simulation.rig_loop import simulate_rig
 from softwrist.simulation.scenarios import SensorSettings
@@ -39,13 +40,14 @@ def test_stepper_bank_series_elastic_law_and_speed_limit() -> None:
     p = WristParams()
     b = actuation_matrix(p)
     cfg = StepperConfig()
-    bank = StepperBank(ActuationSettings(mode="stepper", stepper=cfg), b)
+    bank = StepperBank(ActuationSettings(mode="stepper", stepper=cfg), 4)
     bank.reset(np.full(4, 1e-3))
     u = (0.1, 0.0)
     q = b.T @ np.array(u)
     expected = 2000.0 * np.maximum(np.asarray(bank.travel) - q, 0.0)
-    assert np.allclose(bank.tensions(*u), expected)
-    assert min(bank.tensions(0.5, 0.0)) == 0.0  # the short tendons go slack
+    plant = CCPlant(p)
+    assert np.allclose(plant.tensions_at(bank.drive, *u), expected)
+    assert min(plant.tensions_at(bank.drive, 0.5, 0.0)) == 0.0  # the short tendons go slack
     bank.command(np.full(4, 0.02))
     start = bank.position.copy()
     for _ in range(100):

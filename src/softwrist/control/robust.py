@@ -34,7 +34,7 @@ from softwrist.control.disturbance_observer import DelayedESO, ObserverSettings
 from softwrist.control.inverse_dynamics import IDMPCSettings, double_integrator
 from softwrist.control.mpc import LinearMPC, MPCStepResult
 from softwrist.model.compiled import CompiledWrist
-from softwrist.model.dynamics import _gravity_force, damping_coefficient, sliding_inertia
+from softwrist.model.dynamics import damping_coefficient, gravity_gradient, sliding_inertia
 from softwrist.model.params import WristParams, check_range
 
 __all__ = ["RobustController", "RobustSettings", "inverse_dynamics_u"]
@@ -234,7 +234,7 @@ class RobustController:
         """The model's torque along the plan, inverse dynamics plus gravity, (2,) [N m]."""
         q = inverse_dynamics_u(self._cw, u, ud, v)
         if self.model.gravity_on:
-            q = q + _gravity_force(self.model, u, math.hypot(u[0], u[1]))
+            q = q + gravity_gradient(self.model, u)
         return q
 
     def generalized_force(self, u: FloatArray, ud: FloatArray, v: FloatArray) -> FloatArray:

@@ -17,11 +17,18 @@ series are exact to rounding for |a| < ``COMPILED_RANGE`` = 2 rad (beyond the wo
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from softwrist.model.dynamics import actuation_matrix, damping_coefficient, sliding_inertia
+from softwrist.model.dynamics import (
+    actuation_matrix,
+    damping_coefficient,
+    gravity_gradient,
+    sliding_inertia,
+    tip_jacobian,
+)
 from softwrist.model.functions import COSC, K1, K2_OVER_X2, N_TERMS, PA2, PG2, SINC
 from softwrist.model.inertia import inertia_profile
 from softwrist.model.params import WristParams
@@ -126,6 +133,7 @@ class CompiledWrist:
         self.kb = p.stiffness
         self.beta = damping_coefficient(p)
         self.B = actuation_matrix(p)
+        self._cols = [(float(bx), float(by)) for bx, by in self.B.T]
 
     @property
     def coefficients(self) -> tuple[FloatArray, FloatArray]:
@@ -165,6 +173,38 @@ class CompiledWrist:
         m, dm = self.radial(a)
         t = self.params.tendons
         return m + t.mass * t.radius**2 * cos2_sum, 0.5 * dm
+
+    def generalised_force(
+        self,
+        ux: float,
+        uy: float,
+        tensions: Sequence[float],
+        tip_force: ArrayLike | None = None,
+    ) -> tuple[float, float]:
+        """Q = B F + J(u)^T f - grad V(u) [N m]: everything that drives the wrist but its own
+        inertia, elasticity and damping, the ``q`` of :meth:`acceleration`.
+
+        Parameters
+        ----------
+        ux, uy : float
+            Curvature [rad].
+        tensions : sequence of float, length N_t
+            Tendon tensions F [N] in the order of ``params.tendons.angles``.
+        tip_force : array_like, shape (3,), optional
+            External force f at the tip in the base frame [N]
+            (:func:`~softwrist.model.dynamics.tip_jacobian`).
+        """
+        qx = qy = 0.0
+        for (bx, by), f in zip(self._cols, tensions, strict=True):
+            qx += bx * f
+            qy += by * f
+        if tip_force is not None:
+            q = tip_jacobian((ux, uy), self.params).T @ np.asarray(tip_force, dtype=float)
+            qx, qy = qx + float(q[0]), qy + float(q[1])
+        if self.params.gravity_on:
+            g = gravity_gradient(self.params, (ux, uy))
+            qx, qy = qx - float(g[0]), qy - float(g[1])
+        return qx, qy
 
     def _terms(
         self, ux: float, uy: float, vx: float, vy: float

@@ -35,6 +35,7 @@ __all__ = [
     "dynamics_terms",
     "energies",
     "forward_dynamics",
+    "gravity_gradient",
     "sliding_inertia",
     "tip_jacobian",
 ]
@@ -100,13 +101,17 @@ def damping_coefficient(p: WristParams) -> float:
     return 2.0 * p.damping_ratio * math.sqrt(p.stiffness * m0)
 
 
-def _gravity_force(p: WristParams, u: FloatArray, a: float) -> FloatArray:
+def gravity_gradient(p: WristParams, u: ArrayLike) -> FloatArray:
+    """grad V(u) [N m], shape (2,): the gradient of the gravitational potential of the discs,
+    backbone, tendons and hand at curvature ``u`` = (ux, uy) [rad], so gravity's generalised
+    force is -grad V (zeros when ``p.gravity_on`` is off)."""
     if not p.gravity_on:
         return np.zeros(2)
-    gp = gravity_profile(p, a)
+    uu = np.asarray(u, dtype=float)
+    gp = gravity_profile(p, math.hypot(float(uu[0]), float(uu[1])))
     gxy = np.asarray(p.gravity[:2], dtype=float)
     gz = float(p.gravity[2])
-    return -(gp.h * gxy + (gp.dh_over_a * float(gxy @ u) + gz * gp.dz_over_a) * u)
+    return -(gp.h * gxy + (gp.dh_over_a * float(gxy @ uu) + gz * gp.dz_over_a) * uu)
 
 
 def dynamics_terms(q: ArrayLike, qd: ArrayLike, p: WristParams) -> DynamicsTerms:
@@ -140,7 +145,7 @@ def dynamics_terms(q: ArrayLike, qd: ArrayLike, p: WristParams) -> DynamicsTerms
         coriolis=cor,
         stiffness=p.stiffness * u,
         damping=damping_coefficient(p) * ud,
-        gravity=_gravity_force(p, u, a),
+        gravity=gravity_gradient(p, u),
         B=actuation_matrix(p),
     )
 

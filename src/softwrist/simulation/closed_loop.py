@@ -22,10 +22,9 @@ from scipy.integrate import solve_ivp
 
 from softwrist.control.allocation import Allocation
 from softwrist.errors import SolverError
-from softwrist.model.compiled import CompiledWrist
-from softwrist.model.dynamics import _gravity_force, tip_jacobian
 from softwrist.model.params import WristParams
 from softwrist.simulation.divergence import divergence
+from softwrist.simulation.plant import CCPlant
 from softwrist.simulation.results import SimResult
 from softwrist.simulation.scenarios import Scenario
 
@@ -127,9 +126,8 @@ class _Log:
 
 
 class _Runner:
-    def __init__(self, plant: WristParams, ctrl: PlanarController, sc: Scenario) -> None:
+    def __init__(self, plant: CCPlant, ctrl: PlanarController, sc: Scenario) -> None:
         self.plant = plant
-        self.fast = CompiledWrist(plant)
         self.ctrl = ctrl
         self.sc = sc
         self.ex = (math.cos(ctrl.gamma), math.sin(ctrl.gamma))
@@ -147,26 +145,24 @@ class _Runner:
     def measured(self, x: FloatArray) -> tuple[float, float]:
         return self.inplane(x) if self.sc.sensor.exact else self.meas
 
-    def forces(self, t: float, x: FloatArray) -> tuple[Allocation, FloatArray, FloatArray | None]:
+    def tip_force(self, t: float, u: FloatArray) -> FloatArray | None:
+        """The disturbance while it is on (the segment's flag), as a follower force [N]."""
+        d = self.sc.disturbance
+        if not self.force_on or d is None:
+            return None
+        return tip_force_vector(u, d.magnitude, d.direction)
+
+    def forces(self, t: float, x: FloatArray) -> tuple[Allocation, FloatArray | None]:
         a, ad = self.measured(x)
         alloc = self.ctrl.tensions(a, ad, t - self.t_step)
-        q = self.fast.B @ alloc.tensions
-        f = None
-        if self.force_on and self.sc.disturbance is not None:
-            d = self.sc.disturbance
-            f = tip_force_vector(x[:2], d.magnitude, d.direction)
-            q = q + tip_jacobian(x[:2], self.plant).T @ f
-        if self.plant.gravity_on:
-            q = q - _gravity_force(self.plant, x[:2], math.hypot(x[0], x[1]))
-        return alloc, q, f
+        return alloc, self.tip_force(t, x[:2])
 
     def rhs(self, t: float, x: FloatArray) -> FloatArray:
-        _, q, _ = self.forces(t, x)
-        ax, ay = self.fast.acceleration(x[0], x[1], x[2], x[3], q[0], q[1])
-        return np.array([x[2], x[3], ax, ay])
+        alloc, _ = self.forces(t, x)
+        return self.plant.derivative(t, x, alloc.tensions.tolist(), self.tip_force)
 
     def record(self, t: float, x: FloatArray) -> None:
-        alloc, _, f = self.forces(t, x)
+        alloc, f = self.forces(t, x)
         if not alloc.reachable:
             self.log.unreachable += 1
         a = math.hypot(x[0], x[1])
@@ -229,7 +225,7 @@ def simulate(plant: WristParams, controller: PlanarController, scenario: Scenari
         Logged on a uniform grid at ``scenario.log_rate_hz``. A run that diverges
         (:func:`~softwrist.simulation.divergence.divergence`) stops there and is marked.
     """
-    run = _Runner(plant, controller, scenario)
+    run = _Runner(CCPlant(plant), controller, scenario)
     controller.reset(0.0, 0.0)
     dt = 1.0 / scenario.log_rate_hz
     t_log = np.arange(0.0, scenario.duration + dt / 2, dt)
@@ -273,12 +269,12 @@ def _result(run: _Runner, sc: Scenario) -> SimResult:
     rows = np.asarray(run.log.rows)
     rows[:, 6], rows[:, 7] = sc.reference(rows[:, 0])
     steps = np.asarray(run.log.steps, dtype=object)
-    n_t = run.plant.tendons.count
+    n_t = run.plant.params.tendons.count
     return SimResult(
         t=rows[:, 0], alpha=rows[:, 1], alpha_dot=rows[:, 2], gamma=rows[:, 3],
         ux=rows[:, 4], uy=rows[:, 5], alpha_ref=rows[:, 6], alpha_dot_ref=rows[:, 7],
         alpha_meas=rows[:, 8], alpha_est=rows[:, 9], v=rows[:, 10],
-        tensions=rows[:, 11 : 11 + n_t], tendon_labels=run.plant.tendons.labels,
+        tensions=rows[:, 11 : 11 + n_t], tendon_labels=run.plant.params.tendons.labels,
         tip_force=rows[:, 11 + n_t],
         step_t=steps[:, 0].astype(float), step_solve_time_s=steps[:, 1].astype(float),
         step_slack=steps[:, 2].astype(float), step_iterations=steps[:, 3].astype(np.int64),

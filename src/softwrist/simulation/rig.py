@@ -9,9 +9,10 @@ Actuation (``ActuationSettings``):
   acceleration limits of a trapezoidal profile (:func:`~softwrist.model.actuation.step_towards`)
   and pulls a linear series-elastic tendon, whose tension is
 
-      T_i = k_t max(x_i - q_i(u), 0),     q_i(u) = r n_i . u  (the true shortening),
+      T_i = k_t max(x_i - s_i, 0),     s_i the plant's own tendon shortening,
 
-  so a tendon goes slack when its travel is short.
+  so a tendon goes slack when its travel is short (the plant applies the law:
+  :class:`~softwrist.simulation.plant.Drive`).
 
 Measurement (``SensorSettings`` of :mod:`softwrist.simulation.scenarios`): the camera samples the
 true curvature (ux, uy) at ``rate_hz``, adds white noise of ``noise_std`` [rad] to each
@@ -34,6 +35,7 @@ from numpy.typing import NDArray
 from softwrist.errors import ConfigError
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import check_range
+from softwrist.simulation.plant import Drive
 from softwrist.simulation.scenarios import SensorSettings
 
 __all__ = [
@@ -174,26 +176,32 @@ class Camera:
 
 
 class StepperBank:
-    """The motors and series-elastic tendons of the rig (module docstring).
+    """The rig's stepper motors (module docstring): their positions, and the tendon travel
+    they have reeled in, which the plant turns into tensions on its series-elastic tendons
+    (:class:`~softwrist.simulation.plant.Drive`).
 
     Parameters
     ----------
     actuation : ActuationSettings
         Stepper and tendon settings (``mode`` "stepper").
-    B : ndarray, shape (2, N_t)
-        The true plant's actuation map [m] (columns r n_i).
+    count : int
+        Number of motors (one per tendon).
     """
 
-    def __init__(self, actuation: ActuationSettings, B: FloatArray) -> None:
+    def __init__(self, actuation: ActuationSettings, count: int) -> None:
         self.cfg = actuation.stepper
         self.k_t = actuation.spring.k_t_n_per_m
         self._spm = self.cfg.steps_per_metre
-        n = B.shape[1]
-        self._cols = [(float(bx), float(by)) for bx, by in B.T]
+        n = count
         self._pos = [0.0] * n  # continuous motor position [microsteps]
         self._vel = [0.0] * n  # [microsteps / s]
         self._tgt = [0.0] * n
         self.travel = [0.0] * n  # quantised travel [m]
+
+    @property
+    def drive(self) -> Drive:
+        """The travel reeled in now, on tendons of stiffness k_t."""
+        return Drive(travel=tuple(self.travel), k_t=self.k_t)
 
     def reset(self, travel: FloatArray) -> None:
         """Put the motors at rest at ``travel`` (N_t,) [m]."""
@@ -233,11 +241,3 @@ class StepperBank:
                 v = v + max(-dv, min(dv, want - v))
                 self._pos[i], self._vel[i] = p + v * dt, v
             self.travel[i] = float(round(self._pos[i])) / self._spm
-
-    def tensions(self, ux: float, uy: float) -> list[float]:
-        """Tendon tensions [N] at the true curvature (ux, uy) [rad] (slack gives 0)."""
-        k = self.k_t
-        return [
-            k * max(x - (bx * ux + by * uy), 0.0)
-            for x, (bx, by) in zip(self.travel, self._cols, strict=True)
-        ]

@@ -17,7 +17,7 @@ steps the MPC every ``Ts`` and evaluates the feedback linearisation at every inn
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,11 +25,11 @@ from numpy.typing import NDArray
 from softwrist.control.command import Command, Controller2D, Measurement, PathLike
 from softwrist.control.inverse_dynamics import IDMPC
 from softwrist.control.paths import LinePath
-from softwrist.model.compiled import CompiledWrist
-from softwrist.model.dynamics import _gravity_force, actuation_matrix, tip_jacobian
+from softwrist.model.dynamics import actuation_matrix
 from softwrist.model.params import WristParams
 from softwrist.simulation.closed_loop import PlanarController, tip_force_vector
 from softwrist.simulation.divergence import divergence
+from softwrist.simulation.plant import CCPlant, Drive, Plant, TipForce
 from softwrist.simulation.results import SimResult
 from softwrist.simulation.rig import Camera, RigSettings, StepperBank
 from softwrist.simulation.scenarios import Disturbance
@@ -117,59 +117,22 @@ class PlanarAdapter:
         return Command(f, travel, u_est, self._v * self.e, mpc)
 
 
-@dataclass
-class _Loop:
-    plant: WristParams
-    rig: RigSettings
-    disturbance: Disturbance | None
-    fast: CompiledWrist = field(init=False)
-    B: FloatArray = field(init=False)
-    bank: StepperBank | None = None
-    tensions: list[float] = field(default_factory=list)
-    _cols: list[tuple[float, float]] = field(default_factory=list)
+def _tip_force(disturbance: Disturbance | None) -> TipForce | None:
+    """The disturbance pulse as a follower tip force of time and bending (None: no pulse)."""
+    if disturbance is None:
+        return None
+    d = disturbance
 
-    def __post_init__(self) -> None:
-        self.fast = CompiledWrist(self.plant)
-        self.B = actuation_matrix(self.plant)
-        self._cols = [(float(bx), float(by)) for bx, by in self.B.T]
-        if self.rig.actuation.mode == "stepper":
-            self.bank = StepperBank(self.rig.actuation, self.B)
+    def force(t: float, u: FloatArray) -> FloatArray | None:
+        if d.start <= t < d.start + d.duration:
+            return tip_force_vector(u, d.magnitude, d.direction)
+        return None
 
-    def applied(self, x: FloatArray) -> list[float]:
-        return self.bank.tensions(x[0], x[1]) if self.bank is not None else self.tensions
-
-    def force_on(self, t: float) -> bool:
-        d = self.disturbance
-        return d is not None and d.start <= t < d.start + d.duration
-
-    def rhs(self, t: float, x: FloatArray) -> FloatArray:
-        f = self.applied(x)
-        qx = qy = 0.0
-        for (bx, by), fi in zip(self._cols, f, strict=True):
-            qx += bx * fi
-            qy += by * fi
-        if self.force_on(t):
-            assert self.disturbance is not None
-            d = self.disturbance
-            fv = tip_force_vector(x[:2], d.magnitude, d.direction)
-            q = tip_jacobian(x[:2], self.plant).T @ fv
-            qx, qy = qx + float(q[0]), qy + float(q[1])
-        if self.plant.gravity_on:
-            g = _gravity_force(self.plant, x[:2], math.hypot(x[0], x[1]))
-            qx, qy = qx - float(g[0]), qy - float(g[1])
-        ax, ay = self.fast.acceleration(x[0], x[1], x[2], x[3], qx, qy)
-        return np.array([x[2], x[3], ax, ay])
-
-    def rk4(self, t: float, x: FloatArray, h: float) -> FloatArray:
-        k1 = self.rhs(t, x)
-        k2 = self.rhs(t + h / 2, x + h / 2 * k1)
-        k3 = self.rhs(t + h / 2, x + h / 2 * k2)
-        k4 = self.rhs(t + h, x + h * k3)
-        return np.asarray(x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), dtype=float)
+    return force
 
 
 def simulate_rig(
-    plant: WristParams,
+    plant: WristParams | Plant,
     controller: Controller2D,
     path: PathLike,
     rig: RigSettings,
@@ -182,8 +145,9 @@ def simulate_rig(
 
     Parameters
     ----------
-    plant : WristParams
-        The true wrist (it may differ from the controller's model).
+    plant : WristParams or Plant
+        The true wrist (it may differ from the controller's model): a :class:`Plant`, or
+        the parameters of the constant-curvature one (:class:`~.plant.CCPlant`).
     controller : Controller2D
         A 2-D controller, or a planar one wrapped in :class:`PlanarAdapter`.
     path : PathLike
@@ -204,17 +168,24 @@ def simulate_rig(
         ``alpha_est`` the controller's estimate; ``alpha_ref`` = |u_ref|. A run that diverges
         (:func:`~softwrist.simulation.divergence.divergence`) stops there and is marked.
     """
-    loop = _Loop(plant, rig, disturbance)
+    cc = CCPlant(plant) if isinstance(plant, WristParams) else plant
+    cc.reset()
+    params = cc.params
+    bank = None
+    if rig.actuation.mode == "stepper":
+        bank = StepperBank(rig.actuation, params.tendons.count)
+    push = _tip_force(disturbance)
     camera = Camera(rig.sensor) if rig.sensor.rate_hz is not None else None
     dt = rig.dt
     every = max(round(controller.Ts / dt), 1)
     log_every = max(round(1.0 / (log_rate_hz * dt)), 1)
     n = round(duration / dt)
     controller.reset(path)
-    x = np.zeros(4)
+    x = cc.state()
     rows: list[list[float]] = []
     steps: list[tuple[float, float, float, int, bool]] = []
     cmd: Command | None = None
+    drive = Drive(tensions=(0.0,) * params.tendons.count)
     stop: tuple[float, str] | None = None
     for k in range(n + 1):
         t = k * dt
@@ -224,39 +195,45 @@ def simulate_rig(
             frame = camera.receive(t) if camera is not None else ExactFrame(t, x[:2].copy())
             first = cmd is None
             cmd = controller.update(t, frame)
-            _apply(loop, cmd, first)
+            drive = _apply(bank, cmd, first) or drive
             if cmd.mpc is not None:
                 m = cmd.mpc
                 rec = (getattr(m, "solve_time_s", 0.0), getattr(m, "eps", 0.0))
                 steps.append((t, *rec, getattr(m, "iterations", 0), bool(getattr(m, "ok", True))))
         if k % log_every == 0:
             assert cmd is not None
-            rows.append(_row(t, x, cmd, loop, camera))
+            rows.append(_row(t, x, cmd, cc.tensions(drive), camera))
         if k == n:
             break
-        if loop.bank is not None:
-            loop.bank.advance(dt)
-        x = loop.rk4(t, x, dt)
+        if bank is not None:
+            bank.advance(dt)
+            drive = bank.drive
+        cc.step(t, dt, drive, push)
+        x = cc.state()
         why = divergence(x)
         if why is not None:
             stop = (t + dt, why)
             break
-    result = _result(np.asarray(rows), steps, path, plant, disturbance, motion_start)
+    result = _result(np.asarray(rows), steps, path, params, disturbance, motion_start)
     if stop is None:
         return result
     return replace(result, diverged_at=stop[0], divergence=stop[1])
 
 
-def _apply(loop: _Loop, cmd: Command, first: bool) -> None:
-    if loop.bank is None:
-        loop.tensions = [float(f) for f in cmd.tensions]
-        return
+def _apply(bank: StepperBank | None, cmd: Command, first: bool) -> Drive | None:
+    """Hand a command to the actuators: the ideal source's new drive, or None (the motors'
+    targets move; their drive follows as they do)."""
+    if bank is None:
+        return Drive(tensions=tuple(float(f) for f in cmd.tensions))
     if first:
-        loop.bank.reset(cmd.travel)
-    loop.bank.command(cmd.travel)
+        bank.reset(cmd.travel)
+    bank.command(cmd.travel)
+    return bank.drive if first else None
 
 
-def _row(t: float, x: FloatArray, cmd: Command, loop: _Loop, cam: Camera | None) -> list[float]:
+def _row(
+    t: float, x: FloatArray, cmd: Command, tensions: list[float], cam: Camera | None
+) -> list[float]:
     """t, alpha, alpha', gamma, ux, uy, (ref: filled later) 0, 0, alpha_meas, alpha_est, vx,
     vy, tensions."""
     a = math.hypot(x[0], x[1])
@@ -265,7 +242,7 @@ def _row(t: float, x: FloatArray, cmd: Command, loop: _Loop, cam: Camera | None)
     if cam is not None and cam.last is None:
         am = math.nan
     return [t, a, ad, math.atan2(x[1], x[0]), x[0], x[1], 0.0, 0.0, am,
-            math.hypot(*cmd.u_est), float(cmd.v[0]), float(cmd.v[1]), *loop.applied(x)]  # fmt: skip
+            math.hypot(*cmd.u_est), float(cmd.v[0]), float(cmd.v[1]), *tensions]  # fmt: skip
 
 
 def _result(
