@@ -11,7 +11,7 @@ import pytest
 import serial
 
 from softwrist.errors import DeviceError
-from softwrist.hardware.codec import Hello, encode
+from softwrist.hardware.codec import Decoder, Hello, HelloReply, Nack, Ping, StatusReply, encode
 from softwrist.hardware.emulator import DeviceEmulator, EmulatorConfig, Faults
 from softwrist.hardware.serial_link import LinkConfig, SerialLink
 from softwrist.hardware.stepper import StepperConfig
@@ -74,7 +74,7 @@ def test_handshake_reports_version_and_firmware(
     emulator = make_emulator()
     link = make_link(emulator.port)
     assert link.hello is not None
-    assert (link.hello.version, link.hello.firmware_id) == (1, "softwrist-emu-0.1.0")
+    assert (link.hello.version, link.hello.firmware_id) == (2, "softwrist-emu-0.2.0")
     assert emulator.boots == 1
     status = link.ping()
     assert not status.enabled and status.positions == (0, 0, 0, 0)
@@ -176,7 +176,7 @@ def test_bytes_sent_while_booting_are_lost(make_emulator: MakeEmulator) -> None:
     with serial.Serial(emulator.port, timeout=2.0) as port:
         port.write(encode(Hello(1)))  # during boot: discarded, never answered
         banner = port.readline()
-    assert banner.startswith(b"$B,1,") and banner.endswith(b"\n")
+    assert banner.startswith(b"$B,2,") and banner.endswith(b"\n")
     assert emulator.boot_discarded_bytes > 0
 
 
@@ -285,9 +285,9 @@ def test_port_is_exclusive(make_emulator: MakeEmulator, make_link: MakeLink) -> 
 
 
 def test_version_mismatch_is_refused(make_emulator: MakeEmulator) -> None:
-    emulator = make_emulator(protocol_version=2)
+    emulator = make_emulator(protocol_version=1)
     link = SerialLink(emulator.port, GENEROUS)
-    with pytest.raises(DeviceError, match="protocol version 2, expected 1"):
+    with pytest.raises(DeviceError, match="protocol version 1, expected 2"):
         link.open()
     assert not link.is_open
 
@@ -297,3 +297,15 @@ def test_missing_banner_times_out(make_emulator: MakeEmulator) -> None:
     config = LinkConfig(boot_timeout_s=0.2)
     with pytest.raises(DeviceError, match="no boot banner"):
         SerialLink(emulator.port, config).open()
+
+
+def test_frames_of_device_types_are_dropped_and_counted(make_emulator: MakeEmulator) -> None:
+    """An echo of the device's own replies gets no answer (no NACK storm), only a count."""
+    emulator = make_emulator()
+    echoes = [StatusReply(3, (1, 2, 3, 4), 1, 0), HelloReply(1), Nack(3, 1)]
+    with serial.Serial(emulator.port, timeout=2.0) as port:
+        assert port.readline().startswith(b"$B,")
+        port.write(b"".join(encode(m) for m in echoes) + encode(Ping(9)))
+        replies = Decoder().feed(port.readline())
+    assert len(replies) == 1 and isinstance(replies[0], StatusReply)
+    assert replies[0].seq == 9 and replies[0].rx_errors == len(echoes)

@@ -1,8 +1,9 @@
 """The wrist's serial protocol as pure bytes: typed messages, ``encode`` and an incremental decoder.
 
 A frame is one ASCII line ``$<payload>*<CK>\\n``: a one-letter message type and comma-separated
-decimal fields, then the CRC-8/SMBus of the payload as two upper-case hex digits. No I/O happens
-here. ``docs/protocol.md`` is the specification; the firmware implements the same state machine.
+decimal fields, then the CRC-16/CCITT-FALSE of the payload as four upper-case hex digits. No I/O
+happens here. ``docs/protocol.md`` is the specification; the firmware implements the same state
+machine.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from typing import ClassVar
 from softwrist.errors import ConfigError
 
 __all__ = [
+    "DEVICE_TO_HOST",
+    "HOST_TO_DEVICE",
     "MAX_FRAME_BYTES",
     "PROTOCOL_VERSION",
     "Banner",
@@ -32,11 +35,11 @@ __all__ = [
     "StatusFlag",
     "StatusReply",
     "Target",
-    "crc8",
+    "crc16",
     "encode",
 ]
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 """Version of the protocol implemented here (sent in the banner and the HELLO reply)."""
 
 MAX_FRAME_BYTES = 96
@@ -67,8 +70,23 @@ class NackCode(IntEnum):
     OUT_OF_RANGE = 2  #: a target is outside the device's position limits
 
 
-def crc8(data: bytes) -> int:
-    """CRC-8/SMBus of ``data``: polynomial x^8 + x^2 + x + 1 (0x07), init 0, no reflection.
+def _crc16_table() -> tuple[int, ...]:
+    table = []
+    for byte in range(256):
+        crc = byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+        table.append(crc)
+    return tuple(table)
+
+
+_CRC16_TABLE = _crc16_table()
+
+
+def crc16(data: bytes) -> int:
+    """CRC-16/CCITT-FALSE of ``data``: x^16 + x^12 + x^5 + 1 (0x1021), init 0xFFFF, no reflection.
+
+    No final XOR. The firmware computes the same bit by bit; this is the byte-table form.
 
     Parameters
     ----------
@@ -78,13 +96,11 @@ def crc8(data: bytes) -> int:
     Returns
     -------
     int
-        The checksum in [0, 255]; ``crc8(b"123456789") == 0xF4``.
+        The checksum in [0, 65535]; ``crc16(b"123456789") == 0x29B1``.
     """
-    crc = 0
+    crc = 0xFFFF
     for byte in data:
-        crc ^= byte
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x07) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+        crc = ((crc << 8) & 0xFFFF) ^ _CRC16_TABLE[(crc >> 8) ^ byte]
     return crc
 
 
@@ -249,10 +265,13 @@ Message = (
 )
 """Any protocol message."""
 
-_TYPES: dict[str, type[Message]] = {
-    cls.TAG: cls
-    for cls in (Hello, Enable, Disable, EStop, Ping, Target, StatusReply, Nack, HelloReply, Banner)
-}
+HOST_TO_DEVICE: tuple[type[Message], ...] = (Hello, Target, Enable, Disable, EStop, Ping)
+"""The message types a device accepts (its decoder rejects the others)."""
+
+DEVICE_TO_HOST: tuple[type[Message], ...] = (StatusReply, Nack, HelloReply, Banner)
+"""The message types a device sends."""
+
+_TYPES: dict[str, type[Message]] = {cls.TAG: cls for cls in HOST_TO_DEVICE + DEVICE_TO_HOST}
 
 
 def _flat_fields(msg: Message) -> list[str]:
@@ -277,7 +296,7 @@ def encode(msg: Message) -> bytes:
         The frame, at most :data:`MAX_FRAME_BYTES` long.
     """
     payload = ",".join([msg.TAG, *_flat_fields(msg)]).encode("ascii")
-    return b"$" + payload + b"*" + f"{crc8(payload):02X}".encode("ascii") + b"\n"
+    return b"$" + payload + b"*" + f"{crc16(payload):04X}".encode("ascii") + b"\n"
 
 
 def _parse_int(text: str) -> int:
@@ -310,17 +329,20 @@ def _build(tag: str, parts: list[str]) -> Message:
     return cls(*ints)  # type: ignore[arg-type]
 
 
-def _parse_body(body: bytes) -> Message | None:
-    """Parse the bytes between ``$`` and ``\\n`` (one trailing ``\\r`` allowed); None if invalid."""
+def _parse_body(body: bytes, tags: frozenset[str]) -> Message | None:
+    """Parse the bytes between ``$`` and ``\\n`` (one trailing ``\\r`` allowed); None if invalid.
+
+    A frame of a type not in ``tags`` is invalid.
+    """
     if body.endswith(b"\r"):
         body = body[:-1]
-    if len(body) < 4 or body[-3:-2] != b"*":
+    if len(body) < 6 or body[-5:-4] != b"*":
         return None
-    payload, check = body[:-3], body[-2:]
-    if any(b < 0x20 or b > 0x7E for b in payload) or check != f"{crc8(payload):02X}".encode():
+    payload, check = body[:-5], body[-4:]
+    if any(b < 0x20 or b > 0x7E for b in payload) or check != f"{crc16(payload):04X}".encode():
         return None
     tag, *parts = payload.decode("ascii").split(",")
-    if tag not in _TYPES:
+    if tag not in tags:
         return None
     try:
         return _build(tag, parts)
@@ -335,8 +357,15 @@ class Decoder:
     are ignored and every other byte is a stray byte (counted in :attr:`garbage_bytes`). Inside
     a frame, ``\\n`` ends it; a ``$`` abandons the partial frame and starts a new one; a frame
     longer than :data:`MAX_FRAME_BYTES` is abandoned and the rest of its line skipped. Every
-    abandoned or invalid frame (bad checksum, bad field, unknown type) counts once in
-    :attr:`rejected_frames`. Nothing raises.
+    abandoned or invalid frame (bad checksum, bad field, unknown type, a type not accepted)
+    counts once in :attr:`rejected_frames`. Nothing raises.
+
+    Parameters
+    ----------
+    accept : tuple of message types, optional
+        The types this receiver accepts; every type by default. A device passes
+        :data:`HOST_TO_DEVICE` (its own replies echoed back are then rejected and counted), a
+        host :data:`DEVICE_TO_HOST`.
 
     Attributes
     ----------
@@ -348,7 +377,9 @@ class Decoder:
         Stray bytes outside any frame.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, accept: tuple[type[Message], ...] | None = None) -> None:
+        types = HOST_TO_DEVICE + DEVICE_TO_HOST if accept is None else accept
+        self._tags = frozenset(cls.TAG for cls in types)
         self.accepted = 0
         self.rejected_frames = 0
         self.garbage_bytes = 0
@@ -380,7 +411,7 @@ class Decoder:
             self._state, self._buf = 1, bytearray()
         elif self._state == 1:
             if byte == 0x0A:
-                msg = _parse_body(bytes(self._buf))
+                msg = _parse_body(bytes(self._buf), self._tags)
                 self._state, self._buf = 0, bytearray()
                 if msg is None:
                     self.rejected_frames += 1

@@ -56,7 +56,7 @@ class EmulatorConfig:
     boot_delay_s: float = 0.5
     watchdog_s: float = 0.5
     tick_s: float = 0.001
-    firmware_id: str = "softwrist-emu-0.1.0"
+    firmware_id: str = "softwrist-emu-0.2.0"
     protocol_version: int = codec.PROTOCOL_VERSION
 
     def __post_init__(self) -> None:
@@ -95,7 +95,7 @@ class _Board:
 
     def __init__(self, config: EmulatorConfig, now: float) -> None:
         self.config = config
-        self.decoder = codec.Decoder()
+        self.decoder = codec.Decoder(codec.HOST_TO_DEVICE)  # echoed replies: rejected, counted
         self.pos, self.vel, self.target = np.zeros(4), np.zeros(4), np.zeros(4)
         self.flags = codec.StatusFlag(0)
         self.last_valid = self.last_step = now
@@ -118,6 +118,7 @@ class _Board:
         self.pos = self.target.copy()
 
     def handle(self, msg: codec.Message, now: float) -> codec.Message:
+        """Reply to one host -> device message (the decoder lets no other type through)."""
         self.last_valid = now
         if isinstance(msg, codec.Hello):
             return codec.HelloReply(msg.seq, self.config.protocol_version, self.config.firmware_id)
@@ -136,9 +137,7 @@ class _Board:
             self.halt(codec.StatusFlag(0))
         elif isinstance(msg, codec.EStop):
             self.halt(codec.StatusFlag.ESTOP)
-        elif not isinstance(msg, codec.Ping):
-            return codec.Nack(getattr(msg, "seq", 0), int(codec.NackCode.UNSUPPORTED))
-        return self.status(msg.seq)
+        return self.status(getattr(msg, "seq", 0))
 
     def step(self, now: float) -> None:
         dt, self.last_step = max(now - self.last_step, 0.0), now
