@@ -1,0 +1,66 @@
+# Builds the sketch against Debian's Arduino AVR core (no arduino-cli needed) and the simavr
+# harness that runs it with its UART on a pseudo-terminal (firmware/sim/softwrist_sim.c).
+#
+#   make -C firmware BUILD=/tmp/softwrist-fw uno mega sim
+#
+# Needs gcc-avr, avr-libc, arduino-core-avr (the sketch) and gcc, libsimavr-dev (the harness).
+# BUILD must be outside the repository (the tests use a cache directory under /tmp).
+BUILD   ?= /tmp/softwrist-fw-build
+AVR     ?= /usr/share/arduino/hardware/arduino/avr
+CORE    := $(AVR)/cores/arduino
+SKETCH  := softwrist_stepper/softwrist_stepper.ino
+HARNESS := sim/softwrist_sim.c
+CXX_AVR := avr-g++
+CC_AVR  := avr-gcc
+CC      ?= gcc
+
+MCU_uno      := atmega328p
+MCU_mega     := atmega2560
+VARIANT_uno  := standard
+VARIANT_mega := mega
+BOARD_uno    := ARDUINO_AVR_UNO
+BOARD_mega   := ARDUINO_AVR_MEGA2560
+
+COMMON  := -Os -g -Wall -Wextra -ffunction-sections -fdata-sections -DF_CPU=16000000L \
+           -DARDUINO=10807 -DARDUINO_ARCH_AVR
+CORE_C  := $(wildcard $(CORE)/*.c)
+# WString.cpp needs a C++ DECIMAL_DIG that gcc-avr 5.4 lacks; the sketch uses no String.
+CORE_CX := $(filter-out $(CORE)/WString.cpp,$(wildcard $(CORE)/*.cpp))
+CORE_S  := $(wildcard $(CORE)/*.S)
+
+.PHONY: all uno mega sim clean
+all: uno mega sim
+sim: $(BUILD)/softwrist_sim
+
+$(BUILD)/softwrist_sim: $(HARNESS) Makefile
+	@mkdir -p $(@D)
+	$(CC) -O2 -Wall -Wextra -std=gnu11 -I/usr/include/simavr -o $@ $< -lsimavr -lutil
+
+# One set of rules per board: the core as a static library, then the sketch linked against it.
+define board
+$(1): $(BUILD)/$(1)/softwrist_stepper.elf
+FLAGS_$(1) := $(COMMON) -mmcu=$(MCU_$(1)) -D$(BOARD_$(1)) -I$(CORE) -I$(AVR)/variants/$(VARIANT_$(1))
+$(BUILD)/$(1)/core/%.c.o: $(CORE)/%.c
+	@mkdir -p $$(@D)
+	@$(CC_AVR) $$(FLAGS_$(1)) -w -std=gnu11 -c $$< -o $$@
+$(BUILD)/$(1)/core/%.cpp.o: $(CORE)/%.cpp
+	@mkdir -p $$(@D)
+	@$(CXX_AVR) $$(FLAGS_$(1)) -w -std=gnu++11 -fno-exceptions -fno-threadsafe-statics -c $$< -o $$@
+$(BUILD)/$(1)/core/%.S.o: $(CORE)/%.S
+	@mkdir -p $$(@D)
+	@$(CC_AVR) $$(FLAGS_$(1)) -x assembler-with-cpp -c $$< -o $$@
+$(BUILD)/$(1)/core.a: $(patsubst $(CORE)/%,$(BUILD)/$(1)/core/%.o,$(CORE_C) $(CORE_CX) $(CORE_S))
+	@rm -f $$@
+	@avr-ar rcs $$@ $$^
+$(BUILD)/$(1)/softwrist_stepper.elf: $(SKETCH) $(BUILD)/$(1)/core.a Makefile
+	$(CXX_AVR) $$(FLAGS_$(1)) -Werror -std=gnu++11 -fno-exceptions -fno-threadsafe-statics \
+	  -x c++ -include Arduino.h -c $(SKETCH) -o $(BUILD)/$(1)/sketch.o
+	$(CXX_AVR) -mmcu=$(MCU_$(1)) -Os -Wl,--gc-sections -o $$@ $(BUILD)/$(1)/sketch.o \
+	  $(BUILD)/$(1)/core.a -lm
+	@avr-size $$@ | tail -1
+endef
+$(eval $(call board,uno))
+$(eval $(call board,mega))
+
+clean:
+	rm -rf $(BUILD)
