@@ -16,6 +16,7 @@
  *   R <cycle>                       the sketch starts after a reset
  *   S <cycle> <motor> <dir> <en>    rising edge on STEP of motor 0..3, DIR and ENABLE pin levels
  *   E <cycle> <level>               the shared ENABLE pin (active low) changed
+ *   L <cycle>                       the sketch finished sending a line ('\n' left its UART)
  *   T <cycle> <wall_ns>             pacing mark: simulated cycles and wall time since start
  * where <cycle> counts simulated CPU cycles (16 MHz) since the harness started.
  *
@@ -137,6 +138,10 @@ static void on_uart_out(avr_irq_t *irq, uint32_t value, void *param) {
     (void)irq;
     (void)param;
     if (out_len < BUF_BYTES) out_buf[out_len++] = (uint8_t)value;
+    if (value == '\n' && events) {
+        fprintf(events, "L %llu\n", (unsigned long long)now_cycle());
+        dirty = 1;
+    }
 }
 
 static void on_xon(avr_irq_t *irq, uint32_t value, void *param) {

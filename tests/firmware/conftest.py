@@ -140,6 +140,10 @@ class SimBoard:
             net[pulse.motor] += pulse.step if pulse.enabled else 0
         return (net[0], net[1], net[2], net[3])
 
+    def line_cycles(self) -> list[int]:
+        """Simulated cycle at which each line the sketch sent left its UART, since the reset."""
+        return [int(p[1]) for p in self._since_reset() if p[0] == "L"]
+
     def enable_levels(self) -> list[tuple[int, int]]:
         """Changes of the ENABLE pin (active low) since the last reset: (cycle, level)."""
         return [(int(p[1]), int(p[2])) for p in self._since_reset() if p[0] == "E"]

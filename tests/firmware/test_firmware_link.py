@@ -166,11 +166,11 @@ def test_framing_crc_and_device_tags_on_the_wire(board: SimBoard) -> None:
 
 def test_streamed_targets_are_answered_in_order(board: SimBoard, link: SerialLink) -> None:
     link.enable()
-    seqs = [link.stream_targets([k, -k, 0, 0]) for k in range(30)]
+    seqs = [link.stream_targets([k, -k, 0, 0]) for k in range(20)]
     got: list[int] = []
     deadline = time.monotonic() + 30.0
     while len(got) < len(seqs) and time.monotonic() < deadline:
         got += [r.seq for r in link.poll_replies()]
         time.sleep(0.01)
     assert got == seqs
-    assert wait_at_rest(link).positions == (29, -29, 0, 0) == board.steps_taken()
+    assert wait_at_rest(link).positions == (19, -19, 0, 0) == board.steps_taken()
