@@ -6,9 +6,10 @@ import itertools
 import time
 from collections.abc import Iterator
 
+import numpy as np
 import pytest
 import serial
-from conftest import MakeBoard, SimBoard
+from conftest import CPU_HZ, MakeBoard, SimBoard
 
 from softwrist.errors import DeviceError
 from softwrist.hardware.codec import (
@@ -78,6 +79,11 @@ def test_moves_end_on_target_without_overshoot(board: SimBoard, link: SerialLink
     assert wait_at_rest(link).positions == (-150, 100, 300, 1000) == board.steps_taken()
     assert [pulse_count(board, m) for m in range(4)] == [350, 500, 300, 1000]
     assert [reversals(board, m) for m in range(4)] == [1, 1, 0, 0]  # the commanded ones only
+    for motor in range(4):
+        cycles = np.array([p.cycle for p in board.pulses() if p.motor == motor]) / CPU_HZ
+        assert np.diff(cycles)[-1] > 2e-3  # arrives below 500 steps/s: braked, not cut off
+        window = cycles[20:] - cycles[:-20]  # 20 steps at most at MAX_SPEED = 4000 steps/s
+        assert window.size == 0 or window.min() > 0.95 * 20 / 4000
 
 
 def pulse_count(board: SimBoard, motor: int) -> int:
