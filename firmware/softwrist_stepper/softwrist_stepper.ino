@@ -16,7 +16,7 @@
 // period T: u = sqrt((A T)^2 + 2 A d) - A T is the largest speed from which the motor still stops
 // within the d steps left (u T + u^2 / (2 A) <= d). On that final approach the interrupt never
 // steps past the target, so a move ends on its target without overshoot however late the next
-// update comes. The emulator integrates the same limits exactly (softwrist.hardware.stepper).
+// update comes. The emulator integrates the same limits exactly (softwrist.model.actuation).
 
 #include <Arduino.h>
 #include <avr/wdt.h>
@@ -24,7 +24,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-// ---- configuration (keep consistent with softwrist.hardware.stepper.StepperConfig) ----------
+// ---- configuration (keep consistent with softwrist.model.actuation.StepperConfig) ----------
 #define PROTOCOL_VERSION 2
 static const char FIRMWARE_ID[] = "softwrist-fw-0.2.0";  // [A-Za-z0-9._-]{1,24}
 static const unsigned long BAUD = 115200;
