@@ -41,7 +41,7 @@ def test_json_at_35_degrees_matches_model_md() -> None:
     assert out.returncode == 0, out.stderr
     data = json.loads(out.stdout)
     assert list(data) == EXPECTED_KEYS
-    # model.md Section 6 golden row for 35 degrees
+    # docs/model.md Section 6 golden row for 35 degrees
     assert data["K1"] == pytest.approx(0.147794877621468, rel=1e-12)
     assert data["dK1"] == pytest.approx(-7.16736136632e-3, rel=1e-10)
     assert data["K2"] == pytest.approx(0.0713870808886868, rel=1e-12)

@@ -27,7 +27,7 @@ def reference_solution(
 
 
 def test_ulnar_demand_closed_form() -> None:
-    """model.md 4.2/7.1: antagonists at the pretension, agonists F_pre + Q / (sqrt 2 r)."""
+    """docs/model.md 4.2/7.1: antagonists at the pretension, agonists F_pre + Q / (sqrt 2 r)."""
     a = TendonAllocator(WRIST, pretension=1.5)
     q = 0.3
     out = a.allocate([q, 0.0])

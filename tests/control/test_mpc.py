@@ -20,7 +20,7 @@ BOUND = np.pi / 4
 
 
 def _id_settings(**overrides: object) -> MPCSettings:
-    """The paper's ID-MPC settings (model.md 7.2-7.3)."""
+    """The paper's ID-MPC settings (docs/model.md 7.2-7.3)."""
     kwargs: dict = dict(
         Ts=TS,
         p=10,

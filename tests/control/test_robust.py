@@ -83,7 +83,7 @@ def test_delayed_observer_with_frames_arriving_after_the_next_exposure() -> None
 
 
 def test_smooth_pair_allocation_realises_the_torque_without_corners() -> None:
-    """B F = Q (the generalised force of the tensions, model.md 4.2), every tendon at or
+    """B F = Q (the generalised force of the tensions, docs/model.md 4.2), every tendon at or
     above the pretension, and tensions smooth in Q: along a circle of Q the second
     difference stays of the order of the first one squared (the QP allocator's antagonist
     sits on its bound and has a corner there)."""

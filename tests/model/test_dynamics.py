@@ -223,7 +223,7 @@ def test_tip_force_generalised_force_is_virtual_work() -> None:
 
 
 def test_static_equilibrium_under_tension_matches_kb() -> None:
-    """r F_net cos(45 deg) = kb alpha for the diagonal layout (model.md 4.2)."""
+    """r F_net cos(45 deg) = kb alpha for the diagonal layout (docs/model.md 4.2)."""
     p = DEFAULT
     f = np.array([0.0, 0.0, 10.0, 10.0])  # tendons 5 and 4 pull (ulnar)
     q = dynamics_terms([0, 0], [0, 0], p).B @ f

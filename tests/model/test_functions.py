@@ -1,4 +1,4 @@
-"""K1, K2, K6, K7 and their derivatives against 40-digit mpmath and model.md's golden table."""
+"""K1, K2, K6, K7 and their derivatives against 40-digit mpmath and docs/model.md's golden table."""
 
 from __future__ import annotations
 
@@ -59,7 +59,7 @@ def test_k_terms_match_40_digit_reference(alpha: float) -> None:
         assert got == pytest.approx(want, rel=1e-10, abs=0.0), name
 
 
-# model.md Section 6, golden table (mpmath, 40 digits), configuration A.
+# docs/model.md Section 6, golden table (mpmath, 40 digits), configuration A.
 TABLE = {
     0.01: (0.149999404763062, -1.19047156085e-4, 1.99997619061508e-5, 2.20273974252e-3,
            -2.05149074044e-6, 2.20271922771e-7),
@@ -107,7 +107,7 @@ def test_no_precision_loss_anywhere_in_workspace() -> None:
 
 
 def series_coefficients(p: WristParams) -> tuple[float, float, float]:
-    """M0, M2, M4 of model.md Section 6, from the formulas printed there."""
+    """M0, M2, M4 of docs/model.md Section 6, from the formulas printed there."""
     mr = p.rod_mass
     s = np.asarray(p.disc_positions)
     el = p.length
@@ -122,7 +122,7 @@ def series_coefficients(p: WristParams) -> tuple[float, float, float]:
 def test_planar_series_coefficients() -> None:
     p = WristParams()
     m0, m2, m4 = series_coefficients(p)
-    # model.md's printed values (4 digits)
+    # docs/model.md's printed values (4 digits)
     assert m0 == pytest.approx(1.3436e-5, rel=1e-4)
     assert m2 == pytest.approx(-6.233e-7, rel=1e-3)
     assert m4 == pytest.approx(1.404e-8, rel=1e-3)

@@ -24,7 +24,7 @@ L = 0.075
 
 
 def paper_rotation(a: float, g: float) -> np.ndarray:
-    """model.md 2.1, with the corrected R32 = -sin g sin a."""
+    """docs/model.md 2.1, with the corrected R32 = -sin g sin a."""
     cg, sg, ca, sa = math.cos(g), math.sin(g), math.cos(a), math.sin(a)
     return np.array(
         [

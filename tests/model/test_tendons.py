@@ -98,7 +98,7 @@ def test_generalized_force_is_virtual_work_derivative() -> None:
             (work(a, g + h) - work(a, g - h)) / (2 * h),
         ]
         np.testing.assert_allclose(q, fd, atol=1e-9)
-        # model.md 4.2: Q_a = r sum F cos(g - phi), Q_g = -r a sum F sin(g - phi)
+        # docs/model.md 4.2: Q_a = r sum F cos(g - phi), Q_g = -r a sum F sin(g - phi)
         d = g - np.asarray(t.angles)
         np.testing.assert_allclose(
             q, [t.radius * f @ np.cos(d), -t.radius * a * f @ np.sin(d)], rtol=1e-14

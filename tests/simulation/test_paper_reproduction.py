@@ -101,4 +101,4 @@ def test_paper_printed_model_costs_an_order_of_magnitude() -> None:
     sc = paper_scenario("ulnar")
     good = compute_metrics(simulate(WRIST, IDMPC(WRIST, IDMPCSettings()), sc))
     bad = compute_metrics(simulate(WRIST, IDMPC(printed, IDMPCSettings()), sc))
-    assert bad.rmse_rad > 5 * good.rmse_rad  # model.md 9.3: 2.5e-2 against 2.3e-3
+    assert bad.rmse_rad > 5 * good.rmse_rad  # docs/model.md 9.3: 2.5e-2 against 2.3e-3

@@ -90,7 +90,7 @@ def report_markdown(rows: list[tuple[Case, Metrics, str]], wall_s: float) -> str
     lines = [
         "# softwrist: the paper's simulation study reproduced",
         "",
-        "Plant: the consistent 2-DOF model (model.md), integrated with error control; "
+        "Plant: the consistent 2-DOF model (docs/model.md), integrated with error control; "
         "controller: the paper's ID-MPC (Ts 0.1 s, p 10, m 5, MATLAB-default weights, "
         "reference preview, feedback linearisation inside the integrator); reference: "
         "quintic 0 -> 35 deg.",

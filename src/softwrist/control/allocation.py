@@ -7,7 +7,7 @@ within the tendon limits and as close as possible to the pretension:
     min_F  1/2 |F - F_pre|^2   s.t.  B F = Q,   max(F_min, F_pre) <= F <= F_max.
 
 With the wrist's diagonal tendons and Q in the ulnar direction this gives the antagonists the
-pretension and the agonist pair F_pre + Q / (sqrt 2 r) each (model.md Sections 4.2, 7.1). When
+pretension and the agonist pair F_pre + Q / (sqrt 2 r) each (docs/model.md Sections 4.2, 7.1). When
 the limits make Q unreachable, the allocation falls back to the bounded least-squares fit
 
     min_F  |B F - Q|^2 + mu |F - F_pre|^2   s.t.  F_min <= F <= F_max

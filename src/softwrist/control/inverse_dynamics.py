@@ -1,4 +1,4 @@
-"""The paper's inverse-dynamics MPC (ID-MPC), model.md Section 7.
+"""The paper's inverse-dynamics MPC (ID-MPC), docs/model.md Section 7.
 
 Outer loop, every Ts: a linear MPC on the double integrator alpha'' = v with state
 x = [alpha', alpha] (the paper's ordering), exact zero-order-hold discretisation
@@ -50,7 +50,7 @@ def double_integrator(ts: float) -> tuple[FloatArray, FloatArray, FloatArray]:
 
 @dataclass(frozen=True)
 class IDMPCSettings:
-    """Settings of the ID-MPC; defaults reproduce the paper's simulation (model.md 9.1).
+    """Settings of the ID-MPC; defaults reproduce the paper's simulation (docs/model.md 9.1).
 
     Attributes
     ----------

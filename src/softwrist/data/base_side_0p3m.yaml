@@ -2,7 +2,7 @@
 ---
 # Example camera-to-base transform (the default of `softwrist track` and `softwrist render`).
 # camera_T_base maps points in the wrist base frame to the camera frame: p_cam = T p_base [m].
-# Base frame (model.md 1-2): origin at the base disc centre, z along the straight backbone,
+# Base frame (docs/model.md 1-2): origin at the base disc centre, z along the straight backbone,
 # +x ulnar, +y flexion. Camera frame (OpenCV): +x right, +y down, +z along the optical axis.
 #
 # ASSUMPTION (a chosen example, not a measured rig): the camera looks from the side, from the

@@ -3,7 +3,7 @@
 The frame is drawn at ``supersample`` times the resolution and box-averaged down (rig-notes
 "Markers": this matches the analytic projected marker area to about 0.02 %):
 
-1. a plain background and, optionally, the backbone P(s) (model.md 2.2) as a thick dark line;
+1. a plain background and, optionally, the backbone P(s) (docs/model.md 2.2) as a thick dark line;
 2. the marker image (with a white quiet zone) warped by the homography that maps its corners to
    their pinhole projections, ``q = s p + (s - 1) / 2`` in super-sampled pixels for OpenCV pixel
    coordinates p (pixel centres at integers);

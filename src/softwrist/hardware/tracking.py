@@ -1,6 +1,6 @@
 """Bending angles (alpha, gamma) from the tip marker's four image corners.
 
-The constant-curvature model (model.md 2) predicts the marker corners for a curvature
+The constant-curvature model (docs/model.md 2) predicts the marker corners for a curvature
 ``u = (ux, uy) = alpha (cos gamma, sin gamma)``:
 
     p_i(u) = pi( K (camera_T_base  T_tip(u)  tip_T_marker  c_i) ),   i = 1..4,
@@ -128,7 +128,7 @@ class TrackResult:
 class _CornerModel:
     """Pinhole corner prediction p(u) for batches of curvatures u (n, 2) -> (n, 8) [px].
 
-    Closed form of model.md 2 in (ux, uy): with a = |u|, s = sinc(a),
+    Closed form of docs/model.md 2 in (ux, uy): with a = |u|, s = sinc(a),
     c = cosc(a) = sinc(a / 2)^2 / 2, and for a corner q in the tip frame d = ux qx + uy qy,
     e = l - d, f = s qz + c e, the corner in the base frame is
     ``T_tip(u) q = (qx + ux f, qy + uy f, qz (1 - c a^2) + s e)``; then

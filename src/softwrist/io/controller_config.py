@@ -2,7 +2,7 @@
 
 Tables: ``[mpc]`` (outer loop), ``[inner]`` (feedback linearisation and tendons) and
 ``[reference]`` (the move). Keys carry units in their names. Missing keys keep the defaults,
-which reproduce the paper's simulation (model.md Section 9.1).
+which reproduce the paper's simulation (docs/model.md Section 9.1).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The soft wrist model: parameters, kinematics, tendons and Lagrangian dynamics.
 
-Pure mathematics (numpy and scipy only). See ``model.md`` for the derivation; the paper's
+Pure mathematics (numpy and scipy only). See ``docs/model.md`` for the derivation; the paper's
 printed terms are available as the "paper-printed" variant for comparison only.
 """
 

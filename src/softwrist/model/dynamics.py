@@ -1,6 +1,6 @@
 """Lagrangian dynamics of the wrist in Cartesian curvature coordinates u = (ux, uy).
 
-Equation of motion (model.md Section 5, written in u so that the straight pose is regular):
+Equation of motion (docs/model.md Section 5, written in u so that the straight pose is regular):
 
     M(u) u'' + c(u, u') + kb u + beta u' + grad V(u) = B F + J_tip^T f_tip
 

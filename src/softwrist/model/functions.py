@@ -2,7 +2,7 @@
 
 Every inertia term of the constant-curvature model is built from a handful of even functions of
 one angle x (the bending angle alpha, or the disc angle alpha s_j / l). Their closed forms are
-0/0 at x = 0 and lose precision like eps / x^4 near it (model.md Section 6), so each function
+0/0 at x = 0 and lose precision like eps / x^4 near it (docs/model.md Section 6), so each function
 here is evaluated by its Taylor series in x^2 for |x| < ``SERIES_SWITCH`` and by the closed form
 above. The series coefficients are exact rationals computed from the sine and cosine series, so
 the two branches agree to rounding on both sides of the switch.

@@ -1,4 +1,4 @@
-"""Axisymmetric inertia and gravity profiles of the wrist (model.md Sections 3-4).
+"""Axisymmetric inertia and gravity profiles of the wrist (docs/model.md Sections 3-4).
 
 Everything that moves transversally (backbone, the tendons' transverse motion, discs, disc
 rotation, the hand) has a kinetic energy of the form

@@ -1,4 +1,4 @@
-"""Constant-curvature kinematics of one bending section (model.md Section 2).
+"""Constant-curvature kinematics of one bending section (docs/model.md Section 2).
 
 The section bends by ``alpha`` (tip tangent angle, rad) in the plane at azimuth ``gamma`` (rad,
 from the base x-axis). Equivalently it has the Cartesian curvature coordinates
@@ -98,7 +98,7 @@ def rotation_from_curvature(ux: ArrayLike, uy: ArrayLike, fraction: ArrayLike = 
 def rotation_from_arc(alpha: ArrayLike, gamma: ArrayLike) -> FloatArray:
     """Tip orientation ``R = Rot(Z, gamma) Rot(Y, alpha) Rot(Z, -gamma)``, shape (..., 3, 3).
 
-    Element (3, 2) is ``-sin(gamma) sin(alpha)`` (the paper prints cos alpha: model.md 2.1).
+    Element (3, 2) is ``-sin(gamma) sin(alpha)`` (the paper prints cos alpha: docs/model.md 2.1).
     """
     return rotation_from_curvature(*curvature_from_arc(alpha, gamma))
 
@@ -116,7 +116,7 @@ def tip_position_from_curvature(ux: ArrayLike, uy: ArrayLike, length: float) -> 
 def backbone_points_from_arc(
     alpha: ArrayLike, gamma: ArrayLike, s: ArrayLike, length: float
 ) -> FloatArray:
-    """Backbone points P(s) (model.md 2.2) for poses of shape (...) and arc lengths s (k,).
+    """Backbone points P(s) (docs/model.md 2.2) for poses of shape (...) and arc lengths s (k,).
 
     Parameters
     ----------

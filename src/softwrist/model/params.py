@@ -1,6 +1,6 @@
 """Wrist parameters: frozen, typed, SI-unit dataclasses validated on construction.
 
-The numbers of the default wrist (configuration A of model.md Section 8) live in the preset
+The numbers of the default wrist (configuration A of docs/model.md Section 8) live in the preset
 files of :mod:`softwrist.model.presets`; this module only defines and checks the fields. Every
 check raises :class:`~softwrist.errors.ConfigError` naming the field, the value and the allowed
 range, so that a user editing a TOML file sees exactly what to fix.
@@ -78,7 +78,7 @@ def check_range(
 
 @dataclass(frozen=True)
 class TendonParams:
-    """Peripheral tendon layout and limits (model.md Sections 2.4, 4.2).
+    """Peripheral tendon layout and limits (docs/model.md Sections 2.4, 4.2).
 
     Attributes
     ----------
@@ -126,7 +126,7 @@ class TendonParams:
 
 @dataclass(frozen=True)
 class PayloadParams:
-    """A rigid hand or payload fixed to the tip (model.md Section 3.4, optional).
+    """A rigid hand or payload fixed to the tip (docs/model.md Section 3.4, optional).
 
     Attributes
     ----------

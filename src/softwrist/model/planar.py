@@ -1,4 +1,4 @@
-"""Planar reduction of the model at a fixed bending-plane azimuth (model.md Section 5.2).
+"""Planar reduction of the model at a fixed bending-plane azimuth (docs/model.md Section 5.2).
 
 With gamma fixed and balanced out-of-plane tensions, the alpha equation is
 
@@ -7,7 +7,7 @@ With gamma fixed and balanced out-of-plane tensions, the alpha equation is
 where F is the net tension of the active tendons and D their moment arm. The moment arm is
 defined by the minimum-norm tendon allocation, whose tension increments are proportional to
 c_i = cos(gamma - phi_i): D = r sum c_i^2 / sum |c_i| (r / sqrt 2 for the wrist's diagonal
-tendons at gamma = 0, as model.md Section 4.2 derives).
+tendons at gamma = 0, as docs/model.md Section 4.2 derives).
 
 The "paper-printed" variant evaluates the paper's printed M = (4 m2 l^2 K1 + 3 m2 K3 + 3 m3 K6)/3
 and C = -(4 m2 l^2 K1')/6 + 3 m3 K6' with its polynomial fits (K6 including the paper's /2),
@@ -41,7 +41,7 @@ __all__ = [
 
 @dataclass(frozen=True)
 class KTerms:
-    """The paper's kinematic inertia functions at one bending angle (model.md Sections 3, 6).
+    """The paper's kinematic inertia functions at one bending angle (docs/model.md Sections 3, 6).
 
     Attributes
     ----------

@@ -1,4 +1,4 @@
-"""The 2-DOF model in the paper's coordinates q = (alpha, gamma) (model.md Section 5.1).
+"""The 2-DOF model in the paper's coordinates q = (alpha, gamma) (docs/model.md Section 5.1).
 
     M(q) q'' + C(q, q') q' + [kb alpha, 0] + D(q) q' = J^T F
 

@@ -1,4 +1,4 @@
-"""Tendon kinematics and statics (model.md Sections 2.4 and 4.2), any number of tendons.
+"""Tendon kinematics and statics (docs/model.md Sections 2.4 and 4.2), any number of tendons.
 
 Tendon i at angle phi_i on a circle of radius r shortens by
 

@@ -23,9 +23,9 @@ MOTIONS = {
     "extension": 3 * math.pi / 2,
 }
 
-#: Reference move time that reproduces the paper's figures (model.md Section 9.1) [s].
+#: Reference move time that reproduces the paper's figures (docs/model.md Section 9.1) [s].
 PAPER_MOVE_TIME = 1.3
-#: Run length of the paper study [s]: model.md Section 8 suggests 6-8 s; 10 s lets the slow
+#: Run length of the paper study [s]: docs/model.md Section 8 suggests 6-8 s; 10 s lets the slow
 #: tail reach the paper's final error (RMSE and final error fall as the run gets longer).
 PAPER_DURATION = 10.0
 

@@ -23,7 +23,7 @@ from softwrist.simulation.scenarios import MOTIONS, PAPER_DURATION, Disturbance,
 
 __all__ = ["PAPER_FIGURES", "Case", "paper_study_cases", "run_case"]
 
-#: The paper's simulated figures (its Table; model.md Section 9.1).
+#: The paper's simulated figures (its Table; docs/model.md Section 9.1).
 PAPER_FIGURES = {"rmse_rad": 2.1e-3, "settling_time_s": 1.2, "steady_state_error_rad": 0.4e-5}
 
 
