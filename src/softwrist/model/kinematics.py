@@ -36,6 +36,7 @@ __all__ = [
     "tip_pose_from_arc",
     "tip_pose_from_curvature",
     "tip_position_from_curvature",
+    "tip_quaternion_from_curvature",
     "wrap_angle",
 ]
 
@@ -111,6 +112,20 @@ def tip_position_from_curvature(ux: ArrayLike, uy: ArrayLike, length: float) -> 
     a = np.hypot(x, y)
     c = COSC(a)
     return length * np.stack([c * x, c * y, SINC(a)], -1)
+
+
+def tip_quaternion_from_curvature(ux: ArrayLike, uy: ArrayLike) -> FloatArray:
+    """Tip orientation as unit quaternions (x, y, z, w), shape (..., 4).
+
+    The tip frame is the rotation by alpha = |u| about the axis (-uy, ux, 0) / alpha, so
+    ``q = (-uy s, ux s, 0, cos(alpha / 2))`` with
+    ``s = sin(alpha / 2) / alpha = sinc(alpha / 2) / 2`` (regular at alpha = 0): the same
+    rotation as :func:`rotation_from_curvature`.
+    """
+    x, y = np.broadcast_arrays(np.asarray(ux, dtype=float), np.asarray(uy, dtype=float))
+    a = np.hypot(x, y)
+    s = 0.5 * SINC(0.5 * a)
+    return np.stack([-y * s, x * s, np.zeros_like(a), np.cos(0.5 * a)], -1)
 
 
 def backbone_points_from_arc(

@@ -1,0 +1,107 @@
+"""Write a run in one of the exchange formats: the CSV trajectory, MCAP (ROS 2) or MATLAB.
+
+:func:`write_run` is the one entry point. The formats hold the same signals of a
+:class:`~softwrist.simulation.results.SimResult` (a simulation, or a rig log read with
+:func:`~softwrist.io.rig_log.read_rig_log`):
+
+* ``csv``: ``trajectory.csv`` (:mod:`softwrist.io.logs`);
+* ``mcap``: ROS 2 messages for Foxglove and PlotJuggler (:mod:`softwrist.io.mcap_log`; needs the
+  ``logs`` extra, ``pip install 'softwrist[logs]'``);
+* ``mat``: one MATLAB struct per signal group, with units (:mod:`softwrist.io.mat_log`).
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from types import ModuleType
+from typing import Literal, get_args
+
+from softwrist.errors import ConfigError
+from softwrist.io.logs import write_trajectory
+from softwrist.io.mat_log import write_mat
+from softwrist.simulation.results import SimResult
+
+__all__ = ["FORMATS", "Format", "format_for_path", "write_run"]
+
+Format = Literal["csv", "mcap", "mat"]
+
+#: The formats :func:`write_run` writes, and their file suffixes.
+FORMATS: tuple[Format, ...] = get_args(Format)
+
+
+def format_for_path(path: str | Path) -> Format:
+    """The format named by a file's suffix (``run.mcap`` -> ``"mcap"``).
+
+    Raises
+    ------
+    ConfigError
+        If the suffix is none of ``.csv``, ``.mcap``, ``.mat``.
+    """
+    suffix = Path(path).suffix.lower().lstrip(".")
+    for fmt in FORMATS:
+        if suffix == fmt:
+            return fmt
+    raise ConfigError(
+        f"{path}: unknown log format {Path(path).suffix or '(no suffix)'!r}; "
+        f"allowed: {', '.join('.' + f for f in FORMATS)}"
+    )
+
+
+def _check_target(path: Path) -> None:
+    if path.is_dir():
+        raise ConfigError(f"{path}: is a directory; give a file name")
+    if not path.parent.is_dir():
+        raise ConfigError(f"{path}: cannot write: directory {path.parent} does not exist")
+
+
+def write_run(
+    result: SimResult, path: str | Path, format: Format | None = None, *, length: float
+) -> Path:
+    """Write ``result`` to ``path`` in ``format``; returns the path written.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run.
+    path : str or Path
+        Output file; its directory must exist.
+    format : {"csv", "mcap", "mat"}, optional
+        The format; by default the one named by the suffix of ``path``.
+    length : float
+        Backbone length l of the wrist [m] (``WristParams.length``), for the tip pose.
+
+    Raises
+    ------
+    ConfigError
+        Unknown format, unwritable path, or MCAP asked for without the ``logs`` extra.
+    """
+    out = Path(path)
+    fmt = format_for_path(out) if format is None else format
+    if fmt not in FORMATS:
+        raise ConfigError(f"log format {fmt!r} is unknown; allowed: {', '.join(FORMATS)}")
+    if not length > 0:
+        raise ConfigError(f"length = {length!r} m must be > 0 (the wrist's backbone length)")
+    _check_target(out)
+    try:
+        if fmt == "csv":
+            write_trajectory(result, out)
+        elif fmt == "mat":
+            write_mat(result, out, length)
+        else:
+            _mcap_module().write_mcap(result, out, length)
+    except OSError as exc:
+        raise ConfigError(f"{out}: cannot write: {exc.strerror or exc}") from None
+    return out
+
+
+def _mcap_module() -> ModuleType:
+    """:mod:`softwrist.io.mcap_log`, imported only when MCAP is written (optional extra)."""
+    try:
+        return importlib.import_module("softwrist.io.mcap_log")
+    except ModuleNotFoundError as exc:
+        if not str(exc.name).startswith("mcap"):
+            raise
+        raise ConfigError(
+            "MCAP export needs the 'logs' extra: pip install 'softwrist[logs]'"
+        ) from None
