@@ -15,6 +15,7 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
+from softwrist.cli.version import VersionAction
 from softwrist.errors import SoftWristError
 
 __all__ = ["build_parser", "main"]
@@ -39,6 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
             "Units are SI (m, kg, s, rad, N) unless an option says otherwise."
         ),
     )
+    parser.add_argument("--version", action=VersionAction)
     sub = parser.add_subparsers(
         dest="command", metavar="COMMAND", required=True, parser_class=_Parser
     )
