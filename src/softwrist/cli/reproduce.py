@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import multiprocessing
 import os
 import re
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from softwrist.control.reference import Reference
@@ -149,8 +149,10 @@ def run(args: argparse.Namespace) -> int:
     results: dict[int, Metrics] = {}
     items = [(i, c, out / _slug(c.name), not args.no_plots) for i, c in enumerate(cases)]
     _progress(0, len(cases), "starting")
-    with multiprocessing.get_context("fork").Pool(args.jobs) as pool:
-        for i, metrics, dt in pool.imap_unordered(_work, items):
+    # The platform's default start method (spawn on Windows and macOS): cases and _work pickle.
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        for future in as_completed([pool.submit(_work, item) for item in items]):
+            i, metrics, dt = future.result()
             results[i] = metrics
             _progress(len(results), len(cases), f"{cases[i].name} ({dt:.1f} s)")
     rows = [(case, results[i], _slug(case.name)) for i, case in enumerate(cases)]
