@@ -1,4 +1,4 @@
-"""Constant-curvature kinematics of one bending section (model.md Section 2).
+"""Constant-curvature kinematics of one bending section (docs/model.md Section 2).
 
 The section bends by ``alpha`` (tip tangent angle, rad) in the plane at azimuth ``gamma`` (rad,
 from the base x-axis). Equivalently it has the Cartesian curvature coordinates
@@ -36,6 +36,7 @@ __all__ = [
     "tip_pose_from_arc",
     "tip_pose_from_curvature",
     "tip_position_from_curvature",
+    "tip_quaternion_from_curvature",
     "wrap_angle",
 ]
 
@@ -98,7 +99,7 @@ def rotation_from_curvature(ux: ArrayLike, uy: ArrayLike, fraction: ArrayLike = 
 def rotation_from_arc(alpha: ArrayLike, gamma: ArrayLike) -> FloatArray:
     """Tip orientation ``R = Rot(Z, gamma) Rot(Y, alpha) Rot(Z, -gamma)``, shape (..., 3, 3).
 
-    Element (3, 2) is ``-sin(gamma) sin(alpha)`` (the paper prints cos alpha: model.md 2.1).
+    Element (3, 2) is ``-sin(gamma) sin(alpha)`` (the paper prints cos alpha: docs/model.md 2.1).
     """
     return rotation_from_curvature(*curvature_from_arc(alpha, gamma))
 
@@ -113,10 +114,24 @@ def tip_position_from_curvature(ux: ArrayLike, uy: ArrayLike, length: float) -> 
     return length * np.stack([c * x, c * y, SINC(a)], -1)
 
 
+def tip_quaternion_from_curvature(ux: ArrayLike, uy: ArrayLike) -> FloatArray:
+    """Tip orientation as unit quaternions (x, y, z, w), shape (..., 4).
+
+    The tip frame is the rotation by alpha = |u| about the axis (-uy, ux, 0) / alpha, so
+    ``q = (-uy s, ux s, 0, cos(alpha / 2))`` with
+    ``s = sin(alpha / 2) / alpha = sinc(alpha / 2) / 2`` (regular at alpha = 0): the same
+    rotation as :func:`rotation_from_curvature`.
+    """
+    x, y = np.broadcast_arrays(np.asarray(ux, dtype=float), np.asarray(uy, dtype=float))
+    a = np.hypot(x, y)
+    s = 0.5 * SINC(0.5 * a)
+    return np.stack([-y * s, x * s, np.zeros_like(a), np.cos(0.5 * a)], -1)
+
+
 def backbone_points_from_arc(
     alpha: ArrayLike, gamma: ArrayLike, s: ArrayLike, length: float
 ) -> FloatArray:
-    """Backbone points P(s) (model.md 2.2) for poses of shape (...) and arc lengths s (k,).
+    """Backbone points P(s) (docs/model.md 2.2) for poses of shape (...) and arc lengths s (k,).
 
     Parameters
     ----------
