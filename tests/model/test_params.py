@@ -67,7 +67,11 @@ def test_preset_values() -> None:
     [
         ("[wrist]\nlength_m = 'long'\n", "wrist.length_m"),
         ("[wrist]\nlenght_m = 0.07\n", "unknown key wrist.lenght_m"),
-        ("[tendons]\nangles_deg = []\nlabels = []\n", "tendons.angles is empty"),
+        ("[tendons]\nangles_deg = []\nlabels = []\n", "tendons.angles_deg has 0 entries"),
+        ("[wrist]\nlength_m = true\n", "wrist.length_m = True is not a number"),
+        ("[wrist]\ngravity_on = 'false'\n", "wrist.gravity_on = 'false' must be true or false"),
+        ("[payload]\nenabled = 'yes'\n", "payload.enabled"),
+        ("[tendons]\nlabels = [1, 1, 2, 4]\n", "has duplicates"),
         ("this is not toml", "invalid TOML"),
     ],
 )

@@ -32,7 +32,7 @@ from softwrist.control.mpc_settings import MPCSettings
 from softwrist.errors import ConfigError
 from softwrist.model.compiled import CompiledWrist
 from softwrist.model.dynamics import damping_coefficient
-from softwrist.model.params import WristParams
+from softwrist.model.params import MAX_TENSION, WristParams, check_range
 from softwrist.model.planar import moment_arm, paper_printed_polynomials, planar_terms
 
 __all__ = ["IDMPC", "IDMPCSettings", "IDMPCStep", "double_integrator"]
@@ -111,10 +111,9 @@ class IDMPCSettings:
                 f"linearization = {self.linearization!r} is unknown; allowed 'estimated', "
                 "'predicted'"
             )
-        if not self.alpha_max > 0:
-            raise ConfigError(f"alpha_max = {self.alpha_max:g} rad must be > 0")
-        if not self.dv_max > 0:
-            raise ConfigError(f"dv_max = {self.dv_max:g} rad/s^2 must be > 0")
+        check_range("alpha_max", self.alpha_max, 0.0, math.pi / 2, low_open=True, unit="rad")
+        check_range("dv_max", self.dv_max, 0.0, 1e6, low_open=True, unit="rad/s^2")
+        check_range("pretension", self.pretension, 0.0, MAX_TENSION, unit="N")
         self.mpc_settings()  # validates Ts, p, m, weights, ECRs
 
     def mpc_settings(self) -> MPCSettings:

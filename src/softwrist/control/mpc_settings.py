@@ -23,10 +23,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.errors import ConfigError
+from softwrist.model.params import check_bool, check_int, check_range
 
 __all__ = ["ChannelValue", "MPCSettings", "ResolvedSettings", "WeightValue", "blocks_from_horizon"]
 
 FloatArray = NDArray[np.float64]
+
+#: Physical ranges of the horizons and rates: a sample time of 1 ms to 1 s, a prediction
+#: horizon of at most 200 steps (the condensed QP grows as p^2) and at most 10^5 active-set
+#: iterations per solve.
+TS_RANGE = (1e-3, 1.0)
+MAX_HORIZON = 200
+MAX_ITER = 100_000
+#: Largest weight, ECR or scale factor (the QP's conditioning is lost long before).
+MAX_WEIGHT = 1e8
 ChannelValue = float | tuple[float, ...]
 """A scalar or a per-channel tuple (the normalised form stored in :class:`MPCSettings`)."""
 WeightValue = float | tuple[float, ...] | tuple[tuple[float, ...], ...]
@@ -100,9 +110,9 @@ class MPCSettings:
     Attributes
     ----------
     Ts : float
-        Sample time [s], > 0.
+        Sample time [s], 1 ms to 1 s.
     p : int
-        Prediction horizon [steps], >= 1 (MATLAB default 10).
+        Prediction horizon [steps], 1..200 (MATLAB default 10).
     m : int or tuple of int
         Control horizon: number of free moves ``1 <= m <= p`` (default 2) or a blocking vector
         of positive integers summing to ``p``.
@@ -128,7 +138,7 @@ class MPCSettings:
         True: MATLAB's default offset-free estimator (output-disturbance integrators and a
         steady-state Kalman filter); False: a Kalman filter on the plant model alone.
     max_iter : int
-        Active-set iteration cap per QP solve, >= 1.
+        Active-set iteration cap per QP solve, 1..100000.
     primal_tol : float
         DAQP primal feasibility tolerance, > 0 (default 1e-9).
 
@@ -171,9 +181,9 @@ class MPCSettings:
             value = _normalise(name, getattr(self, name), allow_2d=name in _WEIGHT_FIELDS)
             object.__setattr__(self, name, value)
         for name in _WEIGHT_FIELDS + _ECR_FIELDS:
-            _check_range(name, getattr(self, name), 0.0, ">= 0", strict=False)
+            _check_range(name, getattr(self, name), 0.0, strict=False)
         for name in ("scale_y", "scale_u"):
-            _check_range(name, getattr(self, name), 0.0, "> 0 and finite", strict=True)
+            _check_range(name, getattr(self, name), 0.0, strict=True)
         for name in _WEIGHT_FIELDS:
             arr = np.array(getattr(self, name))
             if arr.ndim == 2 and arr.shape[0] != self.p:
@@ -190,25 +200,17 @@ class MPCSettings:
 
     def _check_scalars(self) -> None:
         """Validate ``Ts``, ``rho_eps``, ``max_iter``, ``primal_tol`` and the flags."""
-        for name in ("Ts", "rho_eps", "primal_tol"):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
-                raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
-        if (
-            not isinstance(self.max_iter, int)
-            or isinstance(self.max_iter, bool)
-            or self.max_iter < 1
-        ):
-            raise ConfigError(f"max_iter must be an integer >= 1, got {self.max_iter!r}")
+        check_range("Ts", self.Ts, TS_RANGE[0], TS_RANGE[1], unit="s")
+        check_range("rho_eps", self.rho_eps, 0.0, 1e10, low_open=True)
+        check_range("primal_tol", self.primal_tol, 0.0, 1e-3, low_open=True)
+        check_int("max_iter", self.max_iter, 1, MAX_ITER)
         for name in ("preview", "estimator"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} must be a bool, got {getattr(self, name)!r}")
+            check_bool(name, getattr(self, name))
 
     def _check_horizons(self) -> None:
         """Validate ``p`` and the control horizon / blocking vector ``m``."""
+        check_int("p", self.p, 1, MAX_HORIZON)
         p, m = self.p, self.m
-        if not isinstance(p, int) or isinstance(p, bool) or p < 1:
-            raise ConfigError(f"p (prediction horizon) must be an integer >= 1, got {p!r}")
         if isinstance(m, bool):
             raise ConfigError(f"m (control horizon) must be an int or a tuple of ints, got {m!r}")
         if isinstance(m, int | np.integer):
@@ -223,10 +225,11 @@ class MPCSettings:
         if not blocks or any(
             not isinstance(b, int | np.integer) or isinstance(b, bool) or b < 1 for b in blocks
         ):
-            raise ConfigError(f"m (blocking vector) must hold positive integers, got {m!r}")
+            raise ConfigError(f"m (blocking vector) must hold positive integers, got {m!r:.60}")
         if sum(blocks) != p:
             raise ConfigError(
-                f"m (blocking vector) must sum to p = {p}, got {m!r} (sum {sum(blocks)})"
+                f"m (blocking vector of {len(blocks)} blocks) must sum to p = {p}, got "
+                f"{sum(blocks)}"
             )
         object.__setattr__(self, "m", tuple(int(b) for b in blocks))
 
@@ -269,12 +272,16 @@ class MPCSettings:
         return ResolvedSettings(**out)
 
 
-def _check_range(name: str, value: WeightValue, bound: float, text: str, strict: bool) -> None:
-    """Raise ConfigError if an element of ``value`` is below (or equal, if strict) ``bound``."""
+def _check_range(name: str, value: WeightValue, bound: float, strict: bool) -> None:
+    """Raise ConfigError unless every element of ``value`` is in ``[bound, MAX_WEIGHT]``
+    (``(bound, MAX_WEIGHT]`` if strict)."""
     arr = np.atleast_1d(np.array(value, dtype=np.float64)).ravel()
-    bad = ((arr <= bound) if strict else (arr < bound)) | ~np.isfinite(arr)
+    bad = ((arr <= bound) if strict else (arr < bound)) | ~(arr <= MAX_WEIGHT)
     if bad.any():
-        raise ConfigError(f"{name} must be {text}, got {value!r}")
+        lo = "(" if strict else "["
+        raise ConfigError(
+            f"{name} = {value!r} is out of range; allowed {lo}{bound:g}, {MAX_WEIGHT:g}]"
+        )
 
 
 def _check_order(lo_name: str, lo: WeightValue, hi_name: str, hi: WeightValue) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import fields, replace
 from importlib import resources
 from pathlib import Path
@@ -20,12 +20,20 @@ from typing import Any
 import tomli_w
 
 from softwrist.errors import ConfigError
-from softwrist.model.params import PayloadParams, TendonParams, WristParams, tuple_of_floats
+from softwrist.model.params import (
+    PayloadParams,
+    TendonParams,
+    WristParams,
+    check_bool,
+    check_finite,
+    tuple_of_floats,
+)
 
 __all__ = [
     "PRESETS",
     "apply_overrides",
     "load_wrist",
+    "parse_assignments",
     "preset_path",
     "read_toml",
     "save_wrist",
@@ -49,37 +57,49 @@ def _deg_tuple(v: Any) -> tuple[float, ...]:
 
 
 def _ints(v: Any) -> tuple[int, ...]:
-    if not isinstance(v, list) or not all(isinstance(x, int) for x in v):
+    if not isinstance(v, list) or not all(
+        isinstance(x, int) and not isinstance(x, bool) for x in v
+    ):
         raise ConfigError(f"tendons.labels = {v!r} must be a list of integers")
     return tuple(v)
 
 
+def _number(name: str) -> _Conv:
+    """A converter that passes a TOML number through (a bool or a string is rejected)."""
+    return lambda v: check_finite(name, v)
+
+
+def _flag(name: str) -> _Conv:
+    """A converter that passes a TOML boolean through (``"false"`` or ``0`` is rejected)."""
+    return lambda v: check_bool(name, v)
+
+
 _WRIST_KEYS: dict[str, tuple[str, _Conv]] = {
-    "length_m": ("length", float),
+    "length_m": ("length", _number("wrist.length_m")),
     "disc_positions_m": ("disc_positions", lambda v: tuple_of_floats("wrist.disc_positions_m", v)),
-    "disc_mass_kg": ("disc_mass", float),
-    "disc_radius_m": ("disc_radius", float),
-    "disc_inertia_x_kg_m2": ("disc_inertia_x", float),
-    "disc_inertia_z_kg_m2": ("disc_inertia_z", float),
-    "backbone_mass_kg": ("backbone_mass", float),
-    "stiffness_N_m_per_rad": ("stiffness", float),
-    "damping_ratio": ("damping_ratio", float),
+    "disc_mass_kg": ("disc_mass", _number("wrist.disc_mass_kg")),
+    "disc_radius_m": ("disc_radius", _number("wrist.disc_radius_m")),
+    "disc_inertia_x_kg_m2": ("disc_inertia_x", _number("wrist.disc_inertia_x_kg_m2")),
+    "disc_inertia_z_kg_m2": ("disc_inertia_z", _number("wrist.disc_inertia_z_kg_m2")),
+    "backbone_mass_kg": ("backbone_mass", _number("wrist.backbone_mass_kg")),
+    "stiffness_N_m_per_rad": ("stiffness", _number("wrist.stiffness_N_m_per_rad")),
+    "damping_ratio": ("damping_ratio", _number("wrist.damping_ratio")),
     "gravity_m_s2": ("gravity", lambda v: tuple_of_floats("wrist.gravity_m_s2", v)),
-    "gravity_on": ("gravity_on", bool),
+    "gravity_on": ("gravity_on", _flag("wrist.gravity_on")),
 }
 _TENDON_KEYS: dict[str, tuple[str, _Conv]] = {
-    "radius_m": ("radius", float),
+    "radius_m": ("radius", _number("tendons.radius_m")),
     "angles_deg": ("angles", _deg_tuple),
     "labels": ("labels", _ints),
-    "mass_kg": ("mass", float),
-    "tension_min_N": ("tension_min", float),
-    "tension_max_N": ("tension_max", float),
+    "mass_kg": ("mass", _number("tendons.mass_kg")),
+    "tension_min_N": ("tension_min", _number("tendons.tension_min_N")),
+    "tension_max_N": ("tension_max", _number("tendons.tension_max_N")),
 }
 _PAYLOAD_KEYS: dict[str, tuple[str, _Conv]] = {
-    "mass_kg": ("mass", float),
-    "com_offset_m": ("com_offset", float),
-    "inertia_x_kg_m2": ("inertia_x", float),
-    "inertia_z_kg_m2": ("inertia_z", float),
+    "mass_kg": ("mass", _number("payload.mass_kg")),
+    "com_offset_m": ("com_offset", _number("payload.com_offset_m")),
+    "inertia_x_kg_m2": ("inertia_x", _number("payload.inertia_x_kg_m2")),
+    "inertia_z_kg_m2": ("inertia_z", _number("payload.inertia_z_kg_m2")),
 }
 
 
@@ -119,23 +139,45 @@ def _table(
     return out
 
 
+def _file_names(msg: str) -> str:
+    """A field check's message with the field's file key (``wrist.length`` -> ``length_m``)."""
+    for table, keys in (("wrist", _WRIST_KEYS), ("tendons", _TENDON_KEYS),
+                        ("payload", _PAYLOAD_KEYS)):  # fmt: skip
+        for key, (name, _) in keys.items():
+            for end in (" ", "["):
+                if msg.startswith(f"{table}.{name}{end}"):
+                    return f"{table}.{key}{msg[len(table) + len(name) + 1 :]}"
+    return msg
+
+
 def wrist_from_dict(data: Mapping[str, Any]) -> WristParams:
     """Build validated :class:`WristParams` from a parsed wrist TOML document."""
+    try:
+        return _wrist_from_dict(data)
+    except ConfigError as exc:
+        raise ConfigError(_file_names(str(exc))) from None
+
+
+def _wrist_from_dict(data: Mapping[str, Any]) -> WristParams:
     unknown = set(data) - {"name", "variant", "wrist", "tendons", "payload"}
     if unknown:
         raise ConfigError(f"unknown key(s) {', '.join(sorted(unknown))} at the top of the file")
+    for key in ("name", "variant"):
+        if key in data and not isinstance(data[key], str):
+            raise ConfigError(f"{key} = {data[key]!r} must be a string")
     tendons = TendonParams(**_table(data, "tendons", _TENDON_KEYS))
-    payload_data = data.get("payload")
     payload = None
-    if isinstance(payload_data, Mapping) and payload_data.get("enabled", True):
-        payload = PayloadParams(**_table(data, "payload", _PAYLOAD_KEYS))
+    if "payload" in data:
+        fields_ = _table(data, "payload", _PAYLOAD_KEYS)  # checked even when disabled
+        if check_bool("payload.enabled", data["payload"].get("enabled", True)):
+            payload = PayloadParams(**fields_)
     kwargs = _table(data, "wrist", _WRIST_KEYS)
     return WristParams(
         **kwargs,
         tendons=tendons,
         payload=payload,
-        variant=str(data.get("variant", "consistent")),  # type: ignore[arg-type]
-        name=str(data.get("name", "custom")),
+        variant=data.get("variant", "consistent"),
+        name=data.get("name", "custom"),
     )
 
 
@@ -203,25 +245,55 @@ OVERRIDE_ALIASES = {
 }
 
 
+_TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
+
+
+def parse_assignments(items: Sequence[str], option: str = "--plant-set") -> dict[str, str]:
+    """``NAME=VALUE`` strings (``--plant-set``, repeatable) as a dict; the last one wins.
+
+    Raises
+    ------
+    ConfigError
+        If an item has no ``=``, no name or no value (nothing is ever dropped silently).
+    """
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip() or not value.strip():
+            raise ConfigError(f"{option} {item!r}: expected NAME=VALUE")
+        out[name.strip()] = value.strip()
+    return out
+
+
 def apply_overrides(p: WristParams, settings: Mapping[str, str]) -> WristParams:
-    """A copy of ``p`` with ``NAME=VALUE`` overrides (names from :data:`OVERRIDE_ALIASES`)."""
+    """A copy of ``p`` with ``NAME=VALUE`` overrides (names from :data:`OVERRIDE_ALIASES`).
+
+    ``gravity_on`` takes true/false (1/0, yes/no, on/off); every other value must be a number
+    in the field's range. Raises ConfigError naming the override.
+    """
     out = p
     for name, raw in settings.items():
         if name not in OVERRIDE_ALIASES:
             raise ConfigError(f"unknown parameter {name!r}; allowed: {', '.join(OVERRIDE_ALIASES)}")
         target = OVERRIDE_ALIASES[name]
         if target == "gravity_on":
-            out = replace(out, gravity_on=raw.strip().lower() in ("1", "true", "yes", "on"))
+            word = raw.strip().lower()
+            if word not in _TRUE + _FALSE:
+                raise ConfigError(f"{name}={raw!r}: the value must be true or false")
+            out = replace(out, gravity_on=word in _TRUE)
             continue
         try:
             value = float(raw)
         except ValueError:
             raise ConfigError(f"{name}={raw!r}: the value is not a number") from None
         changes: dict[str, Any] = {target.split(".")[-1]: value}
-        if target.startswith("tendons."):
-            out = replace(out, tendons=replace(out.tendons, **changes))
-        elif target.startswith("payload."):
-            out = replace(out, payload=replace(out.payload or PayloadParams(), **changes))
-        else:
-            out = replace(out, **changes)
+        try:
+            if target.startswith("tendons."):
+                out = replace(out, tendons=replace(out.tendons, **changes))
+            elif target.startswith("payload."):
+                out = replace(out, payload=replace(out.payload or PayloadParams(), **changes))
+            else:
+                out = replace(out, **changes)
+        except ConfigError as exc:
+            raise ConfigError(f"{name}={raw}: {exc}") from None
     return out

@@ -15,10 +15,23 @@ from typing import Any
 import tomli_w
 
 from softwrist.control.inverse_dynamics import IDMPCSettings
+from softwrist.control.mpc_settings import MAX_HORIZON
+from softwrist.control.reference import REFERENCE_KINDS
 from softwrist.errors import ConfigError
-from softwrist.io.config import read_toml
+from softwrist.io.config import apply_overrides, read_toml
+from softwrist.model.params import WristParams, check_bool, check_finite, check_int, check_range
 
 __all__ = ["ReferenceSettings", "RunSettings", "load_controller", "save_controller"]
+
+_NUMBER, _INT, _BOOL, _STR, _HORIZON = "number", "integer", "bool", "string", "horizon"
+#: The TOML type of every key (anything else is rejected naming the key).
+_TYPES = {
+    "p": _INT, "max_iter": _INT, "m": _HORIZON, "preview": _BOOL, "estimator": _BOOL,
+    "linearization": _STR, "kind": _STR,
+}  # fmt: skip
+#: Longest move [s] and largest target [deg] of the reference.
+MAX_MOVE_TIME = 600.0
+MAX_TARGET_DEG = 90.0
 
 _MPC_KEYS = {
     "Ts_s": "Ts",
@@ -50,6 +63,19 @@ class ReferenceSettings:
     move_time: float = 1.3
     target: float = math.radians(35.0)
 
+    def __post_init__(self) -> None:
+        if self.kind not in REFERENCE_KINDS or self.kind == "table":
+            allowed = ", ".join(k for k in REFERENCE_KINDS if k != "table")
+            raise ConfigError(f"reference.kind = {self.kind!r} is unknown; allowed: {allowed}")
+        check_range("reference.move_time_s", self.move_time, 0.0, MAX_MOVE_TIME,
+                    low_open=True, unit="s")  # fmt: skip
+        limit = math.radians(MAX_TARGET_DEG)
+        if not -limit <= check_finite("reference.target_deg", self.target) <= limit:
+            raise ConfigError(
+                f"reference.target_deg = {math.degrees(self.target):g} deg is out of range; "
+                f"allowed [-{MAX_TARGET_DEG:g}, {MAX_TARGET_DEG:g}] deg"
+            )
+
 
 @dataclass(frozen=True)
 class RunSettings:
@@ -69,10 +95,47 @@ def _pick(doc: dict[str, Any], table: str, keys: dict[str, str]) -> dict[str, An
     for k, v in data.items():
         if k not in keys:
             raise ConfigError(f"unknown key {table}.{k}; allowed: {', '.join(keys)}")
-        if k == "m" and isinstance(v, list):
-            v = tuple(v)
-        out[keys[k]] = v
+        out[keys[k]] = _typed(f"[{table}] {k}", _TYPES.get(k, _NUMBER), v)
     return out
+
+
+def _typed(name: str, kind: str, v: Any) -> Any:
+    """``v`` if it has the TOML type ``kind`` (a blocking vector as a tuple), else ConfigError."""
+    if kind == _HORIZON and isinstance(v, list):
+        return tuple(check_int(f"{name}[{i}]", b, 1, MAX_HORIZON) for i, b in enumerate(v))
+    if kind in (_INT, _HORIZON):
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ConfigError(f"{name} = {v!r} is not an integer")
+        return v  # the settings dataclass checks the range
+    if kind == _BOOL:
+        return check_bool(name, v)
+    if kind == _STR:
+        if not isinstance(v, str):
+            raise ConfigError(f"{name} = {v!r} must be a string")
+        return v
+    return check_finite(name, v)
+
+
+def _one_field(default: Any, name: str, value: Any, key: str) -> None:
+    """Raise ConfigError naming the file's ``key`` if ``default`` with ``name = value`` fails."""
+    try:
+        replace(default, **{name: value})
+    except ConfigError as exc:
+        msg = str(exc)
+        for head in (f"{name} = ", f"{name} "):
+            if msg.startswith(head):
+                raise ConfigError(f"{key} = {msg[len(head):]}" if head.endswith("= ")
+                                  else f"{key} {msg[len(head):]}") from None  # fmt: skip
+        raise ConfigError(f"{key} = {value!r}: {msg}") from None
+
+
+def _plant_value(name: str, v: Any) -> str:
+    """A ``[plant]`` value as the text of ``--plant-set`` (a TOML bool or number)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(v)
+    raise ConfigError(f"{name} = {v!r} must be a number (true or false for gravity_on)")
 
 
 def load_controller(path: str | Path | None) -> RunSettings:
@@ -84,13 +147,19 @@ def load_controller(path: str | Path | None) -> RunSettings:
     if unknown:
         raise ConfigError(f"{path}: unknown table(s) {', '.join(sorted(unknown))}")
     try:
-        kwargs = {**_pick(doc, "mpc", _MPC_KEYS), **_pick(doc, "inner", _INNER_KEYS)}
+        kwargs: dict[str, Any] = {}
+        for table, keys in (("mpc", _MPC_KEYS), ("inner", _INNER_KEYS)):
+            picked = _pick(doc, table, keys)
+            back = {v: k for k, v in keys.items()}
+            for name, value in picked.items():  # each value alone first: the error names it
+                _one_field(IDMPCSettings(), name, value, f"[{table}] {back[name]}")
+            kwargs |= picked
         ctrl = replace(IDMPCSettings(), **kwargs)
         ref_doc = _pick(
             doc, "reference", {"kind": "kind", "move_time_s": "move_time", "target_deg": "target"}
         )
         if "target" in ref_doc:
-            ref_doc["target"] = math.radians(float(ref_doc["target"]))
+            ref_doc["target"] = math.radians(ref_doc["target"])
         ref = replace(ReferenceSettings(), **ref_doc)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
@@ -99,7 +168,12 @@ def load_controller(path: str | Path | None) -> RunSettings:
     plant = doc.get("plant", {})
     if not isinstance(plant, dict):
         raise ConfigError(f"{path}: [plant] must be a table of NAME = VALUE")
-    return RunSettings(ctrl, ref, tuple((str(k), str(v)) for k, v in plant.items()))
+    try:
+        overrides = tuple((str(k), _plant_value(k, v)) for k, v in plant.items())
+        apply_overrides(WristParams(), dict(overrides))  # names and values checked here
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: [plant] {exc}") from None
+    return RunSettings(ctrl, ref, overrides)
 
 
 def save_controller(settings: RunSettings, path: str | Path) -> None:

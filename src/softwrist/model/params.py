@@ -20,9 +20,17 @@ __all__ = [
     "PayloadParams",
     "TendonParams",
     "WristParams",
+    "check_bool",
     "check_finite",
+    "check_int",
     "check_range",
 ]
+
+#: Most tendons and discs a wrist may have (the model's cost grows with both).
+MAX_TENDONS = 16
+MAX_DISCS = 100
+#: Highest tendon tension limit [N] (braided line on a wrist; the rig's tendons break far below).
+MAX_TENSION = 1000.0
 
 Variant = Literal["consistent", "paper-printed"]
 
@@ -37,7 +45,12 @@ PAPER_FITS: dict[str, tuple[float, ...]] = {
 
 
 def check_finite(name: str, value: float) -> float:
-    """Return ``value`` as float, or raise ConfigError if it is not a finite number."""
+    """Return ``value`` as float, or raise ConfigError if it is not a finite number.
+
+    Only numbers are numbers: a bool (``true`` would be 1) or a string (``"0.5"``) is rejected.
+    """
+    if isinstance(value, bool | str | bytes):
+        raise ConfigError(f"{name} = {value!r} is not a number")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -76,6 +89,30 @@ def check_range(
     return v
 
 
+def check_int(name: str, value: object, low: int, high: int, *, unit: str = "") -> int:
+    """Return ``value`` if it is an integer (not a bool) with ``low <= value <= high``.
+
+    Raises
+    ------
+    ConfigError
+        ``"<name> = <value> is not an integer"`` or ``"<name> = <value> is out of range
+        <low>..<high>"``.
+    """
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{name} = {value!r} is not an integer")
+    if not low <= value <= high:
+        u = f" {unit}" if unit else ""
+        raise ConfigError(f"{name} = {value}{u} is out of range {low}..{high}{u}")
+    return value
+
+
+def check_bool(name: str, value: object) -> bool:
+    """Return ``value`` if it is a bool; a string (``"false"``) or a number is rejected."""
+    if not isinstance(value, bool):
+        raise ConfigError(f"{name} = {value!r} must be true or false")
+    return value
+
+
 @dataclass(frozen=True)
 class TendonParams:
     """Peripheral tendon layout and limits (model.md Sections 2.4, 4.2).
@@ -91,7 +128,7 @@ class TendonParams:
     mass : float
         Mass m2 of one tendon [kg].
     tension_min, tension_max : float
-        Per-tendon tension limits [N], 0 <= min < max.
+        Per-tendon tension limits [N], 0 <= min < max <= 1000.
     """
 
     radius: float = 0.015
@@ -103,8 +140,10 @@ class TendonParams:
 
     def __post_init__(self) -> None:
         check_range("tendons.radius", self.radius, 0.0, 1.0, low_open=True, unit="m")
-        if len(self.angles) == 0:
-            raise ConfigError("tendons.angles is empty; at least 1 tendon is needed")
+        if not 1 <= len(self.angles) <= MAX_TENDONS:
+            raise ConfigError(
+                f"tendons.angles has {len(self.angles)} entries; allowed 1..{MAX_TENDONS} tendons"
+            )
         for i, a in enumerate(self.angles):
             check_finite(f"tendons.angles[{i}]", a)
         if len(self.labels) != len(self.angles):
@@ -112,11 +151,15 @@ class TendonParams:
                 f"tendons.labels has {len(self.labels)} entries; it must have one per tendon "
                 f"({len(self.angles)})"
             )
+        for i, k in enumerate(self.labels):
+            check_int(f"tendons.labels[{i}]", k, 1, 99)
+        if len(set(self.labels)) != len(self.labels):
+            raise ConfigError(f"tendons.labels = {list(self.labels)} has duplicates; each tendon "
+                              "needs its own number")  # fmt: skip
         check_range("tendons.mass", self.mass, 0.0, 1.0, unit="kg")
-        check_range("tendons.tension_min", self.tension_min, 0.0, unit="N")
-        check_range(
-            "tendons.tension_max", self.tension_max, self.tension_min, low_open=True, unit="N"
-        )
+        check_range("tendons.tension_min", self.tension_min, 0.0, MAX_TENSION, unit="N")
+        check_range("tendons.tension_max", self.tension_max, self.tension_min, MAX_TENSION,
+                    low_open=True, unit="N")  # fmt: skip
 
     @property
     def count(self) -> int:
@@ -205,8 +248,18 @@ class WristParams:
 
     def __post_init__(self) -> None:
         check_range("wrist.length", self.length, 0.0, 2.0, low_open=True, unit="m")
+        if not 1 <= len(self.disc_positions) <= MAX_DISCS:
+            raise ConfigError(
+                f"wrist.disc_positions has {len(self.disc_positions)} entries; allowed "
+                f"1..{MAX_DISCS} discs"
+            )
         for j, s in enumerate(self.disc_positions):
             check_range(f"wrist.disc_positions[{j}]", s, 0.0, self.length, low_open=True, unit="m")
+            if j and s <= self.disc_positions[j - 1]:
+                raise ConfigError(
+                    f"wrist.disc_positions[{j}] = {s:g} m is not beyond the disc before it "
+                    f"({self.disc_positions[j - 1]:g} m); list the discs from the base up"
+                )
         check_range("wrist.disc_mass", self.disc_mass, 0.0, 10.0, unit="kg")
         check_range("wrist.disc_radius", self.disc_radius, 0.0, 1.0, low_open=True, unit="m")
         check_range("wrist.disc_inertia_x", self.disc_inertia_x, 0.0, 1.0, unit="kg m^2")
@@ -223,6 +276,9 @@ class WristParams:
             raise ConfigError(f"wrist.gravity = {self.gravity!r} must have 3 components (m/s^2)")
         for i, gi in enumerate(self.gravity):
             check_range(f"wrist.gravity[{i}]", gi, -100.0, 100.0, unit="m/s^2")
+        check_bool("wrist.gravity_on", self.gravity_on)
+        if not isinstance(self.name, str):
+            raise ConfigError(f"name = {self.name!r} must be a string")
         if self.variant not in ("consistent", "paper-printed"):
             raise ConfigError(
                 f"wrist.variant = {self.variant!r} is unknown; "
