@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
+from softwrist.cli.options import Number, check_output_file
 from softwrist.io.config import PRESETS, load_wrist, save_wrist
 
 __all__ = ["register", "run"]
@@ -17,8 +19,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         description=(
             "Least-squares fit of the planar equation of motion M a'' + C a'^2 = rho S - kb a - "
             "beta a' to a trajectory.csv (columns t, alpha, gamma and F<label> per tendon, SI "
-            "units), from simulation or the rig. Prints each value with its standard deviation "
-            "and the residual RMS [N m], and writes the wrist with the fitted values as TOML."
+            "units) of `softwrist simulate`, or the log of `softwrist run`. Prints each value "
+            "with its standard deviation and the residual RMS [N m], and writes the wrist with "
+            "the fitted values as TOML."
         ),
     )
     parser.add_argument("--log", required=True, metavar="LOG.csv", help="trajectory CSV")
@@ -33,13 +36,18 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     parser.add_argument("--fit-payload", action="store_true", help="also fit the payload mass")
     parser.add_argument(
-        "--window", type=float, default=0.05, metavar="S", help="smoothing window [s]"
+        "--window",
+        type=Number(float, 0.0, 10.0, low_open=True, unit="s"),
+        default=0.05,
+        metavar="S",
+        help="smoothing window [s], 5 samples to a quarter of the log's duration (default 0.05)",
     )
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Fit, print and write; returns 0 (bad input raises SoftWristError -> exit 2)."""
+    check_output_file(Path(args.out), "--out")
     wrist = load_wrist(args.config)
     # deferred: scipy.signal costs 0.6 s, which every other subcommand would pay at start-up
     from softwrist.io.identify import fitted_wrist, identify, read_log
@@ -52,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
         fit_payload=args.fit_payload,
         window_s=args.window,
     )
+    if log.dropped:
+        print(f"{args.log}: left out {log.dropped} incomplete row(s) at the end (cut by a crash?)")
     print(f"samples {fit.samples}   residual RMS {fit.residual_rms:.3e} N m")
     values = {
         "stiffness": (fit.stiffness, "N m/rad"),

@@ -1,9 +1,10 @@
 """The ``softwrist`` command: one subcommand per module of this package.
 
 Each subcommand module has ``register(subparsers)``, which adds its parser and sets
-``func`` to a ``run(args) -> int`` function. Every :class:`~softwrist.errors.SoftWristError`
-(and bad input found by argparse) ends the program with a one-line message on stderr and exit
-status 2, never a traceback.
+``func`` to a ``run(args) -> int`` function. Every failure ends with a one-line message on
+stderr, never a traceback (:data:`EXIT_STATUSES`): bad usage or bad input (argparse, a
+:class:`~softwrist.errors.ConfigError`) exits 2 before any work starts; a runtime failure (a
+device, a solver, the file system, or a bug) exits 1; Ctrl-C exits 130.
 """
 
 from __future__ import annotations
@@ -15,12 +16,19 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from softwrist.errors import SoftWristError
+from softwrist.errors import ConfigError, SoftWristError
 
-__all__ = ["build_parser", "main"]
+__all__ = ["EXIT_STATUSES", "build_parser", "main"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
 SUBCOMMANDS = ("model", "simulate", "reproduce", "identify", "track", "render", "run")
+
+#: The exit statuses of every subcommand (printed by ``softwrist --help``).
+EXIT_STATUSES = (
+    "exit status: 0 success; 1 runtime failure (device, solver, file system; on the rig after "
+    "the safe stop); 2 bad usage or bad input, found before any work starts; 130 Ctrl-C. "
+    "Every failure is one line on stderr."
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -38,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
             "Model, control, simulate and run tendon-driven soft continuum wrists. "
             "Units are SI (m, kg, s, rad, N) unless an option says otherwise."
         ),
+        epilog=EXIT_STATUSES,
     )
     sub = parser.add_subparsers(
         dest="command", metavar="COMMAND", required=True, parser_class=_Parser
@@ -47,21 +56,40 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status (0 success, 2 bad input or failure)."""
+    """Run the command line; returns the exit status (:data:`EXIT_STATUSES`)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    name = f"softwrist {args.command}"
     try:
         return int(args.func(args))
-    except SoftWristError as exc:
-        print(f"softwrist {args.command}: error: {exc}", file=sys.stderr)
+    except ConfigError as exc:
+        print(f"{name}: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
+    except SoftWristError as exc:
+        print(f"{name}: error: {_one_line(str(exc))}", file=sys.stderr)
+        return 1
     except BrokenPipeError:  # the reader of stdout went away (e.g. `| head`)
         sys.stdout = open(os.devnull, "w")
         return 0
     except KeyboardInterrupt:
-        print(f"softwrist {args.command}: interrupted", file=sys.stderr)
+        print(f"{name}: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:  # the file system failed under a running command (disk full ...)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"{name}: error: {where}{exc.strerror or _one_line(str(exc))}", file=sys.stderr)
+        return 1
+    except MemoryError:
+        print(f"{name}: error: out of memory", file=sys.stderr)
+        return 1
+    except Exception as exc:  # a bug: still one line, with what to report
+        print(f"{name}: internal error: {type(exc).__name__}: {_one_line(str(exc))[:300]} "
+              "(please report it with the command line)", file=sys.stderr)  # fmt: skip
+        return 1
 
 
 if __name__ == "__main__":

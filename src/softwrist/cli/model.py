@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 
+from softwrist.cli.options import AZIMUTH, Number
 from softwrist.errors import ConfigError
 from softwrist.io.config import PRESETS, load_wrist
 from softwrist.model.params import WristParams
@@ -34,11 +35,15 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help=f"wrist TOML file or preset name ({', '.join(PRESETS)}); default: the default wrist",
     )
     parser.add_argument(
-        "--alpha", type=float, required=True, metavar="RAD", help="bending angle [rad]"
+        "--alpha",
+        type=Number(float, -math.pi / 2, math.pi / 2, unit="rad"),
+        required=True,
+        metavar="RAD",
+        help="bending angle [rad], within [-pi/2, pi/2]",
     )
     parser.add_argument(
         "--gamma",
-        type=float,
+        type=AZIMUTH,
         default=0.0,
         metavar="RAD",
         help="bending-plane azimuth [rad] (0 = ulnar)",

@@ -15,12 +15,16 @@ from typing import Any
 import cv2
 import numpy as np
 
+from softwrist.cli.options import SEED, Number, check_output_file
 from softwrist.cli.track import BaseMarkerSpec, add_setup_arguments, load_base, load_setup
 from softwrist.errors import ConfigError, DeviceError
 from softwrist.hardware.render import RenderSettings, render_frame
 from softwrist.hardware.tracking import TrackerConfig
 
 __all__ = ["register", "run"]
+
+#: --alpha / --gamma: in rad, or in degrees with --deg (the pose is checked in run()).
+ANGLE = Number(float, -360.0, 360.0)
 
 
 def register(subparsers: Any) -> None:
@@ -32,14 +36,14 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument(
         "--alpha",
-        type=float,
+        type=ANGLE,
         required=True,
         metavar="A",
         help="bending angle [rad] (degrees with --deg), >= 0",
     )
     parser.add_argument(
         "--gamma",
-        type=float,
+        type=ANGLE,
         required=True,
         metavar="G",
         help="bending-plane azimuth [rad] (degrees with --deg): 0 ulnar, "
@@ -49,19 +53,19 @@ def register(subparsers: Any) -> None:
     add_setup_arguments(parser)
     parser.add_argument(
         "--blur",
-        type=float,
+        type=Number(float, 0.0, 50.0, unit="px"),
         default=0.0,
         metavar="PX",
-        help="Gaussian blur standard deviation [px] (default 0)",
+        help="Gaussian blur standard deviation [px], up to 50 (default 0)",
     )
     parser.add_argument(
         "--noise",
-        type=float,
+        type=Number(float, 0.0, 255.0),
         default=0.0,
         metavar="LEVELS",
-        help="Gaussian noise standard deviation [grey levels of 255] (default 0)",
+        help="Gaussian noise standard deviation [grey levels of 255], up to 255 (default 0)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    parser.add_argument("--seed", type=SEED, default=0, help="noise seed, 0..2^32-1 (default 0)")
     parser.add_argument("--no-backbone", action="store_true", help="do not draw the backbone")
     parser.add_argument(
         "--out",
@@ -81,6 +85,11 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(
             f"--alpha must be in [0, pi] rad and --gamma finite, got {alpha}, {gamma}"
         )
+    check_output_file(args.out, "--out")
+    if not cv2.haveImageWriter(str(args.out)):
+        raise ConfigError(
+            f"--out {args.out}: OpenCV has no writer for the suffix {args.out.suffix!r}"
+        )
     calib, marker = load_setup(args)
     length = TrackerConfig(length=args.length).length
     base = load_base(args.base)
@@ -93,8 +102,6 @@ def run(args: argparse.Namespace) -> int:
     )
     rng = np.random.default_rng(args.seed)
     image = render_frame(alpha, gamma, calib, base, marker, length, settings, rng)
-    if not args.out.parent.is_dir():
-        raise ConfigError(f"output directory {args.out.parent} not found")
     try:
         ok = cv2.imwrite(str(args.out), image)
     except cv2.error:

@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+from softwrist.cli.options import Number, check_output_dir
 from softwrist.control.reference import Reference
 from softwrist.errors import ConfigError
 from softwrist.io.config import load_wrist
@@ -19,6 +20,9 @@ from softwrist.simulation.metrics import Metrics
 from softwrist.simulation.study import PAPER_FIGURES, Case, paper_study_cases, run_case
 
 __all__ = ["register", "report_markdown", "run"]
+
+#: Most worker processes (the study has six runs; more workers only cost memory).
+MAX_JOBS = 64
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -43,10 +47,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument(
         "--jobs",
-        type=int,
+        type=Number(int, 1, MAX_JOBS),
         default=min(2, os.cpu_count() or 1),
         metavar="N",
-        help="parallel worker processes (default: 2)",
+        help=f"parallel worker processes, 1..{MAX_JOBS} (default: 2)",
     )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=run)
@@ -140,12 +144,11 @@ def run(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
     cases = _cases(args)
     out = Path(args.out)
+    check_output_dir(out, "--out")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
-    if args.jobs < 1:
-        raise ConfigError(f"--jobs {args.jobs} must be >= 1")
     results: dict[int, Metrics] = {}
     items = [(i, c, out / _slug(c.name), not args.no_plots) for i, c in enumerate(cases)]
     _progress(0, len(cases), "starting")

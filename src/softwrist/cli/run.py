@@ -24,8 +24,10 @@ from typing import Any, cast
 
 import numpy as np
 
-from softwrist.cli.run_controllers import RIG_TS, make_controller
+from softwrist.cli.options import SEED, Number, check_output_file, plant_wrist
+from softwrist.cli.run_controllers import CONTROLLERS, RIG_TS, make_controller
 from softwrist.control.command import Controller2D
+from softwrist.control.mpc_settings import TS_RANGE
 from softwrist.control.reference import Reference
 from softwrist.errors import ConfigError
 from softwrist.hardware.camera_model import (
@@ -55,9 +57,9 @@ from softwrist.hardware.stepper import StepperConfig, TendonSpringConfig
 from softwrist.hardware.tracking import ArcTracker, TrackerConfig
 from softwrist.hardware.video import open_source
 from softwrist.hardware.virtual import VirtualCamera, VirtualPlant, VirtualRig
-from softwrist.io.config import apply_overrides, load_wrist
+from softwrist.io.config import load_wrist
 from softwrist.io.rig_log import RigLogWriter, read_rig_log
-from softwrist.model.params import WristParams
+from softwrist.model.params import MAX_TENSION, WristParams
 from softwrist.simulation.closed_loop import PlanarController
 from softwrist.simulation.metrics import compute_metrics
 from softwrist.simulation.scenarios import MOTIONS
@@ -125,15 +127,17 @@ def _add_rig_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--camera-rate",
-        type=float,
+        type=Number(float, 0.0, 240.0, low_open=True, unit="Hz"),
         default=30.0,
         metavar="HZ",
         help="virtual camera frame rate [Hz] (default 30)",
     )
-    p.add_argument("--seed", type=int, default=0, help="virtual: seed of the frame noise")
+    p.add_argument(
+        "--seed", type=SEED, default=0, help="virtual: seed of the frame noise (0..2^32-1)"
+    )
     p.add_argument(
         "--reply-timeout",
-        type=float,
+        type=Number(float, 0.0, 10.0, low_open=True, unit="s"),
         default=None,
         metavar="S",
         help="serial reply timeout [s] (default 0.05, or 0.5 with --fast, whose loop time is "
@@ -147,26 +151,38 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--target",
-        type=float,
+        type=Number(float, -90.0, 90.0, unit="deg"),
         default=35.0,
         metavar="DEG",
         help="final bending angle [deg] (default 35)",
     )
     p.add_argument(
         "--move-time",
-        type=float,
+        type=Number(float, 0.0, 600.0, low_open=True, unit="s"),
         default=1.3,
         metavar="S",
         help="quintic move duration [s] (default 1.3)",
     )
     p.add_argument(
-        "--start", type=float, default=0.5, metavar="S", help="move start time [s] (default 0.5)"
+        "--start",
+        type=Number(float, 0.0, 600.0, unit="s"),
+        default=0.5,
+        metavar="S",
+        help="move start time [s] (default 0.5)",
     )
     p.add_argument(
-        "--duration", type=float, default=5.0, metavar="S", help="run length [s] (default 5)"
+        "--duration",
+        type=Number(float, 0.0, 3600.0, low_open=True, unit="s"),
+        default=5.0,
+        metavar="S",
+        help="run length [s], up to an hour (default 5)",
     )
     p.add_argument(
-        "--rate", type=float, default=100.0, metavar="HZ", help="control rate [Hz] (default 100)"
+        "--rate",
+        type=Number(float, 1.0, 1000.0, unit="Hz"),
+        default=100.0,
+        metavar="HZ",
+        help="control rate [Hz], 1..1000 (default 100)",
     )
     p.add_argument(
         "--controller",
@@ -177,42 +193,42 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--ts",
-        type=float,
+        type=Number(float, TS_RANGE[0], TS_RANGE[1], unit="s"),
         default=RIG_TS,
         metavar="S",
         help=f"outer-loop (MPC) sample time of idmpc [s] (default {RIG_TS})",
     )
     p.add_argument(
         "--alpha-max",
-        type=float,
+        type=Number(float, 0.0, math.pi / 2, low_open=True, unit="rad"),
         default=math.pi / 4,
         metavar="RAD",
         help="bending limit [rad] (default pi/4)",
     )
     p.add_argument(
         "--tension-max",
-        type=float,
+        type=Number(float, 0.0, MAX_TENSION, low_open=True, unit="N"),
         default=None,
         metavar="N",
         help="tension limit [N] (default: the model's)",
     )
     p.add_argument(
         "--pretension",
-        type=float,
+        type=Number(float, 0.0, MAX_TENSION, unit="N"),
         default=1.0,
         metavar="N",
         help="tendon pretension [N] (default 1)",
     )
     p.add_argument(
         "--lost-marker-timeout",
-        type=float,
+        type=Number(float, 0.0, 60.0, low_open=True, unit="s"),
         default=0.5,
         metavar="S",
         help="hold this long without a valid frame, then stop [s] (default 0.5)",
     )
     p.add_argument(
         "--k-tendon",
-        type=float,
+        type=Number(float, 0.0, 1e6, low_open=True, unit="N/m"),
         default=2000.0,
         metavar="N/M",
         help="tendon stiffness [N/m] (default 2000)",
@@ -256,14 +272,36 @@ def register(subparsers: Any) -> None:
 
 
 def _occlusions(specs: list[str]) -> tuple[tuple[float, float], ...]:
+    """``--occlude T0:T1`` items: finite times with 0 <= T0 < T1 [s]."""
     out = []
     for s in specs:
         try:
             a, b = (float(x) for x in s.split(":"))
         except ValueError:
             raise ConfigError(f"--occlude {s!r}: expected T0:T1 in s") from None
+        if not (math.isfinite(a) and math.isfinite(b) and 0 <= a < b):
+            raise ConfigError(f"--occlude {s!r}: T0 and T1 must be finite, 0 <= T0 < T1 [s]")
         out.append((a, b))
     return tuple(out)
+
+
+def _check_arguments(args: argparse.Namespace, model: WristParams) -> None:
+    """Every check of the command line that needs no device: before anything starts."""
+    check_output_file(args.log, "--log")
+    if args.plant_set and not args.virtual:
+        raise ConfigError("--plant-set changes the virtual wrist only; it needs --virtual")
+    plant_wrist(model, args.plant_set)
+    _occlusions(args.occlude)
+    if args.controller not in CONTROLLERS and ":" not in args.controller:
+        raise ConfigError(f"unknown controller {args.controller!r}; allowed: "
+                          f"{', '.join(CONTROLLERS)} or module:function")  # fmt: skip
+    if args.tension_max is not None and args.tension_max > model.tendons.tension_max:
+        raise ConfigError(f"--tension-max {args.tension_max:g} N is above the wrist's "
+                          f"tension_max_N ({model.tendons.tension_max:g} N)")  # fmt: skip
+    if args.pretension >= (args.tension_max or model.tendons.tension_max):
+        raise ConfigError(f"--pretension {args.pretension:g} N must be below the tension limit")
+    if args.port is not None and args.port.startswith("/") and not Path(args.port).exists():
+        raise ConfigError(f"cannot open serial port {args.port}: no such device")
 
 
 def _loop_config(args: argparse.Namespace, model: WristParams) -> LoopConfig:
@@ -366,9 +404,8 @@ def run(args: argparse.Namespace) -> int:
     base = load_transform(args.base or default_base_path(), "camera_T_base")
     marker = load_marker_config(args.marker or default_marker_path())
     model = load_wrist(args.config)
+    _check_arguments(args, model)
     cfg = _loop_config(args, model)
-    if not args.log.parent.is_dir():
-        raise ConfigError(f"log directory {args.log.parent} not found")
     tracker = ArcTracker(calib, base, marker, TrackerConfig(length=model.length))
     timeout = args.reply_timeout
     if timeout is None:
@@ -377,7 +414,7 @@ def run(args: argparse.Namespace) -> int:
         timeout = 0.5 if args.fast else 0.05
     link_cfg = LinkConfig(reply_timeout_s=timeout, retries=1)
     if args.virtual:
-        plant_p = apply_overrides(model, dict(s.split("=", 1) for s in args.plant_set if "=" in s))
+        plant_p = plant_wrist(model, args.plant_set)
         plant = VirtualPlant(plant_p, cfg.stepper, cfg.spring)
         cam = VirtualCamera(
             calib, base, marker, args.camera_rate, occlusions=_occlusions(args.occlude)

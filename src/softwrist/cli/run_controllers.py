@@ -67,10 +67,23 @@ def make_controller(
         )
     module, _, name = spec.partition(":")
     try:
-        factory = getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError) as exc:
+        factory = getattr(importlib.import_module(module), name) if module and name else None
+    except (ImportError, AttributeError, ValueError) as exc:
         raise ConfigError(f"controller {spec!r} not found: {exc}") from None
-    return factory(model=model, gamma=gamma, ts=ts, alpha_max=alpha_max, pretension=pretension)
+    if not callable(factory):
+        raise ConfigError(f"controller {spec!r} is not a function (module:function)")
+    try:
+        ctrl = factory(model=model, gamma=gamma, ts=ts, alpha_max=alpha_max, pretension=pretension)
+    except Exception as exc:  # the user's code: any failure is reported, not a traceback
+        raise ConfigError(
+            f"controller factory {spec!r} failed: {type(exc).__name__}: {exc!s:.200}"
+        ) from None
+    if not (hasattr(ctrl, "update") or hasattr(ctrl, "step")):
+        raise ConfigError(
+            f"controller factory {spec!r} returned a {type(ctrl).__name__}, not a controller "
+            "(it needs update() of Controller2D or step() of PlanarController)"
+        )
+    return cast(PlanarController | Controller2D, ctrl)
 
 
 def _robust(

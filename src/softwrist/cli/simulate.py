@@ -6,10 +6,13 @@ import argparse
 import math
 from pathlib import Path
 
+import numpy as np
+
+from softwrist.cli.options import SEED, Number, check_output_dir, plant_wrist
 from softwrist.control.reference import REFERENCE_KINDS, Reference
 from softwrist.errors import ConfigError
-from softwrist.io.config import OVERRIDE_ALIASES, PRESETS, apply_overrides, load_wrist
-from softwrist.io.controller_config import load_controller
+from softwrist.io.config import OVERRIDE_ALIASES, PRESETS, load_wrist
+from softwrist.io.controller_config import MAX_MOVE_TIME, load_controller
 from softwrist.io.logs import read_trajectory, write_metrics, write_trajectory
 from softwrist.simulation.controllers import CONTROLLERS, DEFAULT_CONTROLLER
 from softwrist.simulation.metrics import Metrics
@@ -17,6 +20,9 @@ from softwrist.simulation.scenarios import MOTIONS, PAPER_DURATION
 from softwrist.simulation.study import Case, circle_direction_rmse, run_case, with_payload
 
 __all__ = ["metrics_table", "register", "run"]
+
+#: Longest simulated run [s] (the paper's runs are 10 s).
+MAX_DURATION = 600.0
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -56,14 +62,23 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--payload", action="store_true", help="add the 0.4 kg hand at the tip (plant and model)"
     )
     p.add_argument(
-        "--duration", type=float, default=PAPER_DURATION, metavar="S", help="run length [s]"
+        "--duration",
+        type=Number(float, 0.0, MAX_DURATION, low_open=True, unit="s"),
+        default=PAPER_DURATION,
+        metavar="S",
+        help=f"run length [s], up to {MAX_DURATION:g}",
     )
     p.add_argument(
         "--reference",
         choices=[k for k in REFERENCE_KINDS if k != "table"],
         help="reference shape (default from the controller file: quintic)",
     )
-    p.add_argument("--move-time", type=float, metavar="S", help="reference move time Tr [s]")
+    p.add_argument(
+        "--move-time",
+        type=Number(float, 0.0, MAX_MOVE_TIME, low_open=True, unit="s"),
+        metavar="S",
+        help="reference move time Tr [s]",
+    )
     p.add_argument(
         "--reference-csv", metavar="FILE", help="user reference: CSV of t [s], alpha [rad]"
     )
@@ -91,7 +106,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument(
         "--gamma-deg",
-        type=float,
+        type=Number(float, -360.0, 360.0, unit="deg"),
         metavar="DEG",
         help="bending direction [deg] overriding the motion's (e.g. 45 for a diagonal)",
     )
@@ -100,7 +115,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         action="store_true",
         help="circumduction: 30 deg of bending circling at 0.5 Hz (rig/ideal presets)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the camera noise and dropouts")
+    p.add_argument(
+        "--seed", type=SEED, default=0, help="seed of the camera noise and dropouts (0..2^32-1)"
+    )
     p.add_argument("--out", metavar="DIR", help="output folder (default: out/simulate-MOTION)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=run)
@@ -111,21 +128,25 @@ def _csv_reference(path: str) -> Reference:
     cols = list(data)
     if len(cols) < 2:
         raise ConfigError(f"{path}: a reference CSV needs two columns, t [s] and alpha [rad]")
-    return Reference.from_samples(data[cols[0]], data[cols[1]])
+    t, alpha = data[cols[0]], data[cols[1]]
+    if not (np.all(np.isfinite(alpha)) and np.all(np.abs(alpha) <= math.pi / 2)):
+        raise ConfigError(f"{path}: the reference alpha must be finite, within [-pi/2, pi/2] rad")
+    try:
+        return Reference.from_samples(t, alpha)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
 
 
 def build_case(args: argparse.Namespace) -> Case:
     """The case described by the command-line options."""
     model = with_payload(load_wrist(args.config), args.payload)
     settings = load_controller(args.controller)
-    wrist = apply_overrides(model, dict(settings.plant) | _pairs(args.plant_set))
+    wrist = plant_wrist(model, args.plant_set, settings.plant)
     if wrist.variant != "consistent":
         raise ConfigError(
             "the paper-printed variant is not a valid plant; use it as a controller model"
         )
     ref = settings.reference
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        raise ConfigError(f"--duration {args.duration} s must be > 0")
     if args.reference_csv:
         reference = _csv_reference(args.reference_csv)
     else:
@@ -141,16 +162,6 @@ def build_case(args: argparse.Namespace) -> Case:
         args.motion, args.motion, wrist, model, settings.controller, reference, args.duration,
         args.disturbance, args.preset, args.design, gamma, args.circle, args.seed,
     )  # fmt: skip
-
-
-def _pairs(items: list[str]) -> dict[str, str]:
-    out = {}
-    for item in items:
-        name, sep, value = item.partition("=")
-        if not sep or not name.strip():
-            raise ConfigError(f"--plant-set {item!r}: expected NAME=VALUE")
-        out[name.strip()] = value.strip()
-    return out
 
 
 def metrics_table(rows: list[tuple[str, Metrics]]) -> str:
@@ -177,6 +188,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the simulation and write its files; returns 0."""
     case = build_case(args)
     out = Path(args.out or f"out/simulate-{args.motion}")
+    check_output_dir(out, "--out")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

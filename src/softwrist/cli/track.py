@@ -2,7 +2,8 @@
 
 Writes one CSV row per frame, flushed line by line so no row is lost on a crash:
 ``frame, t [s], detected (0/1), valid (0/1), alpha [rad], gamma [rad], reproj_px [px]``.
-alpha and gamma are ``nan`` when the frame is not valid (never silently used).
+alpha and gamma are ``nan`` when the frame is not valid (never silently used); an image file of
+a directory that cannot be read is such a frame (detected 0), counted at the end.
 
 The base frame comes from ``--base``: either a calibrated ``camera_T_base`` (or ``base_T_camera``)
 4x4 transform, or a fixed base marker (``base_marker_id``, ``base_marker_length`` [m],
@@ -22,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from softwrist.cli.options import Number, check_output_file
 from softwrist.errors import ConfigError, DeviceError
 from softwrist.hardware.aruco import BaseMarkerEstimator, detect_markers, make_detector
 from softwrist.hardware.camera_model import (
@@ -37,7 +39,8 @@ from softwrist.hardware.camera_model import (
     read_config_file,
 )
 from softwrist.hardware.tracking import ArcTracker, TrackerConfig
-from softwrist.hardware.video import open_source
+from softwrist.hardware.video import ImageDirSource, open_source
+from softwrist.model.params import check_range
 
 __all__ = ["BaseMarkerSpec", "add_setup_arguments", "load_base", "load_setup", "register", "run"]
 
@@ -81,21 +84,25 @@ def add_setup_arguments(parser: argparse.ArgumentParser) -> None:
         "tip_T_marker 4x4 [m]); default: the packaged DICT_4X4_50 id 0, 25 mm",
     )
     parser.add_argument(
-        "--marker-id", type=int, default=None, metavar="N", help="override the tip marker id"
+        "--marker-id",
+        type=Number(int, 0, 1023),
+        default=None,
+        metavar="N",
+        help="override the tip marker id (0 to the dictionary's size - 1)",
     )
     parser.add_argument(
         "--marker-length",
-        type=float,
+        type=Number(float, 0.0, 1.0, low_open=True, unit="m"),
         default=None,
         metavar="M",
         help="override the tip marker side length [m] (e.g. 0.025)",
     )
     parser.add_argument(
         "--length",
-        type=float,
+        type=Number(float, 0.0, 2.0, low_open=True, unit="m"),
         default=0.075,
         metavar="L",
-        help="wrist section length [m] (default 0.075)",
+        help="wrist section length [m], up to 2 (default 0.075)",
     )
 
 
@@ -122,8 +129,18 @@ def load_base(path: Path | None) -> RigidTransform | BaseMarkerSpec:
         m = load_transform(p, "base_T_marker")
     except ConfigError:
         raise ConfigError(f"{p}: needs camera_T_base, base_T_camera or base_T_marker") from None
-    data = _read_scalars(p, ("base_marker_id", "base_marker_length"))
-    return BaseMarkerSpec(int(data[0]), float(data[1]), m)
+    marker_id, length = _read_scalars(p, ("base_marker_id", "base_marker_length"))
+    if (
+        isinstance(marker_id, bool)
+        or not isinstance(marker_id, int | float)
+        or not (marker_id == int(marker_id) and 0 <= marker_id < 1024)
+    ):
+        raise ConfigError(f"{p}: base_marker_id = {marker_id!r} must be an integer in 0..1023")
+    try:
+        length = check_range("base_marker_length", length, 0.0, 1.0, low_open=True, unit="m")
+    except ConfigError as exc:
+        raise ConfigError(f"{p}: {exc}") from None
+    return BaseMarkerSpec(int(marker_id), length, m)
 
 
 def _read_scalars(path: Path, keys: tuple[str, ...]) -> list[Any]:
@@ -134,18 +151,29 @@ def _read_scalars(path: Path, keys: tuple[str, ...]) -> list[Any]:
     return [data[k] for k in keys]
 
 
-Frames = Iterator[tuple[float, np.ndarray]]
+Frames = Iterator[tuple[float, np.ndarray | None]]
+
+
+def _frames(source: Any) -> Frames:
+    """The frames of a source; an image file that cannot be read is ``(t, None)``."""
+    if isinstance(source, ImageDirSource):
+        for i, _ in enumerate(source.files):
+            yield i / source.fps, source.read(i)
+    else:
+        yield from source
 
 
 def _calibrate_base(
     frames: Frames, spec: BaseMarkerSpec, calib: CameraCalibration, marker: MarkerConfig, n: int
-) -> tuple[RigidTransform, list[tuple[float, np.ndarray]]]:
+) -> tuple[RigidTransform, list[tuple[float, np.ndarray | None]]]:
     """Average the base marker over the first n frames that show it; return them buffered."""
     detector = make_detector(marker.dictionary)
     estimator = BaseMarkerEstimator(calib, spec.length, spec.base_T_marker)
-    buffered: list[tuple[float, np.ndarray]] = []
+    buffered: list[tuple[float, np.ndarray | None]] = []
     for t, image in frames:
         buffered.append((t, image))
+        if image is None:
+            continue
         corners = detect_markers(detector, image).get(spec.marker_id)
         if corners is not None:
             estimator.add(corners)
@@ -180,28 +208,28 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument(
         "--max-reproj",
-        type=float,
+        type=Number(float, 0.0, 100.0, low_open=True, unit="px"),
         default=1.0,
         metavar="PX",
         help="reject frames whose RMS corner reprojection error exceeds this [px]",
     )
     parser.add_argument(
         "--fps",
-        type=float,
+        type=Number(float, 0.0, 1000.0, low_open=True, unit="Hz"),
         default=30.0,
         metavar="HZ",
         help="frame rate for the time stamps of an image directory [Hz]",
     )
     parser.add_argument(
         "--base-frames",
-        type=int,
+        type=Number(int, 1, 1000),
         default=30,
         metavar="N",
         help="frames to average a base marker over (base-marker spec only)",
     )
     parser.add_argument(
         "--max-frames",
-        type=int,
+        type=Number(int, 1, 10**9),
         default=None,
         metavar="N",
         help="stop after N frames (default: until the source ends)",
@@ -229,14 +257,19 @@ def run(args: argparse.Namespace) -> int:
     calib, marker = load_setup(args)
     config = TrackerConfig(length=args.length, max_reproj_px=args.max_reproj)
     base = load_base(args.base)
-    if not args.out.parent.is_dir():
-        raise ConfigError(f"output directory {args.out.parent} not found")
-    n_valid = n_frames = 0
-    with open_source(str(args.source), fps=args.fps) as source:
-        frames: Frames = iter(source)
+    check_output_file(args.out, "--out")
+    n_valid = n_frames = n_unreadable = 0
+    try:
+        source = open_source(str(args.source), fps=args.fps)
+    except DeviceError as exc:
+        if Path(args.source).is_file():  # a file OpenCV cannot decode: bad input
+            raise ConfigError(f"--source {args.source}: not a video OpenCV can read") from exc
+        raise
+    with source:
+        frames: Frames = _frames(source)
         if args.max_frames is not None:
             frames = itertools.islice(frames, args.max_frames)
-        buffered: list[tuple[float, np.ndarray]] = []
+        buffered: list[tuple[float, np.ndarray | None]] = []
         if isinstance(base, BaseMarkerSpec):
             base, buffered = _calibrate_base(frames, base, calib, marker, args.base_frames)
         tracker = ArcTracker(calib, base, marker, config)
@@ -244,9 +277,16 @@ def run(args: argparse.Namespace) -> int:
             writer = csv.writer(fh, lineterminator="\n")
             writer.writerow(COLUMNS)
             for t, image in itertools.chain(buffered, frames):
-                result = tracker.update(image, t)
+                # an unreadable image is a frame without a detection, flagged, not the end
+                result = (
+                    tracker.update(image, t) if image is not None else tracker.estimate(None, t)
+                )
                 writer.writerow(_row(result))
                 n_frames += 1
                 n_valid += int(result.valid)
-    print(f"softwrist track: {n_frames} frames, {n_valid} valid -> {args.out}", file=sys.stderr)
+                n_unreadable += image is None
+    bad = f", {n_unreadable} unreadable" if n_unreadable else ""
+    print(
+        f"softwrist track: {n_frames} frames, {n_valid} valid{bad} -> {args.out}", file=sys.stderr
+    )
     return 0

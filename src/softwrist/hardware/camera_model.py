@@ -18,6 +18,7 @@ calibration files load) or JSON with the same keys. Every problem raises
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -49,6 +50,11 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 _DIST_LENGTHS = (4, 5, 8, 12, 14)
+#: Largest image side [px] (8K video) and focal length [px] a calibration may give.
+MAX_IMAGE_PX = 8192
+MAX_FOCAL_PX = 1e6
+#: Farthest a transform of a bench rig may reach [m].
+MAX_DISTANCE_M = 100.0
 _LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 _EYE3 = np.eye(3)
 
@@ -94,9 +100,18 @@ class CameraCalibration:
             raise ConfigError(
                 f"camera_matrix must be [[fx,s,cx],[0,fy,cy],[0,0,1]], fx,fy > 0, got {k.tolist()}"
             )
+        if max(k[0, 0], k[1, 1]) > MAX_FOCAL_PX or np.max(np.abs(k[:2, 1:])) > MAX_FOCAL_PX:
+            raise ConfigError(
+                f"camera_matrix entries must be at most {MAX_FOCAL_PX:g} px, got {k.tolist()}"
+            )
         w, h = (int(v) for v in self.image_size)
         if w <= 0 or h <= 0 or (w, h) != tuple(self.image_size):
             raise ConfigError(f"image size must be two positive integers, got {self.image_size}")
+        if max(w, h) > MAX_IMAGE_PX:
+            raise ConfigError(
+                f"image_width x image_height = {w} x {h} px is out of range; allowed up to "
+                f"{MAX_IMAGE_PX} x {MAX_IMAGE_PX} px"
+            )
         object.__setattr__(self, "camera_matrix", k)
         object.__setattr__(self, "dist_coeffs", d)
         object.__setattr__(self, "image_size", (w, h))
@@ -309,15 +324,25 @@ def _as_array(value: Any, shape: tuple[int, ...], key: str, path: str | Path) ->
         raise ConfigError(f"{path}: field {key!r} must be numbers of shape {shape}") from None
 
 
+def _pixels(data: dict[str, Any], key: str, path: str | Path) -> int:
+    """An image size field: a whole number of pixels, 1..MAX_IMAGE_PX."""
+    v = _field(data, key, path)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v != int(v):
+        raise ConfigError(f"{path}: {key} = {v!r} must be a whole number of pixels")
+    if not 1 <= v <= MAX_IMAGE_PX:
+        raise ConfigError(f"{path}: {key} = {v:g} px is out of range 1..{MAX_IMAGE_PX} px")
+    return int(v)
+
+
 def load_calibration(path: str | Path) -> CameraCalibration:
     """Load an OpenCV-style calibration (camera_matrix, distortion_coefficients, image_width,
     image_height) from FileStorage YAML/XML or JSON; ConfigError with a one-line message."""
     data = read_config_file(path)
     k = _as_array(_field(data, "camera_matrix", path), (3, 3), "camera_matrix", path)
     d = _as_array(_field(data, "distortion_coefficients", path), (-1,), "dist", path)
-    size = (_field(data, "image_width", path), _field(data, "image_height", path))
+    size = [_pixels(data, key, path) for key in ("image_width", "image_height")]
     try:
-        return CameraCalibration(k, d, (int(size[0]), int(size[1])))
+        return CameraCalibration(k, d, (size[0], size[1]))
     except (ConfigError, TypeError, ValueError) as exc:
         raise ConfigError(f"{path}: {exc}") from None
 
@@ -337,9 +362,15 @@ def save_calibration(path: str | Path, calib: CameraCalibration) -> None:
 def _transform(data: dict[str, Any], key: str, path: str | Path) -> RigidTransform:
     m = _as_array(_field(data, key, path), (4, 4), key, path)
     try:
-        return RigidTransform(m)
+        t = RigidTransform(m)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {key}: {exc}") from None
+    if float(np.max(np.abs(t.translation))) > MAX_DISTANCE_M:
+        raise ConfigError(
+            f"{path}: {key}: the translation {t.translation.tolist()} m is out of range; "
+            f"allowed up to {MAX_DISTANCE_M:g} m along each axis"
+        )
+    return t
 
 
 def load_transform(path: str | Path, key: str = "camera_T_base") -> RigidTransform:
@@ -359,10 +390,17 @@ def load_transform(path: str | Path, key: str = "camera_T_base") -> RigidTransfo
 def load_marker_config(path: str | Path) -> MarkerConfig:
     """Load a marker config (dictionary, marker_id, marker_length [m], tip_T_marker 4x4)."""
     data = read_config_file(path)
+    marker_id = data.get("marker_id", 0)
+    if (
+        isinstance(marker_id, bool)
+        or not isinstance(marker_id, int | float)
+        or not (math.isfinite(marker_id) and marker_id == int(marker_id))
+    ):
+        raise ConfigError(f"{path}: marker id = {marker_id!r} must be an integer")
     try:
         return MarkerConfig(
             dictionary=str(data.get("dictionary", "DICT_4X4_50")),
-            marker_id=int(data.get("marker_id", 0)),
+            marker_id=int(marker_id),
             length=float(data.get("marker_length", 0.025)),
             tip_T_marker=_transform(data, "tip_T_marker", path),
         )

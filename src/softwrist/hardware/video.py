@@ -84,12 +84,17 @@ class ImageDirSource(_Closable):
         if not self.files:
             raise ConfigError(f"image directory {self.path} has no image files")
 
+    def read(self, index: int) -> Image | None:
+        """Image number ``index`` (sorted by name), or None if the file cannot be read."""
+        image = cv2.imread(str(self.files[index]), cv2.IMREAD_UNCHANGED)
+        return None if image is None else np.asarray(image, dtype=np.uint8)
+
     def __iter__(self) -> Iterator[tuple[float, Image]]:
         for i, f in enumerate(self.files):
-            image = cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
+            image = self.read(i)
             if image is None:
                 raise DeviceError(f"cannot read image {f}")
-            yield i / self.fps, np.asarray(image, dtype=np.uint8)
+            yield i / self.fps, image
 
 
 class _CaptureSource(_Closable):

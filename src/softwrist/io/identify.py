@@ -58,6 +58,8 @@ class TrajectoryLog:
     alpha: FloatArray
     gamma: FloatArray
     tensions: FloatArray
+    dropped: int = 0
+    """Incomplete rows left out at the end of the file (a crash while it was written)."""
 
 
 @dataclass(frozen=True)
@@ -90,34 +92,82 @@ class IdentificationResult:
 
 
 def read_log(path: str | Path, wrist: WristParams) -> TrajectoryLog:
-    """Read ``t, alpha, gamma`` and the tension columns ``F<label>`` of a trajectory CSV."""
+    """Read ``t, alpha, gamma`` and the tension columns ``F<label>`` of a log.
+
+    A ``trajectory.csv`` of ``softwrist simulate`` or any CSV with those columns, or the log
+    of ``softwrist run`` (its ``#`` metadata line first). A last row cut short (a crash while
+    logging) is dropped and counted in :attr:`TrajectoryLog.dropped`; any other bad row, a file
+    that is not UTF-8 text, or fewer than 20 finite samples raise ConfigError.
+    """
     p = Path(path)
     try:
-        with p.open(newline="") as fh:
-            rows = list(csv.DictReader(fh))
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{p}: not a text CSV (not UTF-8; a binary or Latin-1 file?)") from None
     except OSError as exc:
-        raise ConfigError(f"{p}: cannot read: {exc}") from None
+        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    if "\0" in text:
+        raise ConfigError(f"{p}: not a text CSV (it holds NUL bytes)")
+    if text.startswith("#"):
+        return _rig_log(p, wrist)
+    rows = [r for r in csv.reader(text.splitlines()) if r]
     names = [*REQUIRED, *(f"F{k}" for k in wrist.tendons.labels)]
-    if not rows:
-        raise ConfigError(f"{p}: the log is empty")
-    missing = [n for n in names if n not in rows[0]]
+    if len(rows) < 2:
+        raise ConfigError(f"{p}: the log has no data rows")
+    header, body = rows[0], rows[1:]
+    missing = [n for n in names if n not in header]
     if missing:
         raise ConfigError(f"{p}: missing column(s) {', '.join(missing)}")
+    dropped = 0
+    if len(body[-1]) < len(header) or (text and not text.endswith("\n")):
+        body, dropped = body[:-1], 1  # the last row was cut while it was written
+    idx = [header.index(n) for n in names]
     try:
-        data = np.array([[float(r[n]) for n in names] for r in rows])
-    except (TypeError, ValueError):
+        data = np.array([[float(r[i]) for i in idx] for r in body], dtype=float).reshape(
+            -1, len(idx)
+        )
+    except (IndexError, ValueError):
         raise ConfigError(
-            f"{p}: a value in the columns {', '.join(names)} is not a number"
+            f"{p}: a row is short or a value in the columns {', '.join(names)} is not a number"
         ) from None
+    return _checked(p, data, dropped)
+
+
+def _checked(p: Path, data: FloatArray, dropped: int) -> TrajectoryLog:
     if data.shape[0] < 20 or not np.all(np.isfinite(data)):
-        raise ConfigError(f"{p}: need >= 20 finite samples, got {data.shape[0]}")
-    return TrajectoryLog(data[:, 0], data[:, 1], data[:, 2], data[:, 3:])
+        raise ConfigError(f"{p}: need >= 20 rows of finite numbers, got {data.shape[0]} rows")
+    return TrajectoryLog(data[:, 0], data[:, 1], data[:, 2], data[:, 3:], dropped)
+
+
+def _rig_log(p: Path, wrist: WristParams) -> TrajectoryLog:
+    """The columns of a ``softwrist run`` log (true angle where known, else the estimate)."""
+    from softwrist.io.rig_log import read_rig_log  # the rig's own reader
+
+    try:
+        r = read_rig_log(p)
+    except (KeyError, IndexError, ValueError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"{p}: not a readable softwrist rig log ({exc!s:.80})") from None
+    labels = list(r.tendon_labels)
+    missing = [k for k in wrist.tendons.labels if k not in labels]
+    if missing:
+        raise ConfigError(f"{p}: no tension column for tendon(s) {missing} of the wrist config")
+    tensions = r.tensions[:, [labels.index(k) for k in wrist.tendons.labels]]
+    data = np.column_stack([r.t, r.alpha, r.gamma, tensions])
+    return _checked(p, data, 0)
 
 
 def _derivatives(t: FloatArray, a: FloatArray, window_s: float) -> tuple[FloatArray, ...]:
     dt = float(np.median(np.diff(t)))
     if not dt > 0 or np.any(np.abs(np.diff(t) - dt) > 0.01 * dt):
         raise ConfigError("the log's time column must be uniformly spaced and increasing")
+    span = float(t[-1] - t[0])
+    if not 5 * dt <= window_s <= span / 4:
+        raise ConfigError(
+            f"--window {window_s:g} s is out of range for this log; allowed [{5 * dt:g}, "
+            f"{span / 4:g}] s (5 samples to a quarter of the log's {span:g} s)"
+        )
     n = max(round(window_s / dt) | 1, 5)
     smooth = savgol_filter(a, n, 3)
     return (
@@ -182,6 +232,17 @@ def identify(
         cols.append(-yh)
         names.append("payload_mass")
     x = np.column_stack(cols)[sl]
+    span = float(np.ptp(a[sl]))
+    if span < 1e-4:
+        raise ConfigError(
+            f"the wrist does not move in the log (alpha spans {span:.1e} rad); nothing to fit"
+        )
+    scale = np.linalg.norm(x, axis=0)
+    if np.any(scale == 0) or np.linalg.cond(x / scale) > 1e10:
+        raise ConfigError(
+            f"the log does not tell {', '.join(names)} apart (the motion is too simple for the "
+            "fit; log a move that changes speed)"
+        )
     coef, *_ = np.linalg.lstsq(x, y[sl], rcond=None)
     res = y[sl] - x @ coef
     dof = max(x.shape[0] - x.shape[1], 1)
