@@ -144,8 +144,13 @@ def numeric_cases() -> Iterator[Case]:
             if valid:
                 expect = "parse" if command in EXPENSIVE else "accept"
             cls = "unbounded cost" if value == "1e308" else "silently ignored"
-            yield Case(cls, f"{command} {option} {value}", (*base, f"{option}={value}"),
-                       expect=expect, names=option)  # fmt: skip
+            yield Case(
+                cls,
+                f"{command} {option} {value}",
+                (*base, f"{option}={value}"),
+                expect=expect,
+                names=option,
+            )
 
 
 # --------------------------------------------------------------------- file-field mutations
@@ -222,17 +227,33 @@ def _field_cases(
                 valid = label in VALID_FIELDS.get(full, set())
                 if (full, label) in (("payload.mass_kg", "0"),):
                     valid = True
-                yield Case(cls, f"{kind} {name} {full} {label}", argv("{tmp}/f.toml"),
-                           (("f.toml", _dump(mutated)),), "accept" if valid else "reject",
-                           key)  # fmt: skip
+                yield Case(
+                    cls,
+                    f"{kind} {name} {full} {label}",
+                    argv("{tmp}/f.toml"),
+                    (("f.toml", _dump(mutated)),),
+                    "accept" if valid else "reject",
+                    key,
+                )
             missing = {t: dict(b) if isinstance(b, dict) else b for t, b in doc.items()}
             del missing[table][key]
-            yield Case("type coercion", f"{kind} {name} {full} missing", argv("{tmp}/f.toml"),
-                       (("f.toml", _dump(missing)),), "accept")  # fmt: skip
+            yield Case(
+                "type coercion",
+                f"{kind} {name} {full} missing",
+                argv("{tmp}/f.toml"),
+                (("f.toml", _dump(missing)),),
+                "accept",
+            )
         unknown = {t: dict(b) if isinstance(b, dict) else b for t, b in doc.items()}
         unknown[table]["colour"] = "red"
-        yield Case("type coercion", f"{kind} {name} [{table}] unknown key", argv("{tmp}/f.toml"),
-                   (("f.toml", _dump(unknown)),), "reject", "colour")  # fmt: skip
+        yield Case(
+            "type coercion",
+            f"{kind} {name} [{table}] unknown key",
+            argv("{tmp}/f.toml"),
+            (("f.toml", _dump(unknown)),),
+            "reject",
+            "colour",
+        )
 
 
 def _wrist_argv(path: str) -> tuple[str, ...]:
@@ -251,22 +272,52 @@ def wrist_cases() -> Iterator[Case]:
         yield from _field_cases("wrist", preset, doc, _wrist_argv)
         for top in ("name", "variant"):
             bad = dict(doc, **{top: 3})
-            yield Case("type coercion", f"wrist {preset} {top} number", _wrist_argv("{tmp}/f.toml"),
-                       (("f.toml", _dump(bad)),), names=top)  # fmt: skip
+            yield Case(
+                "type coercion",
+                f"wrist {preset} {top} number",
+                _wrist_argv("{tmp}/f.toml"),
+                (("f.toml", _dump(bad)),),
+                names=top,
+            )
     doc = tomllib.loads((PRESETS / "default.toml").read_text())
     dup = {**doc, "tendons": {**doc["tendons"], "labels": [1, 1, 1, 1]}}
-    yield Case("silently ignored", "wrist duplicate tendon labels", _wrist_argv("{tmp}/f.toml"),
-               (("f.toml", _dump(dup)),), names="labels")  # fmt: skip
+    yield Case(
+        "silently ignored",
+        "wrist duplicate tendon labels",
+        _wrist_argv("{tmp}/f.toml"),
+        (("f.toml", _dump(dup)),),
+        names="labels",
+    )
     short = {**doc, "tendons": {**doc["tendons"], "labels": [1, 2]}}
-    yield Case("silently ignored", "wrist 2 labels for 4 tendons", _wrist_argv("{tmp}/f.toml"),
-               (("f.toml", _dump(short)),), names="labels")  # fmt: skip
+    yield Case(
+        "silently ignored",
+        "wrist 2 labels for 4 tendons",
+        _wrist_argv("{tmp}/f.toml"),
+        (("f.toml", _dump(short)),),
+        names="labels",
+    )
     order = {**doc, "wrist": {**doc["wrist"], "disc_positions_m": [0.03, 0.015]}}
-    yield Case("silently ignored", "wrist discs out of order", _wrist_argv("{tmp}/f.toml"),
-               (("f.toml", _dump(order)),), names="disc_positions")  # fmt: skip
-    yield Case("type coercion", "wrist invalid TOML", _wrist_argv("{tmp}/f.toml"),
-               (("f.toml", "[wrist\nlength_m = 0.07\n"),), names="TOML")  # fmt: skip
-    yield Case("type coercion", "wrist binary file", _wrist_argv("{tmp}/f.toml"),
-               (("f.toml", b"\x00\xff\xfe" * 50),), names="f.toml")  # fmt: skip
+    yield Case(
+        "silently ignored",
+        "wrist discs out of order",
+        _wrist_argv("{tmp}/f.toml"),
+        (("f.toml", _dump(order)),),
+        names="disc_positions",
+    )
+    yield Case(
+        "type coercion",
+        "wrist invalid TOML",
+        _wrist_argv("{tmp}/f.toml"),
+        (("f.toml", "[wrist\nlength_m = 0.07\n"),),
+        names="TOML",
+    )
+    yield Case(
+        "type coercion",
+        "wrist binary file",
+        _wrist_argv("{tmp}/f.toml"),
+        (("f.toml", b"\x00\xff\xfe" * 50),),
+        names="f.toml",
+    )
 
 
 def controller_cases() -> Iterator[Case]:
@@ -283,15 +334,30 @@ def controller_cases() -> Iterator[Case]:
     for label, (table, key, value) in cost.items():
         bad = {t: dict(b) for t, b in doc.items()}
         bad[table][key] = value
-        yield Case("unbounded cost", f"controller {label}", _controller_argv("{tmp}/f.toml"),
-                   (("f.toml", _dump(bad)),), names=key)  # fmt: skip
+        yield Case(
+            "unbounded cost",
+            f"controller {label}",
+            _controller_argv("{tmp}/f.toml"),
+            (("f.toml", _dump(bad)),),
+            names=key,
+        )
     for label, value in (("gravity_on maybe", "maybe"), ("kb string", "0.4"), ("kb nan", math.nan)):
         key = label.split()[0]
         bad = {**doc, "plant": {key: value}}
-        yield Case("silently ignored", f"controller [plant] {label}",
-                   _controller_argv("{tmp}/f.toml"), (("f.toml", _dump(bad)),), names=key)
-    yield Case("type coercion", "controller unknown table", _controller_argv("{tmp}/f.toml"),
-               (("f.toml", _dump({**doc, "mpcc": {}})),), names="mpcc")  # fmt: skip
+        yield Case(
+            "silently ignored",
+            f"controller [plant] {label}",
+            _controller_argv("{tmp}/f.toml"),
+            (("f.toml", _dump(bad)),),
+            names=key,
+        )
+    yield Case(
+        "type coercion",
+        "controller unknown table",
+        _controller_argv("{tmp}/f.toml"),
+        (("f.toml", _dump({**doc, "mpcc": {}})),),
+        names="mpcc",
+    )
 
 
 # --------------------------------------------------------------------------- YAML files
@@ -319,8 +385,10 @@ def _calib(**kw: Any) -> str:
 
 
 def _matrix_yaml(key: str, data: str, rows: int = 4, extra: str = "") -> str:
-    return (f"%YAML:1.0\n---\n{extra}{key}: !!opencv-matrix\n   rows: {rows}\n   cols: 4\n"
-            f"   dt: d\n   data: [ {data} ]\n")  # fmt: skip
+    return (
+        f"%YAML:1.0\n---\n{extra}{key}: !!opencv-matrix\n   rows: {rows}\n   cols: 4\n"
+        f"   dt: d\n   data: [ {data} ]\n"
+    )
 
 
 def yaml_cases() -> Iterator[Case]:
@@ -343,8 +411,13 @@ def yaml_cases() -> Iterator[Case]:
     }
     for label, (cls, text) in calib.items():
         name = "image_" if "image" in label else label.split()[0].replace("fx", "camera_matrix")
-        yield Case(cls, f"calibration {label}", (*render, "--camera", "{tmp}/cam.yaml"),
-                   (("cam.yaml", text),), names=name if cls != "type coercion" else "cam.yaml")
+        yield Case(
+            cls,
+            f"calibration {label}",
+            (*render, "--camera", "{tmp}/cam.yaml"),
+            (("cam.yaml", text),),
+            names=name if cls != "type coercion" else "cam.yaml",
+        )
     eye = "1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0.3, 0, 0, 0, 1"
     base = {
         "not orthonormal": "2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0.3, 0, 0, 0, 1",
@@ -354,8 +427,13 @@ def yaml_cases() -> Iterator[Case]:
     }
     for label, data in base.items():
         cls = "unbounded cost" if "1e308" in label else "silently ignored"
-        yield Case(cls, f"base {label}", (*render, "--base", "{tmp}/base.yaml"),
-                   (("base.yaml", _matrix_yaml("camera_T_base", data)),), names="camera_T_base")
+        yield Case(
+            cls,
+            f"base {label}",
+            (*render, "--base", "{tmp}/base.yaml"),
+            (("base.yaml", _matrix_yaml("camera_T_base", data)),),
+            names="camera_T_base",
+        )
     marker_head = 'dictionary: "DICT_4X4_50"\nmarker_id: {id}\nmarker_length: {len}\n'
     marker = {
         "marker_id -1": ("silently ignored", {"id": -1, "len": 0.025}, "marker id"),
@@ -366,10 +444,16 @@ def yaml_cases() -> Iterator[Case]:
         "marker_length 1e308": ("unbounded cost", {"id": 0, "len": 1e308}, "marker length"),
     }
     for label, (cls, v, name) in marker.items():
-        text = _matrix_yaml("tip_T_marker", eye.replace("0.3", "0.03"),
-                            extra=marker_head.format(**v))  # fmt: skip
-        yield Case(cls, f"marker {label}", (*render, "--marker", "{tmp}/marker.yaml"),
-                   (("marker.yaml", text),), names=name)  # fmt: skip
+        text = _matrix_yaml(
+            "tip_T_marker", eye.replace("0.3", "0.03"), extra=marker_head.format(**v)
+        )
+        yield Case(
+            cls,
+            f"marker {label}",
+            (*render, "--marker", "{tmp}/marker.yaml"),
+            (("marker.yaml", text),),
+            names=name,
+        )
 
 
 # ------------------------------------------------------------------------- output paths
@@ -392,16 +476,35 @@ def output_cases() -> Iterator[Case]:
     for command, (argv, option) in file_outputs.items():
         base = _strip(argv, option)
         for label, (path, dirs) in bad_files.items():
-            yield Case("output paths", f"{command} {option} {label}", (*base, option, path),
-                       (("afile", "x"),), names=option, dirs=dirs)  # fmt: skip
+            yield Case(
+                "output paths",
+                f"{command} {option} {label}",
+                (*base, option, path),
+                (("afile", "x"),),
+                names=option,
+                dirs=dirs,
+            )
     for command in ("simulate", "reproduce"):
         base = _strip(BASE_ARGV[command], "--out")
-        for label, path in (("a file", "{tmp}/afile"), ("under a file", "{tmp}/afile/sub"),
-                            ("/proc", "/proc/softwrist-x"), ("/dev/full", "/dev/full")):  # fmt: skip
-            yield Case("output paths", f"{command} --out {label}", (*base, "--out", path),
-                       (("afile", "x"),), names="--out")  # fmt: skip
-        yield Case("output paths", f"{command} --out missing folder",
-                   (*base, "--out", "{tmp}/new/sub"), expect="parse")  # fmt: skip
+        for label, path in (
+            ("a file", "{tmp}/afile"),
+            ("under a file", "{tmp}/afile/sub"),
+            ("/proc", "/proc/softwrist-x"),
+            ("/dev/full", "/dev/full"),
+        ):
+            yield Case(
+                "output paths",
+                f"{command} --out {label}",
+                (*base, "--out", path),
+                (("afile", "x"),),
+                names="--out",
+            )
+        yield Case(
+            "output paths",
+            f"{command} --out missing folder",
+            (*base, "--out", "{tmp}/new/sub"),
+            expect="parse",
+        )
 
 
 # ------------------------------------------------------------------- the other classes
@@ -426,8 +529,7 @@ def identify_cases() -> Iterator[Case]:
     cut = good[: good.rstrip("\n").rfind(",")]  # the last row cut by a crash
     logs: dict[str, tuple[str | bytes, str, str]] = {
         "binary": (bytes(range(256)) * 20, "reject", "log.csv"),
-        "latin-1": ("t,alpha,gamma,F1,F2,F4,F5\n".encode() + b"\xe9\xe8,1\n" * 30,
-                          "reject", "log.csv"),  # fmt: skip
+        "latin-1": (b"t,alpha,gamma,F1,F2,F4,F5\n" + b"\xe9\xe8,1\n" * 30, "reject", "log.csv"),
         "never moves": (_log_text(alpha=lambda t: 0.0), "reject", "move"),
         "constant angle": (_log_text(alpha=lambda t: 0.2), "reject", "move"),
         "last row cut": (cut, "accept", ""),
@@ -441,97 +543,199 @@ def identify_cases() -> Iterator[Case]:
     }
     for label, (text, expect, names) in logs.items():
         yield Case("identify", f"identify log {label}", argv, (("log.csv", text),), expect, names)
-    yield Case("identify", "identify softwrist run log",
-               ("identify", "--log", "{assets}/run.csv", "--out", "{tmp}/fit.toml"),
-               expect="accept")  # fmt: skip
+    yield Case(
+        "identify",
+        "identify softwrist run log",
+        ("identify", "--log", "{assets}/run.csv", "--out", "{tmp}/fit.toml"),
+        expect="accept",
+    )
     for window in ("1e9", "100", "0.0001"):
-        yield Case("unbounded cost" if window != "0.0001" else "silently ignored",
-                   f"identify --window {window}", (*argv, "--window", window),
-                   (("log.csv", good),), names="--window")  # fmt: skip
-    yield Case("output paths", "identify fails before the fit",
-               (*_strip(argv, "--out"), "--out", "{tmp}/afile/fit.toml"),
-               (("log.csv", good), ("afile", "x")), names="--out")  # fmt: skip
+        yield Case(
+            "unbounded cost" if window != "0.0001" else "silently ignored",
+            f"identify --window {window}",
+            (*argv, "--window", window),
+            (("log.csv", good),),
+            names="--window",
+        )
+    yield Case(
+        "output paths",
+        "identify fails before the fit",
+        (*_strip(argv, "--out"), "--out", "{tmp}/afile/fit.toml"),
+        (("log.csv", good), ("afile", "x")),
+        names="--out",
+    )
 
 
 def track_cases() -> Iterator[Case]:
     argv = ("track", "--source", "{tmp}/frames", "--out", "{tmp}/poses.csv")
-    yield Case("track", "track one unreadable image", argv,
-               (("frames/a.png", "@frame"), ("frames/b.png", b"not a png"),
-                ("frames/c.png", "@frame")), expect="accept")  # fmt: skip
-    yield Case("track", "track only unreadable images", argv,
-               (("frames/a.png", b"junk"),), expect="accept")  # fmt: skip
-    yield Case("track", "track folder without images", argv, (("frames/x.txt", "x"),),
-               names="frames")  # fmt: skip
+    yield Case(
+        "track",
+        "track one unreadable image",
+        argv,
+        (("frames/a.png", "@frame"), ("frames/b.png", b"not a png"), ("frames/c.png", "@frame")),
+        expect="accept",
+    )
+    yield Case(
+        "track", "track only unreadable images", argv, (("frames/a.png", b"junk"),), expect="accept"
+    )
+    yield Case(
+        "track", "track folder without images", argv, (("frames/x.txt", "x"),), names="frames"
+    )
     for value in ("nan", "-1", "0", "inf"):
-        yield Case("track", f"track --max-reproj {value}",
-                   (*BASE_ARGV["track"], f"--max-reproj={value}"), names="--max-reproj")
-    yield Case("track", "track a video file that is not a video",
-               ("track", "--source", "{tmp}/v.mp4", "--out", "{tmp}/poses.csv"),
-               (("v.mp4", b"\x00" * 100),), names="v.mp4")  # fmt: skip
+        yield Case(
+            "track",
+            f"track --max-reproj {value}",
+            (*BASE_ARGV["track"], f"--max-reproj={value}"),
+            names="--max-reproj",
+        )
+    yield Case(
+        "track",
+        "track a video file that is not a video",
+        ("track", "--source", "{tmp}/v.mp4", "--out", "{tmp}/poses.csv"),
+        (("v.mp4", b"\x00" * 100),),
+        names="v.mp4",
+    )
 
 
 def misc_cases() -> Iterator[Case]:
     run = BASE_ARGV["run"]
     sim = BASE_ARGV["simulate"]
     for command, argv in (("run", run), ("simulate", sim)):
-        for item, names in (("kb", "kb"), ("kb=", "kb"), ("=0.4", "plant-set"),
-                            ("gravity_on=maybe", "gravity_on"), ("kb=nan", "kb"),
-                            ("kb=-1", "stiffness"), ("kb=1e308", "stiffness"),
-                            ("colour=red", "colour"), ("zeta=abc", "zeta")):  # fmt: skip
+        for item, names in (
+            ("kb", "kb"),
+            ("kb=", "kb"),
+            ("=0.4", "plant-set"),
+            ("gravity_on=maybe", "gravity_on"),
+            ("kb=nan", "kb"),
+            ("kb=-1", "stiffness"),
+            ("kb=1e308", "stiffness"),
+            ("colour=red", "colour"),
+            ("zeta=abc", "zeta"),
+        ):
             cls = "unbounded cost" if "1e308" in item else "silently ignored"
-            yield Case(cls, f"{command} --plant-set {item}", (*argv, f"--plant-set={item}"),
-                       names=names)  # fmt: skip
+            yield Case(
+                cls, f"{command} --plant-set {item}", (*argv, f"--plant-set={item}"), names=names
+            )
         for item in ("gravity_on=true", "kb=0.4", "gravity_on=false"):
-            yield Case("silently ignored", f"{command} --plant-set {item} (valid)",
-                       (*argv, f"--plant-set={item}"), expect="parse")  # fmt: skip
+            yield Case(
+                "silently ignored",
+                f"{command} --plant-set {item} (valid)",
+                (*argv, f"--plant-set={item}"),
+                expect="parse",
+            )
         for seed in ("-1", "4294967296", "1.5"):
-            yield Case("silently ignored", f"{command} --seed {seed}", (*argv, f"--seed={seed}"),
-                       names="--seed")  # fmt: skip
-    yield Case("silently ignored", "render --seed 4294967296",
-               (*BASE_ARGV["render"], "--seed=4294967296"), names="--seed")  # fmt: skip
-    yield Case("silently ignored", "run --plant-set on hardware",
-               ("run", "--port", "{tmp}/tty", "--log", "{tmp}/run.csv", "--plant-set", "kb=0.4"),
-               names="--plant-set")  # fmt: skip
+            yield Case(
+                "silently ignored",
+                f"{command} --seed {seed}",
+                (*argv, f"--seed={seed}"),
+                names="--seed",
+            )
+    yield Case(
+        "silently ignored",
+        "render --seed 4294967296",
+        (*BASE_ARGV["render"], "--seed=4294967296"),
+        names="--seed",
+    )
+    yield Case(
+        "silently ignored",
+        "run --plant-set on hardware",
+        ("run", "--port", "{tmp}/tty", "--log", "{tmp}/run.csv", "--plant-set", "kb=0.4"),
+        names="--plant-set",
+    )
     for spec in ("nan:1", "1:nan", "2:1", "-1:1", "1", "a:b", "0:inf", "1:2:3"):
-        yield Case("silently ignored", f"run --occlude {spec}", (*run, f"--occlude={spec}"),
-                   names="--occlude")  # fmt: skip
-    yield Case("silently ignored", "run --occlude 1:2 (valid)", (*run, "--occlude=1:2"),
-               expect="parse")  # fmt: skip
+        yield Case(
+            "silently ignored",
+            f"run --occlude {spec}",
+            (*run, f"--occlude={spec}"),
+            names="--occlude",
+        )
+    yield Case(
+        "silently ignored", "run --occlude 1:2 (valid)", (*run, "--occlude=1:2"), expect="parse"
+    )
     for ts in ("nan", "1e-9", "100"):
         cls = "silently ignored" if ts == "nan" else "unbounded cost"
-        yield Case(cls, f"run --ts {ts}", (*run, "--controller", "idmpc", f"--ts={ts}"),
-                   names="--ts")  # fmt: skip
-    for spec, names in (("math:sqrt", "math:sqrt"), ("builtins:len", "builtins:len"),
-                        ("math:pi", "math:pi"), ("nope.nothing:f", "nope.nothing"),
-                        ("math:", "math:"), (":f", ":f"), ("os:getcwd", "os:getcwd"),
-                        ("softwrist.errors:ConfigError", "ConfigError")):  # fmt: skip
-        yield Case("controller factory", f"run --controller {spec}",
-                   (*run, "--duration", "0.2", "--controller", spec), names=names)
-    ref = ("t,alpha\n0,0\n1,0.5\n", "t,alpha\n0,0\n1,nan\n", "t,alpha\n1,0\n0,0.5\n",
-           "t\n0\n1\n", "t,alpha\n0,abc\n", "t,alpha\n0,0\n0,0.5\n", "t,alpha\n0,9\n1,9\n")
+        yield Case(
+            cls, f"run --ts {ts}", (*run, "--controller", "idmpc", f"--ts={ts}"), names="--ts"
+        )
+    for spec, names in (
+        ("math:sqrt", "math:sqrt"),
+        ("builtins:len", "builtins:len"),
+        ("math:pi", "math:pi"),
+        ("nope.nothing:f", "nope.nothing"),
+        ("math:", "math:"),
+        (":f", ":f"),
+        ("os:getcwd", "os:getcwd"),
+        ("softwrist.errors:ConfigError", "ConfigError"),
+    ):
+        yield Case(
+            "controller factory",
+            f"run --controller {spec}",
+            (*run, "--duration", "0.2", "--controller", spec),
+            names=names,
+        )
+    ref = (
+        "t,alpha\n0,0\n1,0.5\n",
+        "t,alpha\n0,0\n1,nan\n",
+        "t,alpha\n1,0\n0,0.5\n",
+        "t\n0\n1\n",
+        "t,alpha\n0,abc\n",
+        "t,alpha\n0,0\n0,0.5\n",
+        "t,alpha\n0,9\n1,9\n",
+    )
     for i, text in enumerate(ref[1:]):
-        yield Case("silently ignored", f"simulate --reference-csv bad {i}",
-                   (*sim, "--reference-csv", "{tmp}/ref.csv"), (("ref.csv", text),),
-                   names="ref.csv")  # fmt: skip
-    yield Case("silently ignored", "simulate --reference-csv valid",
-               (*sim, "--reference-csv", "{tmp}/ref.csv"), (("ref.csv", ref[0]),), "parse")
-    yield Case("unbounded cost", "reproduce --jobs 100000",
-               (*BASE_ARGV["reproduce"], "--jobs", "100000"), names="--jobs")  # fmt: skip
-    yield Case("unbounded cost", "simulate --duration 1e9",
-               (*sim, "--duration", "1e9"), names="--duration")  # fmt: skip
-    yield Case("unbounded cost", "run --duration 1e9",
-               (*run, "--duration", "1e9"), names="--duration")  # fmt: skip
+        yield Case(
+            "silently ignored",
+            f"simulate --reference-csv bad {i}",
+            (*sim, "--reference-csv", "{tmp}/ref.csv"),
+            (("ref.csv", text),),
+            names="ref.csv",
+        )
+    yield Case(
+        "silently ignored",
+        "simulate --reference-csv valid",
+        (*sim, "--reference-csv", "{tmp}/ref.csv"),
+        (("ref.csv", ref[0]),),
+        "parse",
+    )
+    yield Case(
+        "unbounded cost",
+        "reproduce --jobs 100000",
+        (*BASE_ARGV["reproduce"], "--jobs", "100000"),
+        names="--jobs",
+    )
+    yield Case(
+        "unbounded cost", "simulate --duration 1e9", (*sim, "--duration", "1e9"), names="--duration"
+    )
+    yield Case(
+        "unbounded cost", "run --duration 1e9", (*run, "--duration", "1e9"), names="--duration"
+    )
     yield Case("unbounded cost", "run --rate 1e9", (*run, "--rate", "1e9"), names="--rate")
-    yield Case("unbounded cost", "render --blur 1e6",
-               (*BASE_ARGV["render"], "--blur", "1e6"), names="--blur")  # fmt: skip
-    yield Case("unbounded cost", "track --base-frames 1e9",
-               (*BASE_ARGV["track"], "--base-frames", "1000000000"), names="--base-frames")
+    yield Case(
+        "unbounded cost",
+        "render --blur 1e6",
+        (*BASE_ARGV["render"], "--blur", "1e6"),
+        names="--blur",
+    )
+    yield Case(
+        "unbounded cost",
+        "track --base-frames 1e9",
+        (*BASE_ARGV["track"], "--base-frames", "1000000000"),
+        names="--base-frames",
+    )
 
 
 def all_cases() -> list[Case]:
     """Every generated case, by unique id."""
-    cases = [*numeric_cases(), *wrist_cases(), *controller_cases(), *yaml_cases(),
-             *output_cases(), *identify_cases(), *track_cases(), *misc_cases()]  # fmt: skip
+    cases = [
+        *numeric_cases(),
+        *wrist_cases(),
+        *controller_cases(),
+        *yaml_cases(),
+        *output_cases(),
+        *identify_cases(),
+        *track_cases(),
+        *misc_cases(),
+    ]
     # a case of a named class (track, ...) replaces the sweep's case of the same command line
     return list({c.id: c for c in cases}.values())
 
@@ -595,7 +799,7 @@ def execute(case: Case, tmp: Path, assets: Path) -> Outcome:
 
 
 def verdict(case: Case, o: Outcome) -> str:
-    """"clean" or what went wrong (traceback, accepted, hang is reported by the runner)."""
+    """The verdict on one outcome: "clean", or what went wrong ("accepted", "traceback" ...)."""
     lines = o.err.strip().splitlines()
     if o.status is None or "Traceback" in o.err:
         return "traceback"
@@ -627,12 +831,14 @@ def make_assets(root: Path) -> Path:
     frames.mkdir(parents=True)
     with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
         for i, a in enumerate(("0.2", "0.3")):
-            code = cli_main.main(["render", "--alpha", a, "--gamma", "0", "--out",
-                                  str(frames / f"f{i}.png")])  # fmt: skip
+            code = cli_main.main(
+                ["render", "--alpha", a, "--gamma", "0", "--out", str(frames / f"f{i}.png")]
+            )
             assert code == 0
         (root / "log.csv").write_text(_log_text())
-        code = cli_main.main(["run", "--virtual", "--fast", "--duration", "1.5", "--log",
-                              str(root / "run.csv")])  # fmt: skip
+        code = cli_main.main(
+            ["run", "--virtual", "--fast", "--duration", "1.5", "--log", str(root / "run.csv")]
+        )
     assert (root / "run.csv").is_file()
     return root
 
@@ -694,8 +900,11 @@ def _run_forked(case: Case, root: Path, assets: Path, seconds: int) -> str:
     os.close(r)
     _, status = os.waitpid(pid, 0)
     if not data:
-        return "hang" if os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGALRM else (
-            "crash")  # fmt: skip
+        return (
+            "hang"
+            if os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGALRM
+            else ("crash")
+        )
     return data.decode()
 
 
