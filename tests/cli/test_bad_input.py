@@ -11,8 +11,8 @@ is wrong, no traceback and no file left behind. The few values that are valid (`
 ``damping_ratio = 0`` ...) are listed explicitly in :data:`VALID_NUMBERS` and
 :data:`VALID_FIELDS` from the physics of the option, and must succeed (or fail cleanly).
 
-``python tests/cli/test_bad_input.py`` runs every case in a forked child (with a time and memory
-cap) and prints the counts tried / clean per class.
+``python tests/cli/test_bad_input.py [--fork]`` runs every case (``--fork``: each in a child
+process with a time and memory cap) and prints the counts tried / clean per class.
 """
 
 from __future__ import annotations
@@ -58,9 +58,9 @@ class Case:
     """One command line and the files it needs.
 
     ``argv`` and file contents may hold ``{tmp}`` (the case's own folder) and ``{assets}`` (the
-    shared valid inputs). ``expect`` is "reject" (exit 2, one line naming ``names``), "accept"
-    (run it: exit 0, or a clean one-line failure) or "parse" (valid but expensive: it must get
-    through argument parsing; it is not run).
+    shared valid inputs). ``expect`` is "reject" (exit 2, one line naming ``names``), "ok" (exit
+    0), "accept" (run it: exit 0, or a clean one-line failure) or "parse" (valid but expensive:
+    it must get through argument parsing; it is not run).
     """
 
     cls: str
@@ -511,16 +511,23 @@ def output_cases() -> Iterator[Case]:
 
 
 def _log_text(rows: int = 400, alpha: Callable[[float], float] | None = None) -> str:
-    """A trajectory.csv of the default wrist's four tendons (F1 F2 F4 F5)."""
+    """A trajectory.csv of the default wrist's four tendons (F1 F2 F4 F5) in quasi-static
+    balance: the ulnar pair (F4, F5 at 315 and 45 deg) pulls r cos(45 deg) (F4 + F5 - F1 - F2)
+    = kb alpha with kb = 0.5 N m/rad, r = 15 mm (the wrist's inertia is 1e-3 of that)."""
     alpha = alpha or (lambda t: 0.3 + 0.2 * math.sin(2 * math.pi * 1.3 * t))
     out = io.StringIO()
     w = csv.writer(out, lineterminator="\n")
     w.writerow(["t", "alpha", "gamma", "F1", "F2", "F4", "F5"])
     for k in range(rows):
         t = k * 0.005
-        f = 2.0 + math.sin(2 * math.pi * 0.7 * t)
-        w.writerow([f"{t:.6g}", f"{alpha(t):.9g}", "0", f"{f:.6g}", "1", "1", f"{3 - f:.6g}"])
+        a = alpha(t)
+        f = 1.0 + 0.5 * KB * a / (0.015 * math.cos(math.pi / 4))
+        w.writerow([f"{t:.6g}", f"{a:.9g}", "0", "1", "1", f"{f:.9g}", f"{f:.9g}"])
     return out.getvalue()
+
+
+#: Stiffness of the default wrist [N m/rad], which :func:`_log_text` logs.
+KB = 0.5
 
 
 def identify_cases() -> Iterator[Case]:
@@ -532,7 +539,7 @@ def identify_cases() -> Iterator[Case]:
         "latin-1": (b"t,alpha,gamma,F1,F2,F4,F5\n" + b"\xe9\xe8,1\n" * 30, "reject", "log.csv"),
         "never moves": (_log_text(alpha=lambda t: 0.0), "reject", "move"),
         "constant angle": (_log_text(alpha=lambda t: 0.2), "reject", "move"),
-        "last row cut": (cut, "accept", ""),
+        "last row cut": (cut, "ok", ""),
         "empty": ("", "reject", "log.csv"),
         "header only": ("t,alpha,gamma,F1,F2,F4,F5\n", "reject", "log.csv"),
         "missing F5": (good.replace(",F5", ",G5"), "reject", "F5"),
@@ -547,7 +554,7 @@ def identify_cases() -> Iterator[Case]:
         "identify",
         "identify softwrist run log",
         ("identify", "--log", "{assets}/run.csv", "--out", "{tmp}/fit.toml"),
-        expect="accept",
+        expect="ok",
     )
     for window in ("1e9", "100", "0.0001"):
         yield Case(
@@ -573,10 +580,10 @@ def track_cases() -> Iterator[Case]:
         "track one unreadable image",
         argv,
         (("frames/a.png", "@frame"), ("frames/b.png", b"not a png"), ("frames/c.png", "@frame")),
-        expect="accept",
+        expect="ok",
     )
     yield Case(
-        "track", "track only unreadable images", argv, (("frames/a.png", b"junk"),), expect="accept"
+        "track", "track only unreadable images", argv, (("frames/a.png", b"junk"),), expect="ok"
     )
     yield Case(
         "track", "track folder without images", argv, (("frames/x.txt", "x"),), names="frames"
@@ -803,6 +810,8 @@ def verdict(case: Case, o: Outcome) -> str:
     lines = o.err.strip().splitlines()
     if o.status is None or "Traceback" in o.err:
         return "traceback"
+    if case.expect == "ok":
+        return "clean" if o.status == 0 else f"failed {o.status}"
     if case.expect in ("accept", "parse"):
         if o.status == 0:
             return "clean"
@@ -908,8 +917,26 @@ def _run_forked(case: Case, root: Path, assets: Path, seconds: int) -> str:
     return data.decode()
 
 
-def main() -> None:
-    """Run every case forked and print the counts tried / clean per class."""
+def _run_here(case: Case, root: Path, assets: Path, seconds: int) -> str:
+    """Run a case in this process (``seconds`` cap); its verdict."""
+    import tempfile
+
+    def hung(signum: int, frame: Any) -> None:
+        raise TimeoutError
+
+    signal.signal(signal.SIGALRM, hung)
+    signal.alarm(seconds)
+    try:
+        return verdict(case, execute(case, Path(tempfile.mkdtemp(dir=root)), assets))
+    except TimeoutError:
+        return "hang"
+    finally:
+        signal.alarm(0)
+
+
+def main(forked: bool) -> None:
+    """Run every case (forked: each in a child with a memory cap, for code that may allocate
+    terabytes) and print the counts tried / clean per class."""
     import tempfile
     from collections import Counter
 
@@ -919,7 +946,7 @@ def main() -> None:
     clean: Counter[str] = Counter()
     kinds: dict[str, Counter[str]] = {c: Counter() for c in CLASSES}
     for case in CASES:
-        v = _run_forked(case, root, assets, 20)
+        v = (_run_forked if forked else _run_here)(case, root, assets, 20)
         tried[case.cls] += 1
         clean[case.cls] += v == "clean"
         kinds[case.cls][v] += 1
@@ -935,4 +962,106 @@ def main() -> None:
 
 if __name__ == "__main__":
     np.seterr(all="ignore")
-    main()
+    main(forked="--fork" in sys.argv)
+
+
+# ------------------------------------------------------------ outcomes beyond the exit status
+
+
+def test_track_flags_an_unreadable_image_and_goes_on(assets: Path, tmp_path: Path) -> None:
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    shutil.copy(assets / "frames" / "f0.png", frames / "a.png")
+    (frames / "b.png").write_bytes(b"not a png")
+    shutil.copy(assets / "frames" / "f1.png", frames / "c.png")
+    out = tmp_path / "poses.csv"
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert cli_main.main(["track", "--source", str(frames), "--out", str(out)]) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert [r["frame"] for r in rows] == ["0", "1", "2"]
+    assert [r["detected"] for r in rows] == ["1", "0", "1"]
+    assert rows[1]["alpha"] == "nan" and abs(float(rows[2]["alpha"]) - 0.3) < 5e-3
+    assert "3 frames, 2 valid, 1 unreadable" in err.getvalue()
+
+
+def test_identify_fits_the_complete_rows_of_a_cut_log(tmp_path: Path) -> None:
+    from softwrist.io.config import load_wrist
+    from softwrist.io.identify import read_log
+
+    text = _log_text()
+    (tmp_path / "whole.csv").write_text(text)
+    (tmp_path / "cut.csv").write_text(text[: text.rstrip("\n").rfind(",")])
+    whole = read_log(tmp_path / "whole.csv", load_wrist())
+    cut = read_log(tmp_path / "cut.csv", load_wrist())
+    assert (whole.dropped, cut.dropped) == (0, 1)
+    assert cut.t.size == whole.t.size - 1 == 399
+    np.testing.assert_array_equal(cut.tensions, whole.tensions[:-1])
+    out = io.StringIO()
+    argv = ["identify", "--log", str(tmp_path / "cut.csv"), "--out", str(tmp_path / "f.toml")]
+    with contextlib.redirect_stdout(out):
+        assert cli_main.main(argv) == 0
+    assert "left out 1 incomplete row(s)" in out.getvalue()
+    fitted = load_wrist(tmp_path / "f.toml")
+    assert abs(fitted.stiffness - KB) < 0.01 * KB
+
+
+def test_identify_reads_a_run_log(assets: Path) -> None:
+    from softwrist.io.config import load_wrist
+    from softwrist.io.identify import read_log
+    from softwrist.io.rig_log import read_rig_log
+
+    log = read_log(assets / "run.csv", load_wrist())
+    rig = read_rig_log(assets / "run.csv")
+    np.testing.assert_array_equal(log.t, rig.t)
+    order = [list(rig.tendon_labels).index(k) for k in (1, 2, 5, 4)]
+    np.testing.assert_array_equal(log.tensions, rig.tensions[:, order])
+
+
+def test_gravity_on_false_string_no_longer_turns_gravity_on(tmp_path: Path) -> None:
+    from softwrist.errors import ConfigError
+    from softwrist.io.config import load_wrist
+
+    doc = tomllib.loads((PRESETS / "default.toml").read_text())
+    doc["wrist"]["gravity_on"] = False
+    (tmp_path / "off.toml").write_text(_dump(doc))
+    assert load_wrist(tmp_path / "off.toml").gravity_on is False
+    doc["wrist"]["gravity_on"] = "false"
+    (tmp_path / "str.toml").write_text(_dump(doc))
+    with pytest.raises(ConfigError, match="gravity_on = 'false' must be true or false"):
+        load_wrist(tmp_path / "str.toml")
+
+
+def test_a_runtime_failure_exits_1_with_one_line(assets: Path, tmp_path: Path) -> None:
+    """A base marker that is never seen is a failure of the data, not of the command line."""
+    base = tmp_path / "base.yaml"
+    eye = "1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1"
+    head = "base_marker_id: 7\nbase_marker_length: 0.03\n"
+    base.write_text(_matrix_yaml("base_T_marker", eye, extra=head))
+    err = io.StringIO()
+    argv = ["track", "--source", str(assets / "frames"), "--base", str(base),
+            "--out", str(tmp_path / "p.csv")]  # fmt: skip
+    with contextlib.redirect_stderr(err):
+        assert cli_main.main(argv) == 1
+    assert (
+        err.getvalue().count("\n") == 1 and "base marker 7 seen in only 0 frames" in err.getvalue()
+    )
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["simulate", "--plant-set", "kb", "--no-plots"], "--plant-set 'kb'"),
+        (["run", "--virtual", "--fast", "--ts", "nan"], "argument --ts"),
+        (["model", "--alpha", "1e308"], "argument --alpha"),
+        (["render", "--alpha", "0.3", "--gamma", "0", "--out", "/dev/full"], "--out /dev/full"),
+    ],
+)
+def test_through_a_real_process(argv: list[str], fragment: str, tmp_path: Path) -> None:
+    import subprocess
+
+    proc = subprocess.run([sys.executable, "-m", "softwrist.cli.main", *argv], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.count("\n") == 1 and fragment in proc.stderr, proc.stderr
+    assert not list(tmp_path.iterdir())

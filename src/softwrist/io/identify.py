@@ -163,7 +163,7 @@ def _derivatives(t: FloatArray, a: FloatArray, window_s: float) -> tuple[FloatAr
     if not dt > 0 or np.any(np.abs(np.diff(t) - dt) > 0.01 * dt):
         raise ConfigError("the log's time column must be uniformly spaced and increasing")
     span = float(t[-1] - t[0])
-    if not 5 * dt <= window_s <= span / 4:
+    if not (round(window_s / dt) >= 5 and window_s <= span / 4):
         raise ConfigError(
             f"--window {window_s:g} s is out of range for this log; allowed [{5 * dt:g}, "
             f"{span / 4:g}] s (5 samples to a quarter of the log's {span:g} s)"
