@@ -235,12 +235,21 @@ def _joints(c: ChainLayout, j: int) -> list[str]:
     return out
 
 
-def _disc_geom(name: str, z: float, p: WristParams, s: TwinSettings, collide: bool) -> str:
-    bits = "" if collide else ' contype="0" conaffinity="0"'
+def _disc_geom(name: str, z: float, p: WristParams, s: TwinSettings) -> str:
+    """A disc; it collides only through the explicit pairs of :func:`_contacts`."""
     return (
         f'<geom name="{name}" type="cylinder" size="{_f(p.disc_radius, s.disc_thickness / 2)}" '
-        f'pos="0 0 {_f(z)}" mass="0" rgba="0.85 0.85 0.8 1"{bits}/>'
+        f'pos="0 0 {_f(z)}" mass="0" contype="0" conaffinity="0" rgba="0.85 0.85 0.8 1"/>'
     )
+
+
+def _contacts(n: int, s: TwinSettings) -> list[str]:
+    """Contact pairs of neighbouring discs (the base is disc 0), if ``disc_contact``."""
+    if not s.disc_contact:
+        return []
+    ref = f'solref="{_f(4 * s.timestep)} 1"'  # stiff: as short as the step allows
+    pairs = [f'<pair geom1="disc_{j}" geom2="disc_{j + 1}" {ref}/>' for j in range(n)]
+    return ["<contact>", *pairs, "</contact>"]
 
 
 def _sites(c: ChainLayout, j: int, z: float) -> list[str]:
@@ -282,7 +291,7 @@ def _chain(p: WristParams, s: TwinSettings, c: ChainLayout) -> list[str]:
             f'<geom type="capsule" fromto="0 0 0 0 0 {_f(top)}" size="0.0015" mass="0" '
             'contype="0" conaffinity="0" rgba="0.3 0.3 0.3 1"/>'
         )
-        lines.append(_disc_geom(f"disc_{j + 1}", zd, p, s, s.disc_contact))
+        lines.append(_disc_geom(f"disc_{j + 1}", zd, p, s))
         lines += _sites(c, j + 1, zd)
     lines.append(f'<site name="tip" pos="0 0 {_f(p.length - c.hinge_z[-1])}" size="0.001"/>')
     lines += _payload(p, p.length - c.hinge_z[-1])
@@ -335,23 +344,21 @@ def mjcf_from_params(p: WristParams, s: TwinSettings, tendon_stiffness: float = 
     c = chain_layout(p, s)
     g = p.gravity if p.gravity_on else (0.0, 0.0, 0.0)
     flags = '<flag energy="enable" filterparent="disable"/>'
-    if not s.disc_contact:
-        flags = '<flag energy="enable" contact="disable"/>'
     lines = [
         f'<mujoco model="softwrist twin: {p.name}">',
         '<compiler angle="radian" inertiafromgeom="false"/>',
         f'<option timestep="{_f(s.timestep)}" integrator="{s.integrator}" gravity="{_f(*g)}">',
         flags,
         "</option>",
-        f'<default><geom solref="{_f(4 * s.timestep)} 1"/></default>',
         "<worldbody>",
         '<light pos="0 0 0.5" dir="0 0 -1"/>',
         '<body name="base">',
-        _disc_geom("disc_0", 0.0, p, s, s.disc_contact),
+        _disc_geom("disc_0", 0.0, p, s),
         *_sites(c, 0, 0.0),
         *_chain(p, s, c),
         "</body>",
         "</worldbody>",
+        *_contacts(c.hinge_z.size, s),
         *_tendons(p, c, tendon_stiffness, s.timestep),
         "</mujoco>",
     ]

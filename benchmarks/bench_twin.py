@@ -1,0 +1,201 @@
+"""The MuJoCo twin beside the CC model: validation figures and speed.
+
+Run:  .venv/bin/python benchmarks/bench_twin.py [--duration 10]
+
+Prints (docs/twin.md quotes them): the static tip angle under a pure tip moment and under one
+tendon's pull against the CC statics; energy drift of undamped free vibration; the mode
+frequencies of the twin and the CC model's one mode, bare and with the hand, tendons slack and
+taut; tendon length change of the chain against the CC formula r alpha cos(gamma - phi); sag
+under gravity with the hand; and the real-time factor of a 35 deg ulnar move (quintic, 1.3 s,
+open-loop feedforward of the CC statics at 1 kHz) for the twin and the CC plant of the rig
+simulator, on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import time
+from dataclasses import replace
+
+import mujoco
+import numpy as np
+from scipy.optimize import fsolve
+
+from softwrist.control.reference import Reference
+from softwrist.model.dynamics import _gravity_force, actuation_matrix, sliding_inertia
+from softwrist.model.inertia import inertia_profile
+from softwrist.model.params import PayloadParams, WristParams
+from softwrist.simulation.mjcf import TwinSettings, twin_ideal
+from softwrist.simulation.rig import ActuationSettings, RigSettings
+from softwrist.simulation.rig_loop import _Loop
+from softwrist.simulation.twin import WristTwin
+
+BARE = WristParams(disc_inertia_x=6.1e-7, disc_inertia_z=1.2e-6)
+HAND = replace(BARE, payload=PayloadParams())
+DEGS = (10.0, 20.0, 30.0, 45.0)
+K_T = 2000.0
+
+
+def damped(p: WristParams, s: TwinSettings | None = None) -> WristTwin:
+    return WristTwin(replace(p, damping_ratio=1.0), s or twin_ideal())
+
+
+def statics() -> None:
+    print("\nStatics, twin-ideal vs CC (alpha = M / kb; alpha = r F / kb for one tendon)")
+    print(
+        f"{'alpha_CC deg':>12} {'moment err %':>13} {'pull deg':>9} {'pull err %':>11} {'gamma err deg':>14}"
+    )
+    for deg in DEGS:
+        a = math.radians(deg)
+        tw = damped(BARE)
+        tw.set_tip_wrench(np.zeros(3), [0.0, BARE.stiffness * a, 0.0])
+        tw.step(0.6)
+        e_m = (math.hypot(*tw.bending()) / a - 1) * 100
+        tw = damped(BARE)
+        tw.set_tensions([BARE.stiffness * a / BARE.tendons.radius, 0.0, 0.0, 0.0])
+        tw.step(0.6)
+        u = tw.bending()
+        ap = math.hypot(*u)
+        dg = math.degrees(math.atan2(u[1], u[0]) + 0.75 * math.pi)
+        print(
+            f"{deg:12.0f} {e_m:13.2e} {math.degrees(ap):9.3f} {(ap / a - 1) * 100:11.2f} {dg:14.3f}"
+        )
+
+
+def energy() -> None:
+    print("\nUndamped free vibration with the hand (joints at 0.08 / -0.05 rad), 1 s")
+    for integ, dt in (("RK4", 2e-4), ("RK4", 5e-4), ("implicitfast", 2.5e-4)):
+        tw = WristTwin(HAND, replace(twin_ideal(), integrator=integ, timestep=dt))
+        tw.data.qpos[:] = np.tile([0.08, -0.05], 5)
+        mujoco.mj_forward(tw.model, tw.data)
+        e0 = sum(tw.energy())
+        drift = 0.0
+        for _ in range(100):
+            tw.step(0.01)
+            drift = max(drift, abs(sum(tw.energy()) - e0))
+        print(f"  {integ:>12} dt {dt:.1e} s: E0 = {e0:.4e} J, max |dE| / E0 = {drift / e0:.1e}")
+
+
+def cc_hz(p: WristParams, k_extra: float = 0.0) -> float:
+    m0 = inertia_profile(p, 0.0).m + float(sliding_inertia(p)[0, 0])
+    return math.sqrt((p.stiffness + k_extra) / m0) / (2 * math.pi)
+
+
+def modes() -> None:
+    print("\nMode frequencies [Hz] (twin: one per x-y pair; CC: its one mode)")
+    b = actuation_matrix(BARE)
+    k_taut = K_T * float(b[0] @ b[0])  # tendon springs about one bending axis
+    for name, p in (("bare", BARE), ("hand", HAND)):
+        slack = WristTwin(p, twin_ideal()).mode_frequencies()[0::2]
+        taut_twin = WristTwin(p, twin_ideal(), ActuationSettings(mode="stepper"))
+        taut_twin.reset(travel=np.full(4, 2.0 / K_T))
+        taut = taut_twin.mode_frequencies()[0::2]
+        t0 = taut_twin.tensions()[0]
+        print(f"  {name} slack: twin {np.array2string(slack, precision=1)}; CC {cc_hz(p):.1f}")
+        print(f"  {name} taut ({t0:.2f} N each, k_t {K_T:g} N/m): twin "
+              f"{np.array2string(taut, precision=1)}; CC {cc_hz(p, k_taut):.1f}")  # fmt: skip
+
+
+def tendon_lengths() -> None:
+    print("\nTendon shortening [mm], pure bend at gamma = 0 (tendons at 225, 135, 45, 315 deg)")
+    print(f"{'alpha deg':>9} {'twin':>36} {'CC r a cos(g - phi)':>36}")
+    for deg in DEGS:
+        tw = damped(BARE)
+        tw.set_tip_wrench(np.zeros(3), [0.0, BARE.stiffness * math.radians(deg), 0.0])
+        tw.step(0.6)
+        cc = BARE.tendons.radius * math.radians(deg) * np.cos(BARE.tendons.angles)
+        fmt = {"float_kind": lambda x: f"{x:7.3f}"}
+        print(f"{deg:9.0f} {np.array2string(tw.tendon_shortening() * 1e3, formatter=fmt):>36} "
+              f"{np.array2string(cc * 1e3, formatter=fmt):>36}")  # fmt: skip
+
+
+def sag() -> None:
+    print("\nSag under gravity (-y, forearm horizontal) with the hand, no tension")
+    p = replace(HAND, gravity_on=True)
+    tw = damped(p)
+    tw.step(4.0)
+    u = tw.bending()
+
+    def balance(x: np.ndarray) -> np.ndarray:
+        return p.stiffness * x + _gravity_force(p, x, math.hypot(*x))
+
+    cc = fsolve(balance, np.array([0.0, -0.1]), xtol=1e-12)
+    print(
+        f"  twin: alpha {math.degrees(math.hypot(*u)):.2f} deg, tip y {tw.tip_pose()[1, 3] * 1e3:.2f} mm"
+    )
+    print(f"  CC:   alpha {math.degrees(math.hypot(*cc)):.2f} deg")
+
+
+def move(duration: float) -> None:
+    print(
+        f"\nReal-time factor, 35 deg ulnar move, {duration:g} s (steppers, k_t {K_T:g} N/m, zeta 0.05)"
+    )
+    p = replace(BARE, damping_ratio=0.05)
+    ref = Reference(kind="quintic", start=0.0, target=math.radians(35.0), duration=1.3)
+    b = actuation_matrix(p)
+    ts = np.arange(0.0, duration, 1e-3)
+    alpha = ref(ts)[0]
+    force = np.outer(p.stiffness * alpha / (2 * b[0, 2]), [0.0, 0.0, 1.0, 1.0])
+    travel = np.outer(alpha, b[0]) + force / K_T
+    stepper = ActuationSettings(mode="stepper")
+    rows = []
+    for name, s in (("twin (default imperfections)", TwinSettings()), ("twin-ideal", twin_ideal())):
+        tw = WristTwin(p, s, stepper)
+        t0 = time.perf_counter()
+        for x in travel:
+            tw.command_travel(x)
+            tw.step(1e-3)
+        rows.append((name, time.perf_counter() - t0, math.degrees(math.hypot(*tw.bending()))))
+    tw = WristTwin(p, twin_ideal())
+    t0 = time.perf_counter()
+    for f in force:
+        tw.set_tensions(f)
+        tw.step(1e-3)
+    rows.append(
+        (
+            "twin-ideal, ideal tension",
+            time.perf_counter() - t0,
+            math.degrees(math.hypot(*tw.bending())),
+        )
+    )
+    loop = _Loop(p, RigSettings(stepper), None)
+    assert loop.bank is not None
+    x = np.zeros(4)
+    t0 = time.perf_counter()
+    for k, tr in enumerate(travel):
+        loop.bank.command(tr)
+        for _ in range(2):
+            loop.bank.advance(5e-4)
+            x = loop.rk4(k * 1e-3, x, 5e-4)
+    rows.append(
+        (
+            "CC plant (rig_loop._Loop, RK4 5e-4)",
+            time.perf_counter() - t0,
+            math.degrees(math.hypot(x[0], x[1])),
+        )
+    )
+    print(f"  {'plant':<38} {'wall s':>7} {'x real time':>11} {'final alpha deg':>16}")
+    for name, wall, fin in rows:
+        print(f"  {name:<38} {wall:7.3f} {duration / wall:11.1f} {fin:16.3f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=10.0, help="length of the move run [s]")
+    args = ap.parse_args()
+    print(f"bench_twin: {platform.node()} ({platform.machine()}, {os.cpu_count()} CPUs), "
+          f"Python {platform.python_version()}, MuJoCo {mujoco.__version__}, "
+          f"load {os.getloadavg()[0]:.2f}")  # fmt: skip
+    statics()
+    energy()
+    modes()
+    tendon_lengths()
+    sag()
+    move(args.duration)
+
+
+if __name__ == "__main__":
+    main()
