@@ -29,7 +29,7 @@ def test_core_does_not_import_io_libraries(module: str) -> None:
 #: The layers, lowest first: a module may import its own layer and the layers below it only
 #: (architecture.md: model -> control -> simulation -> {io, viz} -> hardware -> cli).
 LAYERS = (
-    ("errors",),
+    ("errors", "provenance"),
     ("model",),
     ("control",),
     ("simulation",),

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+import softwrist
 from softwrist.cli.main import main
 from softwrist.io.logs import read_trajectory
 from softwrist.simulation.divergence import DIVERGENCE_ALPHA_RAD
@@ -48,3 +49,4 @@ def test_default_design_records_its_name(tmp_path: Path) -> None:
     )
     m = json.loads((out / "metrics.json").read_text())
     assert m["design"] == "robust" and m["diverged"] is False
+    assert m["provenance"]["softwrist"] == softwrist.__version__ and m["provenance"]["numpy"]

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 import softwrist
-from softwrist.cli.version import git_revision, version_string
+from softwrist.provenance import git_revision, version_string
 
 PACKAGE = Path(softwrist.__file__).resolve().parent
 

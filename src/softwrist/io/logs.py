@@ -9,6 +9,7 @@ F<label>... , tip_force``, the tendon tensions ordered by the paper's tendon num
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from softwrist.errors import ConfigError
+from softwrist.provenance import provenance
 from softwrist.simulation.metrics import Metrics
 from softwrist.simulation.results import SimResult
 
@@ -82,8 +84,23 @@ def _clean(value: Any) -> Any:
 
 
 def write_metrics(metrics: Metrics, path: str | Path, extra: dict[str, Any] | None = None) -> None:
-    """Write ``metrics.json`` (non-finite numbers as null)."""
+    """Write ``metrics.json``: the metrics, ``extra`` (the run's settings), and
+    ``provenance`` (:func:`~softwrist.provenance.provenance`); non-finite numbers as null."""
     doc = {k: _clean(v) for k, v in metrics.as_dict().items()}
     if extra:
-        doc.update({k: _clean(v) for k, v in extra.items()})
+        doc.update({k: _jsonable(v) for k, v in extra.items()})
+    doc["provenance"] = provenance()
     Path(path).write_text(json.dumps(doc, indent=2) + "\n")
+
+
+def _jsonable(value: Any) -> Any:
+    """Settings as JSON: dataclasses as tables, tuples as lists, non-finite floats as null."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return _jsonable(value.item())
+    return _clean(value)
