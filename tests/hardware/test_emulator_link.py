@@ -297,3 +297,38 @@ def test_missing_banner_times_out(make_emulator: MakeEmulator) -> None:
     config = LinkConfig(boot_timeout_s=0.2)
     with pytest.raises(DeviceError, match="no boot banner"):
         SerialLink(emulator.port, config).open()
+
+
+def test_one_percent_lost_bytes_cost_retries_never_a_request(
+    make_emulator: MakeEmulator, make_link: MakeLink
+) -> None:
+    """1 % of the bytes dropped and 1 % garbage each way: about half the exchanges lose a byte;
+    every request still gets its reply within the retry budget, and the retries are counted."""
+    faults = Faults()
+    emulator = make_emulator(faults=faults, seed=11)
+    link = make_link(emulator.port, LinkConfig(reply_timeout_s=0.005, retries=50,
+                                               retry_budget_s=0.25))  # fmt: skip
+    link.enable()
+    faults.drop_probability = faults.garbage_probability = 0.01
+    for k in range(200):
+        assert link.send_targets([k, -k, 2 * k, 0]).seq == link.counters.requests
+    c = link.counters
+    assert c.failed_requests == 0 and c.replies >= 201
+    assert c.retries >= 60 and c.retries == c.timeouts  # every lost reply retried
+    assert c.rejected_frames > 0
+
+
+def test_retry_budget_bounds_a_request_below_the_watchdog(
+    make_emulator: MakeEmulator, make_link: MakeLink
+) -> None:
+    faults = Faults()
+    link = make_link(make_emulator(faults=faults).port,
+                     LinkConfig(reply_timeout_s=0.01, retries=1000, retry_budget_s=0.1))  # fmt: skip
+    faults.stalled = True  # nothing comes back: every attempt waits its full 10 ms
+    with pytest.raises(DeviceError, match="no reply .* within 0.1 s"):
+        link.ping()
+    c = link.counters
+    assert 2 <= c.retries + 1 <= 11  # the time budget, not the count, ended the request
+    assert c.failed_requests == 1 and c.timeouts == c.retries + 1
+    with pytest.raises(Exception, match="retry_budget_s"):
+        LinkConfig(retry_budget_s=0.0)

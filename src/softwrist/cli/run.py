@@ -136,8 +136,9 @@ def _add_rig_arguments(p: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         metavar="S",
-        help="serial reply timeout [s] (default 0.05, or 0.5 with --fast, whose loop time is "
-        "not wall time; 1 retry)",
+        help="serial reply timeout of one attempt [s] (default 0.005, or 0.05 with --fast); "
+        "a lost reply is retried at once, within 0.25 s (2.5 s with --fast, whose loop time is "
+        "not wall time), half the device watchdog",
     )
 
 
@@ -283,6 +284,16 @@ def _loop_config(args: argparse.Namespace, model: WristParams) -> LoopConfig:
     )
 
 
+def _link_config(reply_timeout: float | None, fast: bool) -> LinkConfig:
+    """Short attempts (a pty's round trip is 0.2-0.3 ms), retried within half the device
+    watchdog: 0.25 s of the firmware's 0.5 s, or 2.5 s of the 5 s the virtual rig gives the
+    board in simulated time (``--fast``: its loop time is not wall time, so a wall-clock
+    hiccup of a shared machine costs retries, never the run)."""
+    timeout = reply_timeout if reply_timeout is not None else (0.05 if fast else 0.005)
+    budget = 2.5 if fast else 0.25
+    return LinkConfig(reply_timeout_s=timeout, retries=50, retry_budget_s=max(budget, timeout))
+
+
 def _execute(
     args: argparse.Namespace,
     rig: Any,
@@ -370,12 +381,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.log.parent.is_dir():
         raise ConfigError(f"log directory {args.log.parent} not found")
     tracker = ArcTracker(calib, base, marker, TrackerConfig(length=model.length))
-    timeout = args.reply_timeout
-    if timeout is None:
-        # In --fast the loop's clock is simulated: a wall-clock hiccup of the shared machine
-        # is no deadline miss, so only a real failure of the device should stop the run.
-        timeout = 0.5 if args.fast else 0.05
-    link_cfg = LinkConfig(reply_timeout_s=timeout, retries=1)
+    link_cfg = _link_config(args.reply_timeout, args.fast)
     if args.virtual:
         plant_p = apply_overrides(model, dict(s.split("=", 1) for s in args.plant_set if "=" in s))
         plant = VirtualPlant(plant_p, cfg.stepper, cfg.spring)

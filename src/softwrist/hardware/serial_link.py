@@ -2,9 +2,12 @@
 
 :class:`SerialLink` opens the port, resets the board (tolerating ``ENOTTY`` on pseudo-terminals),
 waits for the boot banner within a deadline, checks the protocol version with HELLO, then sends
-requests and matches replies by sequence number, retrying on a timeout. Every failure is a
-:class:`~softwrist.errors.DeviceError` with a one-line message; after an I/O failure (unplug,
-stalled writes) the link is closed.
+requests and matches replies by sequence number. A lost reply (no reply within
+``reply_timeout_s``, or a reply frame the decoder rejected while it was awaited) is retried at
+once, up to ``retries`` times and within ``retry_budget_s`` for the whole request, a budget kept
+below the device's watchdog (500 ms on the firmware) so that a request the link gives up on still
+leaves the board to disable itself. Every failure is a :class:`~softwrist.errors.DeviceError`
+with a one-line message; after an I/O failure (unplug, stalled writes) the link is closed.
 """
 
 from __future__ import annotations
@@ -46,12 +49,16 @@ class LinkConfig:
         Line rate in bit/s (ignored by pseudo-terminals and native USB), > 0.
     reply_timeout_s : float
         Wait for the reply to one attempt of a request, > 0.
+    retry_budget_s : float or None
+        No attempt is started after this long since the request's first one, > 0 (keep the
+        whole request below the device watchdog: the firmware disables the motors after 500 ms
+        without a valid frame); None: ``(retries + 1) * reply_timeout_s``.
     write_timeout_s : float
         A write blocked this long (stalled device) is an error, > 0.
     boot_timeout_s : float
         Deadline for the boot banner after the port is opened, > 0.
     retries : int
-        Extra attempts of a request after a reply timeout, >= 0.
+        Extra attempts of a request after a lost reply, >= 0 (bounded by ``retry_budget_s``).
     reset_on_open : bool
         Pulse DTR to reset the board after opening (a pty's ``ENOTTY`` is ignored).
     wait_for_banner : bool
@@ -64,6 +71,7 @@ class LinkConfig:
 
     baudrate: int = 115200
     reply_timeout_s: float = 0.1
+    retry_budget_s: float | None = None
     write_timeout_s: float = 0.5
     boot_timeout_s: float = 3.0
     retries: int = 2
@@ -77,6 +85,9 @@ class LinkConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"{name} must be a finite number > 0 s, got {value!r}")
+        budget = self.retry_budget_s
+        if budget is not None and not (math.isfinite(budget) and budget > 0):
+            raise ConfigError(f"retry_budget_s must be a finite number > 0 s, got {budget!r}")
         if self.baudrate <= 0:
             raise ConfigError(f"baudrate must be > 0 bit/s, got {self.baudrate!r}")
         if self.retries < 0:
@@ -90,8 +101,11 @@ class LinkCounters:
     Attributes
     ----------
     requests, replies, retries, timeouts : int
-        Request frames written (every attempt), replies matched, attempts repeated after a reply
-        timeout, attempts that got no reply in time.
+        Request frames written (every attempt), replies matched, attempts repeated after a lost
+        reply, attempts that got no reply in time (including those cut short by a rejected
+        frame).
+    failed_requests : int
+        Requests given up after their last attempt or their retry budget.
     stale_replies : int
         Valid replies whose sequence number matched no waiting request (late or duplicated).
     rejected_frames, garbage_bytes : int
@@ -103,6 +117,7 @@ class LinkCounters:
     replies: int
     retries: int
     timeouts: int
+    failed_requests: int
     stale_replies: int
     rejected_frames: int
     garbage_bytes: int
@@ -135,8 +150,8 @@ class SerialLink:
         self._decoder = codec.Decoder()
         self._inbox: deque[codec.Message] = deque()
         self._seq = 0
-        self._counts = dict.fromkeys(("requests", "replies", "retries", "timeouts"), 0)
-        self._counts["stale_replies"] = 0
+        names = ("requests", "replies", "retries", "timeouts", "failed_requests", "stale_replies")
+        self._counts = dict.fromkeys(names, 0)
         self.hello: codec.HelloReply | None = None  # the handshake reply
         self.last_rtt_s = math.nan  # round-trip time of the last matched reply, s
 
@@ -287,14 +302,21 @@ class SerialLink:
 
     def _request(self, make: Callable[[int], codec.Message], expect: type[_T]) -> _T:
         name = _NAMES[getattr(make, "TAG", "T")]
-        attempts = self.config.retries + 1
-        for attempt in range(attempts):
-            if attempt:
+        cfg = self.config
+        budget = cfg.retry_budget_s
+        if budget is None:
+            budget = (cfg.retries + 1) * cfg.reply_timeout_s
+        budget_end = time.monotonic() + budget
+        attempts = 0
+        while attempts <= cfg.retries and (attempts == 0 or time.monotonic() < budget_end):
+            if attempts:
                 self._counts["retries"] += 1
+            attempts += 1
             seq = self._next_seq()
             started = time.perf_counter()
             self._write(codec.encode(make(seq)))
-            reply = self._await_reply(seq, time.monotonic() + self.config.reply_timeout_s)
+            deadline = time.monotonic() + cfg.reply_timeout_s
+            reply = self._await_reply(seq, deadline)
             if reply is None:
                 self._counts["timeouts"] += 1
                 continue
@@ -306,12 +328,15 @@ class SerialLink:
             if not isinstance(reply, expect):
                 raise DeviceError(f"device on {self.port} answered {name} with {reply!r}")
             return reply
+        self._counts["failed_requests"] += 1
         raise DeviceError(
-            f"no reply from {self.port} to {name} after {attempts} attempt(s) of "
-            f"{self.config.reply_timeout_s} s"
+            f"no reply from {self.port} to {name} after {attempts} attempt(s) "
+            f"of {cfg.reply_timeout_s} s within {budget:g} s"
         )
 
     def _await_reply(self, seq: int, deadline: float) -> codec.Message | None:
+        # None at the deadline, or at once when a frame is rejected (most likely the reply).
+        rejected = self._decoder.rejected_frames
         while True:
             while self._inbox:
                 msg = self._inbox.popleft()
@@ -319,7 +344,7 @@ class SerialLink:
                 if getattr(msg, "seq", None) == seq:
                     return msg
                 self._counts["stale_replies"] += 1
-            if time.monotonic() >= deadline:
+            if time.monotonic() >= deadline or self._decoder.rejected_frames != rejected:
                 return None
             self._read_some()
 
