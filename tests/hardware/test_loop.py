@@ -15,7 +15,8 @@ from softwrist.hardware.stepper import StepperConfig, TendonSpringConfig
 from softwrist.hardware.virtual import VirtualPlant
 from softwrist.io import rig_log
 from softwrist.io.config import load_wrist
-from softwrist.io.rig_log import RigLogWriter, TimingStats, log_columns, read_rig_log
+from softwrist.io.rig_log import RigLogWriter, log_columns, read_rig_log
+from softwrist.io.run_stats import TimingStats
 from softwrist.simulation.metrics import compute_metrics
 
 
@@ -75,7 +76,7 @@ def test_timing_stats_count_deadline_misses() -> None:
     stats = TimingStats.from_cycles(
         starts, [0, 0, 0.002, 0, 0], [0.001, 0.011, 0.009, 0.001, 0.001], 0.01
     )
-    assert int(stats.missed.sum()) == 2
+    assert stats.deadline_misses == 2 and stats.cycles == 5
     table = stats.table()
     assert "deadline misses: 2 of 5" in table and "jitter" in table
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import math
 import threading
 import time
@@ -55,8 +56,7 @@ LINK_SIMULATED = LinkConfig(reply_timeout_s=0.5, retries=3)
 
 def read_columns(path: Path) -> dict[str, np.ndarray]:
     lines = [ln for ln in path.read_text().splitlines() if not ln.startswith("#")]
-    header = lines[0].split(",")
-    rows = [ln.split(",") for ln in lines[1:]]
+    header, *rows = list(csv.reader(lines))
     return {h: np.array([float(r[i]) for r in rows]) for i, h in enumerate(header[:-1])}
 
 
@@ -120,7 +120,7 @@ def test_virtual_35_degree_move_tracks_and_logs(tmp_path: Path, rigs: list[Virtu
     assert m.rmse_rad < 0.03
     assert m.settling_time_s is not None and m.settling_time_s < 1.6
     assert m.steady_state_error_rad < 0.01
-    assert outcome.valid_frames >= 70 and outcome.timing.jitter.size == outcome.cycles
+    assert outcome.valid_frames >= 70 and outcome.timing.cycles == outcome.cycles
     assert not rig.emulator.status().flags & StatusFlag.ENABLED  # disabled at the end
     assert "deadline misses" in outcome.timing.table()
 
@@ -259,8 +259,9 @@ def test_ctrl_c_ramps_to_pretension_and_disables(tmp_path: Path, rigs: list[Virt
     assert outcome.reason.startswith("interrupted") and outcome.disabled
     c = read_columns(path)
     stopping = c["flags"].astype(int) & rig_log.FLAG_STOPPING != 0
-    assert stopping.sum() == 20  # 0.2 s at 100 Hz
+    assert (stopping & np.isfinite(c["target1"])).sum() == 20  # the ramp: 0.2 s at 100 Hz
     assert "safe stop: interrupted" in path.read_text()
+    assert path.read_text().splitlines()[-1].endswith("motors disabled: confirmed by the device")
     assert not rig.emulator.status().flags & StatusFlag.ENABLED
 
 

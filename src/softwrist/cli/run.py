@@ -3,10 +3,16 @@
 Hardware: ``softwrist run --port /dev/ttyACM0 --camera 0 --calib CAM.yaml --base BASE.yaml
 --motion ulnar --log LOG.csv``. Virtual: ``softwrist run --virtual --motion ulnar --log LOG.csv``
 runs the same loop against the device emulator, the simulated wrist and frames rendered from
-its pose (``--fast``: simulated time, as fast as it can). Every cycle is logged to LOG.csv (line
-buffered, synced at least every 100 ms); the timing table is printed at the end and written to
-LOG.timing.json. A lost marker, a serial failure, a limit, a NaN or Ctrl-C stop safely (tendons
-ramp to pretension, motors disabled); the exit status is then 1 (130 for Ctrl-C).
+its pose (``--fast``: simulated time, as fast as it can). Every cycle is logged to LOG.csv (each
+row written at once, synced to disk every 100 ms); the timing table and the tracking metrics,
+kept as running statistics, are printed at the end and written to LOG.timing.json. Anything that
+ends a run early stops safely (tendons ramp to pretension, motors disabled): a lost marker, a
+serial failure, a limit, a NaN, an error in any part of the loop, a full disk, Ctrl-C, SIGTERM
+or SIGHUP. The log and the timing file record the stop, its cause and whether the device
+confirmed the motors disabled (``motors_disabled_confirmed``); when the host could not command
+the stop, the device's watchdog disables them and the message says so. Exit status: 0 completed,
+1 after a safe stop or a warning (a target clamped to the bending limit), 2 bad input, 128 + the
+signal after Ctrl-C (130), SIGTERM (143) or SIGHUP (129).
 
 The controller is the robust design by default (``--controller robust``, a
 :class:`~softwrist.hardware.loop_2d.RigLoop2D`); ``--controller idmpc`` runs the paper's ID-MPC
@@ -49,17 +55,16 @@ from softwrist.hardware.loop import (
 )
 from softwrist.hardware.loop_2d import RigLoop2D
 from softwrist.hardware.ros_bridge import RosBridge
-from softwrist.hardware.safety import SafetyLimits
+from softwrist.hardware.safety import SafetyLimits, StopSignal, StopSignals, stop_signals
 from softwrist.hardware.serial_link import LinkConfig, SerialLink
 from softwrist.hardware.stepper import StepperConfig, TendonSpringConfig
 from softwrist.hardware.tracking import ArcTracker, TrackerConfig
 from softwrist.hardware.video import open_source
 from softwrist.hardware.virtual import VirtualCamera, VirtualPlant, VirtualRig
 from softwrist.io.config import apply_overrides, load_wrist
-from softwrist.io.rig_log import RigLogWriter, read_rig_log
+from softwrist.io.rig_log import RigLogWriter
 from softwrist.model.params import WristParams
 from softwrist.simulation.closed_loop import PlanarController
-from softwrist.simulation.metrics import compute_metrics
 from softwrist.simulation.scenarios import MOTIONS
 
 __all__ = ["CameraThread", "HardwareRig", "make_controller", "register", "run"]
@@ -301,6 +306,7 @@ def _execute(
     model: WristParams,
     cfg: LoopConfig,
     tracker: ArcTracker,
+    signals: StopSignals,
 ) -> RunOutcome:
     ctrl = make_controller(
         args.controller,
@@ -336,7 +342,9 @@ def _execute(
             loop = RigLoop(rig, tracker, cast(PlanarController, ctrl), model, ref, cfg, clock, log)
         if bridge is not None:
             bridge.attach(loop)
-        return loop.run()
+        outcome = loop.run()  # every failure and signal in it ends in its safe stop
+        signals.defer()  # the motors are off: let the clean-up and the report finish
+        return outcome
     finally:
         log.close()
         if bridge is not None:
@@ -345,34 +353,73 @@ def _execute(
 
 def _report(args: argparse.Namespace, outcome: RunOutcome) -> int:
     print(outcome.timing.table())
-    extra = {
+    extra: dict[str, object] = {
         "reason": outcome.reason,
+        "motors_disabled_confirmed": outcome.disabled,
+        "ramp_completed": outcome.ramped,
+        "stop_problem": outcome.stop_problem,
+        "log_error": outcome.log_error,
+        "warnings": list(outcome.warnings),
         "frames": outcome.frames,
         "valid_frames": outcome.valid_frames,
     }
     if outcome.link is not None:
-        extra["link"] = (
-            vars(outcome.link) if hasattr(outcome.link, "__dict__") else str(outcome.link)
+        extra["link"] = vars(outcome.link)
+    m = outcome.metrics
+    extra["metrics"] = m.as_dict() if m is not None else None
+    timing_path = args.log.with_suffix(".timing.json")
+    saved = ""
+    try:
+        outcome.timing.save(timing_path, extra)
+    except OSError as exc:
+        saved = f"; timing file {timing_path} not written: {' '.join(str(exc).split())}"
+    if m is not None:
+        settle = "not settled" if m.settling_time_s is None else f"{m.settling_time_s:.3f} s"
+        truth = "true" if args.virtual else "estimated"
+        print(
+            f"frames: {outcome.frames} ({outcome.valid_frames} valid); tracking RMSE ({truth} "
+            f"alpha) {m.rmse_rad:.4f} rad, settling {settle}, final error "
+            f"{m.steady_state_error_rad:.4f} rad; log {args.log}"
         )
-    result = read_rig_log(args.log)
-    m = compute_metrics(result)
-    extra["metrics"] = m.as_dict()
-    outcome.timing.save(args.log.with_suffix(".timing.json"), extra)
-    settle = "not settled" if m.settling_time_s is None else f"{m.settling_time_s:.3f} s"
-    truth = "true" if args.virtual else "estimated"
-    print(
-        f"frames: {outcome.frames} ({outcome.valid_frames} valid); tracking RMSE ({truth} "
-        f"alpha) {m.rmse_rad:.4f} rad, settling {settle}, final error "
-        f"{m.steady_state_error_rad:.4f} rad; log {args.log}"
-    )
-    if outcome.completed:
+    return _final_status(outcome, saved)
+
+
+def _final_status(outcome: RunOutcome, saved: str) -> int:
+    """One line on stderr for anything but a clean run; the exit status (module docstring)."""
+    log = f"; {outcome.log_error}" if outcome.log_error and outcome.completed else ""
+    if outcome.completed and not outcome.warnings and not saved and not log:
         return 0
-    print(f"softwrist run: safe stop: {outcome.reason}", file=sys.stderr)
-    return 130 if outcome.reason.startswith("interrupted") else 1
+    if outcome.completed:
+        warned = "; ".join(outcome.warnings) or "completed"
+        print(f"softwrist run: warning: {warned}{log}{saved}", file=sys.stderr)
+        return 1
+    motors = "motors disabled (confirmed by the device)"
+    if not outcome.disabled:
+        motors = (
+            f"motors_disabled_confirmed: false ({outcome.stop_problem}): the host could not "
+            "command the ramp, the device watchdog is relied on to disable the motors"
+        )
+    print(f"softwrist run: safe stop: {outcome.reason}; {motors}{saved}", file=sys.stderr)
+    return 128 + outcome.interrupted_by if outcome.interrupted_by else 1
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the loop (module docstring); returns 0, 1 after a safe stop, 130 after Ctrl-C."""
+    """Run the loop (module docstring); returns the exit status.
+
+    SIGTERM and SIGHUP are handled as Ctrl-C from here on; an interrupt before the motors are
+    enabled ends the program with one line and 128 + the signal.
+    """
+    try:
+        with stop_signals() as signals:
+            return _run(args, signals)
+    except (KeyboardInterrupt, StopSignal) as exc:
+        name = "Ctrl-C" if isinstance(exc, KeyboardInterrupt) else str(exc)[13:-1]
+        print(f"softwrist run: interrupted ({name}) while starting; the motors were not "
+              "enabled", file=sys.stderr)  # fmt: skip
+        return 128 + (exc.signum if isinstance(exc, StopSignal) else 2)
+
+
+def _run(args: argparse.Namespace, signals: StopSignals) -> int:
     calib = load_calibration(args.calib or default_camera_path())
     base = load_transform(args.base or default_base_path(), "camera_T_base")
     marker = load_marker_config(args.marker or default_marker_path())
@@ -396,14 +443,14 @@ def run(args: argparse.Namespace) -> int:
             realtime=not args.fast,
             link_config=link_cfg,
         ) as rig:
-            outcome = _execute(args, rig, clock, model, cfg, tracker)
+            outcome = _execute(args, rig, clock, model, cfg, tracker, signals)
         return _report(args, outcome)
     link = SerialLink(args.port, link_cfg)
     link.open()
     clock = RealTimeClock()
     camera = CameraThread(open_source(str(args.camera)), clock)
     try:
-        outcome = _execute(args, HardwareRig(link, camera), clock, model, cfg, tracker)
+        outcome = _execute(args, HardwareRig(link, camera), clock, model, cfg, tracker, signals)
     finally:
         camera.close()
         link.close()

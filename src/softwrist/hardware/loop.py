@@ -12,14 +12,24 @@ Each cycle k starts at the scheduled time ``t_k = k / rate_hz`` of a :class:`Clo
 5. the safety supervisor checks everything, then the targets go out with
    :meth:`~.serial_link.SerialLink.send_targets` and the cycle is logged.
 
-Any stop reason, a :class:`~softwrist.errors.DeviceError` or Ctrl-C leads to the safe stop
-(ramp to pretension, disable); the end of the run does the same. Timing (period, jitter,
-compute time excluding the virtual plant and renderer, deadline misses) is collected per cycle.
+Anything that ends the run leads to the safe stop (ramp to pretension, disable): a stop reason
+of the supervisor, a :class:`~softwrist.errors.DeviceError`, an exception raised by any
+component (rig, ``on_cycle`` hook, camera, tracker, estimator, controller, log), Ctrl-C or a
+:class:`~.safety.StopSignal`; the end of the run does the same. The stop and its cause are the
+event of a log row, and a last row says whether the device confirmed the motors disabled; when
+the host cannot command the ramp or the disable (link dead, device stalled), that row says so
+and the device's watchdog is relied on. A target beyond the bending limit less
+:data:`POSE_MARGIN` is clamped to it with a warning (:attr:`RunOutcome.warnings`).
+
+Timing (period, jitter, compute time excluding the virtual plant and renderer, deadline misses)
+and the tracking metrics are accumulated per cycle in fixed memory (:mod:`~softwrist.io.run_stats`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -41,6 +51,7 @@ from softwrist.hardware.estimation import (
 from softwrist.hardware.safety import (
     SafetyLimits,
     SafetySupervisor,
+    StopSignal,
     pretension_steps,
     ramp_targets,
     targets_for_tensions,
@@ -49,9 +60,11 @@ from softwrist.hardware.serial_link import LinkCounters, SerialLink
 from softwrist.hardware.stepper import StepperConfig, TendonSpringConfig, clip_steps
 from softwrist.hardware.tracking import TrackResult
 from softwrist.io import rig_log
-from softwrist.io.rig_log import RigLogWriter, TimingStats
+from softwrist.io.rig_log import RigLogWriter, log_columns
+from softwrist.io.run_stats import RunMetrics, TimingStats
 from softwrist.model.params import TendonParams, WristParams, check_range
 from softwrist.simulation.closed_loop import PlanarController
+from softwrist.simulation.metrics import Metrics
 
 __all__ = [
     "POSE_SOURCES",
@@ -155,13 +168,27 @@ class RunOutcome:
     stop_monotonic : float
         ``time.monotonic()`` of the stop decision [s].
     disabled : bool
-        The drivers were disabled at the end (False if the link was dead).
+        The device confirmed the drivers disabled (its reply to DISABLE); False if the link
+        was dead or the device did not answer (then its watchdog is relied on).
     frames, valid_frames : int
         Camera frames processed and those that were valid.
     timing : TimingStats
         Per-cycle timing.
     link : LinkCounters or None
         Serial traffic and error counts.
+    ramped : bool
+        The ramp to pretension was commanded to its end.
+    stop_problem : str
+        What went wrong in the safe stop ("" if nothing): why the ramp or the disable could not
+        be commanded.
+    log_error : str or None
+        The log's first write or sync failure.
+    warnings : tuple of str
+        Warnings of the run (a target clamped to the bending limit).
+    interrupted_by : int or None
+        The signal that stopped the run (SIGINT for Ctrl-C), or None.
+    metrics : Metrics or None
+        The tracking metrics of the run's rows (the safe stop left out); None if no row.
     """
 
     reason: str
@@ -173,15 +200,43 @@ class RunOutcome:
     valid_frames: int
     timing: TimingStats
     link: LinkCounters | None
+    ramped: bool = False
+    stop_problem: str = ""
+    log_error: str | None = None
+    warnings: tuple[str, ...] = ()
+    interrupted_by: int | None = None
+    metrics: Metrics | None = None
 
     @property
     def completed(self) -> bool:
         """True if the run reached its end without a safe stop."""
         return self.reason == "completed"
 
+    @property
+    def watchdog_relied_on(self) -> bool:
+        """True if the host could not confirm the disable (the device watchdog must act)."""
+        return not self.disabled
+
 
 class _Stop(Exception):
     """Internal: leave the cycle loop for the safe stop."""
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:300] or type(exc).__name__
+
+
+def _cause(stage: str, exc: BaseException) -> tuple[str, int | None]:
+    """The stop reason for an exception raised in ``stage``, and the signal if one."""
+    if isinstance(exc, _Stop):
+        return str(exc), None
+    if isinstance(exc, DeviceError):
+        return f"device error: {exc}", None
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted (Ctrl-C)", int(signal.SIGINT)
+    if isinstance(exc, StopSignal):
+        return str(exc), exc.signum
+    return f"{stage} failed: {type(exc).__name__}: {_one_line(exc)}", None
 
 
 @dataclass
@@ -245,44 +300,73 @@ class RigLoop:
         self.estimator = AngleEstimator(config.estimator)
         self.supervisor = SafetySupervisor(config.limits, config.stepper)
         self.e = np.array([math.cos(config.gamma), math.sin(config.gamma)])
-        self.on_cycle: Callable[[RigLoop, float], None] | None = None  # test hook
+        self.on_cycle: Callable[[RigLoop, float], None] | None = None  # the ROS bridge's hook
         self._preview = int(getattr(getattr(controller, "settings", None), "p", 10))
-        self._timing: list[tuple[float, float, float]] = []
+        self.timing = TimingStats(self.dt)
         self._event = ""
+        self._stage = "loop"  # the component at work, for the stop reason
         self.last_track: TrackResult | None = None  # the newest valid frame's tracking
-        self._frames = self._valid = self._skipped = 0
+        self._frames = self._valid = 0
+        self.warnings: list[str] = []
+        self._log_failed = False
+        self._alpha_ok = 0.0  # the last finite estimate [rad] (the safe stop's pose)
 
     # -- the run ------------------------------------------------------------------------------
 
     def run(self) -> RunOutcome:
         """Enable the motors, run to the end or a stop, then do the safe stop."""
         self.clock.reset()
-        self._reset_controller()
-        self.estimator.reset(0.0)
-        self._targets = pretension_steps(0.0, np.zeros(2), *self._act())
-        self._next_outer, self._t_outer, self._v = 0.0, 0.0, 0.0
-        self._x_outer = (0.0, 0.0)
-        k, reason = 0, "completed"
+        self.timing = TimingStats(self.dt)
+        self.warnings = []
+        self.reference = self._within_limit(self.reference)
+        self.metrics = RunMetrics(log_columns(self.model.tendons.labels), self.model.tendons.labels,
+                                  self.reference.t0)  # fmt: skip
+        self._stage = "controller"
+        k, reason, signum = 0, "completed", None
         try:
+            self._reset_controller()
+            self.estimator.reset(0.0)
+            self._targets = pretension_steps(0.0, np.zeros(2), *self._act())
+            self._next_outer, self._t_outer, self._v = 0.0, 0.0, 0.0
+            self._x_outer = (0.0, 0.0)
+            self._stage = "link"
             self.rig.link.enable()
             n = round(self.config.duration_s * self.config.rate_hz)
             while k < n:
                 self._timed(k * self.dt, self._cycle)
                 k = self._next_index(k + 1)
             k -= 1
-        except _Stop as stop:
-            reason = str(stop)
-        except DeviceError as exc:
-            reason = f"device error: {exc}"
-        except KeyboardInterrupt:
-            reason = "interrupted (Ctrl-C)"
+        except (Exception, KeyboardInterrupt, StopSignal) as exc:
+            reason, signum = _cause(self._stage, exc)
         stop_t, stop_mono = self.clock.now(), time.monotonic()
-        disabled = self._safe_stop((k + 1) * self.dt, reason)
-        rows = np.array(self._timing, dtype=float).reshape(-1, 3)
-        timing = TimingStats.from_cycles(rows[:, 0], rows[:, 1], rows[:, 2], self.dt, self._skipped)
-        counters = self.rig.link.counters
-        return RunOutcome(reason, len(self._timing), stop_t, stop_mono, disabled, self._frames,
-                          self._valid, timing, counters)  # fmt: skip
+        ramped, disabled, problem = self._safe_stop((k + 1) * self.dt, reason)
+        return RunOutcome(reason, self.timing.cycles, stop_t, stop_mono, disabled, self._frames,
+                          self._valid, self.timing, self.rig.link.counters, ramped, problem,
+                          self.log.error if self.log is not None else None, tuple(self.warnings),
+                          signum, self.metrics.metrics() if self.metrics.n else None)  # fmt: skip
+
+    def _within_limit(self, ref: Reference) -> Reference:
+        """``ref`` with its target (table: its values) clamped to the bending limit less
+        :data:`POSE_MARGIN`; a warning if that changed it."""
+        bound = max(self.config.limits.alpha_max - POSE_MARGIN, 0.0)
+        values = np.clip(np.asarray(ref.values, dtype=float), -bound, bound)
+        target = min(max(ref.target, -bound), bound)
+        if ref.kind == "table" and np.any(values != np.asarray(ref.values)):
+            self._warn(f"reference beyond the bending limit {self.config.limits.alpha_max:.4f} "
+                       f"rad: clamped to +-{bound:.4f} rad")  # fmt: skip
+            return dataclasses.replace(ref, values=tuple(float(v) for v in values))
+        if ref.kind != "table" and target != ref.target:
+            limit = self.config.limits.alpha_max
+            self._warn(
+                f"target {ref.target:.4f} rad beyond the bending limit {limit:.4f} rad: "
+                f"clamped to {target:.4f} rad"
+            )
+            return dataclasses.replace(ref, target=target)
+        return ref
+
+    def _warn(self, text: str) -> None:
+        self.warnings.append(text)
+        self._event = f"{self._event}; warning: {text}" if self._event else f"warning: {text}"
 
     def _reset_controller(self) -> None:
         self.ctrl.reset(0.0, 0.0)
@@ -294,19 +378,20 @@ class RigLoop:
         For references that arrive during a run (the ROS bridge's ``~/alpha_ref``). Returns
         the target used [rad]; the log row of the cycle records it as an event.
         """
-        bound = max(self.config.limits.alpha_max - POSE_MARGIN, 0.0)
-        goal = min(max(float(target), -bound), bound)
         now = float(self.reference(t)[0])
         duration = self.reference.duration if self.reference.duration > 0 else 1.0
-        self.reference = Reference(start=now, target=goal, t0=t, duration=duration)
-        self._event = f"retarget {goal:.6f} rad"
+        pending, self._event = self._event, ""
+        ref = Reference(start=now, target=float(target), t0=t, duration=duration)
+        self.reference = self._within_limit(ref)  # a warning if clamped
+        goal = self.reference.target
+        self._event = "; ".join(e for e in (pending, f"retarget {goal:.6f} rad", self._event) if e)
         return goal
 
     def _next_index(self, k: int) -> int:
         """Skip the cycles whose deadline has already passed (an overrun of a full period)."""
         late = math.floor(self.clock.now() / self.dt)
         if late > k:
-            self._skipped += late - k
+            self.timing.skipped += late - k
             return late
         return k
 
@@ -317,38 +402,54 @@ class RigLoop:
         self.clock.sleep_until(t_sched)
         start = self.clock.now()
         cyc = _Cycle(t=t_sched, jitter=start - t_sched)
-        self.rig.advance(start)
-        if self.on_cycle is not None:
-            self.on_cycle(self, start)
-        cyc.event, self._event = self._event, ""
-        frame = self.rig.frame(start)
         w0 = time.perf_counter()
+        retries = self._retries()
         try:
+            self._stage = "rig"
+            self.rig.advance(start)
+            if self.on_cycle is not None:
+                self._stage = "on_cycle hook"
+                self.on_cycle(self, start)
+            cyc.event, self._event = self._event, ""
+            self._stage = "camera"
+            frame = self.rig.frame(start)
+            w0 = time.perf_counter()
             if frame is not None:
                 self._track(cyc, frame)
             work(cyc)
         finally:
             cyc.compute = time.perf_counter() - w0
-            self._write(cyc)
-            self._timing.append((start, cyc.jitter, cyc.compute))
+            retried = self._retries() - retries
+            if retried:
+                cyc.event = f"{cyc.event}; link retries {retried}" if cyc.event else (
+                    f"link retries {retried}")  # fmt: skip
+            failure = self._write(cyc)
+            self.timing.add(start, cyc.jitter, cyc.compute)
+        if failure is not None:
+            raise _Stop(failure)
+
+    def _retries(self) -> int:
+        return int(getattr(self.rig.link, "_counts", {}).get("retries", 0))
 
     # -- one cycle ----------------------------------------------------------------------------
 
     def _track(self, cyc: _Cycle, frame: tuple[float, Image]) -> None:
         t_frame, image = frame
+        self._stage = "tracker"
         res = self.tracker.update(image, t_frame)
         cyc.track, cyc.flags = res, cyc.flags | rig_log.FLAG_FRAME
         self._frames += 1
         if res.valid:
             self.last_track = res
             cyc.meas = inplane_angle(res.alpha, res.gamma, self.config.gamma)
+            self._stage = "estimator"
             self.estimator.update(min(t_frame, cyc.t), cyc.meas)
             cyc.flags |= rig_log.FLAG_VALID
             self._valid += 1
 
     def _cycle(self, cyc: _Cycle) -> None:
-        est = self.estimator.predict(cyc.t)
-        cyc.est = est
+        est = self._predict(cyc)
+        self._stage = "controller"
         if est.holding:
             cyc.flags |= rig_log.FLAG_HOLD
             cyc.targets, cyc.v = self._targets.copy(), NAN
@@ -360,8 +461,24 @@ class RigLoop:
             check_t = cyc.tensions
         assert cyc.targets is not None
         v = 0.0 if est.holding else cyc.v
+        self._supervise(cyc, est, v, check_t)
+
+    def _predict(self, cyc: _Cycle) -> AngleEstimate:
+        self._stage = "estimator"
+        est = self.estimator.predict(cyc.t)
+        cyc.est = est
+        if math.isfinite(est.alpha):
+            self._alpha_ok = est.alpha
+        return est
+
+    def _supervise(
+        self, cyc: _Cycle, est: AngleEstimate, v: float, tensions: NDArray[np.float64]
+    ) -> None:
+        """The supervisor's checks, then the targets go out."""
+        self._stage = "supervisor"
+        assert cyc.targets is not None
         age = min(est.age_s, cyc.t)  # before the first frame: the time since the start
-        reason = self.supervisor.check(est.alpha, est.alpha_dot, v, check_t, cyc.targets, age)
+        reason = self.supervisor.check(est.alpha, est.alpha_dot, v, tensions, cyc.targets, age)
         if reason is not None:
             raise _Stop(reason)
         self._send(cyc, cyc.targets)
@@ -393,6 +510,7 @@ class RigLoop:
         cyc.targets = targets_for_tensions(cyc.tensions, pose * self.e, *self._act())
 
     def _send(self, cyc: _Cycle, targets: NDArray[np.float64]) -> None:
+        self._stage = "link"
         steps = clip_steps(targets, self.config.stepper)
         cyc.status = self.rig.link.send_targets(steps)
         self._targets = steps.astype(float)
@@ -403,47 +521,107 @@ class RigLoop:
 
     # -- safe stop ----------------------------------------------------------------------------
 
-    def _safe_stop(self, t0: float, reason: str) -> bool:
-        """Ramp to pretension at the estimated pose, then disable; False if the link is dead."""
-        if self.log is not None:
-            self.log.flush()
-        if not self.rig.link.is_open:
-            return False
-        alpha = self.estimator.predict(self.clock.now()).alpha
-        goal = pretension_steps(self.config.pretension, alpha * self.e, *self._act())
-        n = max(round(self.config.limits.ramp_s * self.config.rate_hz), 1)
-        ramp = ramp_targets(self._targets, goal, n)
-        try:
-            for i, target in enumerate(ramp):
+    def _safe_stop(self, t0: float, reason: str) -> tuple[bool, bool, str]:
+        """Ramp to pretension at the estimated pose, then disable; log the stop and its cause.
 
-                def work(cyc: _Cycle, target: NDArray[np.float64] = target, i: int = i) -> None:
-                    cyc.flags |= rig_log.FLAG_STOPPING
-                    cyc.targets, cyc.event = target, (f"safe stop: {reason}" if i == 0 else "")
-                    cyc.est = self.estimator.predict(cyc.t)
-                    self._send(cyc, target)
-
-                self._timed(t0 + i * self.dt, work)
-            self.rig.link.disable()
-            return True
-        except (DeviceError, KeyboardInterrupt):
-            self._try_disable()
-            return False
-        finally:
-            if self.log is not None:
-                self.log.flush()
-
-    def _try_disable(self) -> None:
+        Returns (ramped to the end, disable confirmed by the device, what went wrong or "").
+        Nothing raises out of it: a second Ctrl-C or signal cuts the ramp short and disables.
+        """
+        self._stopping_logged = False
+        problem = ""
+        ramped = False
         if self.rig.link.is_open:
             try:
-                self.rig.link.disable()
-            except DeviceError:
-                pass
+                self._ramp(t0, reason)
+                ramped = True
+            except (Exception, KeyboardInterrupt, StopSignal) as exc:
+                problem = f"the ramp failed: {_cause(self._stage, exc)[0]}"
+        else:
+            problem = "the link is closed, no ramp could be commanded"
+        if not self._stopping_logged:
+            self._note(f"safe stop: {reason}")
+        disabled, why = self._disable()
+        if disabled:
+            self._note("motors disabled: confirmed by the device")
+        else:
+            problem = "; ".join(p for p in (problem, why) if p)
+            self._note(f"motors_disabled_confirmed=false: {problem}; the host could not command "
+                       "the safe stop, the device watchdog is relied on")  # fmt: skip
+        if self.log is not None:
+            self.log.flush()
+        return ramped, disabled, problem
+
+    def _ramp(self, t0: float, reason: str) -> None:
+        alpha = self._alpha_ok
+        try:
+            alpha = self.estimator.predict(self.clock.now()).alpha
+        except Exception:
+            pass
+        alpha = alpha if math.isfinite(alpha) else self._alpha_ok
+        goal = pretension_steps(self.config.pretension, alpha * self.e, *self._act())
+        if not np.all(np.isfinite(goal)):
+            goal = self._targets  # nowhere sensible to go: hold, then disable
+        n = max(round(self.config.limits.ramp_s * self.config.rate_hz), 1)
+        for i, target in enumerate(ramp_targets(self._targets, goal, n)):
+
+            def work(cyc: _Cycle, target: NDArray[np.float64] = target, i: int = i) -> None:
+                cyc.flags |= rig_log.FLAG_STOPPING
+                cyc.targets, cyc.event = target, (f"safe stop: {reason}" if i == 0 else "")
+                self._stopping_logged = True
+                try:
+                    cyc.est = self.estimator.predict(cyc.t)
+                except Exception:
+                    cyc.est = None
+                self._send(cyc, target)
+
+            self._timed(t0 + i * self.dt, work)
+
+    def _disable(self) -> tuple[bool, str]:
+        """Disable the drivers; (confirmed by the device's reply, why not)."""
+        link = self.rig.link
+        why = ""
+        for _ in range(2):  # a second attempt only after an interrupt
+            if not link.is_open:
+                return False, why or "the link is closed, no disable could be commanded"
+            try:
+                status = link.disable()
+            except DeviceError as exc:
+                return False, f"the disable failed: {exc}"
+            except (KeyboardInterrupt, StopSignal):
+                why = "the disable was interrupted"
+                continue
+            if status.enabled:
+                return False, f"the device still reports the drivers enabled (flags {status.flags})"
+            return True, ""
+        return False, why
 
     # -- log ----------------------------------------------------------------------------------
 
-    def _write(self, cyc: _Cycle) -> None:
-        if self.log is None:
-            return
+    def _note(self, text: str) -> None:
+        """A log row with only the time, the stop flag and an event (nothing commanded)."""
+        try:
+            t = self.clock.now()
+        except Exception:
+            t = NAN
+        self._write(_Cycle(t=t, flags=rig_log.FLAG_STOPPING, event=text))
+
+    def _write(self, cyc: _Cycle) -> str | None:
+        """Log the cycle; the reason to stop if that failed for the first time (never raises
+        an Exception: a log that failed must not keep the safe stop from the motors)."""
+        try:
+            values = self._row(cyc)
+            self.metrics.add(values)
+            if self.log is not None:
+                self.log.write(values)
+        except Exception as exc:
+            if self._log_failed:
+                return None
+            self._log_failed = True
+            err = self.log.error if self.log is not None else None
+            return err or f"log failed: {type(exc).__name__}: {_one_line(exc)}"
+        return None
+
+    def _row(self, cyc: _Cycle) -> list[object]:
         n_t = self.model.tendons.count
         ref, dref = (float(x) for x in self.reference(cyc.t))
         truth = self.rig.truth()
@@ -451,7 +629,7 @@ class RigLoop:
         a = math.hypot(x[0], x[1])
         ad = float(self.e @ x[2:]) if a == 0 or math.isnan(a) else float(x[:2] @ x[2:]) / a
         tr, est, st = cyc.track, cyc.est, cyc.status
-        values: list[object] = [cyc.t, ref, dref, float(self.e @ x[:2]), ad, x[0], x[1], cyc.meas,
+        return [cyc.t, ref, dref, float(self.e @ x[:2]), ad, x[0], x[1], cyc.meas,
             tr.gamma if tr else NAN, tr.reproj_px if tr else NAN,
             est.alpha if est else NAN, est.alpha_dot if est else NAN, cyc.v,
             *(cyc.tensions if cyc.tensions is not None else np.full(n_t, NAN)), *f_true,
@@ -459,4 +637,3 @@ class RigLoop:
             *(st.positions if st else (NAN,) * 4), cyc.flags, st.flags if st else -1,
             st.rx_errors if st else -1, cyc.jitter * 1e6, cyc.compute * 1e6, cyc.solve_s * 1e6,
             int(cyc.qp_ok), cyc.event]  # fmt: skip
-        self.log.write(values)

@@ -9,8 +9,8 @@ travels that hold the wrist to its plan; the motor targets are those travels in 
 ``travel_i * steps_per_metre``. The reference is the loop's ``alpha_ref(t)`` along ``gamma``.
 
 Everything else is the planar loop's: the in-plane angle estimator (for the safety limits and
-the hold policy), holding the targets while the marker is lost, the supervisor, the safe stop,
-the timing and the log (``v`` is the in-plane virtual acceleration of the plan).
+the hold policy), holding the targets while the marker is lost, the supervisor, the safe stop
+on any failure, the timing and the log (``v`` is the in-plane virtual acceleration of the plan).
 """
 
 from __future__ import annotations
@@ -30,7 +30,6 @@ from softwrist.hardware.loop import (
     Rig,
     RigLoop,
     _Cycle,
-    _Stop,
 )
 from softwrist.io import rig_log
 from softwrist.io.rig_log import RigLogWriter
@@ -108,8 +107,8 @@ class RigLoop2D(RigLoop):
             self._frame = CurvatureFrame(min(frame[0], cyc.t), u)
 
     def _cycle(self, cyc: _Cycle) -> None:
-        est = self.estimator.predict(cyc.t)
-        cyc.est = est
+        est = self._predict(cyc)
+        self._stage = "controller"
         cmd = self.ctrl2d.update(cyc.t, self._frame)
         self._frame = None
         cyc.v = float(self.e @ cmd.v)
@@ -123,10 +122,4 @@ class RigLoop2D(RigLoop):
             cyc.targets = self._targets.copy()
         else:
             cyc.targets = np.asarray(cmd.travel, dtype=float) * self.config.stepper.steps_per_metre
-        age = min(est.age_s, cyc.t)  # before the first frame: the time since the start
-        reason = self.supervisor.check(
-            est.alpha, est.alpha_dot, cyc.v, cyc.tensions, cyc.targets, age
-        )
-        if reason is not None:
-            raise _Stop(reason)
-        self._send(cyc, cyc.targets)
+        self._supervise(cyc, est, cyc.v, cyc.tensions)

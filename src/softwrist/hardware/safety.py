@@ -12,16 +12,21 @@ reason for a safe stop, or None:
 * a device status with the watchdog or the emergency stop latched, the drivers unexpectedly
   disabled, or a stall reported.
 
-Serial failures (:class:`~softwrist.errors.DeviceError`) and Ctrl-C are handled by the loop,
-with the same safe stop: :func:`ramp_targets` moves the motors from their last targets to the
-pretension targets at the estimated pose over ``ramp_s``, then the drivers are disabled (if the
-link is still alive).
+Every other failure of the loop (a serial failure, an exception in any component, a full
+disk) and Ctrl-C, SIGTERM or SIGHUP (:func:`stop_signals` turns the latter two into
+:class:`StopSignal`) end in the same safe stop: :func:`ramp_targets` moves the motors from their
+last targets to the pretension targets at the estimated pose over ``ramp_s``, then the drivers
+are disabled. When the link is dead, the device's own watchdog disables them.
 """
 
 from __future__ import annotations
 
 import math
+import signal
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
+from types import FrameType
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,12 +40,82 @@ from softwrist.model.tendons import tendon_lengths_from_curvature
 __all__ = [
     "SafetyLimits",
     "SafetySupervisor",
+    "StopSignal",
+    "StopSignals",
     "pretension_steps",
     "ramp_targets",
+    "stop_signals",
     "targets_for_tensions",
 ]
 
 FloatArray = NDArray[np.float64]
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+
+class StopSignal(BaseException):
+    """A signal asking the program to stop (SIGTERM, SIGHUP): handled as Ctrl-C is.
+
+    A BaseException, like KeyboardInterrupt, so that ``except Exception`` does not swallow it.
+
+    Parameters
+    ----------
+    signum : int
+        The signal number (the conventional exit status is 128 + signum).
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = int(signum)
+
+    def __str__(self) -> str:
+        return f"interrupted ({signal.Signals(self.signum).name})"
+
+
+class StopSignals:
+    """SIGTERM and SIGHUP raise :class:`StopSignal` in the main thread (as SIGINT raises
+    KeyboardInterrupt) between :meth:`install` and :meth:`restore`; after :meth:`defer` these
+    three only record the signal in :attr:`pending` (for the clean-up after a safe stop).
+    """
+
+    def __init__(self, signals: tuple[int, ...] = STOP_SIGNALS) -> None:
+        self.signals = signals
+        self.pending: int | None = None
+        self._previous: dict[int, object] = {}
+
+    def _raise(self, signum: int, frame: FrameType | None) -> None:
+        raise StopSignal(signum)
+
+    def _record(self, signum: int, frame: FrameType | None) -> None:
+        self.pending = self.pending or signum
+
+    def install(self) -> None:
+        """Handle the signals by raising :class:`StopSignal`."""
+        for s in (*self.signals, signal.SIGINT):
+            self._previous.setdefault(s, signal.getsignal(s))
+        for s in self.signals:
+            signal.signal(s, self._raise)
+
+    def defer(self) -> None:
+        """From now on only record SIGINT and the signals."""
+        for s in (*self.signals, signal.SIGINT):
+            signal.signal(s, self._record)
+
+    def restore(self) -> None:
+        """Put the previous handlers back."""
+        for s, h in self._previous.items():
+            signal.signal(s, h)  # type: ignore[arg-type]
+        self._previous.clear()
+
+
+@contextmanager
+def stop_signals(signals: tuple[int, ...] = STOP_SIGNALS) -> Iterator[StopSignals]:
+    """A :class:`StopSignals` installed for the block, restored after it."""
+    guard = StopSignals(signals)
+    guard.install()
+    try:
+        yield guard
+    finally:
+        guard.restore()
 
 
 @dataclass(frozen=True)

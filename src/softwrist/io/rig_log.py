@@ -1,10 +1,16 @@
-"""The rig loop's per-cycle CSV log, its timing summary, and a reader that returns a SimResult.
+"""The rig loop's per-cycle CSV log, and a reader that returns a SimResult.
 
 A log starts with one ``#`` line of metadata (``key=value`` pairs separated by ``;``), then a
 header and one row per cycle (:data:`COLUMNS`; angles in rad, tensions in N, motor positions in
-microsteps, times in s or us as named). The file is opened line-buffered, so every row reaches
-the operating system when it is written (a crash of the program loses nothing) and
-:meth:`RigLogWriter.flush` also forces it to disk at most every ``fsync_s``.
+microsteps, times in s or us as named). Rows are CSV written by the :mod:`csv` module (an event
+text with a comma or a quote is quoted) with one ``write(2)`` each, so every row reaches the
+operating system when it is written (a crash of the program loses nothing), and a thread forces
+them to disk every ``fsync_s`` of wall time whether or not rows arrive (a stalled loop leaves
+nothing unsynced for longer).
+
+A full disk: the writer sets aside ``reserve_bytes`` in a ballast file next to the log when it
+opens; the first failed write frees it, completes the row, records the error in
+:attr:`RigLogWriter.error` and raises, so that the loop can stop and still log its safe stop.
 
 On hardware the true angle is unknown and its columns are NaN; :func:`read_rig_log` then uses
 the estimate, so a rig log plots and evaluates (``compute_metrics``) like a simulation.
@@ -13,17 +19,15 @@ the estimate, so a rig log plots and evaluates (``compute_metrics``) like a simu
 from __future__ import annotations
 
 import csv
-import json
+import io
 import math
 import os
-import time
+import threading
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from softwrist.errors import ConfigError
 from softwrist.simulation.results import SimResult
@@ -36,9 +40,9 @@ __all__ = [
     "FLAG_UNREACHABLE",
     "FLAG_VALID",
     "RigLogWriter",
-    "TimingStats",
     "log_columns",
     "read_rig_log",
+    "read_rig_log_events",
     "read_rig_log_meta",
 ]
 
@@ -72,8 +76,12 @@ def _fmt(x: object) -> str:
     return "nan" if math.isnan(v) else f"{v:.9g}"
 
 
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:300] or type(exc).__name__
+
+
 class RigLogWriter:
-    """Write a rig log (module docstring).
+    """Write a rig log (module docstring); :meth:`close` it (it owns a sync thread).
 
     Parameters
     ----------
@@ -84,7 +92,14 @@ class RigLogWriter:
     meta : mapping
         Metadata for the first line (motion, gamma [rad], motion_start [s], rate_hz, ...).
     fsync_s : float
-        Longest interval between forced writes to disk [s].
+        Interval of the forced writes to disk [s] (<= 0: after every row).
+    reserve_bytes : int
+        Disk space set aside for the rows after a full disk (0: none).
+
+    Raises
+    ------
+    ConfigError
+        The directory is missing, or the log and its reserve cannot be written.
     """
 
     def __init__(
@@ -93,131 +108,134 @@ class RigLogWriter:
         labels: Sequence[int],
         meta: Mapping[str, object],
         fsync_s: float = 0.1,
+        reserve_bytes: int = 32768,
     ) -> None:
         self.path = Path(path)
         if not self.path.parent.is_dir():
             raise ConfigError(f"log directory {self.path.parent} not found")
         self.columns = log_columns(labels)
-        self._fh: IO[str] | None = self.path.open("w", newline="", buffering=1)
-        info = {**meta, "tendon_labels": ",".join(str(k) for k in labels)}
-        self._fh.write("# softwrist rig log v1; " + "; ".join(f"{k}={v}" for k, v in info.items()))
-        self._fh.write("\n" + ",".join(self.columns) + "\n")
-        self._fsync_s = fsync_s
-        self._last_sync = time.monotonic()
         self.rows = 0
+        self.syncs = 0  #: forced writes to disk done
+        self.error: str | None = None  #: the first failure to write or sync, one line
+        self._partial = False  # a failed write left part of a row in the file
+        self._reserve = self.path.with_name(self.path.name + ".reserve") if reserve_bytes else None
+        info = {**meta, "tendon_labels": ",".join(str(k) for k in labels)}
+        head = "# softwrist rig log v1; " + "; ".join(f"{k}={v}" for k, v in info.items())
+        self._fd = -1
+        try:
+            self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC,
+                               0o644)  # fmt: skip
+            if self._reserve is not None:
+                self._reserve.write_bytes(bytes(reserve_bytes))
+            self._put((head + "\n" + self._line(self.columns)).encode())
+        except OSError as exc:
+            self._close_fd()
+            self._drop_reserve()
+            raise ConfigError(f"cannot write the log {self.path}: {_one_line(exc)}") from None
+        self._fsync_s = float(fsync_s)
+        self._stop = threading.Event()
+        self._syncer: threading.Thread | None = None
+        if self._fsync_s > 0:
+            self._syncer = threading.Thread(target=self._sync_loop, name="softwrist-log-sync",
+                                            daemon=True)  # fmt: skip
+            self._syncer.start()
+
+    @staticmethod
+    def _line(values: Sequence[object]) -> str:
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow([_fmt(v) for v in values])
+        return buf.getvalue()
+
+    def _put(self, data: bytes) -> None:  # all of it, or OSError (self._partial says if some)
+        view = memoryview(data)
+        while view:
+            try:
+                n = os.write(self._fd, view)
+            except OSError:
+                self._partial = self._partial or len(view) < len(data)
+                raise
+            view = view[n:]
 
     def write(self, values: Sequence[object]) -> None:
-        """Write one row, values in the order of :attr:`columns`."""
-        if self._fh is None:
+        """Write one row, values in the order of :attr:`columns`.
+
+        Raises
+        ------
+        ValueError
+            The number of values is not the number of columns.
+        OSError
+            The row could not be written (a full disk: the reserve is freed and the row
+            completed if it fits; the error stays in :attr:`error`).
+        """
+        if self._fd < 0:
             return
         if len(values) != len(self.columns):
             raise ValueError(f"a log row needs {len(self.columns)} values, got {len(values)}")
-        self._fh.write(",".join(_fmt(v) for v in values) + "\n")
+        data = self._line(values).encode()
+        try:
+            if self._partial:  # end the row a failed write cut short (the reader skips it)
+                self._put(b"\n")
+                self._partial = False
+            self._put(data)
+        except OSError as exc:
+            if self.error is None:
+                self.error = f"log write failed: {_one_line(exc)}"
+            if self._drop_reserve():
+                try:
+                    self._put(b"\n" + data if self._partial else data)
+                    self._partial = False
+                    self.rows += 1
+                except OSError:
+                    pass
+            raise
         self.rows += 1
-        if time.monotonic() - self._last_sync >= self._fsync_s:
+        if self._fsync_s <= 0:
+            self.flush()
+
+    def _sync_loop(self) -> None:
+        while not self._stop.wait(self._fsync_s):
             self.flush()
 
     def flush(self) -> None:
-        """Force the rows written so far to disk."""
-        if self._fh is not None:
-            self._fh.flush()
-            os.fsync(self._fh.fileno())
-            self._last_sync = time.monotonic()
+        """Force the rows written so far to disk (a failure is recorded in :attr:`error`)."""
+        fd = self._fd
+        if fd < 0:
+            return
+        try:
+            os.fsync(fd)
+            self.syncs += 1
+        except OSError as exc:
+            if self.error is None:
+                self.error = f"log sync failed: {_one_line(exc)}"
 
     def close(self) -> None:
-        """Flush and close (idempotent)."""
-        if self._fh is not None:
-            self.flush()
-            self._fh.close()
-            self._fh = None
+        """Stop the sync thread, sync and close, free the reserve (idempotent; never raises)."""
+        if self._syncer is not None:
+            self._stop.set()
+            self._syncer.join()
+            self._syncer = None
+        self.flush()
+        self._close_fd()
+        self._drop_reserve()
 
+    def _close_fd(self) -> None:
+        fd, self._fd = self._fd, -1
+        if fd >= 0:
+            try:
+                os.close(fd)
+            except OSError as exc:
+                if self.error is None:
+                    self.error = f"log close failed: {_one_line(exc)}"
 
-@dataclass(frozen=True)
-class TimingStats:
-    """Per-cycle timing of a run (all arrays shape (K,), seconds).
-
-    Attributes
-    ----------
-    period, jitter, compute : ndarray
-        Start-to-start period, start minus scheduled start, and work time of each cycle.
-    missed : ndarray of bool
-        The cycle's work ended after the next cycle's scheduled start (a deadline miss).
-    nominal_period : float
-        The scheduled period [s].
-    skipped : int
-        Cycles not run because the loop was more than a full period late (overruns).
-    """
-
-    period: FloatArray
-    jitter: FloatArray
-    compute: FloatArray
-    missed: NDArray[np.bool_]
-    nominal_period: float
-    skipped: int = 0
-
-    @classmethod
-    def from_cycles(
-        cls, starts: ArrayLike, jitter: ArrayLike, compute: ArrayLike, dt: float, skipped: int = 0
-    ) -> TimingStats:
-        """From cycle start times, jitters and work times [s] at nominal period ``dt`` [s]."""
-        s, j, c = (np.asarray(x, dtype=float) for x in (starts, jitter, compute))
-        period = np.diff(s) if s.size > 1 else np.full(0, dt)
-        return cls(period, j, c, (j + c) > dt, dt, int(skipped))
-
-    def summary(self) -> dict[str, object]:
-        """JSON-ready statistics: mean, std, min, p50, p99, max in ms, and the miss count."""
-        out: dict[str, object] = {
-            "cycles": int(self.jitter.size),
-            "nominal_period_ms": self.nominal_period * 1e3,
-        }
-        for name, arr in (
-            ("period", self.period),
-            ("jitter", self.jitter),
-            ("compute", self.compute),
-        ):
-            out[f"{name}_ms"] = _stats(arr * 1e3)
-        out["deadline_misses"] = int(np.count_nonzero(self.missed))
-        out["skipped_cycles"] = self.skipped
-        return out
-
-    def table(self) -> str:
-        """A fixed-width text table of :meth:`summary`."""
-        s = self.summary()
-        lines = [
-            f"timing: {s['cycles']} cycles at {self.nominal_period * 1e3:.3f} ms nominal",
-            f"{'[ms]':10s}{'mean':>9s}{'std':>9s}{'min':>9s}{'p50':>9s}{'p99':>9s}{'max':>9s}",
-        ]
-        for name in ("period", "jitter", "compute"):
-            st = s[f"{name}_ms"]
-            assert isinstance(st, dict)
-            vals = "".join(f"{st[k]:9.3f}" for k in ("mean", "std", "min", "p50", "p99", "max"))
-            lines.append(f"{name:10s}{vals}")
-        n = max(int(self.jitter.size), 1)
-        misses = int(np.count_nonzero(self.missed))
-        lines.append(
-            f"deadline misses: {misses} of {s['cycles']} ({100.0 * misses / n:.2f} %), "
-            f"skipped cycles: {self.skipped}"
-        )
-        return "\n".join(lines)
-
-    def save(self, path: str | Path, extra: Mapping[str, object] | None = None) -> None:
-        """Write :meth:`summary` (plus ``extra``) as JSON."""
-        data = {**self.summary(), **(dict(extra) if extra else {})}
-        Path(path).write_text(json.dumps(data, indent=2, allow_nan=False, default=str) + "\n")
-
-
-def _stats(arr: FloatArray) -> dict[str, float]:
-    if arr.size == 0:
-        return dict.fromkeys(("mean", "std", "min", "p50", "p99", "max"), 0.0)
-    pct = np.percentile(arr, [50, 99])
-    return {
-        "mean": float(np.mean(arr)),
-        "std": float(np.std(arr)),
-        "min": float(np.min(arr)),
-        "p50": float(pct[0]),
-        "p99": float(pct[1]),
-        "max": float(np.max(arr)),
-    }
+    def _drop_reserve(self) -> bool:
+        reserve, self._reserve = self._reserve, None
+        if reserve is None:
+            return False
+        try:
+            reserve.unlink()
+        except OSError:
+            return False
+        return True
 
 
 def read_rig_log_meta(path: str | Path) -> dict[str, str]:
@@ -230,16 +248,44 @@ def read_rig_log_meta(path: str | Path) -> dict[str, str]:
     return {k.strip(): v.strip() for k, v in items}
 
 
-def _table(path: Path) -> tuple[dict[str, FloatArray], list[str]]:
+def _rows(path: Path) -> tuple[list[str], list[list[str]]]:
+    """Header and complete rows; the event of a row written unquoted (older logs) is rejoined."""
     with path.open(newline="") as fh:
         rows = list(csv.reader(line for line in fh if not line.startswith("#")))
     if not rows:
         raise ConfigError(f"{path}: empty rig log")
-    header, body = rows[0], [r for r in rows[1:] if len(r) == len(rows[0])]
+    header, body = rows[0], []
+    n = len(header)
+    for r in rows[1:]:
+        if len(r) > n:
+            r = [*r[: n - 1], ",".join(r[n - 1 :])]
+        if len(r) == n and _numeric(r[:-1]):
+            body.append(r)
+    return header, body
+
+
+def _numeric(fields: list[str]) -> bool:
+    try:
+        for f in fields:
+            float(f)
+    except ValueError:
+        return False
+    return True
+
+
+def _table(path: Path) -> tuple[dict[str, FloatArray], list[str]]:
+    header, body = _rows(path)
     if not body:
         raise ConfigError(f"{path}: rig log has no complete rows")
     cols = {name: np.array([float(r[i]) for r in body]) for i, name in enumerate(header[:-1])}
     return cols, [r[-1] for r in body]
+
+
+def read_rig_log_events(path: str | Path) -> list[tuple[float, int, str]]:
+    """The rows of a rig log that carry an event: (t [s], flags, event text)."""
+    header, body = _rows(Path(path))
+    i_t, i_flags = header.index("t"), header.index("flags")
+    return [(float(r[i_t]), int(float(r[i_flags])), r[-1]) for r in body if r[-1]]
 
 
 def read_rig_log(path: str | Path, *, include_stop: bool = False) -> SimResult:
