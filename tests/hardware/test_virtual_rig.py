@@ -24,7 +24,7 @@ from softwrist.hardware.camera_model import (
     load_transform,
 )
 from softwrist.hardware.codec import StatusFlag
-from softwrist.hardware.emulator import Faults
+from softwrist.hardware.emulator import EmulatorConfig, Faults
 from softwrist.hardware.loop import (
     Clock,
     LoopConfig,
@@ -81,13 +81,14 @@ def run_virtual(
     link: LinkConfig | None = None,
     setup: object = None,
     controller: str = "idmpc",
+    emulator: EmulatorConfig | None = None,
 ) -> tuple[RunOutcome, VirtualRig, Path]:
     clock = clock if clock is not None else SimulatedClock()
     stepper, spring = StepperConfig(), TendonSpringConfig()
     plant = VirtualPlant(MODEL, stepper, spring)
     camera = VirtualCamera(CALIB, BASE, MARKER, occlusions=occlusions)
     rig = VirtualRig(plant, camera, np.random.default_rng(1), realtime=clock.realtime,
-                     faults=faults,
+                     faults=faults, emulator_config=emulator,
                      link_config=link or (LINK if clock.realtime else LINK_SIMULATED))  # fmt: skip
     made.append(rig.open())
     cfg = LoopConfig(duration_s=duration, limits=limits or SafetyLimits())

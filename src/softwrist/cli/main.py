@@ -49,7 +49,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (0 success, 2 bad input or failure)."""
-    parser = build_parser()
+    try:
+        parser = build_parser()  # imports every subcommand (numpy, scipy, OpenCV): seconds
+    except KeyboardInterrupt:
+        print("softwrist: interrupted while starting", file=sys.stderr)
+        return 130
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))

@@ -398,7 +398,11 @@ class RigLoop:
     def _act(self) -> tuple[TendonParams, StepperConfig, TendonSpringConfig]:
         return self.model.tendons, self.config.stepper, self.config.spring
 
-    def _timed(self, t_sched: float, work: Callable[[_Cycle], None]) -> None:
+    def _timed(
+        self, t_sched: float, work: Callable[[_Cycle], None], stopping: bool = False
+    ) -> None:
+        """One cycle at ``t_sched``; in the safe stop (``stopping``) only the world advances
+        (if it can) and the work runs: no hook, no camera, no tracker."""
         self.clock.sleep_until(t_sched)
         start = self.clock.now()
         cyc = _Cycle(t=t_sched, jitter=start - t_sched)
@@ -406,13 +410,17 @@ class RigLoop:
         retries = self._retries()
         try:
             self._stage = "rig"
-            self.rig.advance(start)
-            if self.on_cycle is not None:
+            try:
+                self.rig.advance(start)
+            except Exception:
+                if not stopping:
+                    raise
+            if self.on_cycle is not None and not stopping:
                 self._stage = "on_cycle hook"
                 self.on_cycle(self, start)
             cyc.event, self._event = self._event, ""
             self._stage = "camera"
-            frame = self.rig.frame(start)
+            frame = None if stopping else self.rig.frame(start)
             w0 = time.perf_counter()
             if frame is not None:
                 self._track(cyc, frame)
@@ -574,7 +582,7 @@ class RigLoop:
                     cyc.est = None
                 self._send(cyc, target)
 
-            self._timed(t0 + i * self.dt, work)
+            self._timed(t0 + i * self.dt, work, stopping=True)
 
     def _disable(self) -> tuple[bool, str]:
         """Disable the drivers; (confirmed by the device's reply, why not)."""
