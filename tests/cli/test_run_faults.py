@@ -1,0 +1,150 @@
+"""Fault injection through ``softwrist run``: signals, a full disk, a failing controller, a
+target beyond the bending limit. Each ends with one line on stderr, a non-zero status, the stop
+and its cause in the log, and the disable confirmed by the device (the log's last row records
+the device's reply to DISABLE; the timing file ``motors_disabled_confirmed``)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from test_run_cli import softwrist
+
+from softwrist.io import rig_log
+from softwrist.io.rig_log import read_rig_log, read_rig_log_events
+
+SOFTWRIST = [sys.executable, "-m", "softwrist.cli.main"]
+
+
+def stop_events(log: Path) -> list[str]:
+    return [e[2] for e in read_rig_log_events(log) if e[1] & rig_log.FLAG_STOPPING]
+
+
+def start_run(log: Path, *extra: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [*SOFTWRIST, "run", "--virtual", "--duration", "20", "--log", str(log), *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def wait_for_rows(log: Path, proc: subprocess.Popen[str], rows: int) -> None:
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if log.exists() and log.read_text().count("\n") >= rows + 2:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"the run did not get to {rows} rows: {proc.communicate()}")
+
+
+@pytest.mark.parametrize(("sig", "status"), [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
+def test_sigterm_and_sighup_mid_run_stop_safely(tmp_path: Path, sig: int, status: int) -> None:
+    log = tmp_path / "run.csv"
+    proc = start_run(log)
+    wait_for_rows(log, proc, 60)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    name = signal.Signals(sig).name
+    assert proc.returncode == status, err
+    expected = f"softwrist run: safe stop: interrupted ({name}); motors disabled (confirmed "
+    assert err == expected + "by the device)\n"
+    events = stop_events(log)
+    assert events[0].startswith(f"safe stop: interrupted ({name})")
+    assert events[-1] == "motors disabled: confirmed by the device"
+    assert read_rig_log(log, include_stop=True).t.size - read_rig_log(log).t.size == 21
+    timing = json.loads(log.with_suffix(".timing.json").read_text())
+    assert timing["reason"] == f"interrupted ({name})"
+    assert timing["motors_disabled_confirmed"] is True and timing["ramp_completed"] is True
+    assert "deadline misses" in out
+
+
+def test_ctrl_c_while_starting_is_one_line(tmp_path: Path) -> None:
+    for delay in (0.2, 1.5):  # loading the commands, then opening the rig or later
+        proc = start_run(tmp_path / "run.csv")
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 130, err
+        assert err.count("\n") == 1 and "Traceback" not in err and "interrupted" in err
+
+
+@pytest.fixture
+def tiny_disk(tmp_path: Path) -> Iterator[Path]:
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)],
+                          capture_output=True, check=False)  # fmt: skip
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a 64 KB tmpfs: {done.stderr.decode().strip()}")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", str(mnt)], check=False)
+
+
+def test_full_disk_stops_safely_and_logs_the_stop(
+    tiny_disk: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    log = tiny_disk / "run.csv"
+    status = softwrist(["run", "--virtual", "--fast", "--duration", "5", "--log", str(log)])
+    err = capsys.readouterr().err
+    assert status == 1
+    assert err.count("\n") == 1 and "No space left on device" in err
+    assert "motors disabled (confirmed by the device)" in err
+    events = stop_events(log)
+    assert events[0].startswith("safe stop: log write failed: [Errno 28] No space left")
+    assert events[-1] == "motors disabled: confirmed by the device"
+    assert 100 < read_rig_log(log).t.size < 500  # 64 KB: a couple of seconds of rows
+
+
+def test_exception_in_the_controller_stops_safely(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    (tmp_path / "failing_controller.py").write_text(
+        "from softwrist.cli.run_controllers import make_controller\n"
+        "def make(**kw):\n"
+        "    ctrl = make_controller('idmpc', kw['model'], kw['gamma'])\n"
+        "    real = ctrl.step\n"
+        "    def step(t, *args):\n"
+        "        if t >= 1.0:\n"
+        "            raise ZeroDivisionError('the controller divided by zero, then more')\n"
+        "        return real(t, *args)\n"
+        "    ctrl.step = step\n"
+        "    return ctrl\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    log = tmp_path / "run.csv"
+    status = softwrist(["run", "--virtual", "--fast", "--duration", "3", "--controller",
+                        "failing_controller:make", "--log", str(log)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert status == 1 and err.count("\n") == 1 and "Traceback" not in err
+    cause = "controller failed: ZeroDivisionError: the controller divided by zero, then more"
+    assert err.startswith(f"softwrist run: safe stop: {cause}; motors disabled")
+    assert stop_events(log)[0] == f"safe stop: {cause}"
+    timing = json.loads(log.with_suffix(".timing.json").read_text())
+    assert timing["reason"] == cause and timing["motors_disabled_confirmed"] is True
+
+
+def test_target_beyond_the_bending_limit_is_clamped_with_a_warning(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    log = tmp_path / "run.csv"
+    status = softwrist(["run", "--virtual", "--fast", "--alpha-max", "0.4", "--target", "35",
+                        "--duration", "3", "--log", str(log)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert status == 1
+    assert err == ("softwrist run: warning: target 0.6109 rad beyond the bending limit "
+                   "0.4000 rad: clamped to 0.3700 rad\n")  # fmt: skip
+    r = read_rig_log(log)
+    assert abs(r.alpha_ref[-1] - 0.37) < 1e-9 and abs(r.alpha[-1] - 0.37) < 0.01
+    timing = json.loads(log.with_suffix(".timing.json").read_text())
+    assert timing["reason"] == "completed" and timing["warnings"]
+    assert os.path.getsize(log) > 0
