@@ -28,8 +28,10 @@ def stop_events(log: Path) -> list[str]:
 
 
 def start_run(log: Path, *extra: str) -> subprocess.Popen[str]:
+    """A long virtual run (``--fast``: in simulated time, so the load of the machine cannot
+    end it before the signal does)."""
     return subprocess.Popen(
-        [*SOFTWRIST, "run", "--virtual", "--duration", "20", "--log", str(log), *extra],
+        [*SOFTWRIST, "run", "--virtual", "--fast", "--duration", "600", "--log", str(log), *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
