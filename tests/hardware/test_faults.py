@@ -324,9 +324,10 @@ def test_running_statistics_take_the_same_memory_for_ten_times_the_rows() -> Non
     rng = np.random.default_rng(0)
 
     def peak(n: int) -> int:
+        xs = rng.random(n).tolist()
         tracemalloc.start()
         m, timing = RunMetrics(cols, labels, 0.5), TimingStats(0.01)
-        for k, x in enumerate(rng.random(n)):
+        for k, x in enumerate(xs):
             row[0], row[cols.index("alpha")], row[cols.index("solve_us")] = k * 0.01, x, 30 * x
             m.add(row)
             timing.add(k * 0.01, 1e-4 * x, 1e-3 * x)
@@ -335,8 +336,8 @@ def test_running_statistics_take_the_same_memory_for_ten_times_the_rows() -> Non
         tracemalloc.stop()
         return out
 
-    small, large = peak(2_000), peak(20_000)
-    assert large < small * 1.05 + 20_000
+    small, large = peak(2_000), peak(50_000)
+    assert large < small + 16_384  # the same fixed histograms, nothing per row
 
 
 def test_log_is_synced_on_a_timer_with_no_rows_written(tmp_path: Path) -> None:
