@@ -74,7 +74,9 @@ def test_ctrl_c_while_starting_is_one_line(tmp_path: Path) -> None:
         time.sleep(delay)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
-        assert proc.returncode == 130, err
+        # 130, or killed by SIGINT (a shell shows 130 too): CPython ends that way when the
+        # interrupt fell into Python code an extension module ran while being imported.
+        assert proc.returncode in (130, -signal.SIGINT), err
         assert err.count("\n") == 1 and "Traceback" not in err and "interrupted" in err
 
 
