@@ -64,7 +64,11 @@ def _one_line(text: str) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (:data:`EXIT_STATUSES`)."""
-    parser = build_parser()
+    try:
+        parser = build_parser()  # imports every subcommand (numpy, scipy, OpenCV): seconds
+    except KeyboardInterrupt:
+        print("softwrist: interrupted while starting", file=sys.stderr)
+        return 130
     args = parser.parse_args(argv)
     name = f"softwrist {args.command}"
     try:

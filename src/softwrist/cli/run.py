@@ -3,10 +3,16 @@
 Hardware: ``softwrist run --port /dev/ttyACM0 --camera 0 --calib CAM.yaml --base BASE.yaml
 --motion ulnar --log LOG.csv``. Virtual: ``softwrist run --virtual --motion ulnar --log LOG.csv``
 runs the same loop against the device emulator, the simulated wrist and frames rendered from
-its pose (``--fast``: simulated time, as fast as it can). Every cycle is logged to LOG.csv (line
-buffered, synced at least every 100 ms); the timing table is printed at the end and written to
-LOG.timing.json. A lost marker, a serial failure, a limit, a NaN or Ctrl-C stop safely (tendons
-ramp to pretension, motors disabled); the exit status is then 1 (130 for Ctrl-C).
+its pose (``--fast``: simulated time, as fast as it can). Every cycle is logged to LOG.csv (each
+row written at once, synced to disk every 100 ms); the timing table and the tracking metrics,
+kept as running statistics, are printed at the end and written to LOG.timing.json. Anything that
+ends a run early stops safely (tendons ramp to pretension, motors disabled): a lost marker, a
+serial failure, a limit, a NaN, an error in any part of the loop, a full disk, Ctrl-C, SIGTERM
+or SIGHUP. The log and the timing file record the stop, its cause and whether the device
+confirmed the motors disabled (``motors_disabled_confirmed``); when the host could not command
+the stop, the device's watchdog disables them and the message says so. Exit status: 0 completed,
+1 after a safe stop or a warning (a target clamped to the bending limit), 2 bad input, 128 + the
+signal after Ctrl-C (130), SIGTERM (143) or SIGHUP (129).
 
 The controller is the robust design by default (``--controller robust``, a
 :class:`~softwrist.hardware.loop_2d.RigLoop2D`); ``--controller idmpc`` runs the paper's ID-MPC
@@ -51,17 +57,16 @@ from softwrist.hardware.loop import (
 )
 from softwrist.hardware.loop_2d import RigLoop2D
 from softwrist.hardware.ros_bridge import RosBridge
-from softwrist.hardware.safety import SafetyLimits
+from softwrist.hardware.safety import SafetyLimits, StopSignal, StopSignals, stop_signals
 from softwrist.hardware.serial_link import LinkConfig, SerialLink
 from softwrist.hardware.tracking import ArcTracker, TrackerConfig
 from softwrist.hardware.video import open_source
 from softwrist.hardware.virtual import VirtualCamera, VirtualPlant, VirtualRig
 from softwrist.io.config import load_wrist
-from softwrist.io.rig_log import RigLogWriter, read_rig_log
+from softwrist.io.rig_log import RigLogWriter
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import MAX_TENSION, WristParams
 from softwrist.simulation.closed_loop import PlanarController
-from softwrist.simulation.metrics import compute_metrics
 from softwrist.simulation.scenarios import MOTIONS
 
 __all__ = ["CameraThread", "HardwareRig", "make_controller", "register", "run"]
@@ -140,8 +145,9 @@ def _add_rig_arguments(p: argparse.ArgumentParser) -> None:
         type=Number(float, 0.0, 10.0, low_open=True, unit="s"),
         default=None,
         metavar="S",
-        help="serial reply timeout [s] (default 0.05, or 0.5 with --fast, whose loop time is "
-        "not wall time; 1 retry)",
+        help="serial reply timeout of one attempt [s] (default 0.005, or 0.05 with --fast); "
+        "a lost reply is retried at once, within 0.25 s (2.5 s with --fast, whose loop time is "
+        "not wall time), half the device watchdog",
     )
 
 
@@ -321,6 +327,16 @@ def _loop_config(args: argparse.Namespace, model: WristParams) -> LoopConfig:
     )
 
 
+def _link_config(reply_timeout: float | None, fast: bool) -> LinkConfig:
+    """Short attempts (a pty's round trip is 0.2-0.3 ms), retried within half the device
+    watchdog: 0.25 s of the firmware's 0.5 s, or 2.5 s of the 5 s the virtual rig gives the
+    board in simulated time (``--fast``: its loop time is not wall time, so a wall-clock
+    hiccup of a shared machine costs retries, never the run)."""
+    timeout = reply_timeout if reply_timeout is not None else (0.05 if fast else 0.005)
+    budget = 2.5 if fast else 0.25
+    return LinkConfig(reply_timeout_s=timeout, retries=50, retry_budget_s=max(budget, timeout))
+
+
 def _execute(
     args: argparse.Namespace,
     rig: Any,
@@ -328,6 +344,7 @@ def _execute(
     model: WristParams,
     cfg: LoopConfig,
     tracker: ArcTracker,
+    signals: StopSignals,
 ) -> RunOutcome:
     ctrl = make_controller(
         args.controller,
@@ -363,7 +380,9 @@ def _execute(
             loop = RigLoop(rig, tracker, cast(PlanarController, ctrl), model, ref, cfg, clock, log)
         if bridge is not None:
             bridge.attach(loop)
-        return loop.run()
+        outcome = loop.run()  # every failure and signal in it ends in its safe stop
+        signals.defer()  # the motors are off: let the clean-up and the report finish
+        return outcome
     finally:
         log.close()
         if bridge is not None:
@@ -372,34 +391,73 @@ def _execute(
 
 def _report(args: argparse.Namespace, outcome: RunOutcome) -> int:
     print(outcome.timing.table())
-    extra = {
+    extra: dict[str, object] = {
         "reason": outcome.reason,
+        "motors_disabled_confirmed": outcome.disabled,
+        "ramp_completed": outcome.ramped,
+        "stop_problem": outcome.stop_problem,
+        "log_error": outcome.log_error,
+        "warnings": list(outcome.warnings),
         "frames": outcome.frames,
         "valid_frames": outcome.valid_frames,
     }
     if outcome.link is not None:
-        extra["link"] = (
-            vars(outcome.link) if hasattr(outcome.link, "__dict__") else str(outcome.link)
+        extra["link"] = vars(outcome.link)
+    m = outcome.metrics
+    extra["metrics"] = m.as_dict() if m is not None else None
+    timing_path = args.log.with_suffix(".timing.json")
+    saved = ""
+    try:
+        outcome.timing.save(timing_path, extra)
+    except OSError as exc:
+        saved = f"; timing file {timing_path} not written: {' '.join(str(exc).split())}"
+    if m is not None:
+        settle = "not settled" if m.settling_time_s is None else f"{m.settling_time_s:.3f} s"
+        truth = "true" if args.virtual else "estimated"
+        print(
+            f"frames: {outcome.frames} ({outcome.valid_frames} valid); tracking RMSE ({truth} "
+            f"alpha) {m.rmse_rad:.4f} rad, settling {settle}, final error "
+            f"{m.steady_state_error_rad:.4f} rad; log {args.log}"
         )
-    result = read_rig_log(args.log)
-    m = compute_metrics(result)
-    extra["metrics"] = m.as_dict()
-    outcome.timing.save(args.log.with_suffix(".timing.json"), extra)
-    settle = "not settled" if m.settling_time_s is None else f"{m.settling_time_s:.3f} s"
-    truth = "true" if args.virtual else "estimated"
-    print(
-        f"frames: {outcome.frames} ({outcome.valid_frames} valid); tracking RMSE ({truth} "
-        f"alpha) {m.rmse_rad:.4f} rad, settling {settle}, final error "
-        f"{m.steady_state_error_rad:.4f} rad; log {args.log}"
-    )
-    if outcome.completed:
+    return _final_status(outcome, saved)
+
+
+def _final_status(outcome: RunOutcome, saved: str) -> int:
+    """One line on stderr for anything but a clean run; the exit status (module docstring)."""
+    log = f"; {outcome.log_error}" if outcome.log_error and outcome.completed else ""
+    if outcome.completed and not outcome.warnings and not saved and not log:
         return 0
-    print(f"softwrist run: safe stop: {outcome.reason}", file=sys.stderr)
-    return 130 if outcome.reason.startswith("interrupted") else 1
+    if outcome.completed:
+        warned = "; ".join(outcome.warnings) or "completed"
+        print(f"softwrist run: warning: {warned}{log}{saved}", file=sys.stderr)
+        return 1
+    motors = "motors disabled (confirmed by the device)"
+    if not outcome.disabled:
+        motors = (
+            f"motors_disabled_confirmed: false ({outcome.stop_problem}): the host could not "
+            "command the ramp, the device watchdog is relied on to disable the motors"
+        )
+    print(f"softwrist run: safe stop: {outcome.reason}; {motors}{saved}", file=sys.stderr)
+    return 128 + outcome.interrupted_by if outcome.interrupted_by else 1
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the loop (module docstring); returns 0, 1 after a safe stop, 130 after Ctrl-C."""
+    """Run the loop (module docstring); returns the exit status.
+
+    SIGTERM and SIGHUP are handled as Ctrl-C from here on; an interrupt before the motors are
+    enabled ends the program with one line and 128 + the signal.
+    """
+    try:
+        with stop_signals() as signals:
+            return _run(args, signals)
+    except (KeyboardInterrupt, StopSignal) as exc:
+        name = "Ctrl-C" if isinstance(exc, KeyboardInterrupt) else str(exc)[13:-1]
+        print(f"softwrist run: interrupted ({name}) while starting; the motors were not "
+              "enabled", file=sys.stderr)  # fmt: skip
+        return 128 + (exc.signum if isinstance(exc, StopSignal) else 2)
+
+
+def _run(args: argparse.Namespace, signals: StopSignals) -> int:
     calib = load_calibration(args.calib or default_camera_path())
     base = load_transform(args.base or default_base_path(), "camera_T_base")
     marker = load_marker_config(args.marker or default_marker_path())
@@ -407,12 +465,7 @@ def run(args: argparse.Namespace) -> int:
     _check_arguments(args, model)
     cfg = _loop_config(args, model)
     tracker = ArcTracker(calib, base, marker, TrackerConfig(length=model.length))
-    timeout = args.reply_timeout
-    if timeout is None:
-        # In --fast the loop's clock is simulated: a wall-clock hiccup of the shared machine
-        # is no deadline miss, so only a real failure of the device should stop the run.
-        timeout = 0.5 if args.fast else 0.05
-    link_cfg = LinkConfig(reply_timeout_s=timeout, retries=1)
+    link_cfg = _link_config(args.reply_timeout, args.fast)
     if args.virtual:
         plant_p = plant_wrist(model, args.plant_set)
         plant = VirtualPlant(plant_p, cfg.stepper, cfg.spring)
@@ -427,14 +480,14 @@ def run(args: argparse.Namespace) -> int:
             realtime=not args.fast,
             link_config=link_cfg,
         ) as rig:
-            outcome = _execute(args, rig, clock, model, cfg, tracker)
+            outcome = _execute(args, rig, clock, model, cfg, tracker, signals)
         return _report(args, outcome)
     link = SerialLink(args.port, link_cfg)
     link.open()
     clock = RealTimeClock()
     camera = CameraThread(open_source(str(args.camera)), clock)
     try:
-        outcome = _execute(args, HardwareRig(link, camera), clock, model, cfg, tracker)
+        outcome = _execute(args, HardwareRig(link, camera), clock, model, cfg, tracker, signals)
     finally:
         camera.close()
         link.close()
