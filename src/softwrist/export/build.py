@@ -1,0 +1,93 @@
+"""Compile a generated library with the system C compiler, cached by the hash of its sources.
+
+:func:`build_shared` compiles every file with the flags of
+:mod:`~softwrist.export.project_files` (``-Wall -Wextra -Werror``, C99) plus ``-fPIC`` and
+links a shared object into ``<cache>/build-<hash>/``; a second call with the same sources,
+compiler and flags returns the cached file without compiling.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+from collections.abc import Sequence
+from pathlib import Path
+
+from softwrist.export.daqp_source import cache_root
+from softwrist.export.errors import ExportError
+from softwrist.export.generate import GeneratedLibrary
+from softwrist.export.project_files import DAQP_FLAGS, OWN_FLAGS, WARNING_FLAGS, precision_flags
+
+__all__ = ["build_shared", "compile_objects", "find_compiler"]
+
+
+def find_compiler(name: str | None = None) -> str:
+    """The C compiler: ``name``, else ``$CC``, else ``cc``; ExportError if it is not found."""
+    cc = name or os.environ.get("CC") or "cc"
+    path = shutil.which(cc)
+    if path is None:
+        raise ExportError(f"C compiler {cc!r} not found (set CC or install gcc)")
+    return path
+
+
+def _run(cmd: Sequence[str]) -> None:
+    run = subprocess.run(list(cmd), capture_output=True, text=True, check=False)
+    if run.returncode != 0:
+        first = (run.stderr.strip().splitlines() or ["(no output)"])[0]
+        raise ExportError(f"compiling the exported controller failed: {first}")
+
+
+def compile_objects(
+    lib: GeneratedLibrary, out: Path, cc: str, arch: Sequence[str] = ()
+) -> list[Path]:
+    """Compile every source of ``lib`` into ``out`` (flags of project_files, plus ``arch``)."""
+    out.mkdir(parents=True, exist_ok=True)
+    inc = [f"-I{d}" for d in lib.include_dirs]
+    common = [*WARNING_FLAGS, *precision_flags(lib.precision), *inc, *arch]
+    alloc = str(lib.root / "src/sw_daqp_alloc.h")
+    objs = []
+    for src in lib.own_sources:
+        obj = out / f"{src.stem}.o"
+        _run([cc, *OWN_FLAGS, *common, "-c", str(src), "-o", str(obj)])
+        objs.append(obj)
+    for src in lib.daqp_sources:
+        obj = out / f"daqp_{src.stem}.o"
+        _run([cc, *DAQP_FLAGS, *common, "-include", alloc, "-c", str(src), "-o", str(obj)])
+        objs.append(obj)
+    return objs
+
+
+def build_shared(
+    lib: GeneratedLibrary, cache: Path | None = None, compiler: str | None = None
+) -> Path:
+    """The shared object of ``lib``, compiled on first use into the cache.
+
+    Parameters
+    ----------
+    lib : GeneratedLibrary
+    cache : Path or None
+        Cache folder (default ``~/.cache/softwrist``).
+    compiler : str or None
+        C compiler (default ``$CC`` or ``cc``).
+
+    Raises
+    ------
+    ExportError
+        When there is no compiler or a file does not compile warning-free.
+    """
+    cc = find_compiler(compiler)
+    key = hashlib.sha256(f"{lib.digest}|{cc}|{OWN_FLAGS}|{DAQP_FLAGS}".encode()).hexdigest()
+    folder = (cache or cache_root()) / f"build-{key[:20]}"
+    so = folder / "libsoftwrist_controller.so"
+    if so.exists():
+        return so
+    tmp = folder.with_name(folder.name + f".tmp{os.getpid()}")
+    objs = compile_objects(lib, tmp, cc, arch=("-fPIC",))
+    _run([cc, "-shared", "-o", str(tmp / so.name), *map(str, objs), "-lm"])
+    if folder.exists():  # built meanwhile by another process: same sources, same result
+        shutil.rmtree(tmp)
+    else:
+        tmp.rename(folder)
+    return so

@@ -1,0 +1,191 @@
+"""The exported C controller as a :class:`~softwrist.control.command.Controller2D` (ctypes).
+
+:class:`CController` loads the compiled library and steps it like the Python design: the
+simulator's rig loop, the virtual rig and the tests drive either one. :func:`c_controller`
+generates, compiles (cached by the hash of the sources) and loads in one call.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from softwrist.control.command import Command, Measurement, PathLike
+from softwrist.errors import ConfigError
+from softwrist.export.build import build_shared
+from softwrist.export.daqp_source import daqp_csrc
+from softwrist.export.design import PaperDesign, paper_design
+from softwrist.export.generate import Precision, write_library
+from softwrist.model.params import WristParams
+from softwrist.simulation.paths import LinePath
+
+__all__ = ["STATUS_BITS", "CController", "CStepInfo", "c_controller"]
+
+FloatArray = NDArray[np.float64]
+
+#: Names of the ``status`` bits of the C step (``SW_STATUS_*`` of the header).
+STATUS_BITS = {
+    1: "outer",
+    2: "qp-failed",
+    4: "unreachable",
+    8: "range",
+    16: "bad-input",
+    32: "stale-reference",
+}
+
+
+@dataclass(frozen=True)
+class CStepInfo:
+    """What the C step reports when its outer MPC ran (``Command.mpc``).
+
+    Attributes
+    ----------
+    ok : bool
+        The QP solved (else the last MV was held).
+    iterations : int
+        DAQP iterations.
+    exitflag : int
+        DAQP exit flag.
+    status : int
+        The step's ``SW_STATUS_*`` bits.
+    """
+
+    ok: bool
+    iterations: int
+    exitflag: int
+    status: int
+
+
+class CController:
+    """A compiled exported design stepped through ctypes.
+
+    Parameters
+    ----------
+    design : PaperDesign
+        The design the library was generated from (sizes, periods).
+    library : Path
+        The compiled shared object (:func:`~softwrist.export.build.build_shared`).
+    precision : {"double", "single"}
+        Its floating type.
+    """
+
+    def __init__(self, design: PaperDesign, library: Path, precision: Precision) -> None:
+        self.design = design
+        self.Ts = design.Ts_inner
+        self.precision = precision
+        real = ctypes.c_double if precision == "double" else ctypes.c_float
+        self._np_real = np.float64 if precision == "double" else np.float32
+        nt = design.n_tendons
+
+        class Frame(ctypes.Structure):
+            _fields_ = [("t_exposure", ctypes.c_double), ("u", real * 2)]
+
+        class Output(ctypes.Structure):
+            _fields_ = [
+                ("tensions", real * nt), ("travel", real * nt), ("u_est", real * 2),
+                ("v", real * 2), ("status", ctypes.c_int), ("qp_iterations", ctypes.c_int),
+                ("qp_exitflag", ctypes.c_int),
+            ]  # fmt: skip
+
+        self._lib = lib = ctypes.CDLL(str(library))
+        lib.sw_controller_size.restype = ctypes.c_size_t
+        lib.sw_memory_used.restype = ctypes.c_size_t
+        vp = ctypes.c_void_p
+        lib.sw_init.argtypes = [vp]
+        lib.sw_memory_used.argtypes = [vp]
+        lib.sw_reset.argtypes = [vp, vp, vp]
+        lib.sw_set_reference.argtypes = [vp, vp, vp]
+        lib.sw_reference_due.argtypes = [vp, ctypes.c_double]
+        lib.sw_update.argtypes = [vp, ctypes.c_double, vp, vp]
+        self._state = (ctypes.c_double * (lib.sw_controller_size() // 8 + 1))()
+        self._frame, self._out = Frame(), Output()
+        self._frame_p, self._out_p = ctypes.byref(self._frame), ctypes.byref(self._out)
+        if lib.sw_init(self._state) != 0:
+            raise ConfigError("the exported controller's QP setup failed (sw_init)")
+        p = design.mpc.p
+        self._ref = np.zeros((p, 2), dtype=self._np_real)
+        self._ref_d = np.zeros((p, 2), dtype=self._np_real)
+        self._offsets = design.Ts_outer * np.arange(1, p + 1)
+        self._path: PathLike = LinePath()
+
+    @property
+    def struct_bytes(self) -> int:
+        """``sizeof(sw_controller)``: the controller's whole RAM [bytes]."""
+        return int(self._lib.sw_controller_size())
+
+    @property
+    def arena_used(self) -> int:
+        """Bytes of the struct's arena DAQP uses [bytes]."""
+        return int(self._lib.sw_memory_used(self._state))
+
+    def reset(self, path: PathLike) -> None:
+        """Start at rest (as :class:`~softwrist.simulation.rig_loop.PlanarAdapter` does)."""
+        self._path = path
+        zero = np.zeros(2, dtype=self._np_real)
+        self._lib.sw_reset(self._state, zero.ctypes.data, zero.ctypes.data)
+
+    def follow(self, path: PathLike) -> None:
+        """Follow ``path`` from the next outer step on, keeping the state."""
+        self._path = path
+
+    def update(self, t: float, frame: Measurement | None) -> Command:
+        """One inner step at ``t`` [s] with the newest frame (or None)."""
+        lib, state = self._lib, self._state
+        if lib.sw_reference_due(state, t):
+            u, ud, _ = self._path(t + self._offsets)
+            self._ref[...] = u
+            self._ref_d[...] = ud
+            lib.sw_set_reference(state, self._ref.ctypes.data, self._ref_d.ctypes.data)
+        fp = None
+        if frame is not None:
+            self._frame.t_exposure = frame.t_exposure
+            self._frame.u[0], self._frame.u[1] = float(frame.u[0]), float(frame.u[1])
+            fp = self._frame_p
+        status = lib.sw_update(state, t, fp, self._out_p)
+        if status & 16:
+            raise ConfigError("exported controller: non-finite frame or reference")
+        o = self._out
+        info = None
+        if status & 1:
+            info = CStepInfo(not status & 2, o.qp_iterations, o.qp_exitflag, status)
+        return Command(
+            tensions=np.array(o.tensions, dtype=float), travel=np.array(o.travel, dtype=float),
+            u_est=np.array(o.u_est, dtype=float), v=np.array(o.v, dtype=float), mpc=info,
+        )  # fmt: skip
+
+
+def c_controller(
+    model: WristParams,
+    gamma: float = 0.0,
+    precision: Precision = "double",
+    cache: Path | None = None,
+    design: PaperDesign | None = None,
+    daqp_sdist: Path | None = None,
+) -> CController:
+    """The paper design for ``model`` generated, compiled (cached) and loaded.
+
+    Parameters
+    ----------
+    model : WristParams
+        The controller's model.
+    gamma : float
+        Bending-plane azimuth [rad].
+    precision : {"double", "single"}
+    cache : Path or None
+        Cache folder of DAQP's sources and of the builds (default ``~/.cache/softwrist``).
+    design : PaperDesign or None
+        A design to use instead of the default settings'.
+    daqp_sdist : Path or None
+        DAQP's source archive, if it is not to be downloaded.
+    """
+    d = design or paper_design(model, gamma=gamma)
+    csrc = daqp_csrc(daqp_sdist, cache)
+    with tempfile.TemporaryDirectory(prefix="softwrist-export-") as tmp:
+        lib = write_library(d, tmp, csrc, precision)
+        so = build_shared(lib, cache)
+    return CController(d, so, precision)

@@ -1,0 +1,265 @@
+"""The numbers of a controller design, read from the Python objects that run it.
+
+:func:`paper_design` builds the paper's ID-MPC exactly as the simulator does
+(:class:`~softwrist.simulation.rig_loop.PlanarAdapter` around
+:class:`~softwrist.control.inverse_dynamics.IDMPC`) and collects everything its step needs as
+arrays: the condensed MPC (``H``, ``A``, the hot rows of ``K``, the rows of ``P`` the step
+reads), the tendon allocation (candidate active sets and their 2x2 inverses, the heading table,
+the two fallback QPs) and the inertia series of the inverse dynamics. The C generator writes
+these arrays as they are, so the C step computes with the very numbers the Python step uses.
+
+The condensed MPC comes from :func:`~softwrist.control.mpc_condensed.condense` (the same call
+:class:`~softwrist.control.mpc.LinearMPC` makes). The allocation tables and the compiled series
+are read from the allocator's and the compiled wrist's attributes: those classes have no public
+accessor for them yet.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from softwrist.control.allocation import TendonAllocator
+from softwrist.control.inverse_dynamics import IDMPC, IDMPCSettings
+from softwrist.control.mpc_condensed import condense
+from softwrist.control.qp import DAQP_INF
+from softwrist.errors import ConfigError
+from softwrist.model.params import WristParams
+
+__all__ = ["AllocationTables", "MPCTables", "PaperDesign", "paper_design"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+
+@dataclass(frozen=True, eq=False)
+class MPCTables:
+    """The condensed MPC of the outer loop (non-estimated, previewed, ``nu = 1``, ``ny = 2``).
+
+    Attributes
+    ----------
+    H : ndarray, shape (nz, nz)
+        QP Hessian.
+    A : ndarray, shape (mc, nz)
+        General constraint rows.
+    K_hot : ndarray, shape (n_hot, n_theta)
+        Rows of ``K`` recomputed each step: ``[f; b_upper]``, plus ``b_lower`` when it depends
+        on ``theta`` (``lower_const`` False).
+    v0 : ndarray, shape (nz + 2 nb,)
+        ``K @ theta`` at construction (``theta`` all zero but its constant 1).
+    P_rows : ndarray, shape (4, n_theta + nz)
+        Rows of the prediction map used: ``x(k|k)`` (2, for the predicted linearisation),
+        ``u(k)`` (the MV) and ``u(k)`` of the next ``u_prev``.
+    p, nz, mc, n_theta : int
+        Horizon, decision length, general rows, parameter length.
+    lower_const : bool
+        True when ``b_lower`` never changes.
+    primal_tol : float
+        DAQP primal tolerance.
+    max_iter : int
+        DAQP iteration cap.
+    """
+
+    H: FloatArray
+    A: FloatArray
+    K_hot: FloatArray
+    v0: FloatArray
+    P_rows: FloatArray
+    p: int
+    nz: int
+    mc: int
+    n_theta: int
+    lower_const: bool
+    primal_tol: float
+    max_iter: int
+
+
+@dataclass(frozen=True, eq=False)
+class AllocationTables:
+    """The tendon allocator's fast path and fallback QPs (module docstring of allocation).
+
+    Attributes
+    ----------
+    inverses : ndarray, shape (n_sets, 3)
+        ``(i11, i12, i22)`` of ``(B_S B_S^T)^-1`` per candidate set.
+    on : ndarray of int, shape (n_sets, N_t)
+        1 where a tendon is in the set.
+    by_heading : ndarray of int, shape (64, n_sets)
+        Candidate sets nearest each heading sector first.
+    B : ndarray, shape (2, N_t)
+        Actuation map [m].
+    lo, t_min, t_max, pre : ndarray, shape (N_t,)
+        Lower bound of the exact problem, tendon limits and pretension [N].
+    offset : ndarray, shape (2,)
+        ``B @ lo`` [N m].
+    fit_H : ndarray, shape (N_t, N_t)
+        Hessian of the fallback least-squares fit.
+    mu : float
+        Its regularisation [m^2].
+    """
+
+    inverses: FloatArray
+    on: IntArray
+    by_heading: IntArray
+    B: FloatArray
+    lo: FloatArray
+    t_min: FloatArray
+    t_max: FloatArray
+    pre: FloatArray
+    offset: FloatArray
+    fit_H: FloatArray
+    mu: float
+
+
+@dataclass(frozen=True, eq=False)
+class PaperDesign:
+    """Everything the paper design's step computes with.
+
+    Attributes
+    ----------
+    mpc : MPCTables
+    alloc : AllocationTables
+    Ts_outer, Ts_inner : float
+        MPC period and inner period [s].
+    gamma : float
+        Bending-plane azimuth [rad].
+    tendon_stiffness : float
+        k_t [N/m] of the travel ``x = B^T u + F / k_t``.
+    inertia : str
+        ``"series"`` (consistent model: m(a), m'(a) Horner series in a^2) or ``"printed"``
+        (the paper's printed polynomials M(a), C(a) in a).
+    near, far : ndarray, shape (k, 2)
+        Series rows ``(c_m, c_dm)`` highest power first without the constant, for
+        ``a^2 <= 1`` and above; ``near0``/``far0`` the constants of m.
+    printed_m, printed_c : ndarray
+        Printed polynomials, highest power first.
+    m_tendons, kb, beta : float
+        Tendon mass term [kg m^2], stiffness [N m / rad], damping [N m s / rad].
+    predicted : bool
+        Linearise at the MPC's predicted state.
+    settings : IDMPCSettings
+        The settings the tables came from.
+    """
+
+    mpc: MPCTables
+    alloc: AllocationTables
+    Ts_outer: float
+    Ts_inner: float
+    gamma: float
+    tendon_stiffness: float
+    inertia: str
+    near: FloatArray
+    near0: float
+    far: FloatArray
+    far0: float
+    printed_m: FloatArray
+    printed_c: FloatArray
+    m_tendons: float
+    kb: float
+    beta: float
+    predicted: bool
+    settings: IDMPCSettings
+
+    @property
+    def n_tendons(self) -> int:
+        """Number of tendons N_t."""
+        return int(self.alloc.B.shape[1])
+
+
+def _mpc_tables(ctrl: IDMPC) -> MPCTables:
+    mpc, s = ctrl.mpc, ctrl.settings.mpc_settings()
+    cqp = condense(mpc.model, s.resolve(2, 1), s)
+    lay = cqp.layout
+    nz, nb = lay.nz, cqp.n_bounds
+    lower = cqp.K[nz + nb :]
+    lower_const = not np.any(np.delete(lower, lay.one, axis=1))
+    hot = cqp.K[: nz + nb] if lower_const else cqp.K
+    theta0 = np.zeros(lay.n_theta)
+    theta0[lay.one] = 1.0
+    pl = mpc.prediction_layout
+    next_u = pl.y.stop + lay.n  # u(k) of the prediction tail [x(k+1|k); u(k)]
+    rows = cqp.P[[0, 1, pl.u0.start, next_u]]
+    return MPCTables(
+        H=cqp.H, A=cqp.A, K_hot=np.ascontiguousarray(hot), v0=cqp.K @ theta0,
+        P_rows=np.ascontiguousarray(rows), p=lay.p, nz=nz, mc=int(cqp.A.shape[0]),
+        n_theta=lay.n_theta, lower_const=bool(lower_const), primal_tol=s.primal_tol,
+        max_iter=s.max_iter,
+    )  # fmt: skip
+
+
+def _allocation_tables(a: TendonAllocator) -> AllocationTables:
+    # The allocator keeps its precomputed fast path in attributes (no public accessor).
+    rows = a._rows
+    inverses = np.array([inv for inv, _ in rows], dtype=float)
+    on = np.array([[int(r[2]) for r in tendons] for _, tendons in rows], dtype=np.intp)
+    return AllocationTables(
+        inverses=inverses, on=on, by_heading=np.array(a._by_heading, dtype=np.intp),
+        B=np.asarray(a.B, dtype=float), lo=a._lo.copy(), t_min=a._min.copy(),
+        t_max=a._max.copy(), pre=a._pre.copy(), offset=np.array(a._off),
+        fit_H=2 * (a.B.T @ a.B) + 2 * a._mu * np.eye(a.B.shape[1]), mu=float(a._mu),
+    )  # fmt: skip
+
+
+def _check_exportable(model: WristParams, s: IDMPCSettings) -> None:
+    if model.gravity_on:
+        raise ConfigError("export: a wrist with gravity_on is not supported (no gravity term in C)")
+    if s.estimator:
+        raise ConfigError("export: the paper design with estimator = true is not supported yet")
+    if not s.preview:
+        raise ConfigError("export: the paper design needs preview = true")
+
+
+def paper_design(
+    model: WristParams,
+    settings: IDMPCSettings | None = None,
+    gamma: float = 0.0,
+    tendon_stiffness: float = 2000.0,
+    Ts_inner: float = 1e-3,
+) -> PaperDesign:
+    """The paper's ID-MPC as the simulator runs it, as arrays (see the module docstring).
+
+    Parameters
+    ----------
+    model : WristParams
+        The controller's model of the wrist (no gravity).
+    settings : IDMPCSettings or None
+        Outer/inner-loop settings (None: the paper's); ``estimator`` False, ``preview`` True.
+    gamma : float
+        Bending-plane azimuth [rad].
+    tendon_stiffness : float
+        k_t [N/m] (the ideal rig's 2000).
+    Ts_inner : float
+        Inner period [s].
+
+    Raises
+    ------
+    ConfigError
+        For a design the C library does not implement (gravity, the estimator, no preview).
+    """
+    s = settings or IDMPCSettings()
+    _check_exportable(model, s)
+    ctrl = IDMPC(model, s, gamma)
+    cw = ctrl._compiled
+    empty = np.zeros((0, 2))
+    near = far = empty
+    near0 = far0 = 0.0
+    if cw is not None:  # the compiled wrist keeps its two Horner tables in attributes
+        near = np.array(cw._near.radial, dtype=float).reshape(-1, 2)
+        far = np.array(cw._far.radial, dtype=float).reshape(-1, 2)
+        near0, far0 = cw._near.cm0, cw._far.cm0
+    pm, pc = ctrl._printed
+    return PaperDesign(
+        mpc=_mpc_tables(ctrl), alloc=_allocation_tables(ctrl.allocator), Ts_outer=s.Ts,
+        Ts_inner=float(Ts_inner), gamma=float(gamma), tendon_stiffness=float(tendon_stiffness),
+        inertia="series" if cw is not None else "printed", near=near, near0=float(near0),
+        far=far, far0=float(far0), printed_m=np.array(pm), printed_c=np.array(pc),
+        m_tendons=float(ctrl._m_tendons), kb=float(ctrl._kb), beta=float(ctrl._beta),
+        predicted=s.linearization == "predicted", settings=s,
+    )  # fmt: skip
+
+
+def clipped(v: FloatArray) -> FloatArray:
+    """``v`` clipped to ``±DAQP_INF`` (how the solver adapter passes infinite bounds)."""
+    return np.clip(v, -DAQP_INF, DAQP_INF)
