@@ -1,0 +1,73 @@
+"""``softwrist export``: write a controller design as a self-contained C99 library."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from softwrist.errors import ConfigError
+from softwrist.export.daqp_source import daqp_csrc
+from softwrist.export.design import paper_design
+from softwrist.export.errors import ExportError
+from softwrist.export.generate import write_library
+from softwrist.io.config import PRESETS, load_wrist
+from softwrist.io.controller_config import load_controller
+
+__all__ = ["register", "run"]
+
+DESIGNS = ("paper", "robust")
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``export`` subcommand."""
+    p = sub.add_parser(
+        "export",
+        help="write a controller as a C99 library for the prosthesis' embedded board",
+        description=(
+            "Generate a self-contained C99 library of a controller design with its settings "
+            "and the wrist model baked in (condensed MPC, allocation, inertia series), DAQP's "
+            "C sources beside it, a Makefile, a CMakeLists.txt and a README. Static memory "
+            "only; depends on math.h and DAQP."
+        ),
+    )
+    p.add_argument("--design", choices=DESIGNS, default="paper", help="controller design")
+    p.add_argument("--controller", metavar="CTRL.toml", help="MPC settings (paper design)")
+    p.add_argument(
+        "--wrist", metavar="WRIST.toml", help=f"the controller's wrist model ({', '.join(PRESETS)})"
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--precision", choices=("double", "single"), default="double")
+    p.add_argument(
+        "--gamma-deg", type=float, default=0.0, metavar="DEG", help="bending-plane azimuth [deg]"
+    )
+    p.add_argument(
+        "--daqp-sdist", metavar="daqp-X.tar.gz", help="DAQP's source archive (default: pip)"
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Generate the library; 0 on success, 1 when DAQP's sources cannot be had."""
+    if args.design == "robust":
+        raise ConfigError("export --design robust is not available yet; use --design paper")
+    if not math.isfinite(args.gamma_deg):
+        raise ConfigError(f"--gamma-deg must be finite, got {args.gamma_deg}")
+    model = load_wrist(args.wrist)
+    settings = load_controller(args.controller).controller
+    design = paper_design(model, settings, math.radians(args.gamma_deg))
+    try:
+        csrc = daqp_csrc(args.daqp_sdist)
+    except ExportError as exc:
+        print(f"softwrist export: error: {exc}", file=sys.stderr)
+        return 1
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} exists and is not a directory")
+    lib = write_library(design, out, csrc, args.precision)
+    print(
+        f"wrote {lib.root}: the paper design ({args.precision}), {design.n_tendons} tendons, "
+        f"MPC {design.mpc.nz} variables x {design.mpc.mc} rows; build with `make -C {lib.root}`"
+    )
+    return 0

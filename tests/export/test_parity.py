@@ -1,0 +1,125 @@
+"""The exported C controller against the Python design, side by side in closed loop.
+
+Independent truth: the Python controller (PlanarAdapter around IDMPC) that the simulator runs.
+The C library is driven with the very same inputs at every step (the Python one drives the
+plant) and must give the same tendon tensions and travels to 1e-9 relative in double.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from lockstep import Lockstep
+
+from softwrist.control.reference import Reference
+from softwrist.errors import ConfigError
+from softwrist.export.build import build_shared
+from softwrist.export.ctypes_controller import CController
+from softwrist.export.design import PaperDesign, paper_design
+from softwrist.export.generate import Precision, write_library
+from softwrist.model.params import WristParams
+from softwrist.simulation.controllers import make_controller
+from softwrist.simulation.paths import CirclePath, LinePath
+from softwrist.simulation.rig import RigSettings, ideal_preset, rig_preset
+from softwrist.simulation.rig_loop import ExactFrame, simulate_rig
+
+MODEL = WristParams()
+
+
+def _compiled(
+    design: PaperDesign, precision: Precision, cache: Path, csrc: Path, tmp: Path
+) -> CController:
+    lib = write_library(design, tmp / f"lib-{precision}", csrc, precision)
+    return CController(design, build_shared(lib, cache), precision)
+
+
+def _run(
+    c: CController, rig: RigSettings, path: object, plant: WristParams, duration: float
+) -> Lockstep:
+    py = make_controller("paper", MODEL, c.design.gamma, rig)
+    ls = Lockstep(py, c)
+    simulate_rig(plant, ls, path, rig, duration)  # type: ignore[arg-type]
+    return ls
+
+
+CASES = {
+    # the paper's move, exact measurement at every step
+    "paper-move": (ideal_preset(), LinePath(), MODEL, 3.0),
+    # camera: 30 Hz frames with latency, noise and 2 % dropped frames; steppers
+    "paper-move-camera": (
+        rig_preset(seed=3),
+        LinePath(Reference(target=math.radians(50))),
+        MODEL,
+        3.0,
+    ),
+    # the circle on a mismatched plant (stiffer, heavier discs)
+    "circle-mismatch": (
+        rig_preset(seed=1),
+        CirclePath(),
+        replace(MODEL, stiffness=1.3 * MODEL.stiffness, disc_mass=1.5 * MODEL.disc_mass),
+        3.0,
+    ),
+}
+
+
+@pytest.fixture(scope="module")
+def c_double(
+    build_cache: Path, csrc: Path, tmp_path_factory: pytest.TempPathFactory
+) -> CController:
+    return _compiled(paper_design(MODEL), "double", build_cache, csrc, tmp_path_factory.mktemp("d"))
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_double_matches_python_at_every_step(case: str, c_double: CController) -> None:
+    rig, path, plant, duration = CASES[case]
+    ls = _run(c_double, rig, path, plant, duration)
+    assert len(ls.errors) == 2 * (round(duration / c_double.Ts) + 1)
+    assert ls.outer == round(duration / c_double.design.Ts_outer) + 1
+    if rig.sensor.rate_hz is not None:
+        assert ls.frames > 50 and ls.missing > ls.frames  # camera slower than the loop
+    assert max(ls.errors) < 1e-9, f"max relative difference {max(ls.errors):.3g}"
+
+
+def test_single_precision_tracks_double(build_cache: Path, csrc: Path, tmp_path: Path) -> None:
+    c = _compiled(paper_design(MODEL), "single", build_cache, csrc, tmp_path)
+    ls = _run(c, ideal_preset(), LinePath(), MODEL, 3.0)
+    assert max(ls.errors) < 1e-5, f"max relative difference {max(ls.errors):.3g}"
+
+
+def test_one_perturbed_matrix_entry_breaks_parity(
+    build_cache: Path, csrc: Path, tmp_path: Path
+) -> None:
+    d = paper_design(MODEL)
+    k = d.mpc.K_hot.copy()
+    i, j = np.unravel_index(np.argmax(np.abs(k[: d.mpc.nz])), k[: d.mpc.nz].shape)
+    k[i, j] *= 1 + 1e-6  # one entry of the linear-term map f = F theta
+    bad = replace(d, mpc=replace(d.mpc, K_hot=k))
+    c = _compiled(bad, "double", build_cache, csrc, tmp_path)
+    ls = _run(c, ideal_preset(), LinePath(), MODEL, 1.0)
+    assert max(ls.errors) > 1e-9
+
+
+def test_other_plane_and_printed_model(build_cache: Path, csrc: Path, tmp_path: Path) -> None:
+    model = replace(MODEL, variant="paper-printed")
+    gamma = math.pi / 2
+    c = _compiled(paper_design(model, gamma=gamma), "double", build_cache, csrc, tmp_path)
+    py = make_controller("paper", model, gamma, ideal_preset())
+    ls = Lockstep(py, c)
+    simulate_rig(MODEL, ls, LinePath(gamma=gamma), ideal_preset(), 2.0)
+    assert max(ls.errors) < 1e-9
+
+
+def test_non_finite_frame_is_refused(c_double: CController) -> None:
+    c_double.reset(LinePath())
+    c_double.update(0.0, ExactFrame(0.0, np.zeros(2)))
+    with pytest.raises(ConfigError, match="non-finite"):
+        c_double.update(1e-3, ExactFrame(1e-3, np.array([math.nan, 0.0])))
+
+
+def test_gravity_model_is_not_exported() -> None:
+    with pytest.raises(ConfigError, match="gravity"):
+        paper_design(replace(MODEL, gravity_on=True))
