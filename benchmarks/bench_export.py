@@ -1,0 +1,124 @@
+"""Timing of the exported C controller against the Python design and the bare DAQP solve.
+
+One closed-loop run of the paper design on the rig preset (camera, dropped frames) records the
+controller's inputs; then, on the same machine, side by side:
+
+* the C update (double, single), timed inside C with clock_gettime around each sw_update;
+* the Python update of the same design, timed with perf_counter_ns in the loop;
+* the bare DAQP solve of the Python MPC (its daqp.Model.solve, from the step results);
+* the ctypes call overhead (the C controller stepped from Python minus the C-side time);
+* the Cortex-M4F build: flash and RAM, and under QEMU (-icount shift=0) the instructions per
+  update and the clock a 1 kHz loop needs (at one instruction per cycle).
+
+Run: ``.venv/bin/python benchmarks/bench_export.py [--duration S]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from softwrist.control.command import Command, Controller2D, Measurement, PathLike
+from softwrist.export.ctypes_controller import c_controller
+from softwrist.export.daqp_source import daqp_csrc
+from softwrist.export.design import paper_design
+from softwrist.export.generate import write_library
+from softwrist.export.replay import Recorder, parse_replay
+from softwrist.export.targets import build_firmware, footprint, run_host_replay, run_qemu
+from softwrist.model.params import WristParams
+from softwrist.simulation.controllers import make_controller
+from softwrist.simulation.paths import LinePath
+from softwrist.simulation.rig import rig_preset
+from softwrist.simulation.rig_loop import simulate_rig
+
+
+class Timed:
+    """Times each update of ``inner`` [ns] and keeps the outer steps' DAQP solve times [s]."""
+
+    def __init__(self, inner: Controller2D) -> None:
+        self.inner, self.Ts = inner, inner.Ts
+        self.ns: list[int] = []
+        self.solve_s: list[float] = []
+
+    def reset(self, path: PathLike) -> None:
+        self.inner.reset(path)
+
+    def follow(self, path: PathLike) -> None:
+        self.inner.follow(path)
+
+    def update(self, t: float, frame: Measurement | None) -> Command:
+        t0 = time.perf_counter_ns()
+        cmd = self.inner.update(t, frame)
+        self.ns.append(time.perf_counter_ns() - t0)
+        if cmd.mpc is not None and hasattr(cmd.mpc, "solve_time_s"):
+            self.solve_s.append(cmd.mpc.solve_time_s)
+        return cmd
+
+
+def _row(name: str, ns: np.ndarray, note: str = "") -> None:
+    print(f"| {name:<38} | {np.median(ns) / 1e3:9.3f} | {np.percentile(ns, 99) / 1e3:9.3f} | "
+          f"{np.max(ns) / 1e3:9.2f} | {note} |")  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=3.0, help="closed-loop run [s]")
+    args = ap.parse_args()
+    model, rig, path = WristParams(), rig_preset(seed=3), LinePath()
+    d = paper_design(model)
+    rec = Recorder(make_controller("paper", model, 0.0, rig), d.mpc.p, d.Ts_outer)
+    simulate_rig(model, rec, path, rig, args.duration)
+    r = rec.recording
+    outer = np.array([x is not None for x in r.refs])
+    py = Timed(make_controller("paper", model, 0.0, rig))
+    simulate_rig(model, py, path, rig, args.duration)
+    cc = Timed(c_controller(model, precision="double"))
+    simulate_rig(model, cc, path, rig, args.duration)
+    csrc = daqp_csrc()
+    work = Path(tempfile.mkdtemp(prefix="bench-export-"))
+    c_ns = {}
+    for prec in ("double", "single"):
+        lib = write_library(d, work / prec, csrc, prec)  # type: ignore[arg-type]
+        c_ns[prec] = parse_replay(run_host_replay(lib, r, work / prec), prec, 4)[2]  # type: ignore[arg-type]
+    n = len(r.t)
+    print(f"paper design, rig preset, {n} updates ({outer.sum()} with the outer MPC), host\n")
+    print("| update [us]                            |    median |       p99 |       max | |")
+    print("|---|---|---|---|---|")
+    for prec in ("double", "single"):
+        ns = c_ns[prec]
+        _row(f"C sw_update ({prec}), all", ns, "clock_gettime in C")
+        _row(f"C sw_update ({prec}), outer steps", ns[outer])
+    _row("Python update, all", np.array(py.ns), "perf_counter_ns")
+    _row("Python update, outer steps", np.array(py.ns)[outer])
+    _row("DAQP solve (Python daqp.Model)", np.array(py.solve_s) * 1e9, "bare solve")
+    ctypes_ns = np.array(cc.ns)
+    _row("C via ctypes (double), all", ctypes_ns, "Python -> C -> Command")
+    over = np.median(ctypes_ns[~outer]) - np.median(c_ns["double"][~outer])
+    print(f"\nctypes overhead per update (median, inner steps): {over / 1e3:.2f} us")
+    if shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None:
+        print("Cortex-M4F: arm-none-eabi-gcc or qemu-system-arm not installed")
+        return
+    lib = write_library(d, work / "m4f", csrc, "single")
+    fp = footprint(lib, work / "m4f")
+    out = run_qemu(build_firmware(lib, r, work / "m4f"))
+    calib = next(float(x[2:]) for x in out.splitlines() if x.startswith("c "))
+    per_tick = 200000 / calib
+    ins = parse_replay(out, "single", 4)[2] * per_tick
+    print(f"\nCortex-M4F (single): flash {fp.flash} B, RAM {fp.ram} B (static, stack excluded)")
+    print(f"QEMU mps2-an386, {per_tick:.0f} instructions per SysTick tick")
+    for name, sel in (("all", slice(None)), ("inner only", ~outer), ("outer", outer)):
+        x = ins[sel]
+        print(f"  instructions per update, {name:10}: median {np.median(x):9.0f}  "
+              f"p99 {np.percentile(x, 99):9.0f}  max {np.max(x):9.0f}")  # fmt: skip
+    print(f"  1 kHz loop: worst update {np.max(ins) * 1e3 / 1e6:.0f} MHz, mean load "
+          f"{np.mean(ins) * 1e3 / 1e6:.1f} MHz (1 instruction per cycle)")  # fmt: skip
+    shutil.rmtree(work)
+
+
+if __name__ == "__main__":
+    main()
