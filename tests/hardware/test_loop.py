@@ -63,7 +63,7 @@ def test_virtual_plant_settles_where_tendon_and_backbone_balance() -> None:
     plant.command([0, 0, 300, 300], True)  # pull the two ulnar tendons (5 and 4)
     plant.advance_to(1.5)
     f = plant.tensions()
-    q_alpha = float(plant.fast.B[0] @ f)
+    q_alpha = float(plant.plant.fast.B[0] @ f)
     assert plant.x[0] > 0.05 and abs(plant.x[1]) < 1e-9
     assert math.isclose(q_alpha, p.stiffness * plant.x[0], rel_tol=0.02)  # statics: Q = kb u
     assert np.allclose(plant.motor_pos, [0, 0, 300, 300])

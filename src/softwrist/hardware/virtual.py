@@ -1,14 +1,15 @@
 """The virtual rig: the device emulator, a simulated wrist, and camera frames rendered from it.
 
-:class:`VirtualPlant` is the wrist of the model library driven by tendon displacement: each
-motor reels in ``travel_i = steps_i / steps_per_metre`` and the series-elastic tendon pulls with
+:class:`VirtualPlant` is a wrist of the plant interface (the constant-curvature
+:class:`~softwrist.simulation.plant.CCPlant`) driven by tendon displacement: each motor reels in
+``travel_i = steps_i / steps_per_metre`` and the series-elastic tendon pulls with
 
-    F_i = k_t max(travel_i - q_i(u), 0),    q_i(u) = r (ux cos phi_i + uy sin phi_i),
+    F_i = k_t max(travel_i - s_i(u), 0),    s_i the tendon's shortening,
 
-so the generalised force is Q = B F and u'' = ``CompiledWrist.acceleration(u, u', Q)``,
 integrated by fixed-step RK4 at ``rate_hz`` (2 kHz by default) in simulated time. The motors
 follow the targets the device accepted with the emulator's trapezoidal profile
-(:func:`~.stepper.step_towards`, same speed and acceleration limits) in the same simulated time:
+(:func:`~softwrist.model.actuation.step_towards`, same speed and acceleration limits) in the
+same simulated time:
 the emulator itself runs in wall time, which in "as fast as it can" runs is not the plant's
 time. Disabled drivers leave the tendons slack (F = 0).
 
@@ -37,8 +38,8 @@ from softwrist.hardware.emulator import DeviceEmulator, EmulatorConfig, Faults
 from softwrist.hardware.render import RenderSettings, render_frame
 from softwrist.hardware.serial_link import LinkConfig, SerialLink
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig, step_towards
-from softwrist.model.compiled import CompiledWrist
 from softwrist.model.params import WristParams
+from softwrist.simulation.plant import CCPlant, Drive
 
 __all__ = ["VirtualCamera", "VirtualPlant", "VirtualRig"]
 
@@ -69,17 +70,12 @@ class VirtualPlant:
         rate_hz: float = 2000.0,
     ) -> None:
         self.params, self.stepper, self.spring = params, stepper, spring
-        self.fast = CompiledWrist(params)
+        self.plant = CCPlant(params)  # the wrist: (ux, uy, ux', uy') [rad, rad/s]
         self.h = 1.0 / rate_hz
         self.motor_dt = 0.0025  # motor profile update interval [s] (exact at these points)
-        t = params.tendons
-        self._jx = [t.radius * math.cos(a) for a in t.angles]
-        self._jy = [t.radius * math.sin(a) for a in t.angles]
-        self._bx = [float(b) for b in self.fast.B[0]]
-        self._by = [float(b) for b in self.fast.B[1]]
+        self._n = params.tendons.count
         self._kt = spring.k_t_n_per_m
         self.t = 0.0
-        self.x = np.zeros(4)  # (ux, uy, ux', uy') [rad, rad/s]
         self.motor_pos = np.zeros(4)  # [microsteps]
         self.motor_vel = np.zeros(4)  # [microsteps/s]
         self.targets = np.zeros(4)
@@ -90,7 +86,7 @@ class VirtualPlant:
         if enabled and not self.enabled:
             self.targets = np.rint(self.motor_pos)
         if targets is not None and enabled:
-            self.targets = np.asarray(targets, dtype=float)[: len(self._jx)]
+            self.targets = np.asarray(targets, dtype=float)[: self._n]
         if not enabled:
             self.motor_vel[:] = 0.0
             self.targets = np.rint(self.motor_pos)
@@ -101,40 +97,13 @@ class VirtualPlant:
     ) -> FloatArray:
         """Tendon tensions [N], shape (N_t,), at state ``x`` and motor travel [m] (current)."""
         xx = self.x if x is None else np.asarray(x, dtype=float)
-        return np.array(self._forces(float(xx[0]), float(xx[1]), self._travel(travel)))
+        drive = self._drive(tuple(self._travel(travel)))
+        return np.array(self.plant.tensions_at(drive, float(xx[0]), float(xx[1])))
 
     def _travel(self, travel: Sequence[float] | None) -> list[float]:
         if travel is not None:
             return list(travel)
-        return [float(p) / self.stepper.steps_per_metre for p in self.motor_pos[: len(self._jx)]]
-
-    def _forces(self, ux: float, uy: float, travel: list[float]) -> list[float]:
-        if not self.enabled:
-            return [0.0] * len(self._jx)
-        return [
-            self._kt * max(tr - (jx * ux + jy * uy), 0.0)
-            for tr, jx, jy in zip(travel, self._jx, self._jy, strict=True)
-        ]
-
-    def _rhs(self, x: list[float], travel: list[float]) -> list[float]:
-        f = self._forces(x[0], x[1], travel)
-        qx = sum(b * fi for b, fi in zip(self._bx, f, strict=True))
-        qy = sum(b * fi for b, fi in zip(self._by, f, strict=True))
-        ax, ay = self.fast.acceleration(x[0], x[1], x[2], x[3], qx, qy)
-        return [x[2], x[3], ax, ay]
-
-    def _rk4(self, h: float, travel: list[float]) -> None:
-        x = [float(v) for v in self.x]
-        k1 = self._rhs(x, travel)
-        k2 = self._rhs([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)], travel)
-        k3 = self._rhs([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)], travel)
-        k4 = self._rhs([a + h * b for a, b in zip(x, k3, strict=True)], travel)
-        self.x = np.array(
-            [
-                a + h / 6 * (b + 2 * c + 2 * d + e)
-                for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)
-            ]
-        )
+        return [float(p) / self.stepper.steps_per_metre for p in self.motor_pos[: self._n]]
 
     def advance_to(self, t: float) -> None:
         """Integrate motors and wrist to time ``t`` [s] (no-op if ``t`` is not later)."""
@@ -147,8 +116,21 @@ class VirtualPlant:
             h = span / n
             for i in range(n):  # the motors move linearly within a span (error < A h^2 / 8)
                 w = (i + 0.5) / n
-                self._rk4(h, [a + w * (b - a) for a, b in zip(start, end, strict=True)])
+                travel = tuple(a + w * (b - a) for a, b in zip(start, end, strict=True))
+                self.plant.step(self.t + i * h, h, self._drive(travel))
             self.t += span
+
+    def _drive(self, travel: tuple[float, ...]) -> Drive:
+        """The motors' travel on the series-elastic tendons; enabled drivers only (a disabled
+        driver lets its tendon go slack)."""
+        if not self.enabled:
+            return Drive(tensions=(0.0,) * len(travel))
+        return Drive(travel=travel, k_t=self._kt)
+
+    @property
+    def x(self) -> FloatArray:
+        """The wrist's state (ux, uy, ux', uy') [rad, rad/s]."""
+        return self.plant.x
 
     def _step_motors(self, span: float) -> None:
         at_rest = not np.any(self.motor_vel) and np.array_equal(self.motor_pos, self.targets)
