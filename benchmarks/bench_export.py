@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from softwrist.control.command import Command, Controller2D, Measurement, PathLike
+from softwrist.control.command import Command, Controller2D, Frame, PathLike
 from softwrist.control.paths import LinePath
 from softwrist.export.ctypes_controller import c_controller
 from softwrist.export.daqp_source import daqp_csrc
@@ -51,7 +51,7 @@ class Timed:
     def follow(self, path: PathLike) -> None:
         self.inner.follow(path)
 
-    def update(self, t: float, frame: Measurement | None) -> Command:
+    def update(self, t: float, frame: Frame | None) -> Command:
         t0 = time.perf_counter_ns()
         cmd = self.inner.update(t, frame)
         self.ns.append(time.perf_counter_ns() - t0)

@@ -115,13 +115,13 @@ def test_exception_in_the_controller_stops_safely(
     (tmp_path / "failing_controller.py").write_text(
         "from softwrist.cli.run_controllers import make_controller\n"
         "def make(**kw):\n"
-        "    ctrl = make_controller('idmpc', kw['model'], kw['gamma'])\n"
-        "    real = ctrl.step\n"
-        "    def step(t, *args):\n"
+        "    ctrl = make_controller('paper', kw['model'], kw['gamma'], rate_hz=kw['rate_hz'])\n"
+        "    real = ctrl.update\n"
+        "    def update(t, frame):\n"
         "        if t >= 1.0:\n"
         "            raise ZeroDivisionError('the controller divided by zero, then more')\n"
-        "        return real(t, *args)\n"
-        "    ctrl.step = step\n"
+        "        return real(t, frame)\n"
+        "    ctrl.update = update\n"
         "    return ctrl\n"
     )
     monkeypatch.syspath_prepend(str(tmp_path))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from softwrist.control.command import Command, Controller2D, Measurement, PathLike
+from softwrist.control.command import Command, Controller2D, Frame, PathLike
 
 
 class Lockstep:
@@ -27,7 +27,7 @@ class Lockstep:
         self.driver.follow(path)
         self.shadow.follow(path)
 
-    def update(self, t: float, frame: Measurement | None) -> Command:
+    def update(self, t: float, frame: Frame | None) -> Command:
         a = self.driver.update(t, frame)
         b = self.shadow.update(t, frame)
         self.frames += frame is not None

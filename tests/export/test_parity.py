@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from lockstep import Lockstep
 
+from softwrist.control.command import Frame
 from softwrist.control.paths import CirclePath, LinePath
 from softwrist.control.reference import Reference
 from softwrist.errors import ConfigError
@@ -25,7 +26,7 @@ from softwrist.export.generate import Precision, write_library
 from softwrist.model.params import WristParams
 from softwrist.simulation.controllers import make_controller
 from softwrist.simulation.rig import RigSettings, ideal_preset, rig_preset
-from softwrist.simulation.rig_loop import ExactFrame, simulate_rig
+from softwrist.simulation.rig_loop import simulate_rig
 
 MODEL = WristParams()
 
@@ -115,9 +116,9 @@ def test_other_plane_and_printed_model(build_cache: Path, csrc: Path, tmp_path: 
 
 def test_non_finite_frame_is_refused(c_double: CController) -> None:
     c_double.reset(LinePath())
-    c_double.update(0.0, ExactFrame(0.0, np.zeros(2)))
+    c_double.update(0.0, Frame(0.0, np.zeros(2)))
     with pytest.raises(ConfigError, match="non-finite"):
-        c_double.update(1e-3, ExactFrame(1e-3, np.array([math.nan, 0.0])))
+        c_double.update(1e-3, Frame(1e-3, np.array([math.nan, 0.0])))
 
 
 def test_gravity_model_is_not_exported() -> None:

@@ -318,8 +318,10 @@ def test_one_percent_lost_bytes_cost_retries_never_a_request(
     every request still gets its reply within the retry budget, and the retries are counted."""
     faults = Faults()
     emulator = make_emulator(faults=faults, seed=11)
+    # a generous time budget: a shared machine may hold this thread for longer than a rig
+    # would wait; what is tested is that the lost replies are retried and counted
     link = make_link(emulator.port, LinkConfig(reply_timeout_s=0.005, retries=50,
-                                               retry_budget_s=0.25))  # fmt: skip
+                                               retry_budget_s=2.0))  # fmt: skip
     link.enable()
     faults.drop_probability = faults.garbage_probability = 0.01
     for k in range(200):

@@ -86,9 +86,9 @@ def raise_at(t_fault: float, real: Any, exc: BaseException, clock: Any) -> Any:
         ("tracker", "robust"),
         ("estimator", "robust"),
         ("controller", "robust"),
-        ("controller step", "idmpc"),
-        ("controller tensions", "idmpc"),
-        ("on_cycle hook", "idmpc"),
+        ("controller step", "paper"),
+        ("controller tensions", "paper"),
+        ("on_cycle hook", "paper"),
         ("rig", "robust"),
     ],
 )
@@ -104,11 +104,11 @@ def test_an_exception_in_each_component_ends_in_the_safe_stop(
         elif component == "estimator":  # also breaks the safe stop's own pose estimate
             loop.estimator.predict = raise_at(0.8, loop.estimator.predict, boom, c)  # type: ignore[method-assign]
         elif component == "controller":
-            loop.ctrl2d.update = raise_at(0.8, loop.ctrl2d.update, boom, c)  # type: ignore[attr-defined]
+            loop.ctrl.update = raise_at(0.8, loop.ctrl.update, boom, c)  # type: ignore[method-assign]
         elif component == "controller step":
-            loop.ctrl.step = raise_at(0.8, loop.ctrl.step, boom, c)  # type: ignore[method-assign]
+            loop.ctrl.ctrl.step = raise_at(0.8, loop.ctrl.ctrl.step, boom, c)  # type: ignore[method-assign]
         elif component == "controller tensions":
-            loop.ctrl.tensions = raise_at(0.8, loop.ctrl.tensions, boom, c)  # type: ignore[method-assign]
+            loop.ctrl.ctrl.tensions = raise_at(0.8, loop.ctrl.ctrl.tensions, boom, c)  # type: ignore[method-assign]
         elif component == "on_cycle hook":  # where the ROS bridge drives the loop
             loop.on_cycle = raise_at(0.8, lambda lp, t: None, boom, c)
         else:

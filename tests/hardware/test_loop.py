@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from softwrist.hardware.estimation import AngleEstimator, EstimatorConfig, inplane_angle
+from softwrist.control.angle_estimator import AngleEstimator, EstimatorConfig, inplane_angle
 from softwrist.hardware.loop import RealTimeClock, SimulatedClock
 from softwrist.hardware.virtual import VirtualPlant
 from softwrist.io import rig_log

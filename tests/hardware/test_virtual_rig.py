@@ -33,7 +33,6 @@ from softwrist.hardware.loop import (
     RunOutcome,
     SimulatedClock,
 )
-from softwrist.hardware.loop_2d import RigLoop2D
 from softwrist.hardware.safety import SafetyLimits
 from softwrist.hardware.serial_link import LinkConfig
 from softwrist.hardware.tracking import ArcTracker
@@ -80,7 +79,7 @@ def run_virtual(
     limits: SafetyLimits | None = None,
     link: LinkConfig | None = None,
     setup: object = None,
-    controller: str = "idmpc",
+    controller: str = "paper",
     emulator: EmulatorConfig | None = None,
 ) -> tuple[RunOutcome, VirtualRig, Path]:
     clock = clock if clock is not None else SimulatedClock()
@@ -96,15 +95,9 @@ def run_virtual(
     path = tmp_path / "log.csv"
     log = RigLogWriter(path, MODEL.tendons.labels, {"gamma": 0.0, "motion_start": 0.3})
     tracker = ArcTracker(CALIB, BASE, MARKER)
-    loop: RigLoop
-    if controller == "robust":
-        ctrl2d = make_controller("robust", MODEL, 0.0, stepper=stepper, spring=spring)
-        assert isinstance(ctrl2d, RobustController)
-        loop = RigLoop2D(rig, tracker, ctrl2d, MODEL, ref, cfg, clock, log)
-    else:
-        ctrl = make_controller("idmpc", MODEL, 0.0)
-        assert not isinstance(ctrl, RobustController)
-        loop = RigLoop(rig, tracker, ctrl, MODEL, ref, cfg, clock, log)
+    ctrl = make_controller(controller, MODEL, 0.0, stepper=stepper, spring=spring)
+    assert isinstance(ctrl, RobustController) is (controller == "robust")
+    loop = RigLoop(rig, tracker, ctrl, MODEL, ref, cfg, clock, log)
     if callable(setup):
         setup(loop, rig)
     try:
@@ -190,7 +183,7 @@ def test_robust_loop_holds_through_an_occlusion_then_safe_stops(
     assert np.max(np.abs(c["alpha_ref"][before] - c["alpha"][before])) < 0.02
 
 
-@pytest.mark.parametrize("controller", ["robust", "idmpc"])
+@pytest.mark.parametrize("controller", ["robust", "paper"])
 def test_a_reference_received_mid_run_is_followed(
     tmp_path: Path, rigs: list[VirtualRig], controller: str
 ) -> None:
@@ -268,7 +261,7 @@ def test_ctrl_c_ramps_to_pretension_and_disables(tmp_path: Path, rigs: list[Virt
 
 def test_nan_in_the_controller_stops_safely(tmp_path: Path, rigs: list[VirtualRig]) -> None:
     def setup(loop: RigLoop, rig: VirtualRig) -> None:
-        real = loop.ctrl.tensions
+        real = loop.ctrl.ctrl.tensions  # the ID-MPC inside the planar adapter
 
         def bad(alpha: float, alpha_dot: float, tau: float):  # type: ignore[no-untyped-def]
             out = real(alpha, alpha_dot, tau)
@@ -276,7 +269,7 @@ def test_nan_in_the_controller_stops_safely(tmp_path: Path, rigs: list[VirtualRi
                 out.tensions[1] = math.nan
             return out
 
-        loop.ctrl.tensions = bad  # type: ignore[method-assign]
+        loop.ctrl.ctrl.tensions = bad  # type: ignore[method-assign]
 
     outcome, _, _ = run_virtual(tmp_path, rigs, setup=setup, duration=1.5)
     assert outcome.reason.startswith("non-finite") and outcome.disabled

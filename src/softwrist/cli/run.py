@@ -14,9 +14,9 @@ the stop, the device's watchdog disables them and the message says so. Exit stat
 1 after a safe stop or a warning (a target clamped to the bending limit), 2 bad input, 128 + the
 signal after Ctrl-C (130), SIGTERM (143) or SIGHUP (129).
 
-The controller is the robust design by default (``--controller robust``, a
-:class:`~softwrist.hardware.loop_2d.RigLoop2D`); ``--controller idmpc`` runs the paper's ID-MPC
-(:class:`~softwrist.hardware.loop.RigLoop`). ``--plant-set NAME=VALUE`` makes the virtual
+The controller is the robust design by default (``--design robust``); ``--design paper`` runs
+the paper's ID-MPC, both from the one registry of designs (``softwrist simulate`` takes the same
+names). ``--plant-set NAME=VALUE`` makes the virtual
 wrist differ from the controller's model.
 """
 
@@ -26,14 +26,16 @@ import argparse
 import math
 import sys
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
 from softwrist.cli.options import SEED, Number, check_output_file, plant_wrist
-from softwrist.cli.run_controllers import CONTROLLERS, RIG_TS, make_controller
-from softwrist.control.command import Controller2D
+from softwrist.cli.run_controllers import make_controller
+from softwrist.control.angle_estimator import EstimatorConfig
+from softwrist.control.inverse_dynamics import IDMPCSettings
 from softwrist.control.mpc_settings import TS_RANGE
+from softwrist.control.planar_adapter import POSE_POLICIES
 from softwrist.control.reference import Reference
 from softwrist.errors import ConfigError
 from softwrist.hardware.camera_model import (
@@ -44,10 +46,8 @@ from softwrist.hardware.camera_model import (
     load_marker_config,
     load_transform,
 )
-from softwrist.hardware.estimation import EstimatorConfig
 from softwrist.hardware.live import CameraThread, HardwareRig
 from softwrist.hardware.loop import (
-    POSE_SOURCES,
     Clock,
     LoopConfig,
     RealTimeClock,
@@ -55,7 +55,6 @@ from softwrist.hardware.loop import (
     RunOutcome,
     SimulatedClock,
 )
-from softwrist.hardware.loop_2d import RigLoop2D
 from softwrist.hardware.ros_bridge import RosBridge
 from softwrist.hardware.safety import SafetyLimits, StopSignal, StopSignals, stop_signals
 from softwrist.hardware.serial_link import LinkConfig, SerialLink
@@ -66,7 +65,7 @@ from softwrist.io.config import load_wrist
 from softwrist.io.rig_log import RigLogWriter
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import MAX_TENSION, WristParams
-from softwrist.simulation.closed_loop import PlanarController
+from softwrist.simulation.controllers import CONTROLLERS, DEFAULT_CONTROLLER
 from softwrist.simulation.scenarios import MOTIONS
 
 __all__ = ["CameraThread", "HardwareRig", "make_controller", "register", "run"]
@@ -191,18 +190,22 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         help="control rate [Hz], 1..1000 (default 100)",
     )
     p.add_argument(
+        "--design",
         "--controller",
-        default="robust",
+        dest="design",
+        default=DEFAULT_CONTROLLER,
         metavar="NAME",
-        help="robust (default: the simulator's default design, steering the tendon travel), "
-        "idmpc (the paper's ID-MPC) or package.module:factory",
+        help=f"controller design, as in simulate: {', '.join(CONTROLLERS)}, or "
+        f"package.module:factory (default {DEFAULT_CONTROLLER}; --controller and the name "
+        "idmpc for paper are deprecated)",
     )
     p.add_argument(
         "--ts",
         type=Number(float, TS_RANGE[0], TS_RANGE[1], unit="s"),
-        default=RIG_TS,
+        default=None,
         metavar="S",
-        help=f"outer-loop (MPC) sample time of idmpc [s] (default {RIG_TS})",
+        help="outer-loop (MPC) sample time of the paper's design [s] (default: the paper's "
+        f"{IDMPCSettings().Ts:g})",
     )
     p.add_argument(
         "--alpha-max",
@@ -241,9 +244,10 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--pose-source",
-        choices=POSE_SOURCES,
+        choices=POSE_POLICIES,
         default="reference",
-        help="pose of the tendon length change in the displacement command (default reference)",
+        help="pose at which the paper's design evaluates the tendon path of its travel "
+        "(default reference)",
     )
     p.add_argument(
         "--log",
@@ -298,8 +302,8 @@ def _check_arguments(args: argparse.Namespace, model: WristParams) -> None:
         raise ConfigError("--plant-set changes the virtual wrist only; it needs --virtual")
     plant_wrist(model, args.plant_set)
     _occlusions(args.occlude)
-    if args.controller not in CONTROLLERS and ":" not in args.controller:
-        raise ConfigError(f"unknown controller {args.controller!r}; allowed: "
+    if args.design not in (*CONTROLLERS, "idmpc") and ":" not in args.design:
+        raise ConfigError(f"unknown design {args.design!r}; allowed: "
                           f"{', '.join(CONTROLLERS)} or module:function")  # fmt: skip
     if args.tension_max is not None and args.tension_max > model.tendons.tension_max:
         raise ConfigError(f"--tension-max {args.tension_max:g} N is above the wrist's "
@@ -323,7 +327,6 @@ def _loop_config(args: argparse.Namespace, model: WristParams) -> LoopConfig:
         spring=TendonSpringConfig(args.k_tendon),
         estimator=EstimatorConfig(),
         limits=limits,
-        pose_source=args.pose_source,
     )
 
 
@@ -347,7 +350,7 @@ def _execute(
     signals: StopSignals,
 ) -> RunOutcome:
     ctrl = make_controller(
-        args.controller,
+        args.design,
         model,
         cfg.gamma,
         ts=args.ts,
@@ -357,6 +360,7 @@ def _execute(
         camera_hz=args.camera_rate,
         stepper=cfg.stepper,
         spring=cfg.spring,
+        pose=args.pose_source,
     )
     ref = Reference(
         start=0.0, target=math.radians(args.target), t0=args.start, duration=args.move_time
@@ -366,18 +370,13 @@ def _execute(
         "gamma": cfg.gamma,
         "motion_start": args.start,
         "rate_hz": cfg.rate_hz,
-        "controller": args.controller,
+        "design": args.design,
         "virtual": bool(args.virtual),
     }
     bridge = RosBridge(model.length, args.ros) if args.ros else None
     log = RigLogWriter(args.log, model.tendons.labels, meta)
     try:
-        if hasattr(ctrl, "update"):  # a Controller2D (the robust design or a factory's)
-            loop: RigLoop = RigLoop2D(
-                rig, tracker, cast(Controller2D, ctrl), model, ref, cfg, clock, log
-            )
-        else:
-            loop = RigLoop(rig, tracker, cast(PlanarController, ctrl), model, ref, cfg, clock, log)
+        loop = RigLoop(rig, tracker, ctrl, model, ref, cfg, clock, log)
         if bridge is not None:
             bridge.attach(loop)
         outcome = loop.run()  # every failure and signal in it ends in its safe stop

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.control.allocation import TendonAllocator
-from softwrist.control.command import Command, Measurement, PathLike
+from softwrist.control.command import Command, Frame, PathLike
 from softwrist.control.disturbance_observer import DelayedESO, ObserverSettings
 from softwrist.control.inverse_dynamics import IDMPCSettings, double_integrator
 from softwrist.control.mpc import LinearMPC, MPCStepResult
@@ -288,7 +288,7 @@ class RobustController:
         rate = (self.B.T @ u1 + f1 / self.settings.tendon_stiffness - travel) / h
         return np.asarray(rate * np.abs(rate) / (2 * self.settings.stepper_accel), dtype=float)
 
-    def update(self, t: float, frame: Measurement | None) -> Command:
+    def update(self, t: float, frame: Frame | None) -> Command:
         """One inner step at time ``t`` [s] with the newest camera frame (or None)."""
         res = self._outer(t) if self._k % self._every == 0 else None
         self._k += 1

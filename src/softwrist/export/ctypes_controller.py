@@ -8,6 +8,7 @@ generates, compiles (cached by the hash of the sources) and loads in one call.
 from __future__ import annotations
 
 import ctypes
+import math
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from softwrist.control.command import Command, Measurement, PathLike
+from softwrist.control.command import Command, Frame, PathLike
 from softwrist.control.paths import LinePath
 from softwrist.errors import ConfigError
 from softwrist.export.build import build_shared
@@ -53,12 +54,16 @@ class CStepInfo:
         DAQP exit flag.
     status : int
         The step's ``SW_STATUS_*`` bits.
+    solve_time_s, eps : float
+        Not reported by the C step (NaN).
     """
 
     ok: bool
     iterations: int
     exitflag: int
     status: int
+    solve_time_s: float = math.nan
+    eps: float = math.nan
 
 
 class CController:
@@ -133,7 +138,7 @@ class CController:
         """Follow ``path`` from the next outer step on, keeping the state."""
         self._path = path
 
-    def update(self, t: float, frame: Measurement | None) -> Command:
+    def update(self, t: float, frame: Frame | None) -> Command:
         """One inner step at ``t`` [s] with the newest frame (or None)."""
         lib, state = self._lib, self._state
         if lib.sw_reference_due(state, t):

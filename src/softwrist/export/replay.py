@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from softwrist.control.command import Command, Controller2D, Measurement, PathLike
+from softwrist.control.command import Command, Controller2D, Frame, PathLike
 from softwrist.export.generate import Precision, c_literal
 
 __all__ = ["Recorder", "Recording", "parse_replay", "replay_c"]
@@ -72,7 +72,7 @@ class Recorder:
         self._path = path
         self.inner.follow(path)
 
-    def update(self, t: float, frame: Measurement | None) -> Command:
+    def update(self, t: float, frame: Frame | None) -> Command:
         cmd = self.inner.update(t, frame)
         r = self.recording
         r.t.append(t)

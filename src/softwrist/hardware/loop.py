@@ -3,13 +3,15 @@
 Each cycle k starts at the scheduled time ``t_k = k / rate_hz`` of a :class:`Clock`:
 
 1. the rig advances to t_k (the virtual plant integrates; hardware does nothing);
-2. if a camera frame has arrived it is tracked (:class:`~.tracking.ArcTracker`) and the valid
-   in-plane angle corrects the estimator (:class:`~.estimation.AngleEstimator`);
-3. the controller's outer step runs when due (every ``controller.Ts``), with the reference
-   preview; its inner loop gives the tendon tensions at the estimate;
-4. tensions become motor targets by tendon displacement, ``q_i(u_est) + F_i / k_t``
-   (:func:`~.safety.targets_for_tensions`); while the marker is lost they are held;
-5. the safety supervisor checks everything, then the targets go out with
+2. if a camera frame has arrived it is tracked (:class:`~.tracking.ArcTracker`); a valid one
+   corrects the loop's in-plane estimator
+   (:class:`~softwrist.control.angle_estimator.AngleEstimator`, for the safety limits and the
+   hold policy) and becomes the controller's newest :class:`~softwrist.control.command.Frame`;
+3. the controller (:class:`~softwrist.control.command.Controller2D`, the one contract; the
+   paper's planar ID-MPC through :class:`~softwrist.control.planar_adapter.PlanarAdapter`) is
+   stepped with that frame, and its tendon travel becomes the motor targets,
+   ``travel_i * steps_per_metre``; while the marker is lost they are held;
+4. the safety supervisor checks everything, then the targets go out with
    :meth:`~.serial_link.SerialLink.send_targets` and the cycle is logged.
 
 Anything that ends the run leads to the safe stop (ramp to pretension, disable): a stop reason
@@ -38,23 +40,24 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from softwrist.control.reference import Reference
-from softwrist.errors import ConfigError, DeviceError
-from softwrist.hardware.clock import Clock, RealTimeClock, SimulatedClock
-from softwrist.hardware.codec import StatusReply
-from softwrist.hardware.estimation import (
+from softwrist.control.angle_estimator import (
     AngleEstimate,
     AngleEstimator,
     EstimatorConfig,
     inplane_angle,
 )
+from softwrist.control.command import Controller2D, Frame
+from softwrist.control.paths import LinePath
+from softwrist.control.reference import Reference
+from softwrist.errors import ConfigError, DeviceError
+from softwrist.hardware.clock import Clock, RealTimeClock, SimulatedClock
+from softwrist.hardware.codec import StatusReply
 from softwrist.hardware.safety import (
     SafetyLimits,
     SafetySupervisor,
     StopSignal,
     pretension_steps,
     ramp_targets,
-    targets_for_tensions,
 )
 from softwrist.hardware.serial_link import LinkCounters, SerialLink
 from softwrist.hardware.tracking import TrackResult
@@ -63,11 +66,9 @@ from softwrist.io.rig_log import RigLogWriter, log_columns
 from softwrist.io.run_stats import RunMetrics, TimingStats
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig, clip_steps
 from softwrist.model.params import TendonParams, WristParams, check_range
-from softwrist.simulation.closed_loop import PlanarController
 from softwrist.simulation.metrics import Metrics
 
 __all__ = [
-    "POSE_SOURCES",
     "Clock",
     "LoopConfig",
     "RealTimeClock",
@@ -78,7 +79,6 @@ __all__ = [
 ]
 
 Image = NDArray[np.uint8]
-POSE_SOURCES = ("reference", "predicted", "estimated")
 POSE_MARGIN = 0.03  #: the displacement pose stays this far inside the bending limit [rad]
 NAN = float("nan")
 
@@ -124,14 +124,6 @@ class LoopConfig:
         The camera-angle filter.
     limits : SafetyLimits
         The safety supervisor's limits.
-    pose_source : {"reference", "predicted", "estimated"}
-        Pose at which the tendon length change q_i(u) of the displacement command is
-        evaluated: the reference alpha_ref(t) (default), the outer loop's prediction
-        ``a0 + a0' tau + v tau^2 / 2`` from the state it was given, or the current estimate.
-        The tendons are stiff (k_t r^2 sum cos^2 is about twice kb), so they pull the wrist
-        towards that pose: towards the lagging camera estimate ("estimated") the wrist
-        barely follows a move; towards the reference they act as a position servo whose force
-        is zero when the wrist is where the controller's tensions put it.
     """
 
     rate_hz: float = 100.0
@@ -142,13 +134,8 @@ class LoopConfig:
     spring: TendonSpringConfig = field(default_factory=TendonSpringConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     limits: SafetyLimits = field(default_factory=SafetyLimits)
-    pose_source: str = "reference"
 
     def __post_init__(self) -> None:
-        if self.pose_source not in POSE_SOURCES:
-            raise ConfigError(
-                f"pose_source = {self.pose_source!r}; allowed: {', '.join(POSE_SOURCES)}"
-            )
         check_range("rate_hz", self.rate_hz, 1.0, 5000.0, unit="Hz")
         check_range("duration_s", self.duration_s, 0.0, 86400.0, low_open=True, unit="s")
 
@@ -268,8 +255,10 @@ class RigLoop:
         Link, camera and world.
     tracker : FrameTracker
         Frame to (alpha, gamma), e.g. :class:`~.tracking.ArcTracker`.
-    controller : PlanarController
-        Outer step every ``controller.Ts`` and inner-loop tensions.
+    controller : Controller2D
+        Stepped every cycle with the newest valid frame (the paper's planar ID-MPC through
+        :class:`~softwrist.control.planar_adapter.PlanarAdapter`); its ``Ts`` must be the
+        loop period ``1 / config.rate_hz``.
     model : WristParams
         The controller's wrist model (tendon layout).
     reference : Reference
@@ -286,14 +275,20 @@ class RigLoop:
         self,
         rig: Rig,
         tracker: FrameTracker,
-        controller: PlanarController,
+        controller: Controller2D,
         model: WristParams,
         reference: Reference,
         config: LoopConfig,
         clock: Clock,
         log: RigLogWriter | None = None,
     ) -> None:
+        if abs(controller.Ts * config.rate_hz - 1.0) > 1e-9:
+            raise ConfigError(
+                f"controller period {controller.Ts:g} s is not the loop period "
+                f"{1.0 / config.rate_hz:g} s"
+            )
         self.rig, self.tracker, self.ctrl = rig, tracker, controller
+        self._frame: Frame | None = None  # the newest valid frame since the last cycle
         self.model, self.reference, self.config = model, reference, config
         self.clock, self.log = clock, log
         self.dt = 1.0 / config.rate_hz
@@ -301,7 +296,6 @@ class RigLoop:
         self.supervisor = SafetySupervisor(config.limits, config.stepper)
         self.e = np.array([math.cos(config.gamma), math.sin(config.gamma)])
         self.on_cycle: Callable[[RigLoop, float], None] | None = None  # the ROS bridge's hook
-        self._preview = int(getattr(getattr(controller, "settings", None), "p", 10))
         self.timing = TimingStats(self.dt)
         self._event = ""
         self._stage = "loop"  # the component at work, for the stop reason
@@ -327,8 +321,6 @@ class RigLoop:
             self._reset_controller()
             self.estimator.reset(0.0)
             self._targets = pretension_steps(0.0, np.zeros(2), *self._act())
-            self._next_outer, self._t_outer, self._v = 0.0, 0.0, 0.0
-            self._x_outer = (0.0, 0.0)
             self._stage = "link"
             self.rig.link.enable()
             n = round(self.config.duration_s * self.config.rate_hz)
@@ -369,7 +361,8 @@ class RigLoop:
         self._event = f"{self._event}; warning: {text}" if self._event else f"warning: {text}"
 
     def _reset_controller(self) -> None:
-        self.ctrl.reset(0.0, 0.0)
+        self.ctrl.reset(LinePath(self.reference, self.config.gamma))
+        self._frame = None
 
     def retarget(self, t: float, target: float) -> float:
         """Move to a new bending angle from the reference's value at ``t`` [s] (quintic, the
@@ -385,6 +378,7 @@ class RigLoop:
         self.reference = self._within_limit(ref)  # a warning if clamped
         goal = self.reference.target
         self._event = "; ".join(e for e in (pending, f"retarget {goal:.6f} rad", self._event) if e)
+        self.ctrl.follow(LinePath(self.reference, self.config.gamma))
         return goal
 
     def _next_index(self, k: int) -> int:
@@ -454,22 +448,27 @@ class RigLoop:
             self.estimator.update(min(t_frame, cyc.t), cyc.meas)
             cyc.flags |= rig_log.FLAG_VALID
             self._valid += 1
+            u = res.alpha * np.array([math.cos(res.gamma), math.sin(res.gamma)])
+            self._frame = Frame(min(t_frame, cyc.t), u)
 
     def _cycle(self, cyc: _Cycle) -> None:
+        """Step the controller with the newest valid frame; its travel becomes the motor
+        targets, held while the marker is lost; the supervisor checks, the targets go out."""
         est = self._predict(cyc)
         self._stage = "controller"
+        cmd = self.ctrl.update(cyc.t, self._frame)
+        self._frame = None
+        cyc.v = float(self.e @ cmd.v)
+        cyc.tensions = np.asarray(cmd.tensions, dtype=float)
+        if cmd.mpc is not None:
+            cyc.solve_s, cyc.qp_ok = float(cmd.mpc.solve_time_s), bool(cmd.mpc.ok)
+            cyc.flags |= rig_log.FLAG_OUTER
         if est.holding:
             cyc.flags |= rig_log.FLAG_HOLD
-            cyc.targets, cyc.v = self._targets.copy(), NAN
-            cyc.tensions = np.full(self.model.tendons.count, NAN)
-            check_t = np.zeros(self.model.tendons.count)
+            cyc.targets = self._targets.copy()
         else:
-            self._control(cyc, est)
-            assert cyc.tensions is not None
-            check_t = cyc.tensions
-        assert cyc.targets is not None
-        v = 0.0 if est.holding else cyc.v
-        self._supervise(cyc, est, v, check_t)
+            cyc.targets = np.asarray(cmd.travel, dtype=float) * self.config.stepper.steps_per_metre
+        self._supervise(cyc, est, cyc.v, cyc.tensions)
 
     def _predict(self, cyc: _Cycle) -> AngleEstimate:
         self._stage = "estimator"
@@ -490,32 +489,6 @@ class RigLoop:
         if reason is not None:
             raise _Stop(reason)
         self._send(cyc, cyc.targets)
-
-    def _control(self, cyc: _Cycle, est: AngleEstimate) -> None:
-        if cyc.t >= self._next_outer - 1e-9:
-            future = cyc.t + self.ctrl.Ts * np.arange(1, self._preview + 1)
-            ref, dref = self.reference(future)
-            step = self.ctrl.step(cyc.t, est.alpha, est.alpha_dot, ref, dref)
-            self._v, self._t_outer = float(step.v), cyc.t
-            self._x_outer = (est.alpha, est.alpha_dot)
-            self._next_outer = cyc.t + self.ctrl.Ts
-            cyc.solve_s = float(getattr(step.mpc, "solve_time_s", NAN))
-            cyc.qp_ok = bool(getattr(step.mpc, "ok", True))
-            cyc.flags |= rig_log.FLAG_OUTER
-        cyc.v = self._v
-        alloc = self.ctrl.tensions(est.alpha, est.alpha_dot, cyc.t - self._t_outer)
-        if not alloc.reachable:
-            cyc.flags |= rig_log.FLAG_UNREACHABLE
-        cyc.tensions = np.asarray(alloc.tensions, dtype=float)
-        tau, (a0, ad0) = cyc.t - self._t_outer, self._x_outer
-        pose = est.alpha
-        if self.config.pose_source == "predicted":
-            pose = a0 + ad0 * tau + 0.5 * self._v * tau * tau
-        elif self.config.pose_source == "reference":
-            pose = float(self.reference(cyc.t)[0])
-        bound = max(self.config.limits.alpha_max - POSE_MARGIN, 0.0)
-        pose = min(max(pose, -bound), bound)  # never pull the wrist beyond the bending limit
-        cyc.targets = targets_for_tensions(cyc.tensions, pose * self.e, *self._act())
 
     def _send(self, cyc: _Cycle, targets: NDArray[np.float64]) -> None:
         self._stage = "link"

@@ -1,4 +1,4 @@
-"""Closed-loop simulation of a controller on the full 2-DOF wrist.
+"""The paper's simulation study: its ID-MPC on the full 2-DOF wrist, as Simulink ran it.
 
 The plant is the nonlinear model in curvature coordinates, state x = (ux, uy, ux', uy'),
 integrated by an error-controlled Dormand-Prince 8(5,3) method (rtol 1e-10) between
@@ -14,13 +14,13 @@ import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from softwrist.control.allocation import Allocation
+from softwrist.control.inverse_dynamics import IDMPC
 from softwrist.errors import SolverError
 from softwrist.model.params import WristParams
 from softwrist.simulation.divergence import divergence
@@ -28,39 +28,9 @@ from softwrist.simulation.plant import CCPlant
 from softwrist.simulation.results import SimResult
 from softwrist.simulation.scenarios import Scenario
 
-__all__ = ["PlanarController", "StepRecord", "simulate", "tip_force_vector"]
+__all__ = ["simulate", "tip_force_vector"]
 
 FloatArray = NDArray[np.float64]
-
-
-class StepRecord(Protocol):
-    """What the runner reads from a controller's outer step (read-only attributes)."""
-
-    @property
-    def v(self) -> float: ...
-
-    @property
-    def mpc(self) -> object: ...
-
-
-class PlanarController(Protocol):
-    """A controller of the bending angle in one plane (the ID-MPC and its variants)."""
-
-    Ts: float
-    gamma: float
-
-    def reset(self, alpha: float = 0.0, alpha_dot: float = 0.0) -> None: ...
-
-    def step(
-        self,
-        t: float,
-        alpha: float,
-        alpha_dot: float,
-        alpha_ref: ArrayLike,
-        alpha_dot_ref: ArrayLike,
-    ) -> StepRecord: ...
-
-    def tensions(self, alpha: float, alpha_dot: float, tau: float) -> Allocation: ...
 
 
 def tip_force_vector(u: FloatArray, magnitude: float, direction: str) -> FloatArray:
@@ -126,7 +96,7 @@ class _Log:
 
 
 class _Runner:
-    def __init__(self, plant: CCPlant, ctrl: PlanarController, sc: Scenario) -> None:
+    def __init__(self, plant: CCPlant, ctrl: IDMPC, sc: Scenario) -> None:
         self.plant = plant
         self.ctrl = ctrl
         self.sc = sc
@@ -207,15 +177,18 @@ def _integrate(
     return np.asarray(sol.y, dtype=float)
 
 
-def simulate(plant: WristParams, controller: PlanarController, scenario: Scenario) -> SimResult:
+def simulate(plant: WristParams, controller: IDMPC, scenario: Scenario) -> SimResult:
     """Run ``controller`` on the wrist ``plant`` through ``scenario``.
 
     Parameters
     ----------
     plant : WristParams
         The simulated (true) wrist; it may differ from the controller's model.
-    controller : PlanarController
-        A controller such as :class:`~softwrist.control.inverse_dynamics.IDMPC`.
+    controller : IDMPC
+        The paper's ID-MPC (:class:`~softwrist.control.inverse_dynamics.IDMPC`): its outer
+        step and its inner loop, which this simulator evaluates in continuous time. Every
+        other loop steps controllers through the one contract,
+        :class:`~softwrist.control.command.Controller2D`.
     scenario : Scenario
         Reference, duration, disturbance and sensor.
 

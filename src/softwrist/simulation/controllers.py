@@ -15,18 +15,27 @@ robust designs control both bending angles.
 
 from __future__ import annotations
 
+import math
+import warnings
 from dataclasses import replace
 
+from softwrist.control.angle_estimator import EstimatorConfig
 from softwrist.control.command import Controller2D
 from softwrist.control.disturbance_observer import ObserverSettings
 from softwrist.control.inverse_dynamics import IDMPC, IDMPCSettings
+from softwrist.control.planar_adapter import PlanarAdapter, PlanarSettings, PosePolicy
 from softwrist.control.robust import RobustController, RobustSettings
 from softwrist.errors import ConfigError
 from softwrist.model.params import WristParams
 from softwrist.simulation.rig import RigSettings, ideal_preset
-from softwrist.simulation.rig_loop import PlanarAdapter
 
-__all__ = ["CONTROLLERS", "DEFAULT_CONTROLLER", "make_controller", "robust_settings"]
+__all__ = [
+    "CONTROLLERS",
+    "DEFAULT_CONTROLLER",
+    "DEFAULT_POSE",
+    "make_controller",
+    "robust_settings",
+]
 
 #: Names accepted by :func:`make_controller`, with a one-line description each.
 CONTROLLERS = {
@@ -37,21 +46,54 @@ CONTROLLERS = {
     "paper": "the paper's ID-MPC (Ts 0.1 s, feedback linearisation on the measurement)",
 }
 DEFAULT_CONTROLLER = "robust"
+#: Pose policy of the planar designs' tendon travel, in simulation and on the rig alike.
+DEFAULT_POSE: PosePolicy = "estimated"
 
 
-def robust_settings(rig: RigSettings, **observer: float) -> RobustSettings:
-    """Robust-controller settings matched to the rig's actuation and camera."""
+def robust_settings(
+    rig: RigSettings,
+    rate_hz: float = 1000.0,
+    *,
+    alpha_max: float | None = None,
+    pretension: float | None = None,
+    **observer: float,
+) -> RobustSettings:
+    """Robust-controller settings matched to the rig's actuation and camera and the loop rate.
+
+    At the simulator's 1 kHz these are ``RobustSettings()`` with the rig's camera, tendons and
+    motors. Below it (the rig loop's 100 Hz, what a 115200-baud link carries) the MPC period is
+    the nearest multiple of the loop's, the observer's correction is smoothed over at least five
+    periods and the travel moves only a full microstep from its last value: with the 1 kHz
+    values the undamped wrist on the virtual rig holds a 1 Hz, 7 mrad limit cycle at kb x 0.7
+    (measured with ``softwrist run --virtual``). ``alpha_max`` [rad] puts the MPC's soft bound
+    0.03 rad inside that bending limit; ``pretension`` [N] replaces the default.
+    """
+    base = RobustSettings()
     s = rig.sensor
+    inner = 1.0 / rate_hz
+    slow = inner > base.Ts * (1 + 1e-9)
     obs = ObserverSettings(
-        rate_hz=s.rate_hz if s.rate_hz is not None else 1000.0,
+        rate_hz=s.rate_hz if s.rate_hz is not None else rate_hz,
         latency_s=s.latency_s,
         noise_std=max(s.noise_std, 1e-5),
     )
+    if slow:
+        obs = replace(obs, smoothing_s=max(obs.smoothing_s, 5 * inner))
     obs = replace(obs, **observer)
+    mpc = replace(base.mpc, Ts=inner * max(round(base.mpc.Ts / inner), 1))
+    if alpha_max is not None:
+        mpc = replace(mpc, alpha_max=max(alpha_max - 0.03, 0.01))
+    if pretension is not None:
+        mpc = replace(mpc, pretension=pretension)
     st = rig.actuation.stepper
     stepper = rig.actuation.mode == "stepper"
-    return RobustSettings(
+    return replace(
+        base,
+        Ts=inner,
+        mpc=mpc,
         observer=obs,
+        pretension=base.pretension if pretension is None else pretension,
+        hysteresis=1.0 if slow else base.hysteresis,
         stepper=stepper,
         tendon_stiffness=rig.actuation.spring.k_t_n_per_m,
         step_size=1.0 / st.steps_per_metre,
@@ -60,37 +102,78 @@ def robust_settings(rig: RigSettings, **observer: float) -> RobustSettings:
 
 
 def make_controller(
-    name: str, model: WristParams, gamma: float = 0.0, rig: RigSettings | None = None
+    name: str,
+    model: WristParams,
+    gamma: float = 0.0,
+    rig: RigSettings | None = None,
+    rate_hz: float = 1000.0,
+    *,
+    ts: float | None = None,
+    alpha_max: float | None = None,
+    pretension: float | None = None,
+    pose: PosePolicy | None = None,
+    estimator: EstimatorConfig | None = None,
 ) -> Controller2D:
-    """A controller by name (see :data:`CONTROLLERS`) for the simulator's rig loop.
+    """A controller by name (see :data:`CONTROLLERS`): the one registry of designs, used by
+    ``softwrist simulate``, ``softwrist run``, the campaigns, the benchmarks and the tests.
 
     Parameters
     ----------
     name : str
-        A key of :data:`CONTROLLERS`.
+        A key of :data:`CONTROLLERS` (``idmpc``: a deprecated name of ``paper``).
     model : WristParams
         The controller's model of the wrist (the plant may differ).
     gamma : float
         Bending-plane azimuth [rad] of the planar designs (the robust ones follow any path).
     rig : RigSettings or None
         Actuation and camera the controller is matched to (None: ideal).
+    rate_hz : float
+        The loop's rate [Hz]: the controller's ``Ts`` is its period.
+    ts : float or None
+        MPC period of the planar designs [s] (None: the design's).
+    alpha_max : float or None
+        Bending limit [rad]: the MPC's soft bound and the planar travel's pose stay 0.03 rad
+        inside it (None: the design's bound).
+    pretension : float or None
+        Tendon pretension [N] (None: the design's).
+    pose : {"estimated", "predicted", "reference"} or None
+        Pose policy of the planar designs' travel (None: :data:`DEFAULT_POSE`).
+    estimator : EstimatorConfig or None
+        The planar designs' Kalman filter of the frames (None: their finite difference).
 
     Raises
     ------
     ConfigError
         For an unknown name.
     """
+    if name == "idmpc":
+        warnings.warn(
+            "the design name 'idmpc' is deprecated: it is 'paper' now", FutureWarning, stacklevel=2
+        )
+        name = "paper"
     rig = rig or ideal_preset()
-    k_t = rig.actuation.spring.k_t_n_per_m
-    if name == "paper":
-        return PlanarAdapter(IDMPC(model, IDMPCSettings(), gamma), model, k_t)
-    if name == "fast-offset-free":
-        s = IDMPCSettings(Ts=0.01, p=20, weight_alpha=10.0, weight_dv=0.01, estimator=True)
-        return PlanarAdapter(IDMPC(model, s, gamma), model, k_t)
-    if name == "robust":
-        return RobustController(model, robust_settings(rig))
-    if name == "robust-no-stiffness":
-        return RobustController(model, robust_settings(rig, stiffness_gain=0.0))
-    if name == "robust-no-latency":
-        return RobustController(model, robust_settings(rig, latency_s=0.0))
+    if name in ("paper", "fast-offset-free"):
+        base = IDMPCSettings()
+        if name == "fast-offset-free":
+            base = IDMPCSettings(Ts=0.01, p=20, weight_alpha=10.0, weight_dv=0.01, estimator=True)
+        settings = replace(
+            base,
+            Ts=base.Ts if ts is None else ts,
+            alpha_max=base.alpha_max if alpha_max is None else max(alpha_max - 0.03, 0.01),
+            pretension=base.pretension if pretension is None else pretension,
+        )
+        planar = PlanarSettings(
+            Ts=1.0 / rate_hz,
+            tendon_stiffness=rig.actuation.spring.k_t_n_per_m,
+            pose=pose or DEFAULT_POSE,
+            pose_bound=math.inf if alpha_max is None else max(alpha_max - 0.03, 0.0),
+            estimator=estimator,
+        )
+        return PlanarAdapter(IDMPC(model, settings, gamma), model, planar)
+    observer = {"robust-no-stiffness": {"stiffness_gain": 0.0},
+                "robust-no-latency": {"latency_s": 0.0}, "robust": {}}  # fmt: skip
+    if name in observer:
+        rs = robust_settings(rig, rate_hz, alpha_max=alpha_max, pretension=pretension,
+                             **observer[name])  # fmt: skip
+        return RobustController(model, rs)
     raise ConfigError(f"unknown controller {name!r}; allowed: {', '.join(CONTROLLERS)}")

@@ -32,6 +32,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from softwrist.control.command import Frame
 from softwrist.errors import ConfigError
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import check_range
@@ -41,7 +42,6 @@ from softwrist.simulation.scenarios import SensorSettings
 __all__ = [
     "ActuationSettings",
     "Camera",
-    "Frame",
     "RigSettings",
     "StepperBank",
     "ideal_preset",
@@ -111,28 +111,6 @@ def ideal_preset() -> RigSettings:
     return RigSettings()
 
 
-@dataclass(frozen=True)
-class Frame:
-    """One camera frame.
-
-    Attributes
-    ----------
-    t_exposure, t_arrival : float
-        When the image was taken and when the controller receives it [s].
-    u : ndarray, shape (2,)
-        Measured curvature (ux, uy) [rad].
-    """
-
-    t_exposure: float
-    t_arrival: float
-    u: FloatArray
-
-    @property
-    def alpha(self) -> float:
-        """Measured bending angle |u| [rad]."""
-        return math.hypot(float(self.u[0]), float(self.u[1]))
-
-
 class Camera:
     """Sampled, delayed, noisy camera with dropped frames (module docstring).
 
@@ -148,7 +126,7 @@ class Camera:
         self.sensor = sensor
         self.period = 1.0 / sensor.rate_hz
         self._rng = np.random.default_rng(sensor.seed)
-        self._queue: deque[Frame] = deque()
+        self._queue: deque[tuple[float, Frame]] = deque()  # (arrival time [s], frame)
         self._next = 0.0
         self.last: Frame | None = None
 
@@ -163,13 +141,13 @@ class Camera:
         if s.dropout and self._rng.random() < s.dropout:
             return
         noise = self._rng.normal(0.0, s.noise_std, 2) if s.noise_std else np.zeros(2)
-        self._queue.append(Frame(t, t + s.latency_s, np.asarray(u, dtype=float) + noise))
+        self._queue.append((t + s.latency_s, Frame(t, np.asarray(u, dtype=float) + noise)))
 
     def receive(self, t: float) -> Frame | None:
         """The newest frame that has arrived by time ``t`` and was not received yet."""
         out = None
-        while self._queue and self._queue[0].t_arrival <= t + 1e-12:
-            out = self._queue.popleft()
+        while self._queue and self._queue[0][0] <= t + 1e-12:
+            out = self._queue.popleft()[1]
         if out is not None:
             self.last = out
         return out

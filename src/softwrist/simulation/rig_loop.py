@@ -7,114 +7,30 @@ camera frame (:class:`~softwrist.simulation.rig.Camera`); its command is held un
 step: tensions of an ideal source, or motor targets of the steppers, which then move with their
 speed and acceleration limits in whole microsteps and pull series-elastic tendons
 (:class:`~softwrist.simulation.rig.StepperBank`). With ``rig.sensor.rate_hz`` None the
-controller gets the exact state at every step.
-
-:class:`PlanarAdapter` runs a planar controller (the paper's ID-MPC) in this loop: it turns
-the frames into (alpha, alpha') by projection on the bending plane and a finite difference,
-steps the MPC every ``Ts`` and evaluates the feedback linearisation at every inner step.
+controller gets the exact curvature at every step. The paper's planar ID-MPC
+runs here through :class:`~softwrist.control.planar_adapter.PlanarAdapter`, as on the rig.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
 
-from softwrist.control.command import Command, Controller2D, Measurement, PathLike
-from softwrist.control.inverse_dynamics import IDMPC
-from softwrist.control.paths import LinePath
-from softwrist.model.dynamics import actuation_matrix
+from softwrist.control.command import Command, Controller2D, Frame, PathLike
 from softwrist.model.params import WristParams
-from softwrist.simulation.closed_loop import PlanarController, tip_force_vector
+from softwrist.simulation.closed_loop import tip_force_vector
 from softwrist.simulation.divergence import divergence
 from softwrist.simulation.plant import CCPlant, Drive, Plant, TipForce
 from softwrist.simulation.results import SimResult
 from softwrist.simulation.rig import Camera, RigSettings, StepperBank
 from softwrist.simulation.scenarios import Disturbance
 
-__all__ = ["ExactFrame", "PlanarAdapter", "simulate_rig"]
+__all__ = ["simulate_rig"]
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True, eq=False)
-class ExactFrame:
-    """An exact, undelayed measurement (``rig.sensor.rate_hz`` None)."""
-
-    t_exposure: float
-    u: FloatArray
-
-
-class PlanarAdapter:
-    """Run a :class:`~softwrist.simulation.closed_loop.PlanarController` as a 2-D controller.
-
-    Parameters
-    ----------
-    controller : PlanarController
-        For example the paper's :class:`~softwrist.control.inverse_dynamics.IDMPC`.
-    model : WristParams
-        The controller's model (its actuation map gives the tendon travels).
-    tendon_stiffness : float
-        The controller's tendon stiffness k_t [N/m] for the travel x = B^T u + F / k_t.
-    Ts : float
-        Inner period [s] (feedback linearisation rate).
-    """
-
-    def __init__(
-        self,
-        controller: PlanarController | IDMPC,
-        model: WristParams,
-        tendon_stiffness: float = 2000.0,
-        Ts: float = 1e-3,
-    ) -> None:
-        self.ctrl = controller
-        self.Ts = Ts
-        self.B = actuation_matrix(model)
-        self.k_t = tendon_stiffness
-        self.e = np.array([math.cos(controller.gamma), math.sin(controller.gamma)])
-        self._path: PathLike = LinePath()
-
-    def reset(self, path: PathLike) -> None:
-        """Start at rest; ``path`` gives the previewed reference (projected on the plane)."""
-        self._path = path
-        self.ctrl.reset(0.0, 0.0)
-        self._meas = (0.0, 0.0)
-        self._last: tuple[float, float] | None = None
-        self._next = 0.0
-        self._t_step = 0.0
-        self._v = 0.0
-        self._mpc: object | None = None
-
-    def follow(self, path: PathLike) -> None:
-        """Follow ``path`` from the next outer step on, keeping the state."""
-        self._path = path
-
-    def _measure(self, frame: Measurement) -> None:
-        a = float(self.e @ frame.u)
-        rate = self._meas[1]
-        if self._last is not None and frame.t_exposure > self._last[0]:
-            rate = (a - self._last[1]) / (frame.t_exposure - self._last[0])
-        self._last = (frame.t_exposure, a)
-        self._meas = (a, rate)
-
-    def update(self, t: float, frame: Measurement | None) -> Command:
-        """One inner step (class docstring)."""
-        if frame is not None:
-            self._measure(frame)
-        a, ad = self._meas
-        mpc = None
-        if t >= self._next - 1e-12:
-            p = getattr(getattr(self.ctrl, "settings", None), "p", 10)
-            u, ud, _ = self._path(t + self.ctrl.Ts * np.arange(1, p + 1))
-            step = self.ctrl.step(t, a, ad, u @ self.e, ud @ self.e)
-            self._v, self._t_step, self._next = step.v, t, t + self.ctrl.Ts
-            mpc = self._mpc = step.mpc
-        f = self.ctrl.tensions(a, ad, t - self._t_step).tensions
-        u_est = a * self.e
-        travel = self.B.T @ u_est + f / self.k_t
-        return Command(f, travel, u_est, self._v * self.e, mpc)
 
 
 def _tip_force(disturbance: Disturbance | None) -> TipForce | None:
@@ -149,7 +65,8 @@ def simulate_rig(
         The true wrist (it may differ from the controller's model): a :class:`Plant`, or
         the parameters of the constant-curvature one (:class:`~.plant.CCPlant`).
     controller : Controller2D
-        A 2-D controller, or a planar one wrapped in :class:`PlanarAdapter`.
+        A 2-D controller (the paper's planar one through
+        :class:`~softwrist.control.planar_adapter.PlanarAdapter`).
     path : PathLike
         Reference u_ref(t) (for example :class:`~softwrist.control.paths.LinePath`).
     rig : RigSettings
@@ -192,14 +109,13 @@ def simulate_rig(
         if camera is not None and camera.due(t):
             camera.expose(t, x[:2].copy())
         if k % every == 0:
-            frame = camera.receive(t) if camera is not None else ExactFrame(t, x[:2].copy())
+            frame = camera.receive(t) if camera is not None else Frame(t, x[:2].copy())
             first = cmd is None
             cmd = controller.update(t, frame)
             drive = _apply(bank, cmd, first) or drive
             if cmd.mpc is not None:
                 m = cmd.mpc
-                rec = (getattr(m, "solve_time_s", 0.0), getattr(m, "eps", 0.0))
-                steps.append((t, *rec, getattr(m, "iterations", 0), bool(getattr(m, "ok", True))))
+                steps.append((t, m.solve_time_s, m.eps, m.iterations, m.ok))
         if k % log_every == 0:
             assert cmd is not None
             rows.append(_row(t, x, cmd, cc.tensions(drive), camera))
@@ -238,7 +154,7 @@ def _row(
     vy, tensions."""
     a = math.hypot(x[0], x[1])
     ad = (x[0] * x[2] + x[1] * x[3]) / a if a > 0 else math.hypot(x[2], x[3])
-    am = cam.last.alpha if cam is not None and cam.last is not None else a
+    am = math.hypot(*cam.last.u) if cam is not None and cam.last is not None else a
     if cam is not None and cam.last is None:
         am = math.nan
     return [t, a, ad, math.atan2(x[1], x[0]), x[0], x[1], 0.0, 0.0, am,

@@ -116,7 +116,7 @@ class Scenario:
     disturbance : Disturbance or None
         Tip force pulse.
     sensor : SensorSettings
-        Measurement model.
+        Frame model.
     log_rate_hz : float
         Rate of the logged uniform grid [Hz].
     """

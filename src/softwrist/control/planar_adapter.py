@@ -1,0 +1,161 @@
+"""The paper's planar ID-MPC as a two-dimensional controller: one adapter for every loop.
+
+The ID-MPC (:class:`~softwrist.control.inverse_dynamics.IDMPC`) controls the in-plane angle
+a = e . u of one bending plane e = (cos gamma, sin gamma). :class:`PlanarAdapter` runs it
+through the :class:`~softwrist.control.command.Controller2D` contract, the same way in the rig
+simulator, the rig loop and the virtual rig:
+
+1. a frame gives the in-plane angle a = e . u, and a' is estimated: by the finite difference
+   of the last two frames (no ``estimator``: the paper's sampled measurement), or by a
+   two-state Kalman filter (:class:`~softwrist.control.angle_estimator.AngleEstimator`)
+   corrected at each frame's exposure time and predicted at every step (a camera's noisy,
+   delayed 30 Hz frames, as the rig loop does);
+2. the MPC's outer step runs every ``controller.Ts`` with the path's preview projected on e;
+3. every step the inner loop gives the tendon tensions F (feedback linearisation and
+   allocation), and the tendon travel that realises them on series-elastic tendons,
+
+       x = B^T (a_pose e) + F / k_t,
+
+   at the pose a_pose of the settings' ``pose`` policy, clipped to +-``pose_bound``: the
+   estimated angle, the outer step's prediction a0 + a0' tau + v tau^2 / 2, or the reference.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from softwrist.control.angle_estimator import AngleEstimator, EstimatorConfig
+from softwrist.control.command import Command, Frame, PathLike, StepStats
+from softwrist.control.inverse_dynamics import IDMPC
+from softwrist.control.paths import LinePath
+from softwrist.errors import ConfigError
+from softwrist.model.dynamics import actuation_matrix
+from softwrist.model.params import WristParams, check_range
+
+__all__ = ["POSE_POLICIES", "PlanarAdapter", "PlanarSettings"]
+
+FloatArray = NDArray[np.float64]
+PosePolicy = Literal["estimated", "predicted", "reference"]
+POSE_POLICIES: tuple[PosePolicy, ...] = ("estimated", "predicted", "reference")
+
+
+@dataclass(frozen=True)
+class PlanarSettings:
+    """Settings of :class:`PlanarAdapter`.
+
+    Attributes
+    ----------
+    Ts : float
+        Inner period [s] (feedback linearisation and travel rate).
+    tendon_stiffness : float
+        The controller's tendon stiffness k_t [N/m] for the travel.
+    pose : {"estimated", "predicted", "reference"}
+        Where the travel's tendon path is evaluated (module docstring).
+    pose_bound : float
+        The pose is clipped to +-this [rad] (never pull the wrist beyond the bending limit).
+    estimator : EstimatorConfig or None
+        The Kalman filter of the frames (None: the finite difference of the last two).
+    """
+
+    Ts: float = 1e-3
+    tendon_stiffness: float = 2000.0
+    pose: PosePolicy = "estimated"
+    pose_bound: float = math.inf
+    estimator: EstimatorConfig | None = None
+
+    def __post_init__(self) -> None:
+        check_range("planar.Ts", self.Ts, 0.0, 1.0, low_open=True, unit="s")
+        check_range("planar.tendon_stiffness", self.tendon_stiffness, 0.0, low_open=True)
+        if self.pose not in POSE_POLICIES:
+            raise ConfigError(f"pose = {self.pose!r}; allowed: {', '.join(POSE_POLICIES)}")
+        if not self.pose_bound > 0:
+            raise ConfigError(f"pose_bound = {self.pose_bound!r} rad must be > 0")
+
+
+class PlanarAdapter:
+    """Run the planar ID-MPC as a :class:`~softwrist.control.command.Controller2D`.
+
+    Parameters
+    ----------
+    controller : IDMPC
+        The paper's ID-MPC (its ``gamma`` is the bending plane).
+    model : WristParams
+        The controller's model (its actuation map gives the tendon travels).
+    settings : PlanarSettings
+        Rate, tendon stiffness, pose policy and estimator.
+    """
+
+    def __init__(
+        self, controller: IDMPC, model: WristParams, settings: PlanarSettings | None = None
+    ) -> None:
+        self.ctrl = controller
+        self.settings = s = settings or PlanarSettings()
+        self.Ts = s.Ts
+        self.B = actuation_matrix(model)
+        self.e = np.array([math.cos(controller.gamma), math.sin(controller.gamma)])
+        self.kf = AngleEstimator(s.estimator) if s.estimator is not None else None
+        self._path: PathLike = LinePath()
+        self.reset(self._path)
+
+    def reset(self, path: PathLike) -> None:
+        """Start at rest; ``path`` gives the previewed reference (projected on the plane)."""
+        self._path = path
+        self.ctrl.reset(0.0, 0.0)
+        if self.kf is not None:
+            self.kf.reset(0.0)
+        self._meas = (0.0, 0.0)  # the finite difference's (a, a') [rad, rad/s]
+        self._last: tuple[float, float] | None = None  # its last frame (t_exposure, a)
+        self._next = 0.0
+        self._t_step, self._v = 0.0, 0.0
+        self._x_step = (0.0, 0.0)
+
+    def follow(self, path: PathLike) -> None:
+        """Follow ``path`` from the next outer step on, keeping the state."""
+        self._path = path
+
+    def _measure(self, t: float, frame: Frame | None) -> tuple[float, float]:
+        """(a, a') now [rad, rad/s] (module docstring, step 1)."""
+        if frame is not None:
+            a = float(self.e @ frame.u)
+            if self.kf is not None:
+                self.kf.update(min(frame.t_exposure, t), a)
+            else:
+                rate = self._meas[1]
+                if self._last is not None and frame.t_exposure > self._last[0]:
+                    rate = (a - self._last[1]) / (frame.t_exposure - self._last[0])
+                self._last = (frame.t_exposure, a)
+                self._meas = (a, rate)
+        if self.kf is None:
+            return self._meas
+        est = self.kf.predict(t)
+        return est.alpha, est.alpha_dot
+
+    def _pose(self, t: float, a: float) -> float:
+        s = self.settings
+        if s.pose == "predicted":
+            tau, (a0, ad0) = t - self._t_step, self._x_step
+            a = a0 + ad0 * tau + 0.5 * self._v * tau * tau
+        elif s.pose == "reference":
+            a = float(self.e @ self._path(np.array([t]))[0][0])
+        return min(max(a, -s.pose_bound), s.pose_bound)
+
+    def update(self, t: float, frame: Frame | None) -> Command:
+        """One inner step (module docstring)."""
+        a, ad = self._measure(t, frame)
+        mpc: StepStats | None = None
+        if t >= self._next - 1e-12:
+            p = self.ctrl.settings.p
+            u, ud, _ = self._path(t + self.ctrl.Ts * np.arange(1, p + 1))
+            step = self.ctrl.step(t, a, ad, u @ self.e, ud @ self.e)
+            self._v, self._t_step, self._next = step.v, t, t + self.ctrl.Ts
+            self._x_step = (a, ad)
+            mpc = step.mpc
+        f = np.asarray(self.ctrl.tensions(a, ad, t - self._t_step).tensions, dtype=float)
+        u_pose = self._pose(t, a) * self.e
+        travel = self.B.T @ u_pose + f / self.settings.tendon_stiffness
+        return Command(f, travel, a * self.e, self._v * self.e, mpc)
