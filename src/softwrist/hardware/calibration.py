@@ -195,11 +195,16 @@ def board_image(board: Board, square_px: int) -> GrayImage:
     if not 8 <= square_px <= 2000:
         raise ConfigError(f"board square = {square_px} px must be in 8..2000")
     nx, ny = board.cols + 1, board.rows + 1
-    if board.is_charuco:
-        inner = board.charuco().generateImage((nx * square_px, ny * square_px), None, 0, 1)
-    else:
-        cells = (np.add.outer(np.arange(ny), np.arange(nx)) % 2).astype(np.uint8) * 255
-        inner = np.kron(cells, np.ones((square_px, square_px), np.uint8))
+    cells = (np.add.outer(np.arange(ny), np.arange(nx)) % 2).astype(np.uint8) * 255
+    inner = np.kron(cells, np.ones((square_px, square_px), np.uint8))
+    if board.is_charuco:  # drawn here: CharucoBoard.generateImage fails for some sizes
+        cb = board.charuco()
+        side = round(board.marker / board.square * square_px)
+        for marker_id, corners in zip(np.ravel(cb.getIds()), cb.getObjPoints(), strict=True):
+            centre = np.asarray(corners).reshape(4, 3)[:, :2].mean(0) / board.square * square_px
+            x, y = (round(float(v) - side / 2) for v in centre)
+            marker = cv2.aruco.generateImageMarker(cb.getDictionary(), int(marker_id), side)
+            inner[y : y + side, x : x + side] = marker
     m = square_px
     return np.asarray(
         cv2.copyMakeBorder(inner, m, m, m, m, cv2.BORDER_CONSTANT, value=255), dtype=np.uint8
