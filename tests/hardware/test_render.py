@@ -7,6 +7,7 @@ import pytest
 
 from softwrist.errors import ConfigError
 from softwrist.hardware.aruco import detect_markers, make_detector, refine_corners_edges
+from softwrist.hardware.camera_effects import linearising_lut
 from softwrist.hardware.camera_model import (
     default_base_path,
     default_camera_path,
@@ -15,7 +16,13 @@ from softwrist.hardware.camera_model import (
     load_marker_config,
     load_transform,
 )
-from softwrist.hardware.render import RenderSettings, projected_marker_corners, render_frame
+from softwrist.hardware.render import (
+    RenderSettings,
+    marker_homography,
+    projected_marker_corners,
+    render_frame,
+)
+from softwrist.hardware.render import _marker_in_camera as marker_in_camera
 
 CALIB = load_calibration(default_camera_path())
 BASE = load_transform(default_base_path())
@@ -29,7 +36,7 @@ def _shoelace(p: np.ndarray) -> float:
 
 @pytest.mark.parametrize(("alpha", "gamma"), [(0.0, 0.0), (0.4, 1.0), (0.7, -2.5)])
 def test_marker_area_matches_projection(alpha: float, gamma: float) -> None:
-    st = RenderSettings(background=255, backbone_diameter=0.0)
+    st = RenderSettings(background=255, backbone_diameter=0.0, tone="linear")
     black = np.zeros((64, 64), dtype=np.uint8)
     img = render_frame(alpha, gamma, CALIB, BASE, MARKER, 0.075, st, texture=black)
     area = float(np.sum(255.0 - img) / 255.0)
@@ -42,9 +49,9 @@ def test_detected_corners_match_projection() -> None:
     for alpha, gamma in [(0.1, 0.3), (0.6, 2.0)]:
         img = render_frame(alpha, gamma, CALIB, BASE, MARKER, 0.075, RenderSettings(0.6))
         corners = detect_markers(det, img)[0]
-        refined = refine_corners_edges(img, corners, 6)
+        fit = refine_corners_edges(img, corners, 6, lut=linearising_lut("srgb"))
         truth = projected_marker_corners(alpha, gamma, CALIB, BASE, MARKER, 0.075)
-        assert np.max(np.abs(refined - truth)) < 0.1
+        assert fit is not None and np.max(np.abs(fit.corners - truth)) < 0.05
         assert np.max(np.abs(corners - truth)) < 1.0
 
 
@@ -59,6 +66,30 @@ def test_noise_needs_generator_and_is_seeded() -> None:
 
 
 def test_occluded_marker_not_drawn() -> None:
-    img = render_frame(0.3, 1.0, CALIB, BASE, MARKER, 0.075, draw_marker=False)
+    st = RenderSettings(tone="linear")
+    img = render_frame(0.3, 1.0, CALIB, BASE, MARKER, 0.075, st, draw_marker=False)
     assert detect_markers(make_detector(), img) == {}
-    assert img.min() < 100  # the backbone is still drawn
+    assert img.min() < 100  # the backbone (grey level 60) is still drawn
+
+
+@pytest.mark.parametrize(("alpha", "gamma"), [(0.0, 0.0), (0.5, -2.0), (0.7, 1.2)])
+def test_homography_maps_the_marker_plane_like_the_pinhole(alpha: float, gamma: float) -> None:
+    """The warp's homography, built from the four corners only, sends every point of the
+    printed square (a 7x7 grid, corners excluded) where the pinhole camera projects it."""
+    corners = projected_marker_corners(alpha, gamma, CALIB, BASE, MARKER, 0.075)
+    half = 0.5 * MARKER.length
+    unit = np.array(
+        [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]
+    )  # texture (x right, y down)
+    hom = marker_homography(unit, corners)
+    g = np.linspace(-0.9, 0.9, 7)
+    xy = np.array([(x, y) for x in g for y in g])
+    mapped = np.c_[xy, np.ones(len(xy))] @ hom.T
+    mapped = mapped[:, :2] / mapped[:, 2:]
+    # the same points, analytically: marker frame (x right, y up) -> camera -> pinhole
+    t = marker_in_camera(alpha, gamma, BASE, MARKER, 0.075)
+    obj = np.c_[half * xy[:, 0], -half * xy[:, 1], np.zeros(len(xy))]
+    pc = obj @ t[:3, :3].T + t[:3, 3]
+    k = CALIB.camera_matrix
+    truth = np.c_[k[0, 0] * pc[:, 0] / pc[:, 2] + k[0, 2], k[1, 1] * pc[:, 1] / pc[:, 2] + k[1, 2]]
+    assert np.max(np.abs(mapped - truth)) < 1e-6

@@ -39,18 +39,23 @@ def _wrap(x: float) -> float:
 
 def test_random_frames_meet_targets() -> None:
     rng = np.random.default_rng(7)
-    ea, eg = [], []
+    ea, eg, rejected = [], [], 0
     for _ in range(40):
         alpha, gamma = rng.uniform(0, np.pi / 4), rng.uniform(-np.pi, np.pi)
         base = _at_distance(rng.uniform(0.2, 0.5))
         st = RenderSettings(blur_sigma_px=rng.uniform(0.3, 1.2), noise_std=rng.uniform(1, 4))
         img = render_frame(alpha, gamma, CALIB, base, MARKER, L, st, rng)
         res = ArcTracker(CALIB, base, MARKER).update(img)
-        assert res.detected and res.valid, res.reason
+        if not res.valid:  # a lost or refused frame is allowed, a bad valid one is not
+            assert not res.detected or "chi2" in res.reason or "std" in res.reason, res.reason
+            rejected += 1
+            continue
         assert res.reproj_px < 0.5
+        assert abs(res.alpha - alpha) < 4 * res.alpha_std
         ea.append(abs(res.alpha - alpha))
         if alpha > 0.2:
             eg.append(_wrap(res.gamma - gamma))
+    assert rejected <= 2
     assert np.median(ea) <= 1e-3 and np.percentile(ea, 95) <= 3e-3
     assert np.degrees(np.median(eg)) <= 0.5
 

@@ -25,11 +25,14 @@ from softwrist.errors import ConfigError, SolverError
 from softwrist.hardware.camera_model import (
     CameraCalibration,
     RigidTransform,
+    distort_pixels,
     marker_object_points,
+    undistort_pixels,
 )
 
 __all__ = [
     "BaseMarkerEstimator",
+    "EdgeFit",
     "MarkerPose",
     "average_transforms",
     "detect_markers",
@@ -60,6 +63,9 @@ def make_detector(dictionary: str = "DICT_4X4_50", win_size: int = 5) -> cv2.aru
     params.cornerRefinementWinSize = int(win_size)
     params.cornerRefinementMaxIterations = 50
     params.cornerRefinementMinAccuracy = 0.005
+    # 8 samples per cell instead of 4: small (25-35 px), defocused, JPEG-compressed markers
+    # are read reliably (5 of 5 missed camera-like frames found, benchmarks/bench_tracking.py)
+    params.perspectiveRemovePixelPerCell = 8
     return cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(code), params)
 
 
@@ -98,15 +104,36 @@ def _area(pts: FloatArray) -> float:
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
-_STATIONS = np.linspace(0.2, 0.8, 9)
+_STATIONS = np.linspace(0.15, 0.85, 15)
 
 
-def _edge_points(gray: NDArray[np.uint8], c: FloatArray, cells: int) -> FloatArray | None:
+@dataclass(frozen=True)
+class EdgeFit:
+    """Marker corners from lines fitted to the four edges of the black square.
+
+    Attributes
+    ----------
+    corners : ndarray, shape (4, 2)
+        Corners TL, TR, BR, BL in ideal pinhole pixels (lens distortion removed) [px].
+    cov : ndarray, shape (8, 8)
+        Covariance of ``corners.ravel()`` from the scatter of the edge points about their
+        lines [px^2].
+    line_rms_px : float
+        Largest of the four edges' RMS point-to-line distances [px].
+    """
+
+    corners: FloatArray
+    cov: FloatArray
+    line_rms_px: float
+
+
+def _edge_points(lin: NDArray[np.float32], c: FloatArray, cells: int) -> FloatArray | None:
     """Sub-pixel points (4, k, 2) on the four straight edges c_i -> c_i+1 of the black square.
 
-    Along the outward normals at k stations per edge, the step edge is located by its first
-    moment, ``e = integral (1 - f) do - w`` with f the profile normalised from the inner
-    (black) to the outer (white) level: exact for any symmetric blur that fits in +-w.
+    ``lin`` is the image in linear light. Along the outward normals at k stations per edge,
+    the step edge is located by its first moment, ``e = integral (1 - f) do - w`` with f the
+    profile normalised from the inner (black) to the outer (white) level: exact in linear light
+    for any symmetric blur (defocus, motion at constant speed) that fits in +-w.
     """
     edge = np.roll(c, -1, axis=0) - c  # (4, 2)
     lengths = np.hypot(edge[:, 0], edge[:, 1])
@@ -118,56 +145,135 @@ def _edge_points(gray: NDArray[np.uint8], c: FloatArray, cells: int) -> FloatArr
     pts = stations[:, :, None, :] + offsets[None, None, :, None] * normal[:, None, None, :]
     lo = np.maximum(np.floor(pts.reshape(-1, 2).min(0)).astype(int) - 2, 0)
     hi = np.ceil(pts.reshape(-1, 2).max(0)).astype(int) + 3
-    roi = gray[lo[1] : hi[1], lo[0] : hi[0]].astype(np.float32)
+    roi = lin[lo[1] : hi[1], lo[0] : hi[0]]
+    if roi.size == 0:
+        return None
     xy = (pts.reshape(1, -1, 2) - lo).astype(np.float32)
     prof = cv2.remap(roi, xy[..., 0], xy[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     prof = prof.reshape(pts.shape[:3]).astype(np.float64)  # (4, k, m)
     dark = prof[..., :2].mean(axis=(1, 2))[:, None, None]
     bright = prof[..., -2:].mean(axis=(1, 2))[:, None, None]
-    if np.any(bright - dark < 20.0):
+    if np.any(bright - dark < 10.0):
         return None
     f = np.clip((prof - dark) / (bright - dark), 0.0, 1.0)
     e = np.sum(1.0 - 0.5 * (f[..., :-1] + f[..., 1:]), axis=2) * 0.25 - w  # trapezoid rule
     return stations + e[..., None] * normal[:, None, :]
 
 
-def refine_corners_edges(
-    image: NDArray[np.uint8], corners: FloatArray, cells: int, max_shift: float = 1.5
+def _fit_lines(pts: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Total-least-squares lines through (4, k, 2) points: mean, direction, normal (4, 2), and
+    the along-line coordinates (4, k) and residual standard deviations (4,) are returned as
+    ``(mean, direction, t, sigma)``."""
+    mean = pts.mean(axis=1)
+    d = pts - mean[:, None]
+    cov = np.einsum("eki,ekj->eij", d, d)
+    direction = np.linalg.eigh(cov)[1][..., -1]
+    normal = np.column_stack([-direction[:, 1], direction[:, 0]])
+    t = np.einsum("eki,ei->ek", d, direction)
+    r = np.einsum("eki,ei->ek", d, normal)
+    sigma = np.sqrt(np.sum(r**2, axis=1) / max(pts.shape[1] - 2, 1))
+    return mean, direction, t, sigma
+
+
+def _intersect(mean: FloatArray, direction: FloatArray) -> FloatArray | None:
+    """Corner i (4, 2) = edge i-1 meets edge i; None if two adjacent edges are parallel."""
+    m0, d0 = np.roll(mean, 1, axis=0), np.roll(direction, 1, axis=0)
+    det = d0[:, 0] * (-direction[:, 1]) + direction[:, 0] * d0[:, 1]
+    if np.any(np.abs(det) < 1e-6):
+        return None
+    rhs = mean - m0
+    t0 = (rhs[:, 0] * (-direction[:, 1]) + direction[:, 0] * rhs[:, 1]) / det
+    return np.asarray(m0 + t0[:, None] * d0, dtype=float)
+
+
+def _corner_covariance(
+    corners: FloatArray, mean: FloatArray, direction: FloatArray, t: FloatArray, sigma: FloatArray
 ) -> FloatArray:
-    """Refine marker corners (4, 2) [px] as intersections of lines fitted to the four edges.
+    """Covariance (8, 8) of the corners from the line parameters' (offset, angle) variances.
+
+    A line j moved by d_o along its normal and turned by d_th about its mean point moves by
+    d_o + s d_th at along-line coordinate s; corner i moves by N_i^-1 (shift of line i-1,
+    shift of line i), N_i the two lines' normals as rows.
+    """
+    normal = np.column_stack([-direction[:, 1], direction[:, 0]])
+    k = t.shape[1]
+    var = np.column_stack([sigma**2 / k, sigma**2 / np.sum(t**2, axis=1)]).ravel()  # (8,)
+    g = np.zeros((8, 8))
+    for i in range(4):
+        j0, j1 = (i - 1) % 4, i
+        n_inv = np.linalg.inv(np.stack([normal[j0], normal[j1]]))
+        for col, j in enumerate((j0, j1)):
+            s = float(direction[j] @ (corners[i] - mean[j]))
+            g[2 * i : 2 * i + 2, 2 * j] = n_inv[:, col]
+            g[2 * i : 2 * i + 2, 2 * j + 1] = n_inv[:, col] * s
+    return np.asarray(g @ np.diag(var) @ g.T, dtype=float)
+
+
+def refine_corners_edges(
+    image: NDArray[np.uint8],
+    corners: FloatArray,
+    cells: int,
+    calib: CameraCalibration | None = None,
+    lut: NDArray[np.float32] | None = None,
+    *,
+    iterations: int = 2,
+    max_line_rms: float = 0.5,
+    max_shift_cells: float = 0.5,
+) -> EdgeFit | None:
+    """Marker corners as intersections of lines fitted to the four edges, with covariance.
 
     The detector's corner refinements all place corners slightly inwards (rig-notes: depth over-
-    estimated by 0.5-3 %); edge-line fitting is unbiased under symmetric blur (rendered frames:
-    RMS corner error 0.03 px against 0.23 px for SUBPIX). It assumes a white margin outside the
-    black square and negligible lens distortion across the marker. If the edges are not clear
-    or a corner would move by more than ``max_shift`` [px], the input corners are returned.
+    estimated by 0.5-3 %). Edge-line fitting in linear light is unbiased under symmetric blur;
+    the grey levels are linearised first with ``lut`` (the camera's tone curve inverted,
+    :func:`~softwrist.hardware.camera_effects.linearising_lut`), because a tone curve after
+    blur makes the edge profile lopsided and moves every edge inwards. Edge points are
+    undistorted with ``calib`` before the lines are fitted (straight lines in the pinhole
+    image), and the fit is repeated from its own corners ``iterations`` times. A correction is
+    kept whenever the edges support it: all four lines fit their points to ``max_line_rms``
+    [px] RMS and no corner moves by more than ``max_shift_cells`` marker cells.
 
     Parameters
     ----------
     image : ndarray (H, W) or (H, W, 3), uint8
     corners : ndarray, shape (4, 2)
-        Detected corners TL, TR, BR, BL [px].
+        Detected corners TL, TR, BR, BL [px, camera image].
     cells : int
         Marker cells across the black square including the border (markerSize + 2).
-    max_shift : float
-        Largest accepted corner change [px].
+    calib : CameraCalibration, optional
+        Lens distortion to remove (default: none).
+    lut : ndarray (256,) float32, optional
+        Linear light of every grey level (default: the grey levels are linear).
+
+    Returns
+    -------
+    EdgeFit or None
+        None if the edges are not clear or do not support a correction.
     """
-    c = np.asarray(corners, dtype=float).reshape(4, 2)
-    pts = _edge_points(to_gray(image), c, cells)
-    if pts is None:
-        return c
-    mean = pts.mean(axis=1)  # (4, 2)
-    cov = np.einsum("eki,ekj->eij", pts - mean[:, None], pts - mean[:, None])
-    direction = np.linalg.eigh(cov)[1][..., -1]  # principal direction of each edge, (4, 2)
-    m0, d0 = np.roll(mean, 1, axis=0), np.roll(direction, 1, axis=0)  # edge i-1 ends at corner i
-    det = d0[:, 0] * (-direction[:, 1]) + direction[:, 0] * d0[:, 1]
-    if np.any(np.abs(det) < 1e-6):
-        return c
-    rhs = mean - m0
-    t0 = (rhs[:, 0] * (-direction[:, 1]) + direction[:, 0] * rhs[:, 1]) / det
-    out = m0 + t0[:, None] * d0
-    shift = np.hypot(*(out - c).T)
-    return out if np.all(np.isfinite(out)) and float(shift.max()) <= max_shift else c
+    c0 = np.asarray(corners, dtype=float).reshape(4, 2)
+    gray = to_gray(image)
+    lin = lut[gray] if lut is not None else gray.astype(np.float32)
+    distorted = calib is not None and calib.has_distortion
+    c = c0
+    fit: EdgeFit | None = None
+    for _ in range(max(1, iterations)):
+        pts = _edge_points(lin, c, cells)
+        if pts is None:
+            return None
+        if distorted and calib is not None:
+            pts = undistort_pixels(pts.reshape(-1, 2), calib).reshape(pts.shape)
+        mean, direction, t, sigma = _fit_lines(pts)
+        ideal = _intersect(mean, direction)
+        if ideal is None or not np.all(np.isfinite(ideal)):
+            return None
+        fit = EdgeFit(
+            ideal, _corner_covariance(ideal, mean, direction, t, sigma), float(sigma.max())
+        )
+        c = distort_pixels(ideal, calib) if distorted and calib is not None else ideal
+    cell = float(np.min(np.hypot(*(np.roll(c0, -1, axis=0) - c0).T))) / cells
+    shift = float(np.max(np.hypot(*(c - c0).T)))
+    if fit is None or fit.line_rms_px > max_line_rms or shift > max_shift_cells * cell:
+        return None
+    return fit
 
 
 @dataclass(frozen=True)

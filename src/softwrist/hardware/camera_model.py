@@ -37,6 +37,7 @@ __all__ = [
     "default_base_path",
     "default_camera_path",
     "default_marker_path",
+    "distort_pixels",
     "load_calibration",
     "load_marker_config",
     "load_transform",
@@ -259,6 +260,17 @@ def undistort_pixels(pixels: ArrayLike, calib: CameraCalibration) -> FloatArray:
     k = calib.camera_matrix
     out = cv2.undistortPoints(p.reshape(-1, 1, 2), k, calib.dist_coeffs, P=k)
     return np.asarray(out, dtype=float).reshape(-1, 2)
+
+
+def distort_pixels(pixels: ArrayLike, calib: CameraCalibration) -> FloatArray:
+    """Add lens distortion: ideal pinhole pixels (N, 2) -> camera pixels (N, 2)."""
+    p = np.asarray(pixels, dtype=float).reshape(-1, 2)
+    if not calib.has_distortion:
+        return p.copy()
+    k = calib.camera_matrix
+    y = (p[:, 1] - k[1, 2]) / k[1, 1]
+    x = (p[:, 0] - k[0, 2] - k[0, 1] * y) / k[0, 0]
+    return project_points(np.column_stack([x, y, np.ones_like(x)]), calib)
 
 
 # --------------------------------------------------------------------------------- file I/O

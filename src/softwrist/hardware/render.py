@@ -7,21 +7,30 @@ The frame is drawn at ``supersample`` times the resolution and box-averaged down
 2. the marker image (with a white quiet zone) warped by the homography that maps its corners to
    their pinhole projections, ``q = s p + (s - 1) / 2`` in super-sampled pixels for OpenCV pixel
    coordinates p (pixel centres at integers);
-3. box-average down; then lens distortion (by remapping, if the calibration has any), Gaussian
-   blur and Gaussian noise from a generator the caller passes in.
+3. box-average down (with motion, the average of ``motion_samples`` sub-frames spread across
+   the exposure: motion blur from the motion itself); then lens distortion (by remapping, if
+   the calibration has any);
+4. either the plain path (Gaussian blur, the tone curve, additive Gaussian noise) or, with
+   ``RenderSettings.camera``, a camera's pipeline (:mod:`~softwrist.hardware.camera_effects`:
+   uneven lighting, defocus, Poisson and read noise, tone curve, JPEG).
+
+The canvas holds linear reflectance (255 = white paper), so the anti-aliased edges and the
+box average are averages of light, as on a sensor. An optional cluttered background (a smooth
+random texture and other markers of the same dictionary) is static for a given ``clutter_seed``.
 
 Used by the tests and the benchmark, and by users to check a setup (``softwrist render``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.errors import ConfigError
+from softwrist.hardware.camera_effects import CameraEffects, apply_camera, encode_tone
 from softwrist.hardware.camera_model import (
     CameraCalibration,
     MarkerConfig,
@@ -30,7 +39,13 @@ from softwrist.hardware.camera_model import (
 )
 from softwrist.model.kinematics import backbone_points_from_arc, tip_pose_from_arc
 
-__all__ = ["RenderSettings", "marker_texture", "projected_marker_corners", "render_frame"]
+__all__ = [
+    "RenderSettings",
+    "marker_homography",
+    "marker_texture",
+    "projected_marker_corners",
+    "render_frame",
+]
 
 UInt8Image = NDArray[np.uint8]
 FloatArray = NDArray[np.float64]
@@ -56,6 +71,17 @@ class RenderSettings:
         Width of the white margin around the marker, in marker cells.
     supersample : int
         Super-sampling factor (>= 1).
+    tone : str
+        Tone curve of the plain path (``"srgb"``, ``"linear"`` or a gamma as text); the
+        camera path uses ``camera.tone``.
+    camera : CameraEffects, optional
+        A camera's pipeline instead of the plain blur / noise / tone path.
+    motion_samples : int
+        Sub-frames averaged across the exposure when the pose moves (>= 1).
+    clutter_markers : int
+        Other markers of the dictionary drawn in the background (0: plain background).
+    clutter_seed : int
+        Seed of the background clutter (the same seed gives the same static background).
     """
 
     blur_sigma_px: float = 0.0
@@ -65,8 +91,16 @@ class RenderSettings:
     backbone_diameter: float = 0.008
     quiet_zone_bits: float = 1.0
     supersample: int = 4
+    tone: str = "srgb"
+    camera: CameraEffects | None = None
+    motion_samples: int = 5
+    clutter_markers: int = 0
+    clutter_seed: int = 0
 
     def __post_init__(self) -> None:
+        encode_tone(np.zeros(1), self.tone)  # validates the name
+        if self.motion_samples < 1 or not 0 <= self.clutter_markers <= 40:
+            raise ConfigError("motion_samples must be >= 1 and clutter_markers in 0..40")
         if self.blur_sigma_px < 0 or self.noise_std < 0 or self.backbone_diameter < 0:
             raise ConfigError("blur_sigma_px, noise_std and backbone_diameter must be >= 0")
         if not (0 <= self.background <= 255 and 0 <= self.backbone_level <= 255):
@@ -125,14 +159,16 @@ def _draw_backbone(
     camera_T_base: RigidTransform,
     length: float,
     settings: RenderSettings,
+    origin: FloatArray,
 ) -> None:
+    """Draw the backbone; ``origin`` (2,) is the canvas's top-left pixel in the frame [px]."""
     s = settings.supersample
     pts = backbone_points_from_arc(alpha, gamma, np.linspace(0, length, 24), length)
     pc = camera_T_base.apply(pts)
     if np.any(pc[:, 2] <= 1e-3):
         return
     uvw = pc @ calib.camera_matrix.T
-    q = s * uvw[:, :2] / uvw[:, 2:3] + 0.5 * (s - 1)
+    q = s * (uvw[:, :2] / uvw[:, 2:3] - origin) + 0.5 * (s - 1)
     thick = settings.backbone_diameter * calib.camera_matrix[0, 0] * s / float(np.mean(pc[:, 2]))
     shift = 4  # fixed-point bits for sub-pixel line drawing
     poly = np.round(q * (1 << shift)).astype(np.int32).reshape(-1, 1, 2)
@@ -147,9 +183,22 @@ def _draw_backbone(
     )
 
 
-def _draw_marker(canvas: UInt8Image, texture: UInt8Image, corners_px: FloatArray, s: int) -> None:
-    """Warp ``texture`` so that its outer corners land on ``corners_px`` (4, 2) [low-res px]."""
-    q = s * corners_px + 0.5 * (s - 1)
+def marker_homography(src: FloatArray, dst: FloatArray) -> FloatArray:
+    """The 3x3 homography H (float64, H[2, 2] = 1) with ``H [src_i, 1] ~ [dst_i, 1]``, i = 1..4.
+
+    Solved directly (8x8 linear system) in double precision; OpenCV's
+    ``getPerspectiveTransform`` rounds its points to float32 (1e-4 px at 2560 px).
+    """
+    a = np.zeros((8, 8))
+    b = np.asarray(dst, dtype=float).reshape(8)
+    for i, ((x, y), (u, v)) in enumerate(zip(src, dst, strict=True)):
+        a[2 * i] = [x, y, 1, 0, 0, 0, -u * x, -u * y]
+        a[2 * i + 1] = [0, 0, 0, x, y, 1, -v * x, -v * y]
+    return np.append(np.linalg.solve(a, b), 1.0).reshape(3, 3)
+
+
+def _paste(canvas: UInt8Image, texture: UInt8Image, q: FloatArray) -> None:
+    """Warp ``texture`` so that its outer corners land on ``q`` (4, 2) [canvas px]."""
     n = texture.shape[0]
     src = np.array([[-0.5, -0.5], [n - 0.5, -0.5], [n - 0.5, n - 0.5], [-0.5, n - 0.5]])
     h_img, w_img = canvas.shape
@@ -158,13 +207,84 @@ def _draw_marker(canvas: UInt8Image, texture: UInt8Image, corners_px: FloatArray
     y1 = min(int(np.ceil(q[:, 1].max())) + 3, h_img)
     if x1 <= x0 or y1 <= y0:
         return
-    hom = cv2.getPerspectiveTransform(src.astype(np.float32), (q - [x0, y0]).astype(np.float32))
+    hom = marker_homography(src, q - [x0, y0])
     size = (x1 - x0, y1 - y0)
     warped = cv2.warpPerspective(texture, hom, size, flags=cv2.INTER_LINEAR)
     mask = cv2.warpPerspective(np.full_like(texture, 255), hom, size, flags=cv2.INTER_LINEAR)
     roi = canvas[y0:y1, x0:x1].astype(np.float32)
     m = mask.astype(np.float32) / 255.0
     canvas[y0:y1, x0:x1] = np.round(roi * (1 - m) + warped.astype(np.float32) * m).astype(np.uint8)
+
+
+def _draw_marker(
+    canvas: UInt8Image, texture: UInt8Image, corners_px: FloatArray, s: int, origin: FloatArray
+) -> None:
+    """Warp ``texture`` so that its outer corners land on ``corners_px`` (4, 2) [frame px];
+    ``origin`` (2,) is the canvas's top-left pixel in the frame [px]."""
+    _paste(canvas, texture, s * (corners_px - origin) + 0.5 * (s - 1))
+
+
+def _moving_box(
+    poses: list[tuple[float, float]],
+    calib: CameraCalibration,
+    camera_T_base: RigidTransform,
+    marker: MarkerConfig,
+    length: float,
+    scale: float,
+) -> tuple[int, int, int, int]:
+    """Frame pixels (x0, y0, x1, y1) that the backbone and marker touch at any of ``poses``."""
+    pts = []
+    for a, g in poses:
+        bb = camera_T_base.apply(backbone_points_from_arc(a, g, np.linspace(0, length, 24), length))
+        bb = bb[bb[:, 2] > 1e-3]
+        uvw = bb @ calib.camera_matrix.T
+        pts.append(uvw[:, :2] / uvw[:, 2:3])
+        try:
+            pts.append(projected_marker_corners(a, g, calib, camera_T_base, marker, length, scale))
+        except ConfigError:  # behind the camera: not drawn
+            pass
+    q = np.concatenate(pts) if pts else np.zeros((1, 2))
+    w, h = calib.image_size
+    margin = 12
+    x0, y0 = (int(v) for v in np.clip(np.floor(q.min(0)) - margin, 0, [w, h]))
+    x1, y1 = (int(v) for v in np.clip(np.ceil(q.max(0)) + margin, 0, [w, h]))
+    return x0, y0, max(x1, x0), max(y1, y0)
+
+
+def _background(
+    shape: tuple[int, int], st: RenderSettings, marker: MarkerConfig, keep_out: FloatArray | None
+) -> UInt8Image:
+    """The super-sampled background: plain, or a static clutter of texture and other markers.
+
+    Clutter markers whose bounding box meets the box ``keep_out`` (corners (n, 2), canvas px,
+    enlarged by a quarter) are left out: the hand carrying the tip marker hides them.
+    """
+    canvas = np.full(shape, st.background, dtype=np.uint8)
+    if st.clutter_markers == 0:
+        return canvas
+    rng = np.random.default_rng(st.clutter_seed)
+    h, w = shape
+    coarse = rng.uniform(-60.0, 60.0, (12, 16)).astype(np.float32) + st.background
+    texture = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_CUBIC)
+    canvas = np.asarray(np.clip(texture, 10, 245), dtype=np.uint8)
+    dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, marker.dictionary))
+    n_ids = int(dictionary.bytesList.shape[0])
+    others = [i for i in range(n_ids) if i != marker.marker_id]
+    for k in range(st.clutter_markers):
+        side = rng.uniform(0.04, 0.12) * w
+        centre = rng.uniform([0, 0], [w, h])
+        angle = rng.uniform(0, 2 * np.pi)
+        rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+        sq = 0.5 * side * np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+        q = centre + sq @ rot.T * rng.uniform(0.8, 1.0, (4, 1))  # slightly in perspective
+        if keep_out is not None:
+            lo, hi = keep_out.min(0), keep_out.max(0)
+            pad = 0.25 * (hi - lo)
+            if np.all(q.max(0) >= lo - pad) and np.all(q.min(0) <= hi + pad):
+                continue
+        tex = marker_texture(replace(marker, marker_id=others[k % len(others)]), 20, 0.5)
+        _paste(canvas, tex, q)
+    return canvas
 
 
 def _distort(image: NDArray[np.float32], calib: CameraCalibration) -> NDArray[np.float32]:
@@ -190,13 +310,14 @@ def render_frame(
     *,
     draw_marker: bool = True,
     texture: UInt8Image | None = None,
+    motion: tuple[float, float] = (0.0, 0.0),
 ) -> UInt8Image:
     """Render one grey camera frame of the tip marker with the wrist bent to (alpha, gamma).
 
     Parameters
     ----------
     alpha, gamma : float
-        Bending angle and bending-plane azimuth [rad].
+        Bending angle and bending-plane azimuth at mid-exposure [rad].
     calib : CameraCalibration
         Intrinsics; the image has shape (height, width).
     camera_T_base : RigidTransform
@@ -208,42 +329,83 @@ def render_frame(
     settings : RenderSettings, optional
         Blur, noise and appearance (default: sharp and noise-free).
     rng : numpy.random.Generator, optional
-        Required when ``settings.noise_std > 0``.
+        Required when the frame has noise.
     draw_marker : bool
         False renders an occluded marker (background and backbone only).
     texture : ndarray (S, S) uint8, optional
         A replacement marker image covering exactly the marker's black square (no quiet zone).
+    motion : tuple of float
+        Change (d_alpha, d_gamma) [rad] of the pose during the exposure: the frame is the
+        mean of ``settings.motion_samples`` sub-frames from (alpha, gamma) - motion / 2 to
+        (alpha, gamma) + motion / 2.
 
     Returns
     -------
     ndarray, shape (height, width), uint8
     """
     st = settings if settings is not None else RenderSettings()
-    if st.noise_std > 0 and rng is None:
-        raise ConfigError("render_frame: noise_std > 0 needs a numpy Generator (rng)")
+    noisy = st.noise_std > 0 if st.camera is None else st.camera.full_well > 0
+    if noisy and rng is None:
+        raise ConfigError("render_frame: a frame with noise needs a numpy Generator (rng)")
     s = st.supersample
     w, h = calib.image_size
-    canvas = np.full((h * s, w * s), st.background, dtype=np.uint8)
-    if st.backbone_diameter > 0:
-        _draw_backbone(canvas, alpha, gamma, calib, camera_T_base, length, st)
-    if draw_marker:
-        tex = texture if texture is not None else marker_texture(marker, 40, st.quiet_zone_bits)
-        cells = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, marker.dictionary)).markerSize
-        scale = 1.0 if texture is not None else 1.0 + 2 * st.quiet_zone_bits / (cells + 2)
-        t = _marker_in_camera(alpha, gamma, camera_T_base, marker, length)
-        if t[:3, 2] @ t[:3, 3] < 0:  # the printed face points towards the camera
-            corners = projected_marker_corners(
-                alpha, gamma, calib, camera_T_base, marker, length, scale
-            )
-            _draw_marker(canvas, tex, corners, s)
-    image = canvas.astype(np.float32)
-    if s > 1:
-        image = np.asarray(cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA), np.float32)
+    cells = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, marker.dictionary)).markerSize
+    scale = 1.0 if texture is not None else 1.0 + 2 * st.quiet_zone_bits / (cells + 2)
+    tex = texture
+    if tex is None:
+        # a texture at the canvas's own scale: a bilinear warp of a hard edge by about 1:1 is
+        # area coverage; downscaled, it point-samples the edge (0.13 px bias at supersample 2)
+        try:
+            q = projected_marker_corners(alpha, gamma, calib, camera_T_base, marker, length)
+            side = float(np.max(np.hypot(*(np.roll(q, -1, axis=0) - q).T)))
+            cell_px = int(np.clip(round(s * side / (cells + 2)), 4, 80))
+        except ConfigError:
+            cell_px = 40
+        tex = marker_texture(marker, cell_px, st.quiet_zone_bits)
+    keep_out = None
+    if st.clutter_markers > 0 and draw_marker:
+        ends = [(alpha + f * motion[0], gamma + f * motion[1]) for f in (-0.5, 0.5)]
+        keep_out = s * np.concatenate(
+            [projected_marker_corners(a, g, calib, camera_T_base, marker, length, scale)
+             for a, g in ends]
+        )  # fmt: skip
+    background = _background((h * s, w * s), st, marker, keep_out)
+    moving = motion[0] != 0 or motion[1] != 0
+    n_sub = st.motion_samples if moving else 1
+    fracs = [(k + 0.5) / n_sub - 0.5 if n_sub > 1 else 0.0 for k in range(n_sub)]
+    poses = [(alpha + f * motion[0], gamma + f * motion[1]) for f in fracs]
+    image = np.asarray(
+        cv2.resize(background.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA)
+        if s > 1
+        else background.astype(np.float32),
+        dtype=np.float32,
+    )
+    # only the box the moving parts touch is drawn per sub-frame and box-averaged down
+    x0, y0, x1, y1 = _moving_box(poses, calib, camera_T_base, marker, length, scale)
+    origin = np.array([x0, y0], dtype=float)
+    acc = np.zeros((y1 - y0, x1 - x0), dtype=np.float32)
+    for a, g in poses if acc.size else []:
+        canvas = background[y0 * s : y1 * s, x0 * s : x1 * s].copy()
+        if st.backbone_diameter > 0:
+            _draw_backbone(canvas, a, g, calib, camera_T_base, length, st, origin)
+        t = _marker_in_camera(a, g, camera_T_base, marker, length)
+        if draw_marker and t[:3, 2] @ t[:3, 3] < 0:  # the printed face points towards the camera
+            corners = projected_marker_corners(a, g, calib, camera_T_base, marker, length, scale)
+            _draw_marker(canvas, tex, corners, s, origin)
+        sub = canvas.astype(np.float32)
+        if s > 1:
+            sub = cv2.resize(sub, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
+        acc += np.asarray(sub, dtype=np.float32) / n_sub
+    if acc.size:
+        image[y0:y1, x0:x1] = acc
     if calib.has_distortion:
         image = _distort(image, calib)
     out = image.astype(np.float64)
+    if st.camera is not None:
+        return apply_camera(0.04 + 0.9 * out / 255.0, st.camera, rng)  # ink 4 %, paper 94 %
     if st.blur_sigma_px > 0:
         out = np.asarray(cv2.GaussianBlur(out, (0, 0), st.blur_sigma_px), dtype=np.float64)
-    if st.noise_std > 0 and rng is not None:
+    out = 255.0 * encode_tone(out / 255.0, st.tone)
+    if st.noise_std > 0 and rng is not None:  # in grey levels of the output
         out = out + rng.normal(0.0, st.noise_std, out.shape)
     return np.clip(np.round(out), 0, 255).astype(np.uint8)

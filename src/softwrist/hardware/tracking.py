@@ -14,9 +14,18 @@ about ten times more accurate than reading alpha from the marker pose, whose two
 ambiguity makes single frames jump by up to 0.7 rad (rig-notes "Markers";
 :func:`arc_from_marker_pose` is that baseline).
 
+The corners come from lines fitted to the marker's edges in linear light (the camera's tone
+curve inverted, ``TrackerConfig.tone``), with a covariance from the edge points' scatter
+(:func:`~softwrist.hardware.aruco.refine_corners_edges`) plus ``corner_sigma_px`` squared for
+what that scatter cannot see. The fit is weighted by the inverse of that covariance, and each
+frame carries the covariance of u (2x2), ``alpha_std`` and ``gamma_std``
+(:mod:`~softwrist.hardware.corner_fit`). Several cameras (:meth:`ArcTracker.multi_view`) are
+fused in one fit of u to all their corners.
+
 Every frame yields a :class:`TrackResult` with ``valid`` False (and alpha, gamma NaN) when the
 marker was not detected, the fit did not converge, the RMS reprojection error exceeds
-``TrackerConfig.max_reproj_px`` or alpha exceeds ``TrackerConfig.max_alpha``.
+``max_reproj_px``, the residuals are inconsistent with the corner covariance (chi2 above
+``max_chi2``), ``alpha_std`` exceeds ``max_alpha_std`` or alpha exceeds ``max_alpha``.
 """
 
 from __future__ import annotations
@@ -28,24 +37,32 @@ from numpy.typing import NDArray
 
 from softwrist.errors import ConfigError
 from softwrist.hardware.aruco import (
+    EdgeFit,
     detect_markers,
     make_detector,
     marker_pose_candidates,
     refine_corners_edges,
 )
+from softwrist.hardware.camera_effects import linearising_lut
 from softwrist.hardware.camera_model import (
     CameraCalibration,
     MarkerConfig,
     RigidTransform,
-    marker_object_points,
     undistort_pixels,
+)
+from softwrist.hardware.corner_fit import (
+    CornerModel,
+    StackedModel,
+    arc_std,
+    curvature_covariance,
+    fit_curvature,
 )
 from softwrist.model.kinematics import (
     arc_from_curvature,
     arc_from_tip_pose,
 )
 
-__all__ = ["ArcTracker", "TrackResult", "TrackerConfig", "arc_from_marker_pose", "fit_curvature"]
+__all__ = ["ArcTracker", "TrackResult", "TrackerConfig", "arc_from_marker_pose"]
 
 FloatArray = NDArray[np.float64]
 
@@ -69,6 +86,24 @@ class TrackerConfig:
     refine_edges : bool
         Refine the detected (SUBPIX) corners by edge-line fitting
         (:func:`~softwrist.hardware.aruco.refine_corners_edges`); needs a white margin.
+    tone : str
+        The camera's tone curve, undone before the edges are fitted: ``"srgb"`` (almost every
+        8-bit camera), ``"linear"`` or a gamma as text.
+    corner_sigma_px : float
+        Corner noise [px] added (in quadrature) to the edge fit's own covariance; the whole
+        corner noise for corners without an edge fit.
+    raw_corner_sigma_px : float
+        Corner noise [px] of corners the edge fit could not refine (detector SUBPIX corners).
+    max_chi2 : float
+        Largest accepted chi2 of the corner residuals against their covariance (8 V - 2
+        degrees of freedom for V views). Loose on purpose: a larger chi2 also inflates Cov(u),
+        which ``max_alpha_std`` then judges.
+    max_alpha_std : float
+        Largest accepted standard deviation of alpha [rad].
+    edge_iterations : int
+        Edge fits repeated from their own corners.
+    max_edge_shift_cells : float
+        Largest accepted corner correction of the edge fit [marker cells].
     """
 
     length: float = 0.075
@@ -77,8 +112,22 @@ class TrackerConfig:
     max_iterations: int = 30
     tolerance: float = 1e-8
     refine_edges: bool = True
+    tone: str = "srgb"
+    corner_sigma_px: float = 0.05
+    raw_corner_sigma_px: float = 0.5
+    max_chi2: float = 100.0
+    max_alpha_std: float = 1.5e-3
+    edge_iterations: int = 2
+    max_edge_shift_cells: float = 0.5
 
     def __post_init__(self) -> None:
+        linearising_lut(self.tone)  # validates the name
+        if min(self.corner_sigma_px, self.raw_corner_sigma_px) <= 0:
+            raise ConfigError("corner_sigma_px and raw_corner_sigma_px must be > 0")
+        if self.max_chi2 <= 0 or self.max_alpha_std <= 0 or self.max_edge_shift_cells <= 0:
+            raise ConfigError("max_chi2, max_alpha_std and max_edge_shift_cells must be > 0")
+        if self.edge_iterations < 1:
+            raise ConfigError("edge_iterations must be >= 1")
         if not 0 < self.length < 1.0:
             raise ConfigError(f"wrist length must be in (0, 1) m, got {self.length}")
         if self.max_reproj_px <= 0 or self.max_alpha <= 0:
@@ -110,7 +159,15 @@ class TrackResult:
     reason : str
         Why the frame is invalid ("" if valid).
     corners : ndarray (4, 2) or None
-        Detected corners [px].
+        Detected corners [px] (the first view's; ideal pinhole pixels if edge-refined).
+    alpha_std, gamma_std : float
+        Standard deviations of alpha and gamma [rad] (NaN if not valid).
+    cov : ndarray (2, 2) or None
+        Covariance of u = (ux, uy) [rad^2].
+    chi2 : float
+        Corner residuals against their covariance [-].
+    views : int
+        Views whose corners entered the fit.
     """
 
     frame: int
@@ -123,73 +180,11 @@ class TrackResult:
     iterations: int = 0
     reason: str = ""
     corners: FloatArray | None = None
-
-
-class _CornerModel:
-    """Pinhole corner prediction p(u) for batches of curvatures u (n, 2) -> (n, 8) [px].
-
-    Closed form of docs/model.md 2 in (ux, uy): with a = |u|, s = sinc(a),
-    c = cosc(a) = sinc(a / 2)^2 / 2, and for a corner q in the tip frame d = ux qx + uy qy,
-    e = l - d, f = s qz + c e, the corner in the base frame is
-    ``T_tip(u) q = (qx + ux f, qy + uy f, qz (1 - c a^2) + s e)``; then
-    ``uvw = K R_cb (T_tip q) + K t_cb`` and p = (u / w, v / w).
-    """
-
-    def __init__(
-        self, k: FloatArray, camera_T_base: RigidTransform, marker: MarkerConfig, length: float
-    ) -> None:
-        self.a = k @ camera_T_base.rotation
-        self.b = k @ camera_T_base.translation
-        q = marker.tip_T_marker.apply(marker_object_points(marker.length))  # (4, 3)
-        self.qx, self.qy, self.qz = q[:, 0], q[:, 1], q[:, 2]
-        self.length = length
-
-    def __call__(self, u: FloatArray) -> FloatArray:
-        ux, uy = u[:, 0:1], u[:, 1:2]
-        a2 = ux * ux + uy * uy
-        a = np.sqrt(a2) + 1e-300  # sin(a) / a is exact to rounding for tiny a; no 0 / 0
-        s = np.sin(a) / a
-        c = 0.5 * (np.sin(0.5 * a) / (0.5 * a)) ** 2
-        e = self.length - (ux * self.qx + uy * self.qy)  # (n, 4)
-        f = s * self.qz + c * e
-        pts = np.stack([self.qx + ux * f, self.qy + uy * f, self.qz * (1.0 - c * a2) + s * e], -1)
-        uvw = pts @ self.a.T + self.b  # (n, 4, 3)
-        return (uvw[..., :2] / uvw[..., 2:3]).reshape(len(u), 8)
-
-
-def fit_curvature(
-    model: _CornerModel, target: FloatArray, u0: FloatArray, config: TrackerConfig
-) -> tuple[FloatArray, float, bool, int]:
-    """Levenberg-Marquardt fit of u = (ux, uy) [rad] to undistorted corners (8,) [px].
-
-    Returns ``(u, rms_px, converged, iterations)``. The Jacobian is a forward difference with
-    step 1e-7 rad, evaluated with the residual in one batched model call.
-    """
-    h = 1e-7
-    steps = np.array([[0.0, 0.0], [h, 0.0], [0.0, h]])
-    u = np.asarray(u0, dtype=float).copy()
-    lam, converged, it = 1e-3, False, 0
-    p = model(u + steps)
-    r = p[0] - target
-    cost = float(r @ r)
-    for it in range(1, config.max_iterations + 1):  # noqa: B007
-        jac = ((p[1:] - p[0]) / h).T
-        jtj, jtr = jac.T @ jac, jac.T @ r
-        du = -np.linalg.solve(jtj + lam * np.diag(np.diag(jtj) + 1e-12), jtr)
-        p_new = model(u + du + steps)
-        r_new = p_new[0] - target
-        cost_new = float(r_new @ r_new)
-        if cost_new <= cost:
-            u, p, r, cost, lam = u + du, p_new, r_new, cost_new, max(lam / 5, 1e-9)
-            if float(np.max(np.abs(du))) < config.tolerance:
-                converged = True
-                break
-        else:
-            lam *= 8
-            if lam > 1e8:
-                converged = float(np.max(np.abs(du))) < 1e3 * config.tolerance
-                break
-    return u, float(np.sqrt(cost / 4.0)), converged, it
+    alpha_std: float = float("nan")
+    gamma_std: float = float("nan")
+    cov: FloatArray | None = None
+    chi2: float = float("nan")
+    views: int = 0
 
 
 def arc_from_marker_pose(
@@ -214,6 +209,20 @@ def _tangent_start(pose: RigidTransform, cam_inv: FloatArray, tip_inv: FloatArra
     a = float(np.arctan2(np.hypot(r[0, 2], r[1, 2]), r[2, 2]))
     g = float(np.arctan2(r[1, 2], r[0, 2]))
     return np.array([a * np.cos(g), a * np.sin(g)])
+
+
+Observation = EdgeFit | FloatArray | None
+
+
+@dataclass(frozen=True)
+class _View:
+    """One camera: intrinsics, its base transform, its corner model and the inverse."""
+
+    calib: CameraCalibration
+    pinhole: CameraCalibration  # the same intrinsics without distortion (for ideal corners)
+    camera_T_base: RigidTransform
+    model: CornerModel
+    cam_inv: FloatArray
 
 
 class ArcTracker:
@@ -244,73 +253,187 @@ class ArcTracker:
         self.config = config if config is not None else TrackerConfig()
         self.detector = make_detector(marker.dictionary)
         self._cells = int(self.detector.getDictionary().markerSize) + 2
-        self._model = _CornerModel(calib.camera_matrix, camera_T_base, marker, self.config.length)
-        self._cam_inv = camera_T_base.inverse().matrix
+        self._lut = linearising_lut(self.config.tone)
         self._tip_inv = marker.tip_T_marker.inverse().matrix
+        self._views: list[_View] = []
+        self.add_view(calib, camera_T_base)
         self._previous: FloatArray | None = None
         self._frame = 0
+
+    @classmethod
+    def multi_view(
+        cls,
+        views: list[tuple[CameraCalibration, RigidTransform]],
+        marker: MarkerConfig,
+        config: TrackerConfig | None = None,
+    ) -> ArcTracker:
+        """A tracker fusing several cameras ``[(calib, camera_T_base), ...]`` in one fit."""
+        if not views:
+            raise ConfigError("multi_view: give at least one (calibration, camera_T_base)")
+        tracker = cls(views[0][0], views[0][1], marker, config)
+        for calib, base in views[1:]:
+            tracker.add_view(calib, base)
+        return tracker
+
+    def add_view(self, calib: CameraCalibration, camera_T_base: RigidTransform) -> None:
+        """Add a camera; its frames go to :meth:`update_views` in the order added."""
+        k = calib.camera_matrix
+        pinhole = CameraCalibration(k, np.zeros(5), calib.image_size)
+        model = CornerModel(k, camera_T_base, self.marker, self.config.length)
+        self._views.append(
+            _View(calib, pinhole, camera_T_base, model, camera_T_base.inverse().matrix)
+        )
+
+    @property
+    def n_views(self) -> int:
+        """Number of cameras."""
+        return len(self._views)
 
     def reset(self) -> None:
         """Forget the warm start (the next frame is initialised from IPPE)."""
         self._previous = None
 
-    def detect(self, image: NDArray[np.uint8]) -> FloatArray | None:
-        """Corners (4, 2) [px] of the tip marker in ``image`` (refined), or None."""
+    def detect(self, image: NDArray[np.uint8], view: int = 0) -> EdgeFit | None:
+        """The tip marker's corners in ``image`` of camera ``view``, or None if not found.
+
+        Corners come back undistorted with their covariance: edge-refined if the edges support
+        it, else the detector's SUBPIX corners with ``raw_corner_sigma_px``.
+        """
+        v = self._views[view]
         corners = detect_markers(self.detector, image).get(int(self.marker.marker_id))
-        if corners is not None and self.config.refine_edges:
-            corners = refine_corners_edges(image, corners, self._cells)
-        return corners
+        if corners is None:
+            return None
+        cfg = self.config
+        fit = None
+        if cfg.refine_edges:
+            fit = refine_corners_edges(
+                image,
+                corners,
+                self._cells,
+                v.calib,
+                self._lut,
+                iterations=cfg.edge_iterations,
+                max_shift_cells=cfg.max_edge_shift_cells,
+            )
+        if fit is None:
+            ideal = undistort_pixels(corners, v.calib)
+            return EdgeFit(ideal, cfg.raw_corner_sigma_px**2 * np.eye(8), float("nan"))
+        return EdgeFit(fit.corners, fit.cov + cfg.corner_sigma_px**2 * np.eye(8), fit.line_rms_px)
 
     def update(self, image: NDArray[np.uint8], t: float = np.nan) -> TrackResult:
         """Detect the marker in one frame (grey or BGR uint8) and estimate (alpha, gamma)."""
         return self.estimate(self.detect(image), t)
 
-    def _starts(self, corners: FloatArray) -> list[FloatArray]:
+    def update_views(
+        self, images: list[NDArray[np.uint8] | None], t: float = np.nan
+    ) -> TrackResult:
+        """One frame from every camera (None: no frame from that camera) fused in one fit."""
+        if len(images) != self.n_views:
+            raise ConfigError(f"update_views: {len(images)} images for {self.n_views} cameras")
+        return self.estimate_views(
+            [None if im is None else self.detect(im, i) for i, im in enumerate(images)], t
+        )
+
+    def estimate(self, corners: Observation, t: float = np.nan) -> TrackResult:
+        """Estimate (alpha, gamma) from one camera's corners (None: not detected).
+
+        ``corners`` is an :class:`~softwrist.hardware.aruco.EdgeFit` (from :meth:`detect`) or
+        camera pixels (4, 2), which get ``corner_sigma_px`` as their noise.
+        """
+        return self.estimate_views([corners], t)
+
+    def _target(self, view: _View, obs: EdgeFit | FloatArray) -> tuple[FloatArray, FloatArray]:
+        if isinstance(obs, EdgeFit):
+            return obs.corners, obs.cov
+        ideal = undistort_pixels(np.asarray(obs, dtype=float), view.calib)
+        return ideal, self.config.corner_sigma_px**2 * np.eye(8)
+
+    def _starts(self, seen: list[tuple[_View, FloatArray]]) -> list[FloatArray]:
         starts = [np.zeros(2)]
-        for cand in marker_pose_candidates(corners, self.marker.length, self.calib):
-            starts.append(_tangent_start(cand.camera_T_marker, self._cam_inv, self._tip_inv))
+        for view, ideal in seen:
+            for cand in marker_pose_candidates(ideal, self.marker.length, view.pinhole):
+                starts.append(_tangent_start(cand.camera_T_marker, view.cam_inv, self._tip_inv))
         return starts
 
-    def _fit(self, corners: FloatArray) -> tuple[FloatArray, float, bool, int]:
-        target = undistort_pixels(corners, self.calib).ravel()
+    def _fit(
+        self, model: CornerModel | StackedModel, target: FloatArray, sqrt_info: FloatArray,
+        seen: list[tuple[_View, FloatArray]],
+    ) -> tuple[FloatArray, float, bool, int]:  # fmt: skip
         cfg = self.config
         iters = 0
+
+        def run(u0: FloatArray) -> tuple[FloatArray, float, bool, int]:
+            return fit_curvature(model, target, u0, cfg.max_iterations, cfg.tolerance, sqrt_info)
+
+        def good(fit: tuple[FloatArray, float, bool, int]) -> bool:
+            r = sqrt_info @ (model(fit[0][None])[0] - target)
+            return fit[2] and fit[1] <= cfg.max_reproj_px and float(r @ r) <= cfg.max_chi2
+
         if self._previous is not None:
-            warm = fit_curvature(self._model, target, self._previous, cfg)
-            if warm[2] and warm[1] <= cfg.max_reproj_px:
+            warm = run(self._previous)
+            if good(warm):
                 return warm
             iters = warm[3]
-        starts = np.array(self._starts(corners))
-        costs = np.sum((self._model(starts) - target) ** 2, axis=1)
+        starts = np.array(self._starts(seen))
+        res = (model(starts) - target) @ sqrt_info.T
         best: tuple[FloatArray, float, bool, int] | None = None
-        for i in np.argsort(costs):
-            fit = fit_curvature(self._model, target, starts[i], cfg)
+        best_cost = np.inf
+        for i in np.argsort(np.sum(res**2, axis=1)):
+            fit = run(starts[i])
             iters += fit[3]
-            if best is None or (fit[2], -fit[1]) > (best[2], -best[1]):
-                best = fit
-            if best[2] and best[1] <= cfg.max_reproj_px:
+            r = sqrt_info @ (model(fit[0][None])[0] - target)
+            cost = float(r @ r) if fit[2] else np.inf
+            if best is None or cost < best_cost:
+                best, best_cost = fit, cost
+            if good(best):
                 break
         return (*best[:3], iters) if best is not None else (np.zeros(2), np.inf, False, iters)
 
-    def estimate(self, corners: FloatArray | None, t: float = np.nan) -> TrackResult:
-        """Estimate (alpha, gamma) from detected corners (4, 2) [px] (None: not detected)."""
+    def estimate_views(self, observations: list[Observation], t: float = np.nan) -> TrackResult:
+        """Estimate (alpha, gamma) from every camera's corners (None: not seen by that one)."""
         frame = self._frame
         self._frame += 1
         nan = float("nan")
-        if corners is None:
+        seen = [
+            (v, *self._target(v, o))
+            for v, o in zip(self._views, observations, strict=True)
+            if o is not None
+        ]
+        if not seen:
             self._previous = None
             return TrackResult(frame, t, False, False, nan, nan, nan, 0, "not detected")
-        u, rms, converged, iters = self._fit(np.asarray(corners, dtype=float))
+        models = [s[0].model for s in seen]
+        model = models[0] if len(models) == 1 else StackedModel(models)
+        target = np.concatenate([s[1].ravel() for s in seen])
+        cov = np.zeros((len(target), len(target)))
+        for i, s in enumerate(seen):
+            cov[8 * i : 8 * i + 8, 8 * i : 8 * i + 8] = s[2]
+        sqrt_info = np.linalg.cholesky(np.linalg.inv(cov)).T
+        u, rms, converged, iters = self._fit(model, target, sqrt_info, [s[:2] for s in seen])
         a, g = (float(v) for v in arc_from_curvature(u[0], u[1]))
+        cov_u, chi2 = curvature_covariance(model, target, u, cov)
+        a_std, g_std = arc_std(u, cov_u)
+        cfg = self.config
         reason = ""
         if not converged:
             reason = "fit not converged"
-        elif not rms <= self.config.max_reproj_px:
-            reason = f"reprojection error {rms:.2f} px > {self.config.max_reproj_px:.2f} px"
-        elif a > self.config.max_alpha:
-            reason = f"alpha {a:.3f} rad > {self.config.max_alpha:.3f} rad"
+        elif not rms <= cfg.max_reproj_px:
+            reason = f"reprojection error {rms:.2f} px > {cfg.max_reproj_px:.2f} px"
+        elif not chi2 <= cfg.max_chi2:
+            reason = f"corner residuals chi2 {chi2:.1f} > {cfg.max_chi2:.1f}"
+        elif not a_std <= cfg.max_alpha_std:
+            reason = f"alpha std {a_std:.2e} rad > {cfg.max_alpha_std:.2e} rad"
+        elif a > cfg.max_alpha:
+            reason = f"alpha {a:.3f} rad > {cfg.max_alpha:.3f} rad"
+        corners = seen[0][1]
         if reason:
             self._previous = None
-            return TrackResult(frame, t, True, False, nan, nan, rms, iters, reason, corners)
+            return TrackResult(
+                frame, t, True, False, nan, nan, rms, iters, reason, corners, nan, nan, cov_u,
+                chi2, len(seen),
+            )  # fmt: skip
         self._previous = u
-        return TrackResult(frame, t, True, True, a, g, rms, iters, "", corners)
+        return TrackResult(
+            frame, t, True, True, a, g, rms, iters, "", corners, a_std, g_std, cov_u, chi2,
+            len(seen),
+        )  # fmt: skip
