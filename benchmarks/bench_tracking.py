@@ -1,17 +1,24 @@
-"""Accuracy and cost of the marker tracker on rendered frames (prints tables).
+"""Accuracy, calibration and cost of the marker tracker on camera-like frames (prints tables).
 
-Independent frames: alpha ~ U[0, pi/4], gamma ~ U[-pi, pi), camera-to-marker distance
-~ U[0.2, 0.5] m (the default side view moved along its optical axis), blur sigma ~ U[0.3, 1.2] px,
-noise std ~ U[1, 4] grey levels; the packaged 640x480, f = 615 px camera and 25 mm marker. The
-tracker is reset before every frame (cold start from IPPE, the worst case). Compared with:
-the same fit on the detector's SUBPIX corners (no edge refinement) and the marker-pose-only
-baseline (best IPPE branch -> tip pose -> alpha, gamma). Then the four paper motions
-(0 -> 35 deg at gamma = 0, 90, 180, 270 deg), warm-started, from the default view.
+Frames: alpha ~ U[0, pi/4], gamma ~ U[-pi, pi) (every bending direction), camera-to-marker
+distance ~ U[0.2, 0.5] m (the packaged side view moved along its optical axis), the packaged
+640x480, f = 615 px camera and 25 mm marker, a cluttered background (8 other markers on a
+random texture), and the camera pipeline of :mod:`softwrist.hardware.camera_effects`: sRGB tone
+curve, JPEG quality 70, defocus disc radius ~ U[0.5, 1.5] px, motion blur from a motion of
+~ U[-0.03, 0.03] rad in alpha and gamma during the exposure, Poisson (4000 e- full well) plus
+5 e- read noise, vignetting 0.3 and a 15 % lighting gradient. Conditions: that; the same with
+a webcam's distortion (k1 = -0.05, k2 = 0.02); with strong barrel distortion (k1 = -0.2, the
+calibration given to the tracker). The tracker is reset before every frame (cold start).
 
-Times are the CPU time of this thread (``time.thread_time``, OpenCV limited to one thread), so
-they do not depend on other load on the machine; wall-clock medians are printed too.
+"before": the tracker configured as it was (grey levels taken as linear, one edge fit kept
+only if no corner moves by more than 0.3 cells, about 1.5 px on a 31 px marker, no gate on
+the uncertainty). "after": the defaults. "two views": a second camera 90 deg around the wrist
+axis, both frames fused in one fit. A frame counts as "visible" if its printed face is towards
+the camera and its quiet zone is inside the image; detection is reported over those.
 
-Run: ``/work/main/.venv/bin/python benchmarks/bench_tracking.py [N]``.
+Times are the CPU time of this thread (``time.thread_time``, OpenCV limited to one thread).
+
+Run: ``.venv/bin/python benchmarks/bench_tracking.py [N per condition]``.
 """
 
 from __future__ import annotations
@@ -22,8 +29,9 @@ import time
 import cv2
 import numpy as np
 
-from softwrist.hardware.aruco import detect_markers, marker_pose_candidates
+from softwrist.hardware.camera_effects import CameraEffects
 from softwrist.hardware.camera_model import (
+    CameraCalibration,
     RigidTransform,
     default_base_path,
     default_camera_path,
@@ -32,10 +40,16 @@ from softwrist.hardware.camera_model import (
     load_marker_config,
     load_transform,
 )
-from softwrist.hardware.render import RenderSettings, render_frame
-from softwrist.hardware.tracking import ArcTracker, TrackerConfig, arc_from_marker_pose
+from softwrist.hardware.render import RenderSettings, projected_marker_corners, render_frame
+from softwrist.hardware.tracking import ArcTracker, TrackerConfig
+from softwrist.model.kinematics import tip_pose_from_arc
 
 LENGTH = 0.075
+BEFORE = TrackerConfig(
+    tone="linear", edge_iterations=1, max_edge_shift_cells=0.3, max_chi2=1e12, max_alpha_std=1e3
+)
+AFTER = TrackerConfig()
+DIRECTIONS = ((-180, -90), (-90, 0), (0, 90), (90, 180))
 
 
 def at_distance(base: RigidTransform, distance: float) -> RigidTransform:
@@ -45,130 +59,96 @@ def at_distance(base: RigidTransform, distance: float) -> RigidTransform:
     return RigidTransform(m)
 
 
-def angle_error(a: float, b: float) -> float:
-    return abs(float(np.angle(np.exp(1j * (a - b)))))
+def second_view(base: RigidTransform) -> RigidTransform:
+    """The same camera turned 90 deg about the wrist's base z axis."""
+    rz = np.eye(4)
+    rz[:2, :2] = [[0.0, 1.0], [-1.0, 0.0]]
+    return RigidTransform(base.matrix @ rz)
 
 
-def random_frames(n: int, rng: np.random.Generator) -> dict[str, list[float]]:
-    calib = load_calibration(default_camera_path())
+def visible(alpha: float, gamma: float, calib: CameraCalibration, base: RigidTransform) -> bool:
+    marker = load_marker_config(default_marker_path())
+    t = base.matrix @ tip_pose_from_arc(alpha, gamma, LENGTH) @ marker.tip_T_marker.matrix
+    if t[:3, 2] @ t[:3, 3] >= 0:
+        return False
+    q = projected_marker_corners(alpha, gamma, calib, base, marker, LENGTH, 8 / 6)
+    w, h = calib.image_size
+    return bool(np.all(q >= 1) and np.all(q[:, 0] <= w - 2) and np.all(q[:, 1] <= h - 2))
+
+
+def run(condition: str, n: int, rng: np.random.Generator) -> dict[str, list[tuple]]:
+    k = load_calibration(default_camera_path())
+    dist = {"plain": [0.0] * 5, "webcam": [-0.05, 0.02, 0, 0, 0], "barrel": [-0.2, 0, 0, 0, 0]}
+    calib = CameraCalibration(k.camera_matrix, np.array(dist[condition]), k.image_size)
     base0 = load_transform(default_base_path())
     marker = load_marker_config(default_marker_path())
-    out: dict[str, list[float]] = {
-        k: []
-        for k in (
-            "ea",
-            "eg",
-            "ea_sub",
-            "eg_sub",
-            "ea_ippe",
-            "eg_ippe",
-            "t_det",
-            "t_est",
-            "t_tot",
-            "wall",
-            "bad",
-            "bad_sub",
-        )
-    }
-    for _ in range(n):
+    out: dict[str, list[tuple]] = {"before": [], "after": [], "two views": []}
+    for i in range(n):
         alpha, gamma = rng.uniform(0, np.pi / 4), rng.uniform(-np.pi, np.pi)
         base = at_distance(base0, rng.uniform(0.2, 0.5))
-        st = RenderSettings(blur_sigma_px=rng.uniform(0.3, 1.2), noise_std=rng.uniform(1, 4))
-        image = render_frame(alpha, gamma, calib, base, marker, LENGTH, st, rng)
-        tracker = ArcTracker(calib, base, marker)
-        plain = ArcTracker(calib, base, marker, TrackerConfig(refine_edges=False))
-        w0, t0 = time.perf_counter(), time.thread_time()
-        corners = tracker.detect(image)
-        t1 = time.thread_time()
-        res = tracker.estimate(corners)
-        t2, w2 = time.thread_time(), time.perf_counter()
-        out["t_det"].append(t1 - t0)
-        out["t_est"].append(t2 - t1)
-        out["t_tot"].append(t2 - t0)
-        out["wall"].append(w2 - w0)
-        raw = detect_markers(tracker.detector, image).get(0)
-        if not res.valid or raw is None:
-            out["bad"].append(1.0)
-            continue
-        sub = plain.estimate(raw)
-        if not sub.valid:
-            out["bad_sub"].append(1.0)
-        pose = marker_pose_candidates(raw, marker.length, calib)[0].camera_T_marker
-        ai, gi = arc_from_marker_pose(pose, base, marker, LENGTH)
-        for key, (a, g) in {
-            "": (res.alpha, res.gamma),
-            "_sub": (sub.alpha, sub.gamma),
-            "_ippe": (ai, gi),
-        }.items():
-            out["ea" + key].append(abs(a - alpha))
-            if alpha > 0.2:
-                out["eg" + key].append(angle_error(g, gamma))
+        base2 = second_view(base)
+        fx = CameraEffects(
+            defocus_px=rng.uniform(0.5, 1.5), jpeg_quality=70, vignetting=0.3, gradient=0.15
+        )
+        st = RenderSettings(camera=fx, clutter_markers=8, clutter_seed=i)
+        motion = (rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03))
+        images = [
+            render_frame(alpha, gamma, calib, b, marker, LENGTH, st, rng, motion=motion)
+            for b in (base, base2)
+        ]
+        vis = visible(alpha, gamma, calib, base)
+        for name, cfg in (("before", BEFORE), ("after", AFTER)):
+            tracker = ArcTracker(calib, base, marker, cfg)
+            t0 = time.thread_time()
+            r = tracker.update(images[0])
+            dt = time.thread_time() - t0
+            out[name].append((alpha, gamma, vis, r, dt))
+        multi = ArcTracker.multi_view([(calib, base), (calib, base2)], marker, AFTER)
+        t0 = time.thread_time()
+        r = multi.update_views(images)
+        out["two views"].append((alpha, gamma, vis, r, time.thread_time() - t0))
     return out
 
 
-def paper_motions(rng: np.random.Generator) -> list[tuple[float, float, float, int]]:
-    calib = load_calibration(default_camera_path())
-    base = load_transform(default_base_path())
-    marker = load_marker_config(default_marker_path())
-    st = RenderSettings(blur_sigma_px=0.7, noise_std=2.0)
-    rows = []
-    for gamma_deg in (0, 90, 180, 270):
-        tracker = ArcTracker(calib, base, marker)
-        s = np.linspace(0, 1, 60)
-        alphas = np.radians(35) * (10 * s**3 - 15 * s**4 + 6 * s**5)
-        errs, times, invalid = [], [], 0
-        for a in alphas:
-            image = render_frame(a, np.radians(gamma_deg), calib, base, marker, LENGTH, st, rng)
-            t0 = time.thread_time()
-            r = tracker.update(image)
-            times.append(time.thread_time() - t0)
-            if r.valid:
-                errs.append(abs(r.alpha - a))
-            else:
-                invalid += 1
-        rows.append((gamma_deg, float(np.max(errs)), float(np.median(times)), invalid))
-    return rows
+def wrap(x: float) -> float:
+    return abs(float(np.angle(np.exp(1j * x))))
+
+
+def row(label: str, rows: list[tuple]) -> str:
+    vis = [x for x in rows if x[2]]
+    det = np.mean([x[3].detected for x in vis]) if vis else np.nan
+    ok = [x for x in rows if x[3].valid]
+    ea = np.array([abs(x[3].alpha - x[0]) for x in ok]) if ok else np.array([np.nan])
+    eg = [wrap(x[3].gamma - x[1]) for x in ok if x[0] > 0.2]
+    sig = np.array([x[3].alpha_std for x in ok]) if ok else np.array([np.nan])
+    within = float(np.mean(ea <= 2 * sig)) if np.all(np.isfinite(sig)) else np.nan
+    return (
+        f"{label:26s} {len(rows):4d} {100 * det:6.1f}% {100 * len(ok) / len(rows):6.1f}% "
+        f"{np.median(ea):9.1e} {np.percentile(ea, 95):9.1e} {np.max(ea):9.1e} "
+        f"{int(np.sum(ea > 3e-3)):4d} {int(np.sum(ea > 5e-3)):4d} "
+        f"{np.degrees(np.median(eg)) if eg else np.nan:8.3f} {within:7.3f} "
+        f"{1e3 * np.median([x[4] for x in rows]):6.2f}"
+    )
 
 
 def main() -> None:
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 400
+    n = int(sys.argv[1]) if len(sys.argv) > 1 else 150
     cv2.setNumThreads(1)
     rng = np.random.default_rng(20240611)
-    r = random_frames(n, rng)
-    med = lambda k: float(np.nanmedian(r[k]))  # noqa: E731
-    p95 = lambda k: float(np.nanpercentile(r[k], 95))  # noqa: E731
-    print(
-        f"{n} rendered frames: {len(r['bad'])} not valid; SUBPIX-only fit: "
-        f"{len(r['bad_sub'])} rejected (reprojection > 1 px), excluded below"
+    head = (
+        f"{'':26s} {'N':>4s} {'detect':>7s} {'valid':>7s} {'a med':>9s} {'a p95':>9s} "
+        f"{'a max':>9s} {'>3mr':>4s} {'>5mr':>4s} {'g med deg':>8s} {'in 2sd':>7s} {'ms':>6s}"
     )
-    print(
-        f"{'estimator':34s} {'alpha med':>10s} {'alpha p95':>10s} {'alpha max':>10s} "
-        f"{'gamma med (a>0.2)':>18s}"
-    )
-    for key, name in (
-        ("", "corner fit, edge-refined corners"),
-        ("_sub", "corner fit, SUBPIX corners"),
-        ("_ippe", "marker pose only (IPPE best)"),
-    ):
-        print(
-            f"{name:34s} {med('ea' + key):10.2e} {p95('ea' + key):10.2e} "
-            f"{np.nanmax(r['ea' + key]):10.2e} {np.degrees(med('eg' + key)):14.4f} deg"
-        )
-    print(f"\n{'CPU time per frame [ms], 1 thread':34s} {'median':>10s} {'p99':>10s}")
-    for key, name in (
-        ("t_det", "detection + edge refinement"),
-        ("t_est", "estimation (cold start)"),
-        ("t_tot", "total"),
-    ):
-        print(f"{name:34s} {1e3 * med(key):10.2f} {1e3 * float(np.percentile(r[key], 99)):10.2f}")
-    print(
-        f"{'total, wall clock':34s} {1e3 * med('wall'):10.2f} "
-        f"{1e3 * float(np.percentile(r['wall'], 99)):10.2f}"
-    )
-    print("\npaper motions 0 -> 35 deg, 60 frames each, default view, warm-started")
-    print(f"{'gamma [deg]':>12s} {'max alpha err':>14s} {'median CPU ms':>14s} {'invalid':>8s}")
-    for g, emax, tmed, inv in paper_motions(rng):
-        print(f"{g:12d} {emax:14.2e} {1e3 * tmed:14.2f} {inv:8d}")
+    for condition in ("plain", "webcam", "barrel"):
+        res = run(condition, n, rng)
+        print(f"\n== camera-like frames, {condition} lens, {n} frames ==")
+        print(head)
+        for name, rows in res.items():
+            print(row(name, rows))
+            for lo, hi in DIRECTIONS:
+                sel = [x for x in rows if lo <= np.degrees(x[1]) < hi]
+                if sel:
+                    print(row(f"  gamma {lo:4d}..{hi:4d} deg", sel))
 
 
 if __name__ == "__main__":

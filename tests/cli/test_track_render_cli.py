@@ -58,10 +58,14 @@ def test_render_then_track(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     code, err = _main(["track", "--source", str(frames), "--out", str(out)], capsys)
     assert code == 0 and "5 valid" in err
     rows = list(csv.DictReader(out.open()))
-    assert list(rows[0]) == ["frame", "t", "detected", "valid", "alpha", "gamma", "reproj_px"]
-    for row, (a, g) in zip(rows, truth, strict=True):
-        assert row["detected"] == "1" and row["valid"] == "1"
-        assert abs(float(row["alpha"]) - np.radians(a)) < 2e-3
+    assert list(rows[0]) == [
+        "frame", "t", "detected", "valid", "alpha", "gamma", "reproj_px", "alpha_std",
+        "gamma_std", "source",
+    ]  # fmt: skip
+    for i, (row, (a, g)) in enumerate(zip(rows, truth, strict=True)):
+        assert row["detected"] == "1" and row["valid"] == "1" and row["source"] == f"f{i:03d}.png"
+        assert abs(float(row["alpha"]) - np.radians(a)) < max(2e-3, 4 * float(row["alpha_std"]))
+        assert 0 < float(row["alpha_std"]) < 1.5e-3
         if a > 15:
             assert abs(np.angle(np.exp(1j * (float(row["gamma"]) - np.radians(g))))) < 1e-2
     assert float(rows[1]["t"]) == pytest.approx(1 / 30)

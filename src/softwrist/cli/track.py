@@ -1,13 +1,15 @@
-"""``softwrist track``: bending angles per frame from a camera, a video or an image directory.
+"""softwrist track: bending angles per frame from a camera, a video or an image directory.
 
 Writes one CSV row per frame, flushed line by line so no row is lost on a crash:
-``frame, t [s], detected (0/1), valid (0/1), alpha [rad], gamma [rad], reproj_px [px]``.
-alpha and gamma are ``nan`` when the frame is not valid (never silently used); an image file of
+frame, t [s], detected (0/1), valid (0/1), alpha [rad], gamma [rad], reproj_px [px],
+alpha_std [rad], gamma_std [rad] (the per-frame standard deviations from the fit), source
+(the image file name for an image directory, else empty).
+alpha and gamma are nan when the frame is not valid (never silently used); an image file of
 a directory that cannot be read is such a frame (detected 0), counted at the end.
 
-The base frame comes from ``--base``: either a calibrated ``camera_T_base`` (or ``base_T_camera``)
-4x4 transform, or a fixed base marker (``base_marker_id``, ``base_marker_length`` [m],
-``base_T_marker`` 4x4), which is then averaged over the first ``--base-frames`` frames.
+The base frame comes from --base: either a calibrated camera_T_base (or base_T_camera)
+4x4 transform, or a fixed base marker (base_marker_id, base_marker_length [m],
+base_T_marker 4x4), which is then averaged over the first --base-frames frames.
 """
 
 from __future__ import annotations
@@ -44,7 +46,18 @@ from softwrist.model.params import check_range
 
 __all__ = ["BaseMarkerSpec", "add_setup_arguments", "load_base", "load_setup", "register", "run"]
 
-COLUMNS = ("frame", "t", "detected", "valid", "alpha", "gamma", "reproj_px")
+COLUMNS = (
+    "frame",
+    "t",
+    "detected",
+    "valid",
+    "alpha",
+    "gamma",
+    "reproj_px",
+    "alpha_std",
+    "gamma_std",
+    "source",
+)
 
 
 @dataclass(frozen=True)
@@ -151,27 +164,28 @@ def _read_scalars(path: Path, keys: tuple[str, ...]) -> list[Any]:
     return [data[k] for k in keys]
 
 
-Frames = Iterator[tuple[float, np.ndarray | None]]
+Frames = Iterator[tuple[float, np.ndarray | None, str]]
 
 
 def _frames(source: Any) -> Frames:
-    """The frames of a source; an image file that cannot be read is ``(t, None)``."""
+    """``(t, image, name)`` per frame; an image file that cannot be read is ``(t, None, name)``."""
     if isinstance(source, ImageDirSource):
-        for i, _ in enumerate(source.files):
-            yield i / source.fps, source.read(i)
+        for i, f in enumerate(source.files):
+            yield i / source.fps, source.read(i), f.name
     else:
-        yield from source
+        for t, image in source:
+            yield t, image, ""
 
 
 def _calibrate_base(
     frames: Frames, spec: BaseMarkerSpec, calib: CameraCalibration, marker: MarkerConfig, n: int
-) -> tuple[RigidTransform, list[tuple[float, np.ndarray | None]]]:
+) -> tuple[RigidTransform, list[tuple[float, np.ndarray | None, str]]]:
     """Average the base marker over the first n frames that show it; return them buffered."""
     detector = make_detector(marker.dictionary)
     estimator = BaseMarkerEstimator(calib, spec.length, spec.base_T_marker)
-    buffered: list[tuple[float, np.ndarray | None]] = []
-    for t, image in frames:
-        buffered.append((t, image))
+    buffered: list[tuple[float, np.ndarray | None, str]] = []
+    for t, image, name in frames:
+        buffered.append((t, image, name))
         if image is None:
             continue
         corners = detect_markers(detector, image).get(spec.marker_id)
@@ -204,7 +218,8 @@ def register(subparsers: Any) -> None:
         type=Path,
         required=True,
         metavar="POSES.csv",
-        help="output CSV: frame, t [s], detected, valid, alpha [rad], gamma [rad], reproj_px [px]",
+        help="output CSV: frame, t [s], detected, valid, alpha [rad], gamma [rad], reproj_px "
+        "[px], alpha_std [rad], gamma_std [rad], source",
     )
     parser.add_argument(
         "--max-reproj",
@@ -212,6 +227,13 @@ def register(subparsers: Any) -> None:
         default=1.0,
         metavar="PX",
         help="reject frames whose RMS corner reprojection error exceeds this [px]",
+    )
+    parser.add_argument(
+        "--tone",
+        choices=("srgb", "linear"),
+        default="srgb",
+        help="the camera's tone curve, undone before the marker edges are fitted "
+        "(default: srgb, as almost every 8-bit camera)",
     )
     parser.add_argument(
         "--fps",
@@ -237,7 +259,7 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(func=run)
 
 
-def _row(r: Any) -> list[str]:
+def _row(r: Any, name: str) -> list[str]:
     def num(x: float) -> str:
         return "nan" if not np.isfinite(x) else f"{x:.9g}"
 
@@ -249,13 +271,16 @@ def _row(r: Any) -> list[str]:
         num(r.alpha),
         num(r.gamma),
         num(r.reproj_px),
+        num(r.alpha_std),
+        num(r.gamma_std),
+        name,
     ]
 
 
 def run(args: argparse.Namespace) -> int:
     """Track every frame of ``args.source`` and write the CSV; returns 0."""
     calib, marker = load_setup(args)
-    config = TrackerConfig(length=args.length, max_reproj_px=args.max_reproj)
+    config = TrackerConfig(length=args.length, max_reproj_px=args.max_reproj, tone=args.tone)
     base = load_base(args.base)
     check_output_file(args.out, "--out")
     n_valid = n_frames = n_unreadable = 0
@@ -269,19 +294,19 @@ def run(args: argparse.Namespace) -> int:
         frames: Frames = _frames(source)
         if args.max_frames is not None:
             frames = itertools.islice(frames, args.max_frames)
-        buffered: list[tuple[float, np.ndarray | None]] = []
+        buffered: list[tuple[float, np.ndarray | None, str]] = []
         if isinstance(base, BaseMarkerSpec):
             base, buffered = _calibrate_base(frames, base, calib, marker, args.base_frames)
         tracker = ArcTracker(calib, base, marker, config)
         with args.out.open("w", newline="", buffering=1) as fh:
             writer = csv.writer(fh, lineterminator="\n")
             writer.writerow(COLUMNS)
-            for t, image in itertools.chain(buffered, frames):
+            for t, image, name in itertools.chain(buffered, frames):
                 # an unreadable image is a frame without a detection, flagged, not the end
                 result = (
                     tracker.update(image, t) if image is not None else tracker.estimate(None, t)
                 )
-                writer.writerow(_row(result))
+                writer.writerow(_row(result, name))
                 n_frames += 1
                 n_valid += int(result.valid)
                 n_unreadable += image is None

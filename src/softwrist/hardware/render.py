@@ -394,7 +394,7 @@ def render_frame(
             _draw_marker(canvas, tex, corners, s, origin)
         sub = canvas.astype(np.float32)
         if s > 1:
-            sub = cv2.resize(sub, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
+            sub = np.asarray(cv2.resize(sub, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA))
         acc += np.asarray(sub, dtype=np.float32) / n_sub
     if acc.size:
         image[y0:y1, x0:x1] = acc
