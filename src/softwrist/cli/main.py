@@ -20,7 +20,7 @@ from softwrist.errors import SoftWristError
 __all__ = ["build_parser", "main"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("model", "simulate", "reproduce", "identify", "track", "render", "run")
+SUBCOMMANDS = ("model", "simulate", "reproduce", "identify", "track", "render", "run", "campaign")
 
 
 class _Parser(argparse.ArgumentParser):

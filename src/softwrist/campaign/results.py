@@ -1,0 +1,130 @@
+"""Campaign results on disk: Parquet part files of finished runs, written as runs finish.
+
+Layout of a campaign folder::
+
+    DIR/spec.toml          the spec as run (``--resume`` requires the same text)
+    DIR/campaign.json      its name, source (shipped name or absolute path) and run count
+    DIR/runs/part-TTTTTTTTTTTTTTTTTTTT-XXXXXXXX.parquet   (T: write time [ns], X: random)
+
+A part file holds the rows of the runs that finished since the previous one; it is written to a
+hidden temporary name and renamed (atomic on POSIX), so a killed campaign leaves only whole
+files and loses only the runs that had not been written. Every part has the same schema (from
+the spec), one row per run, one column per field of :func:`~softwrist.campaign.runs.execute_run`.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from softwrist.campaign.runs import METRIC_COLUMNS
+from softwrist.campaign.spec import BOOL_PARAMETERS, CampaignSpec
+from softwrist.errors import ConfigError
+
+__all__ = ["TIMED_COLUMNS", "ResultWriter", "finished_ids", "read_results", "row_schema"]
+
+_INT_METRICS = ("solver_failures", "qp_iterations_max", "unreachable_points")
+#: Columns whose values are measured clocks (not reproducible bit for bit).
+TIMED_COLUMNS = ("wall_time_s", "solve_time_median_us", "solve_time_p99_us")
+
+
+def row_schema(spec: CampaignSpec) -> pa.Schema:
+    """The Parquet schema of the rows of ``spec``."""
+    cols: list[tuple[str, pa.DataType]] = [
+        ("run_id", pa.string()), ("index", pa.int64()), ("study", pa.string()),
+        ("design", pa.string()), ("motion", pa.string()), ("plant", pa.string()),
+        ("preset", pa.string()), ("sample", pa.int64()), ("camera_seed", pa.int64()),
+    ]  # fmt: skip
+    for p in spec.parameters:
+        cols.append((f"param_{p}", pa.bool_() if p in BOOL_PARAMETERS else pa.float64()))
+    for m in METRIC_COLUMNS:
+        kind = pa.bool_() if m == "diverged" else pa.int64() if m in _INT_METRICS else None
+        cols.append((m, kind or pa.float64()))
+    cols += [("status", pa.string()), ("error", pa.string()), ("duration_s", pa.float64()),
+             ("wall_time_s", pa.float64()), ("versions", pa.string())]  # fmt: skip
+    return pa.schema(cols)
+
+
+class ResultWriter:
+    """Collects finished rows and writes them as part files.
+
+    Parameters
+    ----------
+    folder : Path
+        ``DIR/runs``.
+    schema : pyarrow.Schema
+        From :func:`row_schema`.
+    max_rows : int
+        A part is written when this many rows are waiting ...
+    max_wait_s : float
+        ... or when the oldest waiting row has waited this long [s] (checked as rows arrive).
+    """
+
+    def __init__(self, folder: Path, schema: pa.Schema, max_rows: int = 256,
+                 max_wait_s: float = 1.0) -> None:  # fmt: skip
+        self.folder = folder
+        self.schema = schema
+        self.max_rows = max_rows
+        self.max_wait_s = max_wait_s
+        self.rows: list[dict[str, Any]] = []
+        self.written = 0
+        self._since = time.monotonic()
+        folder.mkdir(parents=True, exist_ok=True)
+
+    def add(self, row: dict[str, Any]) -> None:
+        """Queue a row; write a part if enough rows wait or the oldest waited long enough."""
+        if not self.rows:
+            self._since = time.monotonic()
+        self.rows.append(row)
+        if len(self.rows) >= self.max_rows or time.monotonic() - self._since >= self.max_wait_s:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the waiting rows as one part file (nothing if none wait)."""
+        if not self.rows:
+            return
+        names = self.schema.names
+        table = pa.Table.from_pylist([{k: r.get(k) for k in names} for r in self.rows],
+                                     schema=self.schema)  # fmt: skip
+        stem = f"part-{time.time_ns():020d}-{uuid.uuid4().hex[:8]}"
+        tmp = self.folder / f".{stem}.tmp"
+        pq.write_table(table, tmp)
+        os.replace(tmp, self.folder / f"{stem}.parquet")
+        self.written += len(self.rows)
+        self.rows = []
+
+
+def _parts(folder: Path) -> list[Path]:
+    return sorted(folder.glob("part-*.parquet")) if folder.is_dir() else []
+
+
+def read_results(folder: Path) -> pa.Table:
+    """Every row of a campaign's ``runs`` folder, each run once (its first row), in run order."""
+    parts = _parts(folder)
+    if not parts:
+        raise ConfigError(f"{folder}: no results (no part-*.parquet files)")
+    try:
+        table = pa.concat_tables([pq.read_table(p) for p in parts], promote_options="default")
+    except (OSError, pa.ArrowInvalid) as exc:
+        raise ConfigError(f"{folder}: unreadable results: {exc}") from None
+    ids = table.column("run_id").to_pylist()
+    first: dict[str, int] = {}
+    for i, rid in enumerate(ids):
+        first.setdefault(rid, i)
+    order = table.column("index").to_numpy()
+    keep = sorted(first.values(), key=lambda i: int(order[i]))
+    return table.take(keep)
+
+
+def finished_ids(folder: Path) -> set[str]:
+    """Run ids already written in ``folder`` (empty if none)."""
+    out: set[str] = set()
+    for p in _parts(folder):
+        out.update(str(x) for x in pq.read_table(p, columns=["run_id"]).column(0).to_pylist())
+    return out

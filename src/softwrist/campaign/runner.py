@@ -1,0 +1,181 @@
+"""Run a campaign on Dask: a local cluster by default, or an existing scheduler.
+
+The client submits runs in a bounded window (at most ``max_in_flight`` tasks at once, taken
+lazily from :func:`~softwrist.campaign.sampling.iter_runs`), writes each finished row through a
+:class:`~softwrist.campaign.results.ResultWriter`, and tops the window up. Each task's key is
+its run id, so the scheduler never holds two copies of a run. When a worker dies, the scheduler
+gives its tasks to the other workers (they are redone from the start, and their rows arrive
+once). ``resume`` skips the runs whose ids are already written.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+from distributed import Client, LocalCluster, as_completed
+from tqdm import tqdm
+
+from softwrist.campaign.results import ResultWriter, finished_ids, row_schema
+from softwrist.campaign.runs import check_plant, execute_run
+from softwrist.campaign.sampling import Run, iter_runs
+from softwrist.campaign.spec import CampaignSpec
+from softwrist.errors import ConfigError
+
+__all__ = ["CampaignOutcome", "ClusterError", "open_client", "prepare_folder", "run_campaign"]
+
+
+class ClusterError(RuntimeError):
+    """The Dask cluster could not be reached or lost runs (a runtime failure, exit status 1)."""
+
+
+@dataclass(frozen=True)
+class CampaignOutcome:
+    """What a call of :func:`run_campaign` did.
+
+    Attributes
+    ----------
+    total : int
+        Runs of the spec.
+    skipped : int
+        Runs already in the folder (``resume``).
+    written : int
+        Rows written by this call.
+    errors, diverged : int
+        Of those, runs that raised an error, and runs that diverged.
+    lost : int
+        Runs the cluster could not finish (rerun with ``resume``).
+    elapsed_s : float
+        Wall time of the call [s].
+    """
+
+    total: int
+    skipped: int
+    written: int
+    errors: int
+    diverged: int
+    lost: int
+    elapsed_s: float
+
+
+def prepare_folder(spec: CampaignSpec, out: Path, resume: bool) -> set[str]:
+    """Create or check the campaign folder; returns the ids of the runs already written."""
+    stored = out / "spec.toml"
+    if stored.exists():
+        if not resume:
+            raise ConfigError(f"--out {out} already holds a campaign; add --resume to go on with "
+                              "it or choose another folder")  # fmt: skip
+        if stored.read_text() != spec.text:
+            raise ConfigError(f"--resume: the spec differs from {stored}, the campaign in {out}")
+        return finished_ids(out / "runs")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        meta = {"name": spec.name, "source": spec.source, "runs": spec.n_runs}
+        (out / "campaign.json").write_text(json.dumps(meta, indent=1) + "\n")
+        tmp = out / ".spec.toml.tmp"
+        tmp.write_text(spec.text)
+        os.replace(tmp, stored)
+    except OSError as exc:
+        raise ConfigError(
+            f"--out {out}: cannot write the campaign folder: {exc.strerror}"
+        ) from None
+    return set()
+
+
+@contextmanager
+def open_client(scheduler: str | None, workers: int) -> Iterator[Client]:
+    """A client of ``scheduler`` (``tcp://HOST:PORT``), or of a new local cluster of
+    ``workers`` single-threaded worker processes, closed on exit."""
+    if scheduler is None:
+        if workers < 1:
+            raise ConfigError(f"--workers {workers} must be >= 1")
+        try:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)  # fmt: skip
+        except OSError as exc:
+            raise ClusterError(f"cannot start a local Dask cluster: {exc}") from None
+        with cluster, Client(cluster) as client:
+            yield client
+        return
+    try:
+        client = Client(scheduler, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ClusterError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
+    with client:
+        yield client
+
+
+def _pending(spec: CampaignSpec, done: set[str]) -> Iterator[Run]:
+    seen = set(done)
+    for run in iter_runs(spec):
+        if run.run_id not in seen:
+            seen.add(run.run_id)
+            yield run
+
+
+def _window(client: Client) -> int:
+    threads = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+    return max(4, 2 * threads)
+
+
+def run_campaign(
+    spec: CampaignSpec,
+    out: Path,
+    client: Client,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    max_in_flight: int | None = None,
+) -> CampaignOutcome:
+    """Run every run of ``spec`` not yet in ``out`` on ``client``'s cluster (module docstring).
+
+    Raises
+    ------
+    ConfigError
+        The folder holds another campaign, or a study's plant cannot run.
+    """
+    t0 = time.perf_counter()
+    for study in spec.studies:
+        check_plant(study.plant)
+    done = prepare_folder(spec, out, resume)
+    writer = ResultWriter(out / "runs", row_schema(spec))
+    window = max_in_flight or _window(client)
+    runs = _pending(spec, done)
+    queue = as_completed()
+    counts = {"errors": 0, "diverged": 0, "lost": 0}
+
+    def top_up() -> None:
+        while queue.count() < window:
+            run = next(runs, None)
+            if run is None:
+                return
+            queue.add(client.submit(execute_run, run, key=f"run-{run.run_id}", pure=False))
+
+    bar = tqdm(total=spec.n_runs, initial=len(done), unit="run", disable=not progress,
+               desc=spec.name, dynamic_ncols=True)  # fmt: skip
+    try:
+        top_up()
+        for future in queue:
+            try:
+                row = future.result()
+            except Exception:  # a task the cluster gave up on (KilledWorker, cancelled)
+                counts["lost"] += 1
+            else:
+                writer.add(row)
+                counts["errors"] += row["status"] != "ok"
+                counts["diverged"] += bool(row["diverged"])
+            future.release()
+            bar.update()
+            top_up()
+    finally:
+        writer.flush()
+        bar.close()
+    elapsed = time.perf_counter() - t0
+    return CampaignOutcome(spec.n_runs, len(done), writer.written, counts["errors"],
+                           counts["diverged"], counts["lost"], elapsed)  # fmt: skip

@@ -1,0 +1,133 @@
+"""One campaign run on a worker: its wrists, its :class:`~softwrist.simulation.study.Case`,
+and the row of results it returns.
+
+The row has every parameter (``param_NAME``), every metric of
+:class:`~softwrist.simulation.metrics.Metrics`, the circle's tip-direction RMSE and the peak
+error after the pulse where they apply, the status (``ok``, or ``error`` with the one-line
+message of the error the run raised), the diverged flag, the wall time and the versions. Only
+``wall_time_s`` and the QP solve times are measured clocks; every other value is a function of
+the spec alone.
+"""
+
+from __future__ import annotations
+
+import math
+import platform
+import time
+from dataclasses import replace
+from importlib import metadata
+from typing import Any
+
+import numpy as np
+import scipy
+
+from softwrist.campaign.sampling import Run
+from softwrist.control.inverse_dynamics import IDMPCSettings
+from softwrist.errors import ConfigError
+from softwrist.io.config import apply_overrides
+from softwrist.model.params import WristParams
+from softwrist.simulation.metrics import Metrics
+from softwrist.simulation.results import SimResult
+from softwrist.simulation.scenarios import paper_scenario
+from softwrist.simulation.study import Case, circle_direction_rmse, run_case, with_payload
+
+__all__ = ["METRIC_COLUMNS", "build_case", "execute_run", "scale_inertia", "simulate", "versions"]
+
+#: Metric columns of a row, beyond the fields of Metrics.
+EXTRA_METRICS = ("tip_direction_rmse_deg", "peak_error_after_disturbance_rad")
+METRIC_COLUMNS = (*Metrics.__dataclass_fields__, *EXTRA_METRICS)
+
+
+def scale_inertia(p: WristParams, f: float) -> WristParams:
+    """``p`` with every moving mass and inertia (discs, backbone, tendons, hand) times ``f``."""
+    out = replace(p, disc_mass=p.disc_mass * f, backbone_mass=p.backbone_mass * f,
+                  disc_inertia_x=p.disc_inertia_x * f, disc_inertia_z=p.disc_inertia_z * f,
+                  tendons=replace(p.tendons, mass=p.tendons.mass * f))  # fmt: skip
+    if p.payload is not None:
+        h = p.payload
+        out = replace(out, payload=replace(h, mass=h.mass * f, inertia_x=h.inertia_x * f,
+                                           inertia_z=h.inertia_z * f))  # fmt: skip
+    return out
+
+
+def build_case(run: Run) -> Case:
+    """The simulation case of a run: the controller's model is the study's wrist (with the
+    hand if ``hand``); the plant is that wrist scaled (``inertia_scale``, ``stiffness_scale``)
+    and then given the absolute values of the other parameters."""
+    params = dict(run.params)
+    model = with_payload(run.study.wrist, bool(params.pop("hand", False)))
+    plant = model
+    if "inertia_scale" in params:
+        plant = scale_inertia(plant, float(params.pop("inertia_scale")))
+    if "stiffness_scale" in params:
+        plant = replace(plant, stiffness=model.stiffness * float(params.pop("stiffness_scale")))
+    plant = apply_overrides(plant, {k: repr(v) for k, v in params.items()})
+    m = run.motion
+    scenario = paper_scenario(m.motion)
+    gamma = None if m.gamma_deg is None else math.radians(m.gamma_deg)
+    return Case(
+        f"{run.design} {m.name}", m.motion, plant, model, IDMPCSettings(), scenario.reference,
+        m.duration_s or run.study.duration_s, m.disturbance, run.study.preset, run.design, gamma,
+        m.circle, run.camera_seed,
+    )  # fmt: skip
+
+
+def check_plant(name: str) -> None:
+    """Raise ConfigError unless the plant physics ``name`` can run here."""
+    if name == "twin":
+        raise ConfigError("plant = 'twin': the MuJoCo twin is not available yet; use plant = 'cc'")
+    if name != "cc":
+        raise ConfigError(f"plant = {name!r}; allowed: cc, twin")
+
+
+def simulate(case: Case, plant: str) -> tuple[SimResult, Metrics]:
+    """Run ``case`` on the plant physics ``plant`` (the one place a new physics is added)."""
+    check_plant(plant)
+    return run_case(case)
+
+
+def versions() -> str:
+    """The versions a row was computed with."""
+    try:
+        own = metadata.version("softwrist")
+    except metadata.PackageNotFoundError:
+        own = "unknown"
+    return (f"softwrist {own}, numpy {np.__version__}, scipy {scipy.__version__}, "
+            f"python {platform.python_version()}")  # fmt: skip
+
+
+def _extras(result: SimResult, case: Case) -> dict[str, float | None]:
+    peak = None
+    if result.disturbance_start is not None:
+        after = result.t >= result.disturbance_start
+        peak = float(np.max(np.abs(result.error[after]))) if after.any() else None
+    return {"tip_direction_rmse_deg": circle_direction_rmse(result, case),
+            "peak_error_after_disturbance_rad": peak}  # fmt: skip
+
+
+def _finite_or_none(v: Any) -> Any:
+    return None if isinstance(v, float) and not math.isfinite(v) else v
+
+
+def execute_run(run: Run) -> dict[str, Any]:
+    """Simulate a run and return its row; an error of the run becomes ``status = "error"``."""
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {
+        "run_id": run.run_id, "index": run.index, "study": run.study.name,
+        "design": run.design, "motion": run.motion.name, "plant": run.study.plant,
+        "preset": run.study.preset, "sample": run.sample, "camera_seed": run.camera_seed,
+    }  # fmt: skip
+    row |= {f"param_{k}": v for k, v in run.params}
+    row |= dict.fromkeys(METRIC_COLUMNS)
+    try:
+        case = build_case(run)
+        result, metrics = simulate(case, run.study.plant)
+        row |= {k: _finite_or_none(v) for k, v in metrics.__dict__.items()}
+        row |= _extras(result, case)
+        row["status"], row["error"] = "ok", ""
+    except Exception as exc:  # a run's own failure is a result, not the campaign's end
+        row["status"], row["error"] = "error", f"{type(exc).__name__}: {exc}".splitlines()[0]
+    row["duration_s"] = run.motion.duration_s or run.study.duration_s
+    row["wall_time_s"] = time.perf_counter() - t0
+    row["versions"] = versions()
+    return row
