@@ -14,6 +14,7 @@ the spec), one row per run, one column per field of :func:`~softwrist.campaign.r
 
 from __future__ import annotations
 
+import math
 import os
 import time
 import uuid
@@ -63,7 +64,10 @@ class ResultWriter:
     max_rows : int
         A part is written when this many rows are waiting ...
     max_wait_s : float
-        ... or when the oldest waiting row has waited this long [s] (checked as rows arrive).
+        ... or when a row arrives this long [s] after the previous part was written. Slow runs
+        are so written one by one as they finish; fast runs in parts of up to ``max_rows``
+        rows, at most about one per ``max_wait_s``. A SIGKILL of the client loses the rows
+        still waiting (at most ``max_wait_s`` of finished runs) and the runs in flight.
     """
 
     def __init__(self, folder: Path, schema: pa.Schema, max_rows: int = 256,
@@ -74,15 +78,13 @@ class ResultWriter:
         self.max_wait_s = max_wait_s
         self.rows: list[dict[str, Any]] = []
         self.written = 0
-        self._since = time.monotonic()
+        self._last = -math.inf
         folder.mkdir(parents=True, exist_ok=True)
 
     def add(self, row: dict[str, Any]) -> None:
-        """Queue a row; write a part if enough rows wait or the oldest waited long enough."""
-        if not self.rows:
-            self._since = time.monotonic()
+        """Queue a row; write a part if enough rows wait or the last part is old enough."""
         self.rows.append(row)
-        if len(self.rows) >= self.max_rows or time.monotonic() - self._since >= self.max_wait_s:
+        if len(self.rows) >= self.max_rows or time.monotonic() - self._last >= self.max_wait_s:
             self.flush()
 
     def flush(self) -> None:
@@ -98,6 +100,7 @@ class ResultWriter:
         os.replace(tmp, self.folder / f"{stem}.parquet")
         self.written += len(self.rows)
         self.rows = []
+        self._last = time.monotonic()
 
 
 def _parts(folder: Path) -> list[Path]:
