@@ -23,12 +23,19 @@ from distributed import Client, LocalCluster, as_completed
 from tqdm import tqdm
 
 from softwrist.campaign.results import ResultWriter, finished_ids, row_schema
-from softwrist.campaign.runs import check_plant, execute_run
+from softwrist.campaign.runs import execute_run
 from softwrist.campaign.sampling import Run, iter_runs
-from softwrist.campaign.spec import CampaignSpec
+from softwrist.campaign.spec import CampaignSpec, check_plant
 from softwrist.errors import ConfigError
 
-__all__ = ["CampaignOutcome", "ClusterError", "open_client", "prepare_folder", "run_campaign"]
+__all__ = [
+    "CampaignOutcome",
+    "ClusterError",
+    "check_campaign",
+    "open_client",
+    "prepare_folder",
+    "run_campaign",
+]
 
 
 class ClusterError(RuntimeError):
@@ -64,8 +71,11 @@ class CampaignOutcome:
     elapsed_s: float
 
 
-def prepare_folder(spec: CampaignSpec, out: Path, resume: bool) -> set[str]:
-    """Create or check the campaign folder; returns the ids of the runs already written."""
+def check_campaign(spec: CampaignSpec, out: Path, resume: bool) -> None:
+    """Raise ConfigError if ``spec`` cannot run into ``out`` (a plant that cannot run, a folder
+    holding another campaign, or one to resume with a different spec); writes nothing."""
+    for study in spec.studies:
+        check_plant(study.plant)
     stored = out / "spec.toml"
     if stored.exists():
         if not resume:
@@ -73,6 +83,16 @@ def prepare_folder(spec: CampaignSpec, out: Path, resume: bool) -> set[str]:
                               "it or choose another folder")  # fmt: skip
         if stored.read_text() != spec.text:
             raise ConfigError(f"--resume: the spec differs from {stored}, the campaign in {out}")
+    elif out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} is not a folder")
+
+
+def prepare_folder(spec: CampaignSpec, out: Path, resume: bool) -> set[str]:
+    """Check (:func:`check_campaign`) and create the campaign folder; returns the ids of the
+    runs already written."""
+    check_campaign(spec, out, resume)
+    stored = out / "spec.toml"
+    if stored.exists():
         return finished_ids(out / "runs")
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -141,8 +161,6 @@ def run_campaign(
         The folder holds another campaign, or a study's plant cannot run.
     """
     t0 = time.perf_counter()
-    for study in spec.studies:
-        check_plant(study.plant)
     done = prepare_folder(spec, out, resume)
     writer = ResultWriter(out / "runs", row_schema(spec))
     window = max_in_flight or _window(client)

@@ -22,8 +22,8 @@ import numpy as np
 import scipy
 
 from softwrist.campaign.sampling import Run
+from softwrist.campaign.spec import check_plant
 from softwrist.control.inverse_dynamics import IDMPCSettings
-from softwrist.errors import ConfigError
 from softwrist.io.config import apply_overrides
 from softwrist.model.params import WristParams
 from softwrist.simulation.metrics import Metrics
@@ -72,16 +72,9 @@ def build_case(run: Run) -> Case:
     )  # fmt: skip
 
 
-def check_plant(name: str) -> None:
-    """Raise ConfigError unless the plant physics ``name`` can run here."""
-    if name == "twin":
-        raise ConfigError("plant = 'twin': the MuJoCo twin is not available yet; use plant = 'cc'")
-    if name != "cc":
-        raise ConfigError(f"plant = {name!r}; allowed: cc, twin")
-
-
 def simulate(case: Case, plant: str) -> tuple[SimResult, Metrics]:
-    """Run ``case`` on the plant physics ``plant`` (the one place a new physics is added)."""
+    """Run ``case`` on the plant physics ``plant``: the one place a new physics is added (here
+    and in :func:`~softwrist.campaign.spec.check_plant`)."""
     check_plant(plant)
     return run_case(case)
 

@@ -11,9 +11,10 @@ function (inverse CDF):
   point k gives the d + 2 rows A_k, AB_k^1 .. AB_k^d, B_k (SALib's order without second-order
   terms), where AB^i is A with column i taken from B.
 
-Nothing depends on the number of workers or the order runs finish in: a run's sample point and
-camera seed come from the spec's seed and its indices only. Runs are yielded one at a time, so a
-100,000-run campaign never holds more than one chunk of sample points.
+Nothing depends on the number of workers or the order runs finish in: a run's sample point
+comes from the spec's seed and its sample index, its camera seed (unless the study fixes one)
+from the seed and the run's content, so extending a grid changes no other run. Runs are yielded
+one at a time, so a 100,000-run campaign never holds more than one chunk of sample points.
 """
 
 from __future__ import annotations
@@ -119,40 +120,51 @@ def unit_points(study: StudySpec, seed: int, study_index: int, start: int, stop:
     return out
 
 
-def _run_id(study: StudySpec, design: str, motion: MotionSpec, params: dict, sample: int,
+def _study_key(study: StudySpec) -> str:
+    """What of a study enters its runs' ids: name, plant, preset, duration, wrist."""
+    doc = [study.name, study.plant, study.preset, repr(study.duration_s), repr(study.wrist)]
+    return hashlib.sha256(json.dumps(doc).encode()).hexdigest()
+
+
+def _run_id(study_key: str, design: str, motion: MotionSpec, params: dict, sample: int,
             camera_seed: int) -> str:  # fmt: skip
     doc = {
-        "study": study.name, "plant": study.plant, "preset": study.preset,
-        "duration_s": study.duration_s, "wrist": repr(study.wrist), "design": design,
-        "motion": repr(motion), "params": {k: repr(v) for k, v in params.items()},
-        "sample": sample, "camera_seed": camera_seed,
+        "study": study_key, "design": design, "motion": repr(motion),
+        "params": {k: repr(v) for k, v in params.items()}, "sample": sample,
+        "camera_seed": camera_seed,
     }  # fmt: skip
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def _camera_seed(study: StudySpec, seed: int, indices: tuple[int, ...]) -> int:
+def _camera_seed(study: StudySpec, seed: int, motion: MotionSpec, params: dict,
+                 sample: int) -> int:  # fmt: skip
+    """The study's fixed seed, or one drawn from the spec seed and the run's content (all
+    designs of a plant and motion see the same camera noise)."""
     if study.camera_seed is not None:
         return study.camera_seed
-    return int(np.random.SeedSequence([seed, *indices]).generate_state(1)[0])
+    doc = [seed, study.name, repr(motion), {k: repr(v) for k, v in params.items()}, sample]
+    return int(hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:8], 16)
 
 
 def _study_runs(spec: CampaignSpec, s: int, first: int) -> Iterator[Run]:
     study = spec.studies[s]
     grid_names = [k for k, _ in study.grid]
     grid_points = list(itertools.product(*(v for _, v in study.grid)))
+    key = _study_key(study)
     index = first
-    for g, point in enumerate(grid_points):
+    for point in grid_points:
         for start in range(0, study.n_samples, CHUNK):
             stop = min(start + CHUNK, study.n_samples)
             units = unit_points(study, spec.seed, s, start, stop)
+            values = [quantile(d, units[:, c]) for c, (_, d) in enumerate(study.distributions)]
             for j in range(start, stop):
                 params: dict[str, float | bool] = dict(zip(grid_names, point, strict=True))
-                for c, (name, dist) in enumerate(study.distributions):
-                    params[name] = float(quantile(dist, units[j - start, c : c + 1])[0])
-                for m, motion in enumerate(study.motions):
-                    cam = _camera_seed(study, spec.seed, (s, g, j, m))
+                for c, (name, _) in enumerate(study.distributions):
+                    params[name] = float(values[c][j - start])
+                for motion in study.motions:
+                    cam = _camera_seed(study, spec.seed, motion, params, j)
                     for design in study.designs:
-                        rid = _run_id(study, design, motion, params, j, cam)
+                        rid = _run_id(key, design, motion, params, j, cam)
                         yield Run(rid, index, study, design, motion, tuple(params.items()), j, cam)
                         index += 1
 

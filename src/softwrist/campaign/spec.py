@@ -43,6 +43,7 @@ __all__ = [
     "Distribution",
     "MotionSpec",
     "StudySpec",
+    "check_plant",
     "load_spec",
     "parse_spec",
 ]
@@ -205,6 +206,14 @@ def _parse_motion(field: str, m: Any) -> MotionSpec:
     return MotionSpec(name, motion, flags["circle"], flags["disturbance"], gamma, dur)
 
 
+def check_plant(name: object) -> None:
+    """Raise ConfigError unless the plant physics ``name`` can run here."""
+    if name == "twin":
+        raise ConfigError("plant = 'twin': the MuJoCo twin is not available yet; use plant = 'cc'")
+    if name not in PLANTS:
+        raise ConfigError(f"plant = {name!r}; allowed: {', '.join(PLANTS)}")
+
+
 def _check_parameter(field: str, name: str) -> None:
     if name not in PARAMETERS:
         raise ConfigError(f"{field}: unknown parameter {name!r}; allowed: {', '.join(PARAMETERS)}")
@@ -295,8 +304,10 @@ def _parse_study(field: str, doc: Mapping[str, Any], base: Path) -> StudySpec:
                 f"unknown key {field}{key}; allowed: {', '.join(sorted(_STUDY_KEYS))}"
             )
     plant = doc.get("plant", "cc")
-    if plant not in PLANTS:
-        raise ConfigError(f"{field}plant = {plant!r}; allowed: {', '.join(PLANTS)}")
+    try:
+        check_plant(plant)
+    except ConfigError as exc:
+        raise ConfigError(f"{field}{exc}") from None
     preset = doc.get("preset", "rig")
     if preset not in _SIM_PRESETS:
         raise ConfigError(f"{field}preset = {preset!r}; allowed: {', '.join(_SIM_PRESETS)}")

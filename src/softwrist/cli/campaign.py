@@ -95,9 +95,10 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if args.only:
         return _only(args, out)
-    from softwrist.campaign.runner import ClusterError, open_client, run_campaign
+    from softwrist.campaign.runner import ClusterError, check_campaign, open_client, run_campaign
 
     spec = load_spec(args.spec)
+    check_campaign(spec, out, args.resume)
     try:
         with open_client(args.scheduler, args.workers) as client:
             res = run_campaign(spec, out, client, resume=args.resume,
