@@ -5,7 +5,7 @@ Run:  .venv/bin/python benchmarks/bench_baselines.py [--tune] [--nmpc] [--worker
 ``--tune`` first runs the fair-tuning search: for each baseline a grid of its 1-2 gains on
 the nominal plant (rig preset, 35 deg ulnar move, 10 s, bare wrist and with the hand), keeping
 the gains of least mean RMSE over the two among those that neither diverge nor fail to settle
-(RMSE > 0.1 rad or no 2 % settling) on either. It prints the search and then uses the winners.
+(RMSE > 0.1 rad or no 2 % settling) on either (if none does, the least mean RMSE). It prints the search and then uses the winners.
 Without it the tuned defaults of ``softwrist.control.baselines`` run. The table: a few rows of
 the mismatch grid (``bench_mismatch.py``), cells RMSE [rad] / final error [rad] / 2 % settling
 [s], "div (x)" when diverged or unsettled (x: RMSE). ``--nmpc`` adds the CasADi NMPC (slow).
@@ -43,7 +43,7 @@ GRIDS: dict[str, list[object]] = {
         ComputedTorqueGains(omega=w, zeta=z) for w in (2, 3, 5, 10) for z in (0.7, 1.0, 2.0)
     ],
     "sliding-mode": [SlidingModeGains(lam=a, k=k) for a in (2, 5, 10) for k in (2, 5, 20)],
-    "mrac": [MRACGains(lam=a, gamma=g) for a in (2, 5, 10) for g in (0.0, 2.0, 10.0)],
+    "mrac": [MRACGains(lam=a, gamma=g) for a in (2, 5, 10) for g in (0.0, 0.3, 1.0, 3.0)],
 }
 
 
@@ -103,8 +103,14 @@ def tune(pool: Pool) -> dict[str, object]:
             scores.append(score)
             print(f"- {name} {g}: {cell(bare)} | {cell(hand)}")
         i = min(range(len(grid)), key=scores.__getitem__)
+        note = ""
+        if not math.isfinite(scores[i]):  # nothing settles on both: least mean RMSE
+            rm = [res[(name, g, 1.0, 1.0, 0.0, h)][0] for g in grid for h in (False, True)]
+            i = min(range(len(grid)), key=lambda j: rm[2 * j] + rm[2 * j + 1])
+            scores[i] = (rm[2 * i] + rm[2 * i + 1]) / 2
+            note = "; no gains settle on both plants"
         best[name] = grid[i]
-        print(f"  chosen: {grid[i]} (mean RMSE {scores[i]:.2e})\n")
+        print(f"  chosen: {grid[i]} (mean RMSE {scores[i]:.2e}{note})\n")
     return best
 
 

@@ -12,7 +12,7 @@ import pytest
 from softwrist.control.baselines import BaselineRig, make_baseline
 from softwrist.control.baselines.computed_torque import ComputedTorque, ComputedTorqueGains
 from softwrist.control.baselines.estimator import LatencyKalman
-from softwrist.control.baselines.mrac import MRAC
+from softwrist.control.baselines.mrac import MRAC, MRACGains
 from softwrist.control.baselines.pi_travel import PITravel
 from softwrist.control.baselines.sliding_mode import SlidingMode, SlidingModeGains
 from softwrist.errors import ConfigError
@@ -100,7 +100,7 @@ def test_sliding_mode_reaches_the_surface_in_finite_time() -> None:
 
 def test_mrac_stiffness_converges_to_the_mismatched_plant() -> None:
     plant = replace(HAND, stiffness=1.3 * HAND.stiffness)
-    ctrl = MRAC(HAND, IDEAL)
+    ctrl = MRAC(HAND, IDEAL, MRACGains(lam=10.0, gamma=20.0))
     r = simulate_rig(plant, ctrl, MOVE, ideal_preset(), 3.0)
     assert ctrl.kb_hat == pytest.approx(plant.stiffness, rel=0.01)
     assert abs(r.alpha_ref[-1] - r.alpha[-1]) < 1e-4
@@ -122,7 +122,7 @@ def test_pi_travel_tracks_the_move_on_steppers_with_exact_feedback() -> None:
     r = simulate_rig(model, ctrl, MOVE, EXACT_STEPPER, 3.0)
     err = r.alpha_ref - r.alpha
     assert float(np.sqrt(np.mean(err**2))) < 1e-2  # no dynamics feedforward: it lags the move
-    assert abs(err[-1]) < 1e-3
+    assert abs(err[-1]) < 2e-3  # the README's final-error target; the integral is slow (Ki 1/s)
     assert np.all(r.tensions >= 0.0)
 
 

@@ -31,8 +31,8 @@ FloatArray = NDArray[np.float64]
 class ComputedTorqueGains:
     """Gains of :class:`ComputedTorque`: bandwidth ``omega`` [rad/s] and damping ``zeta``."""
 
-    omega: float = 20.0
-    zeta: float = 1.0
+    omega: float = 10.0
+    zeta: float = 0.7
 
     def __post_init__(self) -> None:
         check_range("computed_torque.omega", self.omega, 0.0, 1e4, low_open=True, unit="rad/s")

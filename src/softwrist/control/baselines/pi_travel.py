@@ -48,7 +48,7 @@ class PITravelGains:
     """
 
     kp: float = 0.0
-    ki: float = 2.0
+    ki: float = 1.0
     z_max: float = 0.3
 
     def __post_init__(self) -> None:

@@ -37,8 +37,8 @@ class SlidingModeGains:
     """Gains of :class:`SlidingMode`: surface slope ``lam`` [1/s], switching gain ``k``
     [rad/s^2] and boundary-layer width ``phi`` [rad/s]."""
 
-    lam: float = 10.0
-    k: float = 20.0
+    lam: float = 5.0
+    k: float = 5.0
     phi: float = 0.5
 
     def __post_init__(self) -> None:
