@@ -12,8 +12,8 @@ On a plant M u'' + c + kb u + beta u' + grad V = Q whose only error is the stiff
 error obeys M (s' + k_d s) = (kb_hat - kb) u, and V = s^T M s / 2 + (kb_hat - kb)^2 / (2 gamma)
 has V' = -k_d s^T M s <= 0: s -> 0 and, while u != 0 (a held pose is excitation enough),
 kb_hat -> kb. The filter is advanced with v, the double integrator the adapted model makes
-of the wrist. Gains: lambda [1/s], k_d [1/s] (= lambda by default), gamma
-[N m / rad^3 ... per (rad * rad/s) of u . s, N m / (rad^3 s) * s].
+of the wrist. Gains: lambda [1/s], k_d [1/s] (= lambda by default), gamma [N m / rad^3]
+(kb_hat moves by gamma (u . s) [N m / rad] per second).
 """
 
 from __future__ import annotations
@@ -46,9 +46,9 @@ class MRACGains:
         Adaptation gain [N m / rad^3]: kb_hat changes by gamma (u . s) per second.
     """
 
-    lam: float = 10.0
+    lam: float = 5.0
     kd: float | None = None
-    gamma: float = 20.0
+    gamma: float = 1.0
 
     def __post_init__(self) -> None:
         check_range("mrac.lam", self.lam, 0.0, 1e4, low_open=True, unit="1/s")
