@@ -23,16 +23,16 @@ from dataclasses import replace
 from multiprocessing import Pool
 
 from bench_mismatch import scale_inertia
-from softwrist.control.baselines import BaselineRig, make_baseline
+from softwrist.control.baselines import make_baseline
 from softwrist.control.baselines.computed_torque import ComputedTorqueGains
 from softwrist.control.baselines.mrac import MRACGains
 from softwrist.control.baselines.pi_travel import PITravelGains
 from softwrist.control.baselines.sliding_mode import SlidingModeGains
 from softwrist.control.command import Controller2D
+from softwrist.control.paths import LinePath
 from softwrist.model.params import PayloadParams, WristParams
-from softwrist.simulation.controllers import make_controller
+from softwrist.simulation.controllers import baseline_rig, make_controller
 from softwrist.simulation.metrics import compute_metrics
-from softwrist.simulation.paths import LinePath
 from softwrist.simulation.rig import RigSettings, rig_preset
 from softwrist.simulation.rig_loop import simulate_rig
 from softwrist.simulation.scenarios import paper_scenario
@@ -45,21 +45,6 @@ GRIDS: dict[str, list[object]] = {
     "sliding-mode": [SlidingModeGains(lam=a, k=k) for a in (2, 5, 10) for k in (2, 5, 20)],
     "mrac": [MRACGains(lam=a, gamma=g) for a in (2, 5, 10) for g in (0.0, 0.3, 1.0, 3.0)],
 }
-
-
-def baseline_rig(rig: RigSettings) -> BaselineRig:
-    """The rig's numbers for the control layer."""
-    s, st = rig.sensor, rig.actuation.stepper
-    stepper = rig.actuation.mode == "stepper"
-    return BaselineRig(
-        stepper=stepper,
-        tendon_stiffness=rig.actuation.spring.k_t_n_per_m,
-        step_size=1.0 / st.steps_per_metre if stepper else 0.0,
-        stepper_accel=st.max_accel_steps_s2 / st.steps_per_metre if stepper else 0.0,
-        camera_rate_hz=s.rate_hz,
-        latency_s=s.latency_s,
-        noise_std=s.noise_std,
-    )
 
 
 def controller(name: str, model: WristParams, rig: RigSettings, gains: object) -> Controller2D:

@@ -24,7 +24,7 @@ import numpy as np
 
 from softwrist.control.paths import CirclePath, LinePath, tip_direction_error
 from softwrist.model.params import PayloadParams, WristParams
-from softwrist.simulation.controllers import CONTROLLERS, make_controller
+from softwrist.simulation.controllers import make_controller
 from softwrist.simulation.metrics import compute_metrics, recovery_time
 from softwrist.simulation.rig import rig_preset
 from softwrist.simulation.rig_loop import simulate_rig
@@ -90,7 +90,7 @@ def main() -> None:
     else:
         plants = [(k, i, z, h) for h in (False, True) for k, i, z in
                   itertools.product((0.7, 1.0, 1.3), (0.8, 1.2), (0.0, 0.2))]  # fmt: skip
-    names = list(CONTROLLERS)
+    names = ["robust", "robust-no-stiffness", "robust-no-latency", "fast-offset-free", "paper"]
     cases = [(n, *p) for p in plants for n in names]
     with Pool(args.workers) as pool:
         res = dict(pool.map(run_case, cases))

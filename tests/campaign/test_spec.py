@@ -145,7 +145,7 @@ def test_run_ids_are_stable_and_extending_a_grid_keeps_the_other_runs() -> None:
 
 
 def test_a_100000_run_spec_is_enumerated_lazily() -> None:
-    s = parse_spec({"designs": "all", "motions": ["ulnar", "flexion"], "grid": {"hand": [False, True]},
+    s = parse_spec({"designs": ["robust", "paper", "pi-travel", "mrac", "computed-torque"], "motions": ["ulnar", "flexion"], "grid": {"hand": [False, True]},
                     "distributions": {"kb": {"lognormal": [0.5, 0.2]}}, "sample": {"n": 5000}})  # fmt: skip
     assert s.n_runs == 100_000
     it = iter_runs(s)
@@ -177,7 +177,8 @@ def test_the_shipped_mismatch_spec_is_the_benchmark_grid() -> None:
         (r.design, *(v for _, v in r.params)): r for r in iter_runs(spec) if r.study.name == "grid"
     }
     want = {(n, h, k, i, z) for h in (False, True) for k, i, z in
-            itertools.product((0.7, 1.0, 1.3), (0.8, 1.2), (0.0, 0.2)) for n in CONTROLLERS}  # fmt: skip
+            itertools.product((0.7, 1.0, 1.3), (0.8, 1.2), (0.0, 0.2))
+            for n in set(CONTROLLERS) - {"nmpc"}}  # fmt: skip
     assert set(grid) == want
     for (design, hand, k, inertia, zeta), run in grid.items():
         case = build_case(run)
@@ -192,9 +193,9 @@ def test_the_shipped_mismatch_spec_is_the_benchmark_grid() -> None:
 
 def test_a_mismatch_run_equals_the_benchmark_s_own_simulation() -> None:
     from softwrist.campaign.runs import execute_run
+    from softwrist.control.paths import LinePath
     from softwrist.simulation.controllers import make_controller
     from softwrist.simulation.metrics import compute_metrics
-    from softwrist.simulation.paths import LinePath
     from softwrist.simulation.rig import rig_preset
     from softwrist.simulation.rig_loop import simulate_rig
     from softwrist.simulation.scenarios import paper_scenario

@@ -15,9 +15,9 @@ from softwrist.control.baselines.estimator import LatencyKalman
 from softwrist.control.baselines.mrac import MRAC, MRACGains
 from softwrist.control.baselines.pi_travel import PITravel
 from softwrist.control.baselines.sliding_mode import SlidingMode, SlidingModeGains
+from softwrist.control.paths import LinePath
 from softwrist.errors import ConfigError
 from softwrist.model.params import PayloadParams, WristParams
-from softwrist.simulation.paths import LinePath
 from softwrist.simulation.rig import ActuationSettings, RigSettings, ideal_preset
 from softwrist.simulation.rig_loop import simulate_rig
 from softwrist.simulation.scenarios import paper_scenario

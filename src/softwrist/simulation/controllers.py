@@ -7,7 +7,9 @@
 * ``robust-no-latency``: the same without the prediction across the camera latency;
 * ``fast-offset-free``: the paper's ID-MPC at 100 Hz with MATLAB's offset-free output-disturbance
   Kalman estimator, feedback linearisation at 1 kHz on the measured state;
-* ``paper``: the paper's ID-MPC (Ts = 0.1 s, measured-state feedback linearisation).
+* ``paper``: the paper's ID-MPC (Ts = 0.1 s, measured-state feedback linearisation);
+* the baselines a practitioner would build first (:mod:`softwrist.control.baselines`):
+  ``pi-travel``, ``computed-torque``, ``sliding-mode``, ``mrac`` and ``nmpc``.
 
 Planar designs (``paper``, ``fast-offset-free``) control one bending plane (``gamma``); the
 robust designs control both bending angles.
@@ -20,6 +22,7 @@ import warnings
 from dataclasses import replace
 
 from softwrist.control.angle_estimator import EstimatorConfig
+from softwrist.control.baselines import BASELINES, BaselineRig, make_baseline
 from softwrist.control.command import Controller2D
 from softwrist.control.disturbance_observer import ObserverSettings
 from softwrist.control.inverse_dynamics import IDMPC, IDMPCSettings
@@ -33,6 +36,7 @@ __all__ = [
     "CONTROLLERS",
     "DEFAULT_CONTROLLER",
     "DEFAULT_POSE",
+    "baseline_rig",
     "make_controller",
     "robust_settings",
 ]
@@ -44,6 +48,7 @@ CONTROLLERS = {
     "robust-no-latency": "robust without the prediction across the camera latency",
     "fast-offset-free": "paper's ID-MPC at 100 Hz with MATLAB's offset-free estimator",
     "paper": "the paper's ID-MPC (Ts 0.1 s, feedback linearisation on the measurement)",
+    **BASELINES,
 }
 DEFAULT_CONTROLLER = "robust"
 #: Pose policy of the planar designs' tendon travel, in simulation and on the rig alike.
@@ -176,4 +181,26 @@ def make_controller(
         rs = robust_settings(rig, rate_hz, alpha_max=alpha_max, pretension=pretension,
                              **observer[name])  # fmt: skip
         return RobustController(model, rs)
+    if name in BASELINES:
+        return make_baseline(name, model, baseline_rig(rig, rate_hz, pretension))
     raise ConfigError(f"unknown controller {name!r}; allowed: {', '.join(CONTROLLERS)}")
+
+
+def baseline_rig(
+    rig: RigSettings, rate_hz: float = 1000.0, pretension: float | None = None
+) -> BaselineRig:
+    """The rig's numbers as the baselines of :mod:`softwrist.control.baselines` take them."""
+    s, st = rig.sensor, rig.actuation.stepper
+    stepper = rig.actuation.mode == "stepper"
+    base = BaselineRig()
+    return BaselineRig(
+        Ts=1.0 / rate_hz,
+        stepper=stepper,
+        tendon_stiffness=rig.actuation.spring.k_t_n_per_m,
+        step_size=1.0 / st.steps_per_metre if stepper else 0.0,
+        stepper_accel=st.max_accel_steps_s2 / st.steps_per_metre if stepper else 0.0,
+        camera_rate_hz=s.rate_hz,
+        latency_s=s.latency_s,
+        noise_std=s.noise_std,
+        pretension=base.pretension if pretension is None else pretension,
+    )

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from softwrist.control.allocation import TendonAllocator
 from softwrist.control.robust import _antagonistic_pairs
 from softwrist.model.compiled import CompiledWrist
-from softwrist.model.dynamics import _gravity_force
+from softwrist.model.dynamics import gravity_gradient
 from softwrist.model.params import WristParams, check_range
 
 __all__ = ["ActuationModel", "BaselineRig", "TravelQuantiser"]
@@ -175,14 +175,14 @@ class ActuationModel:
         """kb u + grad V(u) [N m] (2,): the torque that holds the model at rest at ``u``."""
         q = self.cw.kb * np.asarray(u, dtype=float)
         if self.model.gravity_on:
-            q = q + _gravity_force(self.model, u, math.hypot(u[0], u[1]))
+            q = q + gravity_gradient(self.model, u)
         return np.asarray(q, dtype=float)
 
     def inverse_dynamics(self, u: FloatArray, ud: FloatArray, udd: FloatArray) -> FloatArray:
         """Q = M(u) u'' + c(u, u') + kb u + beta u' + grad V(u) [N m] (2,)."""
         q = np.array(self.cw.inverse_dynamics(u[0], u[1], ud[0], ud[1], udd[0], udd[1]))
         if self.model.gravity_on:
-            q = q + _gravity_force(self.model, u, math.hypot(u[0], u[1]))
+            q = q + gravity_gradient(self.model, u)
         return np.asarray(q, dtype=float)
 
     def travel(self, anchor: FloatArray, f: FloatArray) -> FloatArray:
@@ -200,5 +200,5 @@ class ActuationModel:
     def acceleration(self, u: FloatArray, ud: FloatArray, q: FloatArray) -> FloatArray:
         """u'' [rad/s^2] (2,) of the model at (u, u') under the applied force Q (2,) [N m]."""
         if self.model.gravity_on:
-            q = q - _gravity_force(self.model, u, math.hypot(u[0], u[1]))
+            q = q - gravity_gradient(self.model, u)
         return np.array(self.cw.acceleration(u[0], u[1], ud[0], ud[1], q[0], q[1]))

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from softwrist.control.baselines.common import ActuationModel, BaselineRig
 from softwrist.control.baselines.estimator import LatencyKalman
-from softwrist.control.command import Command, Measurement, PathLike
+from softwrist.control.command import Command, Frame, PathLike, StepStats
 from softwrist.errors import ConfigError
 from softwrist.model.params import WristParams
 
@@ -66,7 +66,7 @@ class StateFeedbackBaseline:
         self.estimator = LatencyKalman(rig.Ts, q, rig.noise_std)
         self._path: PathLike | None = None
         #: An outer-loop step result to hand out with the next command (None: none ran).
-        self.last_step: object | None = None
+        self.last_step: StepStats | None = None  # set by a design whose outer step ran
 
     def reset(self, path: PathLike) -> None:
         """Start at rest on the path's start, following ``path``."""
@@ -96,7 +96,7 @@ class StateFeedbackBaseline:
         r, rd, rdd = self._path(np.array([t]))
         return r[0], rd[0], rdd[0]
 
-    def update(self, t: float, frame: Measurement | None) -> Command:
+    def update(self, t: float, frame: Frame | None) -> Command:
         """One inner step at time ``t`` [s] with the newest camera frame (or None)."""
         if frame is not None:
             self.estimator.correct(frame.t_exposure, frame.u)

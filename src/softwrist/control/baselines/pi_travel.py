@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.control.baselines.common import ActuationModel, BaselineRig
-from softwrist.control.command import Command, Measurement, PathLike
+from softwrist.control.command import Command, Frame, PathLike
 from softwrist.errors import ConfigError
 from softwrist.model.params import WristParams, check_range
 
@@ -90,7 +90,7 @@ class PITravel:
         """Follow ``path`` from now on, keeping the integral."""
         self._path = path
 
-    def _frame(self, frame: Measurement) -> None:
+    def _frame(self, frame: Frame) -> None:
         assert self._path is not None
         t_e = float(frame.t_exposure)
         if self._last is not None and t_e <= self._last[0]:
@@ -103,7 +103,7 @@ class PITravel:
         self._p = g.kp * e
         self._last = (t_e, u_m)
 
-    def update(self, t: float, frame: Measurement | None) -> Command:
+    def update(self, t: float, frame: Frame | None) -> Command:
         """One inner step at time ``t`` [s] with the newest camera frame (or None)."""
         if self._path is None:
             raise ConfigError("controller used before reset(path)")
