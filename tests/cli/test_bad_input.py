@@ -83,16 +83,21 @@ BASE_ARGV: dict[str, tuple[str, ...]] = {
     "track": ("track", "--source", "{assets}/frames", "--out", "{tmp}/poses.csv"),
     "render": ("render", "--alpha", "0.3", "--gamma", "0", "--out", "{tmp}/r.png"),
     "run": ("run", "--virtual", "--fast", "--log", "{tmp}/run.csv"),
+    "export": ("export", "--design", "paper", "--out", "{tmp}/exp"),
+    "campaign": ("campaign", "mismatch", "--out", "{tmp}/camp", "--no-progress"),
 }
-#: Commands whose accepted cases would run a simulation or a rig loop: parsed, not run.
-EXPENSIVE = ("simulate", "reproduce", "run")
+#: Commands whose accepted cases would run a simulation, a rig loop, an export (it fetches
+#: DAQP's sources) or a campaign: parsed, not run.
+EXPENSIVE = ("simulate", "reproduce", "run", "export", "campaign")
 SWEEP = ("0", "-1", "nan", "inf", "-inf", "1e308")
 
 #: (command, option) -> the sweep values that are physically valid for it.
 VALID_NUMBERS: dict[tuple[str, str], set[str]] = {
     ("model", "--alpha"): {"0", "-1"},  # |alpha| <= pi/2, signed in its plane
     ("model", "--gamma"): {"0", "-1"},  # any azimuth
+    ("export", "--gamma"): {"0", "-1"},
     ("simulate", "--gamma-deg"): {"0", "-1"},
+    ("simulate", "--gamma"): {"0", "-1"},
     ("simulate", "--seed"): {"0"},
     ("render", "--alpha"): {"0"},  # alpha >= 0: the azimuth gives the direction
     ("render", "--gamma"): {"0", "-1"},
@@ -102,7 +107,7 @@ VALID_NUMBERS: dict[tuple[str, str], set[str]] = {
     ("render", "--marker-id"): {"0"},
     ("track", "--marker-id"): {"0"},
     ("run", "--seed"): {"0"},
-    ("run", "--target"): {"0", "-1"},  # degrees, signed in the bending plane
+    ("run", "--target"): {"0", "-1"},  # signed in the bending plane (rad)
     ("run", "--start"): {"0"},
     ("run", "--pretension"): {"0"},  # slack tendons are allowed, negative tension is not
 }

@@ -141,7 +141,7 @@ def test_target_beyond_the_bending_limit_is_clamped_with_a_warning(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     log = tmp_path / "run.csv"
-    status = softwrist(["run", "--virtual", "--fast", "--alpha-max", "0.4", "--target", "35",
+    status = softwrist(["run", "--virtual", "--fast", "--alpha-max", "0.4", "--target", "35deg",
                         "--duration", "3", "--log", str(log)])  # fmt: skip
     err = capsys.readouterr().err
     assert status == 1

@@ -37,11 +37,10 @@ def test_render_then_track(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
         code, _ = _main(
             [
                 "render",
-                "--deg",
                 "--alpha",
-                str(a),
+                f"{a}deg",
                 "--gamma",
-                str(g),
+                f"{g}deg",
                 "--blur",
                 "0.7",
                 "--noise",

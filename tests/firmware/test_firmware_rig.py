@@ -9,7 +9,6 @@ them at the end; no step pulse ever reaches a disabled driver.
 from __future__ import annotations
 
 import csv
-import math
 from pathlib import Path
 
 import cv2
@@ -48,7 +47,7 @@ def test_run_with_the_firmware_as_the_board(make_board: MakeBoard, tmp_path: Pat
     board = make_board("uno")
     log = tmp_path / "run.csv"
     status = main(["run", "--port", board.port, "--camera", str(frames),
-                   "--target", str(math.degrees(REF.target)), "--start", "0.3",
+                   "--target", f"{REF.target}rad", "--start", "0.3",
                    "--move-time", "1.0", "--duration", "2.0", "--reply-timeout", "1.0",
                    "--rate", "50", "--log", str(log)])  # fmt: skip
     assert status == 0

@@ -7,7 +7,6 @@ opened by the same ``SerialLink`` as a real board. This is the path a user point
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
@@ -74,7 +73,7 @@ def test_run_on_the_hardware_path_with_a_pty_device(tmp_path: Path) -> None:
     log = tmp_path / "run.csv"
     try:
         status = main(["run", "--port", emulator.port, "--camera", str(frames),
-                       "--target", str(math.degrees(REF.target)), "--start", "0.3",
+                       "--target", f"{REF.target}rad", "--start", "0.3",
                        "--move-time", "1.0", "--duration", "2.0", "--reply-timeout", "0.5",
                        "--log", str(log)])  # fmt: skip
         board = emulator.status()

@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 from softwrist.campaign.spec import SHIPPED_SPECS, load_spec
+from softwrist.cli.options import Number
 from softwrist.errors import ConfigError
 
 __all__ = ["register", "run"]
@@ -40,7 +41,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--scheduler", metavar="ADDRESS", help="existing Dask scheduler, tcp://HOST:PORT"
     )
-    p.add_argument("--workers", type=int, default=2, metavar="N",
+    p.add_argument("--workers", type=Number(int, 1, 64), default=2, metavar="N",
                    help="worker processes of the local cluster (default 2)")  # fmt: skip
     p.add_argument("--resume", action="store_true", help="go on with DIR, skipping finished runs")
     p.add_argument("--only", metavar="RUN_ID", help="rerun one run here and save its trajectory")

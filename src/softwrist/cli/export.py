@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
+from softwrist.cli.options import AZIMUTH
 from softwrist.errors import ConfigError
 from softwrist.export.daqp_source import daqp_csrc
 from softwrist.export.design import paper_design
@@ -40,7 +40,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--precision", choices=("double", "single"), default="double")
     p.add_argument(
-        "--gamma-deg", type=float, default=0.0, metavar="DEG", help="bending-plane azimuth [deg]"
+        "--gamma",
+        type=AZIMUTH,
+        default=0.0,
+        metavar="ANGLE",
+        help="bending-plane azimuth of the paper's design, e.g. 90deg (bare: rad; default 0)",
     )
     p.add_argument(
         "--daqp-sdist", metavar="daqp-X.tar.gz", help="DAQP's source archive (default: pip)"
@@ -52,11 +56,9 @@ def run(args: argparse.Namespace) -> int:
     """Generate the library; 0 on success, 1 when DAQP's sources cannot be had."""
     if args.design == "robust":
         raise ConfigError("export --design robust is not available yet; use --design paper")
-    if not math.isfinite(args.gamma_deg):
-        raise ConfigError(f"--gamma-deg must be finite, got {args.gamma_deg}")
     model = load_wrist(args.wrist)
     settings = load_controller(args.controller).controller
-    design = paper_design(model, settings, math.radians(args.gamma_deg))
+    design = paper_design(model, settings, args.gamma)
     try:
         csrc = daqp_csrc(args.daqp_sdist)
     except ExportError as exc:

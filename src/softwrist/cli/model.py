@@ -6,7 +6,7 @@ import argparse
 import json
 import math
 
-from softwrist.cli.options import AZIMUTH, Number
+from softwrist.cli.options import AZIMUTH, Angle
 from softwrist.errors import ConfigError
 from softwrist.io.config import PRESETS, load_wrist
 from softwrist.model.params import WristParams
@@ -36,17 +36,17 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     parser.add_argument(
         "--alpha",
-        type=Number(float, -math.pi / 2, math.pi / 2, unit="rad"),
+        type=Angle(-math.pi / 2, math.pi / 2),
         required=True,
-        metavar="RAD",
-        help="bending angle [rad], within [-pi/2, pi/2]",
+        metavar="ANGLE",
+        help="bending angle, e.g. 35deg or 0.61rad (bare: rad), within [-90deg, 90deg]",
     )
     parser.add_argument(
         "--gamma",
         type=AZIMUTH,
         default=0.0,
-        metavar="RAD",
-        help="bending-plane azimuth [rad] (0 = ulnar)",
+        metavar="ANGLE",
+        help="bending-plane azimuth, e.g. 90deg (bare: rad; 0 = ulnar; default 0)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
     parser.set_defaults(func=run)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
@@ -20,7 +21,15 @@ from softwrist.errors import ConfigError
 from softwrist.io.config import apply_overrides, parse_assignments
 from softwrist.model.params import WristParams, check_int, check_range
 
-__all__ = ["AZIMUTH", "SEED", "Number", "check_output_dir", "check_output_file", "plant_wrist"]
+__all__ = [
+    "AZIMUTH",
+    "SEED",
+    "Angle",
+    "Number",
+    "check_output_dir",
+    "check_output_file",
+    "plant_wrist",
+]
 
 
 class Number:
@@ -76,8 +85,59 @@ class Number:
         return f"Number({self.kind.__name__}, {self.low:g}, {self.high:g})"
 
 
-#: A bending-plane azimuth [rad]: one turn either way.
-AZIMUTH = Number(float, -2 * math.pi, 2 * math.pi, unit="rad")
+class Angle(Number):
+    """An argparse ``type`` for an angle, the one convention of every command: a number with
+    its unit, ``35deg`` (or ``35°``) or ``0.61rad``; a bare number is in radians (SI, as every
+    unit-less number of the command line). Returned in radians, range-checked in radians.
+
+    Parameters
+    ----------
+    low, high : float
+        The allowed range [rad].
+    low_open, high_open : bool
+        Exclude the end points.
+    """
+
+    _FORM = re.compile(r"^\s*([-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?)\s*(deg|°|rad)?\s*$")
+
+    def __init__(
+        self,
+        low: float = -math.inf,
+        high: float = math.inf,
+        *,
+        low_open: bool = False,
+        high_open: bool = False,
+    ) -> None:
+        super().__init__(float, low, high, low_open=low_open, high_open=high_open, unit="rad")
+        self.__name__ = "angle"
+
+    def __call__(self, text: str) -> float:
+        m = self._FORM.match(text)
+        if m is None:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not an angle (a number with its unit: 35deg or 0.61rad)"
+            )
+        value = float(m.group(1))
+        if m.group(2) in ("deg", "°"):
+            value = math.radians(value)
+        try:
+            check_range("value", value, self.low, self.high, low_open=self.low_open,
+                        high_open=self.high_open, unit="rad")  # fmt: skip
+        except ConfigError as exc:
+            hint = (
+                ""
+                if m.group(2)
+                else f" (a bare number is radians: write {m.group(1)}deg for degrees)"
+            )
+            raise argparse.ArgumentTypeError(str(exc).removeprefix("value = ") + hint) from None
+        return value
+
+    def __repr__(self) -> str:
+        return f"Angle({self.low:g}, {self.high:g})"
+
+
+#: A bending-plane azimuth: one turn either way.
+AZIMUTH = Angle(-2 * math.pi, 2 * math.pi)
 #: A random seed: numpy's SeedSequence and OpenCV take 0 .. 2^32 - 1 everywhere.
 SEED = Number(int, 0, 2**32 - 1)
 

@@ -15,16 +15,13 @@ from typing import Any
 import cv2
 import numpy as np
 
-from softwrist.cli.options import SEED, Number, check_output_file
+from softwrist.cli.options import AZIMUTH, SEED, Angle, Number, check_output_file
 from softwrist.cli.track import BaseMarkerSpec, add_setup_arguments, load_base, load_setup
 from softwrist.errors import ConfigError, DeviceError
 from softwrist.hardware.render import RenderSettings, render_frame
 from softwrist.hardware.tracking import TrackerConfig
 
 __all__ = ["register", "run"]
-
-#: --alpha / --gamma: in rad, or in degrees with --deg (the pose is checked in run()).
-ANGLE = Number(float, -360.0, 360.0)
 
 
 def register(subparsers: Any) -> None:
@@ -36,20 +33,19 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument(
         "--alpha",
-        type=ANGLE,
+        type=Angle(0.0, math.pi),
         required=True,
-        metavar="A",
-        help="bending angle [rad] (degrees with --deg), >= 0",
+        metavar="ANGLE",
+        help="bending angle, e.g. 35deg or 0.61rad (bare: rad), >= 0",
     )
     parser.add_argument(
         "--gamma",
-        type=ANGLE,
+        type=AZIMUTH,
         required=True,
-        metavar="G",
-        help="bending-plane azimuth [rad] (degrees with --deg): 0 ulnar, "
-        "pi/2 flexion, pi radial, 3pi/2 extension",
+        metavar="ANGLE",
+        help="bending-plane azimuth (bare: rad): 0 ulnar, 90deg flexion, 180deg radial, "
+        "270deg extension",
     )
-    parser.add_argument("--deg", action="store_true", help="read --alpha and --gamma in degrees")
     add_setup_arguments(parser)
     parser.add_argument(
         "--blur",
@@ -79,8 +75,7 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Render one frame to ``args.out``; returns 0."""
-    alpha = math.radians(args.alpha) if args.deg else args.alpha
-    gamma = math.radians(args.gamma) if args.deg else args.gamma
+    alpha, gamma = args.alpha, args.gamma
     if not (math.isfinite(alpha) and math.isfinite(gamma)) or not 0 <= alpha <= math.pi:
         raise ConfigError(
             f"--alpha must be in [0, pi] rad and --gamma finite, got {alpha}, {gamma}"

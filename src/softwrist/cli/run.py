@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from softwrist.cli.options import SEED, Number, check_output_file, plant_wrist
+from softwrist.cli.options import SEED, Angle, Number, check_output_file, plant_wrist
 from softwrist.cli.run_controllers import make_controller
 from softwrist.control.angle_estimator import EstimatorConfig
 from softwrist.control.inverse_dynamics import IDMPCSettings
@@ -156,10 +156,10 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--target",
-        type=Number(float, -90.0, 90.0, unit="deg"),
-        default=35.0,
-        metavar="DEG",
-        help="final bending angle [deg] (default 35)",
+        type=Angle(-math.pi / 2, math.pi / 2),
+        default=math.radians(35.0),
+        metavar="ANGLE",
+        help="final bending angle, e.g. 35deg or 0.61rad (bare: rad; default 35deg)",
     )
     p.add_argument(
         "--move-time",
@@ -209,10 +209,10 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--alpha-max",
-        type=Number(float, 0.0, math.pi / 2, low_open=True, unit="rad"),
+        type=Angle(0.0, math.pi / 2, low_open=True),
         default=math.pi / 4,
-        metavar="RAD",
-        help="bending limit [rad] (default pi/4)",
+        metavar="ANGLE",
+        help="bending limit, e.g. 45deg (bare: rad; default 45deg)",
     )
     p.add_argument(
         "--tension-max",
@@ -362,9 +362,7 @@ def _execute(
         spring=cfg.spring,
         pose=args.pose_source,
     )
-    ref = Reference(
-        start=0.0, target=math.radians(args.target), t0=args.start, duration=args.move_time
-    )
+    ref = Reference(start=0.0, target=args.target, t0=args.start, duration=args.move_time)
     meta = {
         "motion": args.motion,
         "gamma": cfg.gamma,

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from softwrist.cli.options import SEED, Number, check_output_dir, plant_wrist
+from softwrist.cli.options import AZIMUTH, SEED, Number, check_output_dir, plant_wrist
 from softwrist.control.reference import REFERENCE_KINDS, Reference
 from softwrist.errors import ConfigError
 from softwrist.io.config import OVERRIDE_ALIASES, PRESETS, load_wrist
@@ -106,10 +106,16 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         f"damping_ratio=0.1; names: {', '.join(OVERRIDE_ALIASES)}",
     )
     p.add_argument(
+        "--gamma",
+        type=AZIMUTH,
+        metavar="ANGLE",
+        help="bending direction overriding the motion's, e.g. 45deg for a diagonal (bare: rad)",
+    )
+    p.add_argument(
         "--gamma-deg",
         type=Number(float, -360.0, 360.0, unit="deg"),
         metavar="DEG",
-        help="bending direction [deg] overriding the motion's (e.g. 45 for a diagonal)",
+        help="deprecated: --gamma DEGdeg",
     )
     p.add_argument(
         "--circle",
@@ -156,7 +162,13 @@ def build_case(args: argparse.Namespace) -> Case:
             target=ref.target,
             duration=args.move_time if args.move_time is not None else ref.move_time,
         )
-    gamma = None if args.gamma_deg is None else math.radians(args.gamma_deg)
+    gamma = args.gamma
+    if args.gamma_deg is not None:
+        if gamma is not None:
+            raise ConfigError(
+                "--gamma and --gamma-deg (deprecated) give the same angle: use --gamma"
+            )
+        gamma = math.radians(args.gamma_deg)
     if args.circle and args.preset == "paper" and args.design in (None, "paper"):
         raise ConfigError("--circle needs --preset rig or ideal (the paper's ID-MPC is planar)")
     return Case(
