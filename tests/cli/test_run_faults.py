@@ -106,7 +106,7 @@ def test_full_disk_stops_safely_and_logs_the_stop(
     events = stop_events(log)
     assert events[0].startswith("safe stop: log write failed: [Errno 28] No space left")
     assert events[-1] == "motors disabled: confirmed by the device"
-    assert 100 < read_rig_log(log).t.size < 500  # 64 KB: a couple of seconds of rows
+    assert 50 < read_rig_log(log).t.size < 500  # 64 KB less the sidecar: a second of rows
 
 
 def test_exception_in_the_controller_stops_safely(

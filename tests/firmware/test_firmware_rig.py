@@ -55,9 +55,9 @@ def test_run_with_the_firmware_as_the_board(make_board: MakeBoard, tmp_path: Pat
     r = read_rig_log(log)
     assert abs(r.alpha_est[-1] - REF.target) < 0.02 and abs(r.alpha[-1] - REF.target) < 0.02
     with log.open() as fh:
-        rows = list(csv.DictReader(line for line in fh if not line.startswith("#")))
+        rows = list(csv.DictReader(fh))  # plain CSV: the header row first
     assert all(row["rx_errors"] == "0" for row in rows)  # every frame crossed the UART intact
-    logged = {tuple(int(float(row[f"pos{i}"])) for i in range(1, 5)) for row in rows}
+    logged = {tuple(int(float(row[f"motor_F{k}_pos"])) for k in (1, 2, 4, 5)) for row in rows}
     assert max(abs(p) for pos in logged for p in pos) > 100  # the motors were driven
     pulses = board.pulses()
     assert pulses and all(p.enabled for p in pulses)

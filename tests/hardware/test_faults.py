@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from test_virtual_rig import read_columns, run_virtual
+from test_virtual_rig import run_virtual
 
 from softwrist.hardware.codec import StatusFlag
 from softwrist.hardware.emulator import EmulatorConfig, Faults
@@ -28,6 +28,7 @@ from softwrist.hardware.safety import stop_signals
 from softwrist.hardware.serial_link import LinkConfig
 from softwrist.hardware.virtual import VirtualRig
 from softwrist.io import rig_log
+from softwrist.io.logs import read_columns
 from softwrist.io.rig_log import RigLogWriter, log_columns, read_rig_log, read_rig_log_events
 from softwrist.io.run_stats import RunMetrics, TimingStats
 from softwrist.model.actuation import StepperConfig
@@ -137,7 +138,7 @@ def test_nan_estimate_stops_and_ramps_at_the_last_finite_pose(
     outcome, rig, path = run_virtual(tmp_path, rigs, duration=1.5, setup=setup)
     assert_safe_stop(outcome, rig, path, "finite", "NaN estimate")  # the MPC refuses it first
     c = read_columns(path)
-    ramp = (c["flags"].astype(int) & rig_log.FLAG_STOPPING != 0) & np.isfinite(c["pos1"])
+    ramp = (c["flags"].astype(int) & rig_log.FLAG_STOPPING != 0) & np.isfinite(c["motor_F1_pos"])
     assert ramp.sum() == 20  # every ramp target went out (none was NaN) and was answered
 
 

@@ -97,7 +97,7 @@ def test_rig_log_round_trip_to_a_sim_result(tmp_path: Path) -> None:
     with path.open("a") as fh:
         fh.write("0.2,0.1")  # a row cut short by a crash
     res = read_rig_log(path)
-    assert res.t.size == 10 and res.tendon_labels == labels  # the stop row is left out
+    assert res.t.size == 10 and res.tendon_labels == (1, 2, 4, 5)  # the stop row is left out
     assert res.step_t.size == 10
     assert math.isclose(compute_metrics(res).rmse_rad, math.sqrt(5 * 1e-4 / 10))
     assert read_rig_log(path, include_stop=True).t.size == 11
@@ -108,7 +108,7 @@ def test_log_is_readable_while_it_is_written(tmp_path: Path) -> None:
     log = RigLogWriter(tmp_path / "l.csv", labels, {}, fsync_s=0.0)
     log.write([0.0] * (len(log.columns) - 1) + [""])
     time.sleep(0.001)
-    assert (tmp_path / "l.csv").read_text().count("\n") == 3  # meta, header, row, unclosed
+    assert (tmp_path / "l.csv").read_text().count("\n") == 2  # header, row; unclosed
     log.close()
 
 

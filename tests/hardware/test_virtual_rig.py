@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import math
 import threading
 import time
@@ -40,6 +39,7 @@ from softwrist.hardware.tracking import ArcTracker
 from softwrist.hardware.virtual import VirtualCamera, VirtualPlant, VirtualRig
 from softwrist.io import rig_log
 from softwrist.io.config import load_wrist
+from softwrist.io.logs import read_columns
 from softwrist.io.rig_log import RigLogWriter, read_rig_log
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.simulation.metrics import compute_metrics
@@ -52,12 +52,6 @@ LINK = LinkConfig(reply_timeout_s=0.05, retries=3)
 # In simulated time a slow wall-clock moment of a shared machine is no device failure (as in
 # ``softwrist run --fast``): only a device that stopped answering should end the run.
 LINK_SIMULATED = LinkConfig(reply_timeout_s=0.5, retries=3)
-
-
-def read_columns(path: Path) -> dict[str, np.ndarray]:
-    lines = [ln for ln in path.read_text().splitlines() if not ln.startswith("#")]
-    header, *rows = list(csv.reader(lines))
-    return {h: np.array([float(r[i]) for r in rows]) for i, h in enumerate(header[:-1])}
 
 
 @pytest.fixture
@@ -169,7 +163,7 @@ def test_occluded_marker_is_held_then_safe_stopped(tmp_path: Path, rigs: list[Vi
     assert lost.sum() >= 10 and not np.any(flags[lost] & rig_log.FLAG_VALID)
     held = (flags & rig_log.FLAG_HOLD != 0) & (flags & rig_log.FLAG_STOPPING == 0)
     assert held.sum() >= 35
-    targets = c["target3"][held]
+    targets = c["motor_F5_target"][held]
     assert np.ptp(targets) <= 1.0  # the motors stay where they were
     assert outcome.disabled
 
@@ -185,7 +179,7 @@ def test_robust_loop_holds_through_an_occlusion_then_safe_stops(
     c = read_columns(path)
     flags = c["flags"].astype(int)
     held = (flags & rig_log.FLAG_HOLD != 0) & (flags & rig_log.FLAG_STOPPING == 0)
-    assert held.sum() >= 35 and np.ptp(c["target3"][held]) <= 1.0
+    assert held.sum() >= 35 and np.ptp(c["motor_F5_target"][held]) <= 1.0
     before = (c["t"] > 1.2) & (c["t"] < 1.45)  # tracking well before the marker was lost
     assert np.max(np.abs(c["alpha_ref"][before] - c["alpha"][before])) < 0.02
 
@@ -260,7 +254,7 @@ def test_ctrl_c_ramps_to_pretension_and_disables(tmp_path: Path, rigs: list[Virt
     assert outcome.reason.startswith("interrupted") and outcome.disabled
     c = read_columns(path)
     stopping = c["flags"].astype(int) & rig_log.FLAG_STOPPING != 0
-    assert (stopping & np.isfinite(c["target1"])).sum() == 20  # the ramp: 0.2 s at 100 Hz
+    assert (stopping & np.isfinite(c["motor_F1_target"])).sum() == 20  # the ramp: 0.2 s at 100 Hz
     assert "safe stop: interrupted" in path.read_text()
     assert path.read_text().splitlines()[-1].endswith("motors disabled: confirmed by the device")
     assert not rig.emulator.status().flags & StatusFlag.ENABLED

@@ -87,10 +87,11 @@ def test_mcap_summary_counts_every_channel_and_schema(run: SimResult, tmp_path: 
     assert summary is not None and summary.statistics is not None
     n, k = run.t.size, run.step_t.size
     assert summary.statistics.message_count == 4 * n + k
-    assert summary.statistics.channel_count == len(TOPICS) == 5
-    assert summary.statistics.schema_count == len(SCHEMAS) == 5
+    sim_topics = set(TOPICS) - {"/rig/timing"}  # a simulation has no loop timing
+    assert summary.statistics.channel_count == len(sim_topics) == 5
+    assert summary.statistics.schema_count == len(SCHEMAS) - 1 == 5
     by_topic = {c.topic: c for c in summary.channels.values()}
-    assert set(by_topic) == set(TOPICS)
+    assert set(by_topic) == sim_topics
     for topic, ch in by_topic.items():
         assert ch.message_encoding == "cdr"
         schema = summary.schemas[ch.schema_id]
@@ -100,7 +101,7 @@ def test_mcap_summary_counts_every_channel_and_schema(run: SimResult, tmp_path: 
     assert summary.statistics.message_start_time == round(run.t[0] * 1e9)
     assert summary.statistics.message_end_time == round(run.t[-1] * 1e9)
     m = meta["softwrist"]
-    assert m["tendon_labels"] == "1,2,5,4" and m["unreachable"] == "3"
+    assert m["tendon_labels"] == "1,2,4,5" and m["unreachable"] == "3"
     assert float(m["wrist_length_m"]) == LENGTH and float(m["disturbance_start_s"]) == 0.4
 
 
@@ -108,6 +109,7 @@ def test_mcap_messages_decode_to_the_run(run: SimResult, tmp_path: Path) -> None
     path = write_run(run, tmp_path / "run.mcap", length=LENGTH)
     got: dict[str, list] = {topic: [] for topic in TOPICS}
     times: dict[str, list[int]] = {topic: [] for topic in TOPICS}
+    assert not got["/rig/timing"]
     for topic, log_time, ros in decoded(path):
         got[topic].append(ros)
         times[topic].append(log_time)
@@ -122,8 +124,8 @@ def test_mcap_messages_decode_to_the_run(run: SimResult, tmp_path: Path) -> None
         same([getattr(s, name) for s in track], getattr(run, name))
     same([s.error for s in track], run.alpha_ref - run.alpha)
     tens = got["/wrist/tensions"]
-    same([list(s.data) for s in tens], run.tensions)
-    assert {(d.label, d.size) for s in tens for d in s.layout.dim} == {("tendon", 4)}
+    same([list(s.data) for s in tens], run.tensions[:, [0, 1, 3, 2]])  # F1 F2 F4 F5
+    assert {(d.label, d.size) for s in tens for d in s.layout.dim} == {("F1,F2,F4,F5", 4)}
     steps = got["/controller/step"]
     assert times["/controller/step"] == [round(x * 1e9) for x in run.step_t]
     same([s.solve_time_s for s in steps], run.step_solve_time_s)
@@ -179,8 +181,9 @@ def test_mat_file_loads_as_structs_with_units(run: SimResult, tmp_path: Path) ->
     assert c.units.v == "rad/s^2" and c.units.tip_force == "N"
     tens = m["tensions"]
     assert tens.F.shape == (run.t.size, 4) and tens.units.F == "N"
-    np.testing.assert_array_equal(tens.F, run.tensions)
-    np.testing.assert_array_equal(tens.labels, [1, 2, 5, 4])
+    np.testing.assert_array_equal(tens.F, run.tensions[:, [0, 1, 3, 2]])
+    np.testing.assert_array_equal(tens.labels, [1, 2, 4, 5])
+    assert "timing" not in m  # a simulation has no loop timing
     tip = m["tip"]
     want = tip_pose_from_arc(run.alpha, run.gamma, LENGTH)
     np.testing.assert_allclose(tip.position, want[:, :3, 3], atol=1e-15)

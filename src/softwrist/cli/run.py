@@ -63,7 +63,8 @@ from softwrist.hardware.tracking import ArcTracker, TrackerConfig
 from softwrist.hardware.video import open_source
 from softwrist.hardware.virtual import VirtualCamera, VirtualPlant, VirtualRig
 from softwrist.io.config import load_wrist
-from softwrist.io.rig_log import RigLogWriter
+from softwrist.io.export import FORMATS, Format, check_format, export_log
+from softwrist.io.rig_log import RigLogWriter, record_outcome
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import MAX_TENSION, WristParams
 from softwrist.simulation.closed_loop import PlanarController
@@ -250,8 +251,11 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         type=Path,
         default=Path("softwrist-run.csv"),
         metavar="LOG.csv",
-        help="per-cycle log (default softwrist-run.csv)",
+        help="per-cycle log (default softwrist-run.csv), its metadata in LOG.json beside it",
     )
+    p.add_argument("--format", choices=FORMATS, default="csv",
+                   help="also write the log as LOG.mcap (ROS 2, Foxglove, PlotJuggler) or "
+                   "LOG.mat (MATLAB) after the run (default csv: the log only)")  # fmt: skip
     p.add_argument(
         "--ros",
         nargs="?",
@@ -294,6 +298,7 @@ def _occlusions(specs: list[str]) -> tuple[tuple[float, float], ...]:
 def _check_arguments(args: argparse.Namespace, model: WristParams) -> None:
     """Every check of the command line that needs no device: before anything starts."""
     check_output_file(args.log, "--log")
+    check_format(args.format)
     if args.plant_set and not args.virtual:
         raise ConfigError("--plant-set changes the virtual wrist only; it needs --virtual")
     plant_wrist(model, args.plant_set)
@@ -368,6 +373,8 @@ def _execute(
         "rate_hz": cfg.rate_hz,
         "controller": args.controller,
         "virtual": bool(args.virtual),
+        "wrist": model,
+        "loop": cfg,
     }
     bridge = RosBridge(model.length, args.ros) if args.ros else None
     log = RigLogWriter(args.log, model.tendons.labels, meta)
@@ -411,6 +418,7 @@ def _report(args: argparse.Namespace, outcome: RunOutcome) -> int:
         outcome.timing.save(timing_path, extra)
     except OSError as exc:
         saved = f"; timing file {timing_path} not written: {' '.join(str(exc).split())}"
+    saved += record_outcome(args.log, extra) + _export(args.log, args.format)
     if m is not None:
         settle = "not settled" if m.settling_time_s is None else f"{m.settling_time_s:.3f} s"
         truth = "true" if args.virtual else "estimated"
@@ -420,6 +428,15 @@ def _report(args: argparse.Namespace, outcome: RunOutcome) -> int:
             f"{m.steady_state_error_rad:.4f} rad; log {args.log}"
         )
     return _final_status(outcome, saved)
+
+
+def _export(log: Path, fmt: Format) -> str:
+    """Write the log as ``--format`` asks; "" or why it could not (for the final line)."""
+    try:
+        export_log(log, fmt)
+    except ConfigError as exc:
+        return f"; {exc}"
+    return ""
 
 
 def _final_status(outcome: RunOutcome, saved: str) -> int:

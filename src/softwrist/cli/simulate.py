@@ -14,6 +14,7 @@ from softwrist.control.reference import REFERENCE_KINDS, Reference
 from softwrist.errors import ConfigError
 from softwrist.io.config import OVERRIDE_ALIASES, PRESETS, load_wrist
 from softwrist.io.controller_config import MAX_MOVE_TIME, load_controller
+from softwrist.io.export import FORMATS, write_run
 from softwrist.io.logs import read_trajectory, write_metrics, write_trajectory
 from softwrist.simulation.controllers import CONTROLLERS, DEFAULT_CONTROLLER
 from softwrist.simulation.metrics import Metrics
@@ -121,6 +122,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--out", metavar="DIR", help="output folder (default: out/simulate-MOTION)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--format", choices=FORMATS, default="csv", help="also write the run as "
+                   "DIR/trajectory.mcap (ROS 2) or .mat (MATLAB)")  # fmt: skip
     p.set_defaults(func=run)
 
 
@@ -196,6 +199,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
     result, metrics = run_case(case)
     write_trajectory(result, out / "trajectory.csv")
+    if args.format != "csv":
+        write_run(result, out / f"trajectory.{args.format}", length=case.plant.length)
     extra: dict[str, object] = {
         "motion": args.motion,
         "preset": args.preset,

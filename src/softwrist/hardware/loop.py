@@ -59,6 +59,7 @@ from softwrist.hardware.safety import (
 from softwrist.hardware.serial_link import LinkCounters, SerialLink
 from softwrist.hardware.tracking import TrackResult
 from softwrist.io import rig_log
+from softwrist.io.logs import tendon_order
 from softwrist.io.rig_log import RigLogWriter, log_columns
 from softwrist.io.run_stats import RunMetrics, TimingStats
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig, clip_steps
@@ -615,9 +616,12 @@ class RigLoop:
 
     def _write(self, cyc: _Cycle) -> str | None:
         """Log the cycle; the reason to stop if that failed for the first time (never raises
-        an Exception: a log that failed must not keep the safe stop from the motors)."""
+        an Exception: a log that failed must not keep the safe stop from the motors). The row
+        is kept in :attr:`last_row` (in the order of :func:`~softwrist.io.rig_log.log_columns`)
+        for the ROS bridge."""
         try:
             values = self._row(cyc)
+            self.last_row: list[object] | None = values
             self.metrics.add(values)
             if self.log is not None:
                 self.log.write(values)
@@ -630,18 +634,23 @@ class RigLoop:
         return None
 
     def _row(self, cyc: _Cycle) -> list[object]:
+        """The log row of a cycle; the model's tendon arrays mapped to the log's sorted order."""
         n_t = self.model.tendons.count
+        order = tendon_order(self.model.tendons.labels)
         ref, dref = (float(x) for x in self.reference(cyc.t))
         truth = self.rig.truth()
         x, f_true = truth if truth is not None else (np.full(4, NAN), np.full(n_t, NAN))
         a = math.hypot(x[0], x[1])
         ad = float(self.e @ x[2:]) if a == 0 or math.isnan(a) else float(x[:2] @ x[2:]) / a
+        gamma = math.atan2(x[1], x[0]) if a > 0 else (self.config.gamma if a == 0 else NAN)
         tr, est, st = cyc.track, cyc.est, cyc.status
-        return [cyc.t, ref, dref, float(self.e @ x[:2]), ad, x[0], x[1], cyc.meas,
+        forces = cyc.tensions if cyc.tensions is not None else np.full(n_t, NAN)
+        targets = cyc.targets if cyc.targets is not None else np.full(n_t, NAN)
+        pos = st.positions if st else (NAN,) * n_t
+        return [cyc.t, ref, dref, float(self.e @ x[:2]), ad, gamma, x[0], x[1], cyc.meas,
+            est.alpha if est else NAN, cyc.v, *(forces[i] for i in order),
             tr.gamma if tr else NAN, tr.reproj_px if tr else NAN,
-            est.alpha if est else NAN, est.alpha_dot if est else NAN, cyc.v,
-            *(cyc.tensions if cyc.tensions is not None else np.full(n_t, NAN)), *f_true,
-            *(cyc.targets if cyc.targets is not None else np.full(4, NAN)),
-            *(st.positions if st else (NAN,) * 4), cyc.flags, st.flags if st else -1,
-            st.rx_errors if st else -1, cyc.jitter * 1e6, cyc.compute * 1e6, cyc.solve_s * 1e6,
-            int(cyc.qp_ok), cyc.event]  # fmt: skip
+            est.alpha_dot if est else NAN, *(f_true[i] for i in order),
+            *(targets[i] for i in order), *(pos[i] for i in order), cyc.flags,
+            st.flags if st else -1, st.rx_errors if st else -1, cyc.jitter * 1e6,
+            cyc.compute * 1e6, cyc.solve_s * 1e6, int(cyc.qp_ok), cyc.event]  # fmt: skip

@@ -22,7 +22,6 @@ so only the ratios kb / rho and beta / rho are identifiable; then rho is fixed a
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -32,6 +31,7 @@ from numpy.typing import NDArray
 from scipy.signal import savgol_filter
 
 from softwrist.errors import ConfigError
+from softwrist.io.logs import read_table
 from softwrist.model.dynamics import damping_coefficient
 from softwrist.model.params import WristParams
 from softwrist.model.planar import planar_terms
@@ -39,12 +39,11 @@ from softwrist.model.planar import planar_terms
 __all__ = ["IdentificationResult", "TrajectoryLog", "fitted_wrist", "identify", "read_log"]
 
 FloatArray = NDArray[np.float64]
-REQUIRED = ("t", "alpha", "gamma")
 
 
 @dataclass(frozen=True, eq=False)
 class TrajectoryLog:
-    """The columns of ``trajectory.csv`` the identification needs (shapes (N,), (N, N_t)).
+    """The columns of a log the identification needs (shapes (N,), (N, N_t)).
 
     Attributes
     ----------
@@ -92,70 +91,28 @@ class IdentificationResult:
 
 
 def read_log(path: str | Path, wrist: WristParams) -> TrajectoryLog:
-    """Read ``t, alpha, gamma`` and the tension columns ``F<label>`` of a log.
+    """Read ``t, alpha, gamma`` and the tensions of the wrist's tendons from a log.
 
-    A ``trajectory.csv`` of ``softwrist simulate`` or any CSV with those columns, or the log
-    of ``softwrist run`` (its ``#`` metadata line first). A last row cut short (a crash while
-    logging) is dropped and counted in :attr:`TrajectoryLog.dropped`; any other bad row, a file
-    that is not UTF-8 text, or fewer than 20 finite samples raise ConfigError.
+    A ``trajectory.csv`` of ``softwrist simulate``, a log of ``softwrist run`` (the one format,
+    :func:`softwrist.io.logs.read_log`: the estimate where the true angle is unknown, the safe
+    stop left out) or any CSV with the columns ``t, alpha, gamma, F<label>``. Rows cut short
+    (a crash while logging) are dropped and counted in :attr:`TrajectoryLog.dropped`; any
+    other bad row, a file that is not UTF-8 text, or fewer than 20 finite samples raise
+    ConfigError.
     """
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise ConfigError(f"{p}: not a text CSV (not UTF-8; a binary or Latin-1 file?)") from None
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
-    if "\0" in text:
-        raise ConfigError(f"{p}: not a text CSV (it holds NUL bytes)")
-    if text.startswith("#"):
-        return _rig_log(p, wrist)
-    rows = [r for r in csv.reader(text.splitlines()) if r]
-    names = [*REQUIRED, *(f"F{k}" for k in wrist.tendons.labels)]
-    if len(rows) < 2:
-        raise ConfigError(f"{p}: the log has no data rows")
-    header, body = rows[0], rows[1:]
-    missing = [n for n in names if n not in header]
-    if missing:
-        raise ConfigError(f"{p}: missing column(s) {', '.join(missing)}")
-    dropped = 0
-    if len(body[-1]) < len(header) or (text and not text.endswith("\n")):
-        body, dropped = body[:-1], 1  # the last row was cut while it was written
-    idx = [header.index(n) for n in names]
-    try:
-        data = np.array([[float(r[i]) for i in idx] for r in body], dtype=float).reshape(
-            -1, len(idx)
-        )
-    except (IndexError, ValueError):
-        raise ConfigError(
-            f"{p}: a row is short or a value in the columns {', '.join(names)} is not a number"
-        ) from None
-    return _checked(p, data, dropped)
-
-
-def _checked(p: Path, data: FloatArray, dropped: int) -> TrajectoryLog:
-    if data.shape[0] < 20 or not np.all(np.isfinite(data)):
-        raise ConfigError(f"{p}: need >= 20 rows of finite numbers, got {data.shape[0]} rows")
-    return TrajectoryLog(data[:, 0], data[:, 1], data[:, 2], data[:, 3:], dropped)
-
-
-def _rig_log(p: Path, wrist: WristParams) -> TrajectoryLog:
-    """The columns of a ``softwrist run`` log (true angle where known, else the estimate)."""
-    from softwrist.io.rig_log import read_rig_log  # the rig's own reader
-
-    try:
-        r = read_rig_log(p)
-    except (KeyError, IndexError, ValueError) as exc:
-        if isinstance(exc, ConfigError):
-            raise
-        raise ConfigError(f"{p}: not a readable softwrist rig log ({exc!s:.80})") from None
+    table = read_table(path)
+    r = table.result()
     labels = list(r.tendon_labels)
-    missing = [k for k in wrist.tendons.labels if k not in labels]
+    missing = [f"F{k}" for k in wrist.tendons.labels if k not in labels]
     if missing:
-        raise ConfigError(f"{p}: no tension column for tendon(s) {missing} of the wrist config")
+        raise ConfigError(f"{table.path}: missing column(s) {', '.join(missing)}")
     tensions = r.tensions[:, [labels.index(k) for k in wrist.tendons.labels]]
     data = np.column_stack([r.t, r.alpha, r.gamma, tensions])
-    return _checked(p, data, 0)
+    if data.shape[0] < 20 or not np.all(np.isfinite(data)):
+        raise ConfigError(
+            f"{table.path}: need >= 20 rows of finite numbers, got {data.shape[0]} rows"
+        )
+    return TrajectoryLog(data[:, 0], data[:, 1], data[:, 2], data[:, 3:], table.dropped)
 
 
 def _derivatives(t: FloatArray, a: FloatArray, window_s: float) -> tuple[FloatArray, ...]:

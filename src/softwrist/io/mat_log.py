@@ -7,9 +7,11 @@ length N, tensions an N x N_t matrix, per-step signals column vectors of length 
 * ``bending``: t, alpha, alpha_dot, gamma, ux, uy (the true state);
 * ``reference``: t, alpha_ref, alpha_dot_ref;
 * ``control``: t, alpha_meas, alpha_est, error (= alpha_ref - alpha), v, tip_force;
-* ``tensions``: t, F (N x N_t, columns ordered as ``labels``, the paper's tendon numbers), labels;
+* ``tensions``: t, F (N x N_t, columns ordered by the paper's tendon numbers, ``labels``:
+  1 2 4 5 for the default wrist), labels;
 * ``tip``: t, position (N x 3, base frame), quaternion (N x 4, x y z w);
 * ``steps``: t, solve_time_s, slack, iterations, ok (one row per outer step);
+* ``timing`` (rig logs only): t, jitter_s, compute_s, solve_time_s, flags, one row per cycle;
 * ``meta``: softwrist_version, wrist_length_m, motion_start_s, disturbance_start_s (NaN if none),
   unreachable.
 
@@ -25,6 +27,8 @@ import numpy as np
 from scipy.io import savemat
 
 from softwrist import __version__
+from softwrist.io.logs import tendon_order
+from softwrist.io.rig_log import LoopTiming
 from softwrist.model.kinematics import tip_position_from_curvature, tip_quaternion_from_curvature
 from softwrist.simulation.results import SimResult
 
@@ -44,14 +48,18 @@ def _group(t: np.ndarray, fields: dict[str, tuple[object, str]]) -> Group:
     return out
 
 
-def mat_groups(result: SimResult, length: float) -> dict[str, Group]:
+def mat_groups(
+    result: SimResult, length: float, timing: LoopTiming | None = None
+) -> dict[str, Group]:
     """The structs written by :func:`write_mat` (module docstring), as nested dicts.
 
-    ``length`` is the backbone length l [m], for the tip position.
+    ``length`` is the backbone length l [m], for the tip position; ``timing`` a rig log's
+    loop timing (the ``timing`` struct).
     """
     r = result
     t = r.t
-    return {
+    order = tendon_order(r.tendon_labels)
+    groups: dict[str, Group] = {
         "bending": _group(
             t,
             {
@@ -78,8 +86,8 @@ def mat_groups(result: SimResult, length: float) -> dict[str, Group]:
         "tensions": _group(
             t,
             {
-                "F": (np.asarray(r.tensions, dtype=float), "N"),
-                "labels": (np.asarray(r.tendon_labels, dtype=float), "-"),
+                "F": (np.asarray(r.tensions, dtype=float)[:, order], "N"),
+                "labels": (np.asarray(r.tendon_labels, dtype=float)[order], "-"),
             },
         ),
         "tip": _group(
@@ -108,8 +116,22 @@ def mat_groups(result: SimResult, length: float) -> dict[str, Group]:
             "unreachable": float(r.unreachable),
         },
     }
+    if timing is not None:
+        groups["timing"] = _group(
+            timing.t,
+            {
+                "jitter_s": (timing.jitter_s, "s"),
+                "compute_s": (timing.compute_s, "s"),
+                "solve_time_s": (timing.solve_s, "s"),
+                "flags": (np.asarray(timing.flags, dtype=float), "-"),
+            },
+        )
+    return groups
 
 
-def write_mat(result: SimResult, path: str | Path, length: float) -> None:
+def write_mat(
+    result: SimResult, path: str | Path, length: float, timing: LoopTiming | None = None
+) -> None:
     """Write ``result`` as a ``.mat`` file (module docstring); ``length`` is l [m]."""
-    savemat(Path(path), mat_groups(result, length), do_compression=True, oned_as="column")
+    groups = mat_groups(result, length, timing)
+    savemat(Path(path), groups, do_compression=True, oned_as="column")

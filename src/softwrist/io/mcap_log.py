@@ -12,19 +12,27 @@ topic                  type                                content (SI units)
 ``/wrist/tracking``    ``softwrist_msgs/msg/Tracking``     reference, measurement, estimate, error,
                                                            commanded acceleration v, tip force
 ``/wrist/tip_pose``    ``geometry_msgs/msg/PoseStamped``   tip pose in ``wrist_base`` [m]
-``/wrist/tensions``    ``std_msgs/msg/Float64MultiArray``  tendon tensions [N], ordered as in
-                                                           ``tendon_labels`` (the metadata)
+``/wrist/tensions``    ``std_msgs/msg/Float64MultiArray``  tendon tensions [N] by tendon number,
+                                                           the order the layout's label spells
+                                                           (``F1,F2,F4,F5``)
 ``/controller/step``   ``softwrist_msgs/msg/ControllerStep`` one per outer step: QP solve time [s],
                                                            slack, iterations, ok
+``/rig/timing``        ``softwrist_msgs/msg/LoopTiming``   rig logs only, one per loop cycle:
+                                                           jitter, compute and solve time [s],
+                                                           the cycle's flags
 =====================  ==================================  =========================================
 
 A metadata record named ``softwrist`` holds the run's scalars (tendon labels, motion and
-disturbance start, unreachable count, wrist length) as strings.
+disturbance start, unreachable count, wrist length) as strings; one named ``softwrist_log``
+holds the log's sidecar (settings, provenance, outcome) as JSON text under ``sidecar``.
 """
 
 from __future__ import annotations
 
+import json
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from mcap.records import Schema
@@ -32,6 +40,8 @@ from mcap_ros2.writer import Writer
 from numpy.typing import NDArray
 
 from softwrist import __version__
+from softwrist.io.logs import tendon_order, tension_columns
+from softwrist.io.rig_log import LoopTiming
 from softwrist.model.kinematics import tip_position_from_curvature, tip_quaternion_from_curvature
 from softwrist.simulation.results import SimResult
 
@@ -78,6 +88,13 @@ _MSGS: dict[str, tuple[str, tuple[str, ...]]] = {
         "std_msgs/Header header\ngeometry_msgs/Pose pose\n",
         (*_HEADER_DEPS, "geometry_msgs/Pose", "geometry_msgs/Point", "geometry_msgs/Quaternion"),
     ),
+    "softwrist_msgs/msg/LoopTiming": (
+        "# One rig loop cycle: times in s (solve_time_s NaN without an outer step); flags as\n"
+        "# the rig log's (1 frame, 2 valid, 4 hold, 8 outer step, 16 safe stop, 32 unreachable).\n"
+        "std_msgs/Header header\n"
+        "float64 jitter_s\nfloat64 compute_s\nfloat64 solve_time_s\nuint32 flags\n",
+        _HEADER_DEPS,
+    ),
     "std_msgs/msg/Float64MultiArray": (
         "std_msgs/MultiArrayLayout layout\nfloat64[] data\n",
         ("std_msgs/MultiArrayLayout", "std_msgs/MultiArrayDimension"),
@@ -100,6 +117,7 @@ TOPICS: dict[str, str] = {
     "/wrist/tip_pose": "geometry_msgs/msg/PoseStamped",
     "/wrist/tensions": "std_msgs/msg/Float64MultiArray",
     "/controller/step": "softwrist_msgs/msg/ControllerStep",
+    "/rig/timing": "softwrist_msgs/msg/LoopTiming",
 }
 
 
@@ -115,7 +133,14 @@ def _ns(t: FloatArray, start_ns: int) -> list[int]:
     return [start_ns + round(float(x) * 1e9) for x in t]
 
 
-def write_mcap(result: SimResult, path: str | Path, length: float, start_ns: int = 0) -> None:
+def write_mcap(
+    result: SimResult,
+    path: str | Path,
+    length: float,
+    start_ns: int = 0,
+    timing: LoopTiming | None = None,
+    sidecar: Mapping[str, Any] | None = None,
+) -> None:
     """Write ``result`` as an MCAP file (module docstring).
 
     Parameters
@@ -128,11 +153,16 @@ def write_mcap(result: SimResult, path: str | Path, length: float, start_ns: int
         Backbone length l of the wrist [m], for the tip pose.
     start_ns : int
         Time stamp of t = 0 [ns since the Unix epoch]; 0 keeps run time.
+    timing : LoopTiming, optional
+        A rig log's loop timing (the ``/rig/timing`` topic; none without it).
+    sidecar : mapping, optional
+        The log's sidecar, stored as JSON in the ``softwrist_log`` metadata record.
     """
-    labels = result.tendon_labels
+    labels = sorted(result.tendon_labels)
     with Path(path).open("wb") as fh:
         writer = Writer(fh)
-        schemas = {name: writer.register_msgdef(name, text) for name, text in SCHEMAS.items()}
+        names = [n for n in SCHEMAS if timing is not None or n != TOPICS["/rig/timing"]]
+        schemas = {name: writer.register_msgdef(name, SCHEMAS[name]) for name in names}
         _write_grid(writer, schemas, result, length, start_ns)
         for k, ns in enumerate(_ns(result.step_t, start_ns)):
             step = {
@@ -143,6 +173,8 @@ def write_mcap(result: SimResult, path: str | Path, length: float, start_ns: int
                 "ok": bool(result.step_ok[k]),
             }
             writer.write_message("/controller/step", schemas[TOPICS["/controller/step"]], step, ns)
+        if timing is not None:
+            _write_timing(writer, schemas[TOPICS["/rig/timing"]], timing, start_ns)
         writer.add_metadata(
             "softwrist",
             {
@@ -155,7 +187,22 @@ def write_mcap(result: SimResult, path: str | Path, length: float, start_ns: int
                 "unreachable": str(int(result.unreachable)),
             },
         )
+        if sidecar is not None:
+            text = json.dumps(dict(sidecar), default=str, allow_nan=True)
+            writer.add_metadata("softwrist_log", {"sidecar": text})
         writer.finish()
+
+
+def _write_timing(writer: Writer, schema: Schema, timing: LoopTiming, start_ns: int) -> None:
+    for k, ns in enumerate(_ns(timing.t, start_ns)):
+        msg = {
+            "header": _header(ns),
+            "jitter_s": float(timing.jitter_s[k]),
+            "compute_s": float(timing.compute_s[k]),
+            "solve_time_s": float(timing.solve_s[k]),
+            "flags": int(timing.flags[k]),
+        }
+        writer.write_message("/rig/timing", schema, msg, ns)
 
 
 def _write_grid(
@@ -166,7 +213,8 @@ def _write_grid(
     quat = tip_quaternion_from_curvature(result.ux, result.uy)
     err = result.error
     n_t = result.tensions.shape[1]
-    dims = [{"label": "tendon", "size": n_t, "stride": n_t}]
+    order = tendon_order(result.tendon_labels)
+    dims = [{"label": ",".join(tension_columns(result.tendon_labels)), "size": n_t, "stride": n_t}]
     s_state, s_track = schemas[TOPICS["/wrist/state"]], schemas[TOPICS["/wrist/tracking"]]
     s_pose, s_tens = schemas[TOPICS["/wrist/tip_pose"]], schemas[TOPICS["/wrist/tensions"]]
     for k, ns in enumerate(_ns(result.t, start_ns)):
@@ -200,7 +248,7 @@ def _write_grid(
         }
         tens = {
             "layout": {"dim": dims, "data_offset": 0},
-            "data": [float(f) for f in result.tensions[k]],
+            "data": [float(result.tensions[k, i]) for i in order],
         }
         writer.write_message("/wrist/state", s_state, state, ns)
         writer.write_message("/wrist/tracking", s_track, track, ns)

@@ -1,19 +1,28 @@
-"""The rig loop's per-cycle CSV log, and a reader that returns a SimResult.
+"""The rig loop's per-cycle log (``LOG.csv`` + ``LOG.json``, :mod:`softwrist.io.logs`).
 
-A log starts with one ``#`` line of metadata (``key=value`` pairs separated by ``;``), then a
-header and one row per cycle (:data:`COLUMNS`; angles in rad, tensions in N, motor positions in
-microsteps, times in s or us as named). Rows are CSV written by the :mod:`csv` module (an event
-text with a comma or a quote is quoted) with one ``write(2)`` each, so every row reaches the
-operating system when it is written (a crash of the program loses nothing), and a thread forces
-them to disk every ``fsync_s`` of wall time whether or not rows arrive (a stalled loop leaves
-nothing unsynced for longer).
+``LOG.csv`` is plain CSV, a header row then one row per cycle (:func:`log_columns`): the columns
+every log has (:data:`~softwrist.io.logs.SHARED_COLUMNS` and the tensions ``F<label>`` the
+controller commanded, sorted by tendon number), then the rig's own: the camera's ``gamma_meas``
+[rad] and ``reproj_px``, the estimate's ``alpha_dot_est`` [rad/s], the plant's tensions
+``Ftrue<label>`` [N] (virtual rig; NaN on hardware), each motor's target and position
+``motor_F<label>_target``, ``motor_F<label>_pos`` [microsteps] (named by the tendon it pulls,
+same order), ``flags`` (``FLAG_*``), ``device_flags``, ``rx_errors``, ``jitter_us``,
+``compute_us``, ``solve_us`` [us], ``qp_ok`` and the ``event`` text. ``LOG.json`` holds the
+run's settings, the provenance, the tendon labels and units at the start, and the stop (its
+reason, whether the device confirmed the motors disabled) once :func:`record_outcome` wrote it.
+
+Rows are CSV written by the :mod:`csv` module (an event text with a comma or a quote is quoted)
+with one ``write(2)`` each, so every row reaches the operating system when it is written (a
+crash of the program loses nothing), and a thread forces them to disk every ``fsync_s`` of wall
+time whether or not rows arrive (a stalled loop leaves nothing unsynced for longer).
 
 A full disk: the writer sets aside ``reserve_bytes`` in a ballast file next to the log when it
 opens; the first failed write frees it, completes the row, records the error in
 :attr:`RigLogWriter.error` and raises, so that the loop can stop and still log its safe stop.
 
-On hardware the true angle is unknown and its columns are NaN; :func:`read_rig_log` then uses
-the estimate, so a rig log plots and evaluates (``compute_metrics``) like a simulation.
+On hardware the true angle is unknown and its columns are NaN; :func:`read_rig_log` (the one
+reader, :func:`~softwrist.io.logs.read_log`) then uses the estimate, so a rig log plots and
+evaluates (``compute_metrics``) like a simulation.
 """
 
 from __future__ import annotations
@@ -24,12 +33,30 @@ import math
 import os
 import threading
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.errors import ConfigError
+from softwrist.io.logs import (
+    FLAG_OUTER,
+    FLAG_STOPPING,
+    FLAG_UNREACHABLE,
+    FORMAT_VERSION,
+    SHARED_COLUMNS,
+    LogTable,
+    column_units,
+    read_log,
+    read_sidecar,
+    read_table,
+    sidecar_path,
+    tension_columns,
+    write_sidecar,
+)
+from softwrist.provenance import provenance
 from softwrist.simulation.results import SimResult
 
 __all__ = [
@@ -39,11 +66,13 @@ __all__ = [
     "FLAG_STOPPING",
     "FLAG_UNREACHABLE",
     "FLAG_VALID",
+    "LoopTiming",
     "RigLogWriter",
     "log_columns",
+    "loop_timing",
     "read_rig_log",
     "read_rig_log_events",
-    "read_rig_log_meta",
+    "record_outcome",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -51,20 +80,18 @@ FloatArray = NDArray[np.float64]
 FLAG_FRAME = 1  #: a camera frame was processed in this cycle
 FLAG_VALID = 2  #: ... and it was valid
 FLAG_HOLD = 4  #: marker lost: the motors are held in place
-FLAG_OUTER = 8  #: the outer (MPC) step ran in this cycle
-FLAG_STOPPING = 16  #: the safe stop's ramp to pretension
-FLAG_UNREACHABLE = 32  #: the allocation could not reach the demanded force
 
-_HEAD = ("t", "alpha_ref", "alpha_dot_ref", "alpha", "alpha_dot", "ux", "uy")
-_MID = ("alpha_meas", "gamma_meas", "reproj_px", "alpha_est", "alpha_dot_est", "v")
+_RIG = ("gamma_meas", "reproj_px", "alpha_dot_est")
 _TAIL = ("flags", "device_flags", "rx_errors", "jitter_us", "compute_us", "solve_us", "qp_ok")
 
 
 def log_columns(labels: Sequence[int]) -> tuple[str, ...]:
-    """Column names for tendons numbered ``labels`` (commanded F, plant Ftrue, 4 motors)."""
-    forces = tuple(f"F{k}" for k in labels) + tuple(f"Ftrue{k}" for k in labels)
-    motors = tuple(f"target{i}" for i in range(1, 5)) + tuple(f"pos{i}" for i in range(1, 5))
-    return (*_HEAD, *_MID, *forces, *motors, *_TAIL, "event")
+    """Column names of a rig log for tendons numbered ``labels`` (module docstring)."""
+    forces = tension_columns(labels) + tension_columns(labels, "Ftrue")
+    motors = tuple(f"motor_{f}_target" for f in tension_columns(labels)) + tuple(
+        f"motor_{f}_pos" for f in tension_columns(labels)
+    )
+    return (*SHARED_COLUMNS, *_RIG, *forces, *motors, *_TAIL, "event")
 
 
 def _fmt(x: object) -> str:
@@ -88,9 +115,10 @@ class RigLogWriter:
     path : str or Path
         The CSV file (created or replaced).
     labels : sequence of int
-        Tendon numbers (the column suffixes).
+        Tendon numbers (the column suffixes), in the model's order.
     meta : mapping
-        Metadata for the first line (motion, gamma [rad], motion_start [s], rate_hz, ...).
+        The run's settings for the sidecar (motion, ``gamma`` [rad], ``motion_start`` [s],
+        rate_hz, the wrist, the controller ...; dataclasses are written as tables).
     fsync_s : float
         Interval of the forced writes to disk [s] (<= 0: after every row).
     reserve_bytes : int
@@ -113,21 +141,28 @@ class RigLogWriter:
         self.path = Path(path)
         if not self.path.parent.is_dir():
             raise ConfigError(f"log directory {self.path.parent} not found")
+        if sidecar_path(self.path) == self.path:
+            raise ConfigError(f"log {self.path}: a .json name is the sidecar's; name it LOG.csv")
         self.columns = log_columns(labels)
         self.rows = 0
         self.syncs = 0  #: forced writes to disk done
         self.error: str | None = None  #: the first failure to write or sync, one line
         self._partial = False  # a failed write left part of a row in the file
         self._reserve = self.path.with_name(self.path.name + ".reserve") if reserve_bytes else None
-        info = {**meta, "tendon_labels": ",".join(str(k) for k in labels)}
-        head = "# softwrist rig log v1; " + "; ".join(f"{k}={v}" for k, v in info.items())
         self._fd = -1
         try:
             self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC,
                                0o644)  # fmt: skip
             if self._reserve is not None:
                 self._reserve.write_bytes(bytes(reserve_bytes))
-            self._put((head + "\n" + self._line(self.columns)).encode())
+            self._put(self._line(self.columns).encode())
+            write_sidecar(self.path, {
+                "format": "softwrist log", "version": FORMAT_VERSION, "source": "rig",
+                "tendon_labels": sorted(labels), "columns": column_units(self.columns),
+                "motion_start_s": float(meta.get("motion_start", 0.0)),  # type: ignore[arg-type]
+                "gamma_rad": float(meta.get("gamma", 0.0)),  # type: ignore[arg-type]
+                "settings": dict(meta), "provenance": provenance(), "outcome": None,
+            })  # fmt: skip
         except OSError as exc:
             self._close_fd()
             self._drop_reserve()
@@ -238,93 +273,60 @@ class RigLogWriter:
         return True
 
 
-def read_rig_log_meta(path: str | Path) -> dict[str, str]:
-    """The metadata line of a rig log as a dict of strings."""
-    with Path(path).open() as fh:
-        first = fh.readline()
-    if not first.startswith("# softwrist rig log"):
-        raise ConfigError(f"{path}: not a softwrist rig log (no metadata line)")
-    items = [p.split("=", 1) for p in first[1:].split(";") if "=" in p]
-    return {k.strip(): v.strip() for k, v in items}
-
-
-def _rows(path: Path) -> tuple[list[str], list[list[str]]]:
-    """Header and complete rows; the event of a row written unquoted (older logs) is rejoined."""
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(line for line in fh if not line.startswith("#")))
-    if not rows:
-        raise ConfigError(f"{path}: empty rig log")
-    header, body = rows[0], []
-    n = len(header)
-    for r in rows[1:]:
-        if len(r) > n:
-            r = [*r[: n - 1], ",".join(r[n - 1 :])]
-        if len(r) == n and _numeric(r[:-1]):
-            body.append(r)
-    return header, body
-
-
-def _numeric(fields: list[str]) -> bool:
+def record_outcome(path: str | Path, outcome: Mapping[str, Any]) -> str:
+    """Add how the run ended (stop reason, ``motors_disabled_confirmed``, ...) to the sidecar
+    of the log ``path``; "" or, if it could not be written, why (one line, for the report)."""
+    side = sidecar_path(path)
     try:
-        for f in fields:
-            float(f)
-    except ValueError:
-        return False
-    return True
+        doc = read_sidecar(path)
+        write_sidecar(path, {**doc, "outcome": dict(outcome)})
+    except (OSError, ConfigError) as exc:
+        return f"; sidecar {side} not updated: {_one_line(exc)}"
+    return ""
 
 
-def _table(path: Path) -> tuple[dict[str, FloatArray], list[str]]:
-    header, body = _rows(path)
-    if not body:
-        raise ConfigError(f"{path}: rig log has no complete rows")
-    cols = {name: np.array([float(r[i]) for r in body]) for i, name in enumerate(header[:-1])}
-    return cols, [r[-1] for r in body]
+def read_rig_log(path: str | Path, *, include_stop: bool = False) -> SimResult:
+    """A rig log as a :class:`SimResult`: :func:`~softwrist.io.logs.read_log`."""
+    return read_log(path, include_stop=include_stop)
 
 
 def read_rig_log_events(path: str | Path) -> list[tuple[float, int, str]]:
     """The rows of a rig log that carry an event: (t [s], flags, event text)."""
-    header, body = _rows(Path(path))
-    i_t, i_flags = header.index("t"), header.index("flags")
-    return [(float(r[i_t]), int(float(r[i_flags])), r[-1]) for r in body if r[-1]]
+    table = read_table(path)
+    if table.events is None or "flags" not in table.columns:
+        raise ConfigError(f"{path}: not a rig log (no flags and event columns)")
+    t, flags = table.columns["t"], table.columns["flags"]
+    return [(float(t[i]), int(flags[i]), e) for i, e in enumerate(table.events) if e]
 
 
-def read_rig_log(path: str | Path, *, include_stop: bool = False) -> SimResult:
-    """Read a rig log into a :class:`SimResult` (incomplete trailing rows are skipped).
+@dataclass(frozen=True, eq=False)
+class LoopTiming:
+    """The rig loop's timing per cycle (shapes (N,)), for the exchange formats.
 
-    Where the true angle is NaN (hardware) the estimate stands in for it; tensions are the
-    plant's where known, else the commanded ones. The safe stop's ramp rows are left out
-    unless ``include_stop``.
+    Attributes
+    ----------
+    t : ndarray
+        Scheduled cycle time [s].
+    jitter_s, compute_s : ndarray
+        Start of the cycle after its schedule, and its compute time [s].
+    solve_s : ndarray
+        QP solve time of the outer step in the cycle [s] (NaN if none ran).
+    flags : ndarray of int
+        The cycle's ``FLAG_*``.
     """
-    p = Path(path)
-    meta = read_rig_log_meta(p)
-    labels = tuple(int(k) for k in meta.get("tendon_labels", "").split(",") if k)
-    c, _ = _table(p)
-    keep = include_stop | ((c["flags"].astype(np.int64) & FLAG_STOPPING) == 0)
-    if not np.any(keep):
-        raise ConfigError(f"{p}: rig log has no rows before the safe stop")
-    c = {k: v[keep] for k, v in c.items()}
 
-    def known(a: str, b: str) -> FloatArray:
-        return np.where(np.isfinite(c[a]), c[a], c[b])
+    t: FloatArray
+    jitter_s: FloatArray
+    compute_s: FloatArray
+    solve_s: FloatArray
+    flags: NDArray[np.int64]
 
-    cmd = np.column_stack([c[f"F{k}"] for k in labels])
-    true = np.column_stack([c[f"Ftrue{k}"] for k in labels])
-    outer = (c["flags"].astype(np.int64) & FLAG_OUTER) != 0
-    gamma = float(meta.get("gamma", "0"))
-    alpha = known("alpha", "alpha_est")
-    return SimResult(
-        t=c["t"], alpha=alpha, alpha_dot=known("alpha_dot", "alpha_dot_est"),
-        gamma=np.where(np.isfinite(c["ux"]), np.arctan2(c["uy"], c["ux"]), gamma),
-        ux=np.where(np.isfinite(c["ux"]), c["ux"], c["alpha_est"] * math.cos(gamma)),
-        uy=np.where(np.isfinite(c["uy"]), c["uy"], c["alpha_est"] * math.sin(gamma)),
-        alpha_ref=c["alpha_ref"], alpha_dot_ref=c["alpha_dot_ref"],
-        alpha_meas=c["alpha_meas"], alpha_est=c["alpha_est"], v=c["v"],
-        tensions=np.where(np.isfinite(true), true, cmd), tendon_labels=labels,
-        tip_force=np.zeros_like(c["t"]), step_t=c["t"][outer],
-        step_solve_time_s=c["solve_us"][outer] * 1e-6,
-        step_slack=np.zeros(int(outer.sum())),
-        step_iterations=np.zeros(int(outer.sum()), dtype=np.int64),
-        step_ok=c["qp_ok"][outer] != 0,
-        unreachable=int(np.count_nonzero(c["flags"].astype(np.int64) & FLAG_UNREACHABLE)),
-        motion_start=float(meta.get("motion_start", "0")),
-    )  # fmt: skip
+
+def loop_timing(table: LogTable) -> LoopTiming | None:
+    """The timing columns of a rig log read with :func:`~softwrist.io.logs.read_table` (all
+    its rows, the safe stop's too), or None for a log without them (a simulation's)."""
+    c = table.columns
+    if not {"jitter_us", "compute_us", "solve_us", "flags"} <= c.keys():
+        return None
+    return LoopTiming(c["t"], c["jitter_us"] * 1e-6, c["compute_us"] * 1e-6,
+                      c["solve_us"] * 1e-6, c["flags"].astype(np.int64))  # fmt: skip
