@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import math
 import threading
 import time
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 
 from softwrist.hardware.ros_bridge import quaternion_from_matrix
+from softwrist.io.rig_log import log_columns
 from softwrist.model.kinematics import tip_pose_from_arc
 
 
@@ -44,10 +46,24 @@ def test_bridge_publishes_and_receives() -> None:
             10,
         )
         ref = peer.create_publisher(std.Float64, "/softwrist_test/alpha_ref", 10)
+        got: dict[str, list[object]] = {"tip_transform": [], "tensions": [], "reference": [],
+                                        "error": [], "loop_timing": []}  # fmt: skip
+        kinds = {"tip_transform": geo.TransformStamped, "tensions": std.Float64MultiArray,
+                 "reference": std.Float64, "error": std.Float64,
+                 "loop_timing": std.Float64MultiArray}  # fmt: skip
+        for name, kind in kinds.items():
+            peer.create_subscription(kind, f"/softwrist_test/{name}", got[name].append, 10)
         bridge.executor.add_node(peer)
+        labels = (1, 2, 5, 4)
+        row = dict.fromkeys(log_columns(labels), math.nan)  # one cycle's log row
+        row.update(alpha_ref=0.3, alpha_est=0.28, F1=1.0, F2=2.0, F4=4.0, F5=5.0, jitter_us=12.0,
+                   compute_us=340.0, event="")  # fmt: skip
         deadline = time.monotonic() + 10.0
-        while (not poses or bridge.alpha_ref is None) and time.monotonic() < deadline:
+        while (not poses or bridge.alpha_ref is None or not all(got.values())) and (
+            time.monotonic() < deadline
+        ):
             bridge.publish(0.5, 0.0)
+            bridge.publish_row(row)
             ref.publish(std.Float64(data=0.25))
             for _ in range(4):
                 bridge.spin_once(0.01)
@@ -56,6 +72,19 @@ def test_bridge_publishes_and_receives() -> None:
         tip = tip_pose_from_arc(0.5, 0.0, 0.075)[:3, 3]
         p = poses[-1].pose.position  # type: ignore[attr-defined]
         assert math.isclose(p.x, tip[0], abs_tol=1e-12) and math.isclose(p.z, tip[2], abs_tol=1e-12)
+        tf = got["tip_transform"][-1]
+        assert (tf.header.frame_id, tf.child_frame_id) == ("wrist_base", "wrist_tip")  # type: ignore[attr-defined]
+        tr = tf.transform.translation  # type: ignore[attr-defined]
+        assert math.isclose(tr.x, tip[0], abs_tol=1e-12) and math.isclose(
+            tr.z, tip[2], abs_tol=1e-12
+        )
+        tens = got["tensions"][-1]
+        assert list(tens.data) == [1.0, 2.0, 4.0, 5.0]  # type: ignore[attr-defined]
+        assert tens.layout.dim[0].label == "F1,F2,F4,F5"  # type: ignore[attr-defined]
+        assert got["reference"][-1].data == 0.3  # type: ignore[attr-defined]
+        assert math.isclose(got["error"][-1].data, 0.3 - 0.28)  # type: ignore[attr-defined]
+        timing = list(got["loop_timing"][-1].data)  # type: ignore[attr-defined]
+        assert timing[:2] == [12.0, 340.0] and math.isnan(timing[2])
         bridge.executor.remove_node(peer)
         peer.destroy_node()
     finally:
@@ -75,6 +104,12 @@ def test_softwrist_run_with_ros_moves_to_a_published_reference(tmp_path: Path) -
     peer.create_subscription(
         std.Float64MultiArray, "/softwrist_run/bending", lambda m: bends.append(list(m.data)), 10
     )
+    errors: list[float] = []
+    tensions: list[list[float]] = []
+    peer.create_subscription(std.Float64, "/softwrist_run/error", lambda m: errors.append(m.data),
+                             10)  # fmt: skip
+    peer.create_subscription(std.Float64MultiArray, "/softwrist_run/tensions",
+                             lambda m: tensions.append(list(m.data)), 10)  # fmt: skip
     ref = peer.create_publisher(std.Float64, "/softwrist_run/alpha_ref", 10)
     executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
     executor.add_node(peer)
@@ -98,13 +133,17 @@ def test_softwrist_run_with_ros_moves_to_a_published_reference(tmp_path: Path) -
         peer.destroy_node()
         rclpy.shutdown(context=ctx)
     assert status == 0
-    rows = [r.split(",") for r in log.read_text().splitlines() if not r.startswith("#")]
-    header, data = rows[0], rows[1:]
-    col = {h: i for i, h in enumerate(header)}
-    retargets = [r for r in data if r[-1].startswith("retarget 0.300000")]
+    with log.open(newline="") as fh:
+        data = list(csv.DictReader(fh))  # plain CSV, the header row first
+    retargets = [r for r in data if r["event"].startswith("retarget 0.300000")]
     assert len(retargets) == 1, "one move for a setpoint published every 50 ms"
-    t_move = float(retargets[0][col["t"]])
+    t_move = float(retargets[0]["t"])
     assert t_move < 4.0  # discovery took less than the run
-    running = [r for r in data if not int(float(r[col["flags"]])) & 16]  # before the safe stop
-    assert abs(float(running[-1][col["alpha"]]) - 0.3) < 0.02
+    running = [r for r in data if not int(float(r["flags"])) & 16]  # before the safe stop
+    assert abs(float(running[-1]["alpha"]) - 0.3) < 0.02
     assert len(bends) > 10 and any(abs(b[0] - 0.3) < 0.03 for b in bends)
+    # every cycle's row went out: the error settles as the log's does, tensions by tendon number
+    assert len(errors) > 100 and abs(errors[-1]) < 0.02
+    logged = [[float(r[f"F{k}"]) for k in (1, 2, 4, 5)] for r in running]
+    assert tensions and all(len(f) == 4 for f in tensions)
+    assert any(np.allclose(tensions[-1], f, rtol=1e-8) for f in logged)  # a logged cycle's

@@ -1,14 +1,23 @@
 """Optional ROS 2 bridge of the rig loop (``rclpy``, imported only when a bridge is made).
 
-:class:`RosBridge` owns one node (default name ``softwrist``) that publishes
+:class:`RosBridge` owns one node (default name ``softwrist``) that publishes, on the signals of
+the log (``docs/logs.md``):
 
-* ``~/tip_pose`` (``geometry_msgs/PoseStamped``, frame ``base``): the tracked tip pose of the
-  constant-curvature model for the tracked (alpha, gamma) [m, quaternion];
-* ``~/bending`` (``std_msgs/Float64MultiArray``): ``[alpha, gamma]`` [rad];
+* ``~/tip_pose`` (``geometry_msgs/PoseStamped``, frame ``wrist_base``) and ``~/tip_transform``
+  (``geometry_msgs/TransformStamped``, ``wrist_base`` -> ``wrist_tip``, the TF of the tip):
+  the tip pose of the constant-curvature model for each tracked (alpha, gamma) [m, quaternion];
+* ``~/bending`` (``std_msgs/Float64MultiArray``): ``[alpha, gamma]`` tracked [rad];
+* every loop cycle, from its log row: ``~/tensions`` (``std_msgs/Float64MultiArray``, the
+  commanded ``F<label>`` [N] by tendon number, the layout's label ``F1,F2,F4,F5``),
+  ``~/reference`` (``std_msgs/Float64``, alpha_ref [rad]), ``~/error`` (``std_msgs/Float64``,
+  alpha_ref - alpha [rad], the estimate where the true angle is unknown) and ``~/loop_timing``
+  (``std_msgs/Float64MultiArray``, ``jitter_us, compute_us, solve_us``, NaN without a solve);
 
 and subscribes to ``~/alpha_ref`` (``std_msgs/Float64``) [rad], the latest of which is
 :attr:`RosBridge.alpha_ref`. :meth:`RosBridge.attach` lets it drive a rig loop (``softwrist run
---ros``): each new reference starts a move there, each tracked frame is published.
+--ros``): each new reference starts a move there, each tracked frame and each cycle is
+published. ``tf2_msgs`` is not on PyPI, so the tip's TF is a ``TransformStamped`` topic (a
+``tf2_ros`` relay or Foxglove's transform panel takes it as it is).
 Install it in its own virtualenv (its ``.pth`` re-launches Python):
 ``pip install "ros-rclpy[fastrtps]" ros-std-msgs ros-geometry-msgs``. The package never needs
 it: nothing here imports rclpy at module import time.
@@ -18,6 +27,8 @@ from __future__ import annotations
 
 import importlib
 import math
+import re
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -25,9 +36,16 @@ from numpy.typing import NDArray
 
 from softwrist.errors import ConfigError
 from softwrist.hardware.loop import RigLoop
+from softwrist.io.rig_log import log_columns
 from softwrist.model.kinematics import tip_pose_from_arc
 
-__all__ = ["RosBridge", "quaternion_from_matrix", "rclpy_available"]
+__all__ = ["BASE_FRAME", "TIMING_COLUMNS", "TIP_FRAME", "RosBridge", "quaternion_from_matrix",
+           "rclpy_available"]  # fmt: skip
+
+BASE_FRAME = "wrist_base"  #: frame of the tip pose (the wrist's base, as in the MCAP export)
+TIP_FRAME = "wrist_tip"  #: child frame of the tip's transform
+TIMING_COLUMNS = ("jitter_us", "compute_us", "solve_us")  #: ``~/loop_timing``, in this order
+_TENSION = re.compile(r"F\d+")
 
 
 def rclpy_available() -> bool:
@@ -88,8 +106,14 @@ class RosBridge:
         self._geo, self._std = geo, std
         self.length = float(length)
         self.node = self._rclpy.create_node(node_name, context=self.context)
-        self._pose_pub = self.node.create_publisher(geo.PoseStamped, "~/tip_pose", 10)
-        self._bend_pub = self.node.create_publisher(std.Float64MultiArray, "~/bending", 10)
+        pub = self.node.create_publisher
+        self._pose_pub = pub(geo.PoseStamped, "~/tip_pose", 10)
+        self._tf_pub = pub(geo.TransformStamped, "~/tip_transform", 10)
+        self._bend_pub = pub(std.Float64MultiArray, "~/bending", 10)
+        self._tens_pub = pub(std.Float64MultiArray, "~/tensions", 10)
+        self._ref_pub = pub(std.Float64, "~/reference", 10)
+        self._err_pub = pub(std.Float64, "~/error", 10)
+        self._timing_pub = pub(std.Float64MultiArray, "~/loop_timing", 10)
         self.alpha_ref: float | None = None
         self.references_received = 0
         self._applied: float | None = None
@@ -110,7 +134,8 @@ class RosBridge:
         handle the callbacks, start a move (:meth:`RigLoop.retarget`) when ``~/alpha_ref``
         brings a value other than the last one (a setpoint published periodically moves the
         wrist once), and publish each newly tracked valid frame."""
-        self._applied, self._published = None, None
+        self._applied, self._published, self._row = None, None, None
+        self._columns = log_columns(loop.model.tendons.labels)
         loop.on_cycle = self._on_cycle
 
     def _on_cycle(self, loop: RigLoop, t: float) -> None:
@@ -122,18 +147,48 @@ class RosBridge:
         if track is not None and track is not self._published:
             self._published = track
             self.publish(track.alpha, track.gamma)
+        row = getattr(loop, "last_row", None)  # the previous cycle's log row
+        if row is not None and row is not self._row:
+            self._row = row
+            self.publish_row(dict(zip(self._columns, row, strict=True)))
 
     def publish(self, alpha: float, gamma: float) -> None:
-        """Publish the tracked angles [rad] and the tip pose they imply."""
+        """Publish the tracked angles [rad] and the tip pose they imply (pose and TF)."""
         t = tip_pose_from_arc(alpha, gamma, self.length)
+        stamp = self.node.get_clock().now().to_msg()
+        (x, y, z), q = (float(v) for v in t[:3, 3]), quaternion_from_matrix(t[:3, :3])
         msg = self._geo.PoseStamped()
-        msg.header.frame_id = "base"
-        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.frame_id, msg.header.stamp = BASE_FRAME, stamp
         p, o = msg.pose.position, msg.pose.orientation
-        p.x, p.y, p.z = (float(v) for v in t[:3, 3])
-        o.x, o.y, o.z, o.w = quaternion_from_matrix(t[:3, :3])
+        p.x, p.y, p.z = x, y, z
+        o.x, o.y, o.z, o.w = q
         self._pose_pub.publish(msg)
+        tf = self._geo.TransformStamped()
+        tf.header.frame_id, tf.header.stamp, tf.child_frame_id = BASE_FRAME, stamp, TIP_FRAME
+        tr, r = tf.transform.translation, tf.transform.rotation
+        tr.x, tr.y, tr.z = x, y, z
+        r.x, r.y, r.z, r.w = q
+        self._tf_pub.publish(tf)
         self._bend_pub.publish(self._std.Float64MultiArray(data=[float(alpha), float(gamma)]))
+
+    def publish_row(self, row: Mapping[str, object]) -> None:
+        """Publish one cycle of the loop from its log row (column -> value, as
+        :func:`~softwrist.io.rig_log.log_columns` names them): tensions, reference, error and
+        loop timing (module docstring)."""
+        std = self._std
+        labels = [c for c in row if _TENSION.fullmatch(c)]
+        value = {k: float(v) for k, v in row.items() if not isinstance(v, str)}  # type: ignore[arg-type]
+        alpha = value["alpha"] if math.isfinite(value["alpha"]) else value["alpha_est"]
+        tens = std.Float64MultiArray(data=[value[c] for c in labels])
+        tens.layout.dim = [std.MultiArrayDimension(label=",".join(labels), size=len(labels),
+                                                   stride=len(labels))]  # fmt: skip
+        self._tens_pub.publish(tens)
+        self._ref_pub.publish(std.Float64(data=value["alpha_ref"]))
+        self._err_pub.publish(std.Float64(data=value["alpha_ref"] - alpha))
+        timing = std.Float64MultiArray(data=[value[c] for c in TIMING_COLUMNS])
+        timing.layout.dim = [std.MultiArrayDimension(label=",".join(TIMING_COLUMNS), size=3,
+                                                     stride=3)]  # fmt: skip
+        self._timing_pub.publish(timing)
 
     def spin_once(self, timeout_s: float = 0.0) -> None:
         """Handle pending callbacks (the reference subscription) for up to ``timeout_s`` [s]."""

@@ -210,8 +210,8 @@ class LogTable:
 
     @property
     def tendon_labels(self) -> tuple[int, ...]:
-        """The tendon numbers of the ``F<label>`` columns, in column order."""
-        return tuple(int(m.group(1)) for c in self.columns if (m := _TENSION.fullmatch(c)))
+        """The tendon numbers of the ``F<label>`` columns, sorted."""
+        return tuple(sorted(int(m.group(1)) for c in self.columns if (m := _TENSION.fullmatch(c))))
 
     def result(self, *, include_stop: bool = False) -> SimResult:
         """The run as a :class:`SimResult` (see :func:`read_log`)."""
@@ -323,7 +323,7 @@ def read_log(path: str | Path, *, include_stop: bool = False) -> SimResult:
     ``alpha_dot_est``; ``gamma`` from ``ux, uy`` or the bending plane of the sidecar); the
     tensions are the plant's (``Ftrue<label>``) where known, else ``F<label>``; columns the
     log lacks (a rig's ``tip_force``) are NaN. ``tensions`` and ``tendon_labels`` are in the
-    log's (sorted) order. A rig log's safe-stop rows are left out unless ``include_stop``;
+    order of the tendon numbers. A rig log's safe-stop rows are left out unless ``include_stop``;
     its outer steps (``flags``) give the per-step arrays.
 
     Raises

@@ -87,11 +87,10 @@ _TAIL = ("flags", "device_flags", "rx_errors", "jitter_us", "compute_us", "solve
 
 def log_columns(labels: Sequence[int]) -> tuple[str, ...]:
     """Column names of a rig log for tendons numbered ``labels`` (module docstring)."""
-    forces = tension_columns(labels) + tension_columns(labels, "Ftrue")
-    motors = tuple(f"motor_{f}_target" for f in tension_columns(labels)) + tuple(
-        f"motor_{f}_pos" for f in tension_columns(labels)
-    )
-    return (*SHARED_COLUMNS, *_RIG, *forces, *motors, *_TAIL, "event")
+    forces = tension_columns(labels)
+    motors = tuple(f"motor_{f}_target" for f in forces) + tuple(f"motor_{f}_pos" for f in forces)
+    return (*SHARED_COLUMNS, *forces, *_RIG, *tension_columns(labels, "Ftrue"), *motors, *_TAIL,
+            "event")  # fmt: skip
 
 
 def _fmt(x: object) -> str:
