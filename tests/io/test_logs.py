@@ -21,7 +21,13 @@ from softwrist.cli.main import main
 from softwrist.errors import ConfigError
 from softwrist.io import identify
 from softwrist.io.config import load_wrist
-from softwrist.io.logs import read_log, read_table, sidecar_path, trajectory_columns
+from softwrist.io.logs import (
+    read_log,
+    read_table,
+    sidecar_path,
+    trajectory_columns,
+    write_trajectory,
+)
 from softwrist.io.rig_log import FLAG_OUTER, FLAG_STOPPING, RigLogWriter, log_columns
 
 LABELS = (1, 2, 5, 4)  # the default wrist's tendons in its model order
@@ -44,8 +50,6 @@ def test_simulation_and_rig_share_their_column_names() -> None:
 def test_trajectory_round_trips_through_read_log(tmp_path: Path) -> None:
     run = make_run(np.random.default_rng(7))
     path = tmp_path / "trajectory.csv"
-    from softwrist.io.logs import write_trajectory
-
     write_trajectory(run, path)
     with path.open(newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -59,7 +63,7 @@ def test_trajectory_round_trips_through_read_log(tmp_path: Path) -> None:
     np.testing.assert_allclose(back.tensions, run.tensions[:, [0, 1, 3, 2]], rtol=1e-11)
     side = json.loads(sidecar_path(path).read_text())
     assert side["source"] == "simulation" and side["columns"]["F4"] == "N"
-    assert "git_revision" in json.dumps(side["provenance"]) or side["provenance"]
+    assert {"softwrist", "git_revision", "python", "numpy"} <= set(side["provenance"])
     assert (back.motion_start, back.disturbance_start, back.unreachable) == (0.25, 0.4, 3)
 
 
@@ -205,3 +209,10 @@ def test_simulate_writes_a_mat_file(tmp_path: Path) -> None:
     np.testing.assert_array_equal(m["tensions"].labels, [1, 2, 4, 5])
     np.testing.assert_allclose(m["tensions"].F, r.tensions, rtol=1e-11)
     np.testing.assert_allclose(m["bending"].alpha, r.alpha, rtol=1e-11)
+
+
+def test_a_hand_written_csv_keeps_its_last_line_without_a_newline(tmp_path: Path) -> None:
+    path = tmp_path / "ref.csv"
+    path.write_text("t,alpha\n0,0\n1,0.25")  # no sidecar: not a log a crash could have cut
+    cols = read_table(path).columns
+    assert cols["t"].tolist() == [0.0, 1.0] and cols["alpha"][-1] == 0.25

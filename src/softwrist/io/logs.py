@@ -260,7 +260,8 @@ def read_table(path: str | Path) -> LogTable:
     ``event``) and its sidecar.
 
     Rows with fewer values than the header (cut short by a crash or a full disk) are left out
-    and counted; an old rig log's ``#`` line is read as its metadata.
+    and counted, as is the last row of a log with a sidecar if its line has no end (a crash
+    while its last number was written); an old rig log's ``#`` line is read as its metadata.
 
     Raises
     ------
@@ -291,8 +292,8 @@ def read_table(path: str | Path) -> LogTable:
         if len(r) > n:
             raise ConfigError(f"{p}: row {line_no} has {len(r)} values, the header {n}")
         kept.append(r)
-    if not text.endswith("\n") and kept and body and kept[-1] is body[-1]:
-        kept.pop()  # the last row was cut while it was written (the newline never came)
+    if meta and i_event is None and not text.endswith("\n") and kept and kept[-1] is body[-1]:
+        kept.pop()  # a log's last row, cut in its last number while it was written
         dropped += 1
     if not kept:
         raise ConfigError(f"{p}: the log has no complete rows")
