@@ -262,7 +262,8 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         const="softwrist",
         default=None,
         metavar="NODE",
-        help="publish the tracked pose on ROS 2 (NODE/tip_pose, NODE/bending) and move to each "
+        help="publish on ROS 2 the tracked pose (NODE/tip_pose, tip_transform, bending) and each "
+        "cycle's tensions, reference, error and loop_timing, and move to each "
         "std_msgs/Float64 [rad] received on NODE/alpha_ref (node name default softwrist; "
         "needs rclpy)",
     )
