@@ -1,9 +1,17 @@
-"""The README's Python example runs as written."""
+"""The README's Python example and its first session run as written."""
 
 from __future__ import annotations
 
+import json
+import os
 import re
+import shlex
+import subprocess
+import sys
+import tomllib
 from pathlib import Path
+
+import pytest
 
 
 def test_readme_python_example_runs(capsys) -> None:  # type: ignore[no-untyped-def]
@@ -14,3 +22,50 @@ def test_readme_python_example_runs(capsys) -> None:  # type: ignore[no-untyped-
         exec(compile(code, "README.md", "exec"), {})
     out = capsys.readouterr().out
     assert out.count("v = ") == 3
+
+
+README = Path(__file__).parents[1] / "README.md"
+
+
+def readme_path() -> list[tuple[str, int]]:
+    """The commands of the README's first-session block, in order, with the exit status each
+    one's comment promises ("exit 1: ..."), 0 otherwise."""
+    text = README.read_text()
+    block = re.search(r"<!-- readme-path -->\n```sh\n(.*?)```", text, flags=re.S)
+    assert block, "README.md has no <!-- readme-path --> block"
+    out = []
+    for line in block.group(1).splitlines():
+        command, _, comment = line.partition("#")
+        if command.strip():
+            status = re.match(r"\s*exit (\d+)", comment)
+            out.append((command.strip(), int(status.group(1)) if status else 0))
+    return out
+
+
+def test_readme_path_runs_in_order(tmp_path: Path) -> None:
+    """Every command of the README's first session, in order, in a fresh folder, through the
+    installed command line; then what their comments promise."""
+    commands = readme_path()
+    assert len(commands) >= 8
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    for command, status in commands:
+        argv = shlex.split(command)
+        assert argv[0] == "softwrist"
+        done = subprocess.run([sys.executable, "-m", "softwrist.cli.main", *argv[1:]], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=600, env=env)  # fmt: skip
+        assert done.returncode == status, f"{command}: exit {done.returncode}\n{done.stderr}"
+        assert "Traceback" not in done.stderr, done.stderr
+    fitted = tomllib.loads((tmp_path / "fitted.toml").read_text())
+    assert fitted["wrist"]["stiffness_N_m_per_rad"] == pytest.approx(0.35, rel=1e-3)
+    rig = tomllib.loads((tmp_path / "fitted-rig.toml").read_text())
+    assert rig["wrist"]["stiffness_N_m_per_rad"] == pytest.approx(0.35, rel=0.1)
+    diverged = json.loads(
+        (tmp_path / "out/simulate-ulnar-rig-paper-kb=0.35/metrics.json").read_text()
+    )
+    assert diverged["diverged"] is True
+    circle = json.loads(
+        (tmp_path / "out/simulate-ulnar-rig-robust-circle/metrics.json").read_text()
+    )
+    assert circle["tip_direction_rmse_deg"] < 1.0
+    assert (tmp_path / "frame.png").stat().st_size > 1000
+    assert (tmp_path / "exported" / "Makefile").exists()

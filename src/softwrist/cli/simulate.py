@@ -126,7 +126,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--seed", type=SEED, default=0, help="seed of the camera noise and dropouts (0..2^32-1)"
     )
-    p.add_argument("--out", metavar="DIR", help="output folder (default: out/simulate-MOTION)")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        help="output folder (default: one per run, "
+        "out/simulate-MOTION-PRESET-DESIGN[-hand][-circle][-push][-NAME=VALUE...])",
+    )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--format", choices=FORMATS, default="csv", help="also write the run as "
                    "DIR/trajectory.mcap (ROS 2) or .mat (MATLAB)")  # fmt: skip
@@ -203,7 +208,7 @@ def metrics_table(rows: list[tuple[str, Metrics]]) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run the simulation and write its files; 0, or 1 when the run diverged."""
     case = build_case(args)
-    out = Path(args.out or f"out/simulate-{args.motion}")
+    out = Path(args.out) if args.out else default_out(args)
     check_output_dir(out, "--out")
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -242,6 +247,18 @@ def run(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def default_out(args: argparse.Namespace) -> Path:
+    """One folder per run, named from what makes it differ: the motion, preset and design, the
+    hand, the circle and the disturbance, and every plant change (``--plant-set``, in order)."""
+    parts = [args.motion, args.preset, resolved_design(args)]
+    parts += ["circle"] * bool(args.circle) + ["push"] * bool(args.disturbance)
+    parts += [item.replace(" ", "") for item in args.plant_set]
+    name = "-".join(parts)
+    return Path("out") / (
+        "simulate-" + "".join(c if c.isalnum() or c in "-_.=" else "_" for c in name)
+    )
 
 
 def resolved_design(args: argparse.Namespace) -> str:
