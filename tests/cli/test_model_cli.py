@@ -62,7 +62,7 @@ def test_table_output_and_help() -> None:
     out = run("model", "--alpha", "0.2", "--gamma", "1.0")
     assert out.returncode == 0 and "omega_n" in out.stdout
     helptext = run("model", "--help").stdout
-    assert "[rad]" in helptext and "kg m^2" in helptext
+    assert "35deg" in helptext and "bare: rad" in helptext and "kg m^2" in helptext
     assert "model" in run("--help").stdout
 
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 import argparse
 import os
 import re
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from softwrist.cli.options import Number, check_output_dir
+from softwrist.cli.progress import Progress
 from softwrist.control.reference import Reference
 from softwrist.errors import ConfigError
 from softwrist.io.config import load_wrist
@@ -73,15 +73,6 @@ def _work(item: tuple[int, Case, Path, bool]) -> tuple[int, Metrics, float]:
 
         save_figures(result, folder, title=case.name)
     return i, metrics, time.perf_counter() - t0
-
-
-def _progress(done: int, total: int, label: str) -> None:
-    width = 24
-    filled = width * done // total
-    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {label:40s}")
-    sys.stderr.flush()
-    if done == total:
-        sys.stderr.write("\n")
 
 
 def _fmt(x: float | None, fmt: str) -> str:
@@ -151,13 +142,15 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
     results: dict[int, Metrics] = {}
     items = [(i, c, out / _slug(c.name), not args.no_plots) for i, c in enumerate(cases)]
-    _progress(0, len(cases), "starting")
     # The platform's default start method (spawn on Windows and macOS): cases and _work pickle.
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+    with (
+        ProcessPoolExecutor(max_workers=args.jobs) as pool,
+        Progress(len(cases), "reproduce", unit="run") as bar,
+    ):
         for future in as_completed([pool.submit(_work, item) for item in items]):
             i, metrics, dt = future.result()
             results[i] = metrics
-            _progress(len(results), len(cases), f"{cases[i].name} ({dt:.1f} s)")
+            bar.update_to(len(results), f"{cases[i].name} ({dt:.1f} s)")
     rows = [(case, results[i], _slug(case.name)) for i, case in enumerate(cases)]
     report = report_markdown(rows, time.perf_counter() - t_start)
     (out / "report.md").write_text(report)

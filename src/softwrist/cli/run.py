@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from softwrist.cli.options import SEED, Angle, Number, check_output_file, plant_wrist
+from softwrist.cli.progress import Progress
 from softwrist.cli.run_controllers import make_controller
 from softwrist.control.angle_estimator import EstimatorConfig
 from softwrist.control.inverse_dynamics import IDMPCSettings
@@ -385,7 +386,9 @@ def _execute(
         loop = RigLoop(rig, tracker, ctrl, model, ref, cfg, clock, log)
         if bridge is not None:
             bridge.attach(loop)
-        outcome = loop.run()  # every failure and signal in it ends in its safe stop
+        with Progress(cfg.duration_s, "run", unit="s") as bar:
+            loop.progress = bar.update_to
+            outcome = loop.run()  # every failure and signal in it ends in its safe stop
         signals.defer()  # the motors are off: let the clean-up and the report finish
         return outcome
     finally:

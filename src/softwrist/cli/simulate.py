@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from softwrist.cli.options import AZIMUTH, SEED, Number, check_output_dir, plant_wrist
+from softwrist.cli.progress import Progress
 from softwrist.control.reference import REFERENCE_KINDS, Reference
 from softwrist.errors import ConfigError
 from softwrist.io.config import OVERRIDE_ALIASES, PRESETS, load_wrist
@@ -214,7 +215,8 @@ def run(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
-    result, metrics = run_case(case)
+    with Progress(case.duration, f"simulate {out.name}", unit="s") as bar:
+        result, metrics = run_case(case, progress=bar.update_to)
     write_trajectory(result, out / "trajectory.csv")
     if args.format != "csv":
         write_run(result, out / f"trajectory.{args.format}", length=case.plant.length)

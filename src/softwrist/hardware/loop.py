@@ -297,6 +297,7 @@ class RigLoop:
         self.supervisor = SafetySupervisor(config.limits, config.stepper)
         self.e = np.array([math.cos(config.gamma), math.sin(config.gamma)])
         self.on_cycle: Callable[[RigLoop, float], None] | None = None  # the ROS bridge's hook
+        self.progress: Callable[[float], None] | None = None  # called with t [s] every 0.5 s
         self.timing = TimingStats(self.dt)
         self._event = ""
         self._stage = "loop"  # the component at work, for the stop reason
@@ -325,8 +326,11 @@ class RigLoop:
             self._stage = "link"
             self.rig.link.enable()
             n = round(self.config.duration_s * self.config.rate_hz)
+            every = max(round(0.5 * self.config.rate_hz), 1)
             while k < n:
                 self._timed(k * self.dt, self._cycle)
+                if self.progress is not None and k % every == 0:
+                    self.progress(k * self.dt)
                 k = self._next_index(k + 1)
             k -= 1
         except (Exception, KeyboardInterrupt, StopSignal) as exc:

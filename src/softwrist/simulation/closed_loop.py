@@ -177,7 +177,12 @@ def _integrate(
     return np.asarray(sol.y, dtype=float)
 
 
-def simulate(plant: WristParams, controller: IDMPC, scenario: Scenario) -> SimResult:
+def simulate(
+    plant: WristParams,
+    controller: IDMPC,
+    scenario: Scenario,
+    progress: Callable[[float], None] | None = None,
+) -> SimResult:
     """Run ``controller`` on the wrist ``plant`` through ``scenario``.
 
     Parameters
@@ -191,6 +196,8 @@ def simulate(plant: WristParams, controller: IDMPC, scenario: Scenario) -> SimRe
         :class:`~softwrist.control.command.Controller2D`.
     scenario : Scenario
         Reference, duration, disturbance and sensor.
+    progress : callable or None
+        Called with the simulated time [s] at every breakpoint (a progress bar).
 
     Returns
     -------
@@ -230,6 +237,8 @@ def simulate(plant: WristParams, controller: IDMPC, scenario: Scenario) -> SimRe
                 return replace(_result(run, scenario), diverged_at=float(tk), divergence=why)
             run.record(float(tk), ys[:, k])
         x = np.asarray(ys[:, -1])
+        if progress is not None:
+            progress(t1)
         why = divergence(x)
         if why is not None:
             return replace(_result(run, scenario), diverged_at=float(t1), divergence=why)

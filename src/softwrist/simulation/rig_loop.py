@@ -14,6 +14,7 @@ runs here through :class:`~softwrist.control.planar_adapter.PlanarAdapter`, as o
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -56,6 +57,7 @@ def simulate_rig(
     disturbance: Disturbance | None = None,
     log_rate_hz: float = 1000.0,
     motion_start: float = 0.0,
+    progress: Callable[[float], None] | None = None,
 ) -> SimResult:
     """Run ``controller`` on ``plant`` with the actuation and camera of ``rig``.
 
@@ -77,6 +79,10 @@ def simulate_rig(
         Tip force pulse.
     log_rate_hz : float
         Rate of the logged grid [Hz] (a divisor of 1 / rig.dt).
+    motion_start : float
+        Start of the reference move [s] (for the metrics).
+    progress : callable or None
+        Called with the simulated time [s] every 0.1 s of it (a progress bar).
 
     Returns
     -------
@@ -97,6 +103,7 @@ def simulate_rig(
     every = max(round(controller.Ts / dt), 1)
     log_every = max(round(1.0 / (log_rate_hz * dt)), 1)
     n = round(duration / dt)
+    report_every = max(round(0.1 / dt), 1)
     controller.reset(path)
     x = cc.state()
     rows: list[list[float]] = []
@@ -119,6 +126,8 @@ def simulate_rig(
         if k % log_every == 0:
             assert cmd is not None
             rows.append(_row(t, x, cmd, cc.tensions(drive), camera))
+        if progress is not None and k % report_every == 0:
+            progress(t)
         if k == n:
             break
         if bank is not None:

@@ -8,6 +8,7 @@ with its metrics. Pure computation; no files.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -85,7 +86,12 @@ def with_payload(p: WristParams, payload: bool) -> WristParams:
     return replace(p, payload=p.payload or PayloadParams()) if payload else p
 
 
-def _run_rig(case: Case, gamma: float, disturbance: Disturbance | None) -> SimResult:
+def _run_rig(
+    case: Case,
+    gamma: float,
+    disturbance: Disturbance | None,
+    progress: Callable[[float], None] | None = None,
+) -> SimResult:
     from softwrist.control.paths import CirclePath, LinePath
     from softwrist.simulation.controllers import DEFAULT_CONTROLLER, make_controller
     from softwrist.simulation.rig import ideal_preset, rig_preset
@@ -96,7 +102,7 @@ def _run_rig(case: Case, gamma: float, disturbance: Disturbance | None) -> SimRe
     path = CirclePath(gamma0=gamma) if case.circle else LinePath(case.reference, gamma)
     return simulate_rig(
         case.plant, controller, path, rig, case.duration, disturbance,
-        motion_start=case.reference.t0,
+        motion_start=case.reference.t0, progress=progress,
     )  # fmt: skip
 
 
@@ -113,8 +119,11 @@ def circle_direction_rmse(result: SimResult, case: Case) -> float | None:
     return math.degrees(float(np.sqrt(np.mean(tip_direction_error(u, u_ref) ** 2))))
 
 
-def run_case(case: Case) -> tuple[SimResult, Metrics]:
-    """Simulate one case; returns the result and its metrics."""
+def run_case(
+    case: Case, progress: Callable[[float], None] | None = None
+) -> tuple[SimResult, Metrics]:
+    """Simulate one case; returns the result and its metrics (``progress``: called with the
+    simulated time [s] as the run goes)."""
     if case.motion not in MOTIONS:
         raise ConfigError(f"unknown motion {case.motion!r}; allowed: {', '.join(MOTIONS)}")
     if case.preset not in ("paper", "rig", "ideal"):
@@ -131,9 +140,9 @@ def run_case(case: Case) -> tuple[SimResult, Metrics]:
         raise ConfigError(f"--duration {case.duration:g} s ends before the disturbance at 2 s")
     if case.preset == "paper" and case.design in (None, "paper") and not case.circle:
         controller = IDMPC(case.model, case.controller, gamma=gamma)
-        result = simulate(case.plant, controller, scenario)
+        result = simulate(case.plant, controller, scenario, progress)
     else:
-        result = _run_rig(case, gamma, scenario.disturbance)
+        result = _run_rig(case, gamma, scenario.disturbance, progress)
     return result, compute_metrics(result)
 
 
