@@ -12,9 +12,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from softwrist.cli.version import VersionAction
 from softwrist.errors import ConfigError, SoftWristError
@@ -43,8 +44,43 @@ EXIT_STATUSES = (
 )
 
 
+_ROLE = re.compile(r":(?:class|func|meth|mod|data|attr):`~?(?:[\w.]*\.)?([\w]+)`")
+
+
+def plain(text: str | None) -> str | None:
+    """A docstring as a user reads it: Sphinx roles to their names, no double backticks."""
+    if text is None:
+        return None
+    return _ROLE.sub(r"\1", text).replace("``", "")
+
+
+class _ShowDefaults(argparse.HelpFormatter):
+    """Help that ends with the default of every option whose text does not already say it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        default = action.default
+        if (
+            action.option_strings
+            and "default" not in text
+            and default is not None
+            and default is not False
+            and default is not argparse.SUPPRESS
+            and default != []
+        ):
+            text += " (default: %(default)s)"
+        return text
+
+
 class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose usage errors are one line on stderr and exit status 2."""
+    """An ArgumentParser whose usage errors are one line on stderr and exit status 2, whose
+    descriptions read as plain text and whose options show their defaults."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs["description"] = plain(kwargs.get("description"))
+        base = kwargs.get("formatter_class", argparse.HelpFormatter)
+        kwargs["formatter_class"] = type("Formatter", (_ShowDefaults, base), {})
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message}\n")

@@ -98,7 +98,7 @@ class Angle(Number):
         Exclude the end points.
     """
 
-    _FORM = re.compile(r"^\s*([-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?)\s*(deg|°|rad)?\s*$")
+    _FORM = re.compile(r"^\s*(.+?)\s*(deg|°|rad)?\s*$")
 
     def __init__(
         self,
@@ -113,11 +113,14 @@ class Angle(Number):
 
     def __call__(self, text: str) -> float:
         m = self._FORM.match(text)
+        try:
+            value = float(m.group(1)) if m is not None else math.nan
+        except ValueError:
+            m = None
         if m is None:
             raise argparse.ArgumentTypeError(
                 f"{text!r} is not an angle (a number with its unit: 35deg or 0.61rad)"
             )
-        value = float(m.group(1))
         if m.group(2) in ("deg", "°"):
             value = math.radians(value)
         try:
