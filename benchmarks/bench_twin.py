@@ -29,8 +29,8 @@ from softwrist.model.dynamics import actuation_matrix, gravity_gradient, sliding
 from softwrist.model.inertia import inertia_profile
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.mjcf import TwinSettings, twin_ideal
-from softwrist.simulation.plant import CCPlant
-from softwrist.simulation.rig import ActuationSettings, RigSettings, StepperBank
+from softwrist.simulation.plant import CCPlant, Drive, Plant
+from softwrist.simulation.rig import ActuationSettings, StepperBank
 from softwrist.simulation.twin import WristTwin
 
 BARE = WristParams(disc_inertia_x=6.1e-7, disc_inertia_z=1.2e-6)
@@ -52,11 +52,11 @@ def statics() -> None:
         a = math.radians(deg)
         tw = damped(BARE)
         tw.set_tip_wrench(np.zeros(3), [0.0, BARE.stiffness * a, 0.0])
-        tw.step(0.6)
+        tw.advance(0.6)
         e_m = (math.hypot(*tw.bending()) / a - 1) * 100
         tw = damped(BARE)
         tw.set_tensions([BARE.stiffness * a / BARE.tendons.radius, 0.0, 0.0, 0.0])
-        tw.step(0.6)
+        tw.advance(0.6)
         u = tw.bending()
         ap = math.hypot(*u)
         dg = math.degrees(math.atan2(u[1], u[0]) + 0.75 * math.pi)
@@ -74,7 +74,7 @@ def energy() -> None:
         e0 = sum(tw.energy())
         drift = 0.0
         for _ in range(100):
-            tw.step(0.01)
+            tw.advance(0.01)
             drift = max(drift, abs(sum(tw.energy()) - e0))
         print(f"  {integ:>12} dt {dt:.1e} s: E0 = {e0:.4e} J, max |dE| / E0 = {drift / e0:.1e}")
 
@@ -90,10 +90,10 @@ def modes() -> None:
     k_taut = K_T * float(b[0] @ b[0])  # tendon springs about one bending axis
     for name, p in (("bare", BARE), ("hand", HAND)):
         slack = WristTwin(p, twin_ideal()).mode_frequencies()[0::2]
-        taut_twin = WristTwin(p, twin_ideal(), ActuationSettings(mode="stepper"))
-        taut_twin.reset(travel=np.full(4, 2.0 / K_T))
+        taut_twin = WristTwin(p, twin_ideal())
+        taut_twin.apply(Drive(travel=(2.0 / K_T,) * 4, k_t=K_T))
         taut = taut_twin.mode_frequencies()[0::2]
-        t0 = taut_twin.tensions()[0]
+        t0 = taut_twin.tension_now()[0]
         print(f"  {name} slack: twin {np.array2string(slack, precision=1)}; CC {cc_hz(p):.1f}")
         print(f"  {name} taut ({t0:.2f} N each, k_t {K_T:g} N/m): twin "
               f"{np.array2string(taut, precision=1)}; CC {cc_hz(p, k_taut):.1f}")  # fmt: skip
@@ -105,7 +105,7 @@ def tendon_lengths() -> None:
     for deg in DEGS:
         tw = damped(BARE)
         tw.set_tip_wrench(np.zeros(3), [0.0, BARE.stiffness * math.radians(deg), 0.0])
-        tw.step(0.6)
+        tw.advance(0.6)
         cc = BARE.tendons.radius * math.radians(deg) * np.cos(BARE.tendons.angles)
         fmt = {"float_kind": lambda x: f"{x:7.3f}"}
         print(f"{deg:9.0f} {np.array2string(tw.tendon_shortening() * 1e3, formatter=fmt):>36} "
@@ -116,7 +116,7 @@ def sag() -> None:
     print("\nSag under gravity (-y, forearm horizontal) with the hand, no tension")
     p = replace(HAND, gravity_on=True)
     tw = damped(p)
-    tw.step(4.0)
+    tw.advance(4.0)
     u = tw.bending()
 
     def balance(x: np.ndarray) -> np.ndarray:
@@ -129,9 +129,30 @@ def sag() -> None:
     print(f"  CC:   alpha {math.degrees(math.hypot(*cc)):.2f} deg")
 
 
+def _run_plant(plant: Plant, drives: np.ndarray, bank: StepperBank | None, dt: float) -> float:
+    """Drive ``plant`` through the Plant interface for one row of ``drives`` a millisecond:
+    motor targets [m] of ``bank``'s steppers, or (``bank`` None) ideal tensions [N]; plant
+    steps of ``dt`` [s]. Returns the CPU time of the process [s]."""
+    n_sub = round(1e-3 / dt)
+    plant.reset()
+    t0 = time.process_time()
+    for k, row in enumerate(drives):
+        if bank is None:
+            drive = Drive(tensions=tuple(row))
+        else:
+            bank.command(row)
+        for i in range(n_sub):
+            if bank is not None:
+                bank.advance(dt)
+                drive = bank.drive
+            plant.step(k * 1e-3 + i * dt, dt, drive)
+    return time.process_time() - t0
+
+
 def move(duration: float) -> None:
     print(
         f"\nReal-time factor, 35 deg ulnar move, {duration:g} s (steppers, k_t {K_T:g} N/m, zeta 0.05)"
+        "\n  the plant alone through the Plant interface, the CC statics' feedforward at 1 kHz"
     )
     p = replace(BARE, damping_ratio=0.05)
     ref = Reference(kind="quintic", start=0.0, target=math.radians(35.0), duration=1.3)
@@ -142,42 +163,19 @@ def move(duration: float) -> None:
     travel = np.outer(alpha, b[0]) + force / K_T
     stepper = ActuationSettings(mode="stepper")
     rows = []
-    for name, s in (("twin (default imperfections)", TwinSettings()), ("twin-ideal", twin_ideal())):
-        tw = WristTwin(p, s, stepper)
-        t0 = time.perf_counter()
-        for x in travel:
-            tw.command_travel(x)
-            tw.step(1e-3)
-        rows.append((name, time.perf_counter() - t0, math.degrees(math.hypot(*tw.bending()))))
-    tw = WristTwin(p, twin_ideal())
-    t0 = time.perf_counter()
-    for f in force:
-        tw.set_tensions(f)
-        tw.step(1e-3)
-    rows.append(
-        (
-            "twin-ideal, ideal tension",
-            time.perf_counter() - t0,
-            math.degrees(math.hypot(*tw.bending())),
-        )
-    )
-    cc = CCPlant(p)
-    bank = StepperBank(RigSettings(stepper).actuation, p.tendons.count)
-    t0 = time.perf_counter()
-    for k, tr in enumerate(travel):
-        bank.command(tr)
-        for i in range(2):
-            bank.advance(5e-4)
-            cc.step(k * 1e-3 + i * 5e-4, 5e-4, bank.drive)
-    x = cc.state()
-    rows.append(
-        (
-            "CC plant (CCPlant, RK4 5e-4)",
-            time.perf_counter() - t0,
-            math.degrees(math.hypot(x[0], x[1])),
-        )
-    )
-    print(f"  {'plant':<38} {'wall s':>7} {'x real time':>11} {'final alpha deg':>16}")
+    plants: list[tuple[str, Plant, bool, float]] = [
+        ("twin (default), friction every 5 ms", WristTwin(p, TwinSettings(), 5e-3), True, 1e-3),
+        ("twin (default imperfections)", WristTwin(p, TwinSettings()), True, 1e-3),
+        ("twin-ideal", WristTwin(p, twin_ideal()), True, 1e-3),
+        ("twin-ideal, ideal tension", WristTwin(p, twin_ideal()), False, 1e-3),
+        ("CC plant (CCPlant, RK4 5e-4)", CCPlant(p), True, 5e-4),
+    ]
+    for name, plant, motors, dt in plants:
+        bank = StepperBank(stepper, p.tendons.count) if motors else None
+        wall = _run_plant(plant, travel if motors else force, bank, dt)
+        x = plant.state()
+        rows.append((name, wall, math.degrees(math.hypot(x[0], x[1]))))
+    print(f"  {'plant':<38} {'CPU s':>7} {'x real time':>11} {'final alpha deg':>16}")
     for name, wall, fin in rows:
         print(f"  {name:<38} {wall:7.3f} {duration / wall:11.1f} {fin:16.3f}")
 

@@ -17,7 +17,7 @@ from softwrist.model.dynamics import sliding_inertia
 from softwrist.model.inertia import inertia_profile
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.mjcf import TwinSettings, mjcf_from_params, twin_ideal
-from softwrist.simulation.rig import ActuationSettings
+from softwrist.simulation.plant import Drive
 from softwrist.simulation.twin import WristTwin, bending_from_rotation
 
 DISC_IX, DISC_IZ = 6.1e-7, 1.2e-6  # a 6 g, 40 mm x 5 mm disc [kg m^2]
@@ -26,9 +26,14 @@ HAND = replace(BARE, payload=PayloadParams())
 K_T = 2000.0  # series-elastic tendon stiffness [N/m]
 
 
-def settled(p: WristParams, settings: TwinSettings | None = None, **kw: object) -> WristTwin:
+def settled(p: WristParams, settings: TwinSettings | None = None) -> WristTwin:
     """A critically damped twin (fast settling for statics)."""
-    return WristTwin(replace(p, damping_ratio=1.0), settings or twin_ideal(), **kw)  # type: ignore[arg-type]
+    return WristTwin(replace(p, damping_ratio=1.0), settings or twin_ideal())
+
+
+def travel(x: list[float]) -> Drive:
+    """Motor travel [m] on series-elastic tendons of stiffness K_T."""
+    return Drive(travel=tuple(x), k_t=K_T)
 
 
 # --- statics -------------------------------------------------------------------------------
@@ -42,7 +47,7 @@ def test_pure_moment_bends_by_m_over_kb(deg: float, gamma_deg: float) -> None:
     tw = settled(BARE)
     m = BARE.stiffness * alpha
     tw.set_tip_wrench(np.zeros(3), m * np.array([-math.sin(g), math.cos(g), 0.0]))
-    tw.step(0.6)
+    tw.advance(0.6)
     u = tw.bending()
     assert math.hypot(*u) == pytest.approx(alpha, rel=0.02)
     assert math.atan2(u[1], u[0]) == pytest.approx(g, abs=0.02)
@@ -66,7 +71,7 @@ def chain_pull_angle(force: float, p: WristParams) -> float:
 def pull(p: WristParams, force: float) -> np.ndarray:
     tw = settled(p)
     tw.set_tensions([force, 0.0, 0.0, 0.0])
-    tw.step(0.6)
+    tw.advance(0.6)
     return tw.bending()
 
 
@@ -95,7 +100,7 @@ def test_tendon_shortening_is_the_chains_own() -> None:
     # Straight segments between holes: per gap L = h cos(t/2) - 2 x sin(t/2) for a hole at x.
     tw = settled(BARE)
     tw.set_tip_wrench(np.zeros(3), [0.0, BARE.stiffness * math.radians(30.0), 0.0])
-    tw.step(0.6)
+    tw.advance(0.6)
     theta = tw.data.qpos[0::2]  # the y hinges (planar bend about y)
     h = np.diff(np.concatenate([[0.0], BARE.disc_positions]))
     x = BARE.tendons.radius * np.cos(BARE.tendons.angles)
@@ -113,7 +118,7 @@ def test_undamped_free_vibration_conserves_energy() -> None:
     e0 = sum(tw.energy())
     energies = []
     for _ in range(20):
-        tw.step(0.05)
+        tw.advance(0.05)
         energies.append(sum(tw.energy()))
     assert e0 > 1e-3
     assert max(abs(e - e0) for e in energies) < 1e-5 * e0  # measured 2.2e-6 over 1 s
@@ -170,10 +175,9 @@ def test_modes_match_hand_linearisation_slack(p: WristParams) -> None:
 
 @pytest.mark.parametrize("p", [BARE, HAND], ids=["bare", "hand"])
 def test_modes_match_hand_linearisation_taut(p: WristParams) -> None:
-    act = ActuationSettings(mode="stepper")
-    tw = WristTwin(p, twin_ideal(), act)
-    tw.reset(travel=np.full(4, 2.0 / K_T))  # about 2 N of pretension in each tendon
-    t0 = tw.tensions()
+    tw = WristTwin(p, twin_ideal())
+    tw.apply(travel([2.0 / K_T] * 4))  # about 2 N of pretension in each tendon
+    t0 = tw.tension_now()
     assert np.all(t0 > 1.5)
     np.testing.assert_allclose(t0, t0[0])
     twin = tw.mode_frequencies()
@@ -186,10 +190,10 @@ def test_modes_match_hand_linearisation_taut(p: WristParams) -> None:
 
 
 def test_stepper_tendons_pull_never_push() -> None:
-    tw = settled(BARE, actuation=ActuationSettings(mode="stepper"))
-    tw.command_travel([1e-3, 0.0, 0.0, 0.0])
-    tw.step(0.6)
-    f = tw.tensions()
+    tw = settled(BARE)
+    tw.apply(travel([1e-3, 0.0, 0.0, 0.0]))
+    tw.advance(0.6)
+    f = tw.tension_now()
     assert f[0] > 0.5
     # The two in the neutral plane shorten (chords: h (1 - cos(t/2)) a gap): slack.
     np.testing.assert_array_equal(f[[1, 3]], 0.0)
@@ -197,23 +201,22 @@ def test_stepper_tendons_pull_never_push() -> None:
     # Series-elastic, T = k_t max(x - q, 0): the pulled one, and the opposite one (x = 0)
     # stretched by the bend.
     q = tw.tendon_shortening()
-    assert f[0] == pytest.approx(K_T * (tw.bank.travel[0] - q[0]), rel=1e-9)
+    assert f[0] == pytest.approx(K_T * (1e-3 - q[0]), rel=1e-9)
     assert q[2] < 0.0 and f[2] == pytest.approx(-K_T * q[2], rel=1e-9)
-    tw.command_travel([-2e-3, 0.0, 0.0, 0.0])  # paying out: the tendon goes slack, never pushes
-    tw.step(0.6)
-    np.testing.assert_array_equal(tw.tensions(), 0.0)
+    tw.apply(travel([-2e-3, 0.0, 0.0, 0.0]))  # paying out: the tendon goes slack, never pushes
+    tw.advance(0.6)
+    np.testing.assert_array_equal(tw.tension_now(), 0.0)
     assert math.hypot(*tw.bending()) < 1e-6
 
 
 def test_slack_is_taken_up_before_the_tendon_pulls() -> None:
-    act = ActuationSettings(mode="stepper")
-    tw = settled(BARE, replace(twin_ideal(), tendon_slack=5e-4), actuation=act)
-    tw.command_travel([4e-4, 0.0, 0.0, 0.0])
-    tw.step(0.3)
-    assert tw.tensions()[0] == 0.0 and math.hypot(*tw.bending()) < 1e-9
-    tw.command_travel([1e-3, 0.0, 0.0, 0.0])
-    tw.step(0.3)
-    assert tw.tensions()[0] > 0.3
+    tw = settled(BARE, replace(twin_ideal(), tendon_slack=5e-4))
+    tw.apply(travel([4e-4, 0.0, 0.0, 0.0]))
+    tw.advance(0.3)
+    assert tw.tension_now()[0] == 0.0 and math.hypot(*tw.bending()) < 1e-9
+    tw.apply(travel([1e-3, 0.0, 0.0, 0.0]))
+    tw.advance(0.3)
+    assert tw.tension_now()[0] > 0.3
 
 
 def test_friction_gives_hysteresis() -> None:
@@ -224,12 +227,12 @@ def test_friction_gives_hysteresis() -> None:
         tw.reset()
         for f in path:
             tw.set_tensions([f, 0.0, 0.0, 0.0])
-            tw.step(0.4)
+            tw.advance(0.4)
         bends[name] = math.hypot(*tw.bending())
     assert bends["down"] > bends["up"] * 1.05
     free = settled(BARE)
     free.set_tensions([10.0, 0.0, 0.0, 0.0])
-    free.step(0.4)
+    free.advance(0.4)
     assert bends["up"] < math.hypot(*free.bending()) < bends["down"]
 
 
@@ -247,13 +250,13 @@ def test_torsional_compliance_twists_under_an_axial_torque() -> None:
     s = replace(twin_ideal(), torsion_ratio=0.77)
     tw = settled(BARE, s)
     tw.set_tip_wrench(np.zeros(3), [0.0, 0.0, 0.01])
-    tw.step(0.6)
+    tw.advance(0.6)
     r = tw.tip_pose()[:3, :3]
     twist = math.atan2(r[1, 0], r[0, 0])
     assert twist == pytest.approx(0.01 / (0.77 * BARE.stiffness), rel=1e-3)
     rigid = settled(BARE)
     rigid.set_tip_wrench(np.zeros(3), [0.0, 0.0, 0.01])
-    rigid.step(0.2)
+    rigid.advance(0.2)
     assert abs(math.atan2(rigid.tip_pose()[1, 0], rigid.tip_pose()[0, 0])) < 1e-12
 
 
@@ -263,10 +266,10 @@ def test_disc_contact_stops_a_large_bend() -> None:
     moment = [0.0, BARE.stiffness * math.radians(60.0), 0.0]
     tw = settled(BARE, thick)
     tw.set_tip_wrench(np.zeros(3), moment)
-    tw.step(0.6)
+    tw.advance(0.6)
     free = settled(BARE)
     free.set_tip_wrench(np.zeros(3), moment)
-    free.step(0.6)
+    free.advance(0.6)
     assert math.hypot(*free.bending()) == pytest.approx(math.radians(60.0), rel=1e-3)
     assert math.hypot(*tw.bending()) < math.radians(40.0)
     assert tw.data.ncon > 0
@@ -275,7 +278,7 @@ def test_disc_contact_stops_a_large_bend() -> None:
 def test_gravity_sags_the_hand_towards_gravity() -> None:
     p = replace(HAND, gravity_on=True)
     tw = settled(p)
-    tw.step(3.0)
+    tw.advance(3.0)
     u = tw.bending()
     assert u[1] < -0.05 and abs(u[0]) < 1e-9  # gravity is -y: the hand droops towards -y
     assert tw.tip_pose()[1, 3] < 0.0

@@ -343,7 +343,7 @@ def mjcf_from_params(p: WristParams, s: TwinSettings, tendon_stiffness: float = 
     """
     c = chain_layout(p, s)
     g = p.gravity if p.gravity_on else (0.0, 0.0, 0.0)
-    flags = '<flag energy="enable" filterparent="disable"/>'
+    flags = '<flag filterparent="disable"/>'
     lines = [
         f'<mujoco model="softwrist twin: {p.name}">',
         '<compiler angle="radian" inertiafromgeom="false"/>',

@@ -1,22 +1,22 @@
 """A MuJoCo twin of the wrist: a chain of rigid discs, an independent second physics.
 
 :mod:`softwrist.simulation.mjcf` builds the model from :class:`~softwrist.model.WristParams`;
-:class:`WristTwin` runs it. It is a plant: a state, a step with applied tendon tensions (ideal
-source) or tendon travels (steppers pulling series-elastic, one-sided tendons) and an external
-tip wrench, and the measured quantities (tip pose, bending (ux, uy) = alpha (cos gamma,
-sin gamma) from the tip tangent, tendon length changes, tensions, energy).
+:class:`WristTwin` runs it. It is a :class:`~softwrist.simulation.plant.Plant`: stepped with a
+:class:`~softwrist.simulation.plant.Drive` and a follower tip force, read as (ux, uy, ux', uy'),
+with its bending (ux, uy) = alpha (cos gamma, sin gamma) taken from the tip tangent.
 
-Actuation (:class:`~softwrist.simulation.rig.ActuationSettings`):
+Drives (the simulator's :class:`~softwrist.simulation.rig.StepperBank` owns the motors):
 
-* ``"tension"``: the motor actuators pull each tendon with the commanded tension T_i >= 0;
-* ``"stepper"``: :class:`~softwrist.simulation.rig.StepperBank` moves the motors (whole
-  microsteps, speed and acceleration limits) every ``motor_period``; the travel x_i sets the
-  free length of tendon i's dead-band spring, L_free = L0 + slack - x_i, so that
-  T_i = k_t max(L_i - L_free, 0): the tendon pulls, never pushes, and goes slack.
+* tensions of an ideal source: the motor actuators pull each tendon with T_i >= 0;
+* a travel x_i on series-elastic tendons of stiffness k_t: the travel sets the free length of
+  tendon i's dead-band spring, L_free = L0 + slack - x_i, so that T_i = k_t max(L_i - L_free, 0)
+  = k_t max(x_i - s_i - slack, 0) with s_i = L0 - L_i the chain's own tendon shortening: the
+  tendon pulls, never pushes, and goes slack.
 
-The tendon friction in the holes is MuJoCo's tendon friction loss, set every step to the
-capstan loss T_i (1 - exp(-mu w_i)) of the tendon's current tension T_i and total wrap angle w_i
-(the sum of the angles between consecutive straight segments at the holes).
+The tendon friction in the holes is MuJoCo's tendon friction loss, set to the capstan loss
+T_i (1 - exp(-mu w_i)) of the tendon's tension T_i and total wrap angle w_i (the sum of the
+angles between consecutive straight segments at the holes) every ``friction_period`` (1 ms:
+it changes with the tension and the bend, both far slower than a time step).
 """
 
 from __future__ import annotations
@@ -27,12 +27,11 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from softwrist.errors import ConfigError
-from softwrist.model.params import WristParams
+from softwrist.model.params import WristParams, check_range
 from softwrist.simulation.mjcf import ChainLayout, TwinSettings, chain_layout, mjcf_from_params
-from softwrist.simulation.rig import ActuationSettings, StepperBank
+from softwrist.simulation.plant import Drive, TipForce
 
-__all__ = ["WristTwin", "bending_from_rotation"]
+__all__ = ["WristTwin", "bending_from_rotation", "bending_rate"]
 
 FloatArray = NDArray[np.float64]
 
@@ -51,8 +50,30 @@ def bending_from_rotation(rot: ArrayLike) -> FloatArray:
     return alpha * t[:2] / rho
 
 
+def bending_rate(tangent: ArrayLike, tangent_rate: ArrayLike) -> FloatArray:
+    """d(ux, uy)/dt [rad/s], shape (2,), of the bending of a unit tip tangent t (3,) moving
+    at t' (3,) [1/s]: the derivative of :func:`bending_from_rotation`'s u = alpha t_xy / rho,
+
+        u' = alpha' t_xy / rho + alpha (t_xy' / rho - t_xy rho' / rho^2),
+        rho' = t_xy . t_xy' / rho,   alpha' = (t_z rho' - rho t_z') / (rho^2 + t_z^2),
+
+    and u' = t_xy' on the straight wrist (rho -> 0, where u = t_xy to first order).
+    """
+    t, td = np.asarray(tangent, dtype=float), np.asarray(tangent_rate, dtype=float)
+    rho = math.hypot(t[0], t[1])
+    if rho < 1e-12:
+        return np.asarray(td[:2], dtype=float)
+    rho_d = float(t[:2] @ td[:2]) / rho
+    alpha = math.atan2(rho, t[2])
+    alpha_d = (t[2] * rho_d - rho * td[2]) / (rho**2 + t[2] ** 2)
+    return np.asarray(
+        alpha_d * t[:2] / rho + alpha * (td[:2] / rho - t[:2] * rho_d / rho**2), dtype=float
+    )
+
+
 class WristTwin:
-    """The MuJoCo twin of a wrist (module docstring).
+    """The MuJoCo twin of a wrist, a :class:`~softwrist.simulation.plant.Plant` (module
+    docstring).
 
     Parameters
     ----------
@@ -60,30 +81,27 @@ class WristTwin:
         The wrist.
     settings : TwinSettings
         Imperfections and integration (:func:`~softwrist.simulation.mjcf.twin_ideal`: none).
-    actuation : ActuationSettings
-        Ideal tension source or steppers on series-elastic tendons.
-    motor_period : float
-        Period of the stepper update [s] (a multiple of the time step).
+    friction_period : float
+        How often the capstan friction loss is updated [s] (it also sets how often a tip
+        wrench follows the tip).
     """
 
     def __init__(
         self,
         params: WristParams,
         settings: TwinSettings | None = None,
-        actuation: ActuationSettings | None = None,
-        motor_period: float = 1e-3,
+        friction_period: float = 1e-3,
     ) -> None:
-        self.params = params
+        check_range("twin.friction_period", friction_period, 0.0, 1.0, low_open=True, unit="s")
+        self._params = params
         self.settings = settings if settings is not None else TwinSettings()
-        self.actuation = actuation if actuation is not None else ActuationSettings()
-        self.stepper = self.actuation.mode == "stepper"
-        self.k_t = self.actuation.spring.k_t_n_per_m if self.stepper else 0.0
         self.layout: ChainLayout = chain_layout(params, self.settings)
-        self.xml = mjcf_from_params(params, self.settings, self.k_t)
+        self.xml = mjcf_from_params(params, self.settings)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.model.actuator_ctrllimited[:] = 0  # the drive clips its own tensions
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
-        self._substeps = max(round(motor_period / self.dt), 1)
+        self._friction_steps = max(round(friction_period / self.dt), 1)
         n = self.layout.disc_z.size
         self._tip_body = self.model.body(f"link_{n}").id
         self._tip_site = self.model.site("tip").id
@@ -91,81 +109,136 @@ class WristTwin:
         self._holes = np.array(
             [[self.model.site(f"hole_{i}_{j}").id for j in range(n + 1)] for i in range(nt)]
         )
-        self.bank = StepperBank(self.actuation, params.tendons.count) if self.stepper else None
         self.reset()
 
+    @property
+    def params(self) -> WristParams:
+        """The wrist the twin was built from (its nominal parameters)."""
+        return self._params
+
     # --- state -------------------------------------------------------------------------------
-    def reset(self, travel: ArrayLike | None = None) -> None:
-        """Straight and at rest, no wrench, zero tension (or the motors at ``travel`` [m])."""
+    def reset(self) -> None:
+        """Straight and at rest, no wrench, tendons slack."""
         mujoco.mj_resetData(self.model, self.data)
         mujoco.mj_forward(self.model, self.data)
         self.length0 = self.data.ten_length.copy()
-        self._tension_cmd = np.zeros(self.params.tendons.count)
         self._wrench = (np.zeros(3), np.zeros(3))
-        if self.bank is not None:
-            self.bank.reset(np.zeros(self.length0.size) if travel is None else np.asarray(travel))
-            self._apply_travel()
-        mujoco.mj_forward(self.model, self.data)
+        self.model.tendon_stiffness[:] = 0.0
+        self.model.tendon_frictionloss[:] = 0.0
+        self._drive: Drive | None = None
+        self._until_friction = 0
 
     @property
     def time(self) -> float:
-        """Simulated time [s]."""
+        """Simulated time [s] (the twin's own clock, from :meth:`reset`)."""
         return float(self.data.time)
 
     @property
-    def state(self) -> FloatArray:
+    def joint_state(self) -> FloatArray:
         """Joint positions and velocities (qpos, qvel) [rad, rad/s], shape (2 nv,)."""
         return np.concatenate([self.data.qpos, self.data.qvel])
 
-    # --- inputs ------------------------------------------------------------------------------
-    def set_tensions(self, tensions: ArrayLike) -> None:
-        """Ideal tension source: tendon tensions (N_t,) [N], clipped to [0, tension_max]."""
-        if self.stepper:
-            raise ConfigError("set_tensions needs actuation.mode 'tension'; use command_travel")
-        f = np.clip(np.asarray(tensions, dtype=float), 0.0, self.params.tendons.tension_max)
-        self._tension_cmd = f
-        self.data.ctrl[:] = f
+    def state(self) -> FloatArray:
+        """(ux, uy, ux', uy') [rad, rad/s], shape (4,): the tip tangent's bending
+        (:func:`bending_from_rotation`) and its rate (:func:`bending_rate`; the tip's
+        angular velocity is the sum of the hinge axes times their rates)."""
+        rot = self.data.site_xmat[self._tip_site].reshape(3, 3)
+        t = rot[:, 2]
+        omega = self.data.xaxis.T @ self.data.qvel
+        return np.concatenate([bending_from_rotation(rot), bending_rate(t, np.cross(omega, t))])
 
-    def command_travel(self, travel: ArrayLike) -> None:
-        """Stepper targets: tendon travel (N_t,) [m] (rounded to microsteps, clipped)."""
-        if self.bank is None:
-            raise ConfigError("command_travel needs actuation.mode 'stepper'; use set_tensions")
-        self.bank.command(np.asarray(travel, dtype=float))
+    # --- inputs ------------------------------------------------------------------------------
+    def apply(self, drive: Drive) -> None:
+        """Actuate the tendons with ``drive`` until the next call (module docstring); an ideal
+        source's tensions are clipped to [0, tension_max]."""
+        m = self.model
+        if drive.tensions is not None:
+            f = np.clip(
+                np.asarray(drive.tensions, dtype=float), 0.0, self._params.tendons.tension_max
+            )
+            m.tendon_stiffness[:] = 0.0
+            self.data.ctrl[:] = f
+        else:
+            assert drive.travel is not None
+            m.tendon_stiffness[:] = drive.k_t
+            free = self.length0 + self.settings.tendon_slack - np.asarray(drive.travel, dtype=float)
+            m.tendon_lengthspring[:, 1] = free
+            self.data.ctrl[:] = 0.0
+        self._drive = drive
+
+    def set_tensions(self, tensions: ArrayLike) -> None:
+        """Ideal tension source: tendon tensions (N_t,) [N] (:meth:`apply`)."""
+        self.apply(Drive(tensions=tuple(float(f) for f in np.asarray(tensions, dtype=float))))
 
     def set_tip_wrench(self, force: ArrayLike, torque: ArrayLike = (0.0, 0.0, 0.0)) -> None:
-        """External force [N] at the tip point and torque [N m], both (3,) in the base frame."""
+        """External force [N] at the tip point and torque [N m], both (3,) in the base frame,
+        held until changed."""
         f = np.asarray(force, dtype=float)
         arm = self.data.site_xpos[self._tip_site] - self.data.xipos[self._tip_body]
         self._wrench = (f, np.asarray(torque, dtype=float))
         self.data.xfrc_applied[self._tip_body, :3] = f
         self.data.xfrc_applied[self._tip_body, 3:] = self._wrench[1] + np.cross(arm, f)
 
-    def step(self, duration: float | None = None) -> None:
-        """Advance by ``duration`` [s] (one motor period if None), wrench and commands held."""
-        n = self._substeps if duration is None else max(round(duration / self.dt), 1)
+    def advance(self, duration: float) -> None:
+        """Advance by ``duration`` [s] (whole time steps, at least one), inputs held; the tip
+        wrench keeps its point of application on the tip."""
+        n = max(round(duration / self.dt), 1)
+        moving = bool(np.any(self._wrench[0])) or bool(np.any(self._wrench[1]))
+        friction = self.settings.friction > 0.0
         while n > 0:
-            k = min(n, self._substeps)
-            if self.bank is not None:
-                self.bank.advance(k * self.dt)
-                self._apply_travel()
-            self._apply_friction()
+            k = n
+            if friction:
+                if self._until_friction <= 0:
+                    self._apply_friction()
+                    self._until_friction = self._friction_steps
+                k = min(k, self._until_friction)
+                self._until_friction -= k
+            if moving:
+                k = min(k, self._friction_steps)
             mujoco.mj_step(self.model, self.data, nstep=k)
-            if np.any(self.data.xfrc_applied):
+            self._refresh()
+            if moving:
                 self.set_tip_wrench(*self._wrench)
             n -= k
 
-    def _apply_travel(self) -> None:
-        assert self.bank is not None
-        free = self.length0 + self.settings.tendon_slack - np.asarray(self.bank.travel)
-        self.model.tendon_lengthspring[:, 1] = free
+    def step(self, t: float, dt: float, drive: Drive, tip_force: TipForce | None = None) -> None:
+        """The :class:`~softwrist.simulation.plant.Plant` step: ``drive`` and the tip force
+        at ``t`` (a follower load, evaluated at the present bending) held for ``dt`` [s]."""
+        self.apply(drive)
+        f = tip_force(t, self.bending()) if tip_force is not None else None
+        if f is not None or np.any(self._wrench[0]):
+            self.set_tip_wrench(np.zeros(3) if f is None else f)
+        self.advance(dt)
+
+    def _refresh(self) -> None:
+        """Positions, tendon lengths and site frames of the present state (mj_step leaves
+        them one step behind)."""
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        mujoco.mj_tendon(self.model, self.data)
 
     def _apply_friction(self) -> None:
         mu = self.settings.friction
         if mu > 0.0:
-            loss = self.tensions() * (1.0 - np.exp(-mu * self.wrap_angles()))
+            loss = self.tension_now() * (1.0 - np.exp(-mu * self.wrap_angles()))
             self.model.tendon_frictionloss[:] = loss
 
     # --- measurements ------------------------------------------------------------------------
+    def tensions(self, drive: Drive) -> list[float]:
+        """The tendon tensions [N], length N_t, that ``drive`` applies in the present state."""
+        if drive.tensions is not None:
+            tmax = self._params.tendons.tension_max
+            return [min(max(float(f), 0.0), tmax) for f in drive.tensions]
+        assert drive.travel is not None
+        stretch = np.asarray(drive.travel) - self.tendon_shortening() - self.settings.tendon_slack
+        return [float(v) for v in drive.k_t * np.maximum(stretch, 0.0)]
+
+    def tension_now(self) -> FloatArray:
+        """Tendon tensions (N_t,) [N] of the drive last applied (zero before any)."""
+        if self._drive is None:
+            return np.zeros(self._params.tendons.count)
+        return np.asarray(self.tensions(self._drive))
+
     def tip_pose(self) -> FloatArray:
         """Homogeneous tip pose [[R, p], [0, 1]] in the base frame [m], shape (4, 4)."""
         t = np.eye(4)
@@ -181,22 +254,16 @@ class WristTwin:
         """Length changes L0 - L (N_t,) [m]: the twin's own, positive when shortened."""
         return np.asarray(self.length0 - self.data.ten_length, dtype=float)
 
-    def tensions(self) -> FloatArray:
-        """Tendon tensions at the motor (N_t,) [N] (series-elastic or commanded)."""
-        if self.bank is None:
-            return self._tension_cmd.copy()
-        stretch = self.data.ten_length - self.model.tendon_lengthspring[:, 1]
-        return np.asarray(self.k_t * np.maximum(stretch, 0.0), dtype=float)
-
     def wrap_angles(self) -> FloatArray:
-        """Total wrap angle of each tendon over the holes of the base and discs 1..N-1 [rad]."""
+        """Total wrap angle of each tendon over the holes of the base and discs 1..N-1 [rad]:
+        the angles between consecutive straight segments, the first against the base axis z."""
         pts = self.data.site_xpos[self._holes]  # (N_t, N + 1, 3)
-        seg = np.diff(pts, axis=1)
-        seg /= np.linalg.norm(seg, axis=2, keepdims=True)
-        axis = np.broadcast_to([0.0, 0.0, 1.0], seg[:, :1].shape)
-        seg = np.concatenate([axis, seg], axis=1)
-        cos = np.clip(np.sum(seg[:, 1:] * seg[:, :-1], axis=2), -1.0, 1.0)
-        return np.asarray(np.sum(np.arccos(cos), axis=1), dtype=float)
+        seg = pts[:, 1:] - pts[:, :-1]
+        seg /= np.sqrt(np.einsum("ijk,ijk->ij", seg, seg))[:, :, None]
+        cos = np.empty(seg.shape[:2])
+        cos[:, 0] = seg[:, 0, 2]
+        cos[:, 1:] = np.einsum("ijk,ijk->ij", seg[:, 1:], seg[:, :-1])
+        return np.asarray(np.arccos(np.minimum(cos, 1.0)).sum(axis=1), dtype=float)
 
     def energy(self) -> tuple[float, float]:
         """Kinetic and potential (springs, tendons, gravity) energy [J]."""
