@@ -244,6 +244,11 @@ def test_stiffness_spread_is_seeded() -> None:
     assert not np.allclose(a, c)
     ideal = WristTwin(BARE, twin_ideal()).model.jnt_stiffness
     np.testing.assert_allclose(ideal, BARE.stiffness * 5)
+    spread = WristTwin(
+        BARE, TwinSettings(stiffness_spread=0.2, stiffness_scale=0.8, torsion_ratio=None)
+    )
+    k = spread.model.jnt_stiffness / (BARE.stiffness * 5)
+    assert np.all(np.abs(k - 0.8) <= 0.2 * 0.8) and np.ptp(k) > 0.1  # 0.8 (1 +- 0.2)
 
 
 def test_torsional_compliance_twists_under_an_axial_torque() -> None:

@@ -22,7 +22,7 @@ from softwrist.errors import ConfigError, SoftWristError
 __all__ = ["EXIT_STATUSES", "build_parser", "main"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("model", "simulate", "reproduce", "identify", "track", "render", "run")
+SUBCOMMANDS = ("model", "simulate", "reproduce", "identify", "track", "render", "run", "twin")
 
 #: The exit statuses of every subcommand (printed by ``softwrist --help``).
 EXIT_STATUSES = (

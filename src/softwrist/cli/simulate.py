@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -10,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from softwrist.cli.options import SEED, Number, check_output_dir, plant_wrist
+from softwrist.cli.twin import add_twin_options, twin_settings
 from softwrist.control.reference import REFERENCE_KINDS, Reference
 from softwrist.errors import ConfigError
 from softwrist.io.config import OVERRIDE_ALIASES, PRESETS, load_wrist
@@ -106,6 +108,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         f"damping_ratio=0.1; names: {', '.join(OVERRIDE_ALIASES)}",
     )
     p.add_argument(
+        "--plant",
+        choices=["cc", "twin"],
+        default="cc",
+        help="the simulated physics: cc (the constant-curvature Lagrangian wrist) or twin "
+        "(the MuJoCo chain of discs, an independent physics; --twin, --twin-set)",
+    )
+    add_twin_options(p)
+    p.add_argument(
         "--gamma-deg",
         type=Number(float, -360.0, 360.0, unit="deg"),
         metavar="DEG",
@@ -159,9 +169,12 @@ def build_case(args: argparse.Namespace) -> Case:
     gamma = None if args.gamma_deg is None else math.radians(args.gamma_deg)
     if args.circle and args.preset == "paper" and args.design in (None, "paper"):
         raise ConfigError("--circle needs --preset rig or ideal (the paper's ID-MPC is planar)")
+    if args.plant != "twin" and (args.twin_set or args.twin != "default"):
+        raise ConfigError("--twin and --twin-set need --plant twin")
+    twin = twin_settings(args.twin, args.twin_set) if args.plant == "twin" else None
     return Case(
         args.motion, args.motion, wrist, model, settings.controller, reference, args.duration,
-        args.disturbance, args.preset, args.design, gamma, args.circle, args.seed,
+        args.disturbance, args.preset, args.design, gamma, args.circle, args.seed, twin,
     )  # fmt: skip
 
 
@@ -201,7 +214,10 @@ def run(args: argparse.Namespace) -> int:
         "preset": args.preset,
         "design": resolved_design(args),
         "plant_set": args.plant_set,
+        "plant": args.plant,
     }
+    if case.twin is not None:
+        extra["twin"] = dataclasses.asdict(case.twin)
     circle = circle_direction_rmse(result, case)
     if circle is not None:
         extra["tip_direction_rmse_deg"] = circle

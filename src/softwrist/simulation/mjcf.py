@@ -10,10 +10,12 @@ Per gap of length h_j = s_j - s_{j-1}:
 
 * two hinge joints, about the base y axis then x (bending), of stiffness
   ``k_j = kb l / h_j``, so that a uniform moment M bends the chain by sum_j M / k_j = M / kb,
-  the CC statics; with ``stiffness_spread`` every spring is scaled by exp(sigma eps),
-  eps ~ N(0, 1) drawn from ``seed``;
+  the CC statics; every spring is scaled by ``stiffness_scale`` (the real springs against the
+  wrist's kb) and, with ``stiffness_spread`` s, by its own 1 + s e, e uniform in [-1, 1] drawn
+  from ``seed``;
 * damping ``d_j = k_j beta / kb`` (beta of the CC model, 2 zeta sqrt(kb M(0))): the damping is
-  stiffness-proportional, so the first mode has about the CC damping ratio;
+  stiffness-proportional, so the first mode has about the CC damping ratio (the damping is the
+  nominal springs', whatever their scale);
 * optionally a twist hinge about z of stiffness ``torsion_ratio kb l / h_j``.
 
 The tendons are spatial tendons through one site per hole (radius r, azimuth phi_i) on the
@@ -36,7 +38,15 @@ from softwrist.errors import ConfigError
 from softwrist.model.dynamics import damping_coefficient
 from softwrist.model.params import WristParams, check_range
 
-__all__ = ["ChainLayout", "TwinSettings", "chain_layout", "mjcf_from_params", "twin_ideal"]
+__all__ = [
+    "TWIN_PRESETS",
+    "ChainLayout",
+    "TwinSettings",
+    "chain_layout",
+    "mjcf_from_params",
+    "twin_ideal",
+    "twin_preset",
+]
 
 FloatArray = NDArray[np.float64]
 _MIN_INERTIA = 1e-12  # [kg m^2]: floor of a principal inertia (MuJoCo needs > 0 on moving bodies)
@@ -52,8 +62,11 @@ class TwinSettings:
         Capstan coefficient mu of a tendon in the disc holes [-]. A tendon of tension T
         wrapped by the total angle w loses T (1 - exp(-mu w)) (MuJoCo's tendon friction loss,
         updated every step), which gives hysteresis. Default 0.1 (braided line in PLA holes).
+    stiffness_scale : float
+        The real springs over the wrist's stiffness kb [-] (all of them). Default 1.
     stiffness_spread : float
-        Relative spread sigma of the joint springs [-] (lognormal, seeded). Default 0.05.
+        Spring-to-spring spread s [-]: each joint spring is scaled by 1 + s e, e uniform in
+        [-1, 1] (seeded), so s = 0.2 is up to +-20 %. Default 0.05.
     seed : int
         Seed of the spring spread.
     torsion_ratio : float or None
@@ -76,6 +89,7 @@ class TwinSettings:
     """
 
     friction: float = 0.1
+    stiffness_scale: float = 1.0
     stiffness_spread: float = 0.05
     seed: int = 0
     torsion_ratio: float | None = 0.77
@@ -88,7 +102,8 @@ class TwinSettings:
 
     def __post_init__(self) -> None:
         check_range("twin.friction", self.friction, 0.0, 2.0)
-        check_range("twin.stiffness_spread", self.stiffness_spread, 0.0, 1.0)
+        check_range("twin.stiffness_scale", self.stiffness_scale, 0.1, 10.0)
+        check_range("twin.stiffness_spread", self.stiffness_spread, 0.0, 0.9)
         if self.torsion_ratio is not None:
             check_range("twin.torsion_ratio", self.torsion_ratio, 0.0, 100.0, low_open=True)
         check_range("twin.tendon_slack", self.tendon_slack, 0.0, 0.05, unit="m")
@@ -106,6 +121,34 @@ def twin_ideal() -> TwinSettings:
         friction=0.0, stiffness_spread=0.0, torsion_ratio=None, tendon_slack=0.0,
         disc_contact=False,
     )  # fmt: skip
+
+
+#: Names accepted by :func:`twin_preset`.
+TWIN_PRESETS = ("ideal", "default", "paper-rig")
+
+
+def twin_paper_rig() -> TwinSettings:
+    """The paper's rig as the twin sees it: springs softer than the wrist's model (the paper
+    says so), braided tendons with capstan friction in the holes, spring-to-spring spread."""
+    return TwinSettings(friction=0.15, stiffness_scale=0.8, stiffness_spread=0.1)
+
+
+def twin_preset(name: str) -> TwinSettings:
+    """Twin settings by name: ``ideal`` (:func:`twin_ideal`), ``default``
+    (:class:`TwinSettings`), ``paper-rig`` (:func:`twin_paper_rig`).
+
+    Raises
+    ------
+    ConfigError
+        For an unknown name.
+    """
+    if name == "ideal":
+        return twin_ideal()
+    if name == "default":
+        return TwinSettings()
+    if name == "paper-rig":
+        return twin_paper_rig()
+    raise ConfigError(f"unknown twin preset {name!r}; allowed: {', '.join(TWIN_PRESETS)}")
 
 
 @dataclass(frozen=True)
@@ -128,8 +171,11 @@ class ChainLayout:
         Spring of the y and x hinges of every gap [N m / rad].
     k_twist : ndarray, shape (N,) or None
         Twist springs [N m / rad], or None (rigid in torsion).
-    damping_per_stiffness : float
-        beta / kb [s]: joint damping is this times the joint stiffness.
+    damping : ndarray, shape (N,)
+        Damping of the bending joints of every gap [N m s / rad]: beta / kb times the nominal
+        spring.
+    twist_damping : float
+        Damping of a twist joint over that of its gap's bending joints [-] (GJ / EI).
     holes : ndarray, shape (N_t, 2)
         Hole positions (x, y) on every disc [m].
     disc_inertia : tuple of float
@@ -143,7 +189,8 @@ class ChainLayout:
     inertia: FloatArray
     k_bend: FloatArray
     k_twist: FloatArray | None
-    damping_per_stiffness: float
+    damping: FloatArray
+    twist_damping: float
     holes: FloatArray
     disc_inertia: tuple[float, float]
 
@@ -198,7 +245,7 @@ def chain_layout(p: WristParams, s: TwinSettings) -> ChainLayout:
     lumped = np.asarray(rows)
     k = p.stiffness * p.length / gaps
     rng = np.random.default_rng(s.seed)
-    spread = np.exp(s.stiffness_spread * rng.standard_normal((n, 2)))
+    spread = s.stiffness_scale * (1.0 + s.stiffness_spread * rng.uniform(-1.0, 1.0, (n, 2)))
     phi = np.asarray(p.tendons.angles)
     return ChainLayout(
         hinge_z=hinge,
@@ -207,8 +254,9 @@ def chain_layout(p: WristParams, s: TwinSettings) -> ChainLayout:
         com_z=lumped[:, 1],
         inertia=lumped[:, 2:],
         k_bend=k[:, None] * spread,
-        k_twist=None if s.torsion_ratio is None else s.torsion_ratio * k,
-        damping_per_stiffness=damping_coefficient(p) / p.stiffness,
+        k_twist=None if s.torsion_ratio is None else s.torsion_ratio * s.stiffness_scale * k,
+        damping=damping_coefficient(p) / p.stiffness * k,
+        twist_damping=s.torsion_ratio or 0.0,
         holes=p.tendons.radius * np.column_stack([np.cos(phi), np.sin(phi)]),
         disc_inertia=(dix, diz),
     )
@@ -219,18 +267,18 @@ def _f(*values: float) -> str:
 
 
 def _joints(c: ChainLayout, j: int) -> list[str]:
-    d = c.damping_per_stiffness
+    d = float(c.damping[j])
     out = []
     for name, axis, k in (("bend_y", "0 1 0", c.k_bend[j, 0]), ("bend_x", "1 0 0", c.k_bend[j, 1])):
         out.append(
             f'<joint name="{name}_{j + 1}" type="hinge" axis="{axis}" '
-            f'stiffness="{_f(k)}" damping="{_f(d * k)}"/>'
+            f'stiffness="{_f(k)}" damping="{_f(d)}"/>'
         )
     if c.k_twist is not None:
         k = float(c.k_twist[j])
         out.append(
             f'<joint name="twist_{j + 1}" type="hinge" axis="0 0 1" '
-            f'stiffness="{_f(k)}" damping="{_f(d * k)}"/>'
+            f'stiffness="{_f(k)}" damping="{_f(c.twist_damping * d)}"/>'
         )
     return out
 

@@ -18,10 +18,12 @@ from softwrist.errors import ConfigError
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.closed_loop import simulate
 from softwrist.simulation.metrics import Metrics, compute_metrics
+from softwrist.simulation.mjcf import TwinSettings
+from softwrist.simulation.plant import Plant
 from softwrist.simulation.results import SimResult
 from softwrist.simulation.scenarios import MOTIONS, PAPER_DURATION, Disturbance, Scenario
 
-__all__ = ["PAPER_FIGURES", "Case", "paper_study_cases", "run_case"]
+__all__ = ["PAPER_FIGURES", "Case", "case_plant", "paper_study_cases", "run_case"]
 
 #: The paper's simulated figures (its Table; docs/model.md Section 9.1).
 PAPER_FIGURES = {"rmse_rad": 2.1e-3, "settling_time_s": 1.2, "steady_state_error_rad": 0.4e-5}
@@ -63,6 +65,11 @@ class Case:
         Follow a 30 degree, 0.5 Hz circle (circumduction) instead of the point-to-point move.
     seed : int
         Seed of the camera noise and dropped frames.
+    twin : TwinSettings or None
+        Simulate the wrist ``plant`` as the MuJoCo twin with these imperfections
+        (:mod:`~softwrist.simulation.twin`); None: the constant-curvature plant. The twin
+        always runs in the rig loop (the "paper" preset is then its ideal source and exact
+        measurement).
     """
 
     name: str
@@ -78,6 +85,7 @@ class Case:
     gamma: float | None = None
     circle: bool = False
     seed: int = 0
+    twin: TwinSettings | None = None
 
 
 def with_payload(p: WristParams, payload: bool) -> WristParams:
@@ -92,12 +100,24 @@ def _run_rig(case: Case, gamma: float, disturbance: Disturbance | None) -> SimRe
     from softwrist.simulation.rig_loop import simulate_rig
 
     rig = rig_preset(case.seed) if case.preset == "rig" else ideal_preset()
-    controller = make_controller(case.design or DEFAULT_CONTROLLER, case.model, gamma, rig)
+    paper = case.preset == "paper" and not case.circle
+    design = case.design or ("paper" if paper else DEFAULT_CONTROLLER)
+    controller = make_controller(design, case.model, gamma, rig)
     path = CirclePath(gamma0=gamma) if case.circle else LinePath(case.reference, gamma)
     return simulate_rig(
-        case.plant, controller, path, rig, case.duration, disturbance,
+        case_plant(case), controller, path, rig, case.duration, disturbance,
         motion_start=case.reference.t0,
     )  # fmt: skip
+
+
+def case_plant(case: Case) -> WristParams | Plant:
+    """The simulated wrist of ``case``: the MuJoCo twin of ``case.plant`` (if ``case.twin``)
+    or its parameters (the constant-curvature plant)."""
+    if case.twin is None:
+        return case.plant
+    from softwrist.simulation.twin import WristTwin
+
+    return WristTwin(case.plant, case.twin)
 
 
 def circle_direction_rmse(result: SimResult, case: Case) -> float | None:
@@ -129,7 +149,8 @@ def run_case(case: Case) -> tuple[SimResult, Metrics]:
     )
     if case.disturbance and scenario.disturbance and scenario.disturbance.start >= case.duration:
         raise ConfigError(f"--duration {case.duration:g} s ends before the disturbance at 2 s")
-    if case.preset == "paper" and case.design in (None, "paper") and not case.circle:
+    paper = case.preset == "paper" and case.design in (None, "paper") and not case.circle
+    if paper and case.twin is None:
         controller = IDMPC(case.model, case.controller, gamma=gamma)
         result = simulate(case.plant, controller, scenario)
     else:
