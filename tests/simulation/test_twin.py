@@ -16,7 +16,7 @@ from softwrist.io.twin_export import export_mjcf
 from softwrist.model.dynamics import sliding_inertia
 from softwrist.model.inertia import inertia_profile
 from softwrist.model.params import PayloadParams, WristParams
-from softwrist.simulation.mjcf import TwinSettings, mjcf_from_params, twin_ideal
+from softwrist.simulation.mjcf import TwinSettings, mjcf_from_params, rim_limit, twin_ideal
 from softwrist.simulation.plant import Drive
 from softwrist.simulation.twin import WristTwin, bending_from_rotation
 
@@ -276,8 +276,12 @@ def test_disc_contact_stops_a_large_bend() -> None:
     free.set_tip_wrench(np.zeros(3), moment)
     free.advance(0.6)
     assert math.hypot(*free.bending()) == pytest.approx(math.radians(60.0), rel=1e-3)
-    assert math.hypot(*tw.bending()) < math.radians(40.0)
-    assert tw.data.ncon > 0
+    # All five gaps at the rims' limit 2 asin((h - t) / 2R) = 0.1 rad; the soft limit gives
+    # 4.6 % under this moment (measured). A limit constraint holds them.
+    stop = 5 * rim_limit(0.015, BARE.disc_radius, 0.013)
+    assert stop == pytest.approx(0.5, rel=0.01)
+    assert math.hypot(*tw.bending()) == pytest.approx(stop * 1.046, rel=0.01)
+    assert mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT in tw.data.efc_type
 
 
 def test_gravity_sags_the_hand_towards_gravity() -> None:

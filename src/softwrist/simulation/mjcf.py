@@ -16,7 +16,10 @@ Per gap of length h_j = s_j - s_{j-1}:
 * damping ``d_j = k_j beta / kb`` (beta of the CC model, 2 zeta sqrt(kb M(0))): the damping is
   stiffness-proportional, so the first mode has about the CC damping ratio (the damping is the
   nominal springs', whatever their scale);
-* optionally a twist hinge about z of stiffness ``torsion_ratio kb l / h_j``.
+* optionally a twist hinge about z of stiffness ``torsion_ratio kb l / h_j``;
+* with ``disc_contact``, the bending hinges stop where the rims of the two discs touch
+  (:func:`rim_limit`: a joint limit, which costs nothing until it is reached, where contact
+  pairs of the cylinders cost a collision test every step).
 
 The tendons are spatial tendons through one site per hole (radius r, azimuth phi_i) on the
 base and on every disc, so their length is the straight-line path of the chain, not the CC
@@ -44,6 +47,7 @@ __all__ = [
     "TwinSettings",
     "chain_layout",
     "mjcf_from_params",
+    "rim_limit",
     "twin_ideal",
     "twin_preset",
 ]
@@ -76,7 +80,9 @@ class TwinSettings:
         Extra length of every tendon at zero travel [m]: the travel that only takes up slack.
         Default 2e-4.
     disc_contact : bool
-        Whether the disc rims collide at large bends. Default True.
+        Whether the disc rims stop a large bend: each bending hinge is limited to the angle
+        where the rims touch (:func:`rim_limit`; a Cardan pair's limits are a square where
+        the rims' is a circle, so an oblique bend can go up to sqrt 2 further). Default True.
     disc_thickness : float
         Disc thickness [m] (contact and the solid-disc inertia). Default 0.005.
     solid_disc_inertia : bool
@@ -176,6 +182,11 @@ class ChainLayout:
         spring.
     twist_damping : float
         Damping of a twist joint over that of its gap's bending joints [-] (GJ / EI).
+    rim_limit : ndarray, shape (N,) or None
+        Limit of each gap's bending hinges [rad] where the disc rims touch
+        (:func:`rim_limit`), or None (no disc contact).
+    limit_time : float
+        Time constant of the limit's soft constraint [s] (stiff: 4 time steps).
     holes : ndarray, shape (N_t, 2)
         Hole positions (x, y) on every disc [m].
     disc_inertia : tuple of float
@@ -191,6 +202,8 @@ class ChainLayout:
     k_twist: FloatArray | None
     damping: FloatArray
     twist_damping: float
+    rim_limit: FloatArray | None
+    limit_time: float
     holes: FloatArray
     disc_inertia: tuple[float, float]
 
@@ -257,6 +270,12 @@ def chain_layout(p: WristParams, s: TwinSettings) -> ChainLayout:
         k_twist=None if s.torsion_ratio is None else s.torsion_ratio * s.stiffness_scale * k,
         damping=damping_coefficient(p) / p.stiffness * k,
         twist_damping=s.torsion_ratio or 0.0,
+        rim_limit=(
+            np.array([rim_limit(h, p.disc_radius, s.disc_thickness) for h in gaps])
+            if s.disc_contact
+            else None
+        ),
+        limit_time=4 * s.timestep,
         holes=p.tendons.radius * np.column_stack([np.cos(phi), np.sin(phi)]),
         disc_inertia=(dix, diz),
     )
@@ -266,13 +285,27 @@ def _f(*values: float) -> str:
     return " ".join(f"{v:.12g}" for v in values)
 
 
+def rim_limit(gap: float, radius: float, thickness: float) -> float:
+    """Hinge angle [rad] at which the rims of two discs (radius R, thickness t) close a gap
+    of h between their centres, the hinge midway: 2 asin((h - t) / (2 R)) (pi if never)."""
+    x = (gap - thickness) / (2.0 * radius)
+    return math.pi if x >= 1.0 else 2.0 * math.asin(max(x, 0.0))
+
+
 def _joints(c: ChainLayout, j: int) -> list[str]:
     d = float(c.damping[j])
     out = []
+    lim = ""
+    if c.rim_limit is not None:
+        a = float(c.rim_limit[j])
+        lim = (
+            f' limited="true" range="{_f(-a, a)}" solreflimit="{_f(c.limit_time)} 1"'
+            ' solimplimit="0.99 0.999 0.001"'
+        )
     for name, axis, k in (("bend_y", "0 1 0", c.k_bend[j, 0]), ("bend_x", "1 0 0", c.k_bend[j, 1])):
         out.append(
             f'<joint name="{name}_{j + 1}" type="hinge" axis="{axis}" '
-            f'stiffness="{_f(k)}" damping="{_f(d)}"/>'
+            f'stiffness="{_f(k)}" damping="{_f(d)}"{lim}/>'
         )
     if c.k_twist is not None:
         k = float(c.k_twist[j])
@@ -284,20 +317,11 @@ def _joints(c: ChainLayout, j: int) -> list[str]:
 
 
 def _disc_geom(name: str, z: float, p: WristParams, s: TwinSettings) -> str:
-    """A disc; it collides only through the explicit pairs of :func:`_contacts`."""
+    """A disc (drawn only: the rims' contact is the hinges' limit, :func:`rim_limit`)."""
     return (
         f'<geom name="{name}" type="cylinder" size="{_f(p.disc_radius, s.disc_thickness / 2)}" '
         f'pos="0 0 {_f(z)}" mass="0" contype="0" conaffinity="0" rgba="0.85 0.85 0.8 1"/>'
     )
-
-
-def _contacts(n: int, s: TwinSettings) -> list[str]:
-    """Contact pairs of neighbouring discs (the base is disc 0), if ``disc_contact``."""
-    if not s.disc_contact:
-        return []
-    ref = f'solref="{_f(4 * s.timestep)} 1"'  # stiff: as short as the step allows
-    pairs = [f'<pair geom1="disc_{j}" geom2="disc_{j + 1}" {ref}/>' for j in range(n)]
-    return ["<contact>", *pairs, "</contact>"]
 
 
 def _sites(c: ChainLayout, j: int, z: float) -> list[str]:
@@ -406,7 +430,6 @@ def mjcf_from_params(p: WristParams, s: TwinSettings, tendon_stiffness: float = 
         *_chain(p, s, c),
         "</body>",
         "</worldbody>",
-        *_contacts(c.hinge_z.size, s),
         *_tendons(p, c, tendon_stiffness, s.timestep),
         "</mujoco>",
     ]

@@ -127,6 +127,8 @@ class WristTwin:
         self.model.tendon_frictionloss[:] = 0.0
         self._drive: Drive | None = None
         self._until_friction = 0
+        self._free0 = self.length0 + self.settings.tendon_slack
+        self._wrench_on = False
 
     @property
     def time(self) -> float:
@@ -151,19 +153,21 @@ class WristTwin:
     def apply(self, drive: Drive) -> None:
         """Actuate the tendons with ``drive`` until the next call (module docstring); an ideal
         source's tensions are clipped to [0, tension_max]."""
+        last = self._drive
+        if last is not None and drive == last:
+            return  # the motors have not moved
         m = self.model
         if drive.tensions is not None:
-            f = np.clip(
-                np.asarray(drive.tensions, dtype=float), 0.0, self._params.tendons.tension_max
-            )
+            tmax = self._params.tendons.tension_max
             m.tendon_stiffness[:] = 0.0
-            self.data.ctrl[:] = f
+            self.data.ctrl[:] = np.clip(np.asarray(drive.tensions, dtype=float), 0.0, tmax)
         else:
             assert drive.travel is not None
-            m.tendon_stiffness[:] = drive.k_t
-            free = self.length0 + self.settings.tendon_slack - np.asarray(drive.travel, dtype=float)
+            if last is None or last.k_t != drive.k_t or last.tensions is not None:
+                m.tendon_stiffness[:] = drive.k_t
+                self.data.ctrl[:] = 0.0
+            free = self._free0 - np.asarray(drive.travel, dtype=float)
             m.tendon_lengthspring[:, 1] = free
-            self.data.ctrl[:] = 0.0
         self._drive = drive
 
     def set_tensions(self, tensions: ArrayLike) -> None:
@@ -176,6 +180,7 @@ class WristTwin:
         f = np.asarray(force, dtype=float)
         arm = self.data.site_xpos[self._tip_site] - self.data.xipos[self._tip_body]
         self._wrench = (f, np.asarray(torque, dtype=float))
+        self._wrench_on = bool(np.any(f) or np.any(self._wrench[1]))
         self.data.xfrc_applied[self._tip_body, :3] = f
         self.data.xfrc_applied[self._tip_body, 3:] = self._wrench[1] + np.cross(arm, f)
 
@@ -183,7 +188,7 @@ class WristTwin:
         """Advance by ``duration`` [s] (whole time steps, at least one), inputs held; the tip
         wrench keeps its point of application on the tip."""
         n = max(round(duration / self.dt), 1)
-        moving = bool(np.any(self._wrench[0])) or bool(np.any(self._wrench[1]))
+        moving = self._wrench_on
         friction = self.settings.friction > 0.0
         while n > 0:
             k = n
@@ -206,7 +211,7 @@ class WristTwin:
         at ``t`` (a follower load, evaluated at the present bending) held for ``dt`` [s]."""
         self.apply(drive)
         f = tip_force(t, self.bending()) if tip_force is not None else None
-        if f is not None or np.any(self._wrench[0]):
+        if f is not None or self._wrench_on:
             self.set_tip_wrench(np.zeros(3) if f is None else f)
         self.advance(dt)
 
