@@ -17,7 +17,14 @@ from softwrist.io.config import load_wrist
 from softwrist.io.controller_config import load_controller
 from softwrist.io.logs import write_metrics, write_trajectory
 from softwrist.simulation.metrics import Metrics
-from softwrist.simulation.study import PAPER_FIGURES, Case, paper_study_cases, run_case
+from softwrist.simulation.study import (
+    PAPER_FIGURES,
+    PAPER_HARDWARE,
+    Case,
+    paper_rig_cases,
+    paper_study_cases,
+    run_case,
+)
 
 __all__ = ["register", "report_markdown", "run"]
 
@@ -53,6 +60,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help=f"parallel worker processes, 1..{MAX_JOBS} (default: 2)",
     )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--no-hardware",
+        action="store_true",
+        help="skip the paper's hardware experiment on the virtual rig (the paper's ID-MPC, "
+        "steppers, 30 Hz camera, the hand, the MuJoCo twin with the paper-rig imperfections)",
+    )
     p.set_defaults(func=run)
 
 
@@ -88,8 +101,13 @@ def _fmt(x: float | None, fmt: str) -> str:
     return "-" if x is None else format(x, fmt)
 
 
-def report_markdown(rows: list[tuple[Case, Metrics, str]], wall_s: float) -> str:
-    """The study's report: the paper's figures beside this run's, one row per run."""
+def report_markdown(
+    rows: list[tuple[Case, Metrics, str]],
+    wall_s: float,
+    hardware: list[tuple[Case, Metrics, str]] | None = None,
+) -> str:
+    """The study's report: the paper's figures beside this run's, one row per run, and the
+    hardware table (:func:`hardware_markdown`) if ``hardware`` rows are given."""
     paper = PAPER_FIGURES
     lines = [
         "# softwrist: the paper's simulation study reproduced",
@@ -117,10 +135,39 @@ def report_markdown(rows: list[tuple[Case, Metrics, str]], wall_s: float) -> str
         "The disturbance test carries the 0.4 kg hand: on the bare wrist (M = 1.3e-5 kg m^2) the "
         "2 N, 10 ms tip pulse is a velocity kick of about 100 rad/s that saturates the 30 N "
         "tendons (run `softwrist simulate --disturbance` to see it).",
-        "",
-        f"Wall time: {wall_s:.1f} s.",
     ]
+    if hardware:
+        lines += ["", *hardware_markdown(hardware)]
+    lines += ["", f"Wall time: {wall_s:.1f} s."]
     return "\n".join(lines) + "\n"
+
+
+def hardware_markdown(rows: list[tuple[Case, Metrics, str]]) -> list[str]:
+    """The hardware table: the paper's rig beside its experiment on the virtual rig."""
+    hw = PAPER_HARDWARE
+    lines = [
+        "## The paper's hardware experiment on the virtual rig",
+        "",
+        "The paper's ID-MPC with the hand on steppers, series-elastic tendons and a 30 Hz camera "
+        "with 33 ms latency; the wrist is the MuJoCo twin with the paper-rig imperfections "
+        "(docs/twin.md). Settling is measured to the response's own final value (the paper's "
+        "figure: its response ends 6e-2 rad off the target); recovery to within 2 % of the "
+        "move of the target.",
+        "",
+        "| run | RMSE [rad] | settling to final [s] | settling to target [s] "
+        "| final error [rad] | recovery [s] |",
+        "|---|---|---|---|---|---|",
+        f"| **paper (hardware)** | {hw['rmse_rad']:.0e} | {hw['settling_time_s']:.2f} | - | "
+        f"{hw['steady_state_error_rad']:.0e} | {hw['recovery_min_s']:g} to "
+        f"{hw['recovery_max_s']:g} |",
+    ]
+    for case, m, _ in rows:
+        lines.append(
+            f"| {case.name} | {m.rmse_rad:.2e} | {_fmt(m.settling_time_to_final_s, '.2f')} | "
+            f"{_fmt(m.settling_time_s, '.2f')} | {m.steady_state_error_rad:.1e} | "
+            f"{_fmt(m.recovery_time_s, '.2f')} |"
+        )
+    return lines
 
 
 def _cases(args: argparse.Namespace) -> list[Case]:
@@ -139,10 +186,24 @@ def _cases(args: argparse.Namespace) -> list[Case]:
     return paper_study_cases(wrist, printed, settings.controller, ref)
 
 
+def _hardware_cases(args: argparse.Namespace) -> list[Case]:
+    """The paper's hardware experiment on the virtual rig (none with ``--no-hardware``)."""
+    if getattr(args, "no_hardware", False):
+        return []
+    settings = load_controller(args.controller)
+    ref = Reference(
+        kind=settings.reference.kind,  # type: ignore[arg-type]
+        target=settings.reference.target,
+        duration=settings.reference.move_time,
+    )
+    return paper_rig_cases(load_wrist(args.config), settings.controller, ref)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the study, write the report and the runs' files; returns 0."""
     t_start = time.perf_counter()
-    cases = _cases(args)
+    study = _cases(args)
+    cases = study + _hardware_cases(args)
     out = Path(args.out)
     check_output_dir(out, "--out")
     try:
@@ -159,7 +220,8 @@ def run(args: argparse.Namespace) -> int:
             results[i] = metrics
             _progress(len(results), len(cases), f"{cases[i].name} ({dt:.1f} s)")
     rows = [(case, results[i], _slug(case.name)) for i, case in enumerate(cases)]
-    report = report_markdown(rows, time.perf_counter() - t_start)
+    n = len(study)
+    report = report_markdown(rows[:n], time.perf_counter() - t_start, rows[n:])
     (out / "report.md").write_text(report)
     print(report)
     print(f"wrote {out}/report.md")

@@ -47,7 +47,7 @@ def add_twin_options(p: argparse.ArgumentParser) -> None:
 
 def _value(name: str, raw: str, field: dataclasses.Field[Any]) -> object:
     word = raw.strip().lower()
-    if name == "torsion_ratio" and word == "none":
+    if name in ("torsion_ratio", "damping_ratio") and word == "none":
         return None
     if field.type in ("bool", bool):
         if word not in _TRUE + _FALSE:

@@ -3,6 +3,8 @@
 * RMSE of alpha_ref - alpha over the whole run on the uniform grid [rad];
 * settling time: from the start of the move until |alpha - alpha_final| stays within
   ``band`` (2 %) of the move [s];
+* settling time to the response's own final value: the same, with alpha(end) in place of the
+  target (the paper's hardware figure: a response that ends off the target still settles) [s];
 * steady-state error |alpha_ref(end) - alpha(end)| [rad];
 * peak |error| [rad];
 * recovery time after the disturbance: until |error| is back within the same band [s];
@@ -19,7 +21,14 @@ import numpy as np
 
 from softwrist.simulation.results import SimResult
 
-__all__ = ["Metrics", "compute_metrics", "recovery_time", "rmse", "settling_time"]
+__all__ = [
+    "Metrics",
+    "compute_metrics",
+    "recovery_time",
+    "rmse",
+    "settling_time",
+    "settling_time_to_final",
+]
 
 
 def rmse(result: SimResult) -> float:
@@ -46,6 +55,16 @@ def settling_time(result: SimResult, band: float = 0.02) -> float | None:
     return None if end is None else end - result.motion_start
 
 
+def settling_time_to_final(result: SimResult, band: float = 0.02) -> float | None:
+    """Time from the move start until |alpha - alpha(end)| stays within ``band`` of the move
+    [s]: settling to where the response ends, not to the target (a response that still
+    oscillates by more than the band at the end settles only near the end)."""
+    move = abs(float(result.alpha_ref[-1]) - float(result.alpha_ref[0])) or 1.0
+    outside = np.abs(result.alpha - float(result.alpha[-1])) > band * move
+    end = _last_exit(result.t, outside, result.motion_start)
+    return None if end is None else end - result.motion_start
+
+
 def recovery_time(result: SimResult, band: float = 0.02) -> float | None:
     """Time after the disturbance until |error| is back within ``band`` of the move [s]."""
     if result.disturbance_start is None:
@@ -63,6 +82,7 @@ class Metrics:
 
     rmse_rad: float
     settling_time_s: float | None
+    settling_time_to_final_s: float | None
     steady_state_error_rad: float
     peak_error_rad: float
     recovery_time_s: float | None
@@ -88,6 +108,7 @@ def compute_metrics(result: SimResult, band: float = 0.02) -> Metrics:
     return Metrics(
         rmse_rad=rmse(result),
         settling_time_s=settling_time(result, band),
+        settling_time_to_final_s=settling_time_to_final(result, band),
         steady_state_error_rad=float(abs(result.alpha_ref[-1] - result.alpha[-1])),
         peak_error_rad=float(np.max(np.abs(result.error))),
         recovery_time_s=recovery_time(result, band),

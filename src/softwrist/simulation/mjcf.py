@@ -32,7 +32,7 @@ series-elastic law T = k_t max(L - L_free, 0) with L_free = L0 + slack - x for t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -49,6 +49,7 @@ __all__ = [
     "mjcf_from_params",
     "rim_limit",
     "twin_ideal",
+    "twin_paper_rig",
     "twin_preset",
 ]
 
@@ -68,6 +69,9 @@ class TwinSettings:
         updated every step), which gives hysteresis. Default 0.1 (braided line in PLA holes).
     stiffness_scale : float
         The real springs over the wrist's stiffness kb [-] (all of them). Default 1.
+    damping_ratio : float or None
+        Damping ratio zeta of the real wrist [-] in place of the wrist's (the presets' is 0,
+        which no real backbone is); None: the wrist's.
     stiffness_spread : float
         Spring-to-spring spread s [-]: each joint spring is scaled by 1 + s e, e uniform in
         [-1, 1] (seeded), so s = 0.2 is up to +-20 %. Default 0.05.
@@ -96,6 +100,7 @@ class TwinSettings:
 
     friction: float = 0.1
     stiffness_scale: float = 1.0
+    damping_ratio: float | None = None
     stiffness_spread: float = 0.05
     seed: int = 0
     torsion_ratio: float | None = 0.77
@@ -110,6 +115,8 @@ class TwinSettings:
         check_range("twin.friction", self.friction, 0.0, 2.0)
         check_range("twin.stiffness_scale", self.stiffness_scale, 0.1, 10.0)
         check_range("twin.stiffness_spread", self.stiffness_spread, 0.0, 0.9)
+        if self.damping_ratio is not None:
+            check_range("twin.damping_ratio", self.damping_ratio, 0.0, 10.0)
         if self.torsion_ratio is not None:
             check_range("twin.torsion_ratio", self.torsion_ratio, 0.0, 100.0, low_open=True)
         check_range("twin.tendon_slack", self.tendon_slack, 0.0, 0.05, unit="m")
@@ -134,9 +141,12 @@ TWIN_PRESETS = ("ideal", "default", "paper-rig")
 
 
 def twin_paper_rig() -> TwinSettings:
-    """The paper's rig as the twin sees it: springs softer than the wrist's model (the paper
-    says so), braided tendons with capstan friction in the holes, spring-to-spring spread."""
-    return TwinSettings(friction=0.15, stiffness_scale=0.8, stiffness_spread=0.1)
+    """The paper's rig as the twin sees it, the closest to its hardware figures found
+    (docs/twin.md): capstan friction mu = 0.05 in the holes, a structural damping ratio of
+    0.1, springs spread by up to +-10 %. (Springs softer than the model, as the paper says,
+    make its ID-MPC drift past the target: the feedback linearisation cancels more spring
+    than there is.)"""
+    return TwinSettings(friction=0.05, damping_ratio=0.1, stiffness_spread=0.1)
 
 
 def twin_preset(name: str) -> TwinSettings:
@@ -257,6 +267,7 @@ def chain_layout(p: WristParams, s: TwinSettings) -> ChainLayout:
         rows.append(_link_inertial([x for x in parts if x[0] > 0.0]))
     lumped = np.asarray(rows)
     k = p.stiffness * p.length / gaps
+    damped = p if s.damping_ratio is None else replace(p, damping_ratio=s.damping_ratio)
     rng = np.random.default_rng(s.seed)
     spread = s.stiffness_scale * (1.0 + s.stiffness_spread * rng.uniform(-1.0, 1.0, (n, 2)))
     phi = np.asarray(p.tendons.angles)
@@ -268,7 +279,7 @@ def chain_layout(p: WristParams, s: TwinSettings) -> ChainLayout:
         inertia=lumped[:, 2:],
         k_bend=k[:, None] * spread,
         k_twist=None if s.torsion_ratio is None else s.torsion_ratio * s.stiffness_scale * k,
-        damping=damping_coefficient(p) / p.stiffness * k,
+        damping=damping_coefficient(damped) / p.stiffness * k,
         twist_damping=s.torsion_ratio or 0.0,
         rim_limit=(
             np.array([rim_limit(h, p.disc_radius, s.disc_thickness) for h in gaps])

@@ -18,15 +18,32 @@ from softwrist.errors import ConfigError
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.closed_loop import simulate
 from softwrist.simulation.metrics import Metrics, compute_metrics
-from softwrist.simulation.mjcf import TwinSettings
+from softwrist.simulation.mjcf import TwinSettings, twin_paper_rig
 from softwrist.simulation.plant import Plant
 from softwrist.simulation.results import SimResult
 from softwrist.simulation.scenarios import MOTIONS, PAPER_DURATION, Disturbance, Scenario
 
-__all__ = ["PAPER_FIGURES", "Case", "case_plant", "paper_study_cases", "run_case"]
+__all__ = [
+    "PAPER_FIGURES",
+    "PAPER_HARDWARE",
+    "Case",
+    "case_plant",
+    "paper_rig_cases",
+    "paper_study_cases",
+    "run_case",
+]
 
 #: The paper's simulated figures (its Table; docs/model.md Section 9.1).
 PAPER_FIGURES = {"rmse_rad": 2.1e-3, "settling_time_s": 1.2, "steady_state_error_rad": 0.4e-5}
+#: The paper's hardware figures (its ID-MPC on its rig): RMSE, settling (to the response's
+#: final value), steady-state error, and the 2 N push recovered within this range [s].
+PAPER_HARDWARE = {
+    "rmse_rad": 6e-2,
+    "settling_time_s": 1.35,
+    "steady_state_error_rad": 6e-2,
+    "recovery_min_s": 5.0,
+    "recovery_max_s": 8.6,
+}
 
 
 @dataclass(frozen=True)
@@ -173,4 +190,47 @@ def paper_study_cases(
         Case("ulnar + 2 N pulse (hand)", "ulnar", hand, hand, settings, reference, disturbance=True)
     )
     cases.append(Case("ulnar, paper-printed model", "ulnar", wrist, printed, settings, reference))
+    return cases
+
+
+def paper_rig_cases(
+    wrist: WristParams, settings: IDMPCSettings, reference: Reference, seed: int = 0
+) -> list[Case]:
+    """The paper's hardware experiment on the virtual rig: its ID-MPC (``design`` "paper")
+    with the hand, steppers on series-elastic tendons and the 30 Hz camera with its latency
+    (``preset`` "rig"), on the MuJoCo twin with the paper-rig imperfections
+    (:func:`~softwrist.simulation.mjcf.twin_paper_rig`): the four motions and the 2 N push.
+    """
+    hand = with_payload(wrist, True)
+    twin = twin_paper_rig()
+    cases = [
+        Case(
+            f"rig: {m}",
+            m,
+            hand,
+            hand,
+            settings,
+            reference,
+            preset="rig",
+            design="paper",
+            seed=seed,
+            twin=twin,
+        )
+        for m in MOTIONS
+    ]
+    cases.append(
+        Case(
+            "rig: ulnar + 2 N push",
+            "ulnar",
+            hand,
+            hand,
+            settings,
+            reference,
+            disturbance=True,
+            preset="rig",
+            design="paper",
+            seed=seed,
+            twin=twin,
+        )
+    )
     return cases
