@@ -36,6 +36,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     parser.add_argument("--fit-payload", action="store_true", help="also fit the payload mass")
     parser.add_argument(
+        "--fit-friction",
+        action="store_true",
+        help="also fit the tendons' capstan friction coefficient mu in the holes",
+    )
+    parser.add_argument(
         "--window",
         type=Number(float, 0.0, 10.0, low_open=True, unit="s"),
         default=0.05,
@@ -58,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
         wrist,
         fit_moment_arm=args.fit_moment_arm,
         fit_payload=args.fit_payload,
+        fit_friction=args.fit_friction,
         window_s=args.window,
     )
     if log.dropped:
@@ -70,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
     }
     if fit.payload_mass is not None:
         values["payload_mass"] = (fit.payload_mass, "kg")
+    if fit.friction is not None:
+        values["friction"] = (fit.friction, "-")
     for name, (value, unit) in values.items():
         sd = fit.std.get(name)
         spread = f" +- {sd:.2e}" if sd is not None else " (fixed)"

@@ -15,6 +15,15 @@ alpha^2-weighted mean azimuth), which
 gives a signed angle that may cross zero. The least-squares fit reports the residual RMS and the
 parameters' standard deviations sigma^2 (X^T X)^-1.
 
+Tendon friction (``fit_friction``): a tendon of tension F_i wrapped through the holes by the
+bend loses mu w F_i of its tension to capstan friction (first order in mu w), the wrap w being
+the bend |a| for a constant-curvature path; so the friction moment opposes the motion,
+
+    Q_f = -mu sign(a') |a| r sum_i F_i |cos(g0 - phi_i)|,
+
+and mu enters linearly (sign(a') is taken as tanh(a' / 0.05 rad/s), so that the samples near
+rest, where dry friction is anything up to its limit, weigh little).
+
 Scale note: with a light wrist (no hand) M a'' is tiny and the equation is almost homogeneous,
 so only the ratios kb / rho and beta / rho are identifiable; then rho is fixed at 1 unless
 ``fit_moment_arm`` is asked for explicitly.
@@ -40,6 +49,8 @@ __all__ = ["IdentificationResult", "TrajectoryLog", "fitted_wrist", "identify", 
 
 FloatArray = NDArray[np.float64]
 REQUIRED = ("t", "alpha", "gamma")
+#: Speed [rad/s] below which the friction's sign is smoothed (tanh(a' / FRICTION_SPEED)).
+FRICTION_SPEED = 0.05
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,6 +85,8 @@ class IdentificationResult:
         rho: effective / configured tendon radius.
     payload_mass : float or None
         m_h [kg] when fitted.
+    friction : float or None
+        Capstan coefficient mu [-] of the tendons in the holes, when fitted.
     std : dict of str to float
         Standard deviation of each fitted value (same keys as the attribute names).
     residual_rms : float
@@ -89,6 +102,7 @@ class IdentificationResult:
     std: dict[str, float]
     residual_rms: float
     samples: int
+    friction: float | None = None
 
 
 def read_log(path: str | Path, wrist: WristParams) -> TrajectoryLog:
@@ -183,6 +197,7 @@ def identify(
     *,
     fit_moment_arm: bool = False,
     fit_payload: bool = False,
+    fit_friction: bool = False,
     window_s: float = 0.05,
 ) -> IdentificationResult:
     """Least-squares fit of kb, beta (and rho, m_h) from a log (module docstring).
@@ -195,6 +210,8 @@ def identify(
         Configuration: tendon layout and the wrist's own inertia.
     fit_moment_arm, fit_payload : bool
         Also fit rho and the payload mass m_h (``wrist.payload`` gives its geometry).
+    fit_friction : bool
+        Also fit the tendons' capstan friction coefficient mu (module docstring).
     window_s : float
         Savitzky-Golay window [s].
     """
@@ -231,6 +248,10 @@ def identify(
     if fit_payload:
         cols.append(-yh)
         names.append("payload_mass")
+    if fit_friction:
+        grip = wrist.tendons.radius * np.sum(log.tensions * np.abs(np.cos(g0 - phi)), axis=1)
+        cols.append(-np.tanh(ad / FRICTION_SPEED) * np.abs(a) * grip)
+        names.append("friction")
     x = np.column_stack(cols)[sl]
     span = float(np.ptp(a[sl]))
     if span < 1e-4:
@@ -256,6 +277,7 @@ def identify(
         stiffness=val["stiffness"], damping=val["damping"],
         moment_arm_scale=val["moment_arm_scale"], payload_mass=val.get("payload_mass"),
         std=std, residual_rms=math.sqrt(float(res @ res) / res.size), samples=int(res.size),
+        friction=val.get("friction"),
     )  # fmt: skip
 
 
