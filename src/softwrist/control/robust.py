@@ -80,6 +80,15 @@ class RobustSettings:
         motor chasing a moving target lags it by the stopping distance x'^2 / (2 A) (0.6 mm,
         1 N of tension, at the travel rate of the 35 deg move). The target is therefore put
         ahead of the wanted travel by that distance, x' |x'| / (2 A), x' from the plan.
+    friction : float
+        Capstan coefficient mu of the tendons in the holes to compensate [-] (0: off; fit it
+        with ``softwrist identify --fit-friction``). A tendon sliding towards its motor
+        reaches the wrist with F e^(-mu w), w = |u_p| its wrap, and one paying out with
+        F e^(mu w); the motor is therefore asked for F e^(mu w sigma), sigma =
+        tanh(s' / ``friction_speed``) of the plan's tendon shortening rate s' = B^T u_p'.
+    friction_speed : float
+        Tendon speed [m/s] over which the compensation changes sign (smooth, for the
+        steppers and because a tendon at rest holds anything up to the friction).
     """
 
     Ts: float = 1e-3
@@ -96,12 +105,16 @@ class RobustSettings:
     hysteresis: float = 0.5
     smooth_width: float = 4.0
     stepper_accel: float = 0.0
+    friction: float = 0.0
+    friction_speed: float = 1e-3
 
     def __post_init__(self) -> None:
         check_range("robust.Ts", self.Ts, 0.0, 0.1, low_open=True, unit="s")
         check_range("robust.tendon_stiffness", self.tendon_stiffness, 0.0, low_open=True)
         check_range("robust.stepper_accel", self.stepper_accel, 0.0, unit="m/s^2")
         check_range("robust.smooth_width", self.smooth_width, 0.0, 1e3, unit="N")
+        check_range("robust.friction", self.friction, 0.0, 2.0)
+        check_range("robust.friction_speed", self.friction_speed, 0.0, low_open=True, unit="m/s")
         ratio = self.mpc.Ts / self.Ts
         if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError(f"mpc.Ts = {self.mpc.Ts:g} s must be a multiple of Ts = {self.Ts:g} s")
@@ -258,6 +271,14 @@ class RobustController:
             f[j] = min(max(fi - net, 0.0), fmax)
         return np.array(f)
 
+    def _with_friction(self, f: FloatArray, u: FloatArray, ud: FloatArray) -> FloatArray:
+        """Motor tensions that deliver ``f`` at the wrist through the capstan friction of the
+        holes (settings ``friction``), clipped to [0, tension_max]."""
+        s = self.settings
+        sigma = np.tanh((self.B.T @ ud) / s.friction_speed)
+        wrap = math.hypot(float(u[0]), float(u[1]))
+        return np.clip(f * np.exp(s.friction * wrap * sigma), 0.0, self._fmax)
+
     def _quantise(self, travel: FloatArray) -> FloatArray:
         """Travel command with a dead band of ``hysteresis`` microsteps (settings)."""
         h = self.settings.step_size
@@ -301,6 +322,10 @@ class RobustController:
         travel = self.B.T @ u + f / self.settings.tendon_stiffness
         if self.settings.stepper_accel > 0:
             travel = travel + self._stopping_lead(t, travel, q, u, q_model)
+        if self.settings.friction > 0:
+            pulled = self._with_friction(f, u, ud)
+            travel = travel + (pulled - f) / self.settings.tendon_stiffness
+            f = pulled
         travel = self._quantise(travel)
         u_est = u + self.observer.deviation
         self.observer.predict(t, u)
