@@ -8,7 +8,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from softwrist.io.identify import IdentificationResult, TrajectoryLog, identify
+from softwrist.io.identify import (
+    IdentificationResult,
+    TrajectoryLog,
+    fit_length_map,
+    identify,
+)
 from softwrist.model.params import WristParams
 from softwrist.simulation.mjcf import twin_ideal
 from softwrist.simulation.plant import Drive
@@ -53,3 +58,45 @@ def test_the_fitted_friction_follows_the_twins(fits: dict[float, IdentificationR
         assert fit.stiffness == pytest.approx(WRIST.stiffness, rel=0.05)
     ratio = (fits[0.2].friction or 0.0) / (fits[0.1].friction or 1.0)
     assert ratio == pytest.approx(2.0, rel=0.1)
+
+
+def pulled_around(seconds: float, turn_hz: float, slack: float) -> tuple[np.ndarray, ...]:
+    """The twin pulled around a cone of 15-35 deg by its motors (series-elastic, K_T): bends,
+    travels, tensions and the twin's own tendon shortening L0 - L (the truth)."""
+    tw = WristTwin(replace(WRIST, damping_ratio=0.5), replace(twin_ideal(), tendon_slack=slack))
+    phi = np.asarray(WRIST.tendons.angles)
+    b = WRIST.tendons.radius * np.vstack([np.cos(phi), np.sin(phi)])
+    rows = []
+    for t in np.arange(0.0, seconds, 1e-3):
+        g = 2 * math.pi * turn_hz * t
+        a = 0.25 + 0.35 * math.sin(2 * math.pi * 0.3 * t) ** 2
+        goal = a * np.array([math.cos(g), math.sin(g)])
+        drive = Drive(travel=tuple(b.T @ goal + slack + 3.0 / K_T), k_t=K_T)
+        tw.step(float(t), 1e-3, drive)
+        rows.append((*tw.state()[:2], *drive.travel, *tw.tensions(drive), *tw.tendon_shortening()))
+    r = np.asarray(rows)
+    return r[:, :2], r[:, 2:6], r[:, 6:10], r[:, 10:]
+
+
+K_T = 2000.0
+
+
+def test_the_length_map_reads_the_chains_tendon_lengths() -> None:
+    # Fit on one path (from travels and tensions, as a rig log has them), check on another
+    # against the twin's own tendon lengths: the chords of a chain of discs, where the CC map
+    # r alpha cos(gamma - phi) is off by tens of micrometres on this cone (docs/twin.md).
+    slack = 2e-4
+    u, x, f, _ = pulled_around(4.0, 0.5, slack)
+    fit = fit_length_map(u, x, f, K_T, WRIST)
+    u2, _, _, truth = pulled_around(3.0, -0.7, slack)
+    phi = np.asarray(WRIST.tendons.angles)
+    cc = WRIST.tendons.radius * (np.outer(u2[:, 0], np.cos(phi)) + np.outer(u2[:, 1], np.sin(phi)))
+    err_fit = np.max(np.abs(fit.shortening(u2, WRIST) - truth))
+    err_cc = np.max(np.abs(cc - truth))
+    # Measured: the fitted map 16 um, the CC map 55 um (training residual 3 um).
+    assert err_cc > 4e-5
+    assert err_fit < 0.4 * err_cc
+    assert np.all(fit.residual_rms < 1e-5)
+    np.testing.assert_allclose(fit.rho, 1.0, atol=0.02)
+    # Every tendon shortens with the bend alone (positive chords), about l / (8 N^2) a rad^2.
+    assert np.all(fit.kappa[:, :2] > 0.5 * WRIST.length / (8 * 5**2))

@@ -45,7 +45,15 @@ from softwrist.model.dynamics import damping_coefficient
 from softwrist.model.params import WristParams
 from softwrist.model.planar import planar_terms
 
-__all__ = ["IdentificationResult", "TrajectoryLog", "fitted_wrist", "identify", "read_log"]
+__all__ = [
+    "IdentificationResult",
+    "LengthMap",
+    "TrajectoryLog",
+    "fit_length_map",
+    "fitted_wrist",
+    "identify",
+    "read_log",
+]
 
 FloatArray = NDArray[np.float64]
 REQUIRED = ("t", "alpha", "gamma")
@@ -289,3 +297,105 @@ def fitted_wrist(wrist: WristParams, fit: IdentificationResult) -> WristParams:
     p = replace(p, tendons=replace(p.tendons, radius=wrist.tendons.radius * fit.moment_arm_scale))
     beta1 = damping_coefficient(replace(p, damping_ratio=1.0))
     return replace(p, damping_ratio=max(fit.damping / beta1, 0.0))
+
+
+@dataclass(frozen=True)
+class LengthMap:
+    """Per-tendon length map: tendon i's shortening at the bend u = (ux, uy) [rad],
+
+        s_i(u) = rho_i r (ux cos phi_i + uy sin phi_i) + kxx_i ux^2 + kyy_i uy^2 + kxy_i ux uy,
+
+    the constant-curvature B^T u scaled by rho_i, plus the shortening a tendon gets from the
+    bend alone, a quadratic form (a chain of discs shortens every tendon by its chords: in a
+    hinge plane by l alpha^2 / (8 N^2) for N equal gaps, whatever the tendon's azimuth; out of
+    the hinge planes a Cardan pair adds a cross term that depends on the azimuth).
+
+    Attributes
+    ----------
+    rho : ndarray, shape (N_t,)
+        Moment-arm scale of each tendon [-].
+    kappa : ndarray, shape (N_t, 3)
+        Bend shortening of each tendon (kxx, kyy, kxy) [m / rad^2].
+    residual_rms : ndarray, shape (N_t,)
+        RMS of each tendon's fit residual [m].
+    samples : ndarray, shape (N_t,)
+        Taut samples used per tendon.
+    """
+
+    rho: FloatArray
+    kappa: FloatArray
+    residual_rms: FloatArray
+    samples: FloatArray
+
+    def shortening(self, u: FloatArray, wrist: WristParams) -> FloatArray:
+        """s_i(u) [m], shape (..., N_t), for bends u of shape (..., 2) [rad]."""
+        u = np.asarray(u, dtype=float)
+        phi = np.asarray(wrist.tendons.angles)
+        cc = wrist.tendons.radius * (u[..., :1] * np.cos(phi) + u[..., 1:] * np.sin(phi))
+        quad = np.stack([u[..., 0] ** 2, u[..., 1] ** 2, u[..., 0] * u[..., 1]], axis=-1)
+        return np.asarray(self.rho * cc + quad @ self.kappa.T)
+
+
+def fit_length_map(
+    u: FloatArray,
+    travel: FloatArray,
+    tensions: FloatArray,
+    tendon_stiffness: float,
+    wrist: WristParams,
+    min_tension: float = 0.5,
+) -> LengthMap:
+    """Fit the :class:`LengthMap` from logged bends, motor travels and tendon tensions.
+
+    On a taut series-elastic tendon F_i = k_t (x_i - s_i), so each sample with F_i >=
+    ``min_tension`` gives s_i = x_i - F_i / k_t; rho_i and kappa_i are its least-squares fit
+    (minus a slack: a constant offset of the travel is fitted and dropped).
+
+    Parameters
+    ----------
+    u : ndarray, shape (N, 2)
+        Bends (ux, uy) [rad].
+    travel : ndarray, shape (N, N_t)
+        Motor travel of each tendon [m] (motor position over steps per metre).
+    tensions : ndarray, shape (N, N_t)
+        Tendon tensions [N].
+    tendon_stiffness : float
+        k_t [N/m].
+    wrist : WristParams
+        The tendon layout (radius, azimuths).
+    min_tension : float
+        Samples of a tendon below this tension [N] (slack, or nearly) are left out.
+
+    Raises
+    ------
+    ConfigError
+        If a tendon has too few taut samples, or they do not tell rho from kappa.
+    """
+    u, x, f = (np.asarray(a, dtype=float) for a in (u, travel, tensions))
+    phi = np.asarray(wrist.tendons.angles)
+    nt = phi.size
+    rho, rms, count = np.zeros(nt), np.zeros(nt), np.zeros(nt)
+    kappa = np.zeros((nt, 3))
+    for i in range(nt):
+        taut = f[:, i] >= min_tension
+        if np.count_nonzero(taut) < 20:
+            raise ConfigError(
+                f"tendon {wrist.tendons.labels[i]} is taut in {np.count_nonzero(taut)} samples; "
+                "the length map needs >= 20 (log a move that pulls every tendon)"
+            )
+        ut = u[taut]
+        cols = np.column_stack(
+            [wrist.tendons.radius * (ut[:, 0] * np.cos(phi[i]) + ut[:, 1] * np.sin(phi[i])),
+             ut[:, 0] ** 2, ut[:, 1] ** 2, ut[:, 0] * ut[:, 1], np.ones(ut.shape[0])]
+        )  # fmt: skip
+        s = x[taut, i] - f[taut, i] / tendon_stiffness
+        scale = np.linalg.norm(cols, axis=0)
+        if np.any(scale == 0) or np.linalg.cond(cols / scale) > 1e8:
+            raise ConfigError(
+                f"tendon {wrist.tendons.labels[i]}: the log does not tell its moment arm from "
+                "its bend shortening (log bends of several sizes)"
+            )
+        coef, *_ = np.linalg.lstsq(cols, s, rcond=None)
+        rho[i], kappa[i] = coef[0], coef[1:4]
+        res = s - cols @ coef
+        rms[i], count[i] = math.sqrt(float(res @ res) / res.size), res.size
+    return LengthMap(rho, kappa, rms, count)
