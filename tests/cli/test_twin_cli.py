@@ -87,3 +87,9 @@ def test_simulate_on_the_twin(tmp_path: Path) -> None:
 def test_twin_options_need_the_twin_plant(tmp_path: Path) -> None:
     r = cli("simulate", "--twin-set", "friction=0.1", "--out", str(tmp_path))
     assert r.returncode == 2 and "need --plant twin" in r.stderr
+
+
+def test_the_twin_needs_a_rig_loop_preset(tmp_path: Path) -> None:
+    r = cli("simulate", "--plant", "twin", "--out", str(tmp_path))
+    assert r.returncode == 2 and "--preset rig" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

@@ -171,6 +171,11 @@ def build_case(args: argparse.Namespace) -> Case:
         raise ConfigError("--circle needs --preset rig or ideal (the paper's ID-MPC is planar)")
     if args.plant != "twin" and (args.twin_set or args.twin != "default"):
         raise ConfigError("--twin and --twin-set need --plant twin")
+    if args.plant == "twin" and args.preset == "paper":
+        raise ConfigError(
+            "--plant twin runs in the rig loop: add --preset rig (steppers, camera) or "
+            "--preset ideal (ideal source, exact measurement)"
+        )
     twin = twin_settings(args.twin, args.twin_set) if args.plant == "twin" else None
     return Case(
         args.motion, args.motion, wrist, model, settings.controller, reference, args.duration,

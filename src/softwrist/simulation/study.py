@@ -85,8 +85,8 @@ class Case:
     twin : TwinSettings or None
         Simulate the wrist ``plant`` as the MuJoCo twin with these imperfections
         (:mod:`~softwrist.simulation.twin`); None: the constant-curvature plant. The twin
-        always runs in the rig loop (the "paper" preset is then its ideal source and exact
-        measurement).
+        runs in the rig loop: presets "rig" and "ideal" (the "paper" preset integrates the CC
+        model with error control, which a MuJoCo plant has no place in).
     """
 
     name: str
@@ -117,9 +117,7 @@ def _run_rig(case: Case, gamma: float, disturbance: Disturbance | None) -> SimRe
     from softwrist.simulation.rig_loop import simulate_rig
 
     rig = rig_preset(case.seed) if case.preset == "rig" else ideal_preset()
-    paper = case.preset == "paper" and not case.circle
-    design = case.design or ("paper" if paper else DEFAULT_CONTROLLER)
-    controller = make_controller(design, case.model, gamma, rig)
+    controller = make_controller(case.design or DEFAULT_CONTROLLER, case.model, gamma, rig)
     path = CirclePath(gamma0=gamma) if case.circle else LinePath(case.reference, gamma)
     return simulate_rig(
         case_plant(case), controller, path, rig, case.duration, disturbance,
@@ -166,6 +164,11 @@ def run_case(case: Case) -> tuple[SimResult, Metrics]:
     )
     if case.disturbance and scenario.disturbance and scenario.disturbance.start >= case.duration:
         raise ConfigError(f"--duration {case.duration:g} s ends before the disturbance at 2 s")
+    if case.twin is not None and case.preset == "paper":
+        raise ConfigError(
+            "the twin plant runs in the rig loop: use --preset rig (steppers, camera) or "
+            "--preset ideal (ideal source, exact measurement) with --plant twin"
+        )
     paper = case.preset == "paper" and case.design in (None, "paper") and not case.circle
     if paper and case.twin is None:
         controller = IDMPC(case.model, case.controller, gamma=gamma)
