@@ -34,6 +34,7 @@ SUBCOMMANDS = (
     "run",
     "export",
     "campaign",
+    "twin",
 )
 
 #: The exit statuses of every subcommand (printed by ``softwrist --help``).

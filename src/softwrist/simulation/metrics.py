@@ -3,6 +3,8 @@
 * RMSE of alpha_ref - alpha over the whole run on the uniform grid [rad];
 * settling time: from the start of the move until |alpha - alpha_final| stays within
   ``band`` (2 %) of the move [s];
+* settling time to the response's own final value: the same, with alpha(end) in place of the
+  target (the paper's hardware figure: a response that ends off the target still settles) [s];
 * steady-state error |alpha_ref(end) - alpha(end)| [rad];
 * peak |error| [rad];
 * recovery time after the disturbance: until |error| is back within the same band [s];
@@ -19,7 +21,14 @@ import numpy as np
 
 from softwrist.simulation.results import SimResult
 
-__all__ = ["Metrics", "compute_metrics", "recovery_time", "rmse", "settling_time"]
+__all__ = [
+    "Metrics",
+    "compute_metrics",
+    "recovery_time",
+    "rmse",
+    "settling_time",
+    "settling_time_to_final",
+]
 
 
 def rmse(result: SimResult) -> float:
@@ -42,6 +51,16 @@ def settling_time(result: SimResult, band: float = 0.02) -> float | None:
     final = float(result.alpha_ref[-1])
     move = abs(final - float(result.alpha_ref[0])) or 1.0
     outside = np.abs(result.alpha - final) > band * move
+    end = _last_exit(result.t, outside, result.motion_start)
+    return None if end is None else end - result.motion_start
+
+
+def settling_time_to_final(result: SimResult, band: float = 0.02) -> float | None:
+    """Time from the move start until |alpha - alpha(end)| stays within ``band`` of the move
+    [s]: settling to where the response ends, not to the target (a response that still
+    oscillates by more than the band at the end settles only near the end)."""
+    move = abs(float(result.alpha_ref[-1]) - float(result.alpha_ref[0])) or 1.0
+    outside = np.abs(result.alpha - float(result.alpha[-1])) > band * move
     end = _last_exit(result.t, outside, result.motion_start)
     return None if end is None else end - result.motion_start
 
@@ -75,6 +94,9 @@ class Metrics:
     unreachable_points: int
     diverged: bool = False
     diverged_at_s: float | None = None
+    #: settling into 2 % of the move around the response's own final value (the paper's
+    #: hardware figure); None where it is not computed (the rig loop's running statistics)
+    settling_time_to_final_s: float | None = None
 
     def as_dict(self) -> dict[str, float | int | None]:
         """JSON-ready dictionary (NaN becomes None)."""
@@ -88,6 +110,7 @@ def compute_metrics(result: SimResult, band: float = 0.02) -> Metrics:
     return Metrics(
         rmse_rad=rmse(result),
         settling_time_s=settling_time(result, band),
+        settling_time_to_final_s=settling_time_to_final(result, band),
         steady_state_error_rad=float(abs(result.alpha_ref[-1] - result.alpha[-1])),
         peak_error_rad=float(np.max(np.abs(result.error))),
         recovery_time_s=recovery_time(result, band),

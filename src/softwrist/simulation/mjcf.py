@@ -10,11 +10,16 @@ Per gap of length h_j = s_j - s_{j-1}:
 
 * two hinge joints, about the base y axis then x (bending), of stiffness
   ``k_j = kb l / h_j``, so that a uniform moment M bends the chain by sum_j M / k_j = M / kb,
-  the CC statics; with ``stiffness_spread`` every spring is scaled by exp(sigma eps),
-  eps ~ N(0, 1) drawn from ``seed``;
+  the CC statics; every spring is scaled by ``stiffness_scale`` (the real springs against the
+  wrist's kb) and, with ``stiffness_spread`` s, by its own 1 + s e, e uniform in [-1, 1] drawn
+  from ``seed``;
 * damping ``d_j = k_j beta / kb`` (beta of the CC model, 2 zeta sqrt(kb M(0))): the damping is
-  stiffness-proportional, so the first mode has about the CC damping ratio;
-* optionally a twist hinge about z of stiffness ``torsion_ratio kb l / h_j``.
+  stiffness-proportional, so the first mode has about the CC damping ratio (the damping is the
+  nominal springs', whatever their scale);
+* optionally a twist hinge about z of stiffness ``torsion_ratio kb l / h_j``;
+* with ``disc_contact``, the bending hinges stop where the rims of the two discs touch
+  (:func:`rim_limit`: a joint limit, which costs nothing until it is reached, where contact
+  pairs of the cylinders cost a collision test every step).
 
 The tendons are spatial tendons through one site per hole (radius r, azimuth phi_i) on the
 base and on every disc, so their length is the straight-line path of the chain, not the CC
@@ -27,7 +32,7 @@ series-elastic law T = k_t max(L - L_free, 0) with L_free = L0 + slack - x for t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,7 +41,17 @@ from softwrist.errors import ConfigError
 from softwrist.model.dynamics import damping_coefficient
 from softwrist.model.params import WristParams, check_range
 
-__all__ = ["ChainLayout", "TwinSettings", "chain_layout", "mjcf_from_params", "twin_ideal"]
+__all__ = [
+    "TWIN_PRESETS",
+    "ChainLayout",
+    "TwinSettings",
+    "chain_layout",
+    "mjcf_from_params",
+    "rim_limit",
+    "twin_ideal",
+    "twin_paper_rig",
+    "twin_preset",
+]
 
 FloatArray = NDArray[np.float64]
 _MIN_INERTIA = 1e-12  # [kg m^2]: floor of a principal inertia (MuJoCo needs > 0 on moving bodies)
@@ -52,8 +67,14 @@ class TwinSettings:
         Capstan coefficient mu of a tendon in the disc holes [-]. A tendon of tension T
         wrapped by the total angle w loses T (1 - exp(-mu w)) (MuJoCo's tendon friction loss,
         updated every step), which gives hysteresis. Default 0.1 (braided line in PLA holes).
+    stiffness_scale : float
+        The real springs over the wrist's stiffness kb [-] (all of them). Default 1.
+    damping_ratio : float or None
+        Damping ratio zeta of the real wrist [-] in place of the wrist's (the presets' is 0,
+        which no real backbone is); None: the wrist's.
     stiffness_spread : float
-        Relative spread sigma of the joint springs [-] (lognormal, seeded). Default 0.05.
+        Spring-to-spring spread s [-]: each joint spring is scaled by 1 + s e, e uniform in
+        [-1, 1] (seeded), so s = 0.2 is up to +-20 %. Default 0.05.
     seed : int
         Seed of the spring spread.
     torsion_ratio : float or None
@@ -63,7 +84,9 @@ class TwinSettings:
         Extra length of every tendon at zero travel [m]: the travel that only takes up slack.
         Default 2e-4.
     disc_contact : bool
-        Whether the disc rims collide at large bends. Default True.
+        Whether the disc rims stop a large bend: each bending hinge is limited to the angle
+        where the rims touch (:func:`rim_limit`; a Cardan pair's limits are a square where
+        the rims' is a circle, so an oblique bend can go up to sqrt 2 further). Default True.
     disc_thickness : float
         Disc thickness [m] (contact and the solid-disc inertia). Default 0.005.
     solid_disc_inertia : bool
@@ -76,6 +99,8 @@ class TwinSettings:
     """
 
     friction: float = 0.1
+    stiffness_scale: float = 1.0
+    damping_ratio: float | None = None
     stiffness_spread: float = 0.05
     seed: int = 0
     torsion_ratio: float | None = 0.77
@@ -88,7 +113,10 @@ class TwinSettings:
 
     def __post_init__(self) -> None:
         check_range("twin.friction", self.friction, 0.0, 2.0)
-        check_range("twin.stiffness_spread", self.stiffness_spread, 0.0, 1.0)
+        check_range("twin.stiffness_scale", self.stiffness_scale, 0.1, 10.0)
+        check_range("twin.stiffness_spread", self.stiffness_spread, 0.0, 0.9)
+        if self.damping_ratio is not None:
+            check_range("twin.damping_ratio", self.damping_ratio, 0.0, 10.0)
         if self.torsion_ratio is not None:
             check_range("twin.torsion_ratio", self.torsion_ratio, 0.0, 100.0, low_open=True)
         check_range("twin.tendon_slack", self.tendon_slack, 0.0, 0.05, unit="m")
@@ -106,6 +134,37 @@ def twin_ideal() -> TwinSettings:
         friction=0.0, stiffness_spread=0.0, torsion_ratio=None, tendon_slack=0.0,
         disc_contact=False,
     )  # fmt: skip
+
+
+#: Names accepted by :func:`twin_preset`.
+TWIN_PRESETS = ("ideal", "default", "paper-rig")
+
+
+def twin_paper_rig() -> TwinSettings:
+    """The paper's rig as the twin sees it, the closest to its hardware figures found
+    (docs/twin.md): capstan friction mu = 0.05 in the holes, a structural damping ratio of
+    0.1, springs spread by up to +-10 %. (Springs softer than the model, as the paper says,
+    make its ID-MPC drift past the target: the feedback linearisation cancels more spring
+    than there is.)"""
+    return TwinSettings(friction=0.05, damping_ratio=0.1, stiffness_spread=0.1)
+
+
+def twin_preset(name: str) -> TwinSettings:
+    """Twin settings by name: ``ideal`` (:func:`twin_ideal`), ``default``
+    (:class:`TwinSettings`), ``paper-rig`` (:func:`twin_paper_rig`).
+
+    Raises
+    ------
+    ConfigError
+        For an unknown name.
+    """
+    if name == "ideal":
+        return twin_ideal()
+    if name == "default":
+        return TwinSettings()
+    if name == "paper-rig":
+        return twin_paper_rig()
+    raise ConfigError(f"unknown twin preset {name!r}; allowed: {', '.join(TWIN_PRESETS)}")
 
 
 @dataclass(frozen=True)
@@ -128,8 +187,16 @@ class ChainLayout:
         Spring of the y and x hinges of every gap [N m / rad].
     k_twist : ndarray, shape (N,) or None
         Twist springs [N m / rad], or None (rigid in torsion).
-    damping_per_stiffness : float
-        beta / kb [s]: joint damping is this times the joint stiffness.
+    damping : ndarray, shape (N,)
+        Damping of the bending joints of every gap [N m s / rad]: beta / kb times the nominal
+        spring.
+    twist_damping : float
+        Damping of a twist joint over that of its gap's bending joints [-] (GJ / EI).
+    rim_limit : ndarray, shape (N,) or None
+        Limit of each gap's bending hinges [rad] where the disc rims touch
+        (:func:`rim_limit`), or None (no disc contact).
+    limit_time : float
+        Time constant of the limit's soft constraint [s] (stiff: 4 time steps).
     holes : ndarray, shape (N_t, 2)
         Hole positions (x, y) on every disc [m].
     disc_inertia : tuple of float
@@ -143,7 +210,10 @@ class ChainLayout:
     inertia: FloatArray
     k_bend: FloatArray
     k_twist: FloatArray | None
-    damping_per_stiffness: float
+    damping: FloatArray
+    twist_damping: float
+    rim_limit: FloatArray | None
+    limit_time: float
     holes: FloatArray
     disc_inertia: tuple[float, float]
 
@@ -197,8 +267,9 @@ def chain_layout(p: WristParams, s: TwinSettings) -> ChainLayout:
         rows.append(_link_inertial([x for x in parts if x[0] > 0.0]))
     lumped = np.asarray(rows)
     k = p.stiffness * p.length / gaps
+    damped = p if s.damping_ratio is None else replace(p, damping_ratio=s.damping_ratio)
     rng = np.random.default_rng(s.seed)
-    spread = np.exp(s.stiffness_spread * rng.standard_normal((n, 2)))
+    spread = s.stiffness_scale * (1.0 + s.stiffness_spread * rng.uniform(-1.0, 1.0, (n, 2)))
     phi = np.asarray(p.tendons.angles)
     return ChainLayout(
         hinge_z=hinge,
@@ -207,8 +278,15 @@ def chain_layout(p: WristParams, s: TwinSettings) -> ChainLayout:
         com_z=lumped[:, 1],
         inertia=lumped[:, 2:],
         k_bend=k[:, None] * spread,
-        k_twist=None if s.torsion_ratio is None else s.torsion_ratio * k,
-        damping_per_stiffness=damping_coefficient(p) / p.stiffness,
+        k_twist=None if s.torsion_ratio is None else s.torsion_ratio * s.stiffness_scale * k,
+        damping=damping_coefficient(damped) / p.stiffness * k,
+        twist_damping=s.torsion_ratio or 0.0,
+        rim_limit=(
+            np.array([rim_limit(h, p.disc_radius, s.disc_thickness) for h in gaps])
+            if s.disc_contact
+            else None
+        ),
+        limit_time=4 * s.timestep,
         holes=p.tendons.radius * np.column_stack([np.cos(phi), np.sin(phi)]),
         disc_inertia=(dix, diz),
     )
@@ -218,38 +296,43 @@ def _f(*values: float) -> str:
     return " ".join(f"{v:.12g}" for v in values)
 
 
+def rim_limit(gap: float, radius: float, thickness: float) -> float:
+    """Hinge angle [rad] at which the rims of two discs (radius R, thickness t) close a gap
+    of h between their centres, the hinge midway: 2 asin((h - t) / (2 R)) (pi if never)."""
+    x = (gap - thickness) / (2.0 * radius)
+    return math.pi if x >= 1.0 else 2.0 * math.asin(max(x, 0.0))
+
+
 def _joints(c: ChainLayout, j: int) -> list[str]:
-    d = c.damping_per_stiffness
+    d = float(c.damping[j])
     out = []
+    lim = ""
+    if c.rim_limit is not None:
+        a = float(c.rim_limit[j])
+        lim = (
+            f' limited="true" range="{_f(-a, a)}" solreflimit="{_f(c.limit_time)} 1"'
+            ' solimplimit="0.99 0.999 0.001"'
+        )
     for name, axis, k in (("bend_y", "0 1 0", c.k_bend[j, 0]), ("bend_x", "1 0 0", c.k_bend[j, 1])):
         out.append(
             f'<joint name="{name}_{j + 1}" type="hinge" axis="{axis}" '
-            f'stiffness="{_f(k)}" damping="{_f(d * k)}"/>'
+            f'stiffness="{_f(k)}" damping="{_f(d)}"{lim}/>'
         )
     if c.k_twist is not None:
         k = float(c.k_twist[j])
         out.append(
             f'<joint name="twist_{j + 1}" type="hinge" axis="0 0 1" '
-            f'stiffness="{_f(k)}" damping="{_f(d * k)}"/>'
+            f'stiffness="{_f(k)}" damping="{_f(c.twist_damping * d)}"/>'
         )
     return out
 
 
 def _disc_geom(name: str, z: float, p: WristParams, s: TwinSettings) -> str:
-    """A disc; it collides only through the explicit pairs of :func:`_contacts`."""
+    """A disc (drawn only: the rims' contact is the hinges' limit, :func:`rim_limit`)."""
     return (
         f'<geom name="{name}" type="cylinder" size="{_f(p.disc_radius, s.disc_thickness / 2)}" '
         f'pos="0 0 {_f(z)}" mass="0" contype="0" conaffinity="0" rgba="0.85 0.85 0.8 1"/>'
     )
-
-
-def _contacts(n: int, s: TwinSettings) -> list[str]:
-    """Contact pairs of neighbouring discs (the base is disc 0), if ``disc_contact``."""
-    if not s.disc_contact:
-        return []
-    ref = f'solref="{_f(4 * s.timestep)} 1"'  # stiff: as short as the step allows
-    pairs = [f'<pair geom1="disc_{j}" geom2="disc_{j + 1}" {ref}/>' for j in range(n)]
-    return ["<contact>", *pairs, "</contact>"]
 
 
 def _sites(c: ChainLayout, j: int, z: float) -> list[str]:
@@ -343,7 +426,7 @@ def mjcf_from_params(p: WristParams, s: TwinSettings, tendon_stiffness: float = 
     """
     c = chain_layout(p, s)
     g = p.gravity if p.gravity_on else (0.0, 0.0, 0.0)
-    flags = '<flag energy="enable" filterparent="disable"/>'
+    flags = '<flag filterparent="disable"/>'
     lines = [
         f'<mujoco model="softwrist twin: {p.name}">',
         '<compiler angle="radian" inertiafromgeom="false"/>',
@@ -358,7 +441,6 @@ def mjcf_from_params(p: WristParams, s: TwinSettings, tendon_stiffness: float = 
         *_chain(p, s, c),
         "</body>",
         "</worldbody>",
-        *_contacts(c.hinge_z.size, s),
         *_tendons(p, c, tendon_stiffness, s.timestep),
         "</mujoco>",
     ]

@@ -19,13 +19,32 @@ from softwrist.errors import ConfigError
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.closed_loop import simulate
 from softwrist.simulation.metrics import Metrics, compute_metrics
+from softwrist.simulation.mjcf import TwinSettings, twin_paper_rig
+from softwrist.simulation.plant import Plant
 from softwrist.simulation.results import SimResult
 from softwrist.simulation.scenarios import MOTIONS, PAPER_DURATION, Disturbance, Scenario
 
-__all__ = ["PAPER_FIGURES", "Case", "paper_study_cases", "run_case"]
+__all__ = [
+    "PAPER_FIGURES",
+    "PAPER_HARDWARE",
+    "Case",
+    "case_plant",
+    "paper_rig_cases",
+    "paper_study_cases",
+    "run_case",
+]
 
 #: The paper's simulated figures (its Table; docs/model.md Section 9.1).
 PAPER_FIGURES = {"rmse_rad": 2.1e-3, "settling_time_s": 1.2, "steady_state_error_rad": 0.4e-5}
+#: The paper's hardware figures (its ID-MPC on its rig): RMSE, settling (to the response's
+#: final value), steady-state error, and the 2 N push recovered within this range [s].
+PAPER_HARDWARE = {
+    "rmse_rad": 6e-2,
+    "settling_time_s": 1.35,
+    "steady_state_error_rad": 6e-2,
+    "recovery_min_s": 5.0,
+    "recovery_max_s": 8.6,
+}
 
 
 @dataclass(frozen=True)
@@ -64,6 +83,11 @@ class Case:
         Follow a 30 degree, 0.5 Hz circle (circumduction) instead of the point-to-point move.
     seed : int
         Seed of the camera noise and dropped frames.
+    twin : TwinSettings or None
+        Simulate the wrist ``plant`` as the MuJoCo twin with these imperfections
+        (:mod:`~softwrist.simulation.twin`); None: the constant-curvature plant. The twin
+        runs in the rig loop: presets "rig" and "ideal" (the "paper" preset integrates the CC
+        model with error control, which a MuJoCo plant has no place in).
     """
 
     name: str
@@ -79,6 +103,7 @@ class Case:
     gamma: float | None = None
     circle: bool = False
     seed: int = 0
+    twin: TwinSettings | None = None
 
 
 def with_payload(p: WristParams, payload: bool) -> WristParams:
@@ -101,9 +126,19 @@ def _run_rig(
     controller = make_controller(case.design or DEFAULT_CONTROLLER, case.model, gamma, rig)
     path = CirclePath(gamma0=gamma) if case.circle else LinePath(case.reference, gamma)
     return simulate_rig(
-        case.plant, controller, path, rig, case.duration, disturbance,
+        case_plant(case), controller, path, rig, case.duration, disturbance,
         motion_start=case.reference.t0, progress=progress,
     )  # fmt: skip
+
+
+def case_plant(case: Case) -> WristParams | Plant:
+    """The simulated wrist of ``case``: the MuJoCo twin of ``case.plant`` (if ``case.twin``)
+    or its parameters (the constant-curvature plant)."""
+    if case.twin is None:
+        return case.plant
+    from softwrist.simulation.twin import WristTwin
+
+    return WristTwin(case.plant, case.twin)
 
 
 def circle_direction_rmse(result: SimResult, case: Case) -> float | None:
@@ -138,7 +173,13 @@ def run_case(
     )
     if case.disturbance and scenario.disturbance and scenario.disturbance.start >= case.duration:
         raise ConfigError(f"--duration {case.duration:g} s ends before the disturbance at 2 s")
-    if case.preset == "paper" and case.design in (None, "paper") and not case.circle:
+    if case.twin is not None and case.preset == "paper":
+        raise ConfigError(
+            "the twin plant runs in the rig loop: use --preset rig (steppers, camera) or "
+            "--preset ideal (ideal source, exact measurement) with --plant twin"
+        )
+    paper = case.preset == "paper" and case.design in (None, "paper") and not case.circle
+    if paper and case.twin is None:
         controller = IDMPC(case.model, case.controller, gamma=gamma)
         result = simulate(case.plant, controller, scenario, progress)
     else:
@@ -161,4 +202,47 @@ def paper_study_cases(
         Case("ulnar + 2 N pulse (hand)", "ulnar", hand, hand, settings, reference, disturbance=True)
     )
     cases.append(Case("ulnar, paper-printed model", "ulnar", wrist, printed, settings, reference))
+    return cases
+
+
+def paper_rig_cases(
+    wrist: WristParams, settings: IDMPCSettings, reference: Reference, seed: int = 0
+) -> list[Case]:
+    """The paper's hardware experiment on the virtual rig: its ID-MPC (``design`` "paper")
+    with the hand, steppers on series-elastic tendons and the 30 Hz camera with its latency
+    (``preset`` "rig"), on the MuJoCo twin with the paper-rig imperfections
+    (:func:`~softwrist.simulation.mjcf.twin_paper_rig`): the four motions and the 2 N push.
+    """
+    hand = with_payload(wrist, True)
+    twin = twin_paper_rig()
+    cases = [
+        Case(
+            f"rig: {m}",
+            m,
+            hand,
+            hand,
+            settings,
+            reference,
+            preset="rig",
+            design="paper",
+            seed=seed,
+            twin=twin,
+        )
+        for m in MOTIONS
+    ]
+    cases.append(
+        Case(
+            "rig: ulnar + 2 N push",
+            "ulnar",
+            hand,
+            hand,
+            settings,
+            reference,
+            disturbance=True,
+            preset="rig",
+            design="paper",
+            seed=seed,
+            twin=twin,
+        )
+    )
     return cases
