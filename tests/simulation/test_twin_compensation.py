@@ -8,11 +8,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from softwrist.control.command import Frame
 from softwrist.control.paths import LinePath
 from softwrist.control.reference import Reference
 from softwrist.control.robust import RobustController, RobustSettings
 from softwrist.model.params import WristParams
-from softwrist.simulation.rig_loop import ExactFrame
 
 WRIST = WristParams()
 PATH = LinePath(Reference(kind="quintic", target=math.radians(35.0), duration=1.3), 0.0)
@@ -24,7 +24,7 @@ def commands(settings: RobustSettings, until: float) -> tuple[np.ndarray, ...]:
     cmd = None
     for k in range(round(until / 1e-3) + 1):
         t = k * 1e-3
-        cmd = ctrl.update(t, ExactFrame(t, PATH(np.array([t]))[0][0]))
+        cmd = ctrl.update(t, Frame(t, PATH(np.array([t]))[0][0]))
     assert cmd is not None
     u, ud, _ = ctrl.plan(until)
     return cmd.tensions, cmd.travel, u, ud, ctrl.B
