@@ -1,7 +1,12 @@
 # softwrist: the two commands a newcomer needs are `make demo` and `make test`.
 PYTHON ?= python3
 VENV   := .venv
+# a venv keeps its programs in bin/ (Linux, macOS) or Scripts\ (Windows)
+ifeq ($(OS),Windows_NT)
+BIN    := $(VENV)/Scripts
+else
 BIN    := $(VENV)/bin
+endif
 OUT    ?= out
 
 .PHONY: demo test test-ros lint format bench install install-test clean

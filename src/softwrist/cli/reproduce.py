@@ -119,9 +119,16 @@ def report_markdown(
             f"| {case.name} | {m.rmse_rad:.2e} | {_fmt(m.settling_time_s, '.3f')} | "
             f"{m.steady_state_error_rad:.1e} | {_fmt(m.recovery_time_s, '.2f')} | "
             f"{m.peak_tension_N:.1f} | [response]({folder}/response.png), "
-            f"[error]({folder}/error.png) |"
+            f"[error]({folder}/error.png), [tensions]({folder}/tensions.png) |"
         )
     lines += [
+        "",
+        "The four motions (ulnar, flexion, radial, extension) give the same figures to every "
+        "printed digit, and that is the model's symmetry, not a copy: the default wrist's four "
+        "tendons sit at 45, 135, 225 and 315 degrees, so each motion's plane sees the same two "
+        "pulling tendons at the same 45 degrees and the same inertia (no gravity); a wrist with "
+        "another layout (`--config paper-3-tendon`) gives four different rows. Plots are in "
+        "degrees; the table's errors in radians, as the paper gives them.",
         "",
         "The disturbance test carries the 0.4 kg hand: on the bare wrist (M = 1.3e-5 kg m^2) the "
         "2 N, 10 ms tip pulse is a velocity kick of about 100 rad/s that saturates the 30 N "

@@ -36,10 +36,16 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "simulate",
         help="simulate the ID-MPC on the wrist for one of the paper's motions",
         description=(
-            "Closed-loop simulation of the paper's inverse-dynamics MPC on the full 2-DOF "
-            "nonlinear wrist (error-controlled integration, controller sampled with zero-order "
-            "hold). Writes DIR/trajectory.csv (1 kHz grid, SI units), DIR/metrics.json, "
-            "DIR/response.png, DIR/error.png and DIR/tensions.png, and prints the metrics."
+            "One closed-loop run of a controller design on a simulated wrist. --preset paper: "
+            "the paper's ID-MPC on the 2-DOF model as the paper's Simulink study ran it "
+            "(error-controlled integration, ideal tension source, exact measurement); --preset "
+            "rig: any design on steppers pulling series-elastic tendons and a 30 Hz camera with "
+            "latency, noise and dropped frames; --preset ideal: the rig loop with ideal parts. "
+            "The plant is the constant-curvature wrist (--plant cc) or the MuJoCo twin (--plant "
+            "twin), and may differ from the controller's model (--plant-set). Writes "
+            "DIR/trajectory.csv (1 kHz grid, SI units) with its JSON sidecar, DIR/metrics.json "
+            "and the response, error and tension figures, and prints the metrics; a diverged "
+            "run is stopped and exits 1."
         ),
     )
     p.add_argument(
