@@ -1,15 +1,19 @@
 """The virtual rig: the device emulator, a simulated wrist, and camera frames rendered from it.
 
-:class:`VirtualPlant` is a wrist of the plant interface (the constant-curvature
-:class:`~softwrist.simulation.plant.CCPlant`) driven by tendon displacement: each motor reels in
-``travel_i = steps_i / steps_per_metre`` and the series-elastic tendon pulls with
+:class:`VirtualPlant` is a wrist of the plant interface (a
+:class:`~softwrist.simulation.plant.Plant`: the constant-curvature
+:class:`~softwrist.simulation.plant.CCPlant` by default, or the MuJoCo twin) driven by tendon
+displacement: each motor reels in ``travel_i = steps_i / steps_per_metre`` and the
+series-elastic tendon pulls with
 
-    F_i = k_t max(travel_i - s_i(u), 0),    s_i the tendon's shortening,
+    F_i = k_t max(travel_i - s_i(u), 0),    s_i the tendon's shortening in the plant's geometry,
 
-integrated by fixed-step RK4 at ``rate_hz`` (2 kHz by default) in simulated time. The motors
-follow the targets the device accepted with the emulator's trapezoidal profile
-(:func:`~softwrist.model.actuation.step_towards`, same speed and acceleration limits) in the
-same simulated time:
+in simulated time: the CC plant by fixed-step RK4 at ``rate_hz`` (2 kHz by default), a plant
+with its own fixed time step ``dt`` (the twin, 0.25 ms) in whole steps of it, the nearest
+number of them to 1 / ``rate_hz`` per call, so that its clock stays on its own grid (at most
+one of its steps behind the rig's). The motors follow the targets the device accepted with
+the emulator's trapezoidal profile (:func:`~softwrist.model.actuation.step_towards`, same
+speed and acceleration limits) in the same simulated time:
 the emulator itself runs in wall time, which in "as fast as it can" runs is not the plant's
 time. Disabled drivers leave the tendons slack (F = 0).
 
@@ -39,7 +43,7 @@ from softwrist.hardware.render import RenderSettings, render_frame
 from softwrist.hardware.serial_link import LinkConfig, SerialLink
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig, step_towards
 from softwrist.model.params import WristParams
-from softwrist.simulation.plant import CCPlant, Drive
+from softwrist.simulation.plant import CCPlant, Drive, Plant
 
 __all__ = ["VirtualCamera", "VirtualPlant", "VirtualRig"]
 
@@ -52,28 +56,36 @@ class VirtualPlant:
 
     Parameters
     ----------
-    params : WristParams
-        The true wrist (consistent variant, gravity off).
+    plant : WristParams or Plant
+        The true wrist: a :class:`~softwrist.simulation.plant.Plant` (for example the MuJoCo
+        twin), or the parameters of the constant-curvature one (consistent variant, gravity
+        off). It is reset (straight, at rest).
     stepper : StepperConfig
         Motor speed/acceleration limits and steps per metre.
     spring : TendonSpringConfig
         Tendon stiffness k_t [N/m].
     rate_hz : float
-        RK4 integration rate [Hz] (>= 2000 recommended).
+        Integration rate [Hz]: the CC plant's RK4 rate (>= 2000 recommended); a plant with its
+        own time step ``dt`` [s] is stepped by the whole number of them nearest 1 / rate_hz.
     """
 
     def __init__(
         self,
-        params: WristParams,
+        plant: WristParams | Plant,
         stepper: StepperConfig,
         spring: TendonSpringConfig,
         rate_hz: float = 2000.0,
     ) -> None:
-        self.params, self.stepper, self.spring = params, stepper, spring
-        self.plant = CCPlant(params)  # the wrist: (ux, uy, ux', uy') [rad, rad/s]
+        self.plant: Plant = CCPlant(plant) if isinstance(plant, WristParams) else plant
+        self.plant.reset()
+        self.params, self.stepper, self.spring = self.plant.params, stepper, spring
         self.h = 1.0 / rate_hz
+        own = getattr(self.plant, "dt", None)  # the plant's own time step [s], if it has one
+        self._step: float | None = float(own) if isinstance(own, float) else None
+        self._chunk = max(1, round(self.h / self._step)) if self._step else 1
+        self._steps = 0  # whole own steps the plant has taken
         self.motor_dt = 0.0025  # motor profile update interval [s] (exact at these points)
-        self._n = params.tendons.count
+        self._n = self.params.tendons.count
         self._kt = spring.k_t_n_per_m
         self.t = 0.0
         self.motor_pos = np.zeros(4)  # [microsteps]
@@ -92,13 +104,11 @@ class VirtualPlant:
             self.targets = np.rint(self.motor_pos)
         self.enabled = enabled
 
-    def tensions(
-        self, x: ArrayLike | None = None, travel: Sequence[float] | None = None
-    ) -> FloatArray:
-        """Tendon tensions [N], shape (N_t,), at state ``x`` and motor travel [m] (current)."""
-        xx = self.x if x is None else np.asarray(x, dtype=float)
+    def tensions(self, travel: Sequence[float] | None = None) -> FloatArray:
+        """Tendon tensions [N], shape (N_t,), in the present state at motor travel [m]
+        (default: the motors' present travel)."""
         drive = self._drive(tuple(self._travel(travel)))
-        return np.array(self.plant.tensions_at(drive, float(xx[0]), float(xx[1])))
+        return np.array(self.plant.tensions(drive), dtype=float)
 
     def _travel(self, travel: Sequence[float] | None) -> list[float]:
         if travel is not None:
@@ -112,13 +122,34 @@ class VirtualPlant:
             start = self._travel(None)
             self._step_motors(span)
             end = self._travel(None)
-            n = max(1, math.ceil(span / self.h - 1e-9))
-            h = span / n
-            for i in range(n):  # the motors move linearly within a span (error < A h^2 / 8)
-                w = (i + 0.5) / n
-                travel = tuple(a + w * (b - a) for a, b in zip(start, end, strict=True))
-                self.plant.step(self.t + i * h, h, self._drive(travel))
+            if self._step is None:
+                self._integrate(start, end, span)
+            else:
+                self._integrate_own_steps(start, end, span, self._step)
             self.t += span
+
+    def _integrate(self, start: list[float], end: list[float], span: float) -> None:
+        """RK4 steps of at most ``h`` over one motor span; the motors move linearly within
+        it (error < A h^2 / 8)."""
+        n = max(1, math.ceil(span / self.h - 1e-9))
+        h = span / n
+        for i in range(n):
+            w = (i + 0.5) / n
+            self.plant.step(self.t + i * h, h, self._drive(_between(start, end, w)))
+
+    def _integrate_own_steps(
+        self, start: list[float], end: list[float], span: float, dt: float
+    ) -> None:
+        """The plant's own whole time steps ``dt`` [s] that end by the span's end, in chunks
+        of about ``h``, each with the travel at its midpoint (as :meth:`_integrate`)."""
+        todo = math.floor((self.t + span) / dt + 1e-9) - self._steps
+        while todo > 0:
+            m = min(self._chunk, todo)
+            t0 = self._steps * dt
+            w = min(max((t0 + m * dt / 2 - self.t) / span, 0.0), 1.0)
+            self.plant.step(t0, m * dt, self._drive(_between(start, end, w)))
+            self._steps += m
+            todo -= m
 
     def _drive(self, travel: tuple[float, ...]) -> Drive:
         """The motors' travel on the series-elastic tendons; enabled drivers only (a disabled
@@ -129,8 +160,8 @@ class VirtualPlant:
 
     @property
     def x(self) -> FloatArray:
-        """The wrist's state (ux, uy, ux', uy') [rad, rad/s]."""
-        return self.plant.x
+        """The wrist's state (ux, uy, ux', uy') [rad, rad/s], shape (4,) (a copy)."""
+        return self.plant.state()
 
     def _step_motors(self, span: float) -> None:
         at_rest = not np.any(self.motor_vel) and np.array_equal(self.motor_pos, self.targets)
@@ -145,6 +176,11 @@ class VirtualPlant:
     def alpha(self) -> float:
         """True bending angle |u| [rad]."""
         return math.hypot(float(self.x[0]), float(self.x[1]))
+
+
+def _between(start: list[float], end: list[float], w: float) -> tuple[float, ...]:
+    """The travel a fraction ``w`` of the way from ``start`` to ``end`` [m]."""
+    return tuple(a + w * (b - a) for a, b in zip(start, end, strict=True))
 
 
 @dataclass(frozen=True)
@@ -281,7 +317,7 @@ class VirtualRig:
 
     def truth(self) -> tuple[FloatArray, FloatArray]:
         """True state (ux, uy, ux', uy') and tendon tensions [N]."""
-        return self.plant.x.copy(), self.plant.tensions()
+        return self.plant.x, self.plant.tensions()
 
     def _render(self, t: float, ux: float, uy: float) -> tuple[float, Image]:
         c = self.camera
@@ -301,7 +337,8 @@ class VirtualRig:
             return out
         period = 1.0 / self.camera.rate_hz
         self._next_frame += period * max(1, math.floor((t - self._next_frame) / period + 1e-9) + 1)
-        ux, uy = float(self.plant.x[0]), float(self.plant.x[1])
+        x = self.plant.x
+        ux, uy = float(x[0]), float(x[1])
         if self._pool is None:
             return self._render(t, ux, uy)
         if self._pending is not None:
