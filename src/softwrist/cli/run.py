@@ -17,7 +17,9 @@ signal after Ctrl-C (130), SIGTERM (143) or SIGHUP (129).
 The controller is the robust design by default (``--design robust``); ``--design paper`` runs
 the paper's ID-MPC, both from the one registry of designs (``softwrist simulate`` takes the same
 names). ``--plant-set NAME=VALUE`` makes the virtual
-wrist differ from the controller's model.
+wrist differ from the controller's model; ``--plant twin`` makes it the MuJoCo twin (a chain of
+discs, an independent physics; ``--twin PRESET``, ``--twin-set NAME=VALUE``) instead of the
+constant-curvature wrist.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import numpy as np
 from softwrist.cli.options import SEED, Angle, Number, check_output_file, plant_wrist
 from softwrist.cli.progress import Progress
 from softwrist.cli.run_controllers import make_controller
+from softwrist.cli.twin import add_twin_options, twin_settings
 from softwrist.control.angle_estimator import EstimatorConfig
 from softwrist.control.inverse_dynamics import IDMPCSettings
 from softwrist.control.mpc_settings import TS_RANGE
@@ -68,6 +71,7 @@ from softwrist.io.rig_log import RigLogWriter, record_outcome
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import MAX_TENSION, WristParams
 from softwrist.simulation.controllers import CONTROLLERS, DEFAULT_CONTROLLER
+from softwrist.simulation.plant import Plant
 from softwrist.simulation.scenarios import MOTIONS
 
 __all__ = ["CameraThread", "HardwareRig", "make_controller", "register", "run"]
@@ -119,6 +123,14 @@ def _add_rig_arguments(p: argparse.ArgumentParser) -> None:
         metavar="NAME=VALUE",
         help="virtual plant parameter differing from the model (e.g. zeta=0.05, kb=0.6)",
     )
+    p.add_argument(
+        "--plant",
+        choices=["cc", "twin"],
+        default="cc",
+        help="virtual: the simulated physics, cc (the constant-curvature wrist) or twin (the "
+        "MuJoCo chain of discs, an independent physics; --twin, --twin-set) (default cc)",
+    )
+    add_twin_options(p)
     p.add_argument(
         "--fast",
         action="store_true",
@@ -308,6 +320,11 @@ def _check_arguments(args: argparse.Namespace, model: WristParams) -> None:
     if args.plant_set and not args.virtual:
         raise ConfigError("--plant-set changes the virtual wrist only; it needs --virtual")
     plant_wrist(model, args.plant_set)
+    if args.plant == "twin" and not args.virtual:
+        raise ConfigError("--plant twin is the virtual wrist; it needs --virtual")
+    if args.plant != "twin" and (args.twin_set or args.twin != "default"):
+        raise ConfigError("--twin and --twin-set need --plant twin")
+    twin_settings(args.twin, args.twin_set)
     _occlusions(args.occlude)
     if args.design not in (*CONTROLLERS, "idmpc") and ":" not in args.design:
         raise ConfigError(f"unknown design {args.design!r}; allowed: "
@@ -319,6 +336,17 @@ def _check_arguments(args: argparse.Namespace, model: WristParams) -> None:
         raise ConfigError(f"--pretension {args.pretension:g} N must be below the tension limit")
     if args.port is not None and args.port.startswith("/") and not Path(args.port).exists():
         raise ConfigError(f"cannot open serial port {args.port}: no such device")
+
+
+def _virtual_wrist(args: argparse.Namespace, model: WristParams) -> WristParams | Plant:
+    """The virtual rig's wrist: the model with ``--plant-set``, as ``--plant`` simulates it
+    (the parameters of the constant-curvature wrist, or the MuJoCo twin built from them)."""
+    wrist = plant_wrist(model, args.plant_set)
+    if args.plant != "twin":
+        return wrist
+    from softwrist.simulation.twin import WristTwin  # MuJoCo loads with the twin only
+
+    return WristTwin(wrist, twin_settings(args.twin, args.twin_set))
 
 
 def _loop_config(args: argparse.Namespace, model: WristParams) -> LoopConfig:
@@ -485,8 +513,7 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
     tracker = ArcTracker(calib, base, marker, TrackerConfig(length=model.length))
     link_cfg = _link_config(args.reply_timeout, args.fast)
     if args.virtual:
-        plant_p = plant_wrist(model, args.plant_set)
-        plant = VirtualPlant(plant_p, cfg.stepper, cfg.spring)
+        plant = VirtualPlant(_virtual_wrist(args, model), cfg.stepper, cfg.spring)
         cam = VirtualCamera(
             calib, base, marker, args.camera_rate, occlusions=_occlusions(args.occlude)
         )
