@@ -55,8 +55,10 @@ def test_run_with_the_firmware_as_the_board(make_board: MakeBoard, tmp_path: Pat
     assert abs(r.alpha_est[-1] - REF.target) < 0.02 and abs(r.alpha[-1] - REF.target) < 0.02
     with log.open() as fh:
         rows = list(csv.DictReader(fh))  # plain CSV: the header row first
-    assert all(row["rx_errors"] == "0" for row in rows)  # every frame crossed the UART intact
-    logged = {tuple(int(float(row[f"motor_F{k}_pos"])) for k in (1, 2, 4, 5)) for row in rows}
+    replied = [row for row in rows if row["rx_errors"] != "-1"]  # -1: a note row, no reply
+    assert len(replied) > 0.9 * len(rows)
+    assert all(row["rx_errors"] == "0" for row in replied)  # every frame crossed the UART intact
+    logged = {tuple(int(float(row[f"motor_F{k}_pos"])) for k in (1, 2, 4, 5)) for row in replied}
     assert max(abs(p) for pos in logged for p in pos) > 100  # the motors were driven
     pulses = board.pulses()
     assert pulses and all(p.enabled for p in pulses)

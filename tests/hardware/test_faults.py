@@ -308,7 +308,10 @@ def test_report_from_running_statistics_equals_the_log_read_back(
     outcome, _, path = run_virtual(tmp_path, rigs, duration=2.5)
     assert outcome.metrics is not None
     stream, whole = outcome.metrics.as_dict(), compute_metrics(read_rig_log(path)).as_dict()
+    assert stream["settling_time_to_final_s"] is None  # needs the whole run: not streamed
     for key, value in whole.items():
+        if key == "settling_time_to_final_s":
+            continue
         if key.startswith("solve_time"):  # percentiles from the histogram: to 0.05 %
             assert stream[key] == pytest.approx(value, rel=1e-3)
         elif isinstance(value, float):
