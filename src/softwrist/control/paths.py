@@ -57,12 +57,13 @@ class LinePath:
         """u, u', u'' of shape (n, 2) at times t (n,) [s]."""
         tv = np.atleast_1d(np.asarray(t, dtype=float))
         a, ad = self.reference(tv)
-        h = 1e-4
-        add = (self.reference(tv + h)[1] - self.reference(tv - h)[1]) / (2 * h)
-        if self.reference.kind in ("quintic", "min-jerk"):
+        if self.reference.kind in ("quintic", "min-jerk"):  # exact: the polynomial's own
             r = self.reference
             _, _, d2 = _quintic((tv - r.t0) / r.duration)
             add = (r.target - r.start) * d2 / r.duration**2
+        else:  # a central difference of the rate
+            h = 1e-4
+            add = (self.reference(tv + h)[1] - self.reference(tv - h)[1]) / (2 * h)
         e = np.array([math.cos(self.gamma), math.sin(self.gamma)])
         return np.outer(a, e), np.outer(ad, e), np.outer(add, e)
 

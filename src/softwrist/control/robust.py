@@ -245,7 +245,10 @@ class RobustController:
 
     def model_force(self, u: FloatArray, ud: FloatArray, v: FloatArray) -> FloatArray:
         """The model's torque along the plan, inverse dynamics plus gravity, (2,) [N m]."""
-        q = inverse_dynamics_u(self._cw, u, ud, v)
+        ux, uy = u.tolist()
+        vx, vy = ud.tolist()
+        ax, ay = v.tolist()
+        q = np.array(self._cw.inverse_dynamics(ux, uy, vx, vy, ax, ay))
         if self.model.gravity_on:
             q = q + gravity_gradient(self.model, u)
         return q
