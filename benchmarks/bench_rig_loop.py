@@ -25,7 +25,7 @@ from pathlib import Path
 from softwrist.cli.main import main as softwrist
 
 PLANTS = ("kb=0.5", "kb=0.35", "kb=0.65")
-DESIGNS = (("robust", 100.0), ("robust", 200.0), ("idmpc", 100.0))
+DESIGNS = (("robust", 100.0), ("robust", 200.0), ("paper", 100.0))
 
 
 def run(design: str, rate: float, plant: str, duration: float, motion: str) -> dict:
