@@ -22,7 +22,7 @@ import time
 from dataclasses import replace
 from multiprocessing import Pool
 
-from bench_mismatch import scale_inertia
+from softwrist.campaign.runs import scale_inertia
 from softwrist.control.baselines import make_baseline
 from softwrist.control.baselines.computed_torque import ComputedTorqueGains
 from softwrist.control.baselines.mrac import MRACGains

@@ -22,6 +22,7 @@ from multiprocessing import Pool
 
 import numpy as np
 
+from softwrist.campaign.runs import scale_inertia
 from softwrist.control.paths import CirclePath, LinePath, tip_direction_error
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.controllers import make_controller
@@ -29,18 +30,6 @@ from softwrist.simulation.metrics import compute_metrics, recovery_time
 from softwrist.simulation.rig import rig_preset
 from softwrist.simulation.rig_loop import simulate_rig
 from softwrist.simulation.scenarios import Disturbance, paper_scenario
-
-
-def scale_inertia(p: WristParams, f: float) -> WristParams:
-    """All moving masses and inertias times ``f``."""
-    out = replace(p, disc_mass=p.disc_mass * f, backbone_mass=p.backbone_mass * f,
-                  disc_inertia_x=p.disc_inertia_x * f, disc_inertia_z=p.disc_inertia_z * f,
-                  tendons=replace(p.tendons, mass=p.tendons.mass * f))  # fmt: skip
-    if p.payload is not None:
-        h = p.payload
-        out = replace(out, payload=replace(h, mass=h.mass * f, inertia_x=h.inertia_x * f,
-                                           inertia_z=h.inertia_z * f))  # fmt: skip
-    return out
 
 
 def run_case(case: tuple[str, float, float, float, bool]) -> tuple[tuple, str]:
