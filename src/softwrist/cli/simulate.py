@@ -13,16 +13,25 @@ import numpy as np
 from softwrist.cli.options import AZIMUTH, SEED, Number, check_output_dir, plant_wrist
 from softwrist.cli.progress import Progress
 from softwrist.cli.twin import add_twin_options, twin_settings
+from softwrist.control.command import Controller2D
 from softwrist.control.reference import REFERENCE_KINDS, Reference
 from softwrist.errors import ConfigError
 from softwrist.io.config import OVERRIDE_ALIASES, PRESETS, load_wrist
 from softwrist.io.controller_config import MAX_MOVE_TIME, load_controller
 from softwrist.io.export import FORMATS, write_run
 from softwrist.io.logs import read_trajectory, write_metrics, write_trajectory
+from softwrist.model.params import WristParams
 from softwrist.simulation.controllers import CONTROLLERS, DEFAULT_CONTROLLER
 from softwrist.simulation.metrics import Metrics
+from softwrist.simulation.rig import RigSettings
 from softwrist.simulation.scenarios import MOTIONS, PAPER_DURATION
-from softwrist.simulation.study import Case, circle_direction_rmse, run_case, with_payload
+from softwrist.simulation.study import (
+    Case,
+    ControllerFactory,
+    circle_direction_rmse,
+    run_case,
+    with_payload,
+)
 
 __all__ = ["metrics_table", "register", "run"]
 
@@ -150,6 +159,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "out/simulate-MOTION-PRESET-DESIGN[-hand][-circle][-push][-NAME=VALUE...])",
     )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--backend",
+        choices=("python", "c"),
+        default="python",
+        help="python: the controller in Python; c: the exported C library of the design "
+        "(softwrist export), compiled on the fly and cached, software in the loop (the "
+        "paper's design; rig and ideal presets)",
+    )
     p.add_argument("--format", choices=FORMATS, default="csv", help="also write the run as "
                    "DIR/trajectory.mcap (ROS 2) or .mat (MATLAB)")  # fmt: skip
     p.set_defaults(func=run)
@@ -240,7 +257,7 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise ConfigError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
     with Progress(case.duration, f"simulate {out.name}", unit="s") as bar:
-        result, metrics = run_case(case, progress=bar.update_to)
+        result, metrics = run_case(case, progress=bar.update_to, make=backend(args, case))
     write_trajectory(result, out / "trajectory.csv")
     if args.format != "csv":
         write_run(result, out / f"trajectory.{args.format}", length=case.plant.length)
@@ -288,6 +305,28 @@ def default_out(args: argparse.Namespace) -> Path:
     return Path("out") / (
         "simulate-" + "".join(c if c.isalnum() or c in "-_.=" else "_" for c in name)
     )
+
+
+def backend(args: argparse.Namespace, case: Case) -> ControllerFactory | None:
+    """The controller factory of ``--backend c`` (None: the Python registry's design)."""
+    if args.backend == "python":
+        return None
+    if resolved_design(args) != "paper":
+        raise ConfigError("--backend c exports the paper's design only: add --design paper")
+    if case.preset == "paper" or case.circle:
+        raise ConfigError(
+            "--backend c runs in the rig loop: use --preset rig or ideal, no --circle"
+        )
+    from softwrist.export.ctypes_controller import c_controller
+    from softwrist.export.design import paper_design
+
+    def make(model: WristParams, gamma: float, rig: RigSettings) -> Controller2D:
+        k_t = rig.actuation.spring.k_t_n_per_m
+        return c_controller(
+            model, gamma, design=paper_design(model, gamma=gamma, tendon_stiffness=k_t)
+        )
+
+    return make
 
 
 def resolved_design(args: argparse.Namespace) -> str:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from softwrist.control.command import Controller2D
 from softwrist.control.inverse_dynamics import IDMPC, IDMPCSettings
 from softwrist.control.reference import Reference
 from softwrist.errors import ConfigError
@@ -22,6 +23,7 @@ from softwrist.simulation.metrics import Metrics, compute_metrics
 from softwrist.simulation.mjcf import TwinSettings, twin_paper_rig
 from softwrist.simulation.plant import Plant
 from softwrist.simulation.results import SimResult
+from softwrist.simulation.rig import RigSettings
 from softwrist.simulation.scenarios import MOTIONS, PAPER_DURATION, Disturbance, Scenario
 
 __all__ = [
@@ -33,6 +35,10 @@ __all__ = [
     "paper_study_cases",
     "run_case",
 ]
+
+#: Builds a rig-loop controller from (the controller's model, the plane's azimuth [rad], the
+#: rig it is matched to), as :func:`~softwrist.simulation.controllers.make_controller` does.
+ControllerFactory = Callable[[WristParams, float, RigSettings], Controller2D]
 
 #: The paper's simulated figures (its Table; docs/model.md Section 9.1).
 PAPER_FIGURES = {"rmse_rad": 2.1e-3, "settling_time_s": 1.2, "steady_state_error_rad": 0.4e-5}
@@ -116,6 +122,7 @@ def _run_rig(
     gamma: float,
     disturbance: Disturbance | None,
     progress: Callable[[float], None] | None = None,
+    make: ControllerFactory | None = None,
 ) -> SimResult:
     from softwrist.control.paths import CirclePath, LinePath
     from softwrist.simulation.controllers import DEFAULT_CONTROLLER, make_controller
@@ -123,7 +130,10 @@ def _run_rig(
     from softwrist.simulation.rig_loop import simulate_rig
 
     rig = rig_preset(case.seed) if case.preset == "rig" else ideal_preset()
-    controller = make_controller(case.design or DEFAULT_CONTROLLER, case.model, gamma, rig)
+    if make is not None:
+        controller = make(case.model, gamma, rig)
+    else:
+        controller = make_controller(case.design or DEFAULT_CONTROLLER, case.model, gamma, rig)
     path = CirclePath(gamma0=gamma) if case.circle else LinePath(case.reference, gamma)
     return simulate_rig(
         case_plant(case), controller, path, rig, case.duration, disturbance,
@@ -155,10 +165,13 @@ def circle_direction_rmse(result: SimResult, case: Case) -> float | None:
 
 
 def run_case(
-    case: Case, progress: Callable[[float], None] | None = None
+    case: Case,
+    progress: Callable[[float], None] | None = None,
+    make: ControllerFactory | None = None,
 ) -> tuple[SimResult, Metrics]:
     """Simulate one case; returns the result and its metrics (``progress``: called with the
-    simulated time [s] as the run goes)."""
+    simulated time [s] as the run goes; ``make``: builds the controller of a rig-loop case
+    from (model, gamma, rig) instead of the registry, e.g. the exported C controller)."""
     if case.motion not in MOTIONS:
         raise ConfigError(f"unknown motion {case.motion!r}; allowed: {', '.join(MOTIONS)}")
     if case.preset not in ("paper", "rig", "ideal"):
@@ -179,11 +192,16 @@ def run_case(
             "--preset ideal (ideal source, exact measurement) with --plant twin"
         )
     paper = case.preset == "paper" and case.design in (None, "paper") and not case.circle
+    if paper and case.twin is None and make is not None:
+        raise ConfigError(
+            "the paper preset runs the ID-MPC's inner loop in continuous time, as Simulink did; "
+            "another controller backend needs --preset rig or ideal"
+        )
     if paper and case.twin is None:
         controller = IDMPC(case.model, case.controller, gamma=gamma)
         result = simulate(case.plant, controller, scenario, progress)
     else:
-        result = _run_rig(case, gamma, scenario.disturbance, progress)
+        result = _run_rig(case, gamma, scenario.disturbance, progress, make)
     return result, compute_metrics(result)
 
 
