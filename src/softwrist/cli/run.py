@@ -405,6 +405,9 @@ def _execute(
         "rate_hz": cfg.rate_hz,
         "design": args.design,
         "virtual": bool(args.virtual),
+        "plant": args.plant if args.virtual else "hardware",
+        "plant_set": list(args.plant_set),
+        "twin": twin_settings(args.twin, args.twin_set) if args.plant == "twin" else None,
         "wrist": model,
         "loop": cfg,
     }
