@@ -33,6 +33,7 @@ from softwrist.control.command import Command, Frame, PathLike
 from softwrist.control.disturbance_observer import DelayedESO, ObserverSettings
 from softwrist.control.inverse_dynamics import IDMPCSettings, double_integrator
 from softwrist.control.mpc import LinearMPC, MPCStepResult
+from softwrist.control.tendon_command import PairAllocation, TravelQuantiser
 from softwrist.model.compiled import CompiledWrist
 from softwrist.model.dynamics import damping_coefficient, gravity_gradient, sliding_inertia
 from softwrist.model.params import WristParams, check_range
@@ -141,27 +142,6 @@ def _floats(
     return float(u[0]), float(u[1]), float(ud[0]), float(ud[1]), float(v[0]), float(v[1])
 
 
-def _antagonistic_pairs(b: FloatArray) -> tuple[list[int], list[int], FloatArray] | None:
-    """Opposing tendon pairs (i, j) with b_j = -b_i covering all tendons, and the map
-    Q -> net pair tensions (min-norm), or None when the tendons are not in such pairs."""
-    n = b.shape[1]
-    free = list(range(n))
-    idx_i: list[int] = []
-    idx_j: list[int] = []
-    while free:
-        i = free.pop(0)
-        match = [j for j in free if np.allclose(b[:, j], -b[:, i], atol=1e-9 * np.abs(b).max())]
-        if not match:
-            return None
-        free.remove(match[0])
-        idx_i.append(i)
-        idx_j.append(match[0])
-    bp = b[:, idx_i]
-    if np.linalg.matrix_rank(bp) < 2:
-        return None
-    return idx_i, idx_j, np.asarray(np.linalg.pinv(bp), dtype=float)
-
-
 class RobustController:
     """The robust 2-D ID-MPC (module docstring).
 
@@ -181,16 +161,9 @@ class RobustController:
         self._cw = CompiledWrist(model)
         self.allocator = TendonAllocator(model, s.pretension)
         self.B = self.allocator.B
-        self._pairs = _antagonistic_pairs(self.B) if s.smooth_width > 0 else None
-        self._w2 = s.smooth_width * s.smooth_width
-        self._pair_rows: list[tuple[int, int, float, float]] = []
-        if self._pairs is not None:  # (i, j, row of the pinv) per pair, for the scalar loop
-            idx_i, idx_j, pinv = self._pairs
-            self._pair_rows = [
-                (i, j, float(pinv[k, 0]), float(pinv[k, 1]))
-                for k, (i, j) in enumerate(zip(idx_i, idx_j, strict=True))
-            ]
         self._fmax = float(model.tendons.tension_max)
+        self._pairs = PairAllocation(self.allocator, s.smooth_width, s.pretension, self._fmax)
+        self._quantiser = TravelQuantiser(s.step_size, s.hysteresis)
         m0 = self._cw.profile(0.0)[0] + float(sliding_inertia(model)[0, 0])
         k_hold = model.stiffness
         if s.stepper:
@@ -211,7 +184,7 @@ class RobustController:
             mpc.reset(x0=np.array([ud0[0, i], u0[0, i]]), u_prev=np.zeros(1))
         self.observer.reset()
         self._k = 0
-        self._held: FloatArray | None = None
+        self._quantiser.reset()
 
     def follow(self, path: PathLike) -> None:
         """Follow ``path`` from the next MPC step on, keeping the plan and the observer."""
@@ -261,18 +234,9 @@ class RobustController:
         return q_model - self.observer.torque(u) + self.observer.injected()
 
     def allocate(self, q: FloatArray) -> FloatArray:
-        """Tendon tensions (N_t,) [N] for Q (2,) [N m] (settings ``smooth_width``)."""
-        if self._pairs is None:
-            return np.asarray(self.allocator.allocate(q).tensions, dtype=float)
-        qx, qy = float(q[0]), float(q[1])
-        w2, pre, fmax = self._w2, self.settings.pretension, self._fmax
-        f = [0.0] * self.B.shape[1]
-        for i, j, px, py in self._pair_rows:
-            net = px * qx + py * qy
-            fi = pre + 0.5 * (net + math.sqrt(net * net + w2))
-            f[i] = min(max(fi, 0.0), fmax)
-            f[j] = min(max(fi - net, 0.0), fmax)
-        return np.array(f)
+        """Tendon tensions (N_t,) [N] for Q (2,) [N m] (settings ``smooth_width``:
+        :class:`~softwrist.control.tendon_command.PairAllocation`)."""
+        return self._pairs(q)
 
     def _with_friction(self, f: FloatArray, u: FloatArray, ud: FloatArray) -> FloatArray:
         """Motor tensions that deliver ``f`` at the wrist through the capstan friction of the
@@ -281,18 +245,6 @@ class RobustController:
         sigma = np.tanh((self.B.T @ ud) / s.friction_speed)
         wrap = math.hypot(float(u[0]), float(u[1]))
         return np.clip(f * np.exp(s.friction * wrap * sigma), 0.0, self._fmax)
-
-    def _quantise(self, travel: FloatArray) -> FloatArray:
-        """Travel command with a dead band of ``hysteresis`` microsteps (settings)."""
-        h = self.settings.step_size
-        if h <= 0:
-            return travel
-        steps = travel / h
-        if self._held is None:
-            self._held = np.rint(steps)
-        move = np.abs(steps - self._held) > self.settings.hysteresis
-        self._held = np.where(move, np.rint(steps), self._held)
-        return np.asarray(self._held * h, dtype=float)
 
     def _stopping_lead(
         self, t: float, travel: FloatArray, q: FloatArray, u0: FloatArray, q0: FloatArray
@@ -329,7 +281,7 @@ class RobustController:
             pulled = self._with_friction(f, u, ud)
             travel = travel + (pulled - f) / self.settings.tendon_stiffness
             f = pulled
-        travel = self._quantise(travel)
+        travel = self._quantiser(travel)
         u_est = u + self.observer.deviation
         self.observer.predict(t, u)
         return Command(tensions=f, travel=travel, u_est=u_est, v=v, mpc=res)

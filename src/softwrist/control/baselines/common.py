@@ -22,19 +22,18 @@ u = (ux, uy) and realises it the same way as the default design
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.control.allocation import TendonAllocator
-from softwrist.control.robust import _antagonistic_pairs
+from softwrist.control.tendon_command import PairAllocation, TravelQuantiser
 from softwrist.model.compiled import CompiledWrist
 from softwrist.model.dynamics import gravity_gradient
 from softwrist.model.params import WristParams, check_range
 
-__all__ = ["ActuationModel", "BaselineRig", "TravelQuantiser"]
+__all__ = ["ActuationModel", "BaselineRig"]
 
 FloatArray = NDArray[np.float64]
 
@@ -95,39 +94,6 @@ class BaselineRig:
             check_range("baseline.camera_rate_hz", self.camera_rate_hz, 0.0, 1e4, low_open=True)
 
 
-class TravelQuantiser:
-    """Whole-microstep travel command with a dead band of ``hysteresis`` steps.
-
-    Parameters
-    ----------
-    step_size : float
-        Travel of one microstep [m] (0: pass the travel through).
-    hysteresis : float
-        The command moves to the nearest step only when the wanted travel is more than this
-        many steps from the held one (0.5: plain rounding).
-    """
-
-    def __init__(self, step_size: float, hysteresis: float) -> None:
-        self.h = step_size
-        self.hysteresis = hysteresis
-        self._held: FloatArray | None = None
-
-    def reset(self) -> None:
-        """Forget the held command."""
-        self._held = None
-
-    def __call__(self, travel: FloatArray) -> FloatArray:
-        """The travel command (N_t,) [m] for the wanted travel ``travel`` (N_t,) [m]."""
-        if self.h <= 0:
-            return travel
-        steps = travel / self.h
-        if self._held is None:
-            self._held = np.rint(steps)
-        move = np.abs(steps - self._held) > self.hysteresis
-        self._held = np.where(move, np.rint(steps), self._held)
-        return np.asarray(self._held * self.h, dtype=float)
-
-
 class ActuationModel:
     """The controller's model of the wrist and of its tendons (module docstring).
 
@@ -147,29 +113,13 @@ class ActuationModel:
         self.B = self.allocator.B
         self.K_t = rig.tendon_stiffness * (self.B @ self.B.T)
         self.f_max = float(model.tendons.tension_max)
-        pairs = _antagonistic_pairs(self.B) if rig.smooth_width > 0 else None
-        self._pair_rows: list[tuple[int, int, float, float]] = []
-        if pairs is not None:
-            idx_i, idx_j, pinv = pairs
-            self._pair_rows = [
-                (i, j, float(pinv[k, 0]), float(pinv[k, 1]))
-                for k, (i, j) in enumerate(zip(idx_i, idx_j, strict=True))
-            ]
+        self._pairs = PairAllocation(self.allocator, rig.smooth_width, rig.pretension, self.f_max)
         self.quantiser = TravelQuantiser(rig.step_size, rig.hysteresis)
 
     def allocate(self, q: FloatArray) -> FloatArray:
-        """Tendon tensions F (N_t,) [N] for the generalised force Q (2,) [N m]."""
-        if not self._pair_rows:
-            return np.asarray(self.allocator.allocate(q).tensions, dtype=float)
-        qx, qy = float(q[0]), float(q[1])
-        w2, pre, fmax = self.rig.smooth_width**2, self.rig.pretension, self.f_max
-        f = [0.0] * self.B.shape[1]
-        for i, j, px, py in self._pair_rows:
-            net = px * qx + py * qy
-            fi = pre + 0.5 * (net + math.sqrt(net * net + w2))
-            f[i] = min(max(fi, 0.0), fmax)
-            f[j] = min(max(fi - net, 0.0), fmax)
-        return np.array(f)
+        """Tendon tensions F (N_t,) [N] for the generalised force Q (2,) [N m]
+        (:class:`~softwrist.control.tendon_command.PairAllocation`)."""
+        return self._pairs(q)
 
     def static_torque(self, u: FloatArray) -> FloatArray:
         """kb u + grad V(u) [N m] (2,): the torque that holds the model at rest at ``u``."""
