@@ -34,6 +34,7 @@ from softwrist.control.command import Command, Frame, PathLike, StepStats
 from softwrist.control.inverse_dynamics import IDMPC
 from softwrist.control.paths import LinePath
 from softwrist.errors import ConfigError
+from softwrist.model.actuation import tendon_travel
 from softwrist.model.dynamics import actuation_matrix
 from softwrist.model.params import WristParams, check_range
 
@@ -157,5 +158,5 @@ class PlanarAdapter:
             mpc = step.mpc
         f = np.asarray(self.ctrl.tensions(a, ad, t - self._t_step).tensions, dtype=float)
         u_pose = self._pose(t, a) * self.e
-        travel = self.B.T @ u_pose + f / self.settings.tendon_stiffness
+        travel = tendon_travel(f, self.B.T @ u_pose, self.settings.tendon_stiffness)
         return Command(f, travel, a * self.e, self._v * self.e, mpc)

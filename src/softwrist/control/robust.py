@@ -34,6 +34,7 @@ from softwrist.control.disturbance_observer import DelayedESO, ObserverSettings
 from softwrist.control.inverse_dynamics import IDMPCSettings, double_integrator
 from softwrist.control.mpc import LinearMPC, MPCStepResult
 from softwrist.control.tendon_command import PairAllocation, TravelQuantiser
+from softwrist.model.actuation import tendon_travel
 from softwrist.model.compiled import CompiledWrist
 from softwrist.model.dynamics import damping_coefficient, gravity_gradient, sliding_inertia
 from softwrist.model.params import WristParams, check_range
@@ -261,7 +262,7 @@ class RobustController:
         dq = self.model_force(u1, ud1, v1) - q0
         dq = dq - (self.observer.torque(u1) - self.observer.torque(u0))
         f1 = self.allocate(q + dq)
-        rate = (self.B.T @ u1 + f1 / self.settings.tendon_stiffness - travel) / h
+        rate = (tendon_travel(f1, self.B.T @ u1, self.settings.tendon_stiffness) - travel) / h
         return np.asarray(rate * np.abs(rate) / (2 * self.settings.stepper_accel), dtype=float)
 
     def update(self, t: float, frame: Frame | None) -> Command:
@@ -274,13 +275,15 @@ class RobustController:
         q_model = self.model_force(u, ud, v)
         q = self._correct(q_model, u)
         f = self.allocate(q)
-        travel = self.B.T @ u + f / self.settings.tendon_stiffness
+        shortening = self.B.T @ u
+        travel = tendon_travel(f, shortening, self.settings.tendon_stiffness)
+        lead: FloatArray | float = 0.0
         if self.settings.stepper_accel > 0:
-            travel = travel + self._stopping_lead(t, travel, q, u, q_model)
+            lead = self._stopping_lead(t, travel, q, u, q_model)
         if self.settings.friction > 0:
-            pulled = self._with_friction(f, u, ud)
-            travel = travel + (pulled - f) / self.settings.tendon_stiffness
-            f = pulled
+            f = self._with_friction(f, u, ud)
+            travel = tendon_travel(f, shortening, self.settings.tendon_stiffness)
+        travel = travel + lead
         travel = self._quantiser(travel)
         u_est = u + self.observer.deviation
         self.observer.predict(t, u)

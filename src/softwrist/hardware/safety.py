@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from softwrist.errors import ConfigError
 from softwrist.hardware.codec import StatusFlag, StatusReply
-from softwrist.model.actuation import StepperConfig, TendonSpringConfig
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig, tendon_travel
 from softwrist.model.params import TendonParams, check_range
 from softwrist.model.tendons import tendon_lengths_from_curvature
 
@@ -180,7 +180,8 @@ def targets_for_tensions(
     uu = np.asarray(u, dtype=float)
     q = tendon_lengths_from_curvature(uu[0], uu[1], tendons)
     f = np.maximum(np.asarray(tensions, dtype=float), 0.0)
-    return np.asarray((q + f / spring.k_t_n_per_m) * stepper.steps_per_metre, dtype=float)
+    travel = tendon_travel(f, q, spring.k_t_n_per_m)
+    return np.asarray(travel * stepper.steps_per_metre, dtype=float)
 
 
 def pretension_steps(

@@ -196,6 +196,30 @@ def tension_from_travel(
     return k_t * np.maximum(stretch, 0.0)
 
 
+def tendon_travel(tension: ArrayLike, length_change: ArrayLike, k_t: float) -> NDArray[np.float64]:
+    """The series-elastic tendon law inverted, ``travel = length_change + T / k_t``, unchecked.
+
+    The one place the law is written; the controllers call it every step with their own
+    tensions (a non-finite tension propagates, so a diverging run is caught by its state, not
+    here). :func:`travel_for_tension` is the checked form for user input.
+
+    Parameters
+    ----------
+    tension : array_like, shape (...)
+        Tensions [N].
+    length_change : array_like, shape (...)
+        Tendon path shortening ``l0 - l(q)`` [m] (broadcasts).
+    k_t : float
+        Tendon stiffness [N/m].
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (...)
+        Tendon travel [m].
+    """
+    return np.asarray(length_change, dtype=float) + np.asarray(tension, dtype=float) / k_t
+
+
 def travel_for_tension(
     tension: ArrayLike, length_change: ArrayLike, k_t: float
 ) -> NDArray[np.float64]:
@@ -227,7 +251,7 @@ def travel_for_tension(
     t = np.asarray(tension, dtype=float)
     if not np.all(np.isfinite(t)) or np.any(t < 0.0):
         raise ConfigError(f"tension must be finite and >= 0 N, got {t.tolist()!r}")
-    return np.asarray(length_change, dtype=float) + t / k_t
+    return tendon_travel(t, length_change, k_t)
 
 
 def steps_for_tension(

@@ -125,7 +125,11 @@ class CCPlant:
         return [bx * ux + by * uy for bx, by in self._cols]
 
     def tensions_at(self, drive: Drive, ux: float, uy: float) -> list[float]:
-        """Tensions [N] ``drive`` applies at curvature (ux, uy) [rad] (module docstring)."""
+        """Tensions [N] ``drive`` applies at curvature (ux, uy) [rad] (module docstring).
+
+        :func:`softwrist.model.actuation.tension_from_travel` written in scalars: this runs four
+        times per RK4 step, where a numpy call per tendon vector would cost more than the law.
+        """
         if drive.tensions is not None:
             return [float(f) for f in drive.tensions]
         assert drive.travel is not None

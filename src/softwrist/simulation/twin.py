@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from softwrist.model.actuation import tension_from_travel
 from softwrist.model.params import WristParams, check_range
 from softwrist.simulation.mjcf import ChainLayout, TwinSettings, chain_layout, mjcf_from_params
 from softwrist.simulation.plant import Drive, TipForce
@@ -235,8 +236,8 @@ class WristTwin:
             tmax = self._params.tendons.tension_max
             return [min(max(float(f), 0.0), tmax) for f in drive.tensions]
         assert drive.travel is not None
-        stretch = np.asarray(drive.travel) - self.tendon_shortening() - self.settings.tendon_slack
-        return [float(v) for v in drive.k_t * np.maximum(stretch, 0.0)]
+        taut_at = self.tendon_shortening() + self.settings.tendon_slack
+        return [float(v) for v in tension_from_travel(drive.travel, taut_at, drive.k_t)]
 
     def tension_now(self) -> FloatArray:
         """Tendon tensions (N_t,) [N] of the drive last applied (zero before any)."""

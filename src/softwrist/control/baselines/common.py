@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 
 from softwrist.control.allocation import TendonAllocator
 from softwrist.control.tendon_command import PairAllocation, TravelQuantiser
+from softwrist.model.actuation import tendon_travel
 from softwrist.model.compiled import CompiledWrist
 from softwrist.model.dynamics import gravity_gradient
 from softwrist.model.params import WristParams, check_range
@@ -137,7 +138,7 @@ class ActuationModel:
 
     def travel(self, anchor: FloatArray, f: FloatArray) -> FloatArray:
         """Quantised travel x = B^T u_a + F / k_t (N_t,) [m] at the anchor pose u_a (2,)."""
-        return self.quantiser(self.B.T @ anchor + f / self.rig.tendon_stiffness)
+        return self.quantiser(tendon_travel(f, self.B.T @ anchor, self.rig.tendon_stiffness))
 
     def applied(self, f: FloatArray, anchor: FloatArray, u: FloatArray) -> FloatArray:
         """The generalised force the model expects the tendons to apply at pose ``u`` [N m]:
