@@ -85,10 +85,47 @@ BASE_ARGV: dict[str, tuple[str, ...]] = {
     "run": ("run", "--virtual", "--fast", "--log", "{tmp}/run.csv"),
     "export": ("export", "--design", "paper", "--out", "{tmp}/exp"),
     "campaign": ("campaign", "mismatch", "--out", "{tmp}/camp", "--no-progress"),
+    "calibrate board": (
+        "calibrate",
+        "board",
+        "--board",
+        "9x6",
+        "--square",
+        "0.02",
+        "--out",
+        "{tmp}/board.png",
+    ),
+    "calibrate camera": (
+        "calibrate",
+        "camera",
+        "--images",
+        "{assets}/frames",
+        "--board",
+        "9x6",
+        "--square",
+        "0.02",
+        "--out",
+        "{tmp}/camera.yaml",
+    ),
+    "calibrate base": (
+        "calibrate",
+        "base",
+        "--images",
+        "{assets}/frames",
+        "--calib",
+        "{assets}/camera.yaml",
+        "--marker-id",
+        "0",
+        "--marker-size",
+        "0.02",
+        "--out",
+        "{tmp}/base.yaml",
+    ),
 }
 #: Commands whose accepted cases would run a simulation, a rig loop, an export (it fetches
 #: DAQP's sources) or a campaign: parsed, not run.
-EXPENSIVE = ("simulate", "reproduce", "run", "export", "campaign")
+EXPENSIVE = ("simulate", "reproduce", "run", "export", "campaign", "calibrate camera",
+             "calibrate base")  # fmt: skip
 SWEEP = ("0", "-1", "nan", "inf", "-inf", "1e308")
 
 #: (command, option) -> the sweep values that are physically valid for it.
@@ -106,6 +143,7 @@ VALID_NUMBERS: dict[tuple[str, str], set[str]] = {
     ("render", "--seed"): {"0"},
     ("render", "--marker-id"): {"0"},
     ("track", "--marker-id"): {"0"},
+    ("calibrate base", "--marker-id"): {"0"},
     ("run", "--seed"): {"0"},
     ("run", "--target"): {"0", "-1"},  # signed in the bending plane (rad)
     ("run", "--start"): {"0"},
@@ -118,11 +156,23 @@ def _numeric(action: argparse.Action) -> bool:
     return kind in (int, float)
 
 
+def subcommand_parsers(
+    parser: argparse.ArgumentParser | None = None, path: str = ""
+) -> Iterator[tuple[str, argparse.ArgumentParser]]:
+    """("command [subcommand ...]", parser) of every subcommand at every depth
+    (``calibrate board``, ``twin export`` ...), from the parsers."""
+    parser = parser if parser is not None else cli_main.build_parser()
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, p in action.choices.items():
+                full = f"{path} {name}".strip()
+                yield full, p
+                yield from subcommand_parsers(p, full)
+
+
 def numeric_options() -> Iterator[tuple[str, str]]:
     """(command, option) of every numeric option of every subcommand, from the parsers."""
-    parser = cli_main.build_parser()
-    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    for name, p in sub.choices.items():
+    for name, p in subcommand_parsers():
         for action in p._actions:
             if action.option_strings and _numeric(action):
                 yield name, action.option_strings[-1]
@@ -877,16 +927,16 @@ def test_bad_input(case: Case, assets: Path, tmp_path: Path) -> None:
 
 def test_every_numeric_option_is_range_checked() -> None:
     """No numeric option is a bare float/int: each one carries its physical range."""
-    parser = cli_main.build_parser()
-    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     bare = [
         f"{name} {a.option_strings[-1]}"
-        for name, p in sub.choices.items()
+        for name, p in subcommand_parsers()
         for a in p._actions
         if a.option_strings and a.type in (int, float)
     ]
     assert not bare
-    assert len(list(numeric_options())) > 30
+    options = set(numeric_options())
+    assert len(options) > 30
+    assert {("calibrate board", "--square"), ("calibrate base", "--marker-size")} <= options
 
 
 def _run_forked(case: Case, root: Path, assets: Path, seconds: int) -> str:

@@ -5,6 +5,7 @@ the device's reply to DISABLE; the timing file ``motors_disabled_confirmed``).""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -68,9 +69,22 @@ def test_sigterm_and_sighup_mid_run_stop_safely(tmp_path: Path, sig: int, status
     assert "deadline misses" in out
 
 
+def _wait_until_loading_numpy(proc: subprocess.Popen[str]) -> None:
+    """Until the child maps numpy's core (it is loading the commands, inside ``main``): before
+    that the interpreter itself is starting, where a Ctrl-C is CPython's, not ours."""
+    deadline = time.monotonic() + 60
+    maps = Path(f"/proc/{proc.pid}/maps")
+    while time.monotonic() < deadline and proc.poll() is None:
+        with contextlib.suppress(OSError):
+            if "_multiarray_umath" in maps.read_text():
+                return
+        time.sleep(0.005)
+
+
 def test_ctrl_c_while_starting_is_one_line(tmp_path: Path) -> None:
-    for delay in (0.2, 1.5):  # loading the commands, then opening the rig or later
+    for delay in (0.0, 1.5):  # loading the commands, then opening the rig or later
         proc = start_run(tmp_path / "run.csv")
+        _wait_until_loading_numpy(proc)
         time.sleep(delay)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)

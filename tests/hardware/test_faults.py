@@ -24,7 +24,7 @@ from test_virtual_rig import run_virtual
 from softwrist.hardware.codec import StatusFlag
 from softwrist.hardware.emulator import EmulatorConfig, Faults
 from softwrist.hardware.loop import RealTimeClock, RigLoop, RunOutcome
-from softwrist.hardware.safety import stop_signals
+from softwrist.hardware.safety import SafetyLimits, stop_signals
 from softwrist.hardware.serial_link import LinkConfig
 from softwrist.hardware.virtual import VirtualRig
 from softwrist.io import rig_log
@@ -218,8 +218,11 @@ def test_unplug_logs_the_stop_and_the_device_watchdog_disables(
 
         loop.on_cycle = hook
 
+    # On a loaded machine the real-time renderer can fall behind by more than the default
+    # 0.5 s marker timeout before the unplug at 0.6 s: this test is about the unplug.
+    limits = SafetyLimits(lost_marker_timeout_s=5.0)
     outcome, rig, path = run_virtual(tmp_path, rigs, clock=RealTimeClock(), duration=1.5,
-                                     setup=setup, link=LINK_RT)  # fmt: skip
+                                     setup=setup, link=LINK_RT, limits=limits)  # fmt: skip
     COUNTS["unplug"] = COUNTS.get("unplug", 0) + 1
     assert outcome.reason.startswith("device error") and not outcome.disabled
     assert "link is closed" in outcome.stop_problem

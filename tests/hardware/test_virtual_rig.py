@@ -278,3 +278,32 @@ def test_target_beyond_the_bending_limit_is_held_inside_it(
     assert outcome.completed, outcome.reason
     assert np.nanmax(alpha) < math.pi / 4
     assert alpha[-1] > math.pi / 4 - 0.06
+
+
+def test_a_reference_beyond_the_limit_received_mid_run_is_clamped_and_the_run_exits_1(
+    tmp_path: Path, rigs: list[VirtualRig]
+) -> None:
+    """A ~/alpha_ref beyond the bending limit: the move goes to the limit less the margin, the
+    outcome carries the warning, and ``softwrist run`` ends with exit status 1 for it."""
+    from softwrist.cli.run import _final_status
+    from softwrist.hardware.loop import POSE_MARGIN
+
+    bound = SafetyLimits().alpha_max - POSE_MARGIN
+    used: list[float] = []
+
+    def setup(loop: RigLoop, rig: VirtualRig) -> None:
+        def hook(lp: RigLoop, t: float) -> None:
+            if abs(t - 1.5) < 0.5 * lp.dt:
+                used.append(lp.retarget(t, 1.2))
+
+        loop.on_cycle = hook
+
+    outcome, _, path = run_virtual(tmp_path, rigs, duration=3.0, setup=setup)
+    assert used == [pytest.approx(bound, abs=1e-12)]
+    assert outcome.completed and len(outcome.warnings) == 1
+    assert "beyond the bending limit" in outcome.warnings[0]
+    assert _final_status(outcome, "") == 1
+    c = read_columns(path)
+    run = (c["flags"].astype(int) & rig_log.FLAG_STOPPING) == 0
+    assert np.isclose(c["alpha_ref"][run][-1], bound)
+    assert np.all(c["alpha_ref"][run] <= bound + 1e-12)

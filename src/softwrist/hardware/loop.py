@@ -14,14 +14,15 @@ Each cycle k starts at the scheduled time ``t_k = k / rate_hz`` of a :class:`Clo
 4. the safety supervisor checks everything, then the targets go out with
    :meth:`~.serial_link.SerialLink.send_targets` and the cycle is logged.
 
-Anything that ends the run leads to the safe stop (ramp to pretension, disable): a stop reason
-of the supervisor, a :class:`~softwrist.errors.DeviceError`, an exception raised by any
-component (rig, ``on_cycle`` hook, camera, tracker, estimator, controller, log), Ctrl-C or a
-:class:`~.safety.StopSignal`; the end of the run does the same. The stop and its cause are the
-event of a log row, and a last row says whether the device confirmed the motors disabled; when
-the host cannot command the ramp or the disable (link dead, device stalled), that row says so
-and the device's watchdog is relied on. A target beyond the bending limit less
-:data:`POSE_MARGIN` is clamped to it with a warning (:attr:`RunOutcome.warnings`).
+Anything that ends the run leads to the safe stop (:mod:`.safe_stop`: ramp to pretension,
+disable): a stop reason of the supervisor, a :class:`~softwrist.errors.DeviceError`, an
+exception raised by any component (rig, ``on_cycle`` hook, camera, tracker, estimator,
+controller, log), Ctrl-C or a :class:`~.safety.StopSignal`; the end of the run does the same.
+The stop and its cause are the event of a log row, and a last row says whether the device
+confirmed the motors disabled; when the host cannot command the ramp or the disable (link dead,
+device stalled), that row says so and the device's watchdog is relied on. A target beyond the
+bending limit less :data:`POSE_MARGIN` is clamped to it with a warning
+(:attr:`RunOutcome.warnings`).
 
 Timing (period, jitter, compute time excluding the virtual plant and renderer, deadline misses)
 and the tracking metrics are accumulated per cycle in fixed memory (:mod:`~softwrist.io.run_stats`).
@@ -31,11 +32,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import signal
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,31 +41,36 @@ from numpy.typing import NDArray
 from softwrist.control.angle_estimator import (
     AngleEstimate,
     AngleEstimator,
-    EstimatorConfig,
     inplane_angle,
 )
 from softwrist.control.command import Controller2D, Frame
 from softwrist.control.paths import LinePath
 from softwrist.control.reference import Reference
-from softwrist.errors import ConfigError, DeviceError
+from softwrist.errors import ConfigError
 from softwrist.hardware.clock import Clock, RealTimeClock, SimulatedClock
-from softwrist.hardware.codec import StatusReply
+from softwrist.hardware.loop_types import (
+    Cycle,
+    FrameTracker,
+    LoopConfig,
+    LoopStop,
+    Rig,
+    RunOutcome,
+    one_line,
+    stop_cause,
+)
+from softwrist.hardware.safe_stop import SafeStop
 from softwrist.hardware.safety import (
-    SafetyLimits,
     SafetySupervisor,
     StopSignal,
     pretension_steps,
-    ramp_targets,
 )
-from softwrist.hardware.serial_link import LinkCounters, SerialLink
 from softwrist.hardware.tracking import TrackResult
 from softwrist.io import rig_log
 from softwrist.io.logs import tendon_order
 from softwrist.io.rig_log import RigLogWriter, log_columns
 from softwrist.io.run_stats import RunMetrics, TimingStats
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig, clip_steps
-from softwrist.model.params import TendonParams, WristParams, check_range
-from softwrist.simulation.metrics import Metrics
+from softwrist.model.params import TendonParams, WristParams
 
 __all__ = [
     "Clock",
@@ -84,170 +87,7 @@ POSE_MARGIN = 0.03  #: the displacement pose stays this far inside the bending l
 NAN = float("nan")
 
 
-class Rig(Protocol):
-    """What the loop drives: a serial link, a camera and (virtual rigs) the simulated world."""
-
-    link: SerialLink
-
-    def advance(self, t: float) -> None:
-        """Bring the world to time ``t`` [s] (hardware: nothing)."""
-
-    def frame(self, t: float) -> tuple[float, Image] | None:
-        """The newest camera frame (time [s], image) that arrived by ``t``, once, or None."""
-
-    def truth(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
-        """True state (ux, uy, ux', uy') and tendon tensions [N], or None (hardware)."""
-
-
-class FrameTracker(Protocol):
-    """Anything with :meth:`ArcTracker.update`."""
-
-    def update(self, image: Image, t: float = ...) -> TrackResult: ...
-
-
-@dataclass(frozen=True)
-class LoopConfig:
-    """Settings of :class:`RigLoop` (SI units).
-
-    Parameters
-    ----------
-    rate_hz : float
-        Control (inner-loop and motor command) rate [Hz].
-    duration_s : float
-        Length of the run [s].
-    gamma : float
-        Azimuth of the bending plane [rad].
-    pretension : float
-        Tendon pretension of the safe stop [N].
-    stepper, spring : StepperConfig, TendonSpringConfig
-        Motors and tendons.
-    estimator : EstimatorConfig
-        The camera-angle filter.
-    limits : SafetyLimits
-        The safety supervisor's limits.
-    """
-
-    rate_hz: float = 100.0
-    duration_s: float = 6.0
-    gamma: float = 0.0
-    pretension: float = 1.0
-    stepper: StepperConfig = field(default_factory=StepperConfig)
-    spring: TendonSpringConfig = field(default_factory=TendonSpringConfig)
-    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
-    limits: SafetyLimits = field(default_factory=SafetyLimits)
-
-    def __post_init__(self) -> None:
-        check_range("rate_hz", self.rate_hz, 1.0, 5000.0, unit="Hz")
-        check_range("duration_s", self.duration_s, 0.0, 86400.0, low_open=True, unit="s")
-
-
-@dataclass(frozen=True)
-class RunOutcome:
-    """How a run ended.
-
-    Attributes
-    ----------
-    reason : str
-        "completed", or why the safe stop was taken.
-    cycles : int
-        Control cycles run (the stop ramp included).
-    t_stop : float
-        Loop time of the stop decision [s].
-    stop_monotonic : float
-        ``time.monotonic()`` of the stop decision [s].
-    disabled : bool
-        The device confirmed the drivers disabled (its reply to DISABLE); False if the link
-        was dead or the device did not answer (then its watchdog is relied on).
-    frames, valid_frames : int
-        Camera frames processed and those that were valid.
-    timing : TimingStats
-        Per-cycle timing.
-    link : LinkCounters or None
-        Serial traffic and error counts.
-    ramped : bool
-        The ramp to pretension was commanded to its end.
-    stop_problem : str
-        What went wrong in the safe stop ("" if nothing): why the ramp or the disable could not
-        be commanded.
-    log_error : str or None
-        The log's first write or sync failure.
-    warnings : tuple of str
-        Warnings of the run (a target clamped to the bending limit).
-    interrupted_by : int or None
-        The signal that stopped the run (SIGINT for Ctrl-C), or None.
-    metrics : Metrics or None
-        The tracking metrics of the run's rows (the safe stop left out); None if no row.
-    """
-
-    reason: str
-    cycles: int
-    t_stop: float
-    stop_monotonic: float
-    disabled: bool
-    frames: int
-    valid_frames: int
-    timing: TimingStats
-    link: LinkCounters | None
-    ramped: bool = False
-    stop_problem: str = ""
-    log_error: str | None = None
-    warnings: tuple[str, ...] = ()
-    interrupted_by: int | None = None
-    metrics: Metrics | None = None
-
-    @property
-    def completed(self) -> bool:
-        """True if the run reached its end without a safe stop."""
-        return self.reason == "completed"
-
-    @property
-    def watchdog_relied_on(self) -> bool:
-        """True if the host could not confirm the disable (the device watchdog must act)."""
-        return not self.disabled
-
-
-class _Stop(Exception):
-    """Internal: leave the cycle loop for the safe stop."""
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())[:300] or type(exc).__name__
-
-
-def _cause(stage: str, exc: BaseException) -> tuple[str, int | None]:
-    """The stop reason for an exception raised in ``stage``, and the signal if one."""
-    if isinstance(exc, _Stop):
-        return str(exc), None
-    if isinstance(exc, DeviceError):
-        return f"device error: {exc}", None
-    if isinstance(exc, KeyboardInterrupt):
-        return "interrupted (Ctrl-C)", int(signal.SIGINT)
-    if isinstance(exc, StopSignal):
-        return str(exc), exc.signum
-    return f"{stage} failed: {type(exc).__name__}: {_one_line(exc)}", None
-
-
-@dataclass
-class _Cycle:
-    """Numbers of one cycle, for the log."""
-
-    t: float
-    jitter: float = 0.0
-    compute: float = 0.0
-    track: TrackResult | None = None
-    meas: float = NAN
-    est: AngleEstimate | None = None
-    v: float = 0.0
-    solve_s: float = NAN
-    qp_ok: bool = True
-    tensions: NDArray[np.float64] | None = None
-    targets: NDArray[np.float64] | None = None
-    status: StatusReply | None = None
-    flags: int = 0
-    event: str = ""
-
-
-class RigLoop:
+class RigLoop(SafeStop):
     """The fixed-rate loop (module docstring).
 
     Parameters
@@ -334,7 +174,7 @@ class RigLoop:
                 k = self._next_index(k + 1)
             k -= 1
         except (Exception, KeyboardInterrupt, StopSignal) as exc:
-            reason, signum = _cause(self._stage, exc)
+            reason, signum = stop_cause(self._stage, exc)
         stop_t, stop_mono = self.clock.now(), time.monotonic()
         ramped, disabled, problem = self._safe_stop((k + 1) * self.dt, reason)
         return RunOutcome(reason, self.timing.cycles, stop_t, stop_mono, disabled, self._frames,
@@ -397,14 +237,12 @@ class RigLoop:
     def _act(self) -> tuple[TendonParams, StepperConfig, TendonSpringConfig]:
         return self.model.tendons, self.config.stepper, self.config.spring
 
-    def _timed(
-        self, t_sched: float, work: Callable[[_Cycle], None], stopping: bool = False
-    ) -> None:
+    def _timed(self, t_sched: float, work: Callable[[Cycle], None], stopping: bool = False) -> None:
         """One cycle at ``t_sched``; in the safe stop (``stopping``) only the world advances
         (if it can) and the work runs: no hook, no camera, no tracker."""
         self.clock.sleep_until(t_sched)
         start = self.clock.now()
-        cyc = _Cycle(t=t_sched, jitter=start - t_sched)
+        cyc = Cycle(t=t_sched, jitter=start - t_sched)
         w0 = time.perf_counter()
         retries = self._retries()
         try:
@@ -433,14 +271,14 @@ class RigLoop:
             failure = self._write(cyc)
             self.timing.add(start, cyc.jitter, cyc.compute)
         if failure is not None:
-            raise _Stop(failure)
+            raise LoopStop(failure)
 
     def _retries(self) -> int:
         return int(getattr(self.rig.link, "_counts", {}).get("retries", 0))
 
     # -- one cycle ----------------------------------------------------------------------------
 
-    def _track(self, cyc: _Cycle, frame: tuple[float, Image]) -> None:
+    def _track(self, cyc: Cycle, frame: tuple[float, Image]) -> None:
         t_frame, image = frame
         self._stage = "tracker"
         res = self.tracker.update(image, t_frame)
@@ -456,7 +294,7 @@ class RigLoop:
             u = res.alpha * np.array([math.cos(res.gamma), math.sin(res.gamma)])
             self._frame = Frame(min(t_frame, cyc.t), u)
 
-    def _cycle(self, cyc: _Cycle) -> None:
+    def _cycle(self, cyc: Cycle) -> None:
         """Step the controller with the newest valid frame; its travel becomes the motor
         targets, held while the marker is lost; the supervisor checks, the targets go out."""
         est = self._predict(cyc)
@@ -475,7 +313,7 @@ class RigLoop:
             cyc.targets = np.asarray(cmd.travel, dtype=float) * self.config.stepper.steps_per_metre
         self._supervise(cyc, est, cyc.v, cyc.tensions)
 
-    def _predict(self, cyc: _Cycle) -> AngleEstimate:
+    def _predict(self, cyc: Cycle) -> AngleEstimate:
         self._stage = "estimator"
         est = self.estimator.predict(cyc.t)
         cyc.est = est
@@ -484,7 +322,7 @@ class RigLoop:
         return est
 
     def _supervise(
-        self, cyc: _Cycle, est: AngleEstimate, v: float, tensions: NDArray[np.float64]
+        self, cyc: Cycle, est: AngleEstimate, v: float, tensions: NDArray[np.float64]
     ) -> None:
         """The supervisor's checks, then the targets go out."""
         self._stage = "supervisor"
@@ -492,10 +330,10 @@ class RigLoop:
         age = min(est.age_s, cyc.t)  # before the first frame: the time since the start
         reason = self.supervisor.check(est.alpha, est.alpha_dot, v, tensions, cyc.targets, age)
         if reason is not None:
-            raise _Stop(reason)
+            raise LoopStop(reason)
         self._send(cyc, cyc.targets)
 
-    def _send(self, cyc: _Cycle, targets: NDArray[np.float64]) -> None:
+    def _send(self, cyc: Cycle, targets: NDArray[np.float64]) -> None:
         self._stage = "link"
         steps = clip_steps(targets, self.config.stepper)
         cyc.status = self.rig.link.send_targets(steps)
@@ -503,83 +341,7 @@ class RigLoop:
         if not cyc.flags & rig_log.FLAG_STOPPING:
             reason = self.supervisor.check_status(cyc.status)
             if reason is not None:
-                raise _Stop(reason)
-
-    # -- safe stop ----------------------------------------------------------------------------
-
-    def _safe_stop(self, t0: float, reason: str) -> tuple[bool, bool, str]:
-        """Ramp to pretension at the estimated pose, then disable; log the stop and its cause.
-
-        Returns (ramped to the end, disable confirmed by the device, what went wrong or "").
-        Nothing raises out of it: a second Ctrl-C or signal cuts the ramp short and disables.
-        """
-        self._stopping_logged = False
-        problem = ""
-        ramped = False
-        if self.rig.link.is_open:
-            try:
-                self._ramp(t0, reason)
-                ramped = True
-            except (Exception, KeyboardInterrupt, StopSignal) as exc:
-                problem = f"the ramp failed: {_cause(self._stage, exc)[0]}"
-        else:
-            problem = "the link is closed, no ramp could be commanded"
-        if not self._stopping_logged:
-            self._note(f"safe stop: {reason}")
-        disabled, why = self._disable()
-        if disabled:
-            self._note("motors disabled: confirmed by the device")
-        else:
-            problem = "; ".join(p for p in (problem, why) if p)
-            self._note(f"motors_disabled_confirmed=false: {problem}; the host could not command "
-                       "the safe stop, the device watchdog is relied on")  # fmt: skip
-        if self.log is not None:
-            self.log.flush()
-        return ramped, disabled, problem
-
-    def _ramp(self, t0: float, reason: str) -> None:
-        alpha = self._alpha_ok
-        try:
-            alpha = self.estimator.predict(self.clock.now()).alpha
-        except Exception:
-            pass
-        alpha = alpha if math.isfinite(alpha) else self._alpha_ok
-        goal = pretension_steps(self.config.pretension, alpha * self.e, *self._act())
-        if not np.all(np.isfinite(goal)):
-            goal = self._targets  # nowhere sensible to go: hold, then disable
-        n = max(round(self.config.limits.ramp_s * self.config.rate_hz), 1)
-        for i, target in enumerate(ramp_targets(self._targets, goal, n)):
-
-            def work(cyc: _Cycle, target: NDArray[np.float64] = target, i: int = i) -> None:
-                cyc.flags |= rig_log.FLAG_STOPPING
-                cyc.targets, cyc.event = target, (f"safe stop: {reason}" if i == 0 else "")
-                self._stopping_logged = True
-                try:
-                    cyc.est = self.estimator.predict(cyc.t)
-                except Exception:
-                    cyc.est = None
-                self._send(cyc, target)
-
-            self._timed(t0 + i * self.dt, work, stopping=True)
-
-    def _disable(self) -> tuple[bool, str]:
-        """Disable the drivers; (confirmed by the device's reply, why not)."""
-        link = self.rig.link
-        why = ""
-        for _ in range(2):  # a second attempt only after an interrupt
-            if not link.is_open:
-                return False, why or "the link is closed, no disable could be commanded"
-            try:
-                status = link.disable()
-            except DeviceError as exc:
-                return False, f"the disable failed: {exc}"
-            except (KeyboardInterrupt, StopSignal):
-                why = "the disable was interrupted"
-                continue
-            if status.enabled:
-                return False, f"the device still reports the drivers enabled (flags {status.flags})"
-            return True, ""
-        return False, why
+                raise LoopStop(reason)
 
     # -- log ----------------------------------------------------------------------------------
 
@@ -589,9 +351,9 @@ class RigLoop:
             t = self.clock.now()
         except Exception:
             t = NAN
-        self._write(_Cycle(t=t, flags=rig_log.FLAG_STOPPING, event=text))
+        self._write(Cycle(t=t, flags=rig_log.FLAG_STOPPING, event=text))
 
-    def _write(self, cyc: _Cycle) -> str | None:
+    def _write(self, cyc: Cycle) -> str | None:
         """Log the cycle; the reason to stop if that failed for the first time (never raises
         an Exception: a log that failed must not keep the safe stop from the motors). The row
         is kept in :attr:`last_row` (in the order of :func:`~softwrist.io.rig_log.log_columns`)
@@ -607,10 +369,10 @@ class RigLoop:
                 return None
             self._log_failed = True
             err = self.log.error if self.log is not None else None
-            return err or f"log failed: {type(exc).__name__}: {_one_line(exc)}"
+            return err or f"log failed: {type(exc).__name__}: {one_line(exc)}"
         return None
 
-    def _row(self, cyc: _Cycle) -> list[object]:
+    def _row(self, cyc: Cycle) -> list[object]:
         """The log row of a cycle; the model's tendon arrays mapped to the log's sorted order."""
         n_t = self.model.tendons.count
         order = tendon_order(self.model.tendons.labels)

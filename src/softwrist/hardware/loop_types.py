@@ -1,0 +1,205 @@
+"""What the rig loop drives and reports: its protocols, settings, outcome and cycle record.
+
+:class:`Rig` and :class:`FrameTracker` are what :class:`~.loop.RigLoop` drives;
+:class:`LoopConfig` its settings; :class:`RunOutcome` how a run ended; :class:`Cycle` the
+numbers of one cycle for its log row; :class:`LoopStop` and :func:`stop_cause` turn whatever
+ended the run into the stop reason of the log and the screen.
+"""
+
+from __future__ import annotations
+
+import signal
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from softwrist.control.angle_estimator import AngleEstimate, EstimatorConfig
+from softwrist.errors import DeviceError
+from softwrist.hardware.codec import StatusReply
+from softwrist.hardware.safety import SafetyLimits, StopSignal
+from softwrist.hardware.serial_link import LinkCounters, SerialLink
+from softwrist.hardware.tracking import TrackResult
+from softwrist.io.run_stats import TimingStats
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig
+from softwrist.model.params import check_range
+from softwrist.simulation.metrics import Metrics
+
+__all__ = [
+    "Cycle",
+    "FrameTracker",
+    "LoopConfig",
+    "LoopStop",
+    "Rig",
+    "RunOutcome",
+    "one_line",
+    "stop_cause",
+]
+
+Image = NDArray[np.uint8]
+NAN = float("nan")
+
+
+class Rig(Protocol):
+    """What the loop drives: a serial link, a camera and (virtual rigs) the simulated world."""
+
+    link: SerialLink
+
+    def advance(self, t: float) -> None:
+        """Bring the world to time ``t`` [s] (hardware: nothing)."""
+
+    def frame(self, t: float) -> tuple[float, Image] | None:
+        """The newest camera frame (time [s], image) that arrived by ``t``, once, or None."""
+
+    def truth(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """True state (ux, uy, ux', uy') and tendon tensions [N], or None (hardware)."""
+
+
+class FrameTracker(Protocol):
+    """Anything with :meth:`ArcTracker.update`."""
+
+    def update(self, image: Image, t: float = ...) -> TrackResult: ...
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """Settings of :class:`RigLoop` (SI units).
+
+    Parameters
+    ----------
+    rate_hz : float
+        Control (inner-loop and motor command) rate [Hz].
+    duration_s : float
+        Length of the run [s].
+    gamma : float
+        Azimuth of the bending plane [rad].
+    pretension : float
+        Tendon pretension of the safe stop [N].
+    stepper, spring : StepperConfig, TendonSpringConfig
+        Motors and tendons.
+    estimator : EstimatorConfig
+        The camera-angle filter.
+    limits : SafetyLimits
+        The safety supervisor's limits.
+    """
+
+    rate_hz: float = 100.0
+    duration_s: float = 6.0
+    gamma: float = 0.0
+    pretension: float = 1.0
+    stepper: StepperConfig = field(default_factory=StepperConfig)
+    spring: TendonSpringConfig = field(default_factory=TendonSpringConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    limits: SafetyLimits = field(default_factory=SafetyLimits)
+
+    def __post_init__(self) -> None:
+        check_range("rate_hz", self.rate_hz, 1.0, 5000.0, unit="Hz")
+        check_range("duration_s", self.duration_s, 0.0, 86400.0, low_open=True, unit="s")
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """How a run ended.
+
+    Attributes
+    ----------
+    reason : str
+        "completed", or why the safe stop was taken.
+    cycles : int
+        Control cycles run (the stop ramp included).
+    t_stop : float
+        Loop time of the stop decision [s].
+    stop_monotonic : float
+        ``time.monotonic()`` of the stop decision [s].
+    disabled : bool
+        The device confirmed the drivers disabled (its reply to DISABLE); False if the link
+        was dead or the device did not answer (then its watchdog is relied on).
+    frames, valid_frames : int
+        Camera frames processed and those that were valid.
+    timing : TimingStats
+        Per-cycle timing.
+    link : LinkCounters or None
+        Serial traffic and error counts.
+    ramped : bool
+        The ramp to pretension was commanded to its end.
+    stop_problem : str
+        What went wrong in the safe stop ("" if nothing): why the ramp or the disable could not
+        be commanded.
+    log_error : str or None
+        The log's first write or sync failure.
+    warnings : tuple of str
+        Warnings of the run (a target clamped to the bending limit).
+    interrupted_by : int or None
+        The signal that stopped the run (SIGINT for Ctrl-C), or None.
+    metrics : Metrics or None
+        The tracking metrics of the run's rows (the safe stop left out); None if no row.
+    """
+
+    reason: str
+    cycles: int
+    t_stop: float
+    stop_monotonic: float
+    disabled: bool
+    frames: int
+    valid_frames: int
+    timing: TimingStats
+    link: LinkCounters | None
+    ramped: bool = False
+    stop_problem: str = ""
+    log_error: str | None = None
+    warnings: tuple[str, ...] = ()
+    interrupted_by: int | None = None
+    metrics: Metrics | None = None
+
+    @property
+    def completed(self) -> bool:
+        """True if the run reached its end without a safe stop."""
+        return self.reason == "completed"
+
+    @property
+    def watchdog_relied_on(self) -> bool:
+        """True if the host could not confirm the disable (the device watchdog must act)."""
+        return not self.disabled
+
+
+class LoopStop(Exception):
+    """Leave the cycle loop for the safe stop (the message is the stop reason)."""
+
+
+def one_line(exc: BaseException) -> str:
+    """The exception's message on one line, at most 300 characters (its type if empty)."""
+    return " ".join(str(exc).split())[:300] or type(exc).__name__
+
+
+def stop_cause(stage: str, exc: BaseException) -> tuple[str, int | None]:
+    """The stop reason for an exception raised in ``stage``, and the signal if one."""
+    if isinstance(exc, LoopStop):
+        return str(exc), None
+    if isinstance(exc, DeviceError):
+        return f"device error: {exc}", None
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted (Ctrl-C)", int(signal.SIGINT)
+    if isinstance(exc, StopSignal):
+        return str(exc), exc.signum
+    return f"{stage} failed: {type(exc).__name__}: {one_line(exc)}", None
+
+
+@dataclass
+class Cycle:
+    """Numbers of one cycle of :class:`~.loop.RigLoop`, for the log row (SI units; NaN: none)."""
+
+    t: float
+    jitter: float = 0.0
+    compute: float = 0.0
+    track: TrackResult | None = None
+    meas: float = NAN
+    est: AngleEstimate | None = None
+    v: float = 0.0
+    solve_s: float = NAN
+    qp_ok: bool = True
+    tensions: NDArray[np.float64] | None = None
+    targets: NDArray[np.float64] | None = None
+    status: StatusReply | None = None
+    flags: int = 0
+    event: str = ""

@@ -1,0 +1,131 @@
+"""The rig loop's safe stop: ramp the tendons to pretension at the estimated pose, disable.
+
+:class:`SafeStop` is the part of :class:`~.loop.RigLoop` that ends every run, whatever ended
+it: it ramps the motor targets to the pretension at the last finite estimate of the pose over
+``limits.ramp_s``, then disables the drivers and logs whether the device confirmed it. Nothing
+raises out of it; when the host cannot command the ramp or the disable, the log says the
+device's watchdog is relied on.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from softwrist.control.angle_estimator import AngleEstimator
+from softwrist.errors import DeviceError
+from softwrist.hardware.clock import Clock
+from softwrist.hardware.loop_types import Cycle, LoopConfig, Rig, stop_cause
+from softwrist.hardware.safety import StopSignal, pretension_steps, ramp_targets
+from softwrist.io import rig_log
+from softwrist.io.rig_log import RigLogWriter
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig
+from softwrist.model.params import TendonParams
+
+__all__ = ["SafeStop"]
+
+
+class SafeStop:
+    """The safe stop of :class:`~.loop.RigLoop` (module docstring); mixed into the loop, whose
+    state and cycle methods it uses."""
+
+    rig: Rig
+    clock: Clock
+    config: LoopConfig
+    estimator: AngleEstimator
+    log: RigLogWriter | None
+    dt: float
+    e: NDArray[np.float64]
+    _targets: NDArray[np.float64]
+    _alpha_ok: float
+    _stage: str
+    _stopping_logged: bool
+
+    def _act(self) -> tuple[TendonParams, StepperConfig, TendonSpringConfig]:
+        raise NotImplementedError
+
+    def _timed(self, t_sched: float, work: Callable[[Cycle], None], stopping: bool = False) -> None:
+        raise NotImplementedError
+
+    def _send(self, cyc: Cycle, targets: NDArray[np.float64]) -> None:
+        raise NotImplementedError
+
+    def _note(self, text: str) -> None:
+        raise NotImplementedError
+
+    def _safe_stop(self, t0: float, reason: str) -> tuple[bool, bool, str]:
+        """Ramp to pretension at the estimated pose, then disable; log the stop and its cause.
+
+        Returns (ramped to the end, disable confirmed by the device, what went wrong or "").
+        Nothing raises out of it: a second Ctrl-C or signal cuts the ramp short and disables.
+        """
+        self._stopping_logged = False
+        problem = ""
+        ramped = False
+        if self.rig.link.is_open:
+            try:
+                self._ramp(t0, reason)
+                ramped = True
+            except (Exception, KeyboardInterrupt, StopSignal) as exc:
+                problem = f"the ramp failed: {stop_cause(self._stage, exc)[0]}"
+        else:
+            problem = "the link is closed, no ramp could be commanded"
+        if not self._stopping_logged:
+            self._note(f"safe stop: {reason}")
+        disabled, why = self._disable()
+        if disabled:
+            self._note("motors disabled: confirmed by the device")
+        else:
+            problem = "; ".join(p for p in (problem, why) if p)
+            self._note(f"motors_disabled_confirmed=false: {problem}; the host could not command "
+                       "the safe stop, the device watchdog is relied on")  # fmt: skip
+        if self.log is not None:
+            self.log.flush()
+        return ramped, disabled, problem
+
+    def _ramp(self, t0: float, reason: str) -> None:
+        alpha = self._alpha_ok
+        try:
+            alpha = self.estimator.predict(self.clock.now()).alpha
+        except Exception:
+            pass
+        alpha = alpha if math.isfinite(alpha) else self._alpha_ok
+        goal = pretension_steps(self.config.pretension, alpha * self.e, *self._act())
+        if not np.all(np.isfinite(goal)):
+            goal = self._targets  # nowhere sensible to go: hold, then disable
+        n = max(round(self.config.limits.ramp_s * self.config.rate_hz), 1)
+        for i, target in enumerate(ramp_targets(self._targets, goal, n)):
+
+            def work(cyc: Cycle, target: NDArray[np.float64] = target, i: int = i) -> None:
+                cyc.flags |= rig_log.FLAG_STOPPING
+                cyc.targets, cyc.event = target, (f"safe stop: {reason}" if i == 0 else "")
+                self._stopping_logged = True
+                try:
+                    cyc.est = self.estimator.predict(cyc.t)
+                except Exception:
+                    cyc.est = None
+                self._send(cyc, target)
+
+            self._timed(t0 + i * self.dt, work, stopping=True)
+
+    def _disable(self) -> tuple[bool, str]:
+        """Disable the drivers; (confirmed by the device's reply, why not)."""
+        link = self.rig.link
+        why = ""
+        for _ in range(2):  # a second attempt only after an interrupt
+            if not link.is_open:
+                return False, why or "the link is closed, no disable could be commanded"
+            try:
+                status = link.disable()
+            except DeviceError as exc:
+                return False, f"the disable failed: {exc}"
+            except (KeyboardInterrupt, StopSignal):
+                why = "the disable was interrupted"
+                continue
+            if status.enabled:
+                return False, f"the device still reports the drivers enabled (flags {status.flags})"
+            return True, ""
+        return False, why
