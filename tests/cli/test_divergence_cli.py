@@ -13,14 +13,15 @@ from softwrist.io.logs import read_trajectory
 from softwrist.simulation.divergence import DIVERGENCE_ALPHA_RAD
 
 
-def test_paper_design_on_a_soft_rig_plant_diverges(
+def test_paper_design_on_a_soft_plant_diverges(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    # an ideal tension source: feedback linearisation over-cancels the 30 % softer spring
     out = tmp_path / "run"
     argv = [
         "simulate",
         "--preset",
-        "rig",
+        "ideal",
         "--design",
         "paper",
         "--plant-set",

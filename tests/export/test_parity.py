@@ -114,6 +114,33 @@ def test_other_plane_and_printed_model(build_cache: Path, csrc: Path, tmp_path: 
     assert max(ls.errors) < 1e-9
 
 
+@pytest.mark.parametrize("pose", ["estimated", "predicted", "reference-clipped"])
+def test_every_pose_policy_matches_python(
+    pose: str, build_cache: Path, csrc: Path, tmp_path: Path
+) -> None:
+    """The exported pose policies other than the default (and the default's bound), on the
+    camera rig with a move to 50 degrees (beyond the clipped pose's bound)."""
+    rig, path = rig_preset(seed=3), LinePath(Reference(target=math.radians(50)))
+    if pose == "reference-clipped":
+        py = make_controller("paper", MODEL, 0.0, rig, alpha_max=math.radians(45))
+    else:
+        py = make_controller("paper", MODEL, 0.0, rig, pose=pose)  # type: ignore[arg-type]
+    s = py.settings  # type: ignore[attr-defined]
+    d = paper_design(MODEL, py.ctrl.settings, pose=s.pose, pose_bound=s.pose_bound)  # type: ignore[attr-defined]
+    ls = Lockstep(py, _compiled(d, "double", build_cache, csrc, tmp_path))
+    simulate_rig(MODEL, ls, path, rig, 1.5)
+    assert ls.frames > 20 and max(ls.errors) < 1e-9, f"{max(ls.errors):.3g}"
+
+
+def test_reference_pose_not_set_is_flagged(c_double: CController) -> None:
+    assert c_double.design.pose == "reference"
+    c_double.reset(LinePath())
+    c_double.update(0.0, Frame(0.0, np.zeros(2)))  # the wrapper sets the pose each step
+    lib, state = c_double._lib, c_double._state
+    status = lib.sw_update(state, 1e-3, None, c_double._out_p)
+    assert status & 64 and not status & 16  # stale pose, not refused
+
+
 def test_non_finite_frame_is_refused(c_double: CController) -> None:
     c_double.reset(LinePath())
     c_double.update(0.0, Frame(0.0, np.zeros(2)))

@@ -39,7 +39,7 @@ from softwrist.cli.twin import add_twin_options, twin_settings
 from softwrist.control.angle_estimator import EstimatorConfig
 from softwrist.control.inverse_dynamics import IDMPCSettings
 from softwrist.control.mpc_settings import TS_RANGE
-from softwrist.control.planar_adapter import POSE_POLICIES
+from softwrist.control.planar_adapter import DEFAULT_POSE, POSE_POLICIES
 from softwrist.control.reference import Reference
 from softwrist.errors import ConfigError
 from softwrist.hardware.camera_model import (
@@ -259,9 +259,9 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--pose-source",
         choices=POSE_POLICIES,
-        default="reference",
+        default=None,
         help="pose at which the paper's design evaluates the tendon path of its travel "
-        "(default reference)",
+        f"(default {DEFAULT_POSE}, as in simulation)",
     )
     p.add_argument(
         "--log",

@@ -6,7 +6,6 @@ from __future__ import annotations
 import importlib
 import math
 
-from softwrist.control.angle_estimator import EstimatorConfig
 from softwrist.control.command import Controller2D
 from softwrist.control.planar_adapter import PosePolicy
 from softwrist.errors import ConfigError
@@ -48,18 +47,16 @@ def make_controller(
     (:func:`~softwrist.simulation.controllers.make_controller` at the loop's rate, limits and
     hardware) or ``package.module:factory``, called as ``factory(model=..., gamma=..., ts=...,
     alpha_max=..., pretension=..., rate_hz=...)``, which must return a ``Controller2D`` whose
-    ``Ts`` is ``1 / rate_hz``. The paper's design runs here as the rig loop always ran it: its
-    rate from the camera frames by the loop's Kalman filter, its travel at the reference pose
-    (the tendons then servo the wrist towards the reference; towards the lagging camera
-    estimate it barely follows a move)."""
+    ``Ts`` is ``1 / rate_hz``. The paper's design runs with the registry's defaults, as in
+    simulation (its travel at the reference pose, its rate by the finite difference of the
+    frames: :mod:`softwrist.control.planar_adapter`); ``pose`` chooses another pose policy."""
     if ":" not in spec:
         if spec not in controllers.CONTROLLERS and spec != "idmpc":
             allowed = ", ".join(controllers.CONTROLLERS)
             raise ConfigError(f"unknown controller {spec!r}; allowed: {allowed} or module:function")
         return controllers.make_controller(
             spec, model, gamma, loop_rig(camera_hz, stepper, spring), rate_hz,
-            ts=ts, alpha_max=alpha_max, pretension=pretension, pose=pose or "reference",
-            estimator=EstimatorConfig(),
+            ts=ts, alpha_max=alpha_max, pretension=pretension, pose=pose,
         )  # fmt: skip
     module, _, name = spec.partition(":")
     try:

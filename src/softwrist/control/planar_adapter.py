@@ -18,6 +18,16 @@ simulator, the rig loop and the virtual rig:
 
    at the pose a_pose of the settings' ``pose`` policy, clipped to +-``pose_bound``: the
    estimated angle, the outer step's prediction a0 + a0' tau + v tau^2 / 2, or the reference.
+
+The defaults, :data:`DEFAULT_POSE` ("reference") with the finite difference, are the same in
+simulation, on the rig and in the exported C library. They were chosen by measurement
+(``benchmarks/bench_pose_policy.py``, docs/controller.md, "Pose policy and rate estimator"):
+with steppers on series-elastic tendons the travel at the reference makes the tendons servo
+the wrist towards the reference (35 degree move on the rig preset: RMSE 1.3e-2 rad against
+0.28-0.58 rad at the estimated or predicted pose, which lag the 30 Hz camera); the Kalman
+filter shortens the move's transient a little but its error grows while holding the pose
+(rig preset, 15-20 s: 3e-2 rad against 5e-3 with the finite difference). With an ideal
+tension source the travel is unused and the estimators agree to 2 %.
 """
 
 from __future__ import annotations
@@ -38,11 +48,13 @@ from softwrist.model.actuation import tendon_travel
 from softwrist.model.dynamics import actuation_matrix
 from softwrist.model.params import WristParams, check_range
 
-__all__ = ["POSE_POLICIES", "PlanarAdapter", "PlanarSettings"]
+__all__ = ["DEFAULT_POSE", "POSE_POLICIES", "PlanarAdapter", "PlanarSettings", "PosePolicy"]
 
 FloatArray = NDArray[np.float64]
 PosePolicy = Literal["estimated", "predicted", "reference"]
 POSE_POLICIES: tuple[PosePolicy, ...] = ("estimated", "predicted", "reference")
+#: The pose policy of every loop (module docstring: the measurement that chose it).
+DEFAULT_POSE: PosePolicy = "reference"
 
 
 @dataclass(frozen=True)
@@ -56,16 +68,18 @@ class PlanarSettings:
     tendon_stiffness : float
         The controller's tendon stiffness k_t [N/m] for the travel.
     pose : {"estimated", "predicted", "reference"}
-        Where the travel's tendon path is evaluated (module docstring).
+        Where the travel's tendon path is evaluated (module docstring; default
+        :data:`DEFAULT_POSE`).
     pose_bound : float
         The pose is clipped to +-this [rad] (never pull the wrist beyond the bending limit).
     estimator : EstimatorConfig or None
-        The Kalman filter of the frames (None: the finite difference of the last two).
+        The Kalman filter of the frames (None, the default: the finite difference of the last
+        two, which holds the pose where the filter's error grows; module docstring).
     """
 
     Ts: float = 1e-3
     tendon_stiffness: float = 2000.0
-    pose: PosePolicy = "estimated"
+    pose: PosePolicy = DEFAULT_POSE
     pose_bound: float = math.inf
     estimator: EstimatorConfig | None = None
 

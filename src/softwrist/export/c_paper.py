@@ -4,7 +4,10 @@
 differenced, the outer MPC (``IDMPC.step`` / ``LinearMPC.step_in_place``, non-estimated) when
 due, the feedback linearisation (``IDMPC.generalized_force``) and the tendon allocation
 (``TendonAllocator.allocate_xy`` with its DAQP fallbacks), then the travel
-``x = B^T u_est + F / k_t``. The arithmetic is written in the order the Python evaluates it.
+``x = B^T (a_pose e) + F / k_t`` at the design's pose policy (``PlanarAdapter._pose``; the
+default, the reference, is given every step by :c:func:`sw_set_pose`). The arithmetic is
+written in the order the Python evaluates it. The ``SW_POSE_*`` values are the indices of
+:data:`~softwrist.control.planar_adapter.POSE_POLICIES`.
 """
 
 from __future__ import annotations
@@ -19,7 +22,12 @@ HEADER_API = r"""
 #define SW_STATUS_RANGE 8        /* |alpha| beyond the inertia series' range (2 rad) */
 #define SW_STATUS_BAD_INPUT 16   /* a non-finite frame or reference: nothing was updated */
 #define SW_STATUS_STALE_REF 32   /* the outer MPC ran on a reference not set since its last run */
+#define SW_STATUS_STALE_POSE 64  /* SW_POSE reference: the pose was not set since the last update */
 #define SW_ERR_SETUP (-1)        /* sw_init: DAQP rejected a problem or the arena is too small */
+/* SW_POSE (sw_data.h): where the travel x = B^T (a_pose e) + F / k_t takes a_pose */
+#define SW_POSE_ESTIMATED 0      /* the measured angle */
+#define SW_POSE_PREDICTED 1      /* the outer step's prediction a0 + a0' tau + v tau^2 / 2 */
+#define SW_POSE_REFERENCE 2      /* the reference now (sw_set_pose before each sw_update) */
 
 typedef struct {
     double t_exposure; /* exposure time of the frame [s] */
@@ -50,6 +58,9 @@ typedef struct {
     c_float mv, pred0[2];        /* v held over the MPC period; x(k|k) = [alpha', alpha] */
     double next, t_step;         /* time of the next outer step, of the last one [s] */
     c_float meas_a, meas_rate;   /* measured alpha [rad], alpha' [rad/s] */
+    c_float step_a, step_ad;     /* the (alpha, alpha') the last outer step ran from */
+    c_float pose_ref;            /* the reference's in-plane angle now [rad] (sw_set_pose) */
+    int pose_fresh;
     int have_last;
     double last_t;
     c_float last_a;
@@ -67,6 +78,9 @@ void sw_reset(sw_controller *c, const c_float u0[2], const c_float ud0[2]);
 int sw_reference_due(const sw_controller *c, double t);
 /* The reference preview u(t + k Ts), u'(t + k Ts), k = 1..SW_P, each SW_P x 2 row-major. */
 int sw_set_reference(sw_controller *c, const c_float *u_ref, const c_float *ud_ref);
+/* The reference u(t) [rad] at the time t of the next sw_update: the travel's pose when
+ * SW_POSE is SW_POSE_REFERENCE (call it before every sw_update; ignored otherwise). */
+int sw_set_pose(sw_controller *c, const c_float u_ref[2]);
 /* One inner step at time t [s] with the newest frame (NULL: none since the last step). */
 int sw_update(sw_controller *c, double t, const sw_frame *frame, sw_output *out);
 /* Bytes of the arena DAQP uses (high-water mark). */
@@ -138,6 +152,10 @@ void sw_reset(sw_controller *c, const c_float u0[2], const c_float ud0[2])
     c->pred0[1] = a;
     c->meas_a = a;
     c->meas_rate = ad;
+    c->step_a = a;
+    c->step_ad = ad;
+    c->pose_ref = 0;
+    c->pose_fresh = 0;
     c->have_last = 0;
     c->next = 0.0;
     c->t_step = 0.0;
@@ -157,6 +175,29 @@ int sw_set_reference(sw_controller *c, const c_float *u_ref, const c_float *ud_r
     }
     c->ref_fresh = 1;
     return SW_OK;
+}
+
+int sw_set_pose(sw_controller *c, const c_float u_ref[2])
+{
+    if (!isfinite(u_ref[0]) || !isfinite(u_ref[1])) return SW_STATUS_BAD_INPUT;
+    c->pose_ref = sw_e[0] * u_ref[0] + sw_e[1] * u_ref[1];
+    c->pose_fresh = 1;
+    return SW_OK;
+}
+
+/* PlanarAdapter._pose: where the travel's tendon path is evaluated */
+static c_float sw_pose(sw_controller *c, double t, c_float a, int *status)
+{
+    if (SW_POSE == SW_POSE_PREDICTED) {
+        c_float tau = (c_float)(t - c->t_step);
+        a = c->step_a + c->step_ad * tau + (c_float)0.5 * c->mv * tau * tau;
+    } else if (SW_POSE == SW_POSE_REFERENCE) {
+        if (!c->pose_fresh) *status |= SW_STATUS_STALE_POSE;
+        a = c->pose_ref;
+        c->pose_fresh = 0;
+    }
+    if (SW_POSE_CLIP) a = sw_clip(a, -SW_POSE_BOUND, SW_POSE_BOUND);
+    return a;
 }
 
 static c_float sw_row_dot(const c_float *row, const c_float *theta, const c_float *z)
@@ -297,7 +338,7 @@ static int sw_allocate(sw_controller *c, c_float qx, c_float qy, c_float *f)
 int sw_update(sw_controller *c, double t, const sw_frame *frame, sw_output *out)
 {
     int i, status = 0;
-    c_float a, ad, q;
+    c_float a, ad, q, pose;
     sw_arena_use(&c->arena);
     if (frame != NULL) {
         c_float fa = sw_e[0] * frame->u[0] + sw_e[1] * frame->u[1];
@@ -320,15 +361,18 @@ int sw_update(sw_controller *c, double t, const sw_frame *frame, sw_output *out)
         if (!c->ref_fresh) status |= SW_STATUS_STALE_REF;
         status |= sw_outer(c, a, ad);
         c->t_step = t;
+        c->step_a = a;
+        c->step_ad = ad;
         c->next = t + SW_TS_OUTER;
         c->ref_fresh = 0;
     }
     q = sw_force(c, a, ad, (c_float)(t - c->t_step), &status);
     status |= sw_allocate(c, q * sw_e[0], q * sw_e[1], out->tensions);
+    pose = sw_pose(c, t, a, &status);
     out->u_est[0] = a * sw_e[0];
     out->u_est[1] = a * sw_e[1];
     for (i = 0; i < SW_NT; i++)
-        out->travel[i] = (sw_B[i] * out->u_est[0] + sw_B[SW_NT + i] * out->u_est[1]) +
+        out->travel[i] = (sw_B[i] * (pose * sw_e[0]) + sw_B[SW_NT + i] * (pose * sw_e[1])) +
                          out->tensions[i] / SW_KT;
     out->v[0] = c->mv * sw_e[0];
     out->v[1] = c->mv * sw_e[1];

@@ -37,6 +37,7 @@ STATUS_BITS = {
     8: "range",
     16: "bad-input",
     32: "stale-reference",
+    64: "stale-pose",
 }
 
 
@@ -106,6 +107,7 @@ class CController:
         lib.sw_reset.argtypes = [vp, vp, vp]
         lib.sw_set_reference.argtypes = [vp, vp, vp]
         lib.sw_reference_due.argtypes = [vp, ctypes.c_double]
+        lib.sw_set_pose.argtypes = [vp, vp]
         lib.sw_update.argtypes = [vp, ctypes.c_double, vp, vp]
         self._state = (ctypes.c_double * (lib.sw_controller_size() // 8 + 1))()
         self._frame, self._out = Frame(), Output()
@@ -115,6 +117,7 @@ class CController:
         p = design.mpc.p
         self._ref = np.zeros((p, 2), dtype=self._np_real)
         self._ref_d = np.zeros((p, 2), dtype=self._np_real)
+        self._pose = np.zeros(2, dtype=self._np_real)
         self._offsets = design.Ts_outer * np.arange(1, p + 1)
         self._path: PathLike = LinePath()
 
@@ -146,6 +149,9 @@ class CController:
             self._ref[...] = u
             self._ref_d[...] = ud
             lib.sw_set_reference(state, self._ref.ctypes.data, self._ref_d.ctypes.data)
+        if self.design.pose == "reference":
+            self._pose[...] = self._path(np.array([t]))[0][0]
+            lib.sw_set_pose(state, self._pose.ctypes.data)
         fp = None
         if frame is not None:
             self._frame.t_exposure = frame.t_exposure

@@ -16,6 +16,7 @@ accessor for them yet.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,7 @@ from numpy.typing import NDArray
 from softwrist.control.allocation import TendonAllocator
 from softwrist.control.inverse_dynamics import IDMPC, IDMPCSettings
 from softwrist.control.mpc_condensed import condense
+from softwrist.control.planar_adapter import DEFAULT_POSE, POSE_POLICIES, PosePolicy
 from softwrist.control.qp import DAQP_INF
 from softwrist.errors import ConfigError
 from softwrist.model.params import WristParams
@@ -126,7 +128,12 @@ class PaperDesign:
     gamma : float
         Bending-plane azimuth [rad].
     tendon_stiffness : float
-        k_t [N/m] of the travel ``x = B^T u + F / k_t``.
+        k_t [N/m] of the travel ``x = B^T (a_pose e) + F / k_t``.
+    pose : {"estimated", "predicted", "reference"}
+        The adapter's pose policy of a_pose
+        (:class:`~softwrist.control.planar_adapter.PlanarSettings`).
+    pose_bound : float
+        a_pose is clipped to +-this [rad] (inf: not clipped).
     inertia : str
         ``"series"`` (consistent model: m(a), m'(a) Horner series in a^2) or ``"printed"``
         (the paper's printed polynomials M(a), C(a) in a).
@@ -149,6 +156,8 @@ class PaperDesign:
     Ts_inner: float
     gamma: float
     tendon_stiffness: float
+    pose: PosePolicy
+    pose_bound: float
     inertia: str
     near: FloatArray
     near0: float
@@ -217,6 +226,8 @@ def paper_design(
     gamma: float = 0.0,
     tendon_stiffness: float = 2000.0,
     Ts_inner: float = 1e-3,
+    pose: PosePolicy = DEFAULT_POSE,
+    pose_bound: float = math.inf,
 ) -> PaperDesign:
     """The paper's ID-MPC as the simulator runs it, as arrays (see the module docstring).
 
@@ -232,6 +243,10 @@ def paper_design(
         k_t [N/m] (the ideal rig's 2000).
     Ts_inner : float
         Inner period [s].
+    pose : {"estimated", "predicted", "reference"}
+        Pose policy of the travel (default: the adapter's, as every loop runs it).
+    pose_bound : float
+        Bound of the pose [rad] (inf: none; the registry's ``alpha_max`` less 0.03 rad).
 
     Raises
     ------
@@ -240,6 +255,10 @@ def paper_design(
     """
     s = settings or IDMPCSettings()
     _check_exportable(model, s)
+    if pose not in POSE_POLICIES:
+        raise ConfigError(f"pose = {pose!r}; allowed: {', '.join(POSE_POLICIES)}")
+    if not pose_bound > 0:
+        raise ConfigError(f"pose_bound = {pose_bound!r} rad must be > 0")
     ctrl = IDMPC(model, s, gamma)
     cw = ctrl._compiled
     empty = np.zeros((0, 2))
@@ -253,6 +272,7 @@ def paper_design(
     return PaperDesign(
         mpc=_mpc_tables(ctrl), alloc=_allocation_tables(ctrl.allocator), Ts_outer=s.Ts,
         Ts_inner=float(Ts_inner), gamma=float(gamma), tendon_stiffness=float(tendon_stiffness),
+        pose=pose, pose_bound=float(pose_bound),
         inertia="series" if cw is not None else "printed", near=near, near0=float(near0),
         far=far, far0=float(far0), printed_m=np.array(pm), printed_c=np.array(pc),
         m_tendons=float(ctrl._m_tendons), kb=float(ctrl._kb), beta=float(ctrl._beta),

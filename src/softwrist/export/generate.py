@@ -9,6 +9,7 @@ the nearest float (``f`` suffix). DAQP's C sources are copied from the cache int
 from __future__ import annotations
 
 import hashlib
+import math
 import shutil
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -18,6 +19,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from softwrist.control.planar_adapter import POSE_POLICIES
 from softwrist.control.qp import DAQP_INF
 from softwrist.export.c_paper import CONTROLLER_C, HEADER_API
 from softwrist.export.c_runtime import ALLOC_H, ARENA_C, QP_C, QP_H
@@ -147,6 +149,8 @@ def _data(d: PaperDesign, precision: Precision) -> tuple[str, str]:
         "SW_DAQP_INF": lit(DAQP_INF), "SW_MU": lit(a.mu), "SW_KT": lit(d.tendon_stiffness),
         "sw_near0": lit(d.near0), "sw_far0": lit(d.far0), "sw_m_tendons": lit(d.m_tendons),
         "sw_kb": lit(d.kb), "sw_beta": lit(d.beta), "SW_PI": repr(float(np.pi)),
+        "SW_POSE": POSE_POLICIES.index(d.pose), "SW_POSE_CLIP": int(math.isfinite(d.pose_bound)),
+        "SW_POSE_BOUND": lit(d.pose_bound if math.isfinite(d.pose_bound) else 0.0),
     }  # fmt: skip
     h = ["/* Design data of the exported controller (generated). */", "#ifndef SW_DATA_H",
          "#define SW_DATA_H", '#include "softwrist_controller.h"']  # fmt: skip

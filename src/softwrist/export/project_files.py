@@ -137,10 +137,12 @@ or `cmake -B build && cmake --build build`. Link with `-lm`.
     every SW_TS_INNER seconds, at time t:
         if (sw_reference_due(&ctrl, t))     /* the outer MPC runs at this update */
             sw_set_reference(&ctrl, u_ref, ud_ref);  /* u(t + k SW_TS_OUTER), k = 1..SW_P */
+        sw_set_pose(&ctrl, u_now);                   /* u(t): the travel's pose (SW_POSE) */
         sw_update(&ctrl, t, frame_or_NULL, &out);    /* out.tensions [N], out.travel [m] */
 
 `out.status` carries `SW_STATUS_*` bits: the outer MPC ran, its QP failed (the last MV is
 held), the tendon limits made the force unreachable, the state left the model's range, a
-non-finite input (nothing updated), or the reference was not refreshed before an outer step.
+non-finite input (nothing updated), the reference was not refreshed before an outer step, or
+(SW_POSE reference) the pose was not set before the update.
 On any failure bit the caller's safe stop applies (tendons to pretension, motors disabled).
 """

@@ -1,9 +1,10 @@
 """Recorded inputs of a closed-loop run, replayed through the C library on the host or a target.
 
 :class:`Recorder` wraps the Python design in the simulator's loop and keeps what the
-controller was given at every step (time, frame or none, the reference preview when the outer
-MPC ran). :func:`replay_c` writes those inputs as C arrays with a driver that steps the library
-over them and prints each step's tensions and travels as the hex bits of ``c_float`` (exact),
+controller was given at every step (time, frame or none, the reference now for the travel's
+pose, the reference preview when the outer MPC ran). :func:`replay_c` writes those inputs as C
+arrays with a driver that steps the library over them and prints each step's tensions and
+travels as the hex bits of ``c_float`` (exact),
 and, per step, the time of the :c:func:`sw_update` call measured by a clock the platform gives
 (``clock_gettime`` on the host, the SysTick counter on a Cortex-M).
 """
@@ -35,6 +36,8 @@ class Recording:
         The frame of each step.
     refs : list of (u (p, 2), ud (p, 2)) or None
         The preview given at the steps where the outer MPC ran.
+    poses : list of (ux, uy)
+        The reference u(t) of each step (:c:func:`sw_set_pose`).
     tensions, travel : list of ndarray
         The Python design's outputs [N], [m].
     """
@@ -42,6 +45,7 @@ class Recording:
     t: list[float] = field(default_factory=list)
     frames: list[tuple[float, float, float] | None] = field(default_factory=list)
     refs: list[tuple[FloatArray, FloatArray] | None] = field(default_factory=list)
+    poses: list[tuple[float, float]] = field(default_factory=list)
     tensions: list[FloatArray] = field(default_factory=list)
     travel: list[FloatArray] = field(default_factory=list)
 
@@ -80,6 +84,8 @@ class Recorder:
             None if frame is None else (frame.t_exposure, float(frame.u[0]), float(frame.u[1]))
         )
         ref = None
+        now = self._path(np.array([t]))[0][0] if self._path is not None else np.zeros(2)
+        r.poses.append((float(now[0]), float(now[1])))
         if cmd.mpc is not None and self._path is not None:
             u, ud, _ = self._path(t + self._offsets)
             ref = (np.array(u), np.array(ud))
@@ -146,6 +152,7 @@ int sw_replay(void)
             int r = 2 * SW_P * rec_ref[k];
             sw_set_reference(&ctrl, rec_ref_u + r, rec_ref_ud + r);
         }
+        sw_set_pose(&ctrl, rec_pose + 2 * k);
         f.t_exposure = rec_ft[k];
         f.u[0] = rec_fu[2 * k];
         f.u[1] = rec_fu[2 * k + 1];
@@ -177,13 +184,14 @@ def replay_c(rec: Recording, precision: Precision) -> str:
     before this text.
     """
     lit = lambda x: c_literal(x, precision)  # noqa: E731
-    ts, has, ft, fu, ref_idx, ru, rud = [], [], [], [], [], [], []
+    ts, has, ft, fu, ref_idx, ru, rud, pose = [], [], [], [], [], [], [], []
     n_ref = 0
-    for t, f, r in zip(rec.t, rec.frames, rec.refs, strict=True):
+    for t, f, r, p in zip(rec.t, rec.frames, rec.refs, rec.poses, strict=True):
         ts.append(repr(float(t)))
         has.append("1" if f is not None else "0")
         ft.append(repr(float(f[0])) if f is not None else "0.0")
         fu += [lit(f[1]), lit(f[2])] if f is not None else ["0", "0"]
+        pose += [lit(v) for v in p]
         if r is None:
             ref_idx.append("-1")
         else:
@@ -195,7 +203,7 @@ def replay_c(rec: Recording, precision: Precision) -> str:
     text += [_arr("rec_t", "double", ts), _arr("rec_has", "int", has)]
     text += [_arr("rec_ft", "double", ft), _arr("rec_fu", "c_float", fu)]
     text += [_arr("rec_ref", "int", ref_idx), _arr("rec_ref_u", "c_float", ru)]
-    text += [_arr("rec_ref_ud", "c_float", rud), _DRIVER]
+    text += [_arr("rec_ref_ud", "c_float", rud), _arr("rec_pose", "c_float", pose), _DRIVER]
     return "\n".join(text)
 
 

@@ -26,7 +26,12 @@ from softwrist.control.baselines import BASELINES, BaselineRig, make_baseline
 from softwrist.control.command import Controller2D
 from softwrist.control.disturbance_observer import ObserverSettings
 from softwrist.control.inverse_dynamics import IDMPC, IDMPCSettings
-from softwrist.control.planar_adapter import PlanarAdapter, PlanarSettings, PosePolicy
+from softwrist.control.planar_adapter import (
+    DEFAULT_POSE,
+    PlanarAdapter,
+    PlanarSettings,
+    PosePolicy,
+)
 from softwrist.control.robust import RobustController, RobustSettings
 from softwrist.errors import ConfigError
 from softwrist.model.params import WristParams
@@ -51,8 +56,6 @@ CONTROLLERS = {
     **BASELINES,
 }
 DEFAULT_CONTROLLER = "robust"
-#: Pose policy of the planar designs' tendon travel, in simulation and on the rig alike.
-DEFAULT_POSE: PosePolicy = "estimated"
 
 
 def robust_settings(
@@ -142,9 +145,12 @@ def make_controller(
     pretension : float or None
         Tendon pretension [N] (None: the design's).
     pose : {"estimated", "predicted", "reference"} or None
-        Pose policy of the planar designs' travel (None: :data:`DEFAULT_POSE`).
+        Pose policy of the planar designs' travel (None: the adapter's
+        :data:`~softwrist.control.planar_adapter.DEFAULT_POSE`, in simulation and on the rig
+        alike).
     estimator : EstimatorConfig or None
-        The planar designs' Kalman filter of the frames (None: their finite difference).
+        The planar designs' Kalman filter of the frames (None: the adapter's default, the
+        finite difference of the last two frames).
 
     Raises
     ------
