@@ -167,7 +167,7 @@ def _virtual_cell(pose: str, kind: str, plant: str, duration: float) -> str:
     t3 = "-" if m["settling_time_s"] is None else f"{m['settling_time_s']:.2f}"
     if duration > 10.0:
         t3 = _late_rmse(t, ref - a, 4.0)
-    stop = "" if status == 0 else f" stop: {s['reason']}"
+    stop = "" if status == 0 else f" safe stop: {s['reason'].split(':')[0]}"  # no "|" in a cell
     return f"{m['rmse_rad']:.2e} / {m['steady_state_error_rad']:.1e} / {t3}{stop}"
 
 
