@@ -60,7 +60,7 @@ def test_readme_path_runs_in_order(tmp_path: Path) -> None:
     rig = tomllib.loads((tmp_path / "fitted-rig.toml").read_text())
     assert rig["wrist"]["stiffness_N_m_per_rad"] == pytest.approx(0.35, rel=0.1)
     diverged = json.loads(
-        (tmp_path / "out/simulate-ulnar-rig-paper-kb=0.35/metrics.json").read_text()
+        (tmp_path / "out/simulate-ulnar-ideal-paper-kb=0.35/metrics.json").read_text()
     )
     assert diverged["diverged"] is True
     circle = json.loads(
