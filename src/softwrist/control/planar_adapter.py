@@ -26,8 +26,9 @@ with steppers on series-elastic tendons the travel at the reference makes the te
 the wrist towards the reference (35 degree move on the rig preset: RMSE 1.3e-2 rad against
 0.28-0.58 rad at the estimated or predicted pose, which lag the 30 Hz camera); the Kalman
 filter shortens the move's transient a little but its error grows while holding the pose
-(rig preset, 15-20 s: 3e-2 rad against 5e-3 with the finite difference). With an ideal
-tension source the travel is unused and the estimators agree to 2 %.
+(rig preset, 15-20 s: 3e-2 rad against 5e-3 with the finite difference; on the virtual rig's
+latency-free frames it holds better, the open question of the docs). With an ideal tension
+source the travel is unused and the estimators agree to 2 %.
 """
 
 from __future__ import annotations
