@@ -173,6 +173,8 @@ class RobustController:
         ad, bd, c = double_integrator(s.mpc.Ts)
         self._mpcs = [LinearMPC(ad, bd, c, s.mpc.mpc_settings()) for _ in range(2)]
         self._every = round(s.mpc.Ts / s.Ts)
+        lm = np.asarray(model.tendons.length_map, dtype=float).reshape(-1, 5)
+        self._length_map = (lm[:, 0], lm[:, 1:4], lm[:, 4]) if lm.size else None
         self._path: PathLike | None = None
         self._k = 0
 
@@ -262,8 +264,20 @@ class RobustController:
         dq = self.model_force(u1, ud1, v1) - q0
         dq = dq - (self.observer.torque(u1) - self.observer.torque(u0))
         f1 = self.allocate(q + dq)
-        rate = (tendon_travel(f1, self.B.T @ u1, self.settings.tendon_stiffness) - travel) / h
+        k_t = self.settings.tendon_stiffness
+        rate = (tendon_travel(f1, self.taut_travel(u1), k_t) - travel) / h
         return np.asarray(rate * np.abs(rate) / (2 * self.settings.stepper_accel), dtype=float)
+
+    def taut_travel(self, u: FloatArray) -> FloatArray:
+        """The travel s(u) (N_t,) [m] at which each tendon is just taut at the bend u (2,):
+        B^T u, or the wrist's identified length map (``tendons.length_map``) rho_i B_i^T u
+        + kxx_i ux^2 + kyy_i uy^2 + kxy_i ux uy + c_i."""
+        cc = self.B.T @ u
+        if self._length_map is None:
+            return np.asarray(cc, dtype=float)
+        rho, kappa, c = self._length_map
+        ux, uy = float(u[0]), float(u[1])
+        return np.asarray(rho * cc + kappa @ np.array((ux * ux, uy * uy, ux * uy)) + c)
 
     def update(self, t: float, frame: Frame | None) -> Command:
         """One inner step at time ``t`` [s] with the newest camera frame (or None)."""
@@ -275,7 +289,7 @@ class RobustController:
         q_model = self.model_force(u, ud, v)
         q = self._correct(q_model, u)
         f = self.allocate(q)
-        shortening = self.B.T @ u
+        shortening = self.taut_travel(u)
         travel = tendon_travel(f, shortening, self.settings.tendon_stiffness)
         lead: FloatArray | float = 0.0
         if self.settings.stepper_accel > 0:

@@ -64,6 +64,12 @@ def _ints(v: Any) -> tuple[int, ...]:
     return tuple(v)
 
 
+def _rows(name: str, v: Any) -> tuple[tuple[float, ...], ...]:
+    if not isinstance(v, list):
+        raise ConfigError(f"{name} = {v!r} must be a list of rows of numbers")
+    return tuple(tuple_of_floats(f"{name}[{i}]", row) for i, row in enumerate(v))
+
+
 def _number(name: str) -> _Conv:
     """A converter that passes a TOML number through (a bool or a string is rejected)."""
     return lambda v: check_finite(name, v)
@@ -94,6 +100,7 @@ _TENDON_KEYS: dict[str, tuple[str, _Conv]] = {
     "mass_kg": ("mass", _number("tendons.mass_kg")),
     "tension_min_N": ("tension_min", _number("tendons.tension_min_N")),
     "tension_max_N": ("tension_max", _number("tendons.tension_max_N")),
+    "length_map": ("length_map", lambda v: _rows("tendons.length_map", v)),
 }
 _PAYLOAD_KEYS: dict[str, tuple[str, _Conv]] = {
     "mass_kg": ("mass", _number("payload.mass_kg")),
@@ -193,9 +200,13 @@ def wrist_to_dict(p: WristParams) -> dict[str, Any]:
                 out[back[f.name]] = list(v) if isinstance(v, tuple) else v
         return out
 
+    tend = table(p.tendons, _TENDON_KEYS)
+    tend["length_map"] = [list(row) for row in p.tendons.length_map]
+    if not tend["length_map"]:
+        del tend["length_map"]
+
     doc: dict[str, Any] = {"name": p.name, "variant": p.variant}
     doc["wrist"] = table(p, _WRIST_KEYS)
-    tend = table(p.tendons, _TENDON_KEYS)
     tend["angles_deg"] = [math.degrees(a) for a in p.tendons.angles]
     doc["tendons"] = tend
     if p.payload is not None:

@@ -40,18 +40,20 @@ from numpy.typing import NDArray
 from scipy.signal import savgol_filter
 
 from softwrist.errors import ConfigError
-from softwrist.io.logs import read_table
+from softwrist.io.logs import FLAG_STOPPING, read_table
 from softwrist.model.dynamics import damping_coefficient
 from softwrist.model.params import WristParams
 from softwrist.model.planar import planar_terms
 
 __all__ = [
     "IdentificationResult",
+    "LengthLog",
     "LengthMap",
     "TrajectoryLog",
     "fit_length_map",
     "fitted_wrist",
     "identify",
+    "read_length_log",
     "read_log",
 ]
 
@@ -59,6 +61,10 @@ FloatArray = NDArray[np.float64]
 REQUIRED = ("t", "alpha", "gamma")
 #: Speed [rad/s] below which the friction's sign is smoothed (tanh(a' / FRICTION_SPEED)).
 FRICTION_SPEED = 0.05
+#: Time [s] either side of a sample in which the motors must have stood still (length map).
+STILL_S = 0.2
+#: The terms of the length map, in the order of a ``tendons.length_map`` row.
+LENGTH_TERMS = ("rho", "kxx", "kyy", "kxy", "c")
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,6 +142,94 @@ def read_log(path: str | Path, wrist: WristParams) -> TrajectoryLog:
             f"{table.path}: need >= 20 rows of finite numbers, got {data.shape[0]} rows"
         )
     return TrajectoryLog(data[:, 0], data[:, 1], data[:, 2], data[:, 3:], table.dropped)
+
+
+@dataclass(frozen=True, eq=False)
+class LengthLog:
+    """What the length map is fitted from (:func:`read_length_log`), shapes (N, 2), (N, N_t).
+
+    Attributes
+    ----------
+    u : ndarray
+        Bends (ux, uy) [rad] (the estimate where the true bend is unknown).
+    travel, tensions : ndarray
+        Motor travel [m] and tendon tension [N] of each tendon, in the wrist's tendon order.
+    tendon_stiffness : float
+        k_t [N/m] of the run.
+    """
+
+    u: FloatArray
+    travel: FloatArray
+    tensions: FloatArray
+    tendon_stiffness: float
+
+
+def _loop_setting(meta: dict[str, object], path: Path, *keys: str) -> float:
+    node: object = meta.get("settings", {})
+    for k in ("loop", *keys):
+        node = node.get(k) if isinstance(node, dict) else None
+    if not isinstance(node, int | float) or isinstance(node, bool) or not node > 0:
+        raise ConfigError(f"{path}: the sidecar has no settings.loop.{'.'.join(keys)} (a log of "
+                          "`softwrist run` is needed for the length map)")  # fmt: skip
+    return float(node)
+
+
+def read_length_log(path: str | Path, wrist: WristParams) -> LengthLog:
+    """Bends, motor travels and tensions of a ``softwrist run`` log (rig or virtual rig).
+
+    The travel is ``motor_F<label>_pos`` [microsteps] over the steps per metre of the run's
+    stepper (sidecar ``settings.loop.stepper``), the tension ``Ftrue<label>`` where the plant
+    reports it (virtual rig) and the commanded ``F<label>`` otherwise, k_t the run's
+    ``settings.loop.spring.k_t_n_per_m``; the safe stop's rows are left out, and so are the
+    rows where a motor moved by more than one microstep within ``STILL_S`` either side: a log
+    row's motor positions are those the device reports and its tensions the plant's now, and
+    while the motors move the two are not of the same instant (on the virtual rig the
+    reported position leads the tendon's by up to 0.1 s, 0.8 mm in a 35 deg move); at rest
+    s = x - F / k_t is exact.
+
+    Raises
+    ------
+    ConfigError
+        A missing column or sidecar setting (a simulation's ``trajectory.csv`` has no motor
+        positions).
+    """
+    table = read_table(path)
+    r = table.result()
+    pos = [f"motor_F{k}_pos" for k in wrist.tendons.labels]
+    missing = [c for c in pos if c not in table.columns]
+    if missing:
+        raise ConfigError(f"{table.path}: missing column(s) {', '.join(missing)} (the length "
+                          "map needs the motor positions of a `softwrist run` log)")  # fmt: skip
+
+    def setting(*keys: str) -> float:
+        return _loop_setting(table.meta, table.path, *keys)
+
+    per_metre = (setting("stepper", "steps_per_rev") * setting("stepper", "microsteps")
+                 / (2 * math.pi * setting("stepper", "pulley_radius_m")))  # fmt: skip
+    k_t = setting("spring", "k_t_n_per_m")
+    flags = table.columns["flags"].astype(np.int64) if "flags" in table.columns else None
+    keep = np.ones(r.t.size, bool) if flags is None else (flags & FLAG_STOPPING) == 0
+    steps = np.column_stack([table.columns[c][keep] for c in pos])
+    travel = steps / per_metre
+    labels = list(r.tendon_labels)
+    tensions = r.tensions[:, [labels.index(k) for k in wrist.tendons.labels]]
+    u = np.column_stack([r.ux, r.uy])
+    ok = np.all(np.isfinite(u), axis=1) & np.all(np.isfinite(travel), axis=1)
+    rows = max(round(STILL_S / float(np.median(np.diff(r.t)))), 1) if r.t.size > 1 else 1
+    ok &= np.all(np.isfinite(tensions), axis=1) & _still(steps, rows)
+    return LengthLog(u[ok], travel[ok], tensions[ok], k_t)
+
+
+def _still(steps: FloatArray, rows: int) -> NDArray[np.bool_]:
+    """Rows (N,) where no motor moved more than one microstep within ``rows`` rows."""
+    n = steps.shape[0]
+    jump = np.zeros(n + 1)
+    if n > 1:
+        jump[1:n] = np.max(np.abs(np.diff(steps, axis=0)), axis=1)
+    still = np.zeros(n, dtype=bool)
+    for k in range(rows, n - rows):
+        still[k] = jump[k - rows + 1 : k + rows + 1].max() <= 1.0 + 1e-9
+    return still
 
 
 def _derivatives(t: FloatArray, a: FloatArray, window_s: float) -> tuple[FloatArray, ...]:
@@ -247,9 +341,15 @@ def identify(
     )  # fmt: skip
 
 
-def fitted_wrist(wrist: WristParams, fit: IdentificationResult) -> WristParams:
-    """``wrist`` with the fitted kb, damping ratio, tendon radius and payload mass."""
+def fitted_wrist(
+    wrist: WristParams, fit: IdentificationResult, length_map: LengthMap | None = None
+) -> WristParams:
+    """``wrist`` with the fitted kb, damping ratio, tendon radius and payload mass, and the
+    tendon length map (``tendons.length_map``, which the robust design's travel reads) when
+    given."""
     p = replace(wrist, stiffness=fit.stiffness)
+    if length_map is not None:
+        p = replace(p, tendons=replace(p.tendons, length_map=length_map.rows()))
     if fit.payload_mass is not None and wrist.payload is not None:
         p = replace(p, payload=replace(wrist.payload, mass=fit.payload_mass))
     p = replace(p, tendons=replace(p.tendons, radius=wrist.tendons.radius * fit.moment_arm_scale))
@@ -259,39 +359,63 @@ def fitted_wrist(wrist: WristParams, fit: IdentificationResult) -> WristParams:
 
 @dataclass(frozen=True)
 class LengthMap:
-    """Per-tendon length map: tendon i's shortening at the bend u = (ux, uy) [rad],
+    """Per-tendon length map: the travel at which tendon i is just taut at the bend u = (ux,
+    uy) [rad],
 
-        s_i(u) = rho_i r (ux cos phi_i + uy sin phi_i) + kxx_i ux^2 + kyy_i uy^2 + kxy_i ux uy,
+        s_i(u) = rho_i r (ux cos phi_i + uy sin phi_i) + kxx_i ux^2 + kyy_i uy^2 + kxy_i ux uy
+                 + c_i,
 
     the constant-curvature B^T u scaled by rho_i, plus the shortening a tendon gets from the
     bend alone, a quadratic form (a chain of discs shortens every tendon by its chords: in a
     hinge plane by l alpha^2 / (8 N^2) for N equal gaps, whatever the tendon's azimuth; out of
-    the hinge planes a Cardan pair adds a cross term that depends on the azimuth).
+    the hinge planes a Cardan pair adds a cross term that depends on the azimuth), plus the
+    slack c_i taken up before the tendon pulls.
 
     Attributes
     ----------
     rho : ndarray, shape (N_t,)
         Moment-arm scale of each tendon [-].
     kappa : ndarray, shape (N_t, 3)
-        Bend shortening of each tendon (kxx, kyy, kxy) [m / rad^2].
+        Bend shortening of each tendon (kxx, kyy, kxy) [m / rad^2] (0 where the log does not
+        excite the term: ``fitted``).
+    offset : ndarray, shape (N_t,)
+        Slack c_i [m]: the travel at which the tendon is taut when straight.
     residual_rms : ndarray, shape (N_t,)
         RMS of each tendon's fit residual [m].
     samples : ndarray, shape (N_t,)
         Taut samples used per tendon.
+    fitted : tuple of str
+        The terms the log excites and the fit estimated (of ``rho, kxx, kyy, kxy, c``).
     """
 
     rho: FloatArray
     kappa: FloatArray
+    offset: FloatArray
     residual_rms: FloatArray
     samples: FloatArray
+    fitted: tuple[str, ...] = LENGTH_TERMS
 
     def shortening(self, u: FloatArray, wrist: WristParams) -> FloatArray:
-        """s_i(u) [m], shape (..., N_t), for bends u of shape (..., 2) [rad]."""
+        """s_i(u) - c_i [m] (the tendon's shortening), shape (..., N_t), for u (..., 2) [rad]."""
         u = np.asarray(u, dtype=float)
-        phi = np.asarray(wrist.tendons.angles)
-        cc = wrist.tendons.radius * (u[..., :1] * np.cos(phi) + u[..., 1:] * np.sin(phi))
-        quad = np.stack([u[..., 0] ** 2, u[..., 1] ** 2, u[..., 0] * u[..., 1]], axis=-1)
-        return np.asarray(self.rho * cc + quad @ self.kappa.T)
+        cols = _length_columns(u, wrist)[..., :4]
+        return np.asarray(np.einsum("...ik,ik->...i", cols, self._coef()[:, :4]))
+
+    def _coef(self) -> FloatArray:
+        return np.column_stack([self.rho, self.kappa, self.offset])
+
+    def rows(self) -> tuple[tuple[float, ...], ...]:
+        """The map as the wrist's ``tendons.length_map`` rows (rho, kxx, kyy, kxy, c)."""
+        return tuple(tuple(float(v) for v in row) for row in self._coef())
+
+
+def _length_columns(u: FloatArray, wrist: WristParams) -> FloatArray:
+    """Regressors (..., N_t, 5): r (ux cos phi + uy sin phi), ux^2, uy^2, ux uy, 1."""
+    phi = np.asarray(wrist.tendons.angles)
+    ux, uy = u[..., :1], u[..., 1:2]
+    cc = wrist.tendons.radius * (ux * np.cos(phi) + uy * np.sin(phi))
+    ones = np.ones_like(cc)
+    return np.stack([cc, ones * ux**2, ones * uy**2, ones * ux * uy, ones], axis=-1)
 
 
 def fit_length_map(
@@ -300,13 +424,14 @@ def fit_length_map(
     tensions: FloatArray,
     tendon_stiffness: float,
     wrist: WristParams,
-    min_tension: float = 0.5,
+    min_tension: float = 0.25,
 ) -> LengthMap:
     """Fit the :class:`LengthMap` from logged bends, motor travels and tendon tensions.
 
     On a taut series-elastic tendon F_i = k_t (x_i - s_i), so each sample with F_i >=
-    ``min_tension`` gives s_i = x_i - F_i / k_t; rho_i and kappa_i are its least-squares fit
-    (minus a slack: a constant offset of the travel is fitted and dropped).
+    ``min_tension`` gives s_i = x_i - F_i / k_t; rho_i, kappa_i and c_i are its least-squares
+    fit. A quadratic term the log does not excite (uy^2 and ux uy of a move in one plane: its
+    column is below 1 % of the largest) is left out and kept at 0.
 
     Parameters
     ----------
@@ -326,34 +451,40 @@ def fit_length_map(
     Raises
     ------
     ConfigError
-        If a tendon has too few taut samples, or they do not tell rho from kappa.
+        If a tendon has too few taut samples, or they do not tell its terms apart.
     """
     u, x, f = (np.asarray(a, dtype=float) for a in (u, travel, tensions))
-    phi = np.asarray(wrist.tendons.angles)
-    nt = phi.size
-    rho, rms, count = np.zeros(nt), np.zeros(nt), np.zeros(nt)
-    kappa = np.zeros((nt, 3))
+    cols_all = _length_columns(u, wrist)
+    nt = cols_all.shape[1]
+    coef = np.zeros((nt, 5))
+    rms, count = np.zeros(nt), np.zeros(nt)
+    fitted: set[str] = set()
     for i in range(nt):
+        label = wrist.tendons.labels[i]
         taut = f[:, i] >= min_tension
         if np.count_nonzero(taut) < 20:
             raise ConfigError(
-                f"tendon {wrist.tendons.labels[i]} is taut in {np.count_nonzero(taut)} samples; "
+                f"tendon {label} is taut in {np.count_nonzero(taut)} samples; "
                 "the length map needs >= 20 (log a move that pulls every tendon)"
             )
-        ut = u[taut]
-        cols = np.column_stack(
-            [wrist.tendons.radius * (ut[:, 0] * np.cos(phi[i]) + ut[:, 1] * np.sin(phi[i])),
-             ut[:, 0] ** 2, ut[:, 1] ** 2, ut[:, 0] * ut[:, 1], np.ones(ut.shape[0])]
-        )  # fmt: skip
+        cols = cols_all[taut, i, :]
+        # the bend terms in rad^2, the moment arm in m: compare each with the size of the bend
+        size = np.sqrt(np.mean(cols**2, axis=0)) / np.array([wrist.tendons.radius, 1, 1, 1, 1])
+        keep = np.flatnonzero((size > 0.01 * size[:4].max()) | (np.arange(5) == 4))
+        if 0 not in keep:
+            raise ConfigError(f"tendon {label}: the log does not bend the wrist")
+        sub = cols[:, keep]
         s = x[taut, i] - f[taut, i] / tendon_stiffness
-        scale = np.linalg.norm(cols, axis=0)
-        if np.any(scale == 0) or np.linalg.cond(cols / scale) > 1e8:
+        scale = np.linalg.norm(sub, axis=0)
+        if np.linalg.cond(sub / scale) > 1e8:
             raise ConfigError(
-                f"tendon {wrist.tendons.labels[i]}: the log does not tell its moment arm from "
-                "its bend shortening (log bends of several sizes)"
+                f"tendon {label}: the log does not tell its moment arm from its bend "
+                "shortening (log bends of several sizes)"
             )
-        coef, *_ = np.linalg.lstsq(cols, s, rcond=None)
-        rho[i], kappa[i] = coef[0], coef[1:4]
-        res = s - cols @ coef
+        c, *_ = np.linalg.lstsq(sub, s, rcond=None)
+        coef[i, keep] = c
+        fitted.update(LENGTH_TERMS[k] for k in keep)
+        res = s - sub @ c
         rms[i], count[i] = math.sqrt(float(res @ res) / res.size), res.size
-    return LengthMap(rho, kappa, rms, count)
+    terms = tuple(t for t in LENGTH_TERMS if t in fitted)
+    return LengthMap(coef[:, 0], coef[:, 1:4], coef[:, 4], rms, count, terms)

@@ -129,6 +129,12 @@ class TendonParams:
         Mass m2 of one tendon [kg].
     tension_min, tension_max : float
         Per-tendon tension limits [N], 0 <= min < max <= 1000.
+    length_map : tuple of tuple of float
+        Identified tendon length map (``softwrist identify --fit-length-map``), one row
+        (rho_i, kxx_i, kyy_i, kxy_i, c_i) per tendon: tendon i is taut at the travel
+        s_i(u) = rho_i r (ux cos phi_i + uy sin phi_i) + kxx_i ux^2 + kyy_i uy^2
+        + kxy_i ux uy + c_i [m] (kappa in m/rad^2, c_i the slack [m]). Empty: the
+        constant-curvature map B^T u.
     """
 
     radius: float = 0.015
@@ -137,6 +143,7 @@ class TendonParams:
     mass: float = 5e-5
     tension_min: float = 0.0
     tension_max: float = 30.0
+    length_map: tuple[tuple[float, ...], ...] = ()
 
     def __post_init__(self) -> None:
         check_range("tendons.radius", self.radius, 0.0, 1.0, low_open=True, unit="m")
@@ -160,6 +167,17 @@ class TendonParams:
         check_range("tendons.tension_min", self.tension_min, 0.0, MAX_TENSION, unit="N")
         check_range("tendons.tension_max", self.tension_max, self.tension_min, MAX_TENSION,
                     low_open=True, unit="N")  # fmt: skip
+        if self.length_map and len(self.length_map) != len(self.angles):
+            raise ConfigError(f"tendons.length_map has {len(self.length_map)} rows; it must "
+                              f"have one per tendon ({len(self.angles)}) or none")  # fmt: skip
+        for i, row in enumerate(self.length_map):
+            if len(tuple_of_floats(f"tendons.length_map[{i}]", row)) != 5:
+                raise ConfigError(f"tendons.length_map[{i}] = {list(row)} must be "
+                                  "[rho, kxx, kyy, kxy, c] (5 numbers)")  # fmt: skip
+            check_range(f"tendons.length_map[{i}][0]", row[0], 0.5, 2.0)
+            for k in (1, 2, 3):
+                check_range(f"tendons.length_map[{i}][{k}]", row[k], -0.1, 0.1, unit="m/rad^2")
+            check_range(f"tendons.length_map[{i}][4]", row[4], -0.05, 0.05, unit="m")
 
     @property
     def count(self) -> int:
