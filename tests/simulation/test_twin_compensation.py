@@ -18,8 +18,10 @@ WRIST = WristParams()
 PATH = LinePath(Reference(kind="quintic", target=math.radians(35.0), duration=1.3), 0.0)
 
 
-def commands(settings: RobustSettings, until: float) -> tuple[np.ndarray, ...]:
-    ctrl = RobustController(WRIST, settings)
+def commands(
+    settings: RobustSettings, until: float, wrist: WristParams = WRIST
+) -> tuple[np.ndarray, ...]:
+    ctrl = RobustController(wrist, settings)
     ctrl.reset(PATH)
     cmd = None
     for k in range(round(until / 1e-3) + 1):
@@ -47,6 +49,19 @@ def test_the_motor_pulls_through_the_capstan_loss() -> None:
 
 
 def test_no_compensation_by_default() -> None:
-    assert RobustSettings().friction == 0.0
+    assert RobustSettings().friction is None  # the wrist's identified mu
+    assert RobustController(WRIST, RobustSettings()).friction == 0.0  # none identified
     with pytest.raises(Exception, match="robust.friction"):
         RobustSettings(friction=-0.1)
+
+
+def test_the_wrists_identified_friction_is_compensated() -> None:
+    # identify --fit-friction writes tendons.friction; the default design reads it.
+    base = RobustSettings(step_size=0.0)
+    f_set, x_set, *_ = commands(replace(base, friction=0.15), 0.65)
+    identified = replace(WRIST, tendons=replace(WRIST.tendons, friction=0.15))
+    f_wrist, x_wrist, *_ = commands(base, 0.65, identified)
+    f_off, *_ = commands(replace(base, friction=0.0), 0.65, identified)  # 0 in the settings: off
+    np.testing.assert_array_equal(f_wrist, f_set)
+    np.testing.assert_array_equal(x_wrist, x_set)
+    assert np.max(np.abs(f_off - f_set)) > 0.1

@@ -82,9 +82,10 @@ class RobustSettings:
         motor chasing a moving target lags it by the stopping distance x'^2 / (2 A) (0.6 mm,
         1 N of tension, at the travel rate of the 35 deg move). The target is therefore put
         ahead of the wanted travel by that distance, x' |x'| / (2 A), x' from the plan.
-    friction : float
-        Capstan coefficient mu of the tendons in the holes to compensate [-] (0: off; fit it
-        with ``softwrist identify --fit-friction``). A tendon sliding towards its motor
+    friction : float or None
+        Capstan coefficient mu of the tendons in the holes to compensate [-] (0: off; None:
+        the wrist's identified ``tendons.friction``, which ``softwrist identify
+        --fit-friction`` writes, 0 when not identified). A tendon sliding towards its motor
         reaches the wrist with F e^(-mu w), w = |u_p| its wrap, and one paying out with
         F e^(mu w); the motor is therefore asked for F e^(mu w sigma), sigma =
         tanh(s' / ``friction_speed``) of the plan's tendon shortening rate s' = B^T u_p'.
@@ -107,7 +108,7 @@ class RobustSettings:
     hysteresis: float = 0.5
     smooth_width: float = 4.0
     stepper_accel: float = 0.0
-    friction: float = 0.0
+    friction: float | None = None
     friction_speed: float = 1e-3
 
     def __post_init__(self) -> None:
@@ -115,7 +116,8 @@ class RobustSettings:
         check_range("robust.tendon_stiffness", self.tendon_stiffness, 0.0, low_open=True)
         check_range("robust.stepper_accel", self.stepper_accel, 0.0, unit="m/s^2")
         check_range("robust.smooth_width", self.smooth_width, 0.0, 1e3, unit="N")
-        check_range("robust.friction", self.friction, 0.0, 2.0)
+        if self.friction is not None:
+            check_range("robust.friction", self.friction, 0.0, 2.0)
         check_range("robust.friction_speed", self.friction_speed, 0.0, low_open=True, unit="m/s")
         ratio = self.mpc.Ts / self.Ts
         if abs(ratio - round(ratio)) > 1e-9:
@@ -173,6 +175,7 @@ class RobustController:
         ad, bd, c = double_integrator(s.mpc.Ts)
         self._mpcs = [LinearMPC(ad, bd, c, s.mpc.mpc_settings()) for _ in range(2)]
         self._every = round(s.mpc.Ts / s.Ts)
+        self.friction = model.tendons.friction if s.friction is None else s.friction
         lm = np.asarray(model.tendons.length_map, dtype=float).reshape(-1, 5)
         self._length_map = (lm[:, 0], lm[:, 1:4], lm[:, 4]) if lm.size else None
         self._path: PathLike | None = None
@@ -247,7 +250,7 @@ class RobustController:
         s = self.settings
         sigma = np.tanh((self.B.T @ ud) / s.friction_speed)
         wrap = math.hypot(float(u[0]), float(u[1]))
-        return np.clip(f * np.exp(s.friction * wrap * sigma), 0.0, self._fmax)
+        return np.clip(f * np.exp(self.friction * wrap * sigma), 0.0, self._fmax)
 
     def _stopping_lead(
         self, t: float, travel: FloatArray, q: FloatArray, u0: FloatArray, q0: FloatArray
@@ -294,7 +297,7 @@ class RobustController:
         lead: FloatArray | float = 0.0
         if self.settings.stepper_accel > 0:
             lead = self._stopping_lead(t, travel, q, u, q_model)
-        if self.settings.friction > 0:
+        if self.friction > 0:
             f = self._with_friction(f, u, ud)
             travel = tendon_travel(f, shortening, self.settings.tendon_stiffness)
         travel = travel + lead

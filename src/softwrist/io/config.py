@@ -101,6 +101,7 @@ _TENDON_KEYS: dict[str, tuple[str, _Conv]] = {
     "tension_min_N": ("tension_min", _number("tendons.tension_min_N")),
     "tension_max_N": ("tension_max", _number("tendons.tension_max_N")),
     "length_map": ("length_map", lambda v: _rows("tendons.length_map", v)),
+    "friction": ("friction", _number("tendons.friction")),
 }
 _PAYLOAD_KEYS: dict[str, tuple[str, _Conv]] = {
     "mass_kg": ("mass", _number("payload.mass_kg")),

@@ -344,10 +344,13 @@ def identify(
 def fitted_wrist(
     wrist: WristParams, fit: IdentificationResult, length_map: LengthMap | None = None
 ) -> WristParams:
-    """``wrist`` with the fitted kb, damping ratio, tendon radius and payload mass, and the
-    tendon length map (``tendons.length_map``, which the robust design's travel reads) when
-    given."""
+    """``wrist`` with the fitted kb, damping ratio, tendon radius and payload mass, the
+    tendons' friction (``tendons.friction``, which the robust design compensates; a negative
+    fit is 0) when fitted and the tendon length map (``tendons.length_map``, which its travel
+    reads) when given."""
     p = replace(wrist, stiffness=fit.stiffness)
+    if fit.friction is not None:
+        p = replace(p, tendons=replace(p.tendons, friction=max(fit.friction, 0.0)))
     if length_map is not None:
         p = replace(p, tendons=replace(p.tendons, length_map=length_map.rows()))
     if fit.payload_mass is not None and wrist.payload is not None:

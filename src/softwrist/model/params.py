@@ -135,6 +135,9 @@ class TendonParams:
         s_i(u) = rho_i r (ux cos phi_i + uy sin phi_i) + kxx_i ux^2 + kyy_i uy^2
         + kxy_i ux uy + c_i [m] (kappa in m/rad^2, c_i the slack [m]). Empty: the
         constant-curvature map B^T u.
+    friction : float
+        Identified capstan coefficient mu of the tendons in the holes [-]
+        (``softwrist identify --fit-friction``): the robust design compensates it. 0: none.
     """
 
     radius: float = 0.015
@@ -144,6 +147,7 @@ class TendonParams:
     tension_min: float = 0.0
     tension_max: float = 30.0
     length_map: tuple[tuple[float, ...], ...] = ()
+    friction: float = 0.0
 
     def __post_init__(self) -> None:
         check_range("tendons.radius", self.radius, 0.0, 1.0, low_open=True, unit="m")
@@ -167,6 +171,7 @@ class TendonParams:
         check_range("tendons.tension_min", self.tension_min, 0.0, MAX_TENSION, unit="N")
         check_range("tendons.tension_max", self.tension_max, self.tension_min, MAX_TENSION,
                     low_open=True, unit="N")  # fmt: skip
+        check_range("tendons.friction", self.friction, 0.0, 2.0)
         if self.length_map and len(self.length_map) != len(self.angles):
             raise ConfigError(f"tendons.length_map has {len(self.length_map)} rows; it must "
                               f"have one per tendon ({len(self.angles)}) or none")  # fmt: skip
