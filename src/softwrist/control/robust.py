@@ -176,8 +176,8 @@ class RobustController:
         self._mpcs = [LinearMPC(ad, bd, c, s.mpc.mpc_settings()) for _ in range(2)]
         self._every = round(s.mpc.Ts / s.Ts)
         self.friction = model.tendons.friction if s.friction is None else s.friction
-        lm = np.asarray(model.tendons.length_map, dtype=float).reshape(-1, 5)
-        self._length_map = (lm[:, 0], lm[:, 1:4], lm[:, 4]) if lm.size else None
+        self._b = [(float(bx), float(by)) for bx, by in self.B.T]  # per tendon, floats
+        self._length_map = [tuple(float(v) for v in row) for row in model.tendons.length_map]
         self._path: PathLike | None = None
         self._k = 0
 
@@ -247,10 +247,14 @@ class RobustController:
     def _with_friction(self, f: FloatArray, u: FloatArray, ud: FloatArray) -> FloatArray:
         """Motor tensions that deliver ``f`` at the wrist through the capstan friction of the
         holes (settings ``friction``), clipped to [0, tension_max]."""
-        s = self.settings
-        sigma = np.tanh((self.B.T @ ud) / s.friction_speed)
-        wrap = math.hypot(float(u[0]), float(u[1]))
-        return np.clip(f * np.exp(self.friction * wrap * sigma), 0.0, self._fmax)
+        speed, fmax = self.settings.friction_speed, self._fmax
+        vx, vy = float(ud[0]), float(ud[1])
+        mu_wrap = self.friction * math.hypot(float(u[0]), float(u[1]))
+        out = []
+        for (bx, by), fi in zip(self._b, f.tolist(), strict=True):
+            sigma = math.tanh((bx * vx + by * vy) / speed)
+            out.append(min(max(fi * math.exp(mu_wrap * sigma), 0.0), fmax))
+        return np.array(out)
 
     def _stopping_lead(
         self, t: float, travel: FloatArray, q: FloatArray, u0: FloatArray, q0: FloatArray
@@ -275,12 +279,14 @@ class RobustController:
         """The travel s(u) (N_t,) [m] at which each tendon is just taut at the bend u (2,):
         B^T u, or the wrist's identified length map (``tendons.length_map``) rho_i B_i^T u
         + kxx_i ux^2 + kyy_i uy^2 + kxy_i ux uy + c_i."""
-        cc = self.B.T @ u
-        if self._length_map is None:
-            return np.asarray(cc, dtype=float)
-        rho, kappa, c = self._length_map
+        if not self._length_map:
+            return np.asarray(self.B.T @ u, dtype=float)
         ux, uy = float(u[0]), float(u[1])
-        return np.asarray(rho * cc + kappa @ np.array((ux * ux, uy * uy, ux * uy)) + c)
+        xx, yy, xy = ux * ux, uy * uy, ux * uy
+        return np.array([
+            rho * (bx * ux + by * uy) + kxx * xx + kyy * yy + kxy * xy + c
+            for (bx, by), (rho, kxx, kyy, kxy, c) in zip(self._b, self._length_map, strict=True)
+        ])  # fmt: skip
 
     def update(self, t: float, frame: Frame | None) -> Command:
         """One inner step at time ``t`` [s] with the newest camera frame (or None)."""
