@@ -1,4 +1,5 @@
-"""``softwrist identify``: fit stiffness, damping and moment arm from a logged trajectory."""
+"""``softwrist identify``: fit stiffness, damping, moment arm, tendon friction and the tendon
+length map from logs."""
 
 from __future__ import annotations
 
