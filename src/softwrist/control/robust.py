@@ -82,9 +82,10 @@ class RobustSettings:
         motor chasing a moving target lags it by the stopping distance x'^2 / (2 A) (0.6 mm,
         1 N of tension, at the travel rate of the 35 deg move). The target is therefore put
         ahead of the wanted travel by that distance, x' |x'| / (2 A), x' from the plan.
-    friction : float
-        Capstan coefficient mu of the tendons in the holes to compensate [-] (0: off; fit it
-        with ``softwrist identify --fit-friction``). A tendon sliding towards its motor
+    friction : float or None
+        Capstan coefficient mu of the tendons in the holes to compensate [-] (0: off; None:
+        the wrist's identified ``tendons.friction``, which ``softwrist identify
+        --fit-friction`` writes, 0 when not identified). A tendon sliding towards its motor
         reaches the wrist with F e^(-mu w), w = |u_p| its wrap, and one paying out with
         F e^(mu w); the motor is therefore asked for F e^(mu w sigma), sigma =
         tanh(s' / ``friction_speed``) of the plan's tendon shortening rate s' = B^T u_p'.
@@ -107,7 +108,7 @@ class RobustSettings:
     hysteresis: float = 0.5
     smooth_width: float = 4.0
     stepper_accel: float = 0.0
-    friction: float = 0.0
+    friction: float | None = None
     friction_speed: float = 1e-3
 
     def __post_init__(self) -> None:
@@ -115,7 +116,8 @@ class RobustSettings:
         check_range("robust.tendon_stiffness", self.tendon_stiffness, 0.0, low_open=True)
         check_range("robust.stepper_accel", self.stepper_accel, 0.0, unit="m/s^2")
         check_range("robust.smooth_width", self.smooth_width, 0.0, 1e3, unit="N")
-        check_range("robust.friction", self.friction, 0.0, 2.0)
+        if self.friction is not None:
+            check_range("robust.friction", self.friction, 0.0, 2.0)
         check_range("robust.friction_speed", self.friction_speed, 0.0, low_open=True, unit="m/s")
         ratio = self.mpc.Ts / self.Ts
         if abs(ratio - round(ratio)) > 1e-9:
@@ -173,6 +175,9 @@ class RobustController:
         ad, bd, c = double_integrator(s.mpc.Ts)
         self._mpcs = [LinearMPC(ad, bd, c, s.mpc.mpc_settings()) for _ in range(2)]
         self._every = round(s.mpc.Ts / s.Ts)
+        self.friction = model.tendons.friction if s.friction is None else s.friction
+        self._b = [(float(bx), float(by)) for bx, by in self.B.T]  # per tendon, floats
+        self._length_map = [tuple(float(v) for v in row) for row in model.tendons.length_map]
         self._path: PathLike | None = None
         self._k = 0
 
@@ -242,10 +247,14 @@ class RobustController:
     def _with_friction(self, f: FloatArray, u: FloatArray, ud: FloatArray) -> FloatArray:
         """Motor tensions that deliver ``f`` at the wrist through the capstan friction of the
         holes (settings ``friction``), clipped to [0, tension_max]."""
-        s = self.settings
-        sigma = np.tanh((self.B.T @ ud) / s.friction_speed)
-        wrap = math.hypot(float(u[0]), float(u[1]))
-        return np.clip(f * np.exp(s.friction * wrap * sigma), 0.0, self._fmax)
+        speed, fmax = self.settings.friction_speed, self._fmax
+        vx, vy = float(ud[0]), float(ud[1])
+        mu_wrap = self.friction * math.hypot(float(u[0]), float(u[1]))
+        out = []
+        for (bx, by), fi in zip(self._b, f.tolist(), strict=True):
+            sigma = math.tanh((bx * vx + by * vy) / speed)
+            out.append(min(max(fi * math.exp(mu_wrap * sigma), 0.0), fmax))
+        return np.array(out)
 
     def _stopping_lead(
         self, t: float, travel: FloatArray, q: FloatArray, u0: FloatArray, q0: FloatArray
@@ -262,8 +271,22 @@ class RobustController:
         dq = self.model_force(u1, ud1, v1) - q0
         dq = dq - (self.observer.torque(u1) - self.observer.torque(u0))
         f1 = self.allocate(q + dq)
-        rate = (tendon_travel(f1, self.B.T @ u1, self.settings.tendon_stiffness) - travel) / h
+        k_t = self.settings.tendon_stiffness
+        rate = (tendon_travel(f1, self.taut_travel(u1), k_t) - travel) / h
         return np.asarray(rate * np.abs(rate) / (2 * self.settings.stepper_accel), dtype=float)
+
+    def taut_travel(self, u: FloatArray) -> FloatArray:
+        """The travel s(u) (N_t,) [m] at which each tendon is just taut at the bend u (2,):
+        B^T u, or the wrist's identified length map (``tendons.length_map``) rho_i B_i^T u
+        + kxx_i ux^2 + kyy_i uy^2 + kxy_i ux uy + c_i."""
+        if not self._length_map:
+            return np.asarray(self.B.T @ u, dtype=float)
+        ux, uy = float(u[0]), float(u[1])
+        xx, yy, xy = ux * ux, uy * uy, ux * uy
+        return np.array([
+            rho * (bx * ux + by * uy) + kxx * xx + kyy * yy + kxy * xy + c
+            for (bx, by), (rho, kxx, kyy, kxy, c) in zip(self._b, self._length_map, strict=True)
+        ])  # fmt: skip
 
     def update(self, t: float, frame: Frame | None) -> Command:
         """One inner step at time ``t`` [s] with the newest camera frame (or None)."""
@@ -275,12 +298,12 @@ class RobustController:
         q_model = self.model_force(u, ud, v)
         q = self._correct(q_model, u)
         f = self.allocate(q)
-        shortening = self.B.T @ u
+        shortening = self.taut_travel(u)
         travel = tendon_travel(f, shortening, self.settings.tendon_stiffness)
         lead: FloatArray | float = 0.0
         if self.settings.stepper_accel > 0:
             lead = self._stopping_lead(t, travel, q, u, q_model)
-        if self.settings.friction > 0:
+        if self.friction > 0:
             f = self._with_friction(f, u, ud)
             travel = tendon_travel(f, shortening, self.settings.tendon_stiffness)
         travel = travel + lead
