@@ -193,6 +193,16 @@ class StepperBank:
         lo, hi = self.cfg.min_position_steps, self.cfg.max_position_steps
         self._tgt = [float(x) for x in np.clip(np.rint(np.asarray(travel) * self._spm), lo, hi)]
 
+    def motors(self) -> tuple[list[float], list[float], list[float]]:
+        """Motor positions [microsteps], speeds [microsteps / s] and targets [microsteps],
+        each of length N_t (copies), for an integrator that moves the motors itself."""
+        return list(self._pos), list(self._vel), list(self._tgt)
+
+    def set_motors(self, pos: list[float], vel: list[float], travel: list[float]) -> None:
+        """Set the motor positions, speeds and quantised travel [m] that such an integrator
+        reached (:meth:`advance`'s arithmetic, so ``travel`` is ``round(pos) / steps_per_m``)."""
+        self._pos, self._vel, self.travel = list(pos), list(vel), list(travel)
+
     @property
     def position(self) -> FloatArray:
         """Motor positions (N_t,) [microsteps]."""

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import replace
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,9 +30,23 @@ from softwrist.simulation.results import SimResult
 from softwrist.simulation.rig import Camera, RigSettings, StepperBank
 from softwrist.simulation.scenarios import Disturbance
 
-__all__ = ["simulate_rig"]
+__all__ = ["MultiStepPlant", "simulate_rig"]
 
 FloatArray = NDArray[np.float64]
+
+
+@runtime_checkable
+class MultiStepPlant(Plant, Protocol):
+    """A :class:`~softwrist.simulation.plant.Plant` that also takes many fixed steps in one
+    call (:class:`~softwrist.export.compiled_plant.CompiledCCPlant`)."""
+
+    def advance(
+        self, k: int, n: int, dt: float, drive: Drive, bank: StepperBank | None = None
+    ) -> int:
+        """Steps k .. k + n - 1 of ``dt`` [s], each moving ``bank``'s motors first (if given,
+        and then on their travel; else on ``drive``), without a tip force; stops after a
+        step whose state has diverged. Returns the steps taken."""
+        ...
 
 
 def _tip_force(disturbance: Disturbance | None) -> TipForce | None:
@@ -103,7 +118,7 @@ def simulate_rig(
     every = max(round(controller.Ts / dt), 1)
     log_every = max(round(1.0 / (log_rate_hz * dt)), 1)
     n = round(duration / dt)
-    report_every = max(round(0.1 / dt), 1)
+    report_every = max(round(0.1 / dt), 1) if progress is not None else n + 1
     controller.reset(path)
     x = cc.state()
     rows: list[list[float]] = []
@@ -111,7 +126,8 @@ def simulate_rig(
     cmd: Command | None = None
     drive = Drive(tensions=(0.0,) * params.tendons.count)
     stop: tuple[float, str] | None = None
-    for k in range(n + 1):
+    k = 0
+    while True:
         t = k * dt
         if camera is not None and camera.due(t):
             camera.expose(t, x[:2].copy())
@@ -130,19 +146,64 @@ def simulate_rig(
             progress(t)
         if k == n:
             break
-        if bank is not None:
-            bank.advance(dt)
-            drive = bank.drive
-        cc.step(t, dt, drive, push)
+        m_steps = _next_event(k, n, (every, log_every, report_every), camera, dt) - k
+        pushed = _pushed(disturbance, k * dt, (k + m_steps) * dt)
+        if pushed:
+            m_steps = 1
+        done, drive = _advance(cc, k, m_steps, dt, drive, bank, push if pushed else None)
+        k += done
         x = cc.state()
         why = divergence(x)
         if why is not None:
-            stop = (t + dt, why)
+            stop = ((k - 1) * dt + dt, why)
             break
     result = _result(np.asarray(rows), steps, path, params, disturbance, motion_start)
     if stop is None:
         return result
     return replace(result, diverged_at=stop[0], divergence=stop[1])
+
+
+def _next_event(k: int, n: int, periods: tuple[int, ...], camera: Camera | None, dt: float) -> int:
+    """The first step after ``k`` at which the loop has something to do: a controller update,
+    a logged row, a progress report, a camera exposure, or the end ``n``."""
+    end = min(n, *((k // p + 1) * p for p in periods))
+    if camera is not None:
+        j = k + 1
+        while j < end and not camera.due(j * dt):
+            j += 1
+        end = j
+    return end
+
+
+def _pushed(d: Disturbance | None, t0: float, t1: float) -> bool:
+    """True when the pulse may act at some time of [t0, t1] [s] (the RK4 stages of the steps
+    between; a nanosecond of margin for the rounding of the stage times)."""
+    return d is not None and t1 + 1e-9 >= d.start and t0 - 1e-9 < d.start + d.duration
+
+
+def _advance(
+    cc: Plant,
+    k: int,
+    n: int,
+    dt: float,
+    drive: Drive,
+    bank: StepperBank | None,
+    push: TipForce | None,
+) -> tuple[int, Drive]:
+    """Steps k .. k + n - 1: the motors move, then the plant steps on their drive; stops
+    after a step whose state has diverged. Returns the steps taken and the drive now.
+    A :class:`MultiStepPlant` takes the steps in one call (without a tip force)."""
+    if isinstance(cc, MultiStepPlant) and push is None:
+        done = cc.advance(k, n, dt, drive, bank)
+        return done, bank.drive if bank is not None else drive
+    for j in range(k, k + n):
+        if bank is not None:
+            bank.advance(dt)
+            drive = bank.drive
+        cc.step(j * dt, dt, drive, push)
+        if j < k + n - 1 and divergence(cc.state()) is not None:
+            return j - k + 1, drive
+    return n, drive
 
 
 def _apply(bank: StepperBank | None, cmd: Command, first: bool) -> Drive | None:
