@@ -78,7 +78,7 @@ def test_advance_with_motors_equals_the_python_steps(cache: Path) -> None:
         for j in range(k, k + 7):
             bank_ref.advance(5e-4)
             ref.step(j * 5e-4, 5e-4, bank_ref.drive)
-        assert fast.advance(k, 7, 5e-4, bank_fast.drive, bank_fast) == 7
+        assert fast.advance(k, 7, 5e-4, bank_fast.drive, bank_fast) == (7, False)
         k += 7
         np.testing.assert_array_equal(bank_fast.position, bank_ref.position)
         assert bank_fast.travel == bank_ref.travel
@@ -88,8 +88,8 @@ def test_advance_with_motors_equals_the_python_steps(cache: Path) -> None:
 
 def test_advance_stops_at_divergence(cache: Path) -> None:
     fast = CompiledCCPlant(NOMINAL, cache)
-    done = fast.advance(0, 100_000, 5e-4, Drive(tensions=(40.0, 0.0, 0.0, 0.0)))
-    assert done < 100_000
+    done, diverged = fast.advance(0, 100_000, 5e-4, Drive(tensions=(40.0, 0.0, 0.0, 0.0)))
+    assert diverged and done < 100_000
     a = float(np.hypot(*fast.state()[:2]))
     assert a > np.pi / 2
     ref = CCPlant(NOMINAL)
@@ -121,7 +121,7 @@ def test_gravity_runs_in_the_reference(cache: Path) -> None:
     d = Drive(tensions=(2.0, 0.5, 0.0, 0.5))
     for i in range(200):
         ref.step(i * 5e-4, 5e-4, d)
-    assert fast.advance(0, 200, 5e-4, d) == 200
+    assert fast.advance(0, 200, 5e-4, d) == (200, False)
     np.testing.assert_array_equal(fast.state(), ref.state())
 
 
@@ -154,3 +154,17 @@ def test_rig_loop_equals_reference(preset: str, design: str, pulse: bool, cache:
     assert float(np.max(a.alpha)) > 0.02  # the wrist moved
     for name in ("ux", "uy", "alpha_meas", "alpha_est", "v", "tensions"):
         np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-9)
+
+
+def test_a_diverging_run_stops_at_the_same_step(cache: Path) -> None:
+    """The paper's design on a softer wrist diverges: both plants stop at the same step."""
+    model, rig = NOMINAL, rig_preset()
+    plant = replace(model, stiffness=0.35)
+    path = LinePath(paper_scenario("ulnar").reference)
+    a, b = (
+        simulate_rig(p, make_controller("paper", model, 0.0, rig), path, rig, 7.0)
+        for p in (plant, CompiledCCPlant(plant, cache))
+    )
+    assert a.diverged_at is not None and a.diverged_at < 7.0
+    assert b.diverged_at == a.diverged_at and b.divergence == a.divergence
+    np.testing.assert_allclose(b.ux, a.ux, rtol=0, atol=1e-9)

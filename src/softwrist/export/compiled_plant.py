@@ -205,19 +205,21 @@ int swp_steps(double *x, int n, double dt, const double *drive, int travel, doub
     return n;
 }
 
-/* n steps of dt, each moving the motors (cfg: max speed [steps/s], max acceleration
-   [steps/s^2], steps per metre) and then the wrist on their travel; as swp_steps. On
+/* n steps of dt, each moving the motors and then the wrist on their travel; as swp_steps.
+   motor = positions [microsteps], speeds [microsteps/s], targets [microsteps], travel [m],
+   NT each; cfg = max speed [steps/s], max acceleration [steps/s^2], steps per metre. On
    RANGE_STOP the motors of the step not done are restored. */
-int swp_motor_steps(double *x, double *pos, double *vel, const double *tgt, double *travel,
-                    int n, double dt, const double *cfg, double k_t, int *status) {
-    double p0[NT], v0[NT], t0[NT];
+int swp_motor_steps(double *x, double *motor, int n, double dt, const double *cfg, double k_t,
+                    int *status) {
+    double saved[4 * NT], *pos = motor, *vel = motor + NT, *tgt = motor + 2 * NT;
+    double *travel = motor + 3 * NT;
     int i, j;
     *status = 0;
     for (j = 0; j < n; ++j) {
-        for (i = 0; i < NT; ++i) { p0[i] = pos[i]; v0[i] = vel[i]; t0[i] = travel[i]; }
+        for (i = 0; i < 4 * NT; ++i) saved[i] = motor[i];
         motors(pos, vel, tgt, travel, dt, cfg);
         if (rk4(x, dt, travel, 1, k_t)) {
-            for (i = 0; i < NT; ++i) { pos[i] = p0[i]; vel[i] = v0[i]; travel[i] = t0[i]; }
+            for (i = 0; i < 4 * NT; ++i) motor[i] = saved[i];
             *status = RANGE_STOP;
             return j;
         }
@@ -247,9 +249,8 @@ def plant_source(plant: CCPlant) -> str:
         _horner_tables(plant),
         "int swp_steps(double *x, int n, double dt, const double *drive, int travel,",
         "              double k_t, int *status);",
-        "int swp_motor_steps(double *x, double *pos, double *vel, const double *tgt,",
-        "                    double *travel, int n, double dt, const double *cfg, double k_t,",
-        "                    int *status);",
+        "int swp_motor_steps(double *x, double *motor, int n, double dt, const double *cfg,",
+        "                    double k_t, int *status);",
     ]
     return "\n".join(head) + "\n" + _BODY
 
@@ -294,14 +295,14 @@ class CompiledCCPlant:
         self._lib = lib = ctypes.CDLL(str(_build(plant_source(self.reference), cache)))
         vp, ci, cd = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
         lib.swp_steps.argtypes = [vp, ci, cd, vp, ci, cd, vp]
-        lib.swp_motor_steps.argtypes = [vp, vp, vp, vp, vp, ci, cd, vp, cd, vp]
+        lib.swp_motor_steps.argtypes = [vp, vp, ci, cd, vp, cd, vp]
         nt = params.tendons.count
         self._nt = nt
         self._x = (ctypes.c_double * 4)()
         self._drive = (ctypes.c_double * nt)()
-        self._pos, self._vel = (ctypes.c_double * nt)(), (ctypes.c_double * nt)()
-        self._tgt, self._travel = (ctypes.c_double * nt)(), (ctypes.c_double * nt)()
+        self._motor = (ctypes.c_double * (4 * nt))()  # positions, speeds, targets, travel
         self._cfg = (ctypes.c_double * 3)()
+        self._cfg_of: object = None
         self._status = ctypes.c_int()
         self._status_p = ctypes.byref(self._status)
         self._compiled = not params.gravity_on
@@ -345,60 +346,65 @@ class CompiledCCPlant:
 
     def advance(
         self, k: int, n: int, dt: float, drive: Drive, bank: StepperBank | None = None
-    ) -> int:
+    ) -> tuple[int, bool]:
         """Steps k, k+1, ..., k+n-1 of ``dt`` [s] (time k dt on the simulator's clock): each
         moves ``bank``'s motors (if given, and then drives the wrist with their travel) and
         takes one RK4 step; ``drive`` is the fixed drive without a bank.
 
         Returns
         -------
-        int
+        done : int
             The steps taken: n, or fewer when the state of the last one has diverged.
+        diverged : bool
+            The state of the last step taken has diverged.
         """
-        done = 0
+        done, diverged = 0, False
         if bank is not None:
-            pos, vel, tgt = bank.motors()
-            _put(self._pos, pos)
-            _put(self._vel, vel)
-            _put(self._tgt, tgt)
-            _put(self._travel, bank.travel)
-            c = bank.cfg
-            self._cfg[:] = [c.max_speed_steps_s, c.max_accel_steps_s2, c.steps_per_metre]
+            self._load(bank)
         else:
             travel = drive.travel is not None
             self._drive[:] = [float(v) for v in (drive.travel if travel else drive.tensions)]  # type: ignore[union-attr]
         while done < n:
-            if not self._compiled:
-                status = 2
-            elif bank is not None:
-                done += self._lib.swp_motor_steps(self._x, self._pos, self._vel, self._tgt,
-                                                  self._travel, n - done, dt, self._cfg,
+            status = 2
+            if self._compiled and bank is not None:
+                done += self._lib.swp_motor_steps(self._x, self._motor, n - done, dt, self._cfg,
                                                   bank.k_t, self._status_p)  # fmt: skip
                 status = self._status.value
-            else:
+            elif self._compiled:
                 done += self._lib.swp_steps(self._x, n - done, dt, self._drive, int(travel),
                                             drive.k_t, self._status_p)  # fmt: skip
                 status = self._status.value
-            if status == 1:
-                break
             if status == 2:
                 self._fallback(k + done, dt, drive, bank)
                 done += 1
-                if divergence(self.state()) is not None:
-                    break
+                status = int(divergence(self.state()) is not None)
+            if status == 1:
+                diverged = True
+                break
         if bank is not None:
-            bank.set_motors(_values(self._pos), _values(self._vel), _values(self._travel))
-        return done
+            self._store(bank)
+        return done, diverged
+
+    def _load(self, bank: StepperBank) -> None:
+        """The bank's motors into the C buffer (and its limits, once per bank)."""
+        pos, vel, tgt = bank.motors()
+        _put(self._motor, pos + vel + tgt + bank.travel)
+        if self._cfg_of is not bank.cfg:
+            c = bank.cfg
+            self._cfg[:] = [c.max_speed_steps_s, c.max_accel_steps_s2, c.steps_per_metre]
+            self._cfg_of = c
+
+    def _store(self, bank: StepperBank) -> None:
+        """The C buffer's motors back into the bank."""
+        m, nt = _values(self._motor), self._nt
+        bank.set_motors(m[:nt], m[nt : 2 * nt], m[3 * nt :])
 
     def _fallback(self, k: int, dt: float, drive: Drive, bank: StepperBank | None) -> None:
         """Step k in the reference (the motors in Python too)."""
         if bank is None:
             self._reference_step(k * dt, dt, drive, None)
             return
-        bank.set_motors(_values(self._pos), _values(self._vel), _values(self._travel))
+        self._store(bank)
         bank.advance(dt)
-        pos, vel, _ = bank.motors()
-        _put(self._pos, pos)
-        _put(self._vel, vel)
-        _put(self._travel, bank.travel)
+        self._load(bank)
         self._reference_step(k * dt, dt, bank.drive, None)

@@ -42,10 +42,10 @@ class MultiStepPlant(Plant, Protocol):
 
     def advance(
         self, k: int, n: int, dt: float, drive: Drive, bank: StepperBank | None = None
-    ) -> int:
+    ) -> tuple[int, bool]:
         """Steps k .. k + n - 1 of ``dt`` [s], each moving ``bank``'s motors first (if given,
         and then on their travel; else on ``drive``), without a tip force; stops after a
-        step whose state has diverged. Returns the steps taken."""
+        step whose state has diverged. Returns the steps taken and whether it stopped so."""
         ...
 
 
@@ -126,6 +126,7 @@ def simulate_rig(
     cmd: Command | None = None
     drive = Drive(tensions=(0.0,) * params.tendons.count)
     stop: tuple[float, str] | None = None
+    multi = isinstance(cc, MultiStepPlant)
     k = 0
     while True:
         t = k * dt
@@ -150,10 +151,14 @@ def simulate_rig(
         pushed = _pushed(disturbance, k * dt, (k + m_steps) * dt)
         if pushed:
             m_steps = 1
-        done, drive = _advance(cc, k, m_steps, dt, drive, bank, push if pushed else None)
+        if multi and not pushed:  # the plant checks every step's state
+            done, ended = cc.advance(k, m_steps, dt, drive, bank)  # type: ignore[attr-defined]
+            drive = bank.drive if bank is not None else drive
+        else:
+            done, drive, ended = _steps(cc, k, m_steps, dt, drive, bank, push if pushed else None)
         k += done
         x = cc.state()
-        why = divergence(x)
+        why = divergence(x) if ended else None
         if why is not None:
             stop = ((k - 1) * dt + dt, why)
             break
@@ -181,7 +186,7 @@ def _pushed(d: Disturbance | None, t0: float, t1: float) -> bool:
     return d is not None and t1 + 1e-9 >= d.start and t0 - 1e-9 < d.start + d.duration
 
 
-def _advance(
+def _steps(
     cc: Plant,
     k: int,
     n: int,
@@ -189,21 +194,18 @@ def _advance(
     drive: Drive,
     bank: StepperBank | None,
     push: TipForce | None,
-) -> tuple[int, Drive]:
-    """Steps k .. k + n - 1: the motors move, then the plant steps on their drive; stops
-    after a step whose state has diverged. Returns the steps taken and the drive now.
-    A :class:`MultiStepPlant` takes the steps in one call (without a tip force)."""
-    if isinstance(cc, MultiStepPlant) and push is None:
-        done = cc.advance(k, n, dt, drive, bank)
-        return done, bank.drive if bank is not None else drive
+) -> tuple[int, Drive, bool]:
+    """Steps k .. k + n - 1: the motors move, then the plant steps on their drive. Returns
+    the steps taken, the drive now, and whether the state of the last step has diverged
+    (the steps stop there)."""
     for j in range(k, k + n):
         if bank is not None:
             bank.advance(dt)
             drive = bank.drive
         cc.step(j * dt, dt, drive, push)
-        if j < k + n - 1 and divergence(cc.state()) is not None:
-            return j - k + 1, drive
-    return n, drive
+        if divergence(cc.state()) is not None:
+            return j - k + 1, drive, True
+    return n, drive, False
 
 
 def _apply(bank: StepperBank | None, cmd: Command, first: bool) -> Drive | None:
