@@ -33,8 +33,9 @@ def params(spec) -> np.ndarray:
     ("text", "field"),
     [
         ('designs = ["robust", "pid"]', "designs: unknown design 'pid'"),
-        ('plant = "twin"', "plant = 'twin': the MuJoCo twin is not available yet"),
-        ('plant = "fem"', "plant = 'fem'; allowed: cc, twin"),
+        ('plant = "fem"', "plant = 'fem'; allowed: cc, cc-c, twin"),
+        ('backend = "rust"', "backend = 'rust'; allowed: python, c"),
+        ('backend = "c"', "backend = 'c': design 'robust' has no C export"),
         ('colour = "red"', "unknown key colour"),
         ('motions = [{ motion = "pronation" }]', "motions[0].motion = 'pronation'"),
         ("[grid]\nkb_scale = [1.0]", "grid.kb_scale: unknown parameter 'kb_scale'"),

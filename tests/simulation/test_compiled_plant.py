@@ -78,7 +78,7 @@ def test_advance_with_motors_equals_the_python_steps(cache: Path) -> None:
         for j in range(k, k + 7):
             bank_ref.advance(5e-4)
             ref.step(j * 5e-4, 5e-4, bank_ref.drive)
-        assert fast.advance(k, 7, 5e-4, bank_fast.drive, bank_fast) == (7, False)
+        assert fast.step_many(k, 7, 5e-4, bank_fast.drive, bank_fast) == (7, False)
         k += 7
         np.testing.assert_array_equal(bank_fast.position, bank_ref.position)
         assert bank_fast.travel == bank_ref.travel
@@ -88,7 +88,7 @@ def test_advance_with_motors_equals_the_python_steps(cache: Path) -> None:
 
 def test_advance_stops_at_divergence(cache: Path) -> None:
     fast = CompiledCCPlant(NOMINAL, cache)
-    done, diverged = fast.advance(0, 100_000, 5e-4, Drive(tensions=(40.0, 0.0, 0.0, 0.0)))
+    done, diverged = fast.step_many(0, 100_000, 5e-4, Drive(tensions=(40.0, 0.0, 0.0, 0.0)))
     assert diverged and done < 100_000
     a = float(np.hypot(*fast.state()[:2]))
     assert a > np.pi / 2
@@ -121,7 +121,7 @@ def test_gravity_runs_in_the_reference(cache: Path) -> None:
     d = Drive(tensions=(2.0, 0.5, 0.0, 0.5))
     for i in range(200):
         ref.step(i * 5e-4, 5e-4, d)
-    assert fast.advance(0, 200, 5e-4, d) == (200, False)
+    assert fast.step_many(0, 200, 5e-4, d) == (200, False)
     np.testing.assert_array_equal(fast.state(), ref.state())
 
 

@@ -40,7 +40,8 @@ def row_schema(spec: CampaignSpec) -> pa.Schema:
     cols: list[tuple[str, pa.DataType]] = [
         ("run_id", pa.string()), ("index", pa.int64()), ("study", pa.string()),
         ("design", pa.string()), ("motion", pa.string()), ("plant", pa.string()),
-        ("preset", pa.string()), ("sample", pa.int64()), ("camera_seed", pa.int64()),
+        ("backend", pa.string()), ("preset", pa.string()), ("sample", pa.int64()),
+        ("camera_seed", pa.int64()),
     ]  # fmt: skip
     for p in spec.parameters:
         cols.append((f"param_{p}", pa.bool_() if p in BOOL_PARAMETERS else pa.float64()))

@@ -22,16 +22,34 @@ import numpy as np
 import scipy
 
 from softwrist.campaign.sampling import Run
-from softwrist.campaign.spec import check_plant
+from softwrist.campaign.spec import C_DESIGNS, check_plant
+from softwrist.control.command import Controller2D
 from softwrist.control.inverse_dynamics import IDMPCSettings
+from softwrist.errors import ConfigError
 from softwrist.io.config import apply_overrides
 from softwrist.model.params import WristParams
 from softwrist.simulation.metrics import Metrics
+from softwrist.simulation.mjcf import TwinSettings
 from softwrist.simulation.results import SimResult
+from softwrist.simulation.rig import RigSettings
 from softwrist.simulation.scenarios import paper_scenario
-from softwrist.simulation.study import Case, circle_direction_rmse, run_case, with_payload
+from softwrist.simulation.study import (
+    Case,
+    ControllerFactory,
+    circle_direction_rmse,
+    run_case,
+    with_payload,
+)
 
-__all__ = ["METRIC_COLUMNS", "build_case", "execute_run", "scale_inertia", "simulate", "versions"]
+__all__ = [
+    "METRIC_COLUMNS",
+    "build_case",
+    "controller_factory",
+    "execute_run",
+    "scale_inertia",
+    "simulate",
+    "versions",
+]
 
 #: Metric columns of a row, beyond the fields of Metrics.
 EXTRA_METRICS = ("tip_direction_rmse_deg", "peak_error_after_disturbance_rad")
@@ -72,11 +90,36 @@ def build_case(run: Run) -> Case:
     )  # fmt: skip
 
 
-def simulate(case: Case, plant: str) -> tuple[SimResult, Metrics]:
-    """Run ``case`` on the plant physics ``plant``: the one place a new physics is added (here
-    and in :func:`~softwrist.campaign.spec.check_plant`)."""
+def simulate(case: Case, plant: str, backend: str = "python") -> tuple[SimResult, Metrics]:
+    """Run ``case`` on the plant physics ``plant`` with the controller ``backend``: the one
+    place a new physics or backend is added (here and in
+    :func:`~softwrist.campaign.spec.check_plant`)."""
     check_plant(plant)
-    return run_case(case)
+    make = controller_factory(case.design or "robust") if backend == "c" else None
+    if plant == "twin":
+        return run_case(replace(case, twin=TwinSettings()), make=make)
+    if plant == "cc-c":
+        from softwrist.export.compiled_plant import CompiledCCPlant
+
+        return run_case(case, make=make, plant=CompiledCCPlant)
+    return run_case(case, make=make)
+
+
+def controller_factory(design: str) -> ControllerFactory:
+    """The exported C library of ``design`` as a rig-loop controller factory (model, gamma,
+    rig): generated, compiled (cached) and loaded per run, matched to the rig's tendons."""
+    if design not in C_DESIGNS:
+        raise ConfigError(f"design {design!r} has no C export; with one: {', '.join(C_DESIGNS)}")
+    from softwrist.export.ctypes_controller import c_controller
+    from softwrist.export.design import paper_design
+
+    def make(model: WristParams, gamma: float, rig: RigSettings) -> Controller2D:
+        k_t = rig.actuation.spring.k_t_n_per_m
+        return c_controller(
+            model, gamma, design=paper_design(model, gamma=gamma, tendon_stiffness=k_t)
+        )
+
+    return make
 
 
 def versions() -> str:
@@ -108,13 +151,14 @@ def execute_run(run: Run) -> dict[str, Any]:
     row: dict[str, Any] = {
         "run_id": run.run_id, "index": run.index, "study": run.study.name,
         "design": run.design, "motion": run.motion.name, "plant": run.study.plant,
-        "preset": run.study.preset, "sample": run.sample, "camera_seed": run.camera_seed,
+        "backend": run.study.backend, "preset": run.study.preset, "sample": run.sample,
+        "camera_seed": run.camera_seed,
     }  # fmt: skip
     row |= {f"param_{k}": v for k, v in run.params}
     row |= dict.fromkeys(METRIC_COLUMNS)
     try:
         case = build_case(run)
-        result, metrics = simulate(case, run.study.plant)
+        result, metrics = simulate(case, run.study.plant, run.study.backend)
         row |= {k: _finite_or_none(v) for k, v in metrics.__dict__.items()}
         row |= _extras(result, case)
         row["status"], row["error"] = "ok", ""

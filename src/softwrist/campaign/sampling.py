@@ -121,8 +121,11 @@ def unit_points(study: StudySpec, seed: int, study_index: int, start: int, stop:
 
 
 def _study_key(study: StudySpec) -> str:
-    """What of a study enters its runs' ids: name, plant, preset, duration, wrist."""
+    """What of a study enters its runs' ids: name, plant, preset, duration, wrist, and the
+    controller backend when it is not the Python one."""
     doc = [study.name, study.plant, study.preset, repr(study.duration_s), repr(study.wrist)]
+    if study.backend != "python":
+        doc.append(study.backend)
     return hashlib.sha256(json.dumps(doc).encode()).hexdigest()
 
 

@@ -19,7 +19,10 @@ Every error is a :class:`~softwrist.errors.ConfigError` of one line naming the f
 
 from __future__ import annotations
 
+import importlib.util
 import math
+import os
+import shutil
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
@@ -33,7 +36,9 @@ from softwrist.simulation.controllers import CONTROLLERS
 from softwrist.simulation.scenarios import MOTIONS
 
 __all__ = [
+    "BACKENDS",
     "BOOL_PARAMETERS",
+    "C_DESIGNS",
     "DISTRIBUTIONS",
     "PARAMETERS",
     "PLANTS",
@@ -59,15 +64,21 @@ DISTRIBUTIONS = {
     "lognormal": "[median, sigma of the logarithm]",
 }
 SAMPLE_METHODS = ("random", "sobol", "lhs", "saltelli")
-#: Plant physics by name: the constant-curvature Lagrangian wrist, or the MuJoCo twin.
-PLANTS = ("cc", "twin")
+#: Plant physics by name: the constant-curvature Lagrangian wrist (``cc-c``: the same, its step
+#: compiled in C, equal to rounding), or the MuJoCo twin (its default settings).
+PLANTS = ("cc", "cc-c", "twin")
+#: Controller backends: the registry's Python designs, or their exported C libraries.
+BACKENDS = ("python", "c")
+#: Designs with a C export (``backend = "c"``).
+C_DESIGNS = ("paper",)
 _SIM_PRESETS = ("paper", "rig", "ideal")
 #: Specs shipped in ``softwrist/presets/campaigns``, by name.
 SHIPPED_SPECS = ("mismatch", "monte-carlo")
 
-_STUDY_KEYS = {"name", "designs", "motions", "plant", "preset", "wrist", "duration_s"}
+_STUDY_KEYS = {"name", "designs", "motions", "plant", "backend", "preset", "wrist", "duration_s"}
 _STUDY_KEYS |= {"camera_seed", "grid", "distributions", "sample"}
-_INHERITED = ("designs", "motions", "plant", "preset", "wrist", "duration_s", "camera_seed")
+_INHERITED: tuple[str, ...] = ("designs", "motions", "plant", "backend", "preset", "wrist")
+_INHERITED += ("duration_s", "camera_seed")
 _TOP_KEYS = _STUDY_KEYS | {"seed", "study", "description"}
 
 
@@ -124,6 +135,7 @@ class StudySpec:
     distributions: tuple[tuple[str, Distribution], ...]
     method: str
     n: int
+    backend: str = "python"
 
     @property
     def parameters(self) -> tuple[str, ...]:
@@ -208,10 +220,25 @@ def _parse_motion(field: str, m: Any) -> MotionSpec:
 
 def check_plant(name: object) -> None:
     """Raise ConfigError unless the plant physics ``name`` can run here."""
-    if name == "twin":
-        raise ConfigError("plant = 'twin': the MuJoCo twin is not available yet; use plant = 'cc'")
     if name not in PLANTS:
         raise ConfigError(f"plant = {name!r}; allowed: {', '.join(PLANTS)}")
+    if name == "cc-c" and shutil.which(os.environ.get("CC") or "cc") is None:
+        raise ConfigError("plant = 'cc-c' needs a C compiler (set CC or install gcc)")
+    if name == "twin" and importlib.util.find_spec("mujoco") is None:
+        raise ConfigError("plant = 'twin' needs MuJoCo: pip install 'softwrist[twin]'")
+
+
+def _check_backend(field: str, backend: object, designs: tuple[str, ...]) -> str:
+    if backend not in BACKENDS:
+        raise ConfigError(f"{field}backend = {backend!r}; allowed: {', '.join(BACKENDS)}")
+    if backend == "c":
+        for d in designs:
+            if d not in C_DESIGNS:
+                raise ConfigError(f"{field}backend = 'c': design {d!r} has no C export; "
+                                  f"designs with one: {', '.join(C_DESIGNS)}")  # fmt: skip
+        if shutil.which(os.environ.get("CC") or "cc") is None:
+            raise ConfigError(f"{field}backend = 'c' needs a C compiler (set CC or install gcc)")
+    return str(backend)
 
 
 def _check_parameter(field: str, name: str) -> None:
@@ -337,10 +364,12 @@ def _parse_study(field: str, doc: Mapping[str, Any], base: Path) -> StudySpec:
     name = doc.get("name", "main")
     if not isinstance(name, str) or not name:
         raise ConfigError(f"{field}name = {name!r} must be a non-empty string")
+    designs = _parse_designs(f"{field}designs", doc.get("designs", ["robust"]))
+    backend = _check_backend(field, doc.get("backend", "python"), designs)
     return StudySpec(
-        name, _parse_designs(f"{field}designs", doc.get("designs", ["robust"])), ms, plant,
+        name, designs, ms, plant,
         preset, _parse_wrist(f"{field}wrist", doc.get("wrist", "default"), base), duration,
-        None if cam == "per-run" else int(cam), grid, tuple(dists), method, n,
+        None if cam == "per-run" else int(cam), grid, tuple(dists), method, n, backend,
     )  # fmt: skip
 
 

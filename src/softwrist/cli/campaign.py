@@ -70,7 +70,7 @@ def _only(args: argparse.Namespace, out: Path) -> int:
     if run_ is None:
         raise ConfigError(f"--only {args.only}: no run of {args.spec} has this id")
     case = build_case(run_)
-    result, metrics = simulate(case, run_.study.plant)
+    result, metrics = simulate(case, run_.study.plant, run_.study.backend)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

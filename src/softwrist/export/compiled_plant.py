@@ -10,7 +10,7 @@ and the generalised force Q = B F. The C is compiled without FMA contraction
 :func:`~softwrist.export.build.build_shared`, cached by the hash of its source, and loaded with
 ctypes.
 
-Beyond the protocol, :meth:`CompiledCCPlant.advance` integrates many fixed steps per call:
+Beyond the protocol, :meth:`CompiledCCPlant.step_many` integrates many fixed steps per call:
 with a :class:`~softwrist.simulation.rig.StepperBank` it moves the motors
 (:meth:`~softwrist.simulation.rig.StepperBank.advance`, the same arithmetic) before each RK4
 step, and it stops after a step whose state has diverged
@@ -344,7 +344,7 @@ class CompiledCCPlant:
         if self._status.value == 2:
             self._reference_step(t, dt, drive, None)
 
-    def advance(
+    def step_many(
         self, k: int, n: int, dt: float, drive: Drive, bank: StepperBank | None = None
     ) -> tuple[int, bool]:
         """Steps k, k+1, ..., k+n-1 of ``dt`` [s] (time k dt on the simulator's clock): each

@@ -40,7 +40,7 @@ class MultiStepPlant(Plant, Protocol):
     """A :class:`~softwrist.simulation.plant.Plant` that also takes many fixed steps in one
     call (:class:`~softwrist.export.compiled_plant.CompiledCCPlant`)."""
 
-    def advance(
+    def step_many(
         self, k: int, n: int, dt: float, drive: Drive, bank: StepperBank | None = None
     ) -> tuple[int, bool]:
         """Steps k .. k + n - 1 of ``dt`` [s], each moving ``bank``'s motors first (if given,
@@ -152,7 +152,7 @@ def simulate_rig(
         if pushed:
             m_steps = 1
         if multi and not pushed:  # the plant checks every step's state
-            done, ended = cc.advance(k, m_steps, dt, drive, bank)  # type: ignore[attr-defined]
+            done, ended = cc.step_many(k, m_steps, dt, drive, bank)  # type: ignore[attr-defined]
             drive = bank.drive if bank is not None else drive
         else:
             done, drive, ended = _steps(cc, k, m_steps, dt, drive, bank, push if pushed else None)

@@ -123,6 +123,7 @@ def _run_rig(
     disturbance: Disturbance | None,
     progress: Callable[[float], None] | None = None,
     make: ControllerFactory | None = None,
+    plant: Callable[[WristParams], Plant] | None = None,
 ) -> SimResult:
     from softwrist.control.paths import CirclePath, LinePath
     from softwrist.simulation.controllers import DEFAULT_CONTROLLER, make_controller
@@ -135,8 +136,10 @@ def _run_rig(
     else:
         controller = make_controller(case.design or DEFAULT_CONTROLLER, case.model, gamma, rig)
     path = CirclePath(gamma0=gamma) if case.circle else LinePath(case.reference, gamma)
+    cc = case_plant(case)
     return simulate_rig(
-        case_plant(case), controller, path, rig, case.duration, disturbance,
+        plant(cc) if plant is not None and isinstance(cc, WristParams) else cc, controller,
+        path, rig, case.duration, disturbance,
         motion_start=case.reference.t0, progress=progress,
     )  # fmt: skip
 
@@ -168,10 +171,13 @@ def run_case(
     case: Case,
     progress: Callable[[float], None] | None = None,
     make: ControllerFactory | None = None,
+    plant: Callable[[WristParams], Plant] | None = None,
 ) -> tuple[SimResult, Metrics]:
     """Simulate one case; returns the result and its metrics (``progress``: called with the
     simulated time [s] as the run goes; ``make``: builds the controller of a rig-loop case
-    from (model, gamma, rig) instead of the registry, e.g. the exported C controller)."""
+    from (model, gamma, rig) instead of the registry, e.g. the exported C controller;
+    ``plant``: builds the constant-curvature plant of a rig-loop case from its parameters,
+    e.g. the compiled one)."""
     if case.motion not in MOTIONS:
         raise ConfigError(f"unknown motion {case.motion!r}; allowed: {', '.join(MOTIONS)}")
     if case.preset not in ("paper", "rig", "ideal"):
@@ -201,7 +207,7 @@ def run_case(
         controller = IDMPC(case.model, case.controller, gamma=gamma)
         result = simulate(case.plant, controller, scenario, progress)
     else:
-        result = _run_rig(case, gamma, scenario.disturbance, progress, make)
+        result = _run_rig(case, gamma, scenario.disturbance, progress, make, plant)
     return result, compute_metrics(result)
 
 
