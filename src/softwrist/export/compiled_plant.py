@@ -35,12 +35,13 @@ from numpy.typing import NDArray
 from softwrist.export.build import build_shared
 from softwrist.export.generate import GeneratedLibrary
 from softwrist.model.compiled import COMPILED_RANGE, NEAR_RANGE
+from softwrist.model.functions import N_TERMS
 from softwrist.model.params import WristParams
 from softwrist.simulation.divergence import DIVERGENCE_ALPHA_RAD, divergence
 from softwrist.simulation.plant import CCPlant, Drive, TipForce
 from softwrist.simulation.rig import StepperBank
 
-__all__ = ["CompiledCCPlant", "PlantLibrary", "plant_source"]
+__all__ = ["MAX_TENDONS", "CompiledCCPlant", "PlantLibrary", "plant_source", "wrist_data"]
 
 FloatArray = NDArray[np.float64]
 _SOURCE = "softwrist_plant.c"
@@ -67,77 +68,114 @@ class PlantLibrary(GeneratedLibrary):
         return ()
 
 
-def _array(name: str, values: Sequence[float]) -> str:
-    body = ", ".join(repr(float(v)) for v in values) or "0.0"
-    return f"static const double {name}[{max(len(values), 1)}] = {{{body}}};"
+#: Largest tendon count and series length the C takes.
+MAX_TENDONS = 16
+MAX_TERMS = 2 * N_TERMS
 
 
-def _horner_tables(plant: CCPlant) -> str:
-    """The near and far series of the plant's CompiledWrist (highest power first)."""
-    out = []
-    for tag, h in (("near", plant.fast._near), ("far", plant.fast._far)):
-        cols = list(zip(*h.all, strict=True)) if h.all else [(), (), (), ()]
-        for name, col in zip(("cm", "cw", "dcm", "dcw"), cols, strict=True):
-            out.append(_array(f"{tag}_{name}", col))
-        out.append(f"#define {tag.upper()}_N {len(h.all)}")
-        out.append(f"static const double {tag}_cm0 = {h.cm0!r}, {tag}_cw0 = {h.cw0!r};")
-    return "\n".join(out)
+class _Series(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_int), ("cm0", ctypes.c_double), ("cw0", ctypes.c_double),
+                ("c", ctypes.c_double * (4 * MAX_TERMS))]  # fmt: skip
+
+
+class _Wrist(ctypes.Structure):
+    """``sw_wrist`` of the C source: the numbers of one wrist."""
+
+    _fields_ = [
+        ("nt", ctypes.c_int), ("kb", ctypes.c_double), ("beta", ctypes.c_double),
+        ("s11", ctypes.c_double), ("s12", ctypes.c_double), ("s22", ctypes.c_double),
+        ("bx", ctypes.c_double * MAX_TENDONS), ("by", ctypes.c_double * MAX_TENDONS),
+        ("near", _Series), ("far", _Series),
+    ]  # fmt: skip
+
+
+def _series(h: Any) -> _Series:
+    """A ``_Horner`` of CompiledWrist as the C's (cm, cw, dcm, dcw per power, highest first)."""
+    out = _Series()
+    out.n, out.cm0, out.cw0 = len(h.all), h.cm0, h.cw0
+    _put(out.c, [float(v) for row in h.all for v in row] + [0.0] * (4 * (MAX_TERMS - len(h.all))))
+    return out
+
+
+def wrist_data(plant: CCPlant) -> _Wrist:
+    """The C's numbers of ``plant``: the folded series of its CompiledWrist, its stiffness,
+    damping, sliding inertia and actuation matrix, each the Python's double."""
+    fast = plant.fast
+    bx, by = zip(*fast._cols, strict=True)
+    nt = len(bx)
+    if nt > MAX_TENDONS or max(len(fast._near.all), len(fast._far.all)) > MAX_TERMS:
+        raise ValueError(f"the compiled plant takes at most {MAX_TENDONS} tendons")
+    w = _Wrist()
+    w.nt, w.kb, w.beta = nt, float(fast.kb), float(fast.beta)
+    w.s11, w.s12, w.s22 = fast._s
+    _put(w.bx, [*bx, *[0.0] * (MAX_TENDONS - nt)])
+    _put(w.by, [*by, *[0.0] * (MAX_TENDONS - nt)])
+    w.near, w.far = _series(fast._near), _series(fast._far)
+    return w
 
 
 _BODY = r"""
 #define RANGE_STOP 2
 #define DIVERGED 1
 
+typedef struct { int n; double cm0, cw0; double c[4 * MAX_TERMS]; } sw_series;
+typedef struct {
+    int nt;
+    double kb, beta, s11, s12, s22;
+    double bx[MAX_TENDONS], by[MAX_TENDONS];
+    sw_series near, far;
+} sw_wrist;
+
+int swp_steps(const sw_wrist *w, double *x, int n, double dt, const double *drive, int travel,
+              double k_t, int *status);
+int swp_motor_steps(const sw_wrist *w, double *x, double *motor, int n, double dt,
+                    const double *cfg, double k_t, int *status);
+
 /* m, m', w, w' of CompiledWrist.profile; nonzero when |a| needs the closed form. */
-static int profile(double a, double *m, double *dm, double *w, double *dw) {
+static int profile(const sw_wrist *wr, double a, double *m, double *dm, double *w, double *dw) {
     double x2 = a * a, pm = 0.0, pw = 0.0, pdm = 0.0, pdw = 0.0;
+    const sw_series *h = x2 <= NEAR_R * NEAR_R ? &wr->near : &wr->far;
+    const double *c = h->c;
     int i;
-    if (x2 <= NEAR_R * NEAR_R) {
-        for (i = 0; i < NEAR_N; ++i) {
-            pm = pm * x2 + near_cm[i]; pw = pw * x2 + near_cw[i];
-            pdm = pdm * x2 + near_dcm[i]; pdw = pdw * x2 + near_dcw[i];
-        }
-        *m = pm * x2 + near_cm0; *w = pw * x2 + near_cw0;
-    } else {
-        if (fabs(a) >= FAR_R) return 1;
-        for (i = 0; i < FAR_N; ++i) {
-            pm = pm * x2 + far_cm[i]; pw = pw * x2 + far_cw[i];
-            pdm = pdm * x2 + far_dcm[i]; pdw = pdw * x2 + far_dcw[i];
-        }
-        *m = pm * x2 + far_cm0; *w = pw * x2 + far_cw0;
+    if (h == &wr->far && fabs(a) >= FAR_R) return 1;
+    for (i = 0; i < h->n; ++i, c += 4) {
+        pm = pm * x2 + c[0]; pw = pw * x2 + c[1];
+        pdm = pdm * x2 + c[2]; pdw = pdw * x2 + c[3];
     }
+    *m = pm * x2 + h->cm0; *w = pw * x2 + h->cw0;
     *dm = pdm * a; *dw = pdw * a;
     return 0;
 }
 
 /* x' of CCPlant._rhs: tensions of the drive (travel: series-elastic law), Q = B F, u''. */
-static int rhs(const double *x, const double *drive, int travel, double k_t, double *out) {
+static int rhs(const sw_wrist *wr, const double *x, const double *drive, int travel,
+               double k_t, double *out) {
     double ux = x[0], uy = x[1], vx = x[2], vy = x[3], qx = 0.0, qy = 0.0;
     double a, ex, ey, m, dm, w, dw, pr, tr, mw_a, radial, tang, bx, by, d;
     double m11, m12, m22, fx, fy, det, f, s;
     int i;
-    for (i = 0; i < NT; ++i) {
+    for (i = 0; i < wr->nt; ++i) {
         if (travel) {
-            s = drive[i] - (BX[i] * ux + BY[i] * uy);
+            s = drive[i] - (wr->bx[i] * ux + wr->by[i] * uy);
             f = k_t * (0.0 > s ? 0.0 : s);
         } else {
             f = drive[i];
         }
-        qx += BX[i] * f;
-        qy += BY[i] * f;
+        qx += wr->bx[i] * f;
+        qy += wr->by[i] * f;
     }
     a = hypot(ux, uy);
     if (a > 0.0) { ex = ux / a; ey = uy / a; } else { ex = 1.0; ey = 0.0; }
-    if (profile(a, &m, &dm, &w, &dw)) return RANGE_STOP;
+    if (profile(wr, a, &m, &dm, &w, &dw)) return RANGE_STOP;
     pr = ex * vx + ey * vy;
     tr = -ey * vx + ex * vy;
     mw_a = a > 0.0 ? (m - w) / a : 0.0;
     radial = 0.5 * dm * pr * pr + (mw_a - 0.5 * dw) * tr * tr;
     tang = dw * pr * tr;
-    bx = (radial * ex - tang * ey) + KB * ux + BETA * vx;
-    by = (radial * ey + tang * ex) + KB * uy + BETA * vy;
+    bx = (radial * ex - tang * ey) + wr->kb * ux + wr->beta * vx;
+    by = (radial * ey + tang * ex) + wr->kb * uy + wr->beta * vy;
     d = m - w;
-    m11 = w + d * ex * ex + S11; m12 = d * ex * ey + S12; m22 = w + d * ey * ey + S22;
+    m11 = w + d * ex * ex + wr->s11; m12 = d * ex * ey + wr->s12; m22 = w + d * ey * ey + wr->s22;
     fx = qx - bx; fy = qy - by;
     det = m11 * m22 - m12 * m12;
     out[0] = vx; out[1] = vy;
@@ -147,16 +185,17 @@ static int rhs(const double *x, const double *drive, int travel, double k_t, dou
 }
 
 /* One classical RK4 step of CCPlant.step; x is left unchanged on RANGE_STOP. */
-static int rk4(double *x, double h, const double *drive, int travel, double k_t) {
+static int rk4(const sw_wrist *w, double *x, double h, const double *drive, int travel,
+               double k_t) {
     double k1[4], k2[4], k3[4], k4[4], y[4], h2 = h / 2, h6 = h / 6;
     int i;
-    if (rhs(x, drive, travel, k_t, k1)) return RANGE_STOP;
+    if (rhs(w, x, drive, travel, k_t, k1)) return RANGE_STOP;
     for (i = 0; i < 4; ++i) y[i] = x[i] + h2 * k1[i];
-    if (rhs(y, drive, travel, k_t, k2)) return RANGE_STOP;
+    if (rhs(w, y, drive, travel, k_t, k2)) return RANGE_STOP;
     for (i = 0; i < 4; ++i) y[i] = x[i] + h2 * k2[i];
-    if (rhs(y, drive, travel, k_t, k3)) return RANGE_STOP;
+    if (rhs(w, y, drive, travel, k_t, k3)) return RANGE_STOP;
     for (i = 0; i < 4; ++i) y[i] = x[i] + h * k3[i];
-    if (rhs(y, drive, travel, k_t, k4)) return RANGE_STOP;
+    if (rhs(w, y, drive, travel, k_t, k4)) return RANGE_STOP;
     for (i = 0; i < 4; ++i) x[i] = x[i] + h6 * (((k1[i] + 2 * k2[i]) + 2 * k3[i]) + k4[i]);
     return 0;
 }
@@ -169,11 +208,11 @@ static int diverged(const double *x) {
 }
 
 /* StepperBank.advance: trapezoidal motors in discrete time, travel in whole microsteps. */
-static void motors(double *pos, double *vel, const double *tgt, double *travel, double dt,
-                   const double *cfg) {
+static void motors(int nt, double *pos, double *vel, const double *tgt, double *travel,
+                   double dt, const double *cfg) {
     double vmax = cfg[0], amax = cfg[1], spm = cfg[2], dv = amax * dt, p, v, d, want, lim, acc;
     int i;
-    for (i = 0; i < NT; ++i) {
+    for (i = 0; i < nt; ++i) {
         p = pos[i]; v = vel[i]; d = tgt[i] - p;
         if (d == 0.0 && v == 0.0) continue;
         if (fabs(d) <= fabs(v) * dt && fabs(v) <= dv) {
@@ -194,12 +233,12 @@ static void motors(double *pos, double *vel, const double *tgt, double *travel, 
 /* n steps of dt under a fixed drive (travel != 0: travel [m] on tendons of k_t). Returns the
    steps done; *status: 0, DIVERGED (after the last step done) or RANGE_STOP (the next step
    needs the reference; nothing of it was done). */
-int swp_steps(double *x, int n, double dt, const double *drive, int travel, double k_t,
-              int *status) {
+int swp_steps(const sw_wrist *w, double *x, int n, double dt, const double *drive, int travel,
+              double k_t, int *status) {
     int j;
     *status = 0;
     for (j = 0; j < n; ++j) {
-        if (rk4(x, dt, drive, travel, k_t)) { *status = RANGE_STOP; return j; }
+        if (rk4(w, x, dt, drive, travel, k_t)) { *status = RANGE_STOP; return j; }
         if (diverged(x)) { *status = DIVERGED; return j + 1; }
     }
     return n;
@@ -207,19 +246,19 @@ int swp_steps(double *x, int n, double dt, const double *drive, int travel, doub
 
 /* n steps of dt, each moving the motors and then the wrist on their travel; as swp_steps.
    motor = positions [microsteps], speeds [microsteps/s], targets [microsteps], travel [m],
-   NT each; cfg = max speed [steps/s], max acceleration [steps/s^2], steps per metre. On
+   nt each; cfg = max speed [steps/s], max acceleration [steps/s^2], steps per metre. On
    RANGE_STOP the motors of the step not done are restored. */
-int swp_motor_steps(double *x, double *motor, int n, double dt, const double *cfg, double k_t,
-                    int *status) {
-    double saved[4 * NT], *pos = motor, *vel = motor + NT, *tgt = motor + 2 * NT;
-    double *travel = motor + 3 * NT;
-    int i, j;
+int swp_motor_steps(const sw_wrist *w, double *x, double *motor, int n, double dt,
+                    const double *cfg, double k_t, int *status) {
+    int nt = w->nt, i, j;
+    double saved[4 * MAX_TENDONS], *pos = motor, *vel = motor + nt, *tgt = motor + 2 * nt;
+    double *travel = motor + 3 * nt;
     *status = 0;
     for (j = 0; j < n; ++j) {
-        for (i = 0; i < 4 * NT; ++i) saved[i] = motor[i];
-        motors(pos, vel, tgt, travel, dt, cfg);
-        if (rk4(x, dt, travel, 1, k_t)) {
-            for (i = 0; i < 4 * NT; ++i) motor[i] = saved[i];
+        for (i = 0; i < 4 * nt; ++i) saved[i] = motor[i];
+        motors(nt, pos, vel, tgt, travel, dt, cfg);
+        if (rk4(w, x, dt, travel, 1, k_t)) {
+            for (i = 0; i < 4 * nt; ++i) motor[i] = saved[i];
             *status = RANGE_STOP;
             return j;
         }
@@ -230,29 +269,29 @@ int swp_motor_steps(double *x, double *motor, int n, double dt, const double *cf
 """
 
 
-def plant_source(plant: CCPlant) -> str:
-    """The C source of ``plant``'s compiled step (module docstring)."""
-    fast = plant.fast
-    bx, by = zip(*fast._cols, strict=True)
-    s11, s12, s22 = fast._s
+def plant_source() -> str:
+    """The C source of the compiled step (module docstring); the wrist is its data
+    (:func:`wrist_data`), so one build serves every wrist."""
     head = [
-        "/* Generated by softwrist: the constant-curvature plant of one wrist. */",
+        "/* Generated by softwrist: the constant-curvature plant's RK4 step. */",
         "#include <math.h>",
-        f"#define NT {len(bx)}",
+        f"#define MAX_TENDONS {MAX_TENDONS}",
+        f"#define MAX_TERMS {MAX_TERMS}",
         f"#define NEAR_R {float(NEAR_RANGE)!r}",
         f"#define FAR_R {float(COMPILED_RANGE)!r}",
         f"#define DIV_LIMIT {DIVERGENCE_ALPHA_RAD!r}",
-        f"static const double KB = {float(fast.kb)!r}, BETA = {float(fast.beta)!r};",
-        f"static const double S11 = {s11!r}, S12 = {s12!r}, S22 = {s22!r};",
-        _array("BX", bx),
-        _array("BY", by),
-        _horner_tables(plant),
-        "int swp_steps(double *x, int n, double dt, const double *drive, int travel,",
-        "              double k_t, int *status);",
-        "int swp_motor_steps(double *x, double *motor, int n, double dt, const double *cfg,",
-        "                    double k_t, int *status);",
     ]
     return "\n".join(head) + "\n" + _BODY
+
+
+_LOADED: dict[Path | None, ctypes.CDLL] = {}
+
+
+def _library(cache: Path | None) -> ctypes.CDLL:
+    """The compiled step, built once per cache and loaded once per process."""
+    if cache not in _LOADED:
+        _LOADED[cache] = ctypes.CDLL(str(_build(plant_source(), cache)))
+    return _LOADED[cache]
 
 
 def _build(source: str, cache: Path | None) -> Path:
@@ -292,10 +331,12 @@ class CompiledCCPlant:
 
     def __init__(self, params: WristParams, cache: Path | None = None) -> None:
         self.reference = CCPlant(params)
-        self._lib = lib = ctypes.CDLL(str(_build(plant_source(self.reference), cache)))
+        self._lib = lib = _library(cache)
+        self._wrist = wrist_data(self.reference)
+        self._w = ctypes.byref(self._wrist)
         vp, ci, cd = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
-        lib.swp_steps.argtypes = [vp, ci, cd, vp, ci, cd, vp]
-        lib.swp_motor_steps.argtypes = [vp, vp, ci, cd, vp, cd, vp]
+        lib.swp_steps.argtypes = [vp, vp, ci, cd, vp, ci, cd, vp]
+        lib.swp_motor_steps.argtypes = [vp, vp, vp, ci, cd, vp, cd, vp]
         nt = params.tendons.count
         self._nt = nt
         self._x = (ctypes.c_double * 4)()
@@ -340,7 +381,8 @@ class CompiledCCPlant:
             return
         travel = drive.travel is not None
         self._drive[:] = [float(v) for v in (drive.travel if travel else drive.tensions)]  # type: ignore[union-attr]
-        self._lib.swp_steps(self._x, 1, dt, self._drive, int(travel), drive.k_t, self._status_p)
+        lib, k_t = self._lib, drive.k_t
+        lib.swp_steps(self._w, self._x, 1, dt, self._drive, int(travel), k_t, self._status_p)
         if self._status.value == 2:
             self._reference_step(t, dt, drive, None)
 
@@ -367,12 +409,12 @@ class CompiledCCPlant:
         while done < n:
             status = 2
             if self._compiled and bank is not None:
-                done += self._lib.swp_motor_steps(self._x, self._motor, n - done, dt, self._cfg,
-                                                  bank.k_t, self._status_p)  # fmt: skip
+                done += self._lib.swp_motor_steps(self._w, self._x, self._motor, n - done, dt,
+                                                  self._cfg, bank.k_t, self._status_p)  # fmt: skip
                 status = self._status.value
             elif self._compiled:
-                done += self._lib.swp_steps(self._x, n - done, dt, self._drive, int(travel),
-                                            drive.k_t, self._status_p)  # fmt: skip
+                done += self._lib.swp_steps(self._w, self._x, n - done, dt, self._drive,
+                                            int(travel), drive.k_t, self._status_p)  # fmt: skip
                 status = self._status.value
             if status == 2:
                 self._fallback(k + done, dt, drive, bank)
