@@ -11,11 +11,14 @@ the spec alone.
 
 from __future__ import annotations
 
+import functools
 import math
 import platform
+import tempfile
 import time
 from dataclasses import replace
 from importlib import metadata
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -107,19 +110,32 @@ def simulate(case: Case, plant: str, backend: str = "python") -> tuple[SimResult
 
 def controller_factory(design: str) -> ControllerFactory:
     """The exported C library of ``design`` as a rig-loop controller factory (model, gamma,
-    rig): generated, compiled (cached) and loaded per run, matched to the rig's tendons."""
+    rig), matched to the rig's tendons: generated and compiled (cached) once per worker
+    process and controller model, then a fresh controller on it for every run."""
     if design not in C_DESIGNS:
         raise ConfigError(f"design {design!r} has no C export; with one: {', '.join(C_DESIGNS)}")
-    from softwrist.export.ctypes_controller import c_controller
-    from softwrist.export.design import paper_design
 
     def make(model: WristParams, gamma: float, rig: RigSettings) -> Controller2D:
-        k_t = rig.actuation.spring.k_t_n_per_m
-        return c_controller(
-            model, gamma, design=paper_design(model, gamma=gamma, tendon_stiffness=k_t)
-        )
+        from softwrist.export.ctypes_controller import CController
+
+        d, so = _c_library(model, gamma, rig.actuation.spring.k_t_n_per_m)
+        return CController(d, so, "double")
 
     return make
+
+
+@functools.lru_cache(maxsize=16)
+def _c_library(model: WristParams, gamma: float, k_t: float) -> tuple[Any, Path]:
+    """The paper design of ``model`` and its compiled library (cached per process)."""
+    from softwrist.export.build import build_shared
+    from softwrist.export.daqp_source import daqp_csrc
+    from softwrist.export.design import paper_design
+    from softwrist.export.generate import write_library
+
+    d = paper_design(model, gamma=gamma, tendon_stiffness=k_t)
+    with tempfile.TemporaryDirectory(prefix="softwrist-campaign-") as tmp:
+        so = build_shared(write_library(d, tmp, daqp_csrc(None, None), "double"))
+    return d, so
 
 
 def versions() -> str:
