@@ -6,7 +6,8 @@
   one command that reruns each (``softwrist campaign SPEC --only RUN_ID``);
 * which parameters drive the tracking error: Sobol indices (first order S1 and total ST, SALib)
   for studies sampled with ``method = "saltelli"``, Spearman rank correlations of each varied
-  parameter with the RMSE otherwise (a diverged run ranks as the worst).
+  parameter with the RMSE otherwise (a diverged run ranks as the worst);
+* the grid tables of the studies sampled on a grid alone (:mod:`~softwrist.campaign.tables`).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from scipy import stats
 
 from softwrist.campaign.results import read_results
 from softwrist.campaign.spec import CampaignSpec, load_spec
+from softwrist.campaign.tables import grid_tables
 from softwrist.errors import ConfigError
 
 __all__ = ["METRICS_SHOWN", "write_report"]
@@ -209,6 +211,9 @@ def write_report(folder: Path) -> Path:
           "## What drives the error", "", *_rank_correlations(rows, designs, params)]  # fmt: skip
     if spec is not None:
         md += _sobol_indices(rows, spec)
+        tables = grid_tables(rows, spec)
+        if tables:
+            md += ["## Grid tables", "", *tables]
     path = folder / "report.md"
     path.write_text("\n".join(md) + "\n")
     return path
