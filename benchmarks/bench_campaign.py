@@ -14,9 +14,11 @@ from a Monte Carlo sample of stiffness, the same runs on every path:
 * ``twin``: the default design on the MuJoCo twin.
 
 Runs per second count from the first submission to the last row written (the cluster's
-start-up is excluded); the projection is 1000 runs at the 2-worker rate. The compiled paths'
-rows are checked against their Python references (largest RMSE difference). The load average is
-printed with each row: the machine is shared, so compare rows measured in the same minute.
+start-up is excluded); "1000 runs" is the time at that rate. "CPU s/run" is the mean CPU time
+of a run in its worker process (the rows' ``cpu_time_s``), what a run costs a core of its own:
+on a shared machine the wall-clock rate measures the other users too, so "1000 runs, 2 free
+cores" projects 1000 x CPU s/run / 2. The compiled paths' rows are checked against their Python
+references (largest RMSE difference). The load average is printed with each row.
 """
 
 from __future__ import annotations
@@ -59,8 +61,9 @@ PATHS = {
 }
 
 
-def throughput(path: str, n: int, workers: int, tmp: Path) -> tuple[float, dict[int, float]]:
-    """Runs per second of ``path`` on ``workers`` workers, and each run's RMSE by index."""
+def throughput(path: str, n: int, workers: int, tmp: Path) -> tuple[float, float, dict[int, float]]:
+    """Runs per second of ``path`` on ``workers`` workers, the mean CPU time of a run [s], and
+    each run's RMSE by index."""
     design, plant, backend, _ = PATHS[path]
     spec_file = tmp / f"spec-{path}-{workers}.toml"
     spec_file.write_text(SPEC.format(path=path, design=design, plant=plant, backend=backend, n=n))
@@ -69,8 +72,9 @@ def throughput(path: str, n: int, workers: int, tmp: Path) -> tuple[float, dict[
     with open_client(None, workers) as client:
         res = run_campaign(spec, out, client, progress=False)
     assert res.written == n and res.errors == 0, res
-    table = pq.read_table(out / "runs", columns=["index", "rmse_rad"]).to_pylist()
-    return n / res.elapsed_s, {r["index"]: r["rmse_rad"] for r in table}
+    table = pq.read_table(out / "runs", columns=["index", "rmse_rad", "cpu_time_s"]).to_pylist()
+    cpu = sum(r["cpu_time_s"] for r in table) / n
+    return n / res.elapsed_s, cpu, {r["index"]: r["rmse_rad"] for r in table}
 
 
 def main() -> None:
@@ -87,21 +91,22 @@ def main() -> None:
     count = sum(1 for _ in iter_runs(big))
     t_enum = time.perf_counter() - t0
     print(f"{args.runs} runs of 10 s (rig preset, ulnar) per path and worker count\n")
-    print("| path | workers | runs/s | speed-up | 1000 runs | max RMSE diff vs reference | load |")
-    print("|---|---|---|---|---|---|---|")
+    print("| path | workers | runs/s | speed-up | 1000 runs | CPU s/run | 1000 runs, 2 free cores "
+          "| max RMSE diff vs reference | load |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|")
     rmse: dict[str, dict[int, float]] = {}
     with tempfile.TemporaryDirectory() as d:
         for path in paths:
             rates = {}
             for w in (1, 2):
-                rates[w], rmse[path] = throughput(path, args.runs, w, Path(d))
+                rates[w], cpu, rmse[path] = throughput(path, args.runs, w, Path(d))
                 ref = PATHS[path][3]
                 diff = "-"
                 if ref in rmse:
                     diff = f"{max(abs(rmse[path][i] - rmse[ref][i]) for i in rmse[ref]):.1e}"
                 print(f"| {path} | {w} | {rates[w]:.3f} | {rates[w] / rates[1]:.2f} | "
-                      f"{1000 / rates[w]:.0f} s | {diff} | {os.getloadavg()[0]:.1f} |",
-                      flush=True)  # fmt: skip
+                      f"{1000 / rates[w]:.0f} s | {cpu:.3f} | {1000 * cpu / 2:.0f} s | {diff} | "
+                      f"{os.getloadavg()[0]:.1f} |", flush=True)  # fmt: skip
         if args.mismatch:
             with open_client(None, 2) as client:
                 res = run_campaign(

@@ -32,7 +32,7 @@ __all__ = ["TIMED_COLUMNS", "ResultWriter", "finished_ids", "read_results", "row
 
 _INT_METRICS = ("solver_failures", "qp_iterations_max", "unreachable_points")
 #: Columns whose values are measured clocks (not reproducible bit for bit).
-TIMED_COLUMNS = ("wall_time_s", "solve_time_median_us", "solve_time_p99_us")
+TIMED_COLUMNS = ("wall_time_s", "cpu_time_s", "solve_time_median_us", "solve_time_p99_us")
 
 
 def row_schema(spec: CampaignSpec) -> pa.Schema:
@@ -49,7 +49,8 @@ def row_schema(spec: CampaignSpec) -> pa.Schema:
         kind = pa.bool_() if m == "diverged" else pa.int64() if m in _INT_METRICS else None
         cols.append((m, kind or pa.float64()))
     cols += [("status", pa.string()), ("error", pa.string()), ("duration_s", pa.float64()),
-             ("wall_time_s", pa.float64()), ("versions", pa.string())]  # fmt: skip
+             ("wall_time_s", pa.float64()), ("cpu_time_s", pa.float64()),
+             ("versions", pa.string())]  # fmt: skip
     return pa.schema(cols)
 
 

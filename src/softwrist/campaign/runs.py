@@ -4,9 +4,9 @@ and the row of results it returns.
 The row has every parameter (``param_NAME``), every metric of
 :class:`~softwrist.simulation.metrics.Metrics`, the circle's tip-direction RMSE and the peak
 error after the pulse where they apply, the status (``ok``, or ``error`` with the one-line
-message of the error the run raised), the diverged flag, the wall time and the versions. Only
-``wall_time_s`` and the QP solve times are measured clocks; every other value is a function of
-the spec alone.
+message of the error the run raised), the diverged flag, the wall and CPU time and the
+versions. Only ``wall_time_s``, ``cpu_time_s`` and the QP solve times are measured clocks;
+every other value is a function of the spec alone.
 """
 
 from __future__ import annotations
@@ -163,7 +163,7 @@ def _finite_or_none(v: Any) -> Any:
 
 def execute_run(run: Run) -> dict[str, Any]:
     """Simulate a run and return its row; an error of the run becomes ``status = "error"``."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     row: dict[str, Any] = {
         "run_id": run.run_id, "index": run.index, "study": run.study.name,
         "design": run.design, "motion": run.motion.name, "plant": run.study.plant,
@@ -182,5 +182,6 @@ def execute_run(run: Run) -> dict[str, Any]:
         row["status"], row["error"] = "error", f"{type(exc).__name__}: {exc}".splitlines()[0]
     row["duration_s"] = run.motion.duration_s or run.study.duration_s
     row["wall_time_s"] = time.perf_counter() - t0
+    row["cpu_time_s"] = time.process_time() - c0
     row["versions"] = versions()
     return row
