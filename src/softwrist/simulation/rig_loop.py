@@ -168,10 +168,14 @@ def simulate_rig(
     return replace(result, diverged_at=stop[0], divergence=stop[1])
 
 
-def _next_event(k: int, n: int, periods: tuple[int, ...], camera: Camera | None, dt: float) -> int:
+def _next_event(
+    k: int, n: int, periods: tuple[int, int, int], camera: Camera | None, dt: float
+) -> int:
     """The first step after ``k`` at which the loop has something to do: a controller update,
-    a logged row, a progress report, a camera exposure, or the end ``n``."""
-    end = min(n, *((k // p + 1) * p for p in periods))
+    a logged row, a progress report (``periods`` [steps]), a camera exposure, or the end
+    ``n``."""
+    a, b, c = periods
+    end = min(n, (k // a + 1) * a, (k // b + 1) * b, (k // c + 1) * c)
     if camera is not None:
         j = k + 1
         while j < end and not camera.due(j * dt):
