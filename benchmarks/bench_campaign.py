@@ -8,9 +8,9 @@ from a Monte Carlo sample of stiffness, the same runs on every path:
 
 * ``python``: the default design (robust) on the Python constant-curvature plant (the reference);
 * ``compiled``: the same design on the compiled plant (``plant = "cc-c"``);
+* ``paper``: the paper's design in Python on the Python plant (the C path's reference);
 * ``paper-c``: the paper's design, its exported C library on the compiled plant (``backend =
   "c"``), the fastest path there is today;
-* ``paper``: the paper's design in Python on the Python plant (the C path's reference);
 * ``twin``: the default design on the MuJoCo twin.
 
 Runs per second count from the first submission to the last row written (the cluster's
@@ -55,8 +55,8 @@ n = {n}
 PATHS = {
     "python": ("robust", "cc", "python", None),
     "compiled": ("robust", "cc-c", "python", "python"),
-    "paper-c": ("paper", "cc-c", "c", "paper"),
     "paper": ("paper", "cc", "python", None),
+    "paper-c": ("paper", "cc-c", "c", "paper"),
     "twin": ("robust", "twin", "python", None),
 }
 
