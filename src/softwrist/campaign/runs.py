@@ -4,34 +4,55 @@ and the row of results it returns.
 The row has every parameter (``param_NAME``), every metric of
 :class:`~softwrist.simulation.metrics.Metrics`, the circle's tip-direction RMSE and the peak
 error after the pulse where they apply, the status (``ok``, or ``error`` with the one-line
-message of the error the run raised), the diverged flag, the wall time and the versions. Only
-``wall_time_s`` and the QP solve times are measured clocks; every other value is a function of
-the spec alone.
+message of the error the run raised), the diverged flag, the wall and CPU time and the
+versions. Only ``wall_time_s``, ``cpu_time_s`` and the QP solve times are measured clocks;
+every other value is a function of the spec alone.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import platform
+import tempfile
 import time
 from dataclasses import replace
 from importlib import metadata
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import scipy
 
 from softwrist.campaign.sampling import Run
-from softwrist.campaign.spec import check_plant
+from softwrist.campaign.spec import C_DESIGNS, check_plant
+from softwrist.control.command import Controller2D
 from softwrist.control.inverse_dynamics import IDMPCSettings
+from softwrist.errors import ConfigError
 from softwrist.io.config import apply_overrides
 from softwrist.model.params import WristParams
 from softwrist.simulation.metrics import Metrics
+from softwrist.simulation.mjcf import TwinSettings
 from softwrist.simulation.results import SimResult
+from softwrist.simulation.rig import RigSettings
 from softwrist.simulation.scenarios import paper_scenario
-from softwrist.simulation.study import Case, circle_direction_rmse, run_case, with_payload
+from softwrist.simulation.study import (
+    Case,
+    ControllerFactory,
+    circle_direction_rmse,
+    run_case,
+    with_payload,
+)
 
-__all__ = ["METRIC_COLUMNS", "build_case", "execute_run", "scale_inertia", "simulate", "versions"]
+__all__ = [
+    "METRIC_COLUMNS",
+    "build_case",
+    "controller_factory",
+    "execute_run",
+    "scale_inertia",
+    "simulate",
+    "versions",
+]
 
 #: Metric columns of a row, beyond the fields of Metrics.
 EXTRA_METRICS = ("tip_direction_rmse_deg", "peak_error_after_disturbance_rad")
@@ -72,11 +93,49 @@ def build_case(run: Run) -> Case:
     )  # fmt: skip
 
 
-def simulate(case: Case, plant: str) -> tuple[SimResult, Metrics]:
-    """Run ``case`` on the plant physics ``plant``: the one place a new physics is added (here
-    and in :func:`~softwrist.campaign.spec.check_plant`)."""
+def simulate(case: Case, plant: str, backend: str = "python") -> tuple[SimResult, Metrics]:
+    """Run ``case`` on the plant physics ``plant`` with the controller ``backend``: the one
+    place a new physics or backend is added (here and in
+    :func:`~softwrist.campaign.spec.check_plant`)."""
     check_plant(plant)
-    return run_case(case)
+    make = controller_factory(case.design or "robust") if backend == "c" else None
+    if plant == "twin":
+        return run_case(replace(case, twin=TwinSettings()), make=make)
+    if plant == "cc-c":
+        from softwrist.export.compiled_plant import CompiledCCPlant
+
+        return run_case(case, make=make, plant=CompiledCCPlant)
+    return run_case(case, make=make)
+
+
+def controller_factory(design: str) -> ControllerFactory:
+    """The exported C library of ``design`` as a rig-loop controller factory (model, gamma,
+    rig), matched to the rig's tendons: generated and compiled (cached) once per worker
+    process and controller model, then a fresh controller on it for every run."""
+    if design not in C_DESIGNS:
+        raise ConfigError(f"design {design!r} has no C export; with one: {', '.join(C_DESIGNS)}")
+
+    def make(model: WristParams, gamma: float, rig: RigSettings) -> Controller2D:
+        from softwrist.export.ctypes_controller import CController
+
+        d, so = _c_library(model, gamma, rig.actuation.spring.k_t_n_per_m)
+        return CController(d, so, "double")
+
+    return make
+
+
+@functools.lru_cache(maxsize=16)
+def _c_library(model: WristParams, gamma: float, k_t: float) -> tuple[Any, Path]:
+    """The paper design of ``model`` and its compiled library (cached per process)."""
+    from softwrist.export.build import build_shared
+    from softwrist.export.daqp_source import daqp_csrc
+    from softwrist.export.design import paper_design
+    from softwrist.export.generate import write_library
+
+    d = paper_design(model, gamma=gamma, tendon_stiffness=k_t)
+    with tempfile.TemporaryDirectory(prefix="softwrist-campaign-") as tmp:
+        so = build_shared(write_library(d, tmp, daqp_csrc(None, None), "double"))
+    return d, so
 
 
 def versions() -> str:
@@ -104,17 +163,18 @@ def _finite_or_none(v: Any) -> Any:
 
 def execute_run(run: Run) -> dict[str, Any]:
     """Simulate a run and return its row; an error of the run becomes ``status = "error"``."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     row: dict[str, Any] = {
         "run_id": run.run_id, "index": run.index, "study": run.study.name,
         "design": run.design, "motion": run.motion.name, "plant": run.study.plant,
-        "preset": run.study.preset, "sample": run.sample, "camera_seed": run.camera_seed,
+        "backend": run.study.backend, "preset": run.study.preset, "sample": run.sample,
+        "camera_seed": run.camera_seed,
     }  # fmt: skip
     row |= {f"param_{k}": v for k, v in run.params}
     row |= dict.fromkeys(METRIC_COLUMNS)
     try:
         case = build_case(run)
-        result, metrics = simulate(case, run.study.plant)
+        result, metrics = simulate(case, run.study.plant, run.study.backend)
         row |= {k: _finite_or_none(v) for k, v in metrics.__dict__.items()}
         row |= _extras(result, case)
         row["status"], row["error"] = "ok", ""
@@ -122,5 +182,6 @@ def execute_run(run: Run) -> dict[str, Any]:
         row["status"], row["error"] = "error", f"{type(exc).__name__}: {exc}".splitlines()[0]
     row["duration_s"] = run.motion.duration_s or run.study.duration_s
     row["wall_time_s"] = time.perf_counter() - t0
+    row["cpu_time_s"] = time.process_time() - c0
     row["versions"] = versions()
     return row
