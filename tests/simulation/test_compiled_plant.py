@@ -164,8 +164,9 @@ def test_rig_loop_equals_reference(preset: str, design: str, pulse: bool, cache:
 
 
 def test_a_diverging_run_stops_at_the_same_step(cache: Path) -> None:
-    """The paper's design on a softer wrist diverges: both plants stop at the same step."""
-    model, rig = NOMINAL, rig_preset()
+    """The paper's design on a softer wrist with ideal tension sources diverges (feedback
+    linearisation over-cancels the softer spring): both plants stop at the same step."""
+    model, rig = NOMINAL, ideal_preset()
     plant = replace(model, stiffness=0.35)
     path = LinePath(paper_scenario("ulnar").reference)
     a, b = (
