@@ -127,10 +127,13 @@ class EdgeFit:
     line_rms_px: float
 
 
-def _edge_points(lin: NDArray[np.float32], c: FloatArray, cells: int) -> FloatArray | None:
+def _edge_points(
+    gray: NDArray[np.uint8], lut: NDArray[np.float32] | None, c: FloatArray, cells: int
+) -> FloatArray | None:
     """Sub-pixel points (4, k, 2) on the four straight edges c_i -> c_i+1 of the black square.
 
-    ``lin`` is the image in linear light. Along the outward normals at k stations per edge,
+    Only the box around the edges is turned into linear light (``lut`` of the grey levels,
+    None: the grey levels are linear). Along the outward normals at k stations per edge,
     the step edge is located by its first moment, ``e = integral (1 - f) do - w`` with f the
     profile normalised from the inner (black) to the outer (white) level: exact in linear light
     for any symmetric blur (defocus, motion at constant speed) that fits in +-w.
@@ -145,9 +148,10 @@ def _edge_points(lin: NDArray[np.float32], c: FloatArray, cells: int) -> FloatAr
     pts = stations[:, :, None, :] + offsets[None, None, :, None] * normal[:, None, None, :]
     lo = np.maximum(np.floor(pts.reshape(-1, 2).min(0)).astype(int) - 2, 0)
     hi = np.ceil(pts.reshape(-1, 2).max(0)).astype(int) + 3
-    roi = lin[lo[1] : hi[1], lo[0] : hi[0]]
-    if roi.size == 0:
+    crop = gray[lo[1] : hi[1], lo[0] : hi[0]]
+    if crop.size == 0:
         return None
+    roi = lut[crop] if lut is not None else crop.astype(np.float32)
     xy = (pts.reshape(1, -1, 2) - lo).astype(np.float32)
     prof = cv2.remap(roi, xy[..., 0], xy[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     prof = prof.reshape(pts.shape[:3]).astype(np.float64)  # (4, k, m)
@@ -251,12 +255,11 @@ def refine_corners_edges(
     """
     c0 = np.asarray(corners, dtype=float).reshape(4, 2)
     gray = to_gray(image)
-    lin = lut[gray] if lut is not None else gray.astype(np.float32)
     distorted = calib is not None and calib.has_distortion
     c = c0
     fit: EdgeFit | None = None
     for _ in range(max(1, iterations)):
-        pts = _edge_points(lin, c, cells)
+        pts = _edge_points(gray, lut, c, cells)
         if pts is None:
             return None
         if distorted and calib is not None:
