@@ -67,10 +67,14 @@ class Frame:
         When the image was taken (the measurement holds then), on the loop's clock [s].
     u : ndarray, shape (2,)
         Measured curvature (ux, uy) = alpha (cos gamma, sin gamma) [rad].
+    cov : ndarray, shape (2, 2), or None
+        Covariance of ``u`` [rad^2] (the tracker's ``TrackResult.cov``), which an observer may
+        use as this frame's measurement noise; None: the controller's nominal noise.
     """
 
     t_exposure: float
     u: FloatArray
+    cov: FloatArray | None = None
 
 
 @dataclass(frozen=True, eq=False)

@@ -22,8 +22,20 @@ estimate stored at t_k, and the correction is carried to now by the transition P
 for the linear model). The stored estimates after t_k get the same correction, so a frame
 exposed before the previous one arrived (latency ~ frame period) is not compared with an
 estimate that misses that correction. A frame exposed now (exact feedback) is compared with the
-current prior. Stiffness tracking: after each frame, the part of d0 along u_p is moved
-into theta by a normalised gradient step (d_hat is unchanged by the move).
+current prior.
+
+Per-frame weight: a frame may carry the covariance R_k (2x2) [rad^2] of its measurement (the
+tracker's, :attr:`~softwrist.control.command.Frame.cov`). The gain is then the Kalman gain
+against that frame's noise instead of the nominal ``noise_std^2``, with the steady-state prior
+P kept: the correction of the (e, e', d0) columns is ``P c^T S^-1 innov`` with
+``S = c P c^T I + R_k`` (2x2), which equals the nominal gain when R_k = noise_std^2 I. The
+static observer's gain g is read the same way, as the gain of a prior p = g R0 / (1 - g) with
+R0 = noise_std^2: ``g_k = p (p I + R_k)^-1``. ``min_noise_std^2 I`` is added to R_k so that
+one overconfident frame cannot take the whole correction. Without a covariance (None) the
+update is the nominal one, unchanged.
+
+Stiffness tracking: after each frame, the part of d0 along u_p is moved into theta by a
+normalised gradient step (d_hat is unchanged by the move).
 """
 
 from __future__ import annotations
@@ -79,6 +91,10 @@ class ObserverSettings:
         Time constant of the critically damped second-order filter between the estimate d0
         and the torque applied [s]: a frame's correction then does not ring the wrist's
         undamped mode (0: apply at once).
+    min_noise_std : float
+        Noise [rad] added in quadrature to a frame's own standard deviation when its
+        covariance weights the gain (what the tracker's covariance cannot see: latency jitter,
+        the model's error between frames).
     """
 
     rate_hz: float = 30.0
@@ -93,6 +109,7 @@ class ObserverSettings:
     dynamic_limit: float = 1.5
     damping_injection: float = 0.1
     smoothing_s: float = 0.01
+    min_noise_std: float = 1e-4
 
     def __post_init__(self) -> None:
         check_range("observer.rate_hz", self.rate_hz, 0.0, 1e5, low_open=True, unit="Hz")
@@ -102,6 +119,7 @@ class ObserverSettings:
         check_range("observer.stiffness_gain", self.stiffness_gain, 0.0, 1.0)
         check_range("observer.stiffness_rate", self.stiffness_rate, 0.0, 1e3, unit="rad/s")
         check_range("observer.damping_injection", self.damping_injection, 0.0, 5.0)
+        check_range("observer.min_noise_std", self.min_noise_std, 0.0, 1.0, unit="rad")
 
 
 def _discrete(a: FloatArray, b: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
@@ -139,7 +157,9 @@ class DelayedESO:
         self._phi, self._gam = _discrete(a, bw, dt)
         self.dt = dt
         self.d_inj = 2 * settings.damping_injection * math.sqrt(stiffness * m0)
-        self._gain = self._kalman_gain(a, settings) if self.dynamic else np.zeros(3)
+        self._gain, self._prior_yy = (
+            self._kalman_gain(a, settings) if self.dynamic else (np.zeros(3), 0.0)
+        )
         self._history: deque[list[float]] = deque(maxlen=_HISTORY)
         # first row of Phi^j, j = 0 .. _HISTORY: how a correction at t_k moves u_hat(t_k + j dt)
         rows = [np.eye(3)[0]]
@@ -149,13 +169,30 @@ class DelayedESO:
         self.reset()
 
     @staticmethod
-    def _kalman_gain(a: FloatArray, s: ObserverSettings) -> FloatArray:
+    def _kalman_gain(a: FloatArray, s: ObserverSettings) -> tuple[FloatArray, float]:
+        """Steady-state gain (3,) and prior output variance c P c^T [rad^2]."""
         period = 1.0 / s.rate_hz
         phi, _ = _discrete(a, np.zeros(3), period)
         q = np.diag([1e-12, s.q_v**2 * period, s.q_d**2 * period])
         c = np.array([[1.0, 0.0, 0.0]])
         p = solve_discrete_are(phi.T, c.T, q, np.array([[s.noise_std**2]]))
-        return np.asarray((p @ c.T / (c @ p @ c.T + s.noise_std**2)).ravel(), dtype=float)
+        gain = np.asarray((p @ c.T / (c @ p @ c.T + s.noise_std**2)).ravel(), dtype=float)
+        return gain, float(p[0, 0])
+
+    def _weighted(self, innov: FloatArray, cov: FloatArray | None) -> FloatArray:
+        """The innovation as the nominal gain sees it: ``(p + R0) (p I + R_k)^-1 innov`` with
+        p the prior output variance (module docstring); ``innov`` itself when cov is None."""
+        if cov is None:
+            return innov
+        s = self.settings
+        r0 = s.noise_std**2
+        g = s.static_gain
+        p = self._prior_yy if self.dynamic else g * r0 / (1.0 - g) if g < 1 else np.inf
+        if not np.isfinite(p):
+            return innov
+        r = np.asarray(cov, dtype=float)
+        r = 0.5 * (r + r.T) + s.min_noise_std**2 * np.eye(2)
+        return np.asarray((p + r0) * np.linalg.solve(p * np.eye(2) + r, innov), dtype=float)
 
     def reset(self) -> None:
         """Zero state: no deviation, no disturbance, no stiffness error."""
@@ -233,10 +270,13 @@ class DelayedESO:
         y: FloatArray,
         u_plan: FloatArray,
         ud_plan: FloatArray | None = None,
+        cov: FloatArray | None = None,
     ) -> None:
         """Use a frame ``y`` (2,) [rad] exposed at ``t_exposure`` and received at ``t_now``.
 
         ``u_plan``, ``ud_plan``: the plan and its rate now (for the stiffness tracking).
+        ``cov``: the frame's covariance (2, 2) [rad^2], weighting its gain (module
+        docstring); None: the nominal gain.
         """
         s = self.settings
         t_ref = t_exposure if s.latency_s > 0 else t_now
@@ -248,7 +288,7 @@ class DelayedESO:
             found = self._estimate_at(t_ref)
             assert found is not None
             past, after = found
-        innov = np.asarray(y, dtype=float) - past
+        innov = self._weighted(np.asarray(y, dtype=float) - past, cov)
         if self.dynamic:
             delta = np.outer(self._gain, innov)
             steps = max(round((t_now - t_ref) / self.dt), 0)

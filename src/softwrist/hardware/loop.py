@@ -454,7 +454,7 @@ class RigLoop:
             cyc.flags |= rig_log.FLAG_VALID
             self._valid += 1
             u = res.alpha * np.array([math.cos(res.gamma), math.sin(res.gamma)])
-            self._frame = Frame(min(t_frame, cyc.t), u)
+            self._frame = Frame(min(t_frame, cyc.t), u, res.cov)
 
     def _cycle(self, cyc: _Cycle) -> None:
         """Step the controller with the newest valid frame; its travel becomes the motor
