@@ -46,7 +46,7 @@ from softwrist.model.kinematics import tip_pose_from_arc
 
 LENGTH = 0.075
 BEFORE = TrackerConfig(
-    tone="linear", edge_iterations=1, max_edge_shift_cells=0.3, max_chi2=1e12, max_alpha_std=1e3
+    tone="linear", edge_iterations=1, max_edge_shift_cells=0.3, max_chi2_dof=1e12, max_alpha_std=1e3
 )
 AFTER = TrackerConfig()
 DIRECTIONS = ((-180, -90), (-90, 0), (0, 90), (90, 180))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from softwrist.hardware.aruco import BaseMarkerEstimator
+from softwrist.hardware.camera_effects import CameraEffects
 from softwrist.hardware.camera_model import (
     RigidTransform,
     default_base_path,
@@ -110,3 +111,53 @@ def test_base_marker_estimate() -> None:
     assert np.max(np.abs(got.translation - camera_T_base.translation)) < 2e-3
     angle = np.arccos(np.clip((np.trace(got.rotation.T @ camera_T_base.rotation) - 1) / 2, -1, 1))
     assert angle < np.radians(0.5)
+
+
+def _camera_like(n: int, seed: int) -> list[tuple[float, float, RigidTransform, np.ndarray]]:
+    """Camera-like frames (the benchmark's pipeline) at random poses, distances 0.2-0.5 m."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        alpha, gamma = rng.uniform(0, np.pi / 4), rng.uniform(-np.pi, np.pi)
+        base = _at_distance(rng.uniform(0.2, 0.5))
+        fx = CameraEffects(
+            defocus_px=rng.uniform(0.5, 1.5), jpeg_quality=70, vignetting=0.3, gradient=0.15
+        )
+        st = RenderSettings(camera=fx, clutter_markers=8, clutter_seed=i)
+        motion = (rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03))
+        img = render_frame(alpha, gamma, CALIB, base, MARKER, L, st, rng, motion=motion)
+        out.append((alpha, gamma, base, img))
+    return out
+
+
+@pytest.mark.slow
+def test_uncertainty_is_calibrated_on_camera_like_frames() -> None:
+    """The reported alpha_std is neither conservative nor overconfident: the errors against
+    the true alpha fall within 1 and 2 sigma about as often as a normal error would (68 and
+    95 %; the corner noise model before calibration gave 93 and 100 %)."""
+    z = []
+    for alpha, _, base, img in _camera_like(60, 11):
+        res = ArcTracker(CALIB, base, MARKER).update(img)
+        if res.valid:
+            z.append(abs(res.alpha - alpha) / res.alpha_std)
+    zs = np.array(z)
+    assert len(zs) >= 56  # >= 93 % of the frames valid
+    assert 0.5 <= np.mean(zs <= 1) <= 0.85
+    assert 0.88 <= np.mean(zs <= 2) <= 0.995
+    assert np.mean(zs <= 3) >= 0.95
+
+
+def test_a_view_that_contradicts_the_others_is_left_out() -> None:
+    base2 = RigidTransform(
+        BASE.matrix @ np.array([[0.0, 1, 0, 0], [-1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
+    )
+    tracker = ArcTracker.multi_view([(CALIB, BASE), (CALIB, base2)], MARKER)
+    c1 = projected_marker_corners(0.3, 1.0, CALIB, BASE, MARKER, L)
+    c2 = projected_marker_corners(0.3, 1.0, CALIB, base2, MARKER, L)
+    both = tracker.estimate_views([c1, c2])
+    assert both.valid and both.views == 2 and abs(both.alpha - 0.3) < 1e-9
+    bad = c2.copy()
+    bad[1] += [5.0, 3.0]
+    res = tracker.estimate_views([c1, bad])
+    assert res.valid and res.views == 1 and abs(res.alpha - 0.3) < 1e-9
+    assert not ArcTracker(CALIB, base2, MARKER).estimate(bad).valid

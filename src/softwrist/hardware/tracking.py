@@ -16,16 +16,21 @@ ambiguity makes single frames jump by up to 0.7 rad (rig-notes "Markers";
 
 The corners come from lines fitted to the marker's edges in linear light (the camera's tone
 curve inverted, ``TrackerConfig.tone``), with a covariance from the edge points' scatter
-(:func:`~softwrist.hardware.aruco.refine_corners_edges`) plus ``corner_sigma_px`` squared for
-what that scatter cannot see. The fit is weighted by the inverse of that covariance, and each
-frame carries the covariance of u (2x2), ``alpha_std`` and ``gamma_std``
+(:func:`~softwrist.hardware.aruco.refine_corners_edges`), scaled by ``edge_noise_scale``
+squared (neighbouring edge points share blur, JPEG blocks and interpolation, so their scatter
+understates the line's error), plus ``corner_sigma_px`` squared for what that scatter cannot
+see. Both were calibrated on camera-like frames against the true corners and the true
+curvature (docs/tracking.md): the errors of alpha then fall within 1, 2, 3 reported sigma in
+about 68, 95 and 99.7 % of the frames. The fit is weighted by the inverse of that covariance,
+and each frame carries the covariance of u (2x2), ``alpha_std`` and ``gamma_std``
 (:mod:`~softwrist.hardware.corner_fit`). Several cameras (:meth:`ArcTracker.multi_view`) are
 fused in one fit of u to all their corners.
 
 Every frame yields a :class:`TrackResult` with ``valid`` False (and alpha, gamma NaN) when the
 marker was not detected, the fit did not converge, the RMS reprojection error exceeds
-``max_reproj_px``, the residuals are inconsistent with the corner covariance (chi2 above
-``max_chi2``), ``alpha_std`` exceeds ``max_alpha_std`` or alpha exceeds ``max_alpha``.
+``max_reproj_px``, the residuals are grossly inconsistent with the corner covariance (chi2
+per degree of freedom above ``max_chi2_dof``), ``alpha_std`` exceeds ``max_alpha_std`` or
+alpha exceeds ``max_alpha``.
 """
 
 from __future__ import annotations
@@ -90,16 +95,21 @@ class TrackerConfig:
         The camera's tone curve, undone before the edges are fitted: ``"srgb"`` (almost every
         8-bit camera), ``"linear"`` or a gamma as text.
     corner_sigma_px : float
-        Corner noise [px] added (in quadrature) to the edge fit's own covariance; the whole
-        corner noise for corners without an edge fit.
+        Corner noise [px] added (in quadrature) to the edge fit's scaled covariance; the whole
+        corner noise of corners given as pixels.
+    edge_noise_scale : float
+        Factor on the edge fit's own standard deviations [-].
     raw_corner_sigma_px : float
         Corner noise [px] of corners the edge fit could not refine (detector SUBPIX corners).
-    max_chi2 : float
-        Largest accepted chi2 of the corner residuals against their covariance (8 V - 2
-        degrees of freedom for V views). Loose on purpose: a larger chi2 also inflates Cov(u),
-        which ``max_alpha_std`` then judges.
+    max_chi2_dof : float
+        Largest accepted chi2 of the corner residuals against their covariance, per degree of
+        freedom (8 V - 2 for V views). Loose on purpose: a chi2 above the degrees of freedom
+        inflates Cov(u), which ``max_alpha_std`` then judges; this only refuses corners that
+        no constant-curvature pose explains.
     max_alpha_std : float
-        Largest accepted standard deviation of alpha [rad].
+        Largest accepted standard deviation of alpha [rad] (the frames beyond it are the
+        poorly observed ones, bending away from the camera at the far distance, whose errors
+        reach 5-14 mrad).
     edge_iterations : int
         Edge fits repeated from their own corners.
     max_edge_shift_cells : float
@@ -113,19 +123,22 @@ class TrackerConfig:
     tolerance: float = 1e-8
     refine_edges: bool = True
     tone: str = "srgb"
-    corner_sigma_px: float = 0.05
+    corner_sigma_px: float = 0.01
+    edge_noise_scale: float = 2.0
     raw_corner_sigma_px: float = 0.5
-    max_chi2: float = 100.0
-    max_alpha_std: float = 1.5e-3
+    max_chi2_dof: float = 100.0
+    max_alpha_std: float = 2e-3
     edge_iterations: int = 2
-    max_edge_shift_cells: float = 0.5
+    max_edge_shift_cells: float = 1.0
 
     def __post_init__(self) -> None:
         linearising_lut(self.tone)  # validates the name
         if min(self.corner_sigma_px, self.raw_corner_sigma_px) <= 0:
             raise ConfigError("corner_sigma_px and raw_corner_sigma_px must be > 0")
-        if self.max_chi2 <= 0 or self.max_alpha_std <= 0 or self.max_edge_shift_cells <= 0:
-            raise ConfigError("max_chi2, max_alpha_std and max_edge_shift_cells must be > 0")
+        if min(self.max_chi2_dof, self.max_alpha_std, self.max_edge_shift_cells) <= 0:
+            raise ConfigError("max_chi2_dof, max_alpha_std and max_edge_shift_cells must be > 0")
+        if self.edge_noise_scale <= 0:
+            raise ConfigError("edge_noise_scale must be > 0")
         if self.edge_iterations < 1:
             raise ConfigError("edge_iterations must be >= 1")
         if not 0 < self.length < 1.0:
@@ -318,7 +331,8 @@ class ArcTracker:
         if fit is None:
             ideal = undistort_pixels(corners, v.calib)
             return EdgeFit(ideal, cfg.raw_corner_sigma_px**2 * np.eye(8), float("nan"))
-        return EdgeFit(fit.corners, fit.cov + cfg.corner_sigma_px**2 * np.eye(8), fit.line_rms_px)
+        cov = cfg.edge_noise_scale**2 * fit.cov + cfg.corner_sigma_px**2 * np.eye(8)
+        return EdgeFit(fit.corners, cov, fit.line_rms_px)
 
     def update(self, image: NDArray[np.uint8], t: float = np.nan) -> TrackResult:
         """Detect the marker in one frame (grey or BGR uint8) and estimate (alpha, gamma)."""
@@ -361,13 +375,14 @@ class ArcTracker:
     ) -> tuple[FloatArray, float, bool, int]:  # fmt: skip
         cfg = self.config
         iters = 0
+        max_chi2 = cfg.max_chi2_dof * max(len(target) - 2, 1)
 
         def run(u0: FloatArray) -> tuple[FloatArray, float, bool, int]:
             return fit_curvature(model, target, u0, cfg.max_iterations, cfg.tolerance, sqrt_info)
 
         def good(fit: tuple[FloatArray, float, bool, int]) -> bool:
             r = sqrt_info @ (model(fit[0][None])[0] - target)
-            return fit[2] and fit[1] <= cfg.max_reproj_px and float(r @ r) <= cfg.max_chi2
+            return fit[2] and fit[1] <= cfg.max_reproj_px and float(r @ r) <= max_chi2
 
         if self._previous is not None:
             warm = run(self._previous)
@@ -390,7 +405,12 @@ class ArcTracker:
         return (*best[:3], iters) if best is not None else (np.zeros(2), np.inf, False, iters)
 
     def estimate_views(self, observations: list[Observation], t: float = np.nan) -> TrackResult:
-        """Estimate (alpha, gamma) from every camera's corners (None: not seen by that one)."""
+        """Estimate (alpha, gamma) from every camera's corners (None: not seen by that one).
+
+        When the fused fit of several views fails a check, each view is left out in turn
+        (a view can see the marker almost edge-on, its corners biased beyond their
+        covariance) and the valid fit with the smallest ``alpha_std`` is kept.
+        """
         frame = self._frame
         self._frame += 1
         nan = float("nan")
@@ -402,6 +422,19 @@ class ArcTracker:
         if not seen:
             self._previous = None
             return TrackResult(frame, t, False, False, nan, nan, nan, 0, "not detected")
+        res, u = self._solve(seen, frame, t)
+        if not res.valid and len(seen) > 1:
+            tries = [self._solve(seen[:i] + seen[i + 1 :], frame, t) for i in range(len(seen))]
+            valid = [x for x in tries if x[0].valid]
+            if valid:
+                res, u = min(valid, key=lambda x: x[0].alpha_std)
+        self._previous = u if res.valid else None
+        return res
+
+    def _solve(
+        self, seen: list[tuple[_View, FloatArray, FloatArray]], frame: int, t: float
+    ) -> tuple[TrackResult, FloatArray]:
+        """The fit of u to the views in ``seen`` (view, corners, covariance) and its checks."""
         models = [s[0].model for s in seen]
         model = models[0] if len(models) == 1 else StackedModel(models)
         target = np.concatenate([s[1].ravel() for s in seen])
@@ -413,27 +446,27 @@ class ArcTracker:
         a, g = (float(v) for v in arc_from_curvature(u[0], u[1]))
         cov_u, chi2 = curvature_covariance(model, target, u, cov)
         a_std, g_std = arc_std(u, cov_u)
-        cfg = self.config
-        reason = ""
-        if not converged:
-            reason = "fit not converged"
-        elif not rms <= cfg.max_reproj_px:
-            reason = f"reprojection error {rms:.2f} px > {cfg.max_reproj_px:.2f} px"
-        elif not chi2 <= cfg.max_chi2:
-            reason = f"corner residuals chi2 {chi2:.1f} > {cfg.max_chi2:.1f}"
-        elif not a_std <= cfg.max_alpha_std:
-            reason = f"alpha std {a_std:.2e} rad > {cfg.max_alpha_std:.2e} rad"
-        elif a > cfg.max_alpha:
-            reason = f"alpha {a:.3f} rad > {cfg.max_alpha:.3f} rad"
+        reason = self._check(converged, rms, chi2 / (len(target) - 2), a_std, a)
         corners = seen[0][1]
         if reason:
-            self._previous = None
-            return TrackResult(
-                frame, t, True, False, nan, nan, rms, iters, reason, corners, nan, nan, cov_u,
-                chi2, len(seen),
-            )  # fmt: skip
-        self._previous = u
+            nan = float("nan")
+            a, g, a_std, g_std = nan, nan, nan, nan
         return TrackResult(
-            frame, t, True, True, a, g, rms, iters, "", corners, a_std, g_std, cov_u, chi2,
-            len(seen),
-        )  # fmt: skip
+            frame, t, True, not reason, a, g, rms, iters, reason, corners, a_std, g_std, cov_u,
+            chi2, len(seen),
+        ), u  # fmt: skip
+
+    def _check(self, converged: bool, rms: float, chi2_dof: float, a_std: float, a: float) -> str:
+        """Why a fit is refused ("" if it is accepted)."""
+        cfg = self.config
+        if not converged:
+            return "fit not converged"
+        if not rms <= cfg.max_reproj_px:
+            return f"reprojection error {rms:.2f} px > {cfg.max_reproj_px:.2f} px"
+        if not chi2_dof <= cfg.max_chi2_dof:
+            return f"corner residuals chi2/dof {chi2_dof:.1f} > {cfg.max_chi2_dof:.1f}"
+        if not a_std <= cfg.max_alpha_std:
+            return f"alpha std {a_std:.2e} rad > {cfg.max_alpha_std:.2e} rad"
+        if a > cfg.max_alpha:
+            return f"alpha {a:.3f} rad > {cfg.max_alpha:.3f} rad"
+        return ""
