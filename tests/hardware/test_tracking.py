@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from softwrist.hardware.aruco import BaseMarkerEstimator
+from softwrist.hardware.aruco import BaseMarkerEstimator, find_marker, make_detector
 from softwrist.hardware.camera_effects import CameraEffects
 from softwrist.hardware.camera_model import (
     RigidTransform,
@@ -161,3 +161,20 @@ def test_a_view_that_contradicts_the_others_is_left_out() -> None:
     res = tracker.estimate_views([c1, bad])
     assert res.valid and res.views == 1 and abs(res.alpha - 0.3) < 1e-9
     assert not ArcTracker(CALIB, base2, MARKER).estimate(bad).valid
+
+
+def test_marker_searched_near_the_last_frame_then_everywhere() -> None:
+    """find_marker tries the box around the previous corners first, then the whole image: a
+    marker that jumped out of that box is still found, and the box's corners equal the whole
+    image's to the detector's sub-pixel precision."""
+    img = render_frame(0.3, 1.0, CALIB, BASE, MARKER, L)
+    detectors = [make_detector(MARKER.dictionary, threshold_window=13), make_detector()]
+    whole = find_marker(detectors, img, MARKER.marker_id)
+    assert whole is not None
+    near = find_marker(detectors, img, MARKER.marker_id, near=whole)
+    assert near is not None and np.max(np.abs(near - whole)) < 0.05
+    far = projected_marker_corners(0.7, -2.0, CALIB, BASE, MARKER, L)
+    moved = find_marker(detectors, img, MARKER.marker_id, near=far)
+    assert moved is not None and np.max(np.abs(moved - whole)) < 0.05
+    blank = render_frame(0.3, 1.0, CALIB, BASE, MARKER, L, draw_marker=False)
+    assert find_marker(detectors, blank, MARKER.marker_id, near=whole) is None

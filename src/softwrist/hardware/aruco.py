@@ -31,11 +31,13 @@ from softwrist.hardware.camera_model import (
 )
 
 __all__ = [
+    "FAST_THRESHOLD_WINDOW",
     "BaseMarkerEstimator",
     "EdgeFit",
     "MarkerPose",
     "average_transforms",
     "detect_markers",
+    "find_marker",
     "make_detector",
     "marker_pose_candidates",
     "refine_corners_edges",
@@ -45,7 +47,15 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-def make_detector(dictionary: str = "DICT_4X4_50", win_size: int = 5) -> cv2.aruco.ArucoDetector:
+#: The adaptive-threshold window of the fast detector [px]: one threshold instead of OpenCV's
+#: three (3, 13, 23) finds 598 of 600 camera-like frames' markers in 0.8 ms instead of 2.0 ms
+#: (benchmarks/bench_tracking.py); :func:`find_marker` falls back to all three.
+FAST_THRESHOLD_WINDOW = 13
+
+
+def make_detector(
+    dictionary: str = "DICT_4X4_50", win_size: int = 5, threshold_window: int | None = None
+) -> cv2.aruco.ArucoDetector:
     """An ArucoDetector for a predefined dictionary with SUBPIX corner refinement.
 
     Parameters
@@ -54,6 +64,8 @@ def make_detector(dictionary: str = "DICT_4X4_50", win_size: int = 5) -> cv2.aru
         cv2.aruco predefined dictionary name, e.g. ``"DICT_4X4_50"``.
     win_size : int
         Half size of the cornerSubPix search window [px].
+    threshold_window : int, optional
+        One adaptive-threshold window [px, odd, >= 3] instead of OpenCV's three.
     """
     code = getattr(cv2.aruco, dictionary, None) if dictionary.startswith("DICT_") else None
     if not isinstance(code, int):
@@ -66,6 +78,11 @@ def make_detector(dictionary: str = "DICT_4X4_50", win_size: int = 5) -> cv2.aru
     # 8 samples per cell instead of 4: small (25-35 px), defocused, JPEG-compressed markers
     # are read reliably (5 of 5 missed camera-like frames found, benchmarks/bench_tracking.py)
     params.perspectiveRemovePixelPerCell = 8
+    if threshold_window is not None:
+        if threshold_window < 3 or threshold_window % 2 == 0:
+            raise ConfigError(f"threshold_window must be odd and >= 3, got {threshold_window}")
+        params.adaptiveThreshWinSizeMin = int(threshold_window)
+        params.adaptiveThreshWinSizeMax = int(threshold_window)
     return cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(code), params)
 
 
@@ -97,6 +114,37 @@ def detect_markers(
         if key not in found or _area(pts) > _area(found[key]):
             found[key] = pts
     return found
+
+
+def find_marker(
+    detectors: list[cv2.aruco.ArucoDetector],
+    image: NDArray[np.uint8],
+    marker_id: int,
+    near: FloatArray | None = None,
+) -> FloatArray | None:
+    """One marker's corners (4, 2) [px] (TL, TR, BR, BL), or None if no detector finds it.
+
+    If ``near`` (4, 2) (e.g. the last frame's corners) is given, the box around it, enlarged
+    by the marker's size on every side, is searched first; then the whole image. Each region
+    is tried with the ``detectors`` in order (the fast one first).
+    """
+    gray = to_gray(image)
+    boxes: list[tuple[int, int, int, int] | None] = [None]
+    if near is not None:
+        lo, hi = near.min(0), near.max(0)
+        pad = max(float(np.max(hi - lo)), 16.0)
+        h, w = gray.shape
+        x0, y0 = (int(v) for v in np.clip(np.floor(lo - pad), 0, [w, h]))
+        x1, y1 = (int(v) for v in np.clip(np.ceil(hi + pad), 0, [w, h]))
+        if x1 - x0 >= 16 and y1 - y0 >= 16:
+            boxes.insert(0, (x0, y0, x1, y1))
+    for box in boxes:
+        sub = gray if box is None else np.ascontiguousarray(gray[box[1] : box[3], box[0] : box[2]])
+        for det in detectors:
+            corners = detect_markers(det, sub).get(int(marker_id))
+            if corners is not None:
+                return corners if box is None else corners + np.array(box[:2], dtype=float)
+    return None
 
 
 def _area(pts: FloatArray) -> float:
@@ -202,15 +250,19 @@ def _corner_covariance(
     normal = np.column_stack([-direction[:, 1], direction[:, 0]])
     k = t.shape[1]
     var = np.column_stack([sigma**2 / k, sigma**2 / np.sum(t**2, axis=1)]).ravel()  # (8,)
-    g = np.zeros((8, 8))
-    for i in range(4):
-        j0, j1 = (i - 1) % 4, i
-        n_inv = np.linalg.inv(np.stack([normal[j0], normal[j1]]))
-        for col, j in enumerate((j0, j1)):
-            s = float(direction[j] @ (corners[i] - mean[j]))
-            g[2 * i : 2 * i + 2, 2 * j] = n_inv[:, col]
-            g[2 * i : 2 * i + 2, 2 * j + 1] = n_inv[:, col] * s
-    return np.asarray(g @ np.diag(var) @ g.T, dtype=float)
+    prev = (np.arange(4) - 1) % 4
+    n0, n1 = normal[prev], normal  # (4, 2): the rows of N_i
+    det = n0[:, 0] * n1[:, 1] - n0[:, 1] * n1[:, 0]
+    col0 = np.column_stack([n1[:, 1], -n1[:, 0]]) / det[:, None]  # N_i^-1 [:, 0]
+    col1 = np.column_stack([-n0[:, 1], n0[:, 0]]) / det[:, None]  # N_i^-1 [:, 1]
+    s0 = np.einsum("ij,ij->i", direction[prev], corners - mean[prev])
+    s1 = np.einsum("ij,ij->i", direction, corners - mean)
+    g = np.zeros((4, 2, 4, 2))  # corner i, x/y; line j, offset/angle
+    rows = np.arange(4)
+    g[rows, :, prev, 0], g[rows, :, prev, 1] = col0, col0 * s0[:, None]
+    g[rows, :, rows, 0], g[rows, :, rows, 1] = col1, col1 * s1[:, None]
+    g = g.reshape(8, 8)
+    return np.asarray((g * var) @ g.T, dtype=float)
 
 
 def refine_corners_edges(
@@ -255,28 +307,24 @@ def refine_corners_edges(
     """
     c0 = np.asarray(corners, dtype=float).reshape(4, 2)
     gray = to_gray(image)
-    distorted = calib is not None and calib.has_distortion
+    lens = calib if calib is not None and calib.has_distortion else None
     c = c0
-    fit: EdgeFit | None = None
     for _ in range(max(1, iterations)):
         pts = _edge_points(gray, lut, c, cells)
         if pts is None:
             return None
-        if distorted and calib is not None:
-            pts = undistort_pixels(pts.reshape(-1, 2), calib).reshape(pts.shape)
+        if lens is not None:
+            pts = undistort_pixels(pts.reshape(-1, 2), lens).reshape(pts.shape)
         mean, direction, t, sigma = _fit_lines(pts)
         ideal = _intersect(mean, direction)
         if ideal is None or not np.all(np.isfinite(ideal)):
             return None
-        fit = EdgeFit(
-            ideal, _corner_covariance(ideal, mean, direction, t, sigma), float(sigma.max())
-        )
-        c = distort_pixels(ideal, calib) if distorted and calib is not None else ideal
+        c = distort_pixels(ideal, lens) if lens is not None else ideal
     cell = float(np.min(np.hypot(*(np.roll(c0, -1, axis=0) - c0).T))) / cells
     shift = float(np.max(np.hypot(*(c - c0).T)))
-    if fit is None or fit.line_rms_px > max_line_rms or shift > max_shift_cells * cell:
+    if float(sigma.max()) > max_line_rms or shift > max_shift_cells * cell:
         return None
-    return fit
+    return EdgeFit(ideal, _corner_covariance(ideal, mean, direction, t, sigma), float(sigma.max()))
 
 
 @dataclass(frozen=True)

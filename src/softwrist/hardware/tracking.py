@@ -42,8 +42,9 @@ from numpy.typing import NDArray
 
 from softwrist.errors import ConfigError
 from softwrist.hardware.aruco import (
+    FAST_THRESHOLD_WINDOW,
     EdgeFit,
-    detect_markers,
+    find_marker,
     make_detector,
     marker_pose_candidates,
     refine_corners_edges,
@@ -265,10 +266,13 @@ class ArcTracker:
         self.marker = marker
         self.config = config if config is not None else TrackerConfig()
         self.detector = make_detector(marker.dictionary)
+        self._detectors = [make_detector(marker.dictionary, threshold_window=FAST_THRESHOLD_WINDOW),
+                           self.detector]  # fmt: skip
         self._cells = int(self.detector.getDictionary().markerSize) + 2
         self._lut = linearising_lut(self.config.tone)
         self._tip_inv = marker.tip_T_marker.inverse().matrix
         self._views: list[_View] = []
+        self._seen: list[FloatArray | None] = []  # each view's last detected corners [px]
         self.add_view(calib, camera_T_base)
         self._previous: FloatArray | None = None
         self._frame = 0
@@ -296,6 +300,7 @@ class ArcTracker:
         self._views.append(
             _View(calib, pinhole, camera_T_base, model, camera_T_base.inverse().matrix)
         )
+        self._seen.append(None)
 
     @property
     def n_views(self) -> int:
@@ -303,8 +308,9 @@ class ArcTracker:
         return len(self._views)
 
     def reset(self) -> None:
-        """Forget the warm start (the next frame is initialised from IPPE)."""
+        """Forget the warm start (the next frame is initialised from IPPE and searched whole)."""
         self._previous = None
+        self._seen = [None] * len(self._views)
 
     def detect(self, image: NDArray[np.uint8], view: int = 0) -> EdgeFit | None:
         """The tip marker's corners in ``image`` of camera ``view``, or None if not found.
@@ -313,7 +319,8 @@ class ArcTracker:
         it, else the detector's SUBPIX corners with ``raw_corner_sigma_px``.
         """
         v = self._views[view]
-        corners = detect_markers(self.detector, image).get(int(self.marker.marker_id))
+        corners = find_marker(self._detectors, image, self.marker.marker_id, self._seen[view])
+        self._seen[view] = corners
         if corners is None:
             return None
         cfg = self.config
