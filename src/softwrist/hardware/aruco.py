@@ -261,8 +261,8 @@ def _corner_covariance(
     rows = np.arange(4)
     g[rows, :, prev, 0], g[rows, :, prev, 1] = col0, col0 * s0[:, None]
     g[rows, :, rows, 0], g[rows, :, rows, 1] = col1, col1 * s1[:, None]
-    g = g.reshape(8, 8)
-    return np.asarray((g * var) @ g.T, dtype=float)
+    jac = g.reshape(8, 8)
+    return np.asarray((jac * var) @ jac.T, dtype=float)
 
 
 def refine_corners_edges(
@@ -322,7 +322,7 @@ def refine_corners_edges(
         c = distort_pixels(ideal, lens) if lens is not None else ideal
     cell = float(np.min(np.hypot(*(np.roll(c0, -1, axis=0) - c0).T))) / cells
     shift = float(np.max(np.hypot(*(c - c0).T)))
-    if float(sigma.max()) > max_line_rms or shift > max_shift_cells * cell:
+    if ideal is None or float(sigma.max()) > max_line_rms or shift > max_shift_cells * cell:
         return None
     return EdgeFit(ideal, _corner_covariance(ideal, mean, direction, t, sigma), float(sigma.max()))
 
