@@ -10,6 +10,7 @@ from softwrist.hardware.camera_effects import (
     CameraEffects,
     apply_camera,
     encode_tone,
+    h264_roundtrip,
     linearising_lut,
     pillbox_kernel,
     sensor_readout,
@@ -86,3 +87,30 @@ def test_clutter_is_static_and_motion_blurs_along_the_motion() -> None:
     s0 = render_frame(0.275, 1.0, calib, base, marker, settings=st1).astype(float)
     s1 = render_frame(0.325, 1.0, calib, base, marker, settings=st1).astype(float)
     assert np.max(np.abs(m - 0.5 * (s0 + s1))) <= 1.0
+
+
+def test_h264_roundtrip_is_lossy_and_bounded() -> None:
+    """libx264 through PyAV: a smooth frame comes back close but not equal; quality falls
+    with the rate factor; a sequence keeps its length and order."""
+    pytest.importorskip("av")
+    y, x = np.mgrid[0:96, 0:128]
+    smooth = np.clip(60 + 0.8 * x + 0.5 * y, 0, 255).astype(np.uint8)
+    smooth[30:60, 40:80] = 20  # a dark square with sharp edges
+    fine, coarse = (h264_roundtrip([smooth], crf)[0] for crf in (10, 40))
+    err_fine = np.abs(fine.astype(int) - smooth).mean()
+    err_coarse = np.abs(coarse.astype(int) - smooth).mean()
+    assert fine.shape == smooth.shape and fine.dtype == np.uint8
+    assert 0 < err_fine < 1.5 < err_coarse < 8
+    seq = [np.roll(smooth, 2 * k, axis=1) for k in range(6)]
+    out = h264_roundtrip(seq, 23)
+    assert len(out) == 6
+    assert all(np.abs(o.astype(int) - s).mean() < 3 for o, s in zip(out, seq, strict=True))
+    with pytest.raises(ConfigError, match="even size"):
+        h264_roundtrip([smooth[:95]], 23)
+
+
+def test_one_compression_at_a_time() -> None:
+    with pytest.raises(ConfigError, match="one compression"):
+        CameraEffects(jpeg_quality=70, h264_crf=23)
+    with pytest.raises(ConfigError, match="h264_crf"):
+        CameraEffects(h264_crf=60)

@@ -10,7 +10,10 @@ reflectance; these functions turn it into a camera frame, in the order a camera 
 3. the sensor: ``electrons ~ Poisson(full_well * irradiance) + Normal(0, read_noise_e)``,
    digitised as electrons / full_well, clipped to [0, 1];
 4. the tone curve: sRGB (IEC 61966-2-1) or a plain power law ``v = x^(1/gamma)``, then 8 bits;
-5. lossy compression: JPEG at ``jpeg_quality`` through OpenCV's encoder and decoder.
+5. lossy compression: JPEG at ``jpeg_quality`` through OpenCV's encoder and decoder, or
+   H.264 at constant rate factor ``h264_crf`` (libx264 through PyAV, the optional extra
+   ``softwrist[video]``; this OpenCV build has no H.264 encoder). One frame is coded as an
+   intra frame; :func:`h264_roundtrip` codes a sequence as one stream (inter frames).
 
 Motion blur comes from the motion (the renderer averages sub-frames across the exposure).
 The tracker undoes step 4 with :func:`linearising_lut` before it fits edges.
@@ -18,6 +21,7 @@ The tracker undoes step 4 with :func:`linearising_lut` before it fits edges.
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass
 
 import cv2
@@ -31,6 +35,7 @@ __all__ = [
     "CameraEffects",
     "apply_camera",
     "encode_tone",
+    "h264_roundtrip",
     "linearising_lut",
     "pillbox_kernel",
     "sensor_readout",
@@ -122,6 +127,9 @@ class CameraEffects:
         Relative irradiance change from the image centre to the right edge [-], in (-1, 1).
     jpeg_quality : int
         JPEG quality 1..100 (0: no compression).
+    h264_crf : int
+        H.264 constant rate factor 1..51 (0: none; 23 is libx264's default, a webcam stream
+        at about 1-2 Mbit/s at 640x480, 30 Hz); not together with ``jpeg_quality``.
     """
 
     tone: str = "srgb"
@@ -132,6 +140,7 @@ class CameraEffects:
     vignetting: float = 0.0
     gradient: float = 0.0
     jpeg_quality: int = 0
+    h264_crf: int = 0
 
     def __post_init__(self) -> None:
         _check_tone(self.tone)
@@ -143,6 +152,10 @@ class CameraEffects:
             raise ConfigError("vignetting must be in [0, 1) and gradient in (-1, 1)")
         if not 0 <= int(self.jpeg_quality) <= 100:
             raise ConfigError(f"jpeg_quality must be 0..100, got {self.jpeg_quality}")
+        if not 0 <= int(self.h264_crf) <= 51:
+            raise ConfigError(f"h264_crf must be 0..51, got {self.h264_crf}")
+        if self.h264_crf > 0 and self.jpeg_quality > 0:
+            raise ConfigError("choose one compression: jpeg_quality or h264_crf, not both")
 
 
 def _illumination(shape: tuple[int, int], fx: CameraEffects) -> FloatArray:
@@ -183,4 +196,52 @@ def apply_camera(
         if not ok:
             raise ConfigError("OpenCV cannot encode JPEG")
         out = np.asarray(cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE), dtype=np.uint8)
+    if fx.h264_crf > 0:
+        out = h264_roundtrip([out], fx.h264_crf)[0]
     return out
+
+
+def h264_roundtrip(
+    frames: list[NDArray[np.uint8]], crf: int = 23, preset: str = "veryfast", fps: int = 30
+) -> list[NDArray[np.uint8]]:
+    """Grey frames (H, W) uint8 coded as one H.264 stream (yuv420p, libx264) and decoded.
+
+    Parameters
+    ----------
+    frames : list of ndarray (H, W) uint8
+        The sequence, all of one even size.
+    crf : int
+        Constant rate factor 1..51 (lower: better).
+    preset : str
+        libx264 speed preset.
+    fps : int
+        Frame rate the stream is coded for [Hz].
+
+    Returns
+    -------
+    list of ndarray (H, W) uint8
+        The decoded frames, in order.
+    """
+    try:
+        import av  # optional extra: softwrist[video]
+    except ImportError:
+        raise ConfigError("H.264 needs PyAV: pip install 'softwrist[video]'") from None
+    h, w = frames[0].shape
+    if h % 2 or w % 2 or any(f.shape != (h, w) for f in frames):
+        raise ConfigError(f"H.264 frames must share one even size, got {frames[0].shape} first")
+    buf = io.BytesIO()
+    with av.open(buf, "w", format="h264") as out:
+        stream = out.add_stream("libx264", rate=fps)
+        stream.width, stream.height, stream.pix_fmt = w, h, "yuv420p"
+        stream.options = {"crf": str(int(crf)), "preset": preset}
+        for f in frames:
+            out.mux(stream.encode(av.VideoFrame.from_ndarray(np.ascontiguousarray(f), "gray")))
+        out.mux(stream.encode(None))
+    buf.seek(0)
+    with av.open(buf, "r", format="h264") as inp:
+        decoded = [
+            np.asarray(fr.to_ndarray(format="gray"), dtype=np.uint8) for fr in inp.decode(video=0)
+        ]
+    if len(decoded) != len(frames):
+        raise ConfigError(f"H.264: {len(frames)} frames coded, {len(decoded)} decoded")
+    return decoded
