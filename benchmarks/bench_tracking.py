@@ -8,13 +8,20 @@ curve, JPEG quality 70, defocus disc radius ~ U[0.5, 1.5] px, motion blur from a
 ~ U[-0.03, 0.03] rad in alpha and gamma during the exposure, Poisson (4000 e- full well) plus
 5 e- read noise, vignetting 0.3 and a 15 % lighting gradient. Conditions: that; the same with
 a webcam's distortion (k1 = -0.05, k2 = 0.02); with strong barrel distortion (k1 = -0.2, the
-calibration given to the tracker). The tracker is reset before every frame (cold start).
+calibration given to the tracker); "h264": the plain lens with H.264 at CRF 23 (libx264, one
+intra frame) instead of JPEG, on the same frames as "plain" (each condition restarts the
+generator, so the poses and the noise are the same in every condition). The tracker is reset
+before every frame (cold start: the whole image searched, IPPE starts).
 
-"before": the tracker configured as it was (grey levels taken as linear, one edge fit kept
-only if no corner moves by more than 0.3 cells, about 1.5 px on a 31 px marker, no gate on
-the uncertainty). "after": the defaults. "two views": a second camera 90 deg around the wrist
-axis, both frames fused in one fit. A frame counts as "visible" if its printed face is towards
-the camera and its quiet zone is inside the image; detection is reported over those.
+"previous": the corner-noise model and gate of the previous round (edge scatter x1 plus
+0.05 px, chi2 <= 100, alpha_std <= 1.5e-3, edge corrections up to half a cell). "after": the
+defaults. "with depth": the defaults plus a depth image registered to the camera
+(:func:`~softwrist.hardware.render.render_depth`: the marker plate, RealSense-like noise
+sigma_z = 0.005 z^2 per pixel, independent, 0.1 mm steps). "two views": a second camera 90 deg
+around the wrist axis, both frames fused in one fit. A frame counts as "visible" if its printed face is towards the camera and its quiet zone
+is inside the image; detection is reported over those. "in 1/2/3 sd": the fraction of valid
+frames whose alpha error is within 1, 2, 3 reported ``alpha_std`` (normal: 0.683, 0.954,
+0.997).
 
 Times are the CPU time of this thread (``time.thread_time``, OpenCV limited to one thread).
 
@@ -40,13 +47,22 @@ from softwrist.hardware.camera_model import (
     load_marker_config,
     load_transform,
 )
-from softwrist.hardware.render import RenderSettings, projected_marker_corners, render_frame
+from softwrist.hardware.render import (
+    RenderSettings,
+    projected_marker_corners,
+    render_depth,
+    render_frame,
+)
 from softwrist.hardware.tracking import ArcTracker, TrackerConfig
 from softwrist.model.kinematics import tip_pose_from_arc
 
 LENGTH = 0.075
 BEFORE = TrackerConfig(
-    tone="linear", edge_iterations=1, max_edge_shift_cells=0.3, max_chi2_dof=1e12, max_alpha_std=1e3
+    corner_sigma_px=0.05,
+    edge_noise_scale=1.0,
+    max_chi2_dof=100 / 6,
+    max_alpha_std=1.5e-3,
+    max_edge_shift_cells=0.5,
 )
 AFTER = TrackerConfig()
 DIRECTIONS = ((-180, -90), (-90, 0), (0, 90), (90, 180))
@@ -79,17 +95,17 @@ def visible(alpha: float, gamma: float, calib: CameraCalibration, base: RigidTra
 def run(condition: str, n: int, rng: np.random.Generator) -> dict[str, list[tuple]]:
     k = load_calibration(default_camera_path())
     dist = {"plain": [0.0] * 5, "webcam": [-0.05, 0.02, 0, 0, 0], "barrel": [-0.2, 0, 0, 0, 0]}
+    dist["h264"] = dist["plain"]
+    codec = {"h264_crf": 23} if condition == "h264" else {"jpeg_quality": 70}
     calib = CameraCalibration(k.camera_matrix, np.array(dist[condition]), k.image_size)
     base0 = load_transform(default_base_path())
     marker = load_marker_config(default_marker_path())
-    out: dict[str, list[tuple]] = {"before": [], "after": [], "two views": []}
+    out: dict[str, list[tuple]] = {"previous": [], "after": [], "with depth": [], "two views": []}
     for i in range(n):
         alpha, gamma = rng.uniform(0, np.pi / 4), rng.uniform(-np.pi, np.pi)
         base = at_distance(base0, rng.uniform(0.2, 0.5))
         base2 = second_view(base)
-        fx = CameraEffects(
-            defocus_px=rng.uniform(0.5, 1.5), jpeg_quality=70, vignetting=0.3, gradient=0.15
-        )
+        fx = CameraEffects(defocus_px=rng.uniform(0.5, 1.5), vignetting=0.3, gradient=0.15, **codec)
         st = RenderSettings(camera=fx, clutter_markers=8, clutter_seed=i)
         motion = (rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03))
         images = [
@@ -97,10 +113,12 @@ def run(condition: str, n: int, rng: np.random.Generator) -> dict[str, list[tupl
             for b in (base, base2)
         ]
         vis = visible(alpha, gamma, calib, base)
-        for name, cfg in (("before", BEFORE), ("after", AFTER)):
+        depth = render_depth(alpha, gamma, calib, base, marker, LENGTH, rng)
+        for name, cfg, dep in (("previous", BEFORE, None), ("after", AFTER, None),
+                               ("with depth", AFTER, depth)):  # fmt: skip
             tracker = ArcTracker(calib, base, marker, cfg)
             t0 = time.thread_time()
-            r = tracker.update(images[0])
+            r = tracker.update(images[0], depth=dep)
             dt = time.thread_time() - t0
             out[name].append((alpha, gamma, vis, r, dt))
         multi = ArcTracker.multi_view([(calib, base), (calib, base2)], marker, AFTER)
@@ -121,12 +139,12 @@ def row(label: str, rows: list[tuple]) -> str:
     ea = np.array([abs(x[3].alpha - x[0]) for x in ok]) if ok else np.array([np.nan])
     eg = [wrap(x[3].gamma - x[1]) for x in ok if x[0] > 0.2]
     sig = np.array([x[3].alpha_std for x in ok]) if ok else np.array([np.nan])
-    within = float(np.mean(ea <= 2 * sig)) if np.all(np.isfinite(sig)) else np.nan
+    within = "/".join(f"{np.mean(ea <= m * sig):.2f}" for m in (1, 2, 3))
     return (
         f"{label:26s} {len(rows):4d} {100 * det:6.1f}% {100 * len(ok) / len(rows):6.1f}% "
         f"{np.median(ea):9.1e} {np.percentile(ea, 95):9.1e} {np.max(ea):9.1e} "
         f"{int(np.sum(ea > 3e-3)):4d} {int(np.sum(ea > 5e-3)):4d} "
-        f"{np.degrees(np.median(eg)) if eg else np.nan:8.3f} {within:7.3f} "
+        f"{np.degrees(np.median(eg)) if eg else np.nan:8.3f} {within:>14s} "
         f"{1e3 * np.median([x[4] for x in rows]):6.2f}"
     )
 
@@ -134,13 +152,12 @@ def row(label: str, rows: list[tuple]) -> str:
 def main() -> None:
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 150
     cv2.setNumThreads(1)
-    rng = np.random.default_rng(20240611)
     head = (
         f"{'':26s} {'N':>4s} {'detect':>7s} {'valid':>7s} {'a med':>9s} {'a p95':>9s} "
-        f"{'a max':>9s} {'>3mr':>4s} {'>5mr':>4s} {'g med deg':>8s} {'in 2sd':>7s} {'ms':>6s}"
+        f"{'a max':>9s} {'>3mr':>4s} {'>5mr':>4s} {'g med deg':>8s} {'in 1/2/3 sd':>14s} {'ms':>6s}"
     )
-    for condition in ("plain", "webcam", "barrel"):
-        res = run(condition, n, rng)
+    for condition in ("plain", "webcam", "barrel", "h264"):
+        res = run(condition, n, np.random.default_rng(20240611))
         print(f"\n== camera-like frames, {condition} lens, {n} frames ==")
         print(head)
         for name, rows in res.items():

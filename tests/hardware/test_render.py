@@ -16,10 +16,12 @@ from softwrist.hardware.camera_model import (
     load_marker_config,
     load_transform,
 )
+from softwrist.hardware.corner_fit import plate_depth
 from softwrist.hardware.render import (
     RenderSettings,
     marker_homography,
     projected_marker_corners,
+    render_depth,
     render_frame,
 )
 from softwrist.hardware.render import _marker_in_camera as marker_in_camera
@@ -93,3 +95,31 @@ def test_homography_maps_the_marker_plane_like_the_pinhole(alpha: float, gamma: 
     k = CALIB.camera_matrix
     truth = np.c_[k[0, 0] * pc[:, 0] / pc[:, 2] + k[0, 2], k[1, 1] * pc[:, 1] / pc[:, 2] + k[1, 2]]
     assert np.max(np.abs(mapped - truth)) < 1e-6
+
+
+def test_depth_image_is_the_marker_plane() -> None:
+    """Noise-free depth at the projected marker centre equals the centre's camera z; the
+    plane fit in inverse depth recovers it exactly, and with stereo noise sigma = c z^2 its
+    reported variance matches the scatter over seeds."""
+    alpha, gamma = 0.4, 2.0
+    t = marker_in_camera(alpha, gamma, BASE, MARKER, 0.075)
+    z0 = float(t[2, 3])
+    corners = projected_marker_corners(alpha, gamma, CALIB, BASE, MARKER, 0.075)
+    clean = render_depth(alpha, gamma, CALIB, BASE, MARKER, 0.075, noise_per_m=0.0, unit_m=0.0)
+    centre = CALIB.camera_matrix @ (t[:3, 3] / z0)
+    x, y = (round(float(v)) for v in centre[:2])
+    pc = np.linalg.inv(CALIB.camera_matrix) @ [x, y, 1.0]
+    n = t[:3, 2]
+    assert abs(float(clean[y, x]) - float(n @ t[:3, 3]) / float(n @ pc)) < 1e-6
+    got = plate_depth(clean, corners, corners, CALIB)
+    assert got is not None and abs(got[0] - z0) < 1e-6
+    rng = np.random.default_rng(3)
+    err, sd = [], []
+    for _ in range(40):
+        noisy = render_depth(alpha, gamma, CALIB, BASE, MARKER, 0.075, rng, unit_m=0.0)
+        z, var = plate_depth(noisy, corners, corners, CALIB) or (np.nan, np.nan)
+        err.append(z - z0)
+        sd.append(np.sqrt(var))
+    ratio = float(np.std(err) / np.mean(sd))
+    assert 0.75 < ratio < 1.3 and abs(np.mean(err)) < 3 * np.mean(sd)
+    assert np.mean(sd) < 0.005 * z0**2  # the plane averages the pixels' noise

@@ -21,6 +21,7 @@ from softwrist.hardware.camera_model import (
 )
 from softwrist.hardware.render import RenderSettings, projected_marker_corners, render_frame
 from softwrist.hardware.tracking import ArcTracker
+from softwrist.model.kinematics import tip_pose_from_arc
 
 CALIB = load_calibration(default_camera_path())
 BASE = load_transform(default_base_path())
@@ -178,3 +179,16 @@ def test_marker_searched_near_the_last_frame_then_everywhere() -> None:
     assert moved is not None and np.max(np.abs(moved - whole)) < 0.05
     blank = render_frame(0.3, 1.0, CALIB, BASE, MARKER, L, draw_marker=False)
     assert find_marker(detectors, blank, MARKER.marker_id, near=whole) is None
+
+
+def test_depth_enters_the_fit() -> None:
+    """Exact corners and the exact centre depth: the fit is exact and has 7 degrees of
+    freedom; a depth 5 mm off with a 0.1 mm sigma contradicts the corners and is refused."""
+    tracker = ArcTracker(CALIB, BASE, MARKER)
+    corners = projected_marker_corners(0.3, 1.0, CALIB, BASE, MARKER, L)
+    z = float((BASE.matrix @ tip_pose_from_arc(0.3, 1.0, L) @ MARKER.tip_T_marker.matrix)[2, 3])
+    res = tracker.estimate(corners, depth=(z, 1e-8))
+    assert res.valid and abs(res.alpha - 0.3) < 1e-9 and res.chi2 < 1e-6
+    tracker.reset()
+    bad = tracker.estimate(corners, depth=(z + 5e-3, 1e-8))
+    assert not bad.valid and ("chi2" in bad.reason or "reprojection" in bad.reason)

@@ -20,9 +20,23 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from softwrist.hardware.camera_model import MarkerConfig, RigidTransform, marker_object_points
+from softwrist.hardware.camera_model import (
+    CameraCalibration,
+    MarkerConfig,
+    RigidTransform,
+    marker_object_points,
+    undistort_pixels,
+)
 
-__all__ = ["CornerModel", "StackedModel", "arc_std", "curvature_covariance", "fit_curvature"]
+__all__ = [
+    "CornerModel",
+    "DepthModel",
+    "StackedModel",
+    "arc_std",
+    "curvature_covariance",
+    "fit_curvature",
+    "plate_depth",
+]
 
 FloatArray = NDArray[np.float64]
 _H = 1e-7  # forward-difference step of the Jacobian [rad]
@@ -49,6 +63,14 @@ class CornerModel:
         self.length = length
 
     def __call__(self, u: FloatArray) -> FloatArray:
+        uvw = self._uvw(u)
+        return (uvw[..., :2] / uvw[..., 2:3]).reshape(len(u), 8)
+
+    def depth(self, u: FloatArray) -> FloatArray:
+        """Camera-frame depth z [m] of the marker's centre (the mean of its corners), (n,)."""
+        return np.asarray(self._uvw(u)[..., 2].mean(axis=1), dtype=float)
+
+    def _uvw(self, u: FloatArray) -> FloatArray:
         ux, uy = u[:, 0:1], u[:, 1:2]
         a2 = ux * ux + uy * uy
         a = np.sqrt(a2) + 1e-300  # sin(a) / a is exact to rounding for tiny a; no 0 / 0
@@ -57,8 +79,7 @@ class CornerModel:
         e = self.length - (ux * self.qx + uy * self.qy)  # (n, 4)
         f = s * self.qz + c * e
         pts = np.stack([self.qx + ux * f, self.qy + uy * f, self.qz * (1.0 - c * a2) + s * e], -1)
-        uvw = pts @ self.a.T + self.b  # (n, 4, 3)
-        return (uvw[..., :2] / uvw[..., 2:3]).reshape(len(u), 8)
+        return np.asarray(pts @ self.a.T + self.b, dtype=float)  # (n, 4, 3)
 
 
 class StackedModel:
@@ -71,7 +92,70 @@ class StackedModel:
         return np.concatenate([m(u) for m in self.models], axis=1)
 
 
-Model = CornerModel | StackedModel
+class DepthModel:
+    """A corner model with the marker centre's depth appended, (n, m + 1): the corners [px]
+    of ``model`` and the depth [m] seen by ``view``."""
+
+    def __init__(self, model: CornerModel | StackedModel | DepthModel, view: CornerModel) -> None:
+        self.model, self.view = model, view
+
+    def __call__(self, u: FloatArray) -> FloatArray:
+        return np.concatenate([self.model(u), self.view.depth(u)[:, None]], axis=1)
+
+
+Model = CornerModel | StackedModel | DepthModel
+
+
+def plate_depth(
+    depth: NDArray[np.floating], corners_px: FloatArray, ideal: FloatArray, calib: CameraCalibration
+) -> tuple[float, float] | None:
+    """Depth [m] of the marker's centre and its variance [m^2] from a registered depth image.
+
+    The pixels inside the detected square shrunk by 20 % about its centre (away from the
+    edges' mixed returns) are fitted with a plane in inverse depth, ``1/z = a x + b y + c``
+    in ideal pinhole pixels (exact for a plane; a stereo camera's noise sigma_z = k z^2 is
+    uniform in 1/z), which is evaluated at the centre of the square (where its diagonals
+    meet in ``ideal``, (4, 2)). The variance is the fit's, from its residuals with n - 3
+    degrees of freedom. None with fewer than 12 valid pixels.
+
+    Parameters
+    ----------
+    depth : ndarray (H, W)
+        Depth [m], NaN or <= 0 where there is no return; registered to the camera image.
+    corners_px : ndarray (4, 2)
+        The marker's corners in that image [px] (with distortion).
+    ideal : ndarray (4, 2)
+        The same corners in ideal pinhole pixels [px].
+    calib : CameraCalibration
+        The camera (to undistort the pixels).
+    """
+    c = np.asarray(corners_px, dtype=float)
+    inner = c.mean(0) + 0.8 * (c - c.mean(0))
+    h, w = depth.shape
+    lo = np.clip(np.floor(inner.min(0)), 0, [w - 1, h - 1]).astype(int)
+    hi = np.clip(np.ceil(inner.max(0)) + 1, 0, [w, h]).astype(int)
+    ys, xs = np.mgrid[lo[1] : hi[1], lo[0] : hi[0]]
+    pix = np.column_stack([xs.ravel(), ys.ravel()]).astype(float)
+    edge = np.roll(inner, -1, axis=0) - inner
+    rel = pix[:, None, :] - inner[None]
+    cross = edge[None, :, 0] * rel[..., 1] - edge[None, :, 1] * rel[..., 0]
+    z = np.asarray(depth, dtype=float)[ys.ravel(), xs.ravel()]
+    keep = (np.all(cross >= 0, axis=1) | np.all(cross <= 0, axis=1)) & np.isfinite(z) & (z > 0)
+    if int(np.sum(keep)) < 12:
+        return None
+    xy = undistort_pixels(pix[keep], calib)
+    a = np.column_stack([xy, np.ones(len(xy))])
+    coef, *_ = np.linalg.lstsq(a, 1.0 / z[keep], rcond=None)
+    r = a @ coef - 1.0 / z[keep]
+    var_w = float(r @ r) / (len(r) - 3)
+    p, q = ideal[2] - ideal[0], ideal[3] - ideal[1]  # the diagonals
+    s = np.linalg.solve(np.column_stack([p, -q]), ideal[1] - ideal[0])[0]
+    x0 = np.array([*(ideal[0] + s * p), 1.0])
+    w0 = float(x0 @ coef)
+    if w0 <= 0:
+        return None
+    var_c = var_w * float(x0 @ np.linalg.solve(a.T @ a, x0))
+    return 1.0 / w0, var_c / w0**4
 
 
 def jacobian(model: Model, u: FloatArray) -> tuple[FloatArray, FloatArray]:

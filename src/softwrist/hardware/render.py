@@ -44,6 +44,7 @@ __all__ = [
     "marker_homography",
     "marker_texture",
     "projected_marker_corners",
+    "render_depth",
     "render_frame",
 ]
 
@@ -409,3 +410,57 @@ def render_frame(
     if st.noise_std > 0 and rng is not None:  # in grey levels of the output
         out = out + rng.normal(0.0, st.noise_std, out.shape)
     return np.clip(np.round(out), 0, 255).astype(np.uint8)
+
+
+def render_depth(
+    alpha: float,
+    gamma: float,
+    calib: CameraCalibration,
+    camera_T_base: RigidTransform,
+    marker: MarkerConfig,
+    length: float = 0.075,
+    rng: np.random.Generator | None = None,
+    *,
+    noise_per_m: float = 0.005,
+    unit_m: float = 1e-4,
+    scale: float = 8 / 6,
+) -> NDArray[np.float32]:
+    """A depth image registered to the camera (same K and distortion) of the marker's plate.
+
+    Each pixel's ray (the ideal pinhole ray of its undistorted position) meets the plane of
+    the marker; pixels whose hit lies on the printed square enlarged by ``scale`` (the quiet
+    zone) get its depth z [m], the rest NaN (no return). Noise of a stereo depth camera:
+    ``z + Normal(0, (noise_per_m z^2)^2)`` (RealSense-like: 0.005 /m gives 0.45 mm at
+    0.3 m), independent per pixel, then quantised to ``unit_m``.
+
+    Returns
+    -------
+    ndarray, shape (height, width), float32
+    """
+    if noise_per_m > 0 and rng is None:
+        raise ConfigError("render_depth: depth noise needs a numpy Generator (rng)")
+    w, h = calib.image_size
+    t = _marker_in_camera(alpha, gamma, camera_T_base, marker, length)
+    q = projected_marker_corners(alpha, gamma, calib, camera_T_base, marker, length, scale)
+    out = np.full((h, w), np.nan, dtype=np.float32)
+    lo = np.clip(np.floor(q.min(0)) - 4, 0, [w, h]).astype(int)
+    hi = np.clip(np.ceil(q.max(0)) + 5, 0, [w, h]).astype(int)
+    if np.any(hi <= lo):
+        return out
+    ys, xs = np.mgrid[lo[1] : hi[1], lo[0] : hi[0]]
+    pix = np.column_stack([xs.ravel(), ys.ravel()]).astype(float)
+    if calib.has_distortion:
+        k = calib.camera_matrix
+        pix = cv2.undistortPoints(pix.reshape(-1, 1, 2), k, calib.dist_coeffs, P=k).reshape(-1, 2)
+    rays = np.column_stack([pix, np.ones(len(pix))]) @ np.linalg.inv(calib.camera_matrix).T
+    normal, centre = t[:3, 2], t[:3, 3]
+    z = (normal @ centre) / (rays @ normal)  # the ray's z component is 1
+    local = (rays * z[:, None] - centre) @ t[:3, :2]  # marker-frame (x, y) of the hit [m]
+    inside = np.all(np.abs(local) <= 0.5 * marker.length * scale, axis=1) & (z > 0)
+    if noise_per_m > 0 and rng is not None:
+        z = z + rng.normal(0.0, 1.0, z.shape) * noise_per_m * z**2
+    if unit_m > 0:
+        z = np.round(z / unit_m) * unit_m
+    block = np.where(inside, z, np.nan).reshape(ys.shape).astype(np.float32)
+    out[lo[1] : hi[1], lo[0] : hi[0]] = block
+    return out

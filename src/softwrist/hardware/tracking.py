@@ -58,10 +58,13 @@ from softwrist.hardware.camera_model import (
 )
 from softwrist.hardware.corner_fit import (
     CornerModel,
+    DepthModel,
+    Model,
     StackedModel,
     arc_std,
     curvature_covariance,
     fit_curvature,
+    plate_depth,
 )
 from softwrist.model.kinematics import (
     arc_from_curvature,
@@ -341,9 +344,24 @@ class ArcTracker:
         cov = cfg.edge_noise_scale**2 * fit.cov + cfg.corner_sigma_px**2 * np.eye(8)
         return EdgeFit(fit.corners, cov, fit.line_rms_px)
 
-    def update(self, image: NDArray[np.uint8], t: float = np.nan) -> TrackResult:
-        """Detect the marker in one frame (grey or BGR uint8) and estimate (alpha, gamma)."""
-        return self.estimate(self.detect(image), t)
+    def update(
+        self,
+        image: NDArray[np.uint8],
+        t: float = np.nan,
+        depth: NDArray[np.floating] | None = None,
+    ) -> TrackResult:
+        """Detect the marker in one frame (grey or BGR uint8) and estimate (alpha, gamma).
+
+        ``depth`` (H, W) [m], optional: a depth image registered to this camera (NaN: no
+        return); the marker centre's depth (:func:`~softwrist.hardware.corner_fit.plate_depth`)
+        then enters the fit as one more residual.
+        """
+        obs = self.detect(image)
+        plate = None
+        if depth is not None and obs is not None and self._seen[0] is not None:
+            v = self._views[0]
+            plate = plate_depth(depth, self._seen[0], self._target(v, obs)[0], v.calib)
+        return self.estimate_views([obs], t, plate)
 
     def update_views(
         self, images: list[NDArray[np.uint8] | None], t: float = np.nan
@@ -355,13 +373,16 @@ class ArcTracker:
             [None if im is None else self.detect(im, i) for i, im in enumerate(images)], t
         )
 
-    def estimate(self, corners: Observation, t: float = np.nan) -> TrackResult:
+    def estimate(
+        self, corners: Observation, t: float = np.nan, depth: tuple[float, float] | None = None
+    ) -> TrackResult:
         """Estimate (alpha, gamma) from one camera's corners (None: not detected).
 
         ``corners`` is an :class:`~softwrist.hardware.aruco.EdgeFit` (from :meth:`detect`) or
-        camera pixels (4, 2), which get ``corner_sigma_px`` as their noise.
+        camera pixels (4, 2), which get ``corner_sigma_px`` as their noise; ``depth``: the
+        marker centre's depth [m] and its variance [m^2] (see :meth:`estimate_views`).
         """
-        return self.estimate_views([corners], t)
+        return self.estimate_views([corners], t, depth)
 
     def _target(self, view: _View, obs: EdgeFit | FloatArray) -> tuple[FloatArray, FloatArray]:
         if isinstance(obs, EdgeFit):
@@ -377,7 +398,7 @@ class ArcTracker:
         return starts
 
     def _fit(
-        self, model: CornerModel | StackedModel, target: FloatArray, sqrt_info: FloatArray,
+        self, model: Model, target: FloatArray, sqrt_info: FloatArray,
         seen: list[tuple[_View, FloatArray]],
     ) -> tuple[FloatArray, float, bool, int]:  # fmt: skip
         cfg = self.config
@@ -411,8 +432,16 @@ class ArcTracker:
                 break
         return (*best[:3], iters) if best is not None else (np.zeros(2), np.inf, False, iters)
 
-    def estimate_views(self, observations: list[Observation], t: float = np.nan) -> TrackResult:
+    def estimate_views(
+        self,
+        observations: list[Observation],
+        t: float = np.nan,
+        depth: tuple[float, float] | None = None,
+    ) -> TrackResult:
         """Estimate (alpha, gamma) from every camera's corners (None: not seen by that one).
+
+        ``depth``: (z [m], variance [m^2]) of the marker's centre in the first camera's frame
+        (a depth camera registered to it), fitted with the corners when that camera sees them.
 
         When the fused fit of several views fails a check, each view is left out in turn
         (a view can see the marker almost edge-on, its corners biased beyond their
@@ -429,9 +458,11 @@ class ArcTracker:
         if not seen:
             self._previous = None
             return TrackResult(frame, t, False, False, nan, nan, nan, 0, "not detected")
-        res, u = self._solve(seen, frame, t)
+        res, u = self._solve(seen, frame, t, depth)
         if not res.valid and len(seen) > 1:
-            tries = [self._solve(seen[:i] + seen[i + 1 :], frame, t) for i in range(len(seen))]
+            tries = [
+                self._solve(seen[:i] + seen[i + 1 :], frame, t, depth) for i in range(len(seen))
+            ]
             valid = [x for x in tries if x[0].valid]
             if valid:
                 res, u = min(valid, key=lambda x: x[0].alpha_std)
@@ -439,15 +470,26 @@ class ArcTracker:
         return res
 
     def _solve(
-        self, seen: list[tuple[_View, FloatArray, FloatArray]], frame: int, t: float
+        self,
+        seen: list[tuple[_View, FloatArray, FloatArray]],
+        frame: int,
+        t: float,
+        depth: tuple[float, float] | None = None,
     ) -> tuple[TrackResult, FloatArray]:
-        """The fit of u to the views in ``seen`` (view, corners, covariance) and its checks."""
+        """The fit of u to the views in ``seen`` (view, corners, covariance) and its checks;
+        ``depth`` enters when the first camera is among them."""
         models = [s[0].model for s in seen]
-        model = models[0] if len(models) == 1 else StackedModel(models)
+        model: Model = models[0] if len(models) == 1 else StackedModel(models)
         target = np.concatenate([s[1].ravel() for s in seen])
+        with_depth = depth is not None and seen[0][0] is self._views[0]
+        if with_depth and depth is not None:
+            model = DepthModel(model, seen[0][0].model)
+            target = np.append(target, depth[0])
         cov = np.zeros((len(target), len(target)))
         for i, s in enumerate(seen):
             cov[8 * i : 8 * i + 8, 8 * i : 8 * i + 8] = s[2]
+        if with_depth and depth is not None:
+            cov[-1, -1] = depth[1]
         sqrt_info = np.linalg.cholesky(np.linalg.inv(cov)).T
         u, rms, converged, iters = self._fit(model, target, sqrt_info, [s[:2] for s in seen])
         a, g = (float(v) for v in arc_from_curvature(u[0], u[1]))
