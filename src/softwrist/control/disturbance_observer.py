@@ -109,7 +109,7 @@ class ObserverSettings:
     dynamic_limit: float = 1.5
     damping_injection: float = 0.1
     smoothing_s: float = 0.01
-    min_noise_std: float = 1e-4
+    min_noise_std: float = 3e-4
 
     def __post_init__(self) -> None:
         check_range("observer.rate_hz", self.rate_hz, 0.0, 1e5, low_open=True, unit="Hz")
