@@ -139,7 +139,7 @@ def plate_depth(
     edge = np.roll(inner, -1, axis=0) - inner
     rel = pix[:, None, :] - inner[None]
     cross = edge[None, :, 0] * rel[..., 1] - edge[None, :, 1] * rel[..., 0]
-    z = np.asarray(depth, dtype=float)[ys.ravel(), xs.ravel()]
+    z = np.asarray(depth[lo[1] : hi[1], lo[0] : hi[0]], dtype=float).ravel()
     keep = (np.all(cross >= 0, axis=1) | np.all(cross <= 0, axis=1)) & np.isfinite(z) & (z > 0)
     if int(np.sum(keep)) < 12:
         return None
