@@ -31,11 +31,13 @@ from softwrist.hardware.camera_model import (
 )
 
 __all__ = [
+    "FAST_THRESHOLD_WINDOW",
     "BaseMarkerEstimator",
     "EdgeFit",
     "MarkerPose",
     "average_transforms",
     "detect_markers",
+    "find_marker",
     "make_detector",
     "marker_pose_candidates",
     "refine_corners_edges",
@@ -45,7 +47,15 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-def make_detector(dictionary: str = "DICT_4X4_50", win_size: int = 5) -> cv2.aruco.ArucoDetector:
+#: The adaptive-threshold window of the fast detector [px]: one threshold instead of OpenCV's
+#: three (3, 13, 23) finds 598 of 600 camera-like frames' markers in 0.8 ms instead of 2.0 ms
+#: (benchmarks/bench_tracking.py); :func:`find_marker` falls back to all three.
+FAST_THRESHOLD_WINDOW = 13
+
+
+def make_detector(
+    dictionary: str = "DICT_4X4_50", win_size: int = 5, threshold_window: int | None = None
+) -> cv2.aruco.ArucoDetector:
     """An ArucoDetector for a predefined dictionary with SUBPIX corner refinement.
 
     Parameters
@@ -54,6 +64,8 @@ def make_detector(dictionary: str = "DICT_4X4_50", win_size: int = 5) -> cv2.aru
         cv2.aruco predefined dictionary name, e.g. ``"DICT_4X4_50"``.
     win_size : int
         Half size of the cornerSubPix search window [px].
+    threshold_window : int, optional
+        One adaptive-threshold window [px, odd, >= 3] instead of OpenCV's three.
     """
     code = getattr(cv2.aruco, dictionary, None) if dictionary.startswith("DICT_") else None
     if not isinstance(code, int):
@@ -66,6 +78,11 @@ def make_detector(dictionary: str = "DICT_4X4_50", win_size: int = 5) -> cv2.aru
     # 8 samples per cell instead of 4: small (25-35 px), defocused, JPEG-compressed markers
     # are read reliably (5 of 5 missed camera-like frames found, benchmarks/bench_tracking.py)
     params.perspectiveRemovePixelPerCell = 8
+    if threshold_window is not None:
+        if threshold_window < 3 or threshold_window % 2 == 0:
+            raise ConfigError(f"threshold_window must be odd and >= 3, got {threshold_window}")
+        params.adaptiveThreshWinSizeMin = int(threshold_window)
+        params.adaptiveThreshWinSizeMax = int(threshold_window)
     return cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(code), params)
 
 
@@ -99,6 +116,37 @@ def detect_markers(
     return found
 
 
+def find_marker(
+    detectors: list[cv2.aruco.ArucoDetector],
+    image: NDArray[np.uint8],
+    marker_id: int,
+    near: FloatArray | None = None,
+) -> FloatArray | None:
+    """One marker's corners (4, 2) [px] (TL, TR, BR, BL), or None if no detector finds it.
+
+    If ``near`` (4, 2) (e.g. the last frame's corners) is given, the box around it, enlarged
+    by the marker's size on every side, is searched first; then the whole image. Each region
+    is tried with the ``detectors`` in order (the fast one first).
+    """
+    gray = to_gray(image)
+    boxes: list[tuple[int, int, int, int] | None] = [None]
+    if near is not None:
+        lo, hi = near.min(0), near.max(0)
+        pad = max(float(np.max(hi - lo)), 16.0)
+        h, w = gray.shape
+        x0, y0 = (int(v) for v in np.clip(np.floor(lo - pad), 0, [w, h]))
+        x1, y1 = (int(v) for v in np.clip(np.ceil(hi + pad), 0, [w, h]))
+        if x1 - x0 >= 16 and y1 - y0 >= 16:
+            boxes.insert(0, (x0, y0, x1, y1))
+    for box in boxes:
+        sub = gray if box is None else np.ascontiguousarray(gray[box[1] : box[3], box[0] : box[2]])
+        for det in detectors:
+            corners = detect_markers(det, sub).get(int(marker_id))
+            if corners is not None:
+                return corners if box is None else corners + np.array(box[:2], dtype=float)
+    return None
+
+
 def _area(pts: FloatArray) -> float:
     x, y = pts[:, 0], pts[:, 1]
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
@@ -127,10 +175,13 @@ class EdgeFit:
     line_rms_px: float
 
 
-def _edge_points(lin: NDArray[np.float32], c: FloatArray, cells: int) -> FloatArray | None:
+def _edge_points(
+    gray: NDArray[np.uint8], lut: NDArray[np.float32] | None, c: FloatArray, cells: int
+) -> FloatArray | None:
     """Sub-pixel points (4, k, 2) on the four straight edges c_i -> c_i+1 of the black square.
 
-    ``lin`` is the image in linear light. Along the outward normals at k stations per edge,
+    Only the box around the edges is turned into linear light (``lut`` of the grey levels,
+    None: the grey levels are linear). Along the outward normals at k stations per edge,
     the step edge is located by its first moment, ``e = integral (1 - f) do - w`` with f the
     profile normalised from the inner (black) to the outer (white) level: exact in linear light
     for any symmetric blur (defocus, motion at constant speed) that fits in +-w.
@@ -145,9 +196,10 @@ def _edge_points(lin: NDArray[np.float32], c: FloatArray, cells: int) -> FloatAr
     pts = stations[:, :, None, :] + offsets[None, None, :, None] * normal[:, None, None, :]
     lo = np.maximum(np.floor(pts.reshape(-1, 2).min(0)).astype(int) - 2, 0)
     hi = np.ceil(pts.reshape(-1, 2).max(0)).astype(int) + 3
-    roi = lin[lo[1] : hi[1], lo[0] : hi[0]]
-    if roi.size == 0:
+    crop = gray[lo[1] : hi[1], lo[0] : hi[0]]
+    if crop.size == 0:
         return None
+    roi = lut[crop] if lut is not None else crop.astype(np.float32)
     xy = (pts.reshape(1, -1, 2) - lo).astype(np.float32)
     prof = cv2.remap(roi, xy[..., 0], xy[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     prof = prof.reshape(pts.shape[:3]).astype(np.float64)  # (4, k, m)
@@ -198,15 +250,19 @@ def _corner_covariance(
     normal = np.column_stack([-direction[:, 1], direction[:, 0]])
     k = t.shape[1]
     var = np.column_stack([sigma**2 / k, sigma**2 / np.sum(t**2, axis=1)]).ravel()  # (8,)
-    g = np.zeros((8, 8))
-    for i in range(4):
-        j0, j1 = (i - 1) % 4, i
-        n_inv = np.linalg.inv(np.stack([normal[j0], normal[j1]]))
-        for col, j in enumerate((j0, j1)):
-            s = float(direction[j] @ (corners[i] - mean[j]))
-            g[2 * i : 2 * i + 2, 2 * j] = n_inv[:, col]
-            g[2 * i : 2 * i + 2, 2 * j + 1] = n_inv[:, col] * s
-    return np.asarray(g @ np.diag(var) @ g.T, dtype=float)
+    prev = (np.arange(4) - 1) % 4
+    n0, n1 = normal[prev], normal  # (4, 2): the rows of N_i
+    det = n0[:, 0] * n1[:, 1] - n0[:, 1] * n1[:, 0]
+    col0 = np.column_stack([n1[:, 1], -n1[:, 0]]) / det[:, None]  # N_i^-1 [:, 0]
+    col1 = np.column_stack([-n0[:, 1], n0[:, 0]]) / det[:, None]  # N_i^-1 [:, 1]
+    s0 = np.einsum("ij,ij->i", direction[prev], corners - mean[prev])
+    s1 = np.einsum("ij,ij->i", direction, corners - mean)
+    g = np.zeros((4, 2, 4, 2))  # corner i, x/y; line j, offset/angle
+    rows = np.arange(4)
+    g[rows, :, prev, 0], g[rows, :, prev, 1] = col0, col0 * s0[:, None]
+    g[rows, :, rows, 0], g[rows, :, rows, 1] = col1, col1 * s1[:, None]
+    jac = g.reshape(8, 8)
+    return np.asarray((jac * var) @ jac.T, dtype=float)
 
 
 def refine_corners_edges(
@@ -251,29 +307,24 @@ def refine_corners_edges(
     """
     c0 = np.asarray(corners, dtype=float).reshape(4, 2)
     gray = to_gray(image)
-    lin = lut[gray] if lut is not None else gray.astype(np.float32)
-    distorted = calib is not None and calib.has_distortion
+    lens = calib if calib is not None and calib.has_distortion else None
     c = c0
-    fit: EdgeFit | None = None
     for _ in range(max(1, iterations)):
-        pts = _edge_points(lin, c, cells)
+        pts = _edge_points(gray, lut, c, cells)
         if pts is None:
             return None
-        if distorted and calib is not None:
-            pts = undistort_pixels(pts.reshape(-1, 2), calib).reshape(pts.shape)
+        if lens is not None:
+            pts = undistort_pixels(pts.reshape(-1, 2), lens).reshape(pts.shape)
         mean, direction, t, sigma = _fit_lines(pts)
         ideal = _intersect(mean, direction)
         if ideal is None or not np.all(np.isfinite(ideal)):
             return None
-        fit = EdgeFit(
-            ideal, _corner_covariance(ideal, mean, direction, t, sigma), float(sigma.max())
-        )
-        c = distort_pixels(ideal, calib) if distorted and calib is not None else ideal
+        c = distort_pixels(ideal, lens) if lens is not None else ideal
     cell = float(np.min(np.hypot(*(np.roll(c0, -1, axis=0) - c0).T))) / cells
     shift = float(np.max(np.hypot(*(c - c0).T)))
-    if fit is None or fit.line_rms_px > max_line_rms or shift > max_shift_cells * cell:
+    if ideal is None or float(sigma.max()) > max_line_rms or shift > max_shift_cells * cell:
         return None
-    return fit
+    return EdgeFit(ideal, _corner_covariance(ideal, mean, direction, t, sigma), float(sigma.max()))
 
 
 @dataclass(frozen=True)

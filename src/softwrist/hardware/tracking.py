@@ -16,16 +16,21 @@ ambiguity makes single frames jump by up to 0.7 rad (rig-notes "Markers";
 
 The corners come from lines fitted to the marker's edges in linear light (the camera's tone
 curve inverted, ``TrackerConfig.tone``), with a covariance from the edge points' scatter
-(:func:`~softwrist.hardware.aruco.refine_corners_edges`) plus ``corner_sigma_px`` squared for
-what that scatter cannot see. The fit is weighted by the inverse of that covariance, and each
-frame carries the covariance of u (2x2), ``alpha_std`` and ``gamma_std``
+(:func:`~softwrist.hardware.aruco.refine_corners_edges`), scaled by ``edge_noise_scale``
+squared (neighbouring edge points share blur, JPEG blocks and interpolation, so their scatter
+understates the line's error), plus ``corner_sigma_px`` squared for what that scatter cannot
+see. Both were calibrated on camera-like frames against the true corners and the true
+curvature (docs/tracking.md): the errors of alpha then fall within 1, 2, 3 reported sigma in
+about 68, 95 and 99.7 % of the frames. The fit is weighted by the inverse of that covariance,
+and each frame carries the covariance of u (2x2), ``alpha_std`` and ``gamma_std``
 (:mod:`~softwrist.hardware.corner_fit`). Several cameras (:meth:`ArcTracker.multi_view`) are
 fused in one fit of u to all their corners.
 
 Every frame yields a :class:`TrackResult` with ``valid`` False (and alpha, gamma NaN) when the
 marker was not detected, the fit did not converge, the RMS reprojection error exceeds
-``max_reproj_px``, the residuals are inconsistent with the corner covariance (chi2 above
-``max_chi2``), ``alpha_std`` exceeds ``max_alpha_std`` or alpha exceeds ``max_alpha``.
+``max_reproj_px``, the residuals are grossly inconsistent with the corner covariance (chi2
+per degree of freedom above ``max_chi2_dof``), ``alpha_std`` exceeds ``max_alpha_std`` or
+alpha exceeds ``max_alpha``.
 """
 
 from __future__ import annotations
@@ -37,8 +42,9 @@ from numpy.typing import NDArray
 
 from softwrist.errors import ConfigError
 from softwrist.hardware.aruco import (
+    FAST_THRESHOLD_WINDOW,
     EdgeFit,
-    detect_markers,
+    find_marker,
     make_detector,
     marker_pose_candidates,
     refine_corners_edges,
@@ -52,10 +58,13 @@ from softwrist.hardware.camera_model import (
 )
 from softwrist.hardware.corner_fit import (
     CornerModel,
+    DepthModel,
+    Model,
     StackedModel,
     arc_std,
     curvature_covariance,
     fit_curvature,
+    plate_depth,
 )
 from softwrist.model.kinematics import (
     arc_from_curvature,
@@ -90,16 +99,21 @@ class TrackerConfig:
         The camera's tone curve, undone before the edges are fitted: ``"srgb"`` (almost every
         8-bit camera), ``"linear"`` or a gamma as text.
     corner_sigma_px : float
-        Corner noise [px] added (in quadrature) to the edge fit's own covariance; the whole
-        corner noise for corners without an edge fit.
+        Corner noise [px] added (in quadrature) to the edge fit's scaled covariance; the whole
+        corner noise of corners given as pixels.
+    edge_noise_scale : float
+        Factor on the edge fit's own standard deviations [-].
     raw_corner_sigma_px : float
         Corner noise [px] of corners the edge fit could not refine (detector SUBPIX corners).
-    max_chi2 : float
-        Largest accepted chi2 of the corner residuals against their covariance (8 V - 2
-        degrees of freedom for V views). Loose on purpose: a larger chi2 also inflates Cov(u),
-        which ``max_alpha_std`` then judges.
+    max_chi2_dof : float
+        Largest accepted chi2 of the corner residuals against their covariance, per degree of
+        freedom (8 V - 2 for V views). Loose on purpose: a chi2 above the degrees of freedom
+        inflates Cov(u), which ``max_alpha_std`` then judges; this only refuses corners that
+        no constant-curvature pose explains.
     max_alpha_std : float
-        Largest accepted standard deviation of alpha [rad].
+        Largest accepted standard deviation of alpha [rad] (the frames beyond it are the
+        poorly observed ones, bending away from the camera at the far distance, whose errors
+        reach 5-14 mrad).
     edge_iterations : int
         Edge fits repeated from their own corners.
     max_edge_shift_cells : float
@@ -113,19 +127,22 @@ class TrackerConfig:
     tolerance: float = 1e-8
     refine_edges: bool = True
     tone: str = "srgb"
-    corner_sigma_px: float = 0.05
+    corner_sigma_px: float = 0.01
+    edge_noise_scale: float = 2.0
     raw_corner_sigma_px: float = 0.5
-    max_chi2: float = 100.0
-    max_alpha_std: float = 1.5e-3
+    max_chi2_dof: float = 100.0
+    max_alpha_std: float = 2e-3
     edge_iterations: int = 2
-    max_edge_shift_cells: float = 0.5
+    max_edge_shift_cells: float = 1.0
 
     def __post_init__(self) -> None:
         linearising_lut(self.tone)  # validates the name
         if min(self.corner_sigma_px, self.raw_corner_sigma_px) <= 0:
             raise ConfigError("corner_sigma_px and raw_corner_sigma_px must be > 0")
-        if self.max_chi2 <= 0 or self.max_alpha_std <= 0 or self.max_edge_shift_cells <= 0:
-            raise ConfigError("max_chi2, max_alpha_std and max_edge_shift_cells must be > 0")
+        if min(self.max_chi2_dof, self.max_alpha_std, self.max_edge_shift_cells) <= 0:
+            raise ConfigError("max_chi2_dof, max_alpha_std and max_edge_shift_cells must be > 0")
+        if self.edge_noise_scale <= 0:
+            raise ConfigError("edge_noise_scale must be > 0")
         if self.edge_iterations < 1:
             raise ConfigError("edge_iterations must be >= 1")
         if not 0 < self.length < 1.0:
@@ -252,10 +269,13 @@ class ArcTracker:
         self.marker = marker
         self.config = config if config is not None else TrackerConfig()
         self.detector = make_detector(marker.dictionary)
+        self._detectors = [make_detector(marker.dictionary, threshold_window=FAST_THRESHOLD_WINDOW),
+                           self.detector]  # fmt: skip
         self._cells = int(self.detector.getDictionary().markerSize) + 2
         self._lut = linearising_lut(self.config.tone)
         self._tip_inv = marker.tip_T_marker.inverse().matrix
         self._views: list[_View] = []
+        self._seen: list[FloatArray | None] = []  # each view's last detected corners [px]
         self.add_view(calib, camera_T_base)
         self._previous: FloatArray | None = None
         self._frame = 0
@@ -283,6 +303,7 @@ class ArcTracker:
         self._views.append(
             _View(calib, pinhole, camera_T_base, model, camera_T_base.inverse().matrix)
         )
+        self._seen.append(None)
 
     @property
     def n_views(self) -> int:
@@ -290,8 +311,9 @@ class ArcTracker:
         return len(self._views)
 
     def reset(self) -> None:
-        """Forget the warm start (the next frame is initialised from IPPE)."""
+        """Forget the warm start (the next frame is initialised from IPPE and searched whole)."""
         self._previous = None
+        self._seen = [None] * len(self._views)
 
     def detect(self, image: NDArray[np.uint8], view: int = 0) -> EdgeFit | None:
         """The tip marker's corners in ``image`` of camera ``view``, or None if not found.
@@ -300,7 +322,8 @@ class ArcTracker:
         it, else the detector's SUBPIX corners with ``raw_corner_sigma_px``.
         """
         v = self._views[view]
-        corners = detect_markers(self.detector, image).get(int(self.marker.marker_id))
+        corners = find_marker(self._detectors, image, self.marker.marker_id, self._seen[view])
+        self._seen[view] = corners
         if corners is None:
             return None
         cfg = self.config
@@ -318,11 +341,27 @@ class ArcTracker:
         if fit is None:
             ideal = undistort_pixels(corners, v.calib)
             return EdgeFit(ideal, cfg.raw_corner_sigma_px**2 * np.eye(8), float("nan"))
-        return EdgeFit(fit.corners, fit.cov + cfg.corner_sigma_px**2 * np.eye(8), fit.line_rms_px)
+        cov = cfg.edge_noise_scale**2 * fit.cov + cfg.corner_sigma_px**2 * np.eye(8)
+        return EdgeFit(fit.corners, cov, fit.line_rms_px)
 
-    def update(self, image: NDArray[np.uint8], t: float = np.nan) -> TrackResult:
-        """Detect the marker in one frame (grey or BGR uint8) and estimate (alpha, gamma)."""
-        return self.estimate(self.detect(image), t)
+    def update(
+        self,
+        image: NDArray[np.uint8],
+        t: float = np.nan,
+        depth: NDArray[np.floating] | None = None,
+    ) -> TrackResult:
+        """Detect the marker in one frame (grey or BGR uint8) and estimate (alpha, gamma).
+
+        ``depth`` (H, W) [m], optional: a depth image registered to this camera (NaN: no
+        return); the marker centre's depth (:func:`~softwrist.hardware.corner_fit.plate_depth`)
+        then enters the fit as one more residual.
+        """
+        obs = self.detect(image)
+        plate = None
+        if depth is not None and obs is not None and self._seen[0] is not None:
+            v = self._views[0]
+            plate = plate_depth(depth, self._seen[0], self._target(v, obs)[0], v.calib)
+        return self.estimate_views([obs], t, plate)
 
     def update_views(
         self, images: list[NDArray[np.uint8] | None], t: float = np.nan
@@ -334,13 +373,16 @@ class ArcTracker:
             [None if im is None else self.detect(im, i) for i, im in enumerate(images)], t
         )
 
-    def estimate(self, corners: Observation, t: float = np.nan) -> TrackResult:
+    def estimate(
+        self, corners: Observation, t: float = np.nan, depth: tuple[float, float] | None = None
+    ) -> TrackResult:
         """Estimate (alpha, gamma) from one camera's corners (None: not detected).
 
         ``corners`` is an :class:`~softwrist.hardware.aruco.EdgeFit` (from :meth:`detect`) or
-        camera pixels (4, 2), which get ``corner_sigma_px`` as their noise.
+        camera pixels (4, 2), which get ``corner_sigma_px`` as their noise; ``depth``: the
+        marker centre's depth [m] and its variance [m^2] (see :meth:`estimate_views`).
         """
-        return self.estimate_views([corners], t)
+        return self.estimate_views([corners], t, depth)
 
     def _target(self, view: _View, obs: EdgeFit | FloatArray) -> tuple[FloatArray, FloatArray]:
         if isinstance(obs, EdgeFit):
@@ -356,18 +398,19 @@ class ArcTracker:
         return starts
 
     def _fit(
-        self, model: CornerModel | StackedModel, target: FloatArray, sqrt_info: FloatArray,
+        self, model: Model, target: FloatArray, sqrt_info: FloatArray,
         seen: list[tuple[_View, FloatArray]],
     ) -> tuple[FloatArray, float, bool, int]:  # fmt: skip
         cfg = self.config
         iters = 0
+        max_chi2 = cfg.max_chi2_dof * max(len(target) - 2, 1)
 
         def run(u0: FloatArray) -> tuple[FloatArray, float, bool, int]:
             return fit_curvature(model, target, u0, cfg.max_iterations, cfg.tolerance, sqrt_info)
 
         def good(fit: tuple[FloatArray, float, bool, int]) -> bool:
             r = sqrt_info @ (model(fit[0][None])[0] - target)
-            return fit[2] and fit[1] <= cfg.max_reproj_px and float(r @ r) <= cfg.max_chi2
+            return fit[2] and fit[1] <= cfg.max_reproj_px and float(r @ r) <= max_chi2
 
         if self._previous is not None:
             warm = run(self._previous)
@@ -389,8 +432,21 @@ class ArcTracker:
                 break
         return (*best[:3], iters) if best is not None else (np.zeros(2), np.inf, False, iters)
 
-    def estimate_views(self, observations: list[Observation], t: float = np.nan) -> TrackResult:
-        """Estimate (alpha, gamma) from every camera's corners (None: not seen by that one)."""
+    def estimate_views(
+        self,
+        observations: list[Observation],
+        t: float = np.nan,
+        depth: tuple[float, float] | None = None,
+    ) -> TrackResult:
+        """Estimate (alpha, gamma) from every camera's corners (None: not seen by that one).
+
+        ``depth``: (z [m], variance [m^2]) of the marker's centre in the first camera's frame
+        (a depth camera registered to it), fitted with the corners when that camera sees them.
+
+        When the fused fit of several views fails a check, each view is left out in turn
+        (a view can see the marker almost edge-on, its corners biased beyond their
+        covariance) and the valid fit with the smallest ``alpha_std`` is kept.
+        """
         frame = self._frame
         self._frame += 1
         nan = float("nan")
@@ -402,38 +458,64 @@ class ArcTracker:
         if not seen:
             self._previous = None
             return TrackResult(frame, t, False, False, nan, nan, nan, 0, "not detected")
+        res, u = self._solve(seen, frame, t, depth)
+        if not res.valid and len(seen) > 1:
+            tries = [
+                self._solve(seen[:i] + seen[i + 1 :], frame, t, depth) for i in range(len(seen))
+            ]
+            valid = [x for x in tries if x[0].valid]
+            if valid:
+                res, u = min(valid, key=lambda x: x[0].alpha_std)
+        self._previous = u if res.valid else None
+        return res
+
+    def _solve(
+        self,
+        seen: list[tuple[_View, FloatArray, FloatArray]],
+        frame: int,
+        t: float,
+        depth: tuple[float, float] | None = None,
+    ) -> tuple[TrackResult, FloatArray]:
+        """The fit of u to the views in ``seen`` (view, corners, covariance) and its checks;
+        ``depth`` enters when the first camera is among them."""
         models = [s[0].model for s in seen]
-        model = models[0] if len(models) == 1 else StackedModel(models)
+        model: Model = models[0] if len(models) == 1 else StackedModel(models)
         target = np.concatenate([s[1].ravel() for s in seen])
+        with_depth = depth is not None and seen[0][0] is self._views[0]
+        if with_depth and depth is not None:
+            model = DepthModel(model, seen[0][0].model)
+            target = np.append(target, depth[0])
         cov = np.zeros((len(target), len(target)))
         for i, s in enumerate(seen):
             cov[8 * i : 8 * i + 8, 8 * i : 8 * i + 8] = s[2]
+        if with_depth and depth is not None:
+            cov[-1, -1] = depth[1]
         sqrt_info = np.linalg.cholesky(np.linalg.inv(cov)).T
         u, rms, converged, iters = self._fit(model, target, sqrt_info, [s[:2] for s in seen])
         a, g = (float(v) for v in arc_from_curvature(u[0], u[1]))
         cov_u, chi2 = curvature_covariance(model, target, u, cov)
         a_std, g_std = arc_std(u, cov_u)
-        cfg = self.config
-        reason = ""
-        if not converged:
-            reason = "fit not converged"
-        elif not rms <= cfg.max_reproj_px:
-            reason = f"reprojection error {rms:.2f} px > {cfg.max_reproj_px:.2f} px"
-        elif not chi2 <= cfg.max_chi2:
-            reason = f"corner residuals chi2 {chi2:.1f} > {cfg.max_chi2:.1f}"
-        elif not a_std <= cfg.max_alpha_std:
-            reason = f"alpha std {a_std:.2e} rad > {cfg.max_alpha_std:.2e} rad"
-        elif a > cfg.max_alpha:
-            reason = f"alpha {a:.3f} rad > {cfg.max_alpha:.3f} rad"
+        reason = self._check(converged, rms, chi2 / (len(target) - 2), a_std, a)
         corners = seen[0][1]
         if reason:
-            self._previous = None
-            return TrackResult(
-                frame, t, True, False, nan, nan, rms, iters, reason, corners, nan, nan, cov_u,
-                chi2, len(seen),
-            )  # fmt: skip
-        self._previous = u
+            nan = float("nan")
+            a, g, a_std, g_std = nan, nan, nan, nan
         return TrackResult(
-            frame, t, True, True, a, g, rms, iters, "", corners, a_std, g_std, cov_u, chi2,
-            len(seen),
-        )  # fmt: skip
+            frame, t, True, not reason, a, g, rms, iters, reason, corners, a_std, g_std, cov_u,
+            chi2, len(seen),
+        ), u  # fmt: skip
+
+    def _check(self, converged: bool, rms: float, chi2_dof: float, a_std: float, a: float) -> str:
+        """Why a fit is refused ("" if it is accepted)."""
+        cfg = self.config
+        if not converged:
+            return "fit not converged"
+        if not rms <= cfg.max_reproj_px:
+            return f"reprojection error {rms:.2f} px > {cfg.max_reproj_px:.2f} px"
+        if not chi2_dof <= cfg.max_chi2_dof:
+            return f"corner residuals chi2/dof {chi2_dof:.1f} > {cfg.max_chi2_dof:.1f}"
+        if not a_std <= cfg.max_alpha_std:
+            return f"alpha std {a_std:.2e} rad > {cfg.max_alpha_std:.2e} rad"
+        if a > cfg.max_alpha:
+            return f"alpha {a:.3f} rad > {cfg.max_alpha:.3f} rad"
+        return ""
