@@ -17,7 +17,9 @@ Structure (``docs/controller.md`` explains the choices):
    wrist to the plan at any frequency;
 3. a delay-compensated extended-state observer
    (:class:`~softwrist.control.disturbance_observer.DelayedESO`) estimates from the camera the
-   torque the model misses and the stiffness error, and (with the hand) damps the wrist.
+   torque the model misses and the stiffness error, and (with the hand) damps the wrist; a
+   frame that carries the tracker's covariance (``Frame.cov``) is weighted by it (a Kalman
+   gain against that frame's noise), one without by the nominal gain.
 """
 
 from __future__ import annotations
@@ -294,7 +296,7 @@ class RobustController:
         self._k += 1
         u, ud, v = self.plan(t)
         if frame is not None:
-            self.observer.correct(t, frame.t_exposure, frame.u, u, ud)
+            self.observer.correct(t, frame.t_exposure, frame.u, u, ud, frame.cov)
         q_model = self.model_force(u, ud, v)
         q = self._correct(q_model, u)
         f = self.allocate(q)
