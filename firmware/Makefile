@@ -1,10 +1,14 @@
 # Builds the sketch against Debian's Arduino AVR core (no arduino-cli needed) and the simavr
-# harness that runs it with its UART on a pseudo-terminal (firmware/sim/softwrist_sim.c).
+# harness that runs it with its UART on a pseudo-terminal (firmware/sim/softwrist_sim.c), and the
+# ARM Cortex-M4F firmware with the exported controller (firmware/arm, see its README).
 #
 #   make -C firmware BUILD=/tmp/softwrist-fw uno mega sim
+#   make -C firmware BUILD=/tmp/softwrist-fw SOFTWRIST=.venv/bin/softwrist GAMMA=0 arm nucleo
 #
-# Needs gcc-avr, avr-libc, arduino-core-avr (the sketch) and gcc, libsimavr-dev (the harness).
-# BUILD must be outside the repository (the tests use a cache directory under /tmp).
+# Needs gcc-avr, avr-libc, arduino-core-avr (the sketch) and gcc, libsimavr-dev (the harness);
+# gcc-arm-none-eabi, libnewlib-arm-none-eabi and softwrist itself (the ARM firmware), plus
+# qemu-system-arm to run it. BUILD must be outside the repository (the tests use a cache
+# directory under /tmp); the exported library is generated there, never committed.
 BUILD   ?= /tmp/softwrist-fw-build
 AVR     ?= /usr/share/arduino/hardware/arduino/avr
 CORE    := $(AVR)/cores/arduino
@@ -28,7 +32,7 @@ CORE_C  := $(wildcard $(CORE)/*.c)
 CORE_CX := $(filter-out $(CORE)/WString.cpp,$(wildcard $(CORE)/*.cpp))
 CORE_S  := $(wildcard $(CORE)/*.S)
 
-.PHONY: all uno mega sim clean
+.PHONY: all uno mega sim arm nucleo clean
 all: uno mega sim
 sim: $(BUILD)/softwrist_sim
 
@@ -61,6 +65,34 @@ $(BUILD)/$(1)/softwrist_stepper.elf: $(SKETCH) $(BUILD)/$(1)/core.a Makefile
 endef
 $(eval $(call board,uno))
 $(eval $(call board,mega))
+
+# ---- ARM Cortex-M4F: `softwrist export` writes the controller (bending plane GAMMA [rad]) into
+# BUILD, its Makefile builds the static library, then each board's firmware links it.
+SOFTWRIST ?= softwrist
+GAMMA     ?= 0
+ARM_CC    := arm-none-eabi-gcc
+ARM_ARCH  := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -ffunction-sections \
+             -fdata-sections
+EXPORT    := $(BUILD)/arm/export-gamma$(GAMMA)
+ARM_LIB   := $(EXPORT)/build/cortex-m4f/libsoftwrist_controller.a
+ARM_SRC   := arm/softwrist_arm.c arm/board.h
+
+arm: $(BUILD)/arm/gamma$(GAMMA)/softwrist_mps2_an386.elf
+nucleo: $(BUILD)/arm/gamma$(GAMMA)/softwrist_nucleo_f446.elf
+
+$(EXPORT)/include/softwrist_controller.h:
+	$(SOFTWRIST) export --design paper --precision single --gamma $(GAMMA) --out $(EXPORT)
+
+$(ARM_LIB): $(EXPORT)/include/softwrist_controller.h
+	@$(MAKE) -s -C $(EXPORT) TARGET=cortex-m4f CC=$(ARM_CC) AR=arm-none-eabi-ar \
+	  ARCH="$(ARM_ARCH)" all
+
+$(BUILD)/arm/gamma$(GAMMA)/softwrist_%.elf: $(ARM_SRC) arm/board_%.c arm/%.ld $(ARM_LIB) Makefile
+	@mkdir -p $(@D)
+	$(ARM_CC) -O2 -std=c99 -Wall -Wextra -Werror $(ARM_ARCH) -DDAQP_SINGLE_PRECISION \
+	  -I$(EXPORT)/include -I$(EXPORT)/third_party/daqp/csrc/include -Iarm arm/softwrist_arm.c arm/board_$*.c -nostartfiles \
+	  --specs=nano.specs --specs=nosys.specs -Tarm/$*.ld -Wl,--gc-sections $(ARM_LIB) -lm -o $@
+	@arm-none-eabi-size $@ | tail -1
 
 clean:
 	rm -rf $(BUILD)

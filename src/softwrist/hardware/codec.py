@@ -4,6 +4,11 @@ A frame is one ASCII line ``$<payload>*<CK>\\n``: a one-letter message type and 
 decimal fields, then the CRC-16/CCITT-FALSE of the payload as four upper-case hex digits. No I/O
 happens here. ``docs/protocol.md`` is the specification; the firmware implements the same state
 machine.
+
+Version 2 is the core every board speaks (the host sends motor targets). Version 3
+(:data:`ONBOARD_VERSION`) adds the on-board controller: camera frames, reference segments, the
+mode and the on-board status. It is negotiated by the HELLO's optional version field: a plain
+``$H,seq`` is a version 2 host, and a version 3 board then talks version 2 only.
 """
 
 from __future__ import annotations
@@ -20,18 +25,26 @@ __all__ = [
     "DEVICE_TO_HOST",
     "HOST_TO_DEVICE",
     "MAX_FRAME_BYTES",
+    "ONBOARD_TYPES",
+    "ONBOARD_VERSION",
     "PROTOCOL_VERSION",
     "Banner",
+    "CameraFrame",
     "Decoder",
     "Disable",
     "EStop",
     "Enable",
+    "GetStatus",
     "Hello",
     "HelloReply",
     "Message",
+    "Mode",
     "Nack",
     "NackCode",
+    "OnboardStatus",
+    "PathSegment",
     "Ping",
+    "SetMode",
     "StatusFlag",
     "StatusReply",
     "Target",
@@ -40,7 +53,10 @@ __all__ = [
 ]
 
 PROTOCOL_VERSION = 2
-"""Version of the protocol implemented here (sent in the banner and the HELLO reply)."""
+"""The core version every board speaks; a plain ``$H,seq`` HELLO asks for it."""
+
+ONBOARD_VERSION = 3
+"""The version with the on-board controller messages (asked for with ``$H,seq,3``)."""
 
 MAX_FRAME_BYTES = 96
 """Longest valid frame in bytes, from ``$`` to ``\\n`` inclusive."""
@@ -49,6 +65,9 @@ _SEQ = (0, 65535)
 _U8 = (0, 255)
 _U16 = (0, 65535)
 _I32 = (-(2**31), 2**31 - 1)
+_U32 = (0, 2**32 - 1)
+_URAD = (-4_000_000, 4_000_000)  # an angle in microradians, beyond +-pi
+_STEPS3 = (-999_999, 999_999)  # on-board targets [microsteps]: 7 characters at most
 _INT_RE = re.compile(r"-?[0-9]{1,10}\Z")
 _ID_RE = re.compile(r"[A-Za-z0-9._-]{1,24}\Z")
 
@@ -61,6 +80,14 @@ class StatusFlag(IntFlag):
     WATCHDOG = 4  #: the watchdog disabled the motors (cleared by ENABLE)
     ESTOP = 8  #: emergency stop latched (cleared by ENABLE)
     STALLED = 16  #: a driver reported a stall (drivers with stall detection only)
+    ONBOARD = 32  #: version 3: the on-board controller drives the motors
+
+
+class Mode(IntEnum):
+    """Who computes the motor targets (version 3 ``$M``)."""
+
+    HOST_TARGETS = 0  #: the host sends TARGETs (version 2 behaviour)
+    ONBOARD = 1  #: the board's controller computes them from frames and references
 
 
 class NackCode(IntEnum):
@@ -68,6 +95,8 @@ class NackCode(IntEnum):
 
     UNSUPPORTED = 1  #: valid frame of a type the device does not accept
     OUT_OF_RANGE = 2  #: a target is outside the device's position limits
+    WRONG_MODE = 3  #: version 3: a TARGET in on-board mode, a frame or segment in host mode
+    NO_CONTROLLER = 4  #: version 3: on-board mode asked of a board without a controller
 
 
 def _crc16_table() -> tuple[int, ...]:
@@ -130,9 +159,19 @@ class _SeqMessage:
 
 @dataclass(frozen=True)
 class Hello(_SeqMessage):
-    """Host -> device ``$H,seq``: handshake request; answered by :class:`HelloReply`."""
+    """Host -> device ``$H,seq[,version]``: handshake request; answered by :class:`HelloReply`.
 
+    ``version`` is the highest protocol version the host speaks (None: the version 2 form
+    without the field, which means 2); the device answers with the version both will talk.
+    """
+
+    version: int | None = None
     TAG: ClassVar[str] = "H"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.version is not None:
+            _check_int("version", self.version, _U8)
 
 
 @dataclass(frozen=True)
@@ -255,20 +294,159 @@ class Banner:
         _check_id(self.firmware_id)
 
 
+def _check_pair(name: str, value: object, bounds: tuple[int, int]) -> None:
+    if not isinstance(value, tuple) or len(value) != 2:
+        raise ConfigError(f"{name} must be a tuple of 2 integers, got {value!r}")
+    for v in value:
+        _check_int(f"{name}[i]", v, bounds)
+
+
+@dataclass(frozen=True)
+class CameraFrame(_SeqMessage):
+    """Host -> device ``$C,seq,t_us,ux,uy[,cxx,cxy,cyy]`` (version 3): one tracked frame.
+
+    ``t_us`` is the exposure time in controller time [us] modulo 2^32, ``u`` the curvature
+    (ux, uy) [urad], ``cov`` its optional covariance (cxx, cxy, cyy) [urad^2], positive
+    semi-definite. Answered by :class:`OnboardStatus`.
+    """
+
+    t_us: int = 0
+    u: tuple[int, int] = (0, 0)
+    cov: tuple[int, int, int] | None = None
+    TAG: ClassVar[str] = "C"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_int("t_us", self.t_us, _U32)
+        _check_pair("u", self.u, _URAD)
+        if self.cov is not None:
+            if not isinstance(self.cov, tuple) or len(self.cov) != 3:
+                raise ConfigError(f"cov must be a tuple (cxx, cxy, cyy), got {self.cov!r}")
+            cxx, cxy, cyy = self.cov
+            _check_int("cov cxx", cxx, _U32)
+            _check_int("cov cxy", cxy, _I32)
+            _check_int("cov cyy", cyy, _U32)
+            if cxy * cxy > cxx * cyy:
+                raise ConfigError(f"cov must be positive semi-definite, got {self.cov!r}")
+
+
+@dataclass(frozen=True)
+class PathSegment(_SeqMessage):
+    """Host -> device ``$R,seq,t0_us,duration_us,ux0,uy0,ux1,uy1`` (version 3): the reference.
+
+    From ``t0_us`` (controller time [us] modulo 2^32) the reference goes from ``start`` to
+    ``goal`` (curvatures [urad]) along the quintic ``s^3 (10 - 15 s + 6 s^2)``,
+    ``s = (t - t0) / duration``; it is ``start`` before ``t0`` and ``goal`` after. A
+    ``duration_us`` of 0 is a step to the target pose. It replaces the previous segment.
+    Answered by :class:`OnboardStatus`.
+    """
+
+    t0_us: int = 0
+    duration_us: int = 0
+    start: tuple[int, int] = (0, 0)
+    goal: tuple[int, int] = (0, 0)
+    TAG: ClassVar[str] = "R"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_int("t0_us", self.t0_us, _U32)
+        _check_int("duration_us", self.duration_us, (0, 2**31 - 1))
+        _check_pair("start", self.start, _URAD)
+        _check_pair("goal", self.goal, _URAD)
+
+
+@dataclass(frozen=True)
+class SetMode(_SeqMessage):
+    """Host -> device ``$M,seq,mode,t_us`` (version 3): switch :class:`Mode`.
+
+    Entering on-board mode resets the controller at rest and sets the controller clock to
+    ``t_us`` [us] (the host's loop time, so frames and segments carry the host's times);
+    leaving it holds the motors where they are. Answered by :class:`OnboardStatus`.
+    """
+
+    mode: int = 0
+    t_us: int = 0
+    TAG: ClassVar[str] = "M"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_int("mode", self.mode, (0, 1))
+        _check_int("t_us", self.t_us, _U32)
+
+
+@dataclass(frozen=True)
+class GetStatus(_SeqMessage):
+    """Host -> device ``$G,seq`` (version 3): keep-alive; answered by :class:`OnboardStatus`."""
+
+    TAG: ClassVar[str] = "G"
+
+
+@dataclass(frozen=True)
+class OnboardStatus(_SeqMessage):
+    """Device -> host ``$O,seq,t_us,s1,s2,s3,s4,f1,f2,f3,f4,flags,overruns,control`` (v3).
+
+    ``t_us`` is the controller time [us] modulo 2^32, ``targets`` the motor targets the
+    controller commands [microsteps] (+-999999), ``tensions_mn`` its tendon tensions [mN]
+    (0..65535), ``flags`` the :class:`StatusFlag` bits, ``overruns`` the 1 kHz updates that
+    missed their tick since on-board mode began (modulo 65536), ``control`` the controller's
+    status bits of its last update (the exported library's ``SW_STATUS_*``).
+    """
+
+    t_us: int = 0
+    targets: tuple[int, int, int, int] = (0, 0, 0, 0)
+    tensions_mn: tuple[int, int, int, int] = (0, 0, 0, 0)
+    flags: int = 0
+    overruns: int = 0
+    control: int = 0
+    TAG: ClassVar[str] = "O"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_int("t_us", self.t_us, _U32)
+        for name, value, bounds in (("targets", self.targets, _STEPS3),
+                                    ("tensions_mn", self.tensions_mn, _U16)):  # fmt: skip
+            if not isinstance(value, tuple) or len(value) != 4:
+                raise ConfigError(f"{name} must be a tuple of 4 integers, got {value!r}")
+            for v in value:
+                _check_int(f"{name}[i]", v, bounds)
+        _check_int("flags", self.flags, _U8)
+        _check_int("overruns", self.overruns, _U16)
+        _check_int("control", self.control, _U8)
+
+
 def _check_id(value: object) -> None:
     if not isinstance(value, str) or not _ID_RE.match(value):
         raise ConfigError(f"firmware_id must match [A-Za-z0-9._-]{{1,24}}, got {value!r}")
 
 
 Message = (
-    Hello | Enable | Disable | EStop | Ping | Target | StatusReply | Nack | HelloReply | Banner
+    Hello
+    | Enable
+    | Disable
+    | EStop
+    | Ping
+    | Target
+    | StatusReply
+    | Nack
+    | HelloReply
+    | Banner
+    | CameraFrame
+    | PathSegment
+    | SetMode
+    | GetStatus
+    | OnboardStatus
 )
 """Any protocol message."""
 
-HOST_TO_DEVICE: tuple[type[Message], ...] = (Hello, Target, Enable, Disable, EStop, Ping)
+ONBOARD_TYPES: tuple[type[Message], ...] = (CameraFrame, PathSegment, SetMode, GetStatus)
+"""The host -> device types of version 3 (a device that talks version 2 rejects them)."""
+
+HOST_TO_DEVICE: tuple[type[Message], ...] = (
+    Hello, Target, Enable, Disable, EStop, Ping, *ONBOARD_TYPES
+)  # fmt: skip
 """The message types a device accepts (its decoder rejects the others)."""
 
-DEVICE_TO_HOST: tuple[type[Message], ...] = (StatusReply, Nack, HelloReply, Banner)
+DEVICE_TO_HOST: tuple[type[Message], ...] = (StatusReply, Nack, HelloReply, Banner, OnboardStatus)
 """The message types a device sends."""
 
 _TYPES: dict[str, type[Message]] = {cls.TAG: cls for cls in HOST_TO_DEVICE + DEVICE_TO_HOST}
@@ -278,6 +456,8 @@ def _flat_fields(msg: Message) -> list[str]:
     out: list[str] = []
     for f in fields(msg):
         value = getattr(msg, f.name)
+        if value is None:  # an optional trailing field left out
+            continue
         out.extend(str(v) for v in value) if isinstance(value, tuple) else out.append(str(value))
     return out
 
@@ -305,28 +485,40 @@ def _parse_int(text: str) -> int:
     return int(text)
 
 
-_FIELD_COUNTS: dict[type[Message], int] = {
-    Banner: 2,
-    HelloReply: 3,
-    Target: 5,
-    StatusReply: 7,
-    Nack: 2,
+_FIELD_COUNTS: dict[type[Message], tuple[int, ...]] = {
+    Hello: (1, 2),
+    Banner: (2,),
+    HelloReply: (3,),
+    Target: (5,),
+    StatusReply: (7,),
+    Nack: (2,),
+    CameraFrame: (4, 7),
+    PathSegment: (7,),
+    SetMode: (3,),
+    OnboardStatus: (13,),
 }
 
 
 def _build(tag: str, parts: list[str]) -> Message:
     """Build the message of type ``tag`` from its text fields; ValueError if malformed."""
     cls = _TYPES[tag]
-    if len(parts) != _FIELD_COUNTS.get(cls, 1):
+    if len(parts) not in _FIELD_COUNTS.get(cls, (1,)):
         raise ValueError("field count")
     if cls is Banner:
         return Banner(_parse_int(parts[0]), parts[1])
     if cls is HelloReply:
         return HelloReply(_parse_int(parts[0]), _parse_int(parts[1]), parts[2])
-    ints = [_parse_int(p) for p in parts]
+    n = [_parse_int(p) for p in parts]
     if cls is Target or cls is StatusReply:
-        return cls(ints[0], (ints[1], ints[2], ints[3], ints[4]), *ints[5:])
-    return cls(*ints)  # type: ignore[arg-type]
+        return cls(n[0], (n[1], n[2], n[3], n[4]), *n[5:])
+    if cls is CameraFrame:
+        return CameraFrame(n[0], n[1], (n[2], n[3]), (n[4], n[5], n[6]) if len(n) == 7 else None)
+    if cls is PathSegment:
+        return PathSegment(n[0], n[1], n[2], (n[3], n[4]), (n[5], n[6]))
+    if cls is OnboardStatus:
+        return OnboardStatus(n[0], n[1], (n[2], n[3], n[4], n[5]), (n[6], n[7], n[8], n[9]),
+                             n[10], n[11], n[12])  # fmt: skip
+    return cls(*n)  # type: ignore[arg-type]
 
 
 def _parse_body(body: bytes, tags: frozenset[str]) -> Message | None:

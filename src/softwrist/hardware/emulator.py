@@ -4,6 +4,12 @@ The host opens :attr:`DeviceEmulator.port` (``/dev/pts/N``) with pyserial as it 
 ``/dev/ttyACM0``. Emulated: four steppers with speed/acceleration limits, the board's reset on
 open (bytes sent while it boots are lost, then a banner), the watchdog, and faults: dropped and
 garbage bytes, reply delay, stall (the device stops reading) and unplug (the master is closed).
+
+Protocol version 3 (negotiated by HELLO, like ``firmware/arm``): given a controller (the
+exported C library through :class:`~softwrist.export.ctypes_controller.CController`), the board
+runs it in on-board mode every ``Ts`` of its own clock (1 kHz for the exported design) on the
+camera frames and the reference segment the host sends, and its travel becomes the motor
+targets, ``travel_i * steps_per_metre``, as on the ARM board (:mod:`.emulated_controller`).
 """
 
 from __future__ import annotations
@@ -21,9 +27,12 @@ from dataclasses import dataclass, field
 from types import TracebackType
 
 import numpy as np
+from numpy.typing import NDArray
 
+from softwrist.control.command import Controller2D
 from softwrist.errors import ConfigError, DeviceError
 from softwrist.hardware import codec
+from softwrist.hardware.emulated_controller import OnboardState
 from softwrist.model.actuation import StepperConfig, step_towards
 
 __all__ = ["DeviceEmulator", "EmulatorConfig", "Faults"]
@@ -49,7 +58,8 @@ class EmulatorConfig:
     firmware_id : str
         Identity sent in the banner and the HELLO reply.
     protocol_version : int
-        Protocol version announced (set it wrong to test the host's check).
+        Highest protocol version spoken; a HELLO is answered with the lower of this and the
+        host's, the banner with the lower of this and 2 (set it wrong to test the host's check).
     """
 
     stepper: StepperConfig = field(default_factory=StepperConfig)
@@ -57,7 +67,7 @@ class EmulatorConfig:
     watchdog_s: float = 0.5
     tick_s: float = 0.001
     firmware_id: str = "softwrist-emu-0.2.0"
-    protocol_version: int = codec.PROTOCOL_VERSION
+    protocol_version: int = codec.ONBOARD_VERSION
 
     def __post_init__(self) -> None:
         for name in ("boot_delay_s", "watchdog_s"):
@@ -93,36 +103,67 @@ class Faults:
 class _Board:
     """The firmware's state machine, without I/O: messages in, replies out, motors stepped."""
 
-    def __init__(self, config: EmulatorConfig, now: float) -> None:
+    def __init__(
+        self, config: EmulatorConfig, now: float, controller: Controller2D | None = None
+    ) -> None:
         self.config = config
         self.decoder = codec.Decoder(codec.HOST_TO_DEVICE)  # echoed replies: rejected, counted
         self.pos, self.vel, self.target = np.zeros(4), np.zeros(4), np.zeros(4)
         self.flags = codec.StatusFlag(0)
         self.last_valid = self.last_step = now
+        self.version = codec.PROTOCOL_VERSION  # until a HELLO negotiates another
+        self.refused = 0  # valid frames of version 3 after a version 2 handshake
+        self.controller = controller
+        self.onboard: OnboardState | None = None
+
+    def moving(self) -> bool:
+        return bool(np.any(self.vel != 0.0) or np.any(self.pos != self.target))
 
     def status(self, seq: int) -> codec.StatusReply:
         flags = self.flags
-        if np.any(self.vel != 0.0) or np.any(self.pos != self.target):
+        if self.moving():
             flags |= codec.StatusFlag.MOVING
-        rx_errors = (self.decoder.rejected_frames + self.decoder.garbage_bytes) & 0xFFFF
+        rx_errors = self.decoder.rejected_frames + self.decoder.garbage_bytes + self.refused
+        rx_errors &= 0xFFFF
         steps = tuple(int(x) for x in np.rint(self.pos))
         return codec.StatusReply(
             seq, (steps[0], steps[1], steps[2], steps[3]), int(flags), rx_errors
         )
 
+    def onboard_status(self, seq: int) -> codec.OnboardStatus:
+        flags = self.flags | (codec.StatusFlag.MOVING if self.moving() else 0)
+        if self.onboard is None:
+            return codec.OnboardStatus(seq, 0, _quad(self.target), (0, 0, 0, 0), int(flags))
+        return self.onboard.status(seq, _quad(self.target), int(flags))
+
     def halt(self, set_flag: codec.StatusFlag) -> None:
-        """De-energise at once: the counters keep the position, the target follows it."""
+        """De-energise at once: the counters keep the position, the target follows it; the
+        on-board controller stops."""
+        self.onboard = None
         self.flags = (self.flags & ~codec.StatusFlag.ENABLED) | set_flag
         self.vel[:] = 0.0
         self.target = np.rint(self.pos)
         self.pos = self.target.copy()
 
-    def handle(self, msg: codec.Message, now: float) -> codec.Message:
-        """Reply to one host -> device message (the decoder lets no other type through)."""
+    def handle(self, msg: codec.Message, now: float) -> codec.Message | None:
+        """Reply to one host -> device message (the decoder lets no other type through); None
+        for a version 3 frame after a version 2 handshake (rejected and counted, as a version
+        2 board does)."""
+        if isinstance(msg, codec.ONBOARD_TYPES):
+            if self.version < codec.ONBOARD_VERSION:
+                self.refused += 1
+                return None
+            self.last_valid = now
+            return self._handle_onboard(msg, now)
         self.last_valid = now
         if isinstance(msg, codec.Hello):
-            return codec.HelloReply(msg.seq, self.config.protocol_version, self.config.firmware_id)
+            wanted = codec.PROTOCOL_VERSION if msg.version is None else msg.version
+            self.version = min(max(wanted, codec.PROTOCOL_VERSION), self.config.protocol_version)
+            reply = min(wanted, self.config.protocol_version)
+            return codec.HelloReply(msg.seq, reply, self.config.firmware_id)
         if isinstance(msg, codec.Target):
+            if self.onboard is not None:
+                return codec.Nack(msg.seq, int(codec.NackCode.WRONG_MODE))
             cfg = self.config.stepper
             if any(
                 not cfg.min_position_steps <= p <= cfg.max_position_steps for p in msg.positions
@@ -139,16 +180,42 @@ class _Board:
             self.halt(codec.StatusFlag.ESTOP)
         return self.status(getattr(msg, "seq", 0))
 
+    def _handle_onboard(self, msg: codec.Message, now: float) -> codec.Message:
+        seq = int(getattr(msg, "seq", 0))
+        if isinstance(msg, codec.SetMode):
+            if msg.mode == codec.Mode.ONBOARD and self.onboard is None:
+                if self.controller is None:
+                    return codec.Nack(seq, int(codec.NackCode.NO_CONTROLLER))
+                self.onboard = OnboardState(self.controller, msg.t_us, now, self.config.stepper)
+            elif msg.mode == codec.Mode.HOST_TARGETS:
+                self.onboard = None  # the motors settle on the last target
+        elif isinstance(msg, codec.CameraFrame | codec.PathSegment):
+            if self.onboard is None:
+                return codec.Nack(seq, int(codec.NackCode.WRONG_MODE))
+            self.onboard.receive(msg)
+        return self.onboard_status(seq)
+
     def step(self, now: float) -> None:
+        if self.flags & codec.StatusFlag.ENABLED and now - self.last_valid > self.config.watchdog_s:
+            self.halt(codec.StatusFlag.WATCHDOG)
+        if self.onboard is not None:  # the firmware's order: motion to each tick, then control
+            for target in self.onboard.run_until(now, self._move):
+                if self.flags & codec.StatusFlag.ENABLED:
+                    self.target = target
+        self._move(now)
+
+    def _move(self, now: float) -> None:
         dt, self.last_step = max(now - self.last_step, 0.0), now
         if self.flags & codec.StatusFlag.ENABLED:
-            if now - self.last_valid > self.config.watchdog_s:
-                self.halt(codec.StatusFlag.WATCHDOG)
-                return
             cfg = self.config.stepper
             self.pos, self.vel = step_towards(
                 self.pos, self.vel, self.target, dt, cfg.max_speed_steps_s, cfg.max_accel_steps_s2
             )
+
+
+def _quad(values: NDArray[np.float64]) -> tuple[int, int, int, int]:
+    a, b, c, d = (int(x) for x in np.rint(values))
+    return (a, b, c, d)
 
 
 class _OpenWatch:
@@ -201,6 +268,11 @@ class DeviceEmulator:
         Source of all fault randomness (pass a seeded one for reproducible tests).
     faults : Faults, optional
         Initial faults (none by default); live in :attr:`faults`.
+    controller : Controller2D, optional
+        The board's on-board controller (protocol version 3), period ``Ts`` of the board's
+        clock: the exported library through
+        :func:`~softwrist.export.ctypes_controller.c_controller`. Without it, on-board mode is
+        refused (``NO_CONTROLLER``).
 
     Notes
     -----
@@ -211,9 +283,14 @@ class DeviceEmulator:
     """
 
     def __init__(
-        self, config: EmulatorConfig, rng: np.random.Generator, faults: Faults | None = None
+        self,
+        config: EmulatorConfig,
+        rng: np.random.Generator,
+        faults: Faults | None = None,
+        controller: Controller2D | None = None,
     ) -> None:
         self.config = config
+        self.controller = controller
         self.faults = faults if faults is not None else Faults()
         self._rng = rng
         self._lock = threading.Lock()
@@ -221,7 +298,7 @@ class DeviceEmulator:
         self._thread: threading.Thread | None = None
         self._master = -1
         self._port = ""
-        self._board = _Board(config, time.monotonic())
+        self._board = _Board(config, time.monotonic(), controller)
         self._garbage_request = 0
         self._replies: deque[tuple[float, bytes]] = deque()
         self._out = bytearray()
@@ -244,6 +321,11 @@ class DeviceEmulator:
         """The board's current status (positions in microsteps, flags, rx_errors), seq 0."""
         with self._lock:
             return self._board.status(0)
+
+    def onboard_status(self) -> codec.OnboardStatus:
+        """The on-board controller's status (version 3 ``$O``), seq 0."""
+        with self._lock:
+            return self._board.onboard_status(0)
 
     def start(self) -> DeviceEmulator:
         """Open the pty pair (slave in raw mode) and start the device thread; returns self."""
@@ -350,7 +432,7 @@ class DeviceEmulator:
         self._out.clear()
 
     def _reset(self, now: float) -> None:
-        self._board = _Board(self.config, now)
+        self._board = _Board(self.config, now, self.controller)
         self._boot_until = now + self.config.boot_delay_s
         self._banner_sent = False
         self.boots += 1
@@ -368,16 +450,17 @@ class DeviceEmulator:
             return
         for msg in self._board.decoder.feed(self._corrupt(data)):
             reply = self._board.handle(msg, now)
-            self._replies.append((now + self.faults.reply_delay_s, codec.encode(reply)))
+            if reply is not None:
+                self._replies.append((now + self.faults.reply_delay_s, codec.encode(reply)))
 
     def _transmit(self, now: float) -> None:
         if self._boot_until is None:
             return
         if not self._banner_sent and now >= self._boot_until:
             self._banner_sent = True
-            self._out += codec.encode(
-                codec.Banner(self.config.protocol_version, self.config.firmware_id)
-            )
+            # the version a plain HELLO gets: a version 2 host sees a version 2 board
+            version = min(self.config.protocol_version, codec.PROTOCOL_VERSION)
+            self._out += codec.encode(codec.Banner(version, self.config.firmware_id))
         if self._garbage_request:
             self._out += self._rng.integers(0, 256, self._garbage_request, dtype=np.uint8).tobytes()
             self._garbage_request = 0

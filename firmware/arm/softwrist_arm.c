@@ -1,0 +1,567 @@
+/* softwrist_arm.c - firmware of the softwrist wrist for ARM Cortex-M4F boards, protocol 3.
+ *
+ * The board runs the exported controller (`softwrist export --precision single`, linked at
+ * build time, see firmware/Makefile) at 1 kHz and steps the four tendon motors itself; the host
+ * only tracks the marker and sends camera frames and reference segments. A version 2 host
+ * (plain `$H,seq`) gets the version 2 protocol of the AVR sketch, byte for byte.
+ *
+ * Protocol: docs/protocol.md, the same as src/softwrist/hardware/codec.py.
+ *   host -> device: H,seq[,ver] T,seq,p1..p4 E,seq D,seq X,seq P,seq      (version 2)
+ *                   C,seq,t_us,ux,uy[,cxx,cxy,cyy] R,seq,t0,dur,ux0,uy0,ux1,uy1 M,seq,mode,t_us
+ *                   G,seq                                                   (version 3)
+ *   device -> host: B,ver,id V,seq,ver,id S,seq,p1..p4,flags,rx N,seq,code
+ *                   O,seq,t_us,s1..s4,f1..f4,flags,overruns,control         (version 3)
+ *
+ * Motion: the AVR sketch's trapezoid. fw_step_isr (10 kHz) generates step pulses with 16-bit
+ * phase accumulators; fw_control_isr (1 kHz) runs the controller in on-board mode, then updates
+ * each motor's speed towards its target, |dv| <= A dt, with the braking rule
+ * u = sqrt((A T)^2 + 2 A d) - A T on the final approach, where the step ISR never steps past the
+ * target. The main loop only decodes frames and answers them.
+ */
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#include "board.h"
+#include "softwrist_controller.h"
+
+/* ---- configuration (keep consistent with softwrist.model.actuation.StepperConfig) -------- */
+#define PROTOCOL_MAX 3
+#ifndef FIRMWARE_ID
+#define FIRMWARE_ID "softwrist-arm-0.3.0" /* [A-Za-z0-9._-]{1,24} */
+#endif
+#define BAUD 115200u
+#define WATCHDOG_MS 500u         /* disable when no valid frame for this long */
+#define MAX_SPEED 4000.0f        /* microsteps/s, <= FW_STEP_HZ / 2 */
+#define MAX_ACCEL 20000.0f       /* microsteps/s^2 */
+#define MIN_POS (-6400L)         /* microsteps (inclusive) */
+#define MAX_POS 6400L
+#define STEPS_PER_METRE 63661.977236758134 /* 200 steps x 16 microsteps / (2 pi 8 mm) */
+
+#define MAX_FRAME 96 /* '$' .. '\n' inclusive */
+#define MAX_BODY (MAX_FRAME - 2)
+#define MAX_FIELDS 8
+enum { F_ENABLED = 1, F_MOVING = 2, F_WATCHDOG = 4, F_ESTOP = 8, F_STALLED = 16, F_ONBOARD = 32 };
+enum { NACK_OUT_OF_RANGE = 2, NACK_WRONG_MODE = 3 };
+
+/* ---- motion state (shared with the interrupts) ---------------------------------------------- */
+static volatile int32_t position[4]; /* microsteps, written by the step ISR */
+static volatile uint16_t rate[4];    /* steps per ISR tick * 65536 (< 32768) */
+static volatile int8_t step_dir[4];  /* +1 or -1 */
+static volatile int32_t stop_at[4];  /* on the final approach the ISR does not step past this */
+static volatile uint8_t approach;    /* bit i: motor i is on its final approach */
+static volatile uint8_t drivers_on;
+static float velocity[4];             /* microsteps/s (control ISR) */
+static volatile int32_t target[4];    /* microsteps */
+static volatile uint8_t flags;
+static volatile uint32_t millis;      /* control ticks since boot */
+static volatile uint32_t last_valid_ms;
+static uint16_t rx_errors;
+static uint8_t version = 2;           /* negotiated by HELLO */
+
+/* ---- on-board controller state ---------------------------------------------------------------- */
+static sw_controller ctrl;
+static sw_output out;
+static volatile uint8_t onboard;
+static volatile uint32_t tick;        /* control ticks since on-board mode began */
+static uint32_t t_base_us;            /* controller time at tick 0 [us, modulo 2^32] */
+static volatile uint16_t overruns;
+static volatile uint8_t control_status;
+static volatile uint16_t tension_mn[4];
+static sw_frame mailbox;              /* the newest frame, for the next update */
+static volatile uint8_t mailbox_full;
+static struct { double t0, dur; float u0[2], u1[2]; } segment; /* the reference segment */
+static c_float ref_u[2 * SW_P], ref_ud[2 * SW_P];
+/* Timing of the control tick in core cycles (read by a debugger or QEMU's monitor). */
+volatile uint32_t fw_update_cycles_max, fw_tick_cycles_max, fw_ticks;
+volatile uint64_t fw_update_cycles_sum, fw_tick_cycles_sum;
+
+static int32_t read_position(int i)
+{
+    return position[i]; /* one aligned 32-bit load: atomic on Cortex-M */
+}
+
+/* ---- step generation (FW_STEP_HZ) ------------------------------------------------------------ */
+void fw_step_isr(void)
+{
+    static uint16_t phase[4];
+    uint32_t high = 0;
+    board_step_low();
+    if (!drivers_on) return;
+    for (int i = 0; i < 4; i++) {
+        uint16_t before = phase[i];
+        phase[i] = (uint16_t)(phase[i] + rate[i]);
+        if (phase[i] < before) { /* accumulator wrapped: one step */
+            if ((approach & (1u << i)) && position[i] == stop_at[i]) continue; /* arrived */
+            high |= 1u << i;
+            position[i] += step_dir[i];
+        }
+    }
+    if (high) board_step_high(high);
+}
+
+/* Speed of motor i [microsteps/s]; on the final approach the ISR stops at target[i]. */
+static void set_velocity(int i, float v, int final_approach)
+{
+    velocity[i] = v;
+    float r = fabsf(v) / (float)FW_STEP_HZ * 65536.0f;
+    int8_t d = v < 0 ? -1 : 1;
+    board_irq_off();
+    if (d != step_dir[i]) {
+        step_dir[i] = d;
+        board_dir((uint32_t)i, d > 0);
+    }
+    rate[i] = (uint16_t)(r > 32767.0f ? 32767.0f : r);
+    stop_at[i] = target[i];
+    if (final_approach) approach |= (uint8_t)(1u << i);
+    else approach &= (uint8_t)~(1u << i);
+    board_irq_on();
+}
+
+static void update_motor(int i, float a)
+{
+    const float aT = MAX_ACCEL / (float)FW_CONTROL_HZ; /* speed change in one period */
+    int32_t err = target[i] - read_position(i);
+    float v = velocity[i];
+    if (!(flags & F_ENABLED)) {
+        set_velocity(i, 0.0f, 0);
+    } else if (err == 0) { /* at the target: hold it, or brake through it if passing at speed */
+        int arrived = (approach & (1u << i)) || fabsf(v) <= a;
+        set_velocity(i, arrived ? 0.0f : v - (v > 0 ? a : -a), arrived);
+    } else {
+        float s = err > 0 ? 1.0f : -1.0f;
+        float w = s * v; /* speed towards the target */
+        float u = sqrtf(aT * aT + 2.0f * MAX_ACCEL * fabsf((float)err)) - aT;
+        if (w >= 0.0f && w <= u + a) { /* can stop on the target: final approach */
+            float next = w + a;
+            if (next > MAX_SPEED) next = MAX_SPEED;
+            if (next > u) next = u;
+            set_velocity(i, s * next, 1);
+        } else if (w > 0.0f) { /* too fast to stop in time: brake, pass, come back */
+            set_velocity(i, s * (w - a), 0);
+        } else { /* moving away from the target: turn round */
+            float next = w + a;
+            set_velocity(i, s * (next > u ? u : next), 0);
+        }
+    }
+}
+
+static int moving(void)
+{
+    for (int i = 0; i < 4; i++)
+        if (velocity[i] != 0.0f || read_position(i) != target[i]) return 1;
+    return 0;
+}
+
+/* Disable at once (no ramp): rates zeroed before the drivers go off; on-board mode ends. */
+static void halt(uint8_t set_flag)
+{
+    board_irq_off();
+    drivers_on = 0;
+    onboard = 0;
+    for (int i = 0; i < 4; i++) rate[i] = 0;
+    board_drivers(0);
+    flags = (uint8_t)((flags & ~F_ENABLED) | set_flag);
+    for (int i = 0; i < 4; i++) target[i] = read_position(i);
+    board_irq_on();
+    for (int i = 0; i < 4; i++) set_velocity(i, 0.0f, 0);
+}
+
+static void enable_motors(void)
+{
+    board_irq_off();
+    flags = F_ENABLED; /* clears WATCHDOG and ESTOP */
+    for (int i = 0; i < 4; i++) target[i] = read_position(i);
+    board_irq_on();
+    for (int i = 0; i < 4; i++) set_velocity(i, 0.0f, 1);
+    board_drivers(1);
+    drivers_on = 1;
+}
+
+/* ---- the reference segment and the on-board controller ------------------------------------- */
+static void segment_at(double t, c_float *u, c_float *ud)
+{
+    double s = segment.dur > 0 ? (t - segment.t0) / segment.dur : (t >= segment.t0 ? 1.0 : 0.0);
+    double shape = 0, rate_s = 0;
+    if (s >= 1.0) shape = 1.0;
+    else if (s > 0.0) {
+        shape = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+        rate_s = 30.0 * s * s * (1.0 - s) * (1.0 - s) / segment.dur;
+    }
+    for (int j = 0; j < 2; j++) {
+        double d = (double)segment.u1[j] - (double)segment.u0[j];
+        u[j] = (c_float)(segment.u0[j] + d * shape);
+        ud[j] = (c_float)(d * rate_s);
+    }
+}
+
+static int32_t clamp_steps(double steps)
+{
+    if (!(steps >= MIN_POS)) return MIN_POS; /* NaN too */
+    if (steps > MAX_POS) return MAX_POS;
+    return (int32_t)lrint(steps);
+}
+
+static void control_step(void)
+{
+    double t = (double)t_base_us * 1e-6 + (double)tick * (1.0 / FW_CONTROL_HZ);
+    const sw_frame *frame = 0;
+    if (mailbox_full) {
+        frame = &mailbox;
+        mailbox_full = 0;
+    }
+    if (sw_reference_due(&ctrl, t)) {
+        for (int k = 0; k < SW_P; k++)
+            segment_at(t + (k + 1) * SW_TS_OUTER, &ref_u[2 * k], &ref_ud[2 * k]);
+        sw_set_reference(&ctrl, ref_u, ref_ud);
+    }
+    uint32_t c0 = board_cycles();
+    int status = sw_update(&ctrl, t, frame, &out);
+    uint32_t used = (board_cycles() - c0) & 0xFFFFFFu;
+    fw_update_cycles_sum += used;
+    if (used > fw_update_cycles_max) fw_update_cycles_max = used;
+    control_status = (uint8_t)status;
+    tick++;
+    if (status & SW_STATUS_BAD_INPUT) return; /* nothing was updated: keep the targets */
+    for (int i = 0; i < 4 && i < SW_NT; i++) {
+        double mn = (double)out.tensions[i] * 1000.0;
+        tension_mn[i] = (uint16_t)(mn <= 0 ? 0 : (mn >= 65535.0 ? 65535 : lrint(mn)));
+        if (flags & F_ENABLED) target[i] = clamp_steps((double)out.travel[i] * STEPS_PER_METRE);
+    }
+}
+
+void fw_control_isr(void)
+{
+    uint32_t c0 = board_cycles();
+    millis++;
+    if ((flags & F_ENABLED) && millis - last_valid_ms > WATCHDOG_MS) halt(F_WATCHDOG);
+    if (onboard) control_step();
+    const float a = MAX_ACCEL / (float)FW_CONTROL_HZ;
+    for (int i = 0; i < 4; i++) update_motor(i, a);
+    if (board_control_overran() && onboard) overruns++;
+    if (onboard) {
+        uint32_t used = (board_cycles() - c0) & 0xFFFFFFu;
+        fw_ticks++;
+        fw_tick_cycles_sum += used;
+        if (used > fw_tick_cycles_max) fw_tick_cycles_max = used;
+    }
+}
+
+/* ---- framing ---------------------------------------------------------------------------------- */
+/* CRC-16/CCITT-FALSE: poly 0x1021, init 0xFFFF, no reflection, no final XOR ("123456789": 29B1). */
+static uint16_t crc16(const char *data, uint32_t len)
+{
+    uint16_t crc = 0xFFFF;
+    for (uint32_t k = 0; k < len; k++) {
+        crc ^= (uint16_t)((uint8_t)data[k] << 8);
+        for (int b = 0; b < 8; b++)
+            crc = (crc & 0x8000) ? (uint16_t)((crc << 1) ^ 0x1021) : (uint16_t)(crc << 1);
+    }
+    return crc;
+}
+
+static char *put_int(char *o, int64_t v)
+{
+    char tmp[24];
+    int n = 0;
+    uint64_t m = v < 0 ? (uint64_t)(-v) : (uint64_t)v;
+    *o++ = ',';
+    if (v < 0) *o++ = '-';
+    do { tmp[n++] = (char)('0' + m % 10); m /= 10; } while (m);
+    while (n) *o++ = tmp[--n];
+    return o;
+}
+
+static void send_payload(char *payload, char *end)
+{
+    static const char hex[] = "0123456789ABCDEF";
+    uint32_t len = (uint32_t)(end - payload);
+    uint16_t crc = crc16(payload, len);
+    char tail[6] = {'*', hex[crc >> 12], hex[(crc >> 8) & 15], hex[(crc >> 4) & 15], hex[crc & 15],
+                    '\n'};
+    board_uart_write("$", 1);
+    board_uart_write(payload, len);
+    board_uart_write(tail, 6);
+}
+
+static void send_status(int64_t seq)
+{
+    char o[MAX_BODY], *e = o;
+    *e++ = 'S';
+    e = put_int(e, seq);
+    for (int i = 0; i < 4; i++) e = put_int(e, read_position(i));
+    e = put_int(e, flags | (moving() ? F_MOVING : 0));
+    e = put_int(e, rx_errors);
+    send_payload(o, e);
+}
+
+static void send_onboard(int64_t seq)
+{
+    char o[MAX_BODY], *e = o;
+    board_irq_off(); /* one consistent snapshot of the control ISR's numbers */
+    uint32_t t_us = t_base_us + tick * (1000000u / FW_CONTROL_HZ);
+    int32_t tg[4] = {target[0], target[1], target[2], target[3]};
+    uint16_t f[4] = {tension_mn[0], tension_mn[1], tension_mn[2], tension_mn[3]};
+    uint8_t fl = (uint8_t)(flags | (onboard ? F_ONBOARD : 0));
+    uint16_t ov = overruns;
+    uint8_t cs = control_status;
+    board_irq_on();
+    *e++ = 'O';
+    e = put_int(e, seq);
+    e = put_int(e, t_us);
+    for (int i = 0; i < 4; i++) e = put_int(e, tg[i]);
+    for (int i = 0; i < 4; i++) e = put_int(e, f[i]);
+    e = put_int(e, fl | (moving() ? F_MOVING : 0));
+    e = put_int(e, ov);
+    e = put_int(e, cs);
+    send_payload(o, e);
+}
+
+static void send_nack(int64_t seq, int code)
+{
+    char o[24], *e = o;
+    *e++ = 'N';
+    e = put_int(e, seq);
+    e = put_int(e, code);
+    send_payload(o, e);
+}
+
+static void send_identity(char tag, int64_t seq, int ver) /* 'B' banner or 'V' HELLO reply */
+{
+    char o[48], *e = o;
+    *e++ = tag;
+    if (tag == 'V') e = put_int(e, seq);
+    e = put_int(e, ver);
+    *e++ = ',';
+    memcpy(e, FIRMWARE_ID, sizeof FIRMWARE_ID - 1);
+    send_payload(o, e + sizeof FIRMWARE_ID - 1);
+}
+
+/* Strict decimal integer: optional '-', 1..10 digits, within [lo, hi]. */
+static int parse_int(const char *s, int64_t lo, int64_t hi, int64_t *out)
+{
+    int neg = (*s == '-');
+    int digits = 0;
+    int64_t v = 0;
+    if (neg) s++;
+    while (*s) {
+        if (*s < '0' || *s > '9' || ++digits > 10) return 0;
+        v = v * 10 + (*s++ - '0');
+    }
+    if (digits == 0) return 0;
+    v = neg ? -v : v;
+    if (v < lo || v > hi) return 0;
+    *out = v;
+    return 1;
+}
+
+static int hex_value(char c)
+{
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+    return -1; /* lower case is invalid, as in codec.py */
+}
+
+/* Checks the checksum and splits the payload in place; the number of fields or -1. */
+static int split_frame(char *text, uint32_t len, char *fields[])
+{
+    if (len > 0 && text[len - 1] == '\r') len--;
+    if (len < 6 || text[len - 5] != '*') return -1;
+    uint32_t n_payload = len - 5;
+    uint16_t check = 0;
+    for (uint32_t k = 0; k < n_payload; k++)
+        if (text[k] < 0x20 || text[k] > 0x7E) return -1;
+    for (uint32_t k = n_payload + 1; k < len; k++) {
+        int d = hex_value(text[k]);
+        if (d < 0) return -1;
+        check = (uint16_t)((check << 4) | (uint16_t)d);
+    }
+    if (crc16(text, n_payload) != check) return -1;
+    text[n_payload] = '\0';
+    int n = 0;
+    fields[n++] = text;
+    for (char *c = text; *c; c++) {
+        if (*c == ',') {
+            if (n == MAX_FIELDS) return -1;
+            *c = '\0';
+            fields[n++] = c + 1;
+        }
+    }
+    return n;
+}
+
+#define I32_MIN (-2147483647LL - 1)
+#define I32_MAX 2147483647LL
+#define U32_MAX 4294967295LL
+#define URAD 4000000LL
+
+/* Parses fields f[first..n-1] into v[] with one range for all; 0 if one is invalid. */
+static int parse_all(char **f, int first, int n, int64_t lo, int64_t hi, int64_t *v)
+{
+    for (int k = first; k < n; k++)
+        if (!parse_int(f[k], lo, hi, &v[k - first])) return 0;
+    return 1;
+}
+
+/* Controller time [s] of a 32-bit microsecond stamp: the one nearest the board's clock. */
+static double unwrap_us(int64_t t_us)
+{
+    uint32_t now = t_base_us + tick * (1000000u / FW_CONTROL_HZ);
+    int32_t delta = (int32_t)((uint32_t)t_us - now);
+    return (double)t_base_us * 1e-6 + (double)tick * (1.0 / FW_CONTROL_HZ) + delta * 1e-6;
+}
+
+static int handle_v3(char tag, int64_t seq, char **f, int n)
+{
+    int64_t v[7];
+    if (tag == 'C') {
+        if ((n != 5 && n != 8) || !parse_all(f, 2, 3, 0, U32_MAX, v)) return 0;
+        if (!parse_all(f, 3, 5, -URAD, URAD, v + 1)) return 0;
+        if (n == 8 && !(parse_int(f[5], 0, U32_MAX, &v[3]) && parse_int(f[6], I32_MIN, I32_MAX, &v[4])
+                        && parse_int(f[7], 0, U32_MAX, &v[5]) && v[4] * v[4] <= v[3] * v[5]))
+            return 0;
+    } else if (tag == 'R') {
+        if (n != 8 || !parse_all(f, 2, 3, 0, U32_MAX, v) || !parse_all(f, 3, 4, 0, I32_MAX, v + 1)
+            || !parse_all(f, 4, 8, -URAD, URAD, v + 2))
+            return 0;
+    } else if (tag == 'M') {
+        if (n != 4 || !parse_all(f, 2, 3, 0, 1, v) || !parse_all(f, 3, 4, 0, U32_MAX, v + 1))
+            return 0;
+    } else if (n != 2) { /* 'G' */
+        return 0;
+    }
+    last_valid_ms = millis;
+    if ((tag == 'C' || tag == 'R') && !onboard) {
+        send_nack(seq, NACK_WRONG_MODE);
+        return 1;
+    }
+    board_irq_off();
+    if (tag == 'C') {
+        mailbox.t_exposure = unwrap_us(v[0]);
+        mailbox.u[0] = (c_float)(v[1] * 1e-6);
+        mailbox.u[1] = (c_float)(v[2] * 1e-6);
+        mailbox_full = 1;
+    } else if (tag == 'R') {
+        segment.t0 = unwrap_us(v[0]);
+        segment.dur = (double)v[1] * 1e-6;
+        for (int j = 0; j < 2; j++) {
+            segment.u0[j] = (float)(v[2 + j] * 1e-6);
+            segment.u1[j] = (float)(v[4 + j] * 1e-6);
+        }
+    } else if (tag == 'M' && v[0] == 1 && !onboard) {
+        static const c_float zero[2] = {0.0f, 0.0f};
+        sw_reset(&ctrl, zero, zero);
+        memset(&segment, 0, sizeof segment);
+        t_base_us = (uint32_t)v[1];
+        tick = 0;
+        overruns = 0;
+        mailbox_full = 0;
+        onboard = 1;
+    } else if (tag == 'M' && v[0] == 0) {
+        onboard = 0; /* the motors settle on the last target */
+    }
+    board_irq_on();
+    send_onboard(seq);
+    return 1;
+}
+
+/* Handles one frame body; 0 if it is rejected (counted as a receive error). Frames of the
+ * device -> host types, and version 3 frames after a version 2 handshake, are rejected. */
+static int handle_frame(char *text, uint32_t len)
+{
+    char *f[MAX_FIELDS];
+    int n = split_frame(text, len, f);
+    if (n < 2 || strlen(f[0]) != 1) return 0;
+    char tag = f[0][0];
+    int64_t seq, p[4], req = 2;
+    if (!parse_int(f[1], 0, 65535, &seq)) return 0;
+    if (strchr("CRMG", tag)) return version >= 3 && handle_v3(tag, seq, f, n);
+    if (!strchr("HTEDXP", tag)) return 0;
+    if (tag == 'H' && n == 3) {
+        if (!parse_int(f[2], 0, 255, &req)) return 0;
+    } else if (n != (tag == 'T' ? 6 : 2)) {
+        return 0;
+    }
+    if (tag == 'T' && !parse_all(f, 2, 6, I32_MIN, I32_MAX, p)) return 0;
+    last_valid_ms = millis; /* any valid frame feeds the watchdog */
+    switch (tag) {
+    case 'H':
+        version = req >= PROTOCOL_MAX ? PROTOCOL_MAX : 2;
+        send_identity('V', seq, version);
+        return 1;
+    case 'T':
+        if (onboard) {
+            send_nack(seq, NACK_WRONG_MODE);
+            return 1;
+        }
+        for (int i = 0; i < 4; i++) {
+            if (p[i] < MIN_POS || p[i] > MAX_POS) {
+                send_nack(seq, NACK_OUT_OF_RANGE);
+                return 1;
+            }
+        }
+        if (flags & F_ENABLED)
+            for (int i = 0; i < 4; i++) target[i] = (int32_t)p[i];
+        break;
+    case 'E': enable_motors(); break;
+    case 'D': halt(0); break;
+    case 'X': halt(F_ESTOP); break;
+    default: break; /* 'P' */
+    }
+    send_status(seq);
+    return 1;
+}
+
+/* The decoder state machine of codec.Decoder. */
+static void feed_byte(char c)
+{
+    static char body[MAX_BODY + 1];
+    static uint32_t n;
+    static uint8_t state; /* 0 idle, 1 in frame, 2 skipping an overlong line */
+    if (c == '$') {
+        if (state == 1) rx_errors++;
+        state = 1;
+        n = 0;
+    } else if (state == 1) {
+        if (c == '\n') {
+            state = 0;
+            body[n] = '\0';
+            if (!handle_frame(body, n)) rx_errors++;
+        } else if (n >= MAX_BODY) {
+            rx_errors++;
+            state = 2;
+        } else {
+            body[n++] = c;
+        }
+    } else if (state == 2) {
+        if (c == '\n') state = 0;
+    } else if (c != '\r' && c != '\n') {
+        rx_errors++;
+    }
+}
+
+int fw_main(void)
+{
+    board_init(BAUD);
+    for (int i = 0; i < 4; i++) {
+        step_dir[i] = 1;
+        board_dir((uint32_t)i, 1);
+    }
+    if (sw_init(&ctrl) != 0) {
+        for (;;) board_wait(); /* no banner: the host reports a board that does not answer */
+    }
+    board_start_timers();
+    send_identity('B', 0, 2); /* what a plain HELLO gets: a version 2 host sees a v2 board */
+    for (;;) {
+        int c;
+        while ((c = board_uart_getc()) >= 0) feed_byte((char)c);
+        board_irq_off(); /* sleep only if nothing arrived since the check (no lost wake-up) */
+        if ((c = board_uart_getc()) >= 0) {
+            board_irq_on();
+            feed_byte((char)c);
+            continue;
+        }
+        board_wait();
+        board_irq_on();
+    }
+}
