@@ -90,7 +90,7 @@ $(ARM_LIB): $(EXPORT)/include/softwrist_controller.h
 $(BUILD)/arm/gamma$(GAMMA)/softwrist_%.elf: $(ARM_SRC) arm/board_%.c arm/%.ld $(ARM_LIB) Makefile
 	@mkdir -p $(@D)
 	$(ARM_CC) -O2 -std=c99 -Wall -Wextra -Werror $(ARM_ARCH) -DDAQP_SINGLE_PRECISION \
-	  -I$(EXPORT)/include -I$(EXPORT)/third_party/daqp/csrc/include -Iarm arm/softwrist_arm.c arm/board_$*.c -nostartfiles \
+	  -I$(EXPORT)/include -I$(EXPORT)/src -I$(EXPORT)/third_party/daqp/csrc/include -Iarm arm/softwrist_arm.c arm/board_$*.c -nostartfiles \
 	  --specs=nano.specs --specs=nosys.specs -Tarm/$*.ld -Wl,--gc-sections $(ARM_LIB) -lm -o $@
 	@arm-none-eabi-size $@ | tail -1
 

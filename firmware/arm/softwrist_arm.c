@@ -17,6 +17,11 @@
  * each motor's speed towards its target, |dv| <= A dt, with the braking rule
  * u = sqrt((A T)^2 + 2 A d) - A T on the final approach, where the step ISR never steps past the
  * target. The main loop only decodes frames and answers them.
+ *
+ * Travel: as the rig runs the paper design (`--pose-source reference`), the tendon path of the
+ * travel is taken at the reference pose (clipped to POSE_BOUND), x = x_lib + B^T (u_ref - u_est):
+ * the library's own travel at its estimate changes by less than a microstep per update at the
+ * start of a move, and the wrist would not start to move.
  */
 #include <math.h>
 #include <stdint.h>
@@ -24,6 +29,7 @@
 
 #include "board.h"
 #include "softwrist_controller.h"
+#include "sw_data.h" /* sw_B: the tendon path map of the travel */
 
 /* ---- configuration (keep consistent with softwrist.model.actuation.StepperConfig) -------- */
 #define PROTOCOL_MAX 3
@@ -37,6 +43,9 @@
 #define MIN_POS (-6400L)         /* microsteps (inclusive) */
 #define MAX_POS 6400L
 #define STEPS_PER_METRE 63661.977236758134 /* 200 steps x 16 microsteps / (2 pi 8 mm) */
+#ifndef POSE_BOUND
+#define POSE_BOUND 0.75539816f /* the travel's reference pose within pi/4 less 0.03 rad */
+#endif
 
 #define MAX_FRAME 96 /* '$' .. '\n' inclusive */
 #define MAX_BODY (MAX_FRAME - 2)
@@ -66,7 +75,7 @@ static volatile uint8_t onboard;
 static volatile uint32_t tick;        /* control ticks since on-board mode began */
 static uint32_t t_base_us;            /* controller time at tick 0 [us, modulo 2^32] */
 static volatile uint16_t overruns;
-static volatile uint8_t control_status;
+static volatile uint8_t control_status; /* SW_STATUS_* bits since the last $O */
 static volatile uint16_t tension_mn[4];
 static sw_frame mailbox;              /* the newest frame, for the next update */
 static volatile uint8_t mailbox_full;
@@ -75,6 +84,7 @@ static c_float ref_u[2 * SW_P], ref_ud[2 * SW_P];
 /* Timing of the control tick in core cycles (read by a debugger or QEMU's monitor). */
 volatile uint32_t fw_update_cycles_max, fw_tick_cycles_max, fw_ticks;
 volatile uint64_t fw_update_cycles_sum, fw_tick_cycles_sum;
+volatile uint32_t fw_calibration; /* counts of a loop of 200000 instructions, timed at boot */
 
 static int32_t read_position(int i)
 {
@@ -220,13 +230,22 @@ static void control_step(void)
     uint32_t used = (board_cycles() - c0) & 0xFFFFFFu;
     fw_update_cycles_sum += used;
     if (used > fw_update_cycles_max) fw_update_cycles_max = used;
-    control_status = (uint8_t)status;
+    control_status |= (uint8_t)status; /* reported and cleared by the next $O */
     tick++;
     if (status & SW_STATUS_BAD_INPUT) return; /* nothing was updated: keep the targets */
+    c_float ur[2], urd[2];
+    segment_at(t, ur, urd);
+    float norm = sqrtf(ur[0] * ur[0] + ur[1] * ur[1]);
+    if (norm > POSE_BOUND) {
+        ur[0] *= POSE_BOUND / norm;
+        ur[1] *= POSE_BOUND / norm;
+    }
     for (int i = 0; i < 4 && i < SW_NT; i++) {
         double mn = (double)out.tensions[i] * 1000.0;
+        double travel = (double)out.travel[i] + sw_B[i] * (ur[0] - out.u_est[0])
+                        + sw_B[SW_NT + i] * (ur[1] - out.u_est[1]);
         tension_mn[i] = (uint16_t)(mn <= 0 ? 0 : (mn >= 65535.0 ? 65535 : lrint(mn)));
-        if (flags & F_ENABLED) target[i] = clamp_steps((double)out.travel[i] * STEPS_PER_METRE);
+        if (flags & F_ENABLED) target[i] = clamp_steps(travel * STEPS_PER_METRE);
     }
 }
 
@@ -305,6 +324,7 @@ static void send_onboard(int64_t seq)
     uint8_t fl = (uint8_t)(flags | (onboard ? F_ONBOARD : 0));
     uint16_t ov = overruns;
     uint8_t cs = control_status;
+    control_status = 0;
     board_irq_on();
     *e++ = 'O';
     e = put_int(e, seq);
@@ -549,6 +569,12 @@ int fw_main(void)
     }
     if (sw_init(&ctrl) != 0) {
         for (;;) board_wait(); /* no banner: the host reports a board that does not answer */
+    }
+    {
+        register uint32_t loops __asm__("r0") = 100000u; /* 2 instructions per turn */
+        uint32_t c0 = board_cycles();
+        __asm__ volatile("1: subs %0, %0, #1\n bne 1b" : "+r"(loops));
+        fw_calibration = (board_cycles() - c0) & 0xFFFFFFu;
     }
     board_start_timers();
     send_identity('B', 0, 2); /* what a plain HELLO gets: a version 2 host sees a v2 board */

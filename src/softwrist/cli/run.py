@@ -20,6 +20,11 @@ names). ``--plant-set NAME=VALUE`` makes the virtual
 wrist differ from the controller's model; ``--plant twin`` makes it the MuJoCo twin (a chain of
 discs, an independent physics; ``--twin PRESET``, ``--twin-set NAME=VALUE``) instead of the
 constant-curvature wrist.
+
+``--onboard`` runs the controller on the board (protocol version 3, ``firmware/arm``): the
+exported paper design at 1 kHz on the board's clock, the host only tracking the marker and
+sending the frames and the reference (:mod:`softwrist.hardware.onboard`); with ``--virtual`` the
+emulated board runs the exported library (real time only, the board keeps its own clock).
 """
 
 from __future__ import annotations
@@ -50,6 +55,7 @@ from softwrist.hardware.camera_model import (
     load_marker_config,
     load_transform,
 )
+from softwrist.hardware.emulated_controller import board_controller
 from softwrist.hardware.live import CameraThread, HardwareRig
 from softwrist.hardware.loop import (
     Clock,
@@ -59,6 +65,8 @@ from softwrist.hardware.loop import (
     RunOutcome,
     SimulatedClock,
 )
+from softwrist.hardware.onboard import OnboardLink, OnboardLoop
+from softwrist.hardware.onboard_virtual import OnboardVirtualRig
 from softwrist.hardware.ros_bridge import RosBridge
 from softwrist.hardware.safety import SafetyLimits, StopSignal, StopSignals, stop_signals
 from softwrist.hardware.serial_link import LinkConfig, SerialLink
@@ -165,6 +173,13 @@ def _add_rig_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _add_run_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--onboard",
+        action="store_true",
+        help="the board runs the exported paper design at 1 kHz and drives the motors; the "
+        "host tracks the marker and streams frames and the reference (protocol 3; not with "
+        "--fast, --ros or --design)",
+    )
     p.add_argument(
         "--motion", choices=tuple(MOTIONS), default="ulnar", help="bending plane (default ulnar)"
     )
@@ -334,6 +349,9 @@ def _check_arguments(args: argparse.Namespace, model: WristParams) -> None:
                           f"tension_max_N ({model.tendons.tension_max:g} N)")  # fmt: skip
     if args.pretension >= (args.tension_max or model.tendons.tension_max):
         raise ConfigError(f"--pretension {args.pretension:g} N must be below the tension limit")
+    if args.onboard and (args.fast or args.ros or args.design not in (DEFAULT_CONTROLLER, "paper")):
+        raise ConfigError("--onboard runs the board's exported paper design in real time: "
+                          "it takes no --fast, --ros or --design")  # fmt: skip
     if args.port is not None and args.port.startswith("/") and not Path(args.port).exists():
         raise ConfigError(f"cannot open serial port {args.port}: no such device")
 
@@ -384,6 +402,9 @@ def _execute(
     tracker: ArcTracker,
     signals: StopSignals,
 ) -> RunOutcome:
+    ref = Reference(start=0.0, target=args.target, t0=args.start, duration=args.move_time)
+    if args.onboard:
+        return _execute_onboard(args, rig, clock, model, cfg, tracker, signals, ref)
     ctrl = make_controller(
         args.design,
         model,
@@ -397,22 +418,8 @@ def _execute(
         spring=cfg.spring,
         pose=args.pose_source,
     )
-    ref = Reference(start=0.0, target=args.target, t0=args.start, duration=args.move_time)
-    meta = {
-        "motion": args.motion,
-        "gamma": cfg.gamma,
-        "motion_start": args.start,
-        "rate_hz": cfg.rate_hz,
-        "design": args.design,
-        "virtual": bool(args.virtual),
-        "plant": args.plant if args.virtual else "hardware",
-        "plant_set": list(args.plant_set),
-        "twin": twin_settings(args.twin, args.twin_set) if args.plant == "twin" else None,
-        "wrist": model,
-        "loop": cfg,
-    }
     bridge = RosBridge(model.length, args.ros) if args.ros else None
-    log = RigLogWriter(args.log, model.tendons.labels, meta)
+    log = RigLogWriter(args.log, model.tendons.labels, _meta(args, model, cfg, args.design))
     try:
         loop = RigLoop(rig, tracker, ctrl, model, ref, cfg, clock, log)
         if bridge is not None:
@@ -426,6 +433,48 @@ def _execute(
         log.close()
         if bridge is not None:
             bridge.close()
+
+
+def _execute_onboard(
+    args: argparse.Namespace,
+    rig: Any,
+    clock: Clock,
+    model: WristParams,
+    cfg: LoopConfig,
+    tracker: ArcTracker,
+    signals: StopSignals,
+    ref: Reference,
+) -> RunOutcome:
+    """The loop of ``--onboard`` (:class:`~softwrist.hardware.onboard.OnboardLoop`)."""
+    log = RigLogWriter(args.log, model.tendons.labels, _meta(args, model, cfg, "paper (on-board)"))
+    try:
+        loop = OnboardLoop(rig, tracker, model, ref, cfg, clock, log)
+        with Progress(cfg.duration_s, "run", unit="s") as bar:
+            loop.progress = bar.update_to
+            outcome = loop.run()  # every failure and signal in it ends in its safe stop
+        signals.defer()
+        return outcome
+    finally:
+        log.close()
+
+
+def _meta(
+    args: argparse.Namespace, model: WristParams, cfg: LoopConfig, design: str
+) -> dict[str, object]:
+    """The log's metadata."""
+    return {
+        "motion": args.motion,
+        "gamma": cfg.gamma,
+        "motion_start": args.start,
+        "rate_hz": cfg.rate_hz,
+        "design": design,
+        "virtual": bool(args.virtual),
+        "plant": args.plant if args.virtual else "hardware",
+        "plant_set": list(args.plant_set),
+        "twin": twin_settings(args.twin, args.twin_set) if args.plant == "twin" else None,
+        "wrist": model,
+        "loop": cfg,
+    }
 
 
 def _report(args: argparse.Namespace, outcome: RunOutcome) -> int:
@@ -521,16 +570,18 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
             calib, base, marker, args.camera_rate, occlusions=_occlusions(args.occlude)
         )
         clock: Clock = SimulatedClock() if args.fast else RealTimeClock()
-        with VirtualRig(
-            plant,
-            cam,
-            np.random.default_rng(args.seed),
-            realtime=not args.fast,
-            link_config=link_cfg,
-        ) as rig:
+        rng = np.random.default_rng(args.seed)
+        if args.onboard:
+            board = board_controller(model, cfg.gamma, cfg.limits.alpha_max)
+            rig: VirtualRig = OnboardVirtualRig(
+                plant, cam, rng, realtime=True, link_config=link_cfg, controller=board
+            )
+        else:
+            rig = VirtualRig(plant, cam, rng, realtime=not args.fast, link_config=link_cfg)
+        with rig:
             outcome = _execute(args, rig, clock, model, cfg, tracker, signals)
         return _report(args, outcome)
-    link = SerialLink(args.port, link_cfg)
+    link = (OnboardLink if args.onboard else SerialLink)(args.port, link_cfg)
     link.open()
     clock = RealTimeClock()
     camera = CameraThread(open_source(str(args.camera)), clock)

@@ -4,8 +4,12 @@ What ``firmware/arm/softwrist_arm.c`` does on the board, without I/O: the contro
 by ``$M`` (``t = t0 + k Ts``, ticks of the board's own clock), the newest camera frame handed to
 the next update, the reference segment (:class:`SegmentPath`) the controller previews, and each
 update's tendon travel turned into motor targets ``travel_i * steps_per_metre`` (clipped to
-the position limits). Times in messages are microseconds modulo 2^32: :meth:`OnboardState.unwrap`
-takes the one nearest the board's clock.
+the position limits). The travel is taken at the reference pose, as the rig runs the paper
+design (``--pose-source reference``): ``x = x_lib + B^T (u_pose - u_est)``, ``u_pose`` the
+reference clipped to ``pose_bound`` (the exported library evaluates it at its estimate, where a
+1 kHz step's force change is below one microstep and the wrist would not start to move).
+Times in messages are microseconds modulo 2^32: :func:`unwrap_us` takes the one nearest the
+board's clock.
 """
 
 from __future__ import annotations
@@ -20,10 +24,19 @@ from numpy.typing import ArrayLike, NDArray
 from softwrist.control.command import Controller2D, Frame
 from softwrist.control.paths import LinePath
 from softwrist.control.reference import Reference
+from softwrist.export.ctypes_controller import c_controller
 from softwrist.hardware import codec
 from softwrist.model.actuation import StepperConfig, clip_steps
+from softwrist.model.params import WristParams
 
-__all__ = ["CONTROL_STOP_BITS", "OnboardState", "SegmentPath", "unwrap_us"]
+__all__ = [
+    "CONTROL_STOP_BITS",
+    "BoardController",
+    "OnboardState",
+    "SegmentPath",
+    "board_controller",
+    "unwrap_us",
+]
 
 FloatArray = NDArray[np.float64]
 _WRAP = 2**32
@@ -32,6 +45,35 @@ _QUINTIC_BIT, _QP_FAILED = 1, 2  # SW_STATUS_OUTER, SW_STATUS_QP_FAILED of the e
 #: ``control`` bits that end on-board control in the safe stop: |alpha| beyond the model's range
 #: (8), a non-finite frame or reference (16), a reference not set before the MPC ran (32).
 CONTROL_STOP_BITS = 8 | 16 | 32
+
+
+@dataclass(frozen=True, eq=False)
+class BoardController:
+    """What the board runs in on-board mode.
+
+    Attributes
+    ----------
+    controller : Controller2D
+        The controller (period ``Ts`` [s] of the board's clock).
+    B : ndarray, shape (2, N_t)
+        Tendon path shortening per curvature [m/rad] (the controller's actuation map).
+    pose_bound : float
+        The reference pose of the travel is clipped to this bending angle [rad].
+    """
+
+    controller: Controller2D
+    B: FloatArray
+    pose_bound: float = math.pi / 4 - 0.03
+
+
+def board_controller(
+    model: WristParams, gamma: float, alpha_max: float = math.pi / 4
+) -> BoardController:
+    """The ARM board's controller: the paper design exported in single precision (compiled
+    and loaded through ctypes), its travel at the reference pose within ``alpha_max`` less
+    0.03 rad."""
+    ctrl = c_controller(model, gamma, "single")
+    return BoardController(ctrl, np.asarray(ctrl.design.alloc.B, dtype=float), alpha_max - 0.03)
 
 
 def _four(values: ArrayLike) -> FloatArray:
@@ -71,16 +113,26 @@ class SegmentPath:
             (msg.start[0] * 1e-6, msg.start[1] * 1e-6), (msg.goal[0] * 1e-6, msg.goal[1] * 1e-6),
         )  # fmt: skip
 
-    def __call__(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """u [rad], u' [rad/s], u'' [rad/s^2] at the times ``t`` (n,), each (n, 2)."""
+    def __post_init__(self) -> None:
         dx, dy = self.goal[0] - self.start[0], self.goal[1] - self.start[1]
         alpha = math.hypot(dx, dy)
         if self.duration > 0:
             ref = Reference(start=0.0, target=alpha, t0=self.t0, duration=self.duration)
         else:
             ref = Reference(kind="step", start=0.0, target=alpha, t0=self.t0)
-        u, ud, udd = LinePath(ref, math.atan2(dy, dx))(t)
+        object.__setattr__(self, "_line", LinePath(ref, math.atan2(dy, dx)))
+
+    def __call__(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """u [rad], u' [rad/s], u'' [rad/s^2] at the times ``t`` (n,), each (n, 2)."""
+        line: LinePath = getattr(self, "_line")
+        u, ud, udd = line(t)
         return u + np.asarray(self.start), ud, udd
+
+    def pose(self, t: float) -> FloatArray:
+        """u(t) [rad], shape (2,) (one time, without the rates)."""
+        line: LinePath = getattr(self, "_line")
+        a = float(line.reference(t)[0])
+        return np.array(self.start) + a * np.array([math.cos(line.gamma), math.sin(line.gamma)])
 
 
 class OnboardState:
@@ -88,7 +140,7 @@ class OnboardState:
 
     Parameters
     ----------
-    controller : Controller2D
+    board : BoardController
         The board's controller (its ``Ts`` is the tick period [s]); it is reset at rest.
     t_us : int
         Controller time of the first tick [us modulo 2^32], from ``$M``.
@@ -99,16 +151,19 @@ class OnboardState:
     """
 
     def __init__(
-        self, controller: Controller2D, t_us: int, now: float, stepper: StepperConfig
+        self, board: BoardController, t_us: int, now: float, stepper: StepperConfig
     ) -> None:
-        self.controller, self.stepper = controller, stepper
+        self.board, self.stepper = board, stepper
+        self.controller = controller = board.controller
+        self.path = SegmentPath(t_us * 1e-6, 0.0, (0.0, 0.0), (0.0, 0.0))
         self.period = float(controller.Ts)
         self.t0, self.mono0, self.ticks = t_us * 1e-6, now, 0
         self.frame: Frame | None = None
-        self.overruns = 0
+        self.overruns = 0  # ticks lost because the board fell more than max_lag behind
+        self.max_lag = 0.02  # [s]
         self.control = 0  # status bits since the last status reply
         self.tensions_mn = (0, 0, 0, 0)
-        controller.reset(SegmentPath(self.t0, 0.0, (0.0, 0.0), (0.0, 0.0)))
+        controller.reset(self.path)
 
     @property
     def time(self) -> float:
@@ -121,24 +176,28 @@ class OnboardState:
             u = np.array(msg.u, dtype=float) * 1e-6
             self.frame = Frame(unwrap_us(msg.t_us, self.time), u)
         else:
-            self.controller.follow(SegmentPath.from_message(msg, self.time))
+            self.path = SegmentPath.from_message(msg, self.time)
+            self.controller.follow(self.path)
 
     def run_until(self, now: float, move: Callable[[float], None]) -> Iterator[FloatArray]:
         """Run the ticks due by the board's clock ``now`` [s]; yields each one's motor targets
         [microsteps], after ``move`` brought the motors to the tick's time."""
+        behind = math.floor((now - self.mono0) / self.period) - self.ticks
+        if behind * self.period > self.max_lag:  # the emulator's thread was held up: the
+            skipped = behind - 1  # ticks it missed are lost, as a board's timer loses them
+            self.ticks += skipped
+            self.overruns += skipped
         while self.mono0 + self.ticks * self.period <= now:
-            due = self.mono0 + self.ticks * self.period
-            if now - due > self.period:  # handled more than a period late
-                self.overruns += 1
-            move(due)
-            cmd = self.controller.update(self.time, self.frame)
+            move(self.mono0 + self.ticks * self.period)
+            t = self.time
+            cmd = self.controller.update(t, self.frame)
             self.frame = None
             self.ticks += 1
             info = cmd.mpc
             if info is not None:
                 bits = int(getattr(info, "status", _QUINTIC_BIT | (0 if info.ok else _QP_FAILED)))
                 self.control |= bits & 0xFF
-            travel = np.asarray(cmd.travel, dtype=float)
+            travel = self._at_reference_pose(t, np.asarray(cmd.travel, dtype=float), cmd.u_est)
             if not np.all(np.isfinite(travel)):
                 self.control |= 16
                 continue
@@ -146,6 +205,14 @@ class OnboardState:
             a, b, c, d = (int(x) for x in _four(mn))
             self.tensions_mn = (a, b, c, d)
             yield _four(clip_steps(travel * self.stepper.steps_per_metre, self.stepper))
+
+    def _at_reference_pose(self, t: float, travel: FloatArray, u_est: FloatArray) -> FloatArray:
+        """The travel with the tendon path at the (clipped) reference pose (module docstring)."""
+        u_ref = self.path.pose(t)
+        norm = float(np.hypot(u_ref[0], u_ref[1]))
+        if norm > self.board.pose_bound:
+            u_ref = u_ref * (self.board.pose_bound / norm)
+        return travel + (u_ref - np.asarray(u_est, dtype=float)) @ self.board.B
 
     def status(
         self, seq: int, targets: tuple[int, int, int, int], flags: int

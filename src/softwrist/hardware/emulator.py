@@ -29,10 +29,9 @@ from types import TracebackType
 import numpy as np
 from numpy.typing import NDArray
 
-from softwrist.control.command import Controller2D
 from softwrist.errors import ConfigError, DeviceError
 from softwrist.hardware import codec
-from softwrist.hardware.emulated_controller import OnboardState
+from softwrist.hardware.emulated_controller import BoardController, OnboardState
 from softwrist.model.actuation import StepperConfig, step_towards
 
 __all__ = ["DeviceEmulator", "EmulatorConfig", "Faults"]
@@ -104,7 +103,7 @@ class _Board:
     """The firmware's state machine, without I/O: messages in, replies out, motors stepped."""
 
     def __init__(
-        self, config: EmulatorConfig, now: float, controller: Controller2D | None = None
+        self, config: EmulatorConfig, now: float, controller: BoardController | None = None
     ) -> None:
         self.config = config
         self.decoder = codec.Decoder(codec.HOST_TO_DEVICE)  # echoed replies: rejected, counted
@@ -268,11 +267,10 @@ class DeviceEmulator:
         Source of all fault randomness (pass a seeded one for reproducible tests).
     faults : Faults, optional
         Initial faults (none by default); live in :attr:`faults`.
-    controller : Controller2D, optional
+    controller : BoardController, optional
         The board's on-board controller (protocol version 3), period ``Ts`` of the board's
-        clock: the exported library through
-        :func:`~softwrist.export.ctypes_controller.c_controller`. Without it, on-board mode is
-        refused (``NO_CONTROLLER``).
+        clock: the exported library, :func:`~.emulated_controller.board_controller`. Without
+        it, on-board mode is refused (``NO_CONTROLLER``).
 
     Notes
     -----
@@ -287,7 +285,7 @@ class DeviceEmulator:
         config: EmulatorConfig,
         rng: np.random.Generator,
         faults: Faults | None = None,
-        controller: Controller2D | None = None,
+        controller: BoardController | None = None,
     ) -> None:
         self.config = config
         self.controller = controller

@@ -32,7 +32,8 @@ __all__ = ["LinkConfig", "LinkCounters", "SerialLink"]
 
 _T = TypeVar("_T")
 _I32 = (-(2**31), 2**31 - 1)
-_NAMES = {"H": "HELLO", "T": "TARGET", "E": "ENABLE", "D": "DISABLE", "X": "ESTOP", "P": "PING"}
+_NAMES = {"H": "HELLO", "T": "TARGET", "E": "ENABLE", "D": "DISABLE", "X": "ESTOP", "P": "PING",
+          "C": "FRAME", "R": "SEGMENT", "M": "MODE", "G": "STATUS"}  # fmt: skip
 
 
 def _one_line(exc: BaseException) -> str:
