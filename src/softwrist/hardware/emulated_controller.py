@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -104,6 +104,7 @@ class SegmentPath:
     duration: float
     start: tuple[float, float]
     goal: tuple[float, float]
+    _line: LinePath = field(init=False, repr=False)
 
     @classmethod
     def from_message(cls, msg: codec.PathSegment, now_s: float) -> SegmentPath:
@@ -124,13 +125,12 @@ class SegmentPath:
 
     def __call__(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """u [rad], u' [rad/s], u'' [rad/s^2] at the times ``t`` (n,), each (n, 2)."""
-        line: LinePath = getattr(self, "_line")
-        u, ud, udd = line(t)
+        u, ud, udd = self._line(t)
         return u + np.asarray(self.start), ud, udd
 
     def pose(self, t: float) -> FloatArray:
         """u(t) [rad], shape (2,) (one time, without the rates)."""
-        line: LinePath = getattr(self, "_line")
+        line = self._line
         a = float(line.reference(t)[0])
         return np.array(self.start) + a * np.array([math.cos(line.gamma), math.sin(line.gamma)])
 
