@@ -1,0 +1,123 @@
+"""The on-board loop end to end on the virtual rig: the emulated board runs the exported library,
+the host only tracks the rendered marker; the safe stop on faults; ``softwrist run --onboard``.
+
+Truth: the simulated wrist's state (not what the board or the tracker report). Real time (the
+board keeps its own clock), so bounds are generous: the machine is shared (at a load of 15 on
+2 cores the host ran 50 of its 300 cycles and rendered 14 frames, and the wrist still settled
+within 0.02 rad).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from softwrist.cli.main import main
+from softwrist.control.reference import Reference
+from softwrist.hardware.camera_model import (
+    default_base_path,
+    default_camera_path,
+    default_marker_path,
+    load_calibration,
+    load_marker_config,
+    load_transform,
+)
+from softwrist.hardware.emulated_controller import BoardController, board_controller
+from softwrist.hardware.loop import LoopConfig, RealTimeClock, RunOutcome
+from softwrist.hardware.onboard import OnboardLoop
+from softwrist.hardware.onboard_virtual import OnboardVirtualRig
+from softwrist.hardware.safety import SafetyLimits
+from softwrist.hardware.serial_link import LinkConfig
+from softwrist.hardware.tracking import ArcTracker, TrackerConfig
+from softwrist.hardware.virtual import VirtualCamera, VirtualPlant
+from softwrist.io.config import load_wrist
+from softwrist.io.logs import read_columns
+from softwrist.io.rig_log import RigLogWriter, read_rig_log_events
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig
+
+MODEL = load_wrist()
+GAMMA = 0.0
+TARGET = math.radians(30.0)
+
+
+@pytest.fixture(scope="module")
+def board() -> BoardController:
+    return board_controller(MODEL, GAMMA)
+
+
+def run_onboard(
+    tmp_path: Path,
+    board: BoardController,
+    *,
+    duration: float = 3.0,
+    occlusions: tuple[tuple[float, float], ...] = (),
+    unplug_at: float | None = None,
+    lost_marker_s: float = 1.5,
+) -> tuple[RunOutcome, OnboardVirtualRig, Path]:
+    cfg = LoopConfig(rate_hz=100.0, duration_s=duration, gamma=GAMMA,
+                     limits=SafetyLimits(lost_marker_timeout_s=lost_marker_s))  # fmt: skip
+    plant = VirtualPlant(MODEL, StepperConfig(), TendonSpringConfig())
+    calib, base = load_calibration(default_camera_path()), load_transform(default_base_path())
+    cam = VirtualCamera(calib, base, load_marker_config(default_marker_path()),
+                        occlusions=occlusions)  # fmt: skip
+    tracker = ArcTracker(calib, base, cam.marker, TrackerConfig(length=MODEL.length))
+    link = LinkConfig(reply_timeout_s=0.02, retries=20, retry_budget_s=0.25)
+    rig = OnboardVirtualRig(plant, cam, np.random.default_rng(5), realtime=True,
+                            link_config=link, controller=board)  # fmt: skip
+    ref = Reference(start=0.0, target=TARGET, t0=0.4, duration=1.2)
+    path = tmp_path / "onboard.csv"
+    with rig:
+        log = RigLogWriter(path, MODEL.tendons.labels, {"design": "paper (on-board)"})
+        loop = OnboardLoop(rig, tracker, MODEL, ref, cfg, RealTimeClock(), log)
+        if unplug_at is not None:
+            hook = rig.advance
+
+            def advance(t: float) -> None:
+                if t >= unplug_at and rig.emulator.unplugged_at is None:
+                    rig.emulator.unplug()
+                hook(t)
+
+            rig.advance = advance  # type: ignore[method-assign]
+        outcome = loop.run()
+        log.close()
+    return outcome, rig, path
+
+
+def test_the_board_moves_the_wrist_to_the_target(tmp_path: Path, board: BoardController) -> None:
+    outcome, rig, path = run_onboard(tmp_path, board, duration=4.0)
+    assert outcome.completed, outcome.reason
+    assert outcome.disabled and outcome.ramped
+    assert outcome.valid_frames >= 5  # 30 Hz for 3 s; a loaded machine renders far fewer
+    log = read_columns(path)
+    t, alpha = log["t"], log["alpha"]
+    settled = (t > 3.3) & (t < 4.0)
+    print(f"alpha 3.3-4 s: {alpha[settled].min():.4f}..{alpha[settled].max():.4f} rad")
+    assert settled.any()
+    assert np.all(np.abs(alpha[settled] - TARGET) < 0.05)  # the true wrist, not an estimate
+    targets = log["motor_F1_target"]
+    assert np.max(np.abs(targets[np.isfinite(targets)])) > 200
+    assert any("safe stop: completed" in e for _, _, e in read_rig_log_events(path))
+    assert not rig.plant.enabled  # the disable reached the drivers
+
+
+def test_a_lost_marker_ends_in_the_safe_stop(tmp_path: Path, board: BoardController) -> None:
+    outcome, _, _ = run_onboard(tmp_path, board, occlusions=((0.0, 9.0),), lost_marker_s=0.5)
+    assert "marker" in outcome.reason
+    assert 0.5 < outcome.t_stop < 1.0
+    assert outcome.ramped and outcome.disabled
+
+
+def test_an_unplug_leaves_the_board_to_its_watchdog(tmp_path: Path, board: BoardController) -> None:
+    outcome, rig, _ = run_onboard(tmp_path, board, duration=3.0, unplug_at=1.0)
+    assert outcome.reason.startswith("device error")
+    assert outcome.watchdog_relied_on
+    assert not rig.plant.enabled  # the tap saw the board go: the tendons are slack
+
+
+def test_the_cli_refuses_onboard_with_fast(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--virtual", "--onboard", "--fast", "--log", "x.csv"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--onboard" in err[0] and "--fast" in err[0]
