@@ -6,8 +6,10 @@ cycle of :class:`OnboardLoop` at ``t_k = k / rate_hz``:
 
 1. the rig advances to t_k (the virtual plant integrates; hardware does nothing);
 2. a camera frame that arrived is tracked; a valid one corrects the in-plane estimator (for the
-   safety limits) and goes to the board as ``$C`` with its exposure time; otherwise ``$G``
-   keeps the board's watchdog fed;
+   safety limits) and goes to the board as ``$C`` with its exposure time on the board's clock
+   (the loop time plus the offset of the board's last status: a board clock that drifts or
+   lags, as QEMU's does on a loaded machine, still gets each frame's true age); otherwise
+   ``$G`` keeps the board's watchdog fed;
 3. the board's ``$O`` reply (its controller time, motor targets, tensions, flags, overruns,
    control status) is checked by the :class:`~.safety.SafetySupervisor`, as the host-side
    loop checks its own commands, plus the control bits that end on-board control
@@ -93,7 +95,8 @@ class OnboardLink(SerialLink):
     """A :class:`SerialLink` that negotiates protocol version 3 and sends its messages.
 
     The HELLO asks for version 3; a board that does not answer it (a version 2 firmware drops
-    the frame) is asked again the version 2 way, so the error names the version it speaks.
+    the frame) is asked the version 2 way, then once more for version 3 (a board slow to start
+    answers now), so the error names the version a version 2 board speaks.
     """
 
     def handshake(self) -> codec.HelloReply:
@@ -104,7 +107,12 @@ class OnboardLink(SerialLink):
         except DeviceError:
             if not self.is_open:
                 raise
-            reply = self._request(codec.Hello, codec.HelloReply)
+            reply = self._request(codec.Hello, codec.HelloReply)  # alive: slow, or version 2?
+            try:
+                reply = self._request(_Make(codec.Hello, want), codec.HelloReply)
+            except DeviceError:
+                if not self.is_open:
+                    raise
         if reply.version != want:
             raise DeviceError(
                 f"device on {self.port} speaks protocol version {reply.version}, expected {want} "
@@ -301,14 +309,15 @@ class OnboardLoop:
         self._valid += 1
         u = res.alpha * np.array([math.cos(res.gamma), math.sin(res.gamma)])
         self._stage = "link"
-        return self.link.send_frame(t_exp, u)
+        offset = self.board_offset_s if math.isfinite(self.board_offset_s) else 0.0
+        return self.link.send_frame(t_exp + offset, u)  # its age on the board's clock
 
     def _check(self, row: _Row) -> None:
         """The supervisor's checks of the estimate and of the board's commands."""
         self._stage = "supervisor"
         st = row.status
         assert st is not None
-        self.board_offset_s = st.t_us * 1e-6 - row.t  # wraps after 71 min: a log figure only
+        self.board_offset_s = _wrapped(st.t_us * 1e-6 - row.t)
         self.max_overruns = st.overruns
         row.targets = np.array(st.targets[: self.model.tendons.count], dtype=float)
         self._targets = row.targets
@@ -401,6 +410,12 @@ class OnboardLoop:
                 *(targets[i] for i in order), *(NAN for _ in order), row.flags,
                 st.flags if st else -1, -1, row.jitter * 1e6, row.compute * 1e6, NAN,
                 int(not (st.control & 2)) if st else 1, row.event]  # fmt: skip
+
+
+def _wrapped(offset: float) -> float:
+    """A clock offset [s] from 32-bit microsecond stamps, in [-2147.48, 2147.48) s."""
+    half = 2**31 * 1e-6
+    return (offset + half) % (2 * half) - half
 
 
 def _as_status(st: codec.OnboardStatus) -> codec.StatusReply:

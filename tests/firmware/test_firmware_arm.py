@@ -1,0 +1,220 @@
+"""The ARM firmware (firmware/arm) under QEMU's MPS2 AN386, its UART on a pty, end to end.
+
+``make -C firmware arm`` exports the paper design (``softwrist export --precision single``),
+builds it with arm-none-eabi-gcc and links the firmware; QEMU runs it with the CMSDK UART on a
+pseudo-terminal that the host's links open like ``/dev/ttyACM0``. Checked against independent
+truth: a version 2 host's targets reached (positions counted by the firmware's own step
+interrupt), and in on-board mode the motor targets against the emulated board's side
+(:class:`~softwrist.hardware.emulated_controller.OnboardState`: Python around the same exported
+library compiled for the host), and the simulated wrist closing the loop through QEMU.
+
+Skipped, with the reason, where arm-none-eabi-gcc or qemu-system-arm is missing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import re
+import select
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from softwrist.control.reference import Reference
+from softwrist.hardware import codec
+from softwrist.hardware.camera_model import (
+    default_base_path,
+    default_camera_path,
+    default_marker_path,
+    load_calibration,
+    load_marker_config,
+    load_transform,
+)
+from softwrist.hardware.emulated_controller import OnboardState, board_controller
+from softwrist.hardware.loop import LoopConfig, RealTimeClock
+from softwrist.hardware.onboard import OnboardLink, OnboardLoop
+from softwrist.hardware.onboard_virtual import _TappedOnboardLink
+from softwrist.hardware.safety import SafetyLimits
+from softwrist.hardware.serial_link import LinkConfig, SerialLink
+from softwrist.hardware.tracking import ArcTracker, TrackerConfig
+from softwrist.hardware.virtual import VirtualCamera, VirtualPlant, VirtualRig
+from softwrist.io.logs import read_columns
+from softwrist.io.rig_log import RigLogWriter
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig
+from softwrist.model.params import WristParams
+
+REPO = Path(__file__).resolve().parents[2]
+MODEL = WristParams()
+#: QEMU does not reset the board when the port opens; the banner waits in its UART until then.
+QEMU_LINK = LinkConfig(reply_timeout_s=0.5, retries=2, reset_on_open=False, boot_timeout_s=20.0)
+
+
+@pytest.fixture(scope="session")
+def arm_build() -> Path:
+    """The firmware ELF for the MPS2 AN386 (bending plane 0), built once per session."""
+    absent = [t for t in ("make", "arm-none-eabi-gcc", "qemu-system-arm") if not shutil.which(t)]
+    if absent:
+        pytest.skip(f"the ARM firmware under QEMU needs {', '.join(absent)} (see .ci/run)")
+    softwrist = Path(sys.executable).with_name("softwrist")
+    key = hashlib.sha1(str(REPO).encode()).hexdigest()[:10]
+    build = Path(tempfile.gettempdir()) / f"softwrist-fw-{os.getuid()}" / key
+    done = subprocess.run(
+        ["make", "-s", "-C", str(REPO / "firmware"), f"BUILD={build}",
+         f"SOFTWRIST={softwrist}", "GAMMA=0", "arm"],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    if done.returncode != 0:
+        pytest.fail(f"ARM firmware build failed:\n{done.stdout}{done.stderr}")
+    return build / "arm" / "gamma0" / "softwrist_mps2_an386.elf"
+
+
+class QemuBoard:
+    """The firmware in ``qemu-system-arm -M mps2-an386``, UART0 on a pty (:attr:`port`).
+
+    ``icount``: QEMU's ``-icount`` setting, or None: the board's clock is the host's (a loaded
+    host loses timer ticks, so the board's controller clock lags; the host stamps frames by
+    their age on the board's clock, :class:`~softwrist.hardware.onboard.OnboardLoop`).
+    """
+
+    def __init__(self, elf: Path, icount: str | None = None) -> None:
+        cmd = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none",
+               "-serial", "pty", "-kernel", str(elf)]  # fmt: skip
+        cmd += ["-icount", icount] if icount else []
+        self._proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        assert self._proc.stdout is not None
+        out, deadline = b"", time.monotonic() + 20.0
+        while (m := re.search(rb"(/dev/pts/\d+)", out)) is None:
+            fd = self._proc.stdout.fileno()
+            ready, _, _ = select.select([fd], [], [], max(deadline - time.monotonic(), 0.0))
+            chunk = os.read(fd, 4096) if ready else b""
+            if not chunk:
+                self.stop()
+                raise RuntimeError(f"QEMU did not start: {out!r}")
+            out += chunk
+        self.port = m.group(1).decode()
+
+    def stop(self) -> None:
+        if self._proc.poll() is None:
+            self._proc.terminate()
+            self._proc.wait(timeout=10.0)
+        if self._proc.stdout is not None:
+            self._proc.stdout.close()
+
+
+@pytest.fixture
+def qemu(arm_build: Path) -> Iterator[QemuBoard]:
+    board = QemuBoard(arm_build)
+    yield board
+    board.stop()
+
+
+def wait_at_rest(link: SerialLink, timeout_s: float = 20.0) -> codec.StatusReply:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        status = link.ping()
+        if not status.moving:
+            return status
+        time.sleep(0.05)
+    raise AssertionError("motors did not come to rest")
+
+
+def test_a_version2_host_drives_the_motors(qemu: QemuBoard) -> None:
+    with SerialLink(qemu.port, QEMU_LINK) as link:
+        assert link.hello is not None
+        assert (link.hello.version, link.hello.firmware_id) == (2, "softwrist-arm-0.3.0")
+        assert link.enable().enabled
+        link.send_targets([300, -200, 1234, 0])
+        assert wait_at_rest(link).positions == (300, -200, 1234, 0)
+        with pytest.raises(Exception, match="OUT_OF_RANGE"):
+            link.send_targets([7000, 0, 0, 0])
+        before = link.ping().rx_errors
+        link._write(codec.encode(codec.SetMode(999, 1, 0)))  # version 3 after a v2 HELLO
+        status = link.ping()
+        assert status.rx_errors == before + 1 and not status.flags & codec.StatusFlag.ONBOARD
+        assert not link.disable().enabled
+
+
+def test_onboard_targets_match_the_emulated_board(qemu: QemuBoard) -> None:
+    """Open loop on the reference (no frames): the firmware's targets at its reported times
+    against the emulated board's side tick by tick, within a microstep."""
+    ref = Reference(start=0.0, target=0.5, t0=0.3, duration=1.0)
+    samples: list[codec.OnboardStatus] = []
+    with OnboardLink(qemu.port, QEMU_LINK) as link:
+        assert link.hello is not None and link.hello.version == 3
+        link.enable()
+        link.set_mode(codec.Mode.ONBOARD, 0.0)
+        link.send_segment(ref, 0.0)
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and (not samples or samples[-1].t_us < 1_600_000):
+            samples.append(link.get_status())
+            time.sleep(0.03)
+        link.set_mode(codec.Mode.HOST_TARGETS, 0.0)
+        assert not link.disable().enabled
+    assert samples[-1].t_us >= 1_600_000, "the board's clock stalled"
+    state = OnboardState(board_controller(MODEL, 0.0), 0, 0.0, StepperConfig())
+    state.max_lag = math.inf  # run every tick at once (no lost ticks)
+    state.receive(codec.PathSegment(1, 300_000, 1_000_000, (0, 0), (500_000, 0)))
+    end = max(st.t_us for st in samples) * 1e-6 + 0.01
+    truth = list(state.run_until(end, lambda t: None))
+    compared = worst = 0
+    for st in samples:
+        k = st.t_us // 1000 - 1  # the tick whose targets the status carries
+        if k >= 0:
+            compared += 1
+            worst = max(worst, int(np.max(np.abs(np.array(st.targets) - truth[k]))))
+    print(f"{compared} statuses compared, worst {worst} microsteps")
+    assert compared > 10 and max(abs(p) for p in samples[-1].targets) > 300
+    assert worst <= 1
+
+
+class _QemuRig(VirtualRig):
+    """The virtual plant and camera with the board in QEMU instead of the emulator."""
+
+    def __init__(self, port: str, plant: VirtualPlant, camera: VirtualCamera) -> None:
+        link = LinkConfig(reply_timeout_s=0.1, retries=20, retry_budget_s=1.5,
+                          reset_on_open=False, boot_timeout_s=20.0)  # fmt: skip
+        super().__init__(plant, camera, np.random.default_rng(9), realtime=True, link_config=link)
+        self._port = port
+
+    def open(self) -> _QemuRig:
+        link = _TappedOnboardLink(self._port, self._link_config)
+        link.plant = self.plant
+        self.link = link
+        link.open()
+        return self
+
+
+def test_the_wrist_follows_the_firmware_in_qemu(qemu: QemuBoard, tmp_path: Path) -> None:
+    """The on-board loop closed through the firmware: the simulated wrist reaches the target."""
+    target = math.radians(30.0)
+    plant = VirtualPlant(MODEL, StepperConfig(), TendonSpringConfig())
+    calib, base = load_calibration(default_camera_path()), load_transform(default_base_path())
+    cam = VirtualCamera(calib, base, load_marker_config(default_marker_path()))
+    tracker = ArcTracker(calib, base, cam.marker, TrackerConfig(length=MODEL.length))
+    cfg = LoopConfig(rate_hz=100.0, duration_s=4.0, limits=SafetyLimits(lost_marker_timeout_s=1.5))
+    ref = Reference(start=0.0, target=target, t0=0.4, duration=1.2)
+    path = tmp_path / "qemu.csv"
+    with _QemuRig(qemu.port, plant, cam) as rig:
+        log = RigLogWriter(path, MODEL.tendons.labels, {"design": "paper (on-board, QEMU)"})
+        loop = OnboardLoop(rig, tracker, MODEL, ref, cfg, RealTimeClock(), log)
+        outcome = loop.run()
+        log.close()
+    cols = read_columns(path)
+    settled = (cols["t"] > 3.3) & (cols["t"] < 4.0)
+    alpha = cols["alpha"][settled]
+    print(
+        f"alpha 3.3-4 s {alpha.min():.4f}..{alpha.max():.4f} rad; board clock minus loop "
+        f"{loop.board_offset_s * 1e3:.1f} ms; overruns {loop.max_overruns}"
+    )
+    assert outcome.completed, outcome.reason
+    assert outcome.disabled
+    assert settled.any() and np.all(np.abs(alpha - target) < 0.05)
