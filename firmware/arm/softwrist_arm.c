@@ -571,8 +571,8 @@ int fw_main(void)
         for (;;) board_wait(); /* no banner: the host reports a board that does not answer */
     }
     {
-        register uint32_t loops __asm__("r0") = 100000u; /* 2 instructions per turn */
         uint32_t c0 = board_cycles();
+        uint32_t loops = 100000u; /* 2 instructions per turn */
         __asm__ volatile("1: subs %0, %0, #1\n bne 1b" : "+r"(loops));
         fw_calibration = (board_cycles() - c0) & 0xFFFFFFu;
     }

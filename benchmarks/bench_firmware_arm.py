@@ -1,0 +1,135 @@
+"""The ARM firmware's footprint and its 1 kHz update budget under QEMU (firmware/arm).
+
+Builds the firmware (``make -C firmware arm nucleo``), prints flash and RAM of each board's ELF
+(``arm-none-eabi-size``), then runs the MPS2 AN386 build under ``qemu-system-arm -icount
+shift=0`` (one instruction per ns of virtual time), drives on-board control through the pty for
+a reference move (``OnboardLink``: MODE, SEGMENT, FRAMEs of the reference itself, GET STATUS), and
+reads the firmware's timing counters through QEMU's monitor (``xp``): SysTick counts of each
+``sw_update`` and of each whole control tick, converted to instructions with the firmware's boot
+calibration (a loop of 200,000 instructions).
+
+    .venv/bin/python benchmarks/bench_firmware_arm.py [BUILD_DIR]
+"""
+
+from __future__ import annotations
+
+import re
+import select
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from softwrist.control.paths import LinePath
+from softwrist.control.reference import Reference
+from softwrist.hardware import codec
+from softwrist.hardware.onboard import OnboardLink
+from softwrist.hardware.serial_link import LinkConfig
+
+REPO = Path(__file__).resolve().parents[1]
+COUNTERS = ("fw_calibration", "fw_ticks", "fw_update_cycles_max", "fw_update_cycles_sum",
+            "fw_tick_cycles_max", "fw_tick_cycles_sum")  # fmt: skip
+
+
+def build(out: Path) -> dict[str, Path]:
+    softwrist = Path(sys.executable).with_name("softwrist")
+    subprocess.run(["make", "-s", "-C", str(REPO / "firmware"), f"BUILD={out}",
+                    f"SOFTWRIST={softwrist}", "GAMMA=0", "arm", "nucleo"], check=True)  # fmt: skip
+    d = out / "arm" / "gamma0"
+    return {
+        "mps2_an386": d / "softwrist_mps2_an386.elf",
+        "nucleo_f446": d / "softwrist_nucleo_f446.elf",
+    }
+
+
+def footprint(elf: Path) -> tuple[int, int]:
+    """(flash, RAM) [bytes]: text + data, data + bss (stack not counted)."""
+    line = subprocess.run(["arm-none-eabi-size", str(elf)], capture_output=True, text=True,
+                          check=True).stdout.splitlines()[1].split()  # fmt: skip
+    text, data, bss = (int(x) for x in line[:3])
+    return text + data, data + bss
+
+
+def symbols(elf: Path) -> dict[str, int]:
+    out = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True,
+                         check=True).stdout  # fmt: skip
+    return {p[2]: int(p[0], 16) for p in (line.split() for line in out.splitlines()) if len(p) == 3}
+
+
+def read_words(mon: socket.socket, addr: int, n: int) -> list[int]:
+    mon.sendall(f"xp /{n}wx {addr:#x}\n".encode())
+    text, deadline = "", time.monotonic() + 5.0
+    while text.count("0x") < n + 1 and time.monotonic() < deadline:
+        ready, _, _ = select.select([mon], [], [], 0.2)
+        if ready:
+            text += mon.recv(65536).decode(errors="replace")
+    line = [x for x in text.splitlines() if x.strip().startswith(f"{addr:016x}")][-1]
+    return [int(w, 16) for w in line.split(":")[1].split()[:n]]
+
+
+def run_qemu(elf: Path, work: Path) -> dict[str, int]:
+    sock = work / "monitor.sock"
+    cmd = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-serial", "pty", "-icount",
+           "shift=0", "-monitor", f"unix:{sock},server,nowait", "-kernel", str(elf)]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        assert proc.stdout is not None
+        port = re.search(r"/dev/pts/\d+", proc.stdout.readline().decode())
+        assert port is not None, "QEMU did not open a pty"
+        cfg = LinkConfig(reply_timeout_s=1.0, retries=3, reset_on_open=False, boot_timeout_s=20)
+        ref = Reference(start=0.0, target=0.5, t0=0.2, duration=1.0)
+        line = LinePath(ref, 0.0)
+        with OnboardLink(port.group(0), cfg) as link:
+            link.enable()
+            st = link.set_mode(codec.Mode.ONBOARD, 0.0)
+            link.send_segment(ref, 0.0)
+            while st.t_us < 1_500_000:  # frames of the reference at 30 Hz of board time
+                t = st.t_us * 1e-6
+                st = link.send_frame(t, line(np.array([t]))[0][0])
+                time.sleep(0.033)
+            link.set_mode(codec.Mode.HOST_TARGETS, 0.0)
+            link.disable()
+        syms = symbols(elf)
+        mon = socket.socket(socket.AF_UNIX)
+        mon.connect(str(sock))
+        values = {}
+        for name in COUNTERS:
+            words = read_words(mon, syms[name], 2)
+            values[name] = words[0] + (words[1] << 32 if name.endswith("_sum") else 0)
+        mon.close()
+        return values
+    finally:
+        proc.terminate()
+        proc.wait()
+
+
+def main() -> None:
+    out = (
+        Path(sys.argv[1])
+        if len(sys.argv) > 1
+        else Path(tempfile.gettempdir()) / "softwrist-bench-fw"
+    )
+    elves = build(out)
+    print("firmware          flash [B]   RAM [B] (static; stack not counted)")
+    for name, elf in elves.items():
+        flash, ram = footprint(elf)
+        print(f"{name:16s} {flash:10d} {ram:9d}")
+    with tempfile.TemporaryDirectory() as tmp:
+        v = run_qemu(elves["mps2_an386"], Path(tmp))
+    per_count = 200_000 / v["fw_calibration"]  # instructions per SysTick count
+    n = v["fw_ticks"]
+    print(f"\nQEMU mps2-an386, -icount shift=0: {n} on-board ticks, {per_count:.1f} instructions "
+          "per SysTick count")  # fmt: skip
+    print("per 1 kHz tick       mean [instr]   max [instr]   max / 1 ms at 180 MHz")
+    for label, key in (("sw_update", "update"), ("whole tick", "tick")):
+        mean = v[f"fw_{key}_cycles_sum"] / n * per_count
+        worst = v[f"fw_{key}_cycles_max"] * per_count
+        print(f"{label:18s} {mean:13.0f} {worst:13.0f}   {worst / 180e3:8.2f}")
+
+
+if __name__ == "__main__":
+    main()

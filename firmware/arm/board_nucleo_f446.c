@@ -1,0 +1,182 @@
+/* board_nucleo_f446.c - the board layer for an STM32 Nucleo-F446RE (Cortex-M4F), bare metal.
+ *
+ * USART2 on PA2/PA3 (the ST-LINK's virtual COM port, /dev/ttyACM0), TIM2 (steps, IRQ 28) and
+ * TIM3 (control tick, IRQ 29), SysTick as the cycle counter. The STEP/DIR/ENABLE lines are those
+ * of a CNC Shield V3 on the Nucleo's Arduino header (the AVR sketch's pinout): STEP D2 PA10,
+ * D3 PB3, D4 PB5, D12 PA6; DIR D5 PB4, D6 PB10, D7 PA8, D13 PA5; ENABLE D8 PA9 (active low).
+ * Clock: the 16 MHz HSI as the chip resets (see README.md for the 180 MHz PLL, which the
+ * controller's worst tick needs).
+ */
+#include <stdint.h>
+
+#include "board.h"
+
+#define REG(addr) (*(volatile uint32_t *)(addr))
+#define CLOCK_HZ 16000000u /* HSI; APB1 timers run at the same clock */
+
+#define RCC 0x40023800u
+#define RCC_AHB1ENR REG(RCC + 0x30)
+#define RCC_APB1ENR REG(RCC + 0x40)
+#define GPIOA 0x40020000u
+#define GPIOB 0x40020400u
+#define MODER(g) REG((g) + 0x00)
+#define BSRR(g) REG((g) + 0x18)
+#define AFRL(g) REG((g) + 0x20)
+#define USART2 0x40004400u
+#define U_SR REG(USART2 + 0x00) /* bit 5 RXNE, bit 7 TXE */
+#define U_DR REG(USART2 + 0x04)
+#define U_BRR REG(USART2 + 0x08)
+#define U_CR1 REG(USART2 + 0x0C) /* bit 13 UE, 5 RXNEIE, 3 TE, 2 RE */
+#define TIM2 0x40000000u
+#define TIM3 0x40000400u
+#define T_CR1(t) REG((t) + 0x00)
+#define T_DIER(t) REG((t) + 0x0C)
+#define T_SR(t) REG((t) + 0x10)
+#define T_PSC(t) REG((t) + 0x28)
+#define T_ARR(t) REG((t) + 0x2C)
+#define NVIC_ISER0 REG(0xE000E100u)
+#define NVIC_ISER1 REG(0xE000E104u)
+#define NVIC_IPR(n) (*(volatile uint8_t *)(0xE000E400u + (n)))
+#define SCB_CPACR REG(0xE000ED88u)
+#define SYST_CSR REG(0xE000E010u)
+#define SYST_RVR REG(0xE000E014u)
+#define SYST_CVR REG(0xE000E018u)
+#define IRQ_TIM2 28
+#define IRQ_TIM3 29
+#define IRQ_USART2 38
+
+typedef struct {
+    uint32_t port;
+    uint32_t pin;
+} pin_t;
+static const pin_t STEP[4] = {{GPIOA, 10}, {GPIOB, 3}, {GPIOB, 5}, {GPIOA, 6}};
+static const pin_t DIR[4] = {{GPIOB, 4}, {GPIOB, 10}, {GPIOA, 8}, {GPIOA, 5}};
+static const pin_t ENABLE = {GPIOA, 9};
+
+static void pin_write(pin_t p, int high) { BSRR(p.port) = high ? 1u << p.pin : 1u << (p.pin + 16); }
+
+static void pin_output(pin_t p) { MODER(p.port) = (MODER(p.port) & ~(3u << 2 * p.pin)) | (1u << 2 * p.pin); }
+
+void board_init(uint32_t baud)
+{
+    RCC_AHB1ENR |= 0x3u;                       /* GPIOA, GPIOB */
+    RCC_APB1ENR |= (1u << 17) | 0x3u;          /* USART2, TIM2, TIM3 */
+    pin_write(ENABLE, 1);                      /* drivers off before the pin is an output */
+    pin_output(ENABLE);
+    for (int i = 0; i < 4; i++) {
+        pin_output(STEP[i]);
+        pin_output(DIR[i]);
+    }
+    MODER(GPIOA) = (MODER(GPIOA) & ~(0xFu << 4)) | (0xAu << 4); /* PA2, PA3: alternate */
+    AFRL(GPIOA) = (AFRL(GPIOA) & ~(0xFFu << 8)) | (0x77u << 8); /* AF7: USART2 */
+    U_BRR = (CLOCK_HZ + baud / 2) / baud;
+    U_CR1 = (1u << 13) | (1u << 5) | (1u << 3) | (1u << 2);
+    SYST_RVR = 0xFFFFFFu;
+    SYST_CVR = 0;
+    SYST_CSR = 5u;
+}
+
+void board_start_timers(void)
+{
+    T_PSC(TIM2) = 0;
+    T_ARR(TIM2) = CLOCK_HZ / FW_STEP_HZ - 1u;
+    T_PSC(TIM3) = 0;
+    T_ARR(TIM3) = CLOCK_HZ / FW_CONTROL_HZ - 1u;
+    T_DIER(TIM2) = 1u;
+    T_DIER(TIM3) = 1u;
+    NVIC_IPR(IRQ_TIM2) = 0x00;
+    NVIC_IPR(IRQ_TIM3) = 0x80;
+    NVIC_IPR(IRQ_USART2) = 0xC0;
+    NVIC_ISER0 = (1u << IRQ_TIM2) | (1u << IRQ_TIM3);
+    NVIC_ISER1 = 1u << (IRQ_USART2 - 32);
+    T_CR1(TIM2) = 1u;
+    T_CR1(TIM3) = 1u;
+    board_irq_on();
+}
+
+/* The RX interrupt only wakes the main loop (its handler masks itself; each read re-arms it);
+ * a byte waits in DR until it is read. A control tick longer than a byte time (87 us at 115200
+ * baud) can overrun the one-byte buffer: a lost byte costs one frame (counted, retried by the
+ * host); use DMA reception into a ring buffer for a faster link. */
+int board_uart_getc(void)
+{
+    int c = (U_SR & (1u << 5)) ? (int)(U_DR & 0xFFu) : -1;
+    U_CR1 |= 1u << 5; /* re-arm the wake-up */
+    return c;
+}
+
+void board_uart_write(const char *data, uint32_t n)
+{
+    for (uint32_t k = 0; k < n; k++) {
+        while (!(U_SR & (1u << 7))) {
+        }
+        U_DR = (uint8_t)data[k];
+    }
+}
+
+void board_wait(void) { __asm__ volatile("wfi"); }
+
+int board_control_overran(void) { return (T_SR(TIM3) & 1u) != 0; }
+
+void board_step_high(uint32_t mask)
+{
+    for (int i = 0; i < 4; i++)
+        if (mask & (1u << i)) pin_write(STEP[i], 1);
+}
+
+void board_step_low(void)
+{
+    for (int i = 0; i < 4; i++) pin_write(STEP[i], 0);
+}
+
+void board_dir(uint32_t motor, int forward) { pin_write(DIR[motor], forward); }
+
+void board_drivers(int on) { pin_write(ENABLE, !on); }
+
+uint32_t board_cycles(void) { return 0xFFFFFFu - (SYST_CVR & 0xFFFFFFu); }
+
+void TIM2_Handler(void)
+{
+    T_SR(TIM2) = 0;
+    fw_step_isr();
+}
+
+void TIM3_Handler(void)
+{
+    T_SR(TIM3) = 0;
+    fw_control_isr();
+}
+
+void USART2_Handler(void) { U_CR1 &= ~(1u << 5); } /* wake once; board_uart_getc re-arms */
+
+void Fault_Handler(void)
+{
+    board_irq_off();
+    board_drivers(0);
+    for (;;) {
+    }
+}
+
+extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _estack;
+void Reset_Handler(void);
+
+__attribute__((section(".isr_vector"), used)) static const void *const vectors[16 + 39] = {
+    &_estack, (const void *)Reset_Handler, (const void *)Fault_Handler,
+    (const void *)Fault_Handler, (const void *)Fault_Handler, (const void *)Fault_Handler,
+    (const void *)Fault_Handler, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+    [16 + IRQ_TIM2] = (const void *)TIM2_Handler,
+    [16 + IRQ_TIM3] = (const void *)TIM3_Handler,
+    [16 + IRQ_USART2] = (const void *)USART2_Handler,
+};
+
+void Reset_Handler(void)
+{
+    uint32_t *src = &_sidata, *dst = &_sdata;
+    while (dst < &_edata) *dst++ = *src++;
+    for (dst = &_sbss; dst < &_ebss;) *dst++ = 0;
+    SCB_CPACR |= 0xFu << 20;
+    __asm__ volatile("dsb\n isb");
+    fw_main();
+    for (;;) {
+    }
+}
