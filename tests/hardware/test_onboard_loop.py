@@ -26,6 +26,7 @@ from softwrist.hardware.camera_model import (
     load_transform,
 )
 from softwrist.hardware.emulated_controller import BoardController, board_controller
+from softwrist.hardware.emulator import EmulatorConfig
 from softwrist.hardware.loop import LoopConfig, RealTimeClock, RunOutcome
 from softwrist.hardware.onboard import OnboardLoop
 from softwrist.hardware.onboard_virtual import OnboardVirtualRig
@@ -65,8 +66,12 @@ def run_onboard(
                         occlusions=occlusions)  # fmt: skip
     tracker = ArcTracker(calib, base, cam.marker, TrackerConfig(length=MODEL.length))
     link = LinkConfig(reply_timeout_s=0.02, retries=20, retry_budget_s=0.25)
+    # a board watchdog of 5 s: on a loaded machine the host can stall for more than 0.5 s, and
+    # these tests are about the loop, not the watchdog (test_faults.py tests that)
+    emulator = EmulatorConfig(stepper=plant.stepper, boot_delay_s=0.05, watchdog_s=5.0)
     rig = OnboardVirtualRig(plant, cam, np.random.default_rng(5), realtime=True,
-                            link_config=link, controller=board)  # fmt: skip
+                            link_config=link, emulator_config=emulator,
+                            controller=board)  # fmt: skip
     ref = Reference(start=0.0, target=TARGET, t0=0.4, duration=1.2)
     path = tmp_path / "onboard.csv"
     with rig:
