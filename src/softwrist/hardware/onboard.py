@@ -41,14 +41,14 @@ from softwrist.errors import ConfigError, DeviceError
 from softwrist.hardware import codec
 from softwrist.hardware.clock import Clock
 from softwrist.hardware.emulated_controller import CONTROL_STOP_BITS
-from softwrist.hardware.loop import (  # the host-side loop's stop reasons
-    POSE_MARGIN,
+from softwrist.hardware.loop import POSE_MARGIN
+from softwrist.hardware.loop_types import (  # the host-side loop's contracts and stop reasons
     FrameTracker,
     LoopConfig,
+    LoopStop,
     Rig,
     RunOutcome,
-    _cause,
-    _Stop,
+    stop_cause,
 )
 from softwrist.hardware.safety import (
     SafetySupervisor,
@@ -239,7 +239,7 @@ class OnboardLoop:
                     self.progress(k * self.dt)
                 k = self._next_index(k + 1)
         except (Exception, KeyboardInterrupt, StopSignal) as exc:
-            reason, signum = _cause(self._stage, exc)
+            reason, signum = stop_cause(self._stage, exc)
         stop_t, stop_mono = self.clock.now(), time.monotonic()
         ramped, disabled, problem = self._safe_stop(k * self.dt, reason)
         return RunOutcome(reason, self.timing.cycles, stop_t, stop_mono, disabled, self._frames,
@@ -335,7 +335,7 @@ class OnboardLoop:
         if reason is None and not st.flags & codec.StatusFlag.ONBOARD:
             reason = "device left on-board mode"
         if reason is not None:
-            raise _Stop(reason)
+            raise LoopStop(reason)
 
     def _safe_stop(self, t0: float, reason: str) -> tuple[bool, bool, str]:
         """Host targets again, ramp to pretension at the estimated pose, disable."""
@@ -357,7 +357,7 @@ class OnboardLoop:
                     self.link.send_targets(clip_steps(target, self.config.stepper))
                 ramped = True
             except (Exception, KeyboardInterrupt, StopSignal) as exc:
-                problem = f"the ramp failed: {_cause(self._stage, exc)[0]}"
+                problem = f"the ramp failed: {stop_cause(self._stage, exc)[0]}"
         disabled, why = False, ""
         if self.link.is_open:
             try:
