@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from softwrist.errors import ConfigError
+from softwrist.errors import ConfigError, ModelError
 from softwrist.io.twin_export import export_mjcf
 from softwrist.model.dynamics import sliding_inertia
 from softwrist.model.inertia import inertia_profile
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.mjcf import TwinSettings, mjcf_from_params, rim_limit, twin_ideal
 from softwrist.simulation.plant import Drive
-from softwrist.simulation.twin import WristTwin, bending_from_rotation
+from softwrist.simulation.twin import WristTwin, bending_from_rotation, stable_timestep
 
 DISC_IX, DISC_IZ = 6.1e-7, 1.2e-6  # a 6 g, 40 mm x 5 mm disc [kg m^2]
 BARE = WristParams(disc_inertia_x=DISC_IX, disc_inertia_z=DISC_IZ)
@@ -282,6 +282,61 @@ def test_disc_contact_stops_a_large_bend() -> None:
     assert stop == pytest.approx(0.5, rel=0.01)
     assert math.hypot(*tw.bending()) == pytest.approx(stop * 1.046, rel=0.01)
     assert mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT in tw.data.efc_type
+
+
+def test_an_unstable_twin_raises_and_leaves_no_mujoco_log(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A 5 ms step is ten times the explicit springs' limit 2 / omega for the 600 Hz mode.
+    # MuJoCo would reset the state silently and append MUJOCO_LOG.TXT to the working directory.
+    monkeypatch.chdir(tmp_path)
+    tw = WristTwin(BARE, replace(twin_ideal(), timestep=5e-3))
+    tw.set_tensions([5.0, 0.0, 0.0, 0.0])
+    with pytest.raises(ModelError, match="unstable .*QACC.*twin.timestep = 0.005 s"):
+        tw.advance(0.2)
+    assert not np.all(np.isfinite(tw.data.qpos))  # not reset to rest behind the caller's back
+    tw.reset()
+    tw.advance(0.01)
+    np.testing.assert_array_equal(tw.state(), 0.0)
+    stable = WristTwin(BARE, twin_ideal())
+    stable.set_tensions([float("nan"), 0.0, 0.0, 0.0])
+    with pytest.raises(ModelError, match="CTRL"):
+        stable.advance(0.01)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("zeta", [0.0, 0.05])
+def test_the_automatic_step_is_the_longest_stable_one(zeta: float) -> None:
+    # The closed form of the Euler step with implicit damping on a mode (w, zeta): stable for
+    # (w h)^2 < 4 + 4 zeta w h; the chain's damping is stiffness-proportional, so its
+    # zeta_i = zeta_1 w_i / w_1, and the twin keeps a margin of 1.5 on every spring.
+    p = replace(BARE, damping_ratio=zeta)
+    tw = WristTwin(p, TwinSettings())
+    w = 2 * math.pi * WristTwin(p, replace(TwinSettings(), timestep=1e-4)).mode_frequencies()
+    w = w * math.sqrt(1.5)
+    z = zeta * w / w[0]
+
+    def stable(h: float) -> bool:
+        return bool(np.all((w * h) ** 2 < 4 + 4 * z * w * h))
+
+    assert stable(tw.dt) and (tw.dt == 5e-4 or not stable(2 * tw.dt))
+    assert tw.dt == (2.5e-4 if zeta == 0.0 else 5e-4)  # 600 Hz undamped: 2 / w = 5.3e-4 s
+
+
+def test_a_stiff_undamped_chain_gets_a_shorter_step_and_stays_stable() -> None:
+    stiff = replace(twin_ideal(), stiffness_scale=10.0)  # fastest mode near 1.9 kHz
+    tw = WristTwin(BARE, stiff)
+    assert tw.dt == 1.25e-4
+    w = 2 * math.pi * tw.mode_frequencies()[-1]
+    assert 2 / w < 2.5e-4  # the fixed step of before is past the explicit springs' limit
+    assert stable_timestep(tw.linearization(), stiffness_margin=1.0) == 1.25e-4
+    tw.set_tensions([20.0, 0.0, 0.0, 0.0])
+    tw.advance(0.3)
+    assert np.all(np.isfinite(tw.state()))
+    fixed = WristTwin(BARE, replace(stiff, timestep=2.5e-4))
+    fixed.set_tensions([20.0, 0.0, 0.0, 0.0])
+    with pytest.raises(ModelError, match="unstable"):
+        fixed.advance(0.3)
 
 
 def test_gravity_sags_the_hand_towards_gravity() -> None:

@@ -13,7 +13,7 @@ from softwrist.control.reference import Reference
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.controllers import make_controller
 from softwrist.simulation.metrics import compute_metrics
-from softwrist.simulation.mjcf import twin_ideal
+from softwrist.simulation.mjcf import TwinSettings, twin_ideal, twin_paper_rig
 from softwrist.simulation.plant import CCPlant, Drive, Plant
 from softwrist.simulation.rig import rig_preset
 from softwrist.simulation.rig_loop import simulate_rig
@@ -94,6 +94,37 @@ def test_tip_force_is_a_follower_load_of_time() -> None:
         tw.step(k * 1e-3, 1e-3, drive, push)
     assert np.all(tw.data.xfrc_applied == 0.0)  # the push ends
     assert math.hypot(*tw.state()[:2]) < 0.5 * math.hypot(*kicked[:2])
+
+
+def _open_loop_move(tw: WristTwin, duration: float = 2.0) -> np.ndarray:
+    """alpha [rad] every 1 ms of the 35 deg move's CC feedforward on the simulator's steppers."""
+    from softwrist.model.dynamics import actuation_matrix
+    from softwrist.simulation.rig import ActuationSettings, StepperBank
+
+    p = tw.params
+    ref = Reference(kind="quintic", target=math.radians(35.0), duration=1.3)
+    b = actuation_matrix(p)
+    alpha = ref(np.arange(0.0, duration, 1e-3))[0]
+    force = np.outer(p.stiffness * alpha / (2 * b[0, 2]), [0.0, 0.0, 1.0, 1.0])
+    bank = StepperBank(ActuationSettings(mode="stepper"), p.tendons.count)
+    out = []
+    for k, row in enumerate(np.outer(alpha, b[0]) + force / K_T):
+        bank.command(row)
+        bank.advance(1e-3)
+        tw.step(k * 1e-3, 1e-3, bank.drive)
+        out.append(math.hypot(*tw.state()[:2]))
+    return np.asarray(out)
+
+
+@pytest.mark.parametrize("settings", [TwinSettings(), twin_paper_rig()], ids=["default", "paper"])
+def test_the_automatic_step_and_friction_period_follow_a_fine_step(settings: TwinSettings) -> None:
+    # The damped wrist's automatic 5e-4 s step and the 5 ms friction update against 2.5e-5 s
+    # and an update every step: measured 3.1e-4 rad (default), 2.5e-4 (paper-rig) at most.
+    p = replace(WRIST, damping_ratio=0.05)
+    fast = WristTwin(p, settings)
+    assert fast.dt == 5e-4
+    fine = WristTwin(p, replace(settings, timestep=2.5e-5), friction_period=2.5e-5)
+    np.testing.assert_allclose(_open_loop_move(fast), _open_loop_move(fine), rtol=0, atol=5e-4)
 
 
 def _move(plant: Plant) -> tuple[float, float, float]:

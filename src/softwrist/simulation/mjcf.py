@@ -55,6 +55,12 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 _MIN_INERTIA = 1e-12  # [kg m^2]: floor of a principal inertia (MuJoCo needs > 0 on moving bodies)
+#: Time constant [s] of the soft constraints (the rims' hinge limits, the tendon friction): 4
+#: steps of 2.5e-4 s, held in seconds so that the constraints do not change with the step
+#: (MuJoCo needs at least 2 steps).
+SOFT_TIME = 1e-3
+#: The longest step of an automatic ``TwinSettings.timestep`` [s] (its accuracy: docs/twin.md).
+MAX_TIMESTEP = 5e-4
 
 
 @dataclass(frozen=True)
@@ -88,11 +94,14 @@ class TwinSettings:
         where the rims touch (:func:`rim_limit`; a Cardan pair's limits are a square where
         the rims' is a circle, so an oblique bend can go up to sqrt 2 further). Default True.
     disc_thickness : float
-        Disc thickness [m] (contact and the solid-disc inertia). Default 0.005.
+        Disc thickness [m] (the rims' limit and the solid-disc inertia). Default 0.005.
     solid_disc_inertia : bool
         Use a solid disc's inertia (m R^2 / 4 + m t^2 / 12, m R^2 / 2) where WristParams gives 0.
-    timestep : float
-        Integration step [s]. Default 2.5e-4 (the fastest chain mode is near 600 Hz).
+    timestep : float or None
+        Integration step [s]; None (default): the longest of 5e-4, 2.5e-4, 1.25e-4 ... s that
+        keeps the chain stable with every spring 1.5x stiffer
+        (:func:`~softwrist.simulation.twin.stable_timestep`): 2.5e-4 for the presets' undamped
+        wrists (the fastest chain mode is near 600 Hz), 5e-4 for a damped one.
     integrator : {"RK4", "implicitfast"}
         MuJoCo integrator. Default "implicitfast" (joint damping implicit: the stiffness-
         proportional damping makes the fast modes stiff); "RK4" conserves energy best.
@@ -108,7 +117,7 @@ class TwinSettings:
     disc_contact: bool = True
     disc_thickness: float = 0.005
     solid_disc_inertia: bool = True
-    timestep: float = 2.5e-4
+    timestep: float | None = None
     integrator: str = "implicitfast"
 
     def __post_init__(self) -> None:
@@ -121,7 +130,8 @@ class TwinSettings:
             check_range("twin.torsion_ratio", self.torsion_ratio, 0.0, 100.0, low_open=True)
         check_range("twin.tendon_slack", self.tendon_slack, 0.0, 0.05, unit="m")
         check_range("twin.disc_thickness", self.disc_thickness, 0.0, 0.1, low_open=True, unit="m")
-        check_range("twin.timestep", self.timestep, 0.0, 0.01, low_open=True, unit="s")
+        if self.timestep is not None:
+            check_range("twin.timestep", self.timestep, 0.0, 0.01, low_open=True, unit="s")
         if self.integrator not in ("RK4", "implicitfast"):
             raise ConfigError(
                 f"twin.integrator = {self.integrator!r} is unknown; allowed 'RK4', 'implicitfast'"
@@ -196,7 +206,7 @@ class ChainLayout:
         Limit of each gap's bending hinges [rad] where the disc rims touch
         (:func:`rim_limit`), or None (no disc contact).
     limit_time : float
-        Time constant of the limit's soft constraint [s] (stiff: 4 time steps).
+        Time constant of the limit's soft constraint [s] (:data:`SOFT_TIME`, at least 2 steps).
     holes : ndarray, shape (N_t, 2)
         Hole positions (x, y) on every disc [m].
     disc_inertia : tuple of float
@@ -286,10 +296,14 @@ def chain_layout(p: WristParams, s: TwinSettings) -> ChainLayout:
             if s.disc_contact
             else None
         ),
-        limit_time=4 * s.timestep,
+        limit_time=_soft_time(s.timestep or MAX_TIMESTEP),
         holes=p.tendons.radius * np.column_stack([np.cos(phi), np.sin(phi)]),
         disc_inertia=(dix, diz),
     )
+
+
+def _soft_time(dt: float) -> float:
+    return max(SOFT_TIME, 2.0 * dt)
 
 
 def _f(*values: float) -> str:
@@ -385,7 +399,7 @@ def _tendons(p: WristParams, c: ChainLayout, k_t: float, dt: float) -> list[str]
     n = c.hinge_z.size
     # MuJoCo's dry friction is a soft constraint that creeps under a held load; a short time
     # constant and an impedance near 1 make it hold (creep about 1 deg/s at 10 N, mu = 0.3).
-    fri = f'solreffriction="{_f(4 * dt)} 1" solimpfriction="0.999 0.9999 0.001"'
+    fri = f'solreffriction="{_f(_soft_time(dt))} 1" solimpfriction="0.999 0.9999 0.001"'
     out = ["<tendon>"]
     for i, label in enumerate(p.tendons.labels):
         out.append(
@@ -405,7 +419,9 @@ def _tendons(p: WristParams, c: ChainLayout, k_t: float, dt: float) -> list[str]
     return [*out, "</actuator>"]
 
 
-def mjcf_from_params(p: WristParams, s: TwinSettings, tendon_stiffness: float = 0.0) -> str:
+def mjcf_from_params(
+    p: WristParams, s: TwinSettings, tendon_stiffness: float = 0.0, timestep: float | None = None
+) -> str:
     """MJCF text of the twin of ``p`` with settings ``s`` (module docstring).
 
     Parameters
@@ -418,6 +434,10 @@ def mjcf_from_params(p: WristParams, s: TwinSettings, tendon_stiffness: float = 
     tendon_stiffness : float
         Series-elastic tendon stiffness k_t [N/m]; 0 for the ideal tension source. The dead-band
         springs are written slack (free length 1 m); the twin sets their free length.
+    timestep : float or None
+        The step [s] of an automatic ``s.timestep`` (None);
+        :class:`~softwrist.simulation.twin.WristTwin` chooses it. Default 2.5e-4 s, which the
+        presets' undamped chains need.
 
     Returns
     -------
@@ -426,11 +446,12 @@ def mjcf_from_params(p: WristParams, s: TwinSettings, tendon_stiffness: float = 
     """
     c = chain_layout(p, s)
     g = p.gravity if p.gravity_on else (0.0, 0.0, 0.0)
-    flags = '<flag filterparent="disable"/>'
+    dt = s.timestep or timestep or MAX_TIMESTEP / 2
+    flags = '<flag filterparent="disable" contact="disable"/>'  # no geom collides
     lines = [
         f'<mujoco model="softwrist twin: {p.name}">',
         '<compiler angle="radian" inertiafromgeom="false"/>',
-        f'<option timestep="{_f(s.timestep)}" integrator="{s.integrator}" gravity="{_f(*g)}">',
+        f'<option timestep="{_f(dt)}" integrator="{s.integrator}" gravity="{_f(*g)}">',
         flags,
         "</option>",
         "<worldbody>",
@@ -441,7 +462,7 @@ def mjcf_from_params(p: WristParams, s: TwinSettings, tendon_stiffness: float = 
         *_chain(p, s, c),
         "</body>",
         "</worldbody>",
-        *_tendons(p, c, tendon_stiffness, s.timestep),
+        *_tendons(p, c, tendon_stiffness, dt),
         "</mujoco>",
     ]
     return "\n".join(lines) + "\n"

@@ -15,8 +15,13 @@ Drives (the simulator's :class:`~softwrist.simulation.rig.StepperBank` owns the 
 
 The tendon friction in the holes is MuJoCo's tendon friction loss, set to the capstan loss
 T_i (1 - exp(-mu w_i)) of the tendon's tension T_i and total wrap angle w_i (the sum of the
-angles between consecutive straight segments at the holes) every ``friction_period`` (1 ms:
+angles between consecutive straight segments at the holes) every ``friction_period`` (5 ms:
 it changes with the tension and the bend, both far slower than a time step).
+
+The time step is the longest stable one (:func:`stable_timestep`, from the chain's
+linearisation) unless ``TwinSettings.timestep`` sets it. A state that goes bad (NaN, Inf or
+huge) raises :class:`~softwrist.errors.ModelError`; MuJoCo's own warning, which would reset
+the state silently and append MUJOCO_LOG.TXT to the working directory, stays quiet.
 """
 
 from __future__ import annotations
@@ -27,14 +32,47 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from softwrist.errors import ModelError
 from softwrist.model.actuation import tension_from_travel
 from softwrist.model.params import WristParams, check_range
-from softwrist.simulation.mjcf import ChainLayout, TwinSettings, chain_layout, mjcf_from_params
+from softwrist.simulation.mjcf import (
+    MAX_TIMESTEP,
+    ChainLayout,
+    TwinSettings,
+    chain_layout,
+    mjcf_from_params,
+)
 from softwrist.simulation.plant import Drive, TipForce
 
-__all__ = ["WristTwin", "bending_from_rotation", "bending_rate"]
+__all__ = ["WristTwin", "bending_from_rotation", "bending_rate", "stable_timestep"]
 
 FloatArray = NDArray[np.float64]
+_W = mujoco.mjtWarning
+#: MuJoCo's warnings of a state gone bad (NaN, Inf or huge), the likeliest cause first.
+_BAD_STATE = (_W.mjWARN_BADQACC, _W.mjWARN_BADQVEL, _W.mjWARN_BADQPOS, _W.mjWARN_BADCTRL)
+
+
+def _bending(tx: float, ty: float, tz: float) -> tuple[float, float]:
+    """(ux, uy) [rad] of a unit tip tangent (tx, ty, tz) (:func:`bending_from_rotation`)."""
+    rho = math.hypot(tx, ty)
+    if rho == 0.0:
+        return 0.0, 0.0
+    k = math.atan2(rho, tz) / rho
+    return k * tx, k * ty
+
+
+def _bending_rate(
+    t: tuple[float, float, float], td: tuple[float, float, float]
+) -> tuple[float, float]:
+    """d(ux, uy)/dt [rad/s] of a unit tangent t moving at td (:func:`bending_rate`)."""
+    rho = math.hypot(t[0], t[1])
+    if rho < 1e-12:
+        return td[0], td[1]
+    rho_d = (t[0] * td[0] + t[1] * td[1]) / rho
+    alpha = math.atan2(rho, t[2])
+    alpha_d = (t[2] * rho_d - rho * td[2]) / (rho**2 + t[2] ** 2)
+    a, b = alpha_d / rho - alpha * rho_d / rho**2, alpha / rho
+    return a * t[0] + b * td[0], a * t[1] + b * td[1]
 
 
 def bending_from_rotation(rot: ArrayLike) -> FloatArray:
@@ -44,11 +82,7 @@ def bending_from_rotation(rot: ArrayLike) -> FloatArray:
     (cos g sin a, sin g sin a, cos a), so this inverts it exactly (twist is ignored).
     """
     t = np.asarray(rot, dtype=float)[:, 2]
-    rho = math.hypot(t[0], t[1])
-    alpha = math.atan2(rho, t[2])
-    if rho == 0.0:
-        return np.zeros(2)
-    return alpha * t[:2] / rho
+    return np.array(_bending(float(t[0]), float(t[1]), float(t[2])))
 
 
 def bending_rate(tangent: ArrayLike, tangent_rate: ArrayLike) -> FloatArray:
@@ -60,16 +94,39 @@ def bending_rate(tangent: ArrayLike, tangent_rate: ArrayLike) -> FloatArray:
 
     and u' = t_xy' on the straight wrist (rho -> 0, where u = t_xy to first order).
     """
-    t, td = np.asarray(tangent, dtype=float), np.asarray(tangent_rate, dtype=float)
-    rho = math.hypot(t[0], t[1])
-    if rho < 1e-12:
-        return np.asarray(td[:2], dtype=float)
-    rho_d = float(t[:2] @ td[:2]) / rho
-    alpha = math.atan2(rho, t[2])
-    alpha_d = (t[2] * rho_d - rho * td[2]) / (rho**2 + t[2] ** 2)
-    return np.asarray(
-        alpha_d * t[:2] / rho + alpha * (td[:2] / rho - t[:2] * rho_d / rho**2), dtype=float
+    t = np.asarray(tangent, dtype=float)
+    td = np.asarray(tangent_rate, dtype=float)
+    return np.array(
+        _bending_rate(
+            (float(t[0]), float(t[1]), float(t[2])), (float(td[0]), float(td[1]), float(td[2]))
+        )
     )
+
+
+def stable_timestep(
+    a: ArrayLike, stiffness_margin: float = 1.5, longest: float = MAX_TIMESTEP
+) -> float:
+    """The longest step h = longest / 2^k [s] for which MuJoCo's step with implicit damping
+    (Euler, implicitfast) is stable on the linear chain of state matrix ``a``, (2 nv, 2 nv)
+    (:meth:`WristTwin.linearization`), with every spring ``stiffness_margin`` times stiffer.
+
+    With M^-1 K = -a[nv:, :nv] (times the margin), M^-1 D = -a[nv:, nv:] and
+    G = (I + h M^-1 D)^-1 the step is v' = G (v - h M^-1 K q), q' = q + h v', stable when the
+    spectral radius of that map is at most 1: for a mode of frequency w and damping ratio
+    zeta, (w h)^2 < 4 + 4 zeta w h (w h < 2 undamped). Halves down to longest / 2^12.
+    """
+    arr = np.asarray(a, dtype=float)
+    nv = arr.shape[0] // 2
+    kt, dt = -stiffness_margin * arr[nv:, :nv], -arr[nv:, nv:]
+    eye = np.eye(nv)
+    h = longest
+    for _ in range(12):
+        g = np.linalg.inv(eye + h * dt)
+        step = np.block([[eye - h * h * g @ kt, h * g], [-h * g @ kt, g]])
+        if np.max(np.abs(np.linalg.eigvals(step))) <= 1.0 + 1e-9:
+            return h
+        h /= 2
+    return h
 
 
 class WristTwin:
@@ -83,15 +140,16 @@ class WristTwin:
     settings : TwinSettings
         Imperfections and integration (:func:`~softwrist.simulation.mjcf.twin_ideal`: none).
     friction_period : float
-        How often the capstan friction loss is updated [s] (it also sets how often a tip
-        wrench follows the tip).
+        How often the capstan friction loss is updated [s] (default 5 ms: the tension and the
+        wrap change far slower; docs/twin.md measures what it moves). A tip wrench follows
+        the tip every 1 ms.
     """
 
     def __init__(
         self,
         params: WristParams,
         settings: TwinSettings | None = None,
-        friction_period: float = 1e-3,
+        friction_period: float = 5e-3,
     ) -> None:
         check_range("twin.friction_period", friction_period, 0.0, 1.0, low_open=True, unit="s")
         self._params = params
@@ -99,10 +157,18 @@ class WristTwin:
         self.layout: ChainLayout = chain_layout(params, self.settings)
         self.xml = mjcf_from_params(params, self.settings)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
+        if self.settings.timestep is None:
+            self.data = mujoco.MjData(self.model)
+            h = stable_timestep(self.linearization(), longest=self._longest_step())
+            self.xml = mjcf_from_params(params, self.settings, timestep=h)
+            self.model.opt.timestep = h
         self.model.actuator_ctrllimited[:] = 0  # the drive clips its own tensions
+        # A bad state raises (:meth:`advance`) instead of MuJoCo's silent reset to rest.
+        self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
         self._friction_steps = max(round(friction_period / self.dt), 1)
+        self._wrench_steps = max(round(1e-3 / self.dt), 1)
         n = self.layout.disc_z.size
         self._tip_body = self.model.body(f"link_{n}").id
         self._tip_site = self.model.site("tip").id
@@ -110,7 +176,20 @@ class WristTwin:
         self._holes = np.array(
             [[self.model.site(f"hole_{i}_{j}").id for j in range(n + 1)] for i in range(nt)]
         )
+        self._segments = np.zeros((nt, n + 1, 3))
+        self._segments[:, 0, 2] = 1.0
         self.reset()
+
+    def _longest_step(self) -> float:
+        """The longest automatic step [s]: MAX_TIMESTEP, or half of it where the disc rims can
+        stop the bend (their stop, the sum of the gaps' limits, below 2 r F_max / kb, twice the
+        CC bend of one tendon at its tension limit): in a damped chain MuJoCo's soft limit
+        yields 1 % past the rims at 2.5e-4 s, 17 % at 5e-4 s (docs/twin.md)."""
+        stop = self.layout.rim_limit
+        t = self._params.tendons
+        if stop is not None and stop.sum() < 2 * t.radius * t.tension_max / self._params.stiffness:
+            return MAX_TIMESTEP / 2
+        return MAX_TIMESTEP
 
     @property
     def params(self) -> WristParams:
@@ -121,8 +200,15 @@ class WristTwin:
     def reset(self) -> None:
         """Straight and at rest, no wrench, tendons slack."""
         mujoco.mj_resetData(self.model, self.data)
+        # MuJoCo prints a warning and appends it to MUJOCO_LOG.TXT in the working directory
+        # only when its counter leaves 0: counters from 1 keep both quiet, and the twin reads
+        # them itself (:meth:`advance`).
+        for w in self.data.warning:
+            w.number = 1
+        self._bad = [(k, self.data.warning[k]) for k in _BAD_STATE]  # views into data
         mujoco.mj_forward(self.model, self.data)
         self.length0 = self.data.ten_length.copy()
+        self._tendons_stale = False
         self._wrench = (np.zeros(3), np.zeros(3))
         self.model.tendon_stiffness[:] = 0.0
         self.model.tendon_frictionloss[:] = 0.0
@@ -144,11 +230,12 @@ class WristTwin:
     def state(self) -> FloatArray:
         """(ux, uy, ux', uy') [rad, rad/s], shape (4,): the tip tangent's bending
         (:func:`bending_from_rotation`) and its rate (:func:`bending_rate`; the tip's
-        angular velocity is the sum of the hinge axes times their rates)."""
-        rot = self.data.site_xmat[self._tip_site].reshape(3, 3)
-        t = rot[:, 2]
-        omega = self.data.xaxis.T @ self.data.qvel
-        return np.concatenate([bending_from_rotation(rot), bending_rate(t, np.cross(omega, t))])
+        angular velocity w is the sum of the hinge axes times their rates, t' = w x t)."""
+        r = self.data.site_xmat[self._tip_site]  # row-major R: t = R e_z = (r2, r5, r8)
+        t = (float(r[2]), float(r[5]), float(r[8]))
+        wx, wy, wz = (float(v) for v in self.data.xaxis.T @ self.data.qvel)
+        td = (wy * t[2] - wz * t[1], wz * t[0] - wx * t[2], wx * t[1] - wy * t[0])
+        return np.array([*_bending(*t), *_bending_rate(t, td)])
 
     # --- inputs ------------------------------------------------------------------------------
     def apply(self, drive: Drive) -> None:
@@ -187,7 +274,14 @@ class WristTwin:
 
     def advance(self, duration: float) -> None:
         """Advance by ``duration`` [s] (whole time steps, at least one), inputs held; the tip
-        wrench keeps its point of application on the tip."""
+        wrench keeps its point of application on the tip.
+
+        Raises
+        ------
+        ModelError
+            If the integration went unstable (NaN, Inf or huge values; MuJoCo's warning,
+            which then leaves no MUJOCO_LOG.TXT behind).
+        """
         n = max(round(duration / self.dt), 1)
         moving = self._wrench_on
         friction = self.settings.friction > 0.0
@@ -198,14 +292,27 @@ class WristTwin:
                     self._apply_friction()
                     self._until_friction = self._friction_steps
                 k = min(k, self._until_friction)
-                self._until_friction -= k
             if moving:
-                k = min(k, self._friction_steps)
+                k = min(k, self._wrench_steps)
+            if friction:
+                self._until_friction -= k
             mujoco.mj_step(self.model, self.data, nstep=k)
             self._refresh()
             if moving:
                 self.set_tip_wrench(*self._wrench)
             n -= k
+        self._check_state()
+
+    def _check_state(self) -> None:
+        """Raise ModelError if MuJoCo found the state bad (:meth:`reset` restarts)."""
+        for k, w in self._bad:
+            if w.number > 1:
+                what = mujoco.mju_warningText(k, w.lastinfo).split(". ")[0]
+                raise ModelError(
+                    f"the MuJoCo twin went unstable by t = {self.time:.4f} s ({what}): "
+                    f"twin.timestep = {self.dt:g} s is too long for its stiffest mode, or an "
+                    "input is not finite"
+                )
 
     def step(self, t: float, dt: float, drive: Drive, tip_force: TipForce | None = None) -> None:
         """The :class:`~softwrist.simulation.plant.Plant` step: ``drive`` and the tip force
@@ -217,16 +324,25 @@ class WristTwin:
         self.advance(dt)
 
     def _refresh(self) -> None:
-        """Positions, tendon lengths and site frames of the present state (mj_step leaves
-        them one step behind)."""
+        """Positions and site frames of the present state (mj_step leaves them one step
+        behind); the tendon lengths when next read (:meth:`_tendon_length`)."""
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
-        mujoco.mj_tendon(self.model, self.data)
+        self._tendons_stale = True
+
+    def _tendon_length(self) -> FloatArray:
+        """Tendon lengths L (N_t,) [m] of the present state (``data.ten_length``, brought up
+        to date by mj_tendon at the first read after a step)."""
+        if self._tendons_stale:
+            mujoco.mj_tendon(self.model, self.data)
+            self._tendons_stale = False
+        return np.asarray(self.data.ten_length)
 
     def _apply_friction(self) -> None:
+        """The capstan loss T (1 - exp(-mu w)) of every tendon (module docstring)."""
         mu = self.settings.friction
         if mu > 0.0:
-            loss = self.tension_now() * (1.0 - np.exp(-mu * self.wrap_angles()))
+            loss = self.tension_now() * -np.expm1(-mu * self.wrap_angles())
             self.model.tendon_frictionloss[:] = loss
 
     # --- measurements ------------------------------------------------------------------------
@@ -240,10 +356,12 @@ class WristTwin:
         return [float(v) for v in tension_from_travel(drive.travel, taut_at, drive.k_t)]
 
     def tension_now(self) -> FloatArray:
-        """Tendon tensions (N_t,) [N] of the drive last applied (zero before any)."""
-        if self._drive is None:
-            return np.zeros(self._params.tendons.count)
-        return np.asarray(self.tensions(self._drive))
+        """Tendon tensions (N_t,) [N] that the model applies now (zero before any drive): the
+        motors' control plus the dead-band springs, k_t max(L - L_free, 0) (module docstring;
+        :meth:`tensions` of the drive last applied)."""
+        m, d = self.model, self.data
+        stretch = self._tendon_length() - m.tendon_lengthspring[:, 1]
+        return np.asarray(d.ctrl + m.tendon_stiffness * np.maximum(stretch, 0.0), dtype=float)
 
     def tip_pose(self) -> FloatArray:
         """Homogeneous tip pose [[R, p], [0, 1]] in the base frame [m], shape (4, 4)."""
@@ -254,25 +372,26 @@ class WristTwin:
 
     def bending(self) -> FloatArray:
         """Bending (ux, uy) [rad] of the tip tangent (:func:`bending_from_rotation`), (2,)."""
-        return bending_from_rotation(self.data.site_xmat[self._tip_site].reshape(3, 3))
+        r = self.data.site_xmat[self._tip_site]
+        return np.array(_bending(float(r[2]), float(r[5]), float(r[8])))
 
     def tendon_shortening(self) -> FloatArray:
         """Length changes L0 - L (N_t,) [m]: the twin's own, positive when shortened."""
-        return np.asarray(self.length0 - self.data.ten_length, dtype=float)
+        return np.asarray(self.length0 - self._tendon_length(), dtype=float)
 
     def wrap_angles(self) -> FloatArray:
         """Total wrap angle of each tendon over the holes of the base and discs 1..N-1 [rad]:
         the angles between consecutive straight segments, the first against the base axis z."""
         pts = self.data.site_xpos[self._holes]  # (N_t, N + 1, 3)
-        seg = pts[:, 1:] - pts[:, :-1]
-        seg /= np.sqrt(np.einsum("ijk,ijk->ij", seg, seg))[:, :, None]
-        cos = np.empty(seg.shape[:2])
-        cos[:, 0] = seg[:, 0, 2]
-        cos[:, 1:] = np.einsum("ijk,ijk->ij", seg[:, 1:], seg[:, :-1])
+        seg = self._segments  # (N_t, N + 1, 3): the base axis e_z, then the unit segments
+        np.subtract(pts[:, 1:], pts[:, :-1], out=seg[:, 1:])
+        seg[:, 1:] /= np.sqrt(np.einsum("ijk,ijk->ij", seg[:, 1:], seg[:, 1:]))[:, :, None]
+        cos = np.einsum("ijk,ijk->ij", seg[:, 1:], seg[:, :-1])
         return np.asarray(np.arccos(np.minimum(cos, 1.0)).sum(axis=1), dtype=float)
 
     def energy(self) -> tuple[float, float]:
         """Kinetic and potential (springs, tendons, gravity) energy [J]."""
+        self._tendon_length()
         mujoco.mj_energyPos(self.model, self.data)
         mujoco.mj_energyVel(self.model, self.data)
         return float(self.data.energy[1]), float(self.data.energy[0])
