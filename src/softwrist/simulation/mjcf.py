@@ -72,7 +72,8 @@ class TwinSettings:
     friction : float
         Capstan coefficient mu of a tendon in the disc holes [-]. A tendon of tension T
         wrapped by the total angle w loses T (1 - exp(-mu w)) (MuJoCo's tendon friction loss,
-        updated every step), which gives hysteresis. Default 0.1 (braided line in PLA holes).
+        updated by the twin every ``friction_period``), which gives hysteresis. Default 0.1
+        (braided line in PLA holes).
     stiffness_scale : float
         The real springs over the wrist's stiffness kb [-] (all of them). Default 1.
     damping_ratio : float or None
@@ -447,7 +448,8 @@ def mjcf_from_params(
     c = chain_layout(p, s)
     g = p.gravity if p.gravity_on else (0.0, 0.0, 0.0)
     dt = s.timestep or timestep or MAX_TIMESTEP / 2
-    flags = '<flag filterparent="disable" contact="disable"/>'  # no geom collides
+    # No geom collides; one chain is one constraint island (discovering it costs 3 % a step).
+    flags = '<flag filterparent="disable" contact="disable" island="disable"/>'
     lines = [
         f'<mujoco model="softwrist twin: {p.name}">',
         '<compiler angle="radian" inertiafromgeom="false"/>',
