@@ -1,6 +1,6 @@
 """The MuJoCo twin beside the CC model: validation figures and speed.
 
-Run:  .venv/bin/python benchmarks/bench_twin.py [--duration 10]
+Run:  .venv/bin/python benchmarks/bench_twin.py [--duration 10] [--repeats 3] [--speed-only]
 
 Prints (docs/twin.md quotes them): the static tip angle under a pure tip moment and under one
 tendon's pull against the CC statics; energy drift of undamped free vibration; the mode
@@ -28,7 +28,7 @@ from softwrist.control.reference import Reference
 from softwrist.model.dynamics import actuation_matrix, gravity_gradient, sliding_inertia
 from softwrist.model.inertia import inertia_profile
 from softwrist.model.params import PayloadParams, WristParams
-from softwrist.simulation.mjcf import TwinSettings, twin_ideal
+from softwrist.simulation.mjcf import TwinSettings, twin_ideal, twin_paper_rig
 from softwrist.simulation.plant import CCPlant, Drive, Plant
 from softwrist.simulation.rig import ActuationSettings, StepperBank
 from softwrist.simulation.twin import WristTwin
@@ -129,13 +129,15 @@ def sag() -> None:
     print(f"  CC:   alpha {math.degrees(math.hypot(*cc)):.2f} deg")
 
 
-def _run_plant(plant: Plant, drives: np.ndarray, bank: StepperBank | None, dt: float) -> float:
+def _run_plant(
+    plant: Plant, drives: np.ndarray, bank: StepperBank | None, dt: float, window: int
+) -> np.ndarray:
     """Drive ``plant`` through the Plant interface for one row of ``drives`` a millisecond:
     motor targets [m] of ``bank``'s steppers, or (``bank`` None) ideal tensions [N]; plant
-    steps of ``dt`` [s]. Returns the CPU time of the process [s]."""
+    steps of ``dt`` [s]. Returns the CPU time of the process [s] of every ``window`` rows."""
     n_sub = round(1e-3 / dt)
     plant.reset()
-    t0 = time.process_time()
+    stamps = [time.process_time()]
     for k, row in enumerate(drives):
         if bank is None:
             drive = Drive(tensions=tuple(row))
@@ -146,13 +148,18 @@ def _run_plant(plant: Plant, drives: np.ndarray, bank: StepperBank | None, dt: f
                 bank.advance(dt)
                 drive = bank.drive
             plant.step(k * 1e-3 + i * dt, dt, drive)
-    return time.process_time() - t0
+        if (k + 1) % window == 0:
+            stamps.append(time.process_time())
+    return np.diff(stamps)
 
 
-def move(duration: float) -> None:
+def move(duration: float, repeats: int) -> None:
+    window = 100  # [ms]
     print(
-        f"\nReal-time factor, 35 deg ulnar move, {duration:g} s (steppers, k_t {K_T:g} N/m, zeta 0.05)"
-        "\n  the plant alone through the Plant interface, the CC statics' feedforward at 1 kHz"
+        f"\nReal-time factor, 35 deg ulnar move, {repeats} x {duration:g} s (steppers, k_t "
+        f"{K_T:g} N/m, zeta 0.05)\n  the plant alone through the Plant interface, the CC "
+        f"statics' feedforward at 1 kHz; CPU time of every {window} ms of simulated time, the "
+        "plants interleaved"
     )
     p = replace(BARE, damping_ratio=0.05)
     ref = Reference(kind="quintic", start=0.0, target=math.radians(35.0), duration=1.3)
@@ -162,37 +169,51 @@ def move(duration: float) -> None:
     force = np.outer(p.stiffness * alpha / (2 * b[0, 2]), [0.0, 0.0, 1.0, 1.0])
     travel = np.outer(alpha, b[0]) + force / K_T
     stepper = ActuationSettings(mode="stepper")
-    rows = []
     plants: list[tuple[str, Plant, bool, float]] = [
-        ("twin (default), friction every 5 ms", WristTwin(p, TwinSettings(), 5e-3), True, 1e-3),
-        ("twin (default imperfections)", WristTwin(p, TwinSettings()), True, 1e-3),
+        ("CC plant (CCPlant, RK4 5e-4)", CCPlant(p), True, 5e-4),
         ("twin-ideal", WristTwin(p, twin_ideal()), True, 1e-3),
         ("twin-ideal, ideal tension", WristTwin(p, twin_ideal()), False, 1e-3),
-        ("CC plant (CCPlant, RK4 5e-4)", CCPlant(p), True, 5e-4),
+        ("twin (default imperfections)", WristTwin(p, TwinSettings()), True, 1e-3),
+        ("twin (paper-rig)", WristTwin(p, twin_paper_rig()), True, 1e-3),
     ]
-    for name, plant, motors, dt in plants:
-        bank = StepperBank(stepper, p.tendons.count) if motors else None
-        wall = _run_plant(plant, travel if motors else force, bank, dt)
-        x = plant.state()
-        rows.append((name, wall, math.degrees(math.hypot(x[0], x[1]))))
-    print(f"  {'plant':<38} {'CPU s':>7} {'x real time':>11} {'final alpha deg':>16}")
-    for name, wall, fin in rows:
-        print(f"  {name:<38} {wall:7.3f} {duration / wall:11.1f} {fin:16.3f}")
+    cpu: dict[str, list[np.ndarray]] = {name: [] for name, *_ in plants}
+    final: dict[str, float] = {}
+    for _ in range(repeats):
+        for name, plant, motors, dt in plants:
+            bank = StepperBank(stepper, p.tendons.count) if motors else None
+            cpu[name].append(_run_plant(plant, travel if motors else force, bank, dt, window))
+            x = plant.state()
+            final[name] = math.degrees(math.hypot(x[0], x[1]))
+    print(
+        f"  {'plant':<30} {'CPU s':>7} {'x real time':>11} {'median':>7} {'p99':>6} "
+        f"{'final alpha deg':>16}"
+    )
+    for name, runs in cpu.items():
+        w = np.concatenate(runs)
+        rtf = window * 1e-3 / w
+        print(
+            f"  {name:<30} {w.sum() / repeats:7.3f} {duration * repeats / w.sum():11.1f} "
+            f"{np.median(rtf):7.1f} {np.percentile(rtf, 1):6.1f} {final[name]:16.3f}"
+        )
+    print("  (x real time: the whole runs; median and p99 over the windows: 99 % run faster)")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0, help="length of the move run [s]")
+    ap.add_argument("--repeats", type=int, default=3, help="runs of the move per plant")
+    ap.add_argument("--speed-only", action="store_true", help="only the real-time factors")
     args = ap.parse_args()
     print(f"bench_twin: {platform.node()} ({platform.machine()}, {os.cpu_count()} CPUs), "
           f"Python {platform.python_version()}, MuJoCo {mujoco.__version__}, "
           f"load {os.getloadavg()[0]:.2f}")  # fmt: skip
-    statics()
-    energy()
-    modes()
-    tendon_lengths()
-    sag()
-    move(args.duration)
+    if not args.speed_only:
+        statics()
+        energy()
+        modes()
+        tendon_lengths()
+        sag()
+    move(args.duration, args.repeats)
 
 
 if __name__ == "__main__":
