@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
+from test_run_cli import messages
 
 import softwrist
 from softwrist.cli.main import main
@@ -31,7 +32,7 @@ def test_paper_design_on_a_soft_plant_diverges(
         str(out),
     ]
     assert main(argv) == 1
-    err = capsys.readouterr().err.strip().splitlines()
+    err = messages(capsys.readouterr().err).strip().splitlines()
     assert len(err) == 1 and "diverged at t =" in err[0] and "Traceback" not in err[0]
     m = json.loads((out / "metrics.json").read_text())
     assert m["diverged"] is True and 0.0 < m["diverged_at_s"] < 10.0

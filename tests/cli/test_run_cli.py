@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -13,6 +14,15 @@ import pytest
 from softwrist.cli import main as cli_main
 from softwrist.cli import run as run_cli
 from softwrist.errors import SoftWristError
+
+#: A progress line of :class:`softwrist.cli.progress.Progress` without a terminal (printed every
+#: 5 s of wall time, so on a loaded machine a short run prints some).
+PROGRESS_LINE = re.compile(r"^.+: \S+/\S+ \S+, \d+ s, about (\d+|nan) s left")
+
+
+def messages(err: str) -> str:
+    """``err`` without the progress lines: what a command said about how it ended."""
+    return "".join(line for line in err.splitlines(keepends=True) if not PROGRESS_LINE.match(line))
 
 
 def softwrist(argv: Sequence[str]) -> int:

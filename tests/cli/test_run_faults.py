@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from test_run_cli import softwrist
+from test_run_cli import messages, softwrist
 
 from softwrist.io import rig_log
 from softwrist.io.rig_log import read_rig_log, read_rig_log_events
@@ -55,6 +55,7 @@ def test_sigterm_and_sighup_mid_run_stop_safely(tmp_path: Path, sig: int, status
     wait_for_rows(log, proc, 60)
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
+    err = messages(err)
     name = signal.Signals(sig).name
     assert proc.returncode == status, err
     expected = f"softwrist run: safe stop: interrupted ({name}); motors disabled (confirmed "
@@ -88,6 +89,7 @@ def test_ctrl_c_while_starting_is_one_line(tmp_path: Path) -> None:
         time.sleep(delay)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
+        err = messages(err)
         # 130, or killed by SIGINT (a shell shows 130 too): CPython ends that way when the
         # interrupt fell into Python code an extension module ran while being imported.
         assert proc.returncode in (130, -signal.SIGINT), err
@@ -113,7 +115,7 @@ def test_full_disk_stops_safely_and_logs_the_stop(
 ) -> None:
     log = tiny_disk / "run.csv"
     status = softwrist(["run", "--virtual", "--fast", "--duration", "5", "--log", str(log)])
-    err = capsys.readouterr().err
+    err = messages(capsys.readouterr().err)
     assert status == 1
     assert err.count("\n") == 1 and "No space left on device" in err
     assert "motors disabled (confirmed by the device)" in err
@@ -142,7 +144,7 @@ def test_exception_in_the_controller_stops_safely(
     log = tmp_path / "run.csv"
     status = softwrist(["run", "--virtual", "--fast", "--duration", "3", "--controller",
                         "failing_controller:make", "--log", str(log)])  # fmt: skip
-    err = capsys.readouterr().err
+    err = messages(capsys.readouterr().err)
     assert status == 1 and err.count("\n") == 1 and "Traceback" not in err
     cause = "controller failed: ZeroDivisionError: the controller divided by zero, then more"
     assert err.startswith(f"softwrist run: safe stop: {cause}; motors disabled")
@@ -157,7 +159,7 @@ def test_target_beyond_the_bending_limit_is_clamped_with_a_warning(
     log = tmp_path / "run.csv"
     status = softwrist(["run", "--virtual", "--fast", "--alpha-max", "0.4", "--target", "35deg",
                         "--duration", "3", "--log", str(log)])  # fmt: skip
-    err = capsys.readouterr().err
+    err = messages(capsys.readouterr().err)
     assert status == 1
     assert err == ("softwrist run: warning: target 0.6109 rad beyond the bending limit "
                    "0.4000 rad: clamped to 0.3700 rad\n")  # fmt: skip
