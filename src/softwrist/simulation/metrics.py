@@ -8,6 +8,8 @@
 * steady-state error |alpha_ref(end) - alpha(end)| [rad];
 * peak |error| [rad];
 * recovery time after the disturbance: until |error| is back within the same band [s];
+* recovery time to the response's own final value: until |alpha - alpha(end)| stays within the
+  band (the paper's hardware push test: its error "stabilises" off the target) [s];
 * peak and RMS tendon tension [N]; solver statistics;
 * whether, and when, the run diverged (it then ends there).
 """
@@ -25,6 +27,7 @@ __all__ = [
     "Metrics",
     "compute_metrics",
     "recovery_time",
+    "recovery_time_to_final",
     "rmse",
     "settling_time",
     "settling_time_to_final",
@@ -76,6 +79,19 @@ def recovery_time(result: SimResult, band: float = 0.02) -> float | None:
     return None if end is None else end - start
 
 
+def recovery_time_to_final(result: SimResult, band: float = 0.02) -> float | None:
+    """Time after the disturbance until |alpha - alpha(end)| stays within ``band`` of the move
+    [s]: the recovery to where the response ends (None without a disturbance, or if the
+    response is still outside the band at the end)."""
+    if result.disturbance_start is None:
+        return None
+    move = abs(float(result.alpha_ref[-1]) - float(result.alpha_ref[0])) or 1.0
+    start = result.disturbance_start
+    outside = np.abs(result.alpha - float(result.alpha[-1])) > band * move
+    end = _last_exit(result.t, outside, start)
+    return None if end is None else end - start
+
+
 @dataclass(frozen=True)
 class Metrics:
     """The metrics of one run (units in the names)."""
@@ -97,6 +113,9 @@ class Metrics:
     #: settling into 2 % of the move around the response's own final value (the paper's
     #: hardware figure); None where it is not computed (the rig loop's running statistics)
     settling_time_to_final_s: float | None = None
+    #: recovery after the disturbance to within 2 % of the move of the response's own final
+    #: value (the paper's push test); None without a disturbance or where not computed
+    recovery_time_to_final_s: float | None = None
 
     def as_dict(self) -> dict[str, float | int | None]:
         """JSON-ready dictionary (NaN becomes None)."""
@@ -114,6 +133,7 @@ def compute_metrics(result: SimResult, band: float = 0.02) -> Metrics:
         steady_state_error_rad=float(abs(result.alpha_ref[-1] - result.alpha[-1])),
         peak_error_rad=float(np.max(np.abs(result.error))),
         recovery_time_s=recovery_time(result, band),
+        recovery_time_to_final_s=recovery_time_to_final(result, band),
         peak_tension_N=float(np.max(result.tensions)),
         rms_tension_N=float(np.sqrt(np.mean(result.tensions**2))),
         solve_time_median_us=float(np.median(solve_us)) if solve_us.size else math.nan,
