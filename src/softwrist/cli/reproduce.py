@@ -17,6 +17,7 @@ from softwrist.io.config import load_wrist
 from softwrist.io.controller_config import load_controller
 from softwrist.io.logs import write_metrics, write_trajectory
 from softwrist.simulation.metrics import Metrics
+from softwrist.simulation.mjcf import twin_paper_rig
 from softwrist.simulation.study import (
     PAPER_FIGURES,
     PAPER_HARDWARE,
@@ -143,17 +144,23 @@ def report_markdown(
 def hardware_markdown(rows: list[tuple[Case, Metrics, str]]) -> list[str]:
     """The hardware table: the paper's rig beside its experiment on the virtual rig."""
     hw = PAPER_HARDWARE
+    tw = twin_paper_rig()
+    pose = rows[0][0].pose if rows else "reference"
     lines = [
         "## The paper's hardware experiment on the virtual rig",
         "",
         "The paper's ID-MPC with the hand on steppers, series-elastic tendons and a 30 Hz camera "
-        "with 33 ms latency; the wrist is the MuJoCo twin with the paper-rig imperfections "
-        "(docs/twin.md). Settling is measured to the response's own final value (the paper's "
-        "figure: its response ends 6e-2 rad off the target); recovery to within 2 % of the "
-        "move of the target.",
+        f"with 33 ms latency; the steppers go to the tensions' travel at the {pose} pose, "
+        "x = B^T u + F / k_t (the paper's rig had no tension sensor); the wrist is the MuJoCo "
+        f"twin with the paper-rig imperfections: springs {tw.stiffness_scale:g} x the model's, "
+        f"capstan friction {tw.friction:g}, damping ratio {tw.damping_ratio}, "
+        f'+-{100 * tw.stiffness_spread:g} % spring spread (docs/twin.md, "The paper\'s rig"). '
+        "Settling and recovery are measured to the response's own final value (the paper's "
+        "figures: its response ends 6e-2 rad off the target; its push at t = 2 s settles at "
+        "t = 5 to 8.6 s), settling to target to within 2 % of the move of the target.",
         "",
         "| run | RMSE [rad] | settling to final [s] | settling to target [s] "
-        "| final error [rad] | recovery [s] |",
+        "| final error [rad] | recovery to final [s] |",
         "|---|---|---|---|---|---|",
         f"| **paper (hardware)** | {hw['rmse_rad']:.0e} | {hw['settling_time_s']:.2f} | - | "
         f"{hw['steady_state_error_rad']:.0e} | {hw['recovery_min_s']:g} to "
@@ -163,8 +170,13 @@ def hardware_markdown(rows: list[tuple[Case, Metrics, str]]) -> list[str]:
         lines.append(
             f"| {case.name} | {m.rmse_rad:.2e} | {_fmt(m.settling_time_to_final_s, '.2f')} | "
             f"{_fmt(m.settling_time_s, '.2f')} | {m.steady_state_error_rad:.1e} | "
-            f"{_fmt(m.recovery_time_s, '.2f')} |"
+            f"{_fmt(m.recovery_time_to_final_s, '.2f')} |"
         )
+    lines += [
+        "",
+        'docs/twin.md ("The paper\'s rig") has the settings tried, each with these figures, '
+        "and why the push recovers faster here than on the paper's rig.",
+    ]
     return lines
 
 

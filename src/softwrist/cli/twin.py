@@ -33,8 +33,8 @@ def add_twin_options(p: argparse.ArgumentParser) -> None:
         choices=TWIN_PRESETS,
         default="default",
         help="the twin's imperfections: ideal (none), default (friction 0.1, 5 %% spring "
-        "spread, torsion, slack, disc contact), paper-rig (the paper's rig: softer springs, "
-        "more friction)",
+        "spread, torsion, slack, disc contact), paper-rig (the paper's rig: springs 0.9 x, "
+        "damping 0.1, 10 %% spread)",
     )
     p.add_argument(
         "--twin-set",

@@ -141,12 +141,14 @@ TWIN_PRESETS = ("ideal", "default", "paper-rig")
 
 
 def twin_paper_rig() -> TwinSettings:
-    """The paper's rig as the twin sees it, the closest to its hardware figures found
-    (docs/twin.md): capstan friction mu = 0.05 in the holes, a structural damping ratio of
-    0.1, springs spread by up to +-10 %. (Springs softer than the model, as the paper says,
-    make its ID-MPC drift past the target: the feedback linearisation cancels more spring
-    than there is.)"""
-    return TwinSettings(friction=0.05, damping_ratio=0.1, stiffness_spread=0.1)
+    """The paper's rig as the twin sees it (docs/twin.md, "The paper's rig"): springs 0.9 times
+    the model's (softer, as the paper says its springs were; 10 % is a coil spring's rate
+    tolerance), capstan friction mu = 0.1 in the holes (braided line in printed holes, the
+    twin's default), a structural damping ratio of 0.1 and springs spread by up to +-10 %
+    (the same tolerance, spring to spring)."""
+    return TwinSettings(
+        friction=0.1, stiffness_scale=0.9, damping_ratio=0.1, stiffness_spread=0.1
+    )  # fmt: skip
 
 
 def twin_preset(name: str) -> TwinSettings:

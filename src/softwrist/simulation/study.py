@@ -15,6 +15,7 @@ import numpy as np
 
 from softwrist.control.command import Controller2D
 from softwrist.control.inverse_dynamics import IDMPC, IDMPCSettings
+from softwrist.control.planar_adapter import PosePolicy
 from softwrist.control.reference import Reference
 from softwrist.errors import ConfigError
 from softwrist.model.params import PayloadParams, WristParams
@@ -43,13 +44,15 @@ ControllerFactory = Callable[[WristParams, float, RigSettings], Controller2D]
 #: The paper's simulated figures (its Table; docs/model.md Section 9.1).
 PAPER_FIGURES = {"rmse_rad": 2.1e-3, "settling_time_s": 1.2, "steady_state_error_rad": 0.4e-5}
 #: The paper's hardware figures (its ID-MPC on its rig): RMSE, settling (to the response's
-#: final value), steady-state error, and the 2 N push recovered within this range [s].
+#: final value), steady-state error, and the recovery from the 2 N push at t = 2 s [s after
+#: it]: the paper's error "stabilises" at t = 5 s (flexion, extension), 6.7 s (radial) and
+#: 8.6 s (ulnar), 3.0 to 6.6 s after the push, around the response's own final value.
 PAPER_HARDWARE = {
     "rmse_rad": 6e-2,
     "settling_time_s": 1.35,
     "steady_state_error_rad": 6e-2,
-    "recovery_min_s": 5.0,
-    "recovery_max_s": 8.6,
+    "recovery_min_s": 3.0,
+    "recovery_max_s": 6.6,
 }
 
 
@@ -94,6 +97,13 @@ class Case:
         (:mod:`~softwrist.simulation.twin`); None: the constant-curvature plant. The twin
         runs in the rig loop: presets "rig" and "ideal" (the "paper" preset integrates the CC
         model with error control, which a MuJoCo plant has no place in).
+    pose : {"estimated", "predicted", "reference"} or None
+        Where a planar design (``paper``) evaluates its tendon travel x = B^T u + F / k_t
+        (:class:`~softwrist.control.planar_adapter.PlanarSettings`); None: the registry's
+        default.
+    rig : RigSettings or None
+        Actuation and camera of a rig-loop case in place of the preset's (``preset`` "rig":
+        :func:`~softwrist.simulation.rig.rig_preset` with ``seed``).
     """
 
     name: str
@@ -110,6 +120,8 @@ class Case:
     circle: bool = False
     seed: int = 0
     twin: TwinSettings | None = None
+    pose: PosePolicy | None = None
+    rig: RigSettings | None = None
 
 
 def with_payload(p: WristParams, payload: bool) -> WristParams:
@@ -129,11 +141,12 @@ def _run_rig(
     from softwrist.simulation.rig import ideal_preset, rig_preset
     from softwrist.simulation.rig_loop import simulate_rig
 
-    rig = rig_preset(case.seed) if case.preset == "rig" else ideal_preset()
+    rig = case.rig or (rig_preset(case.seed) if case.preset == "rig" else ideal_preset())
     if make is not None:
         controller = make(case.model, gamma, rig)
     else:
-        controller = make_controller(case.design or DEFAULT_CONTROLLER, case.model, gamma, rig)
+        design = case.design or DEFAULT_CONTROLLER
+        controller = make_controller(design, case.model, gamma, rig, pose=case.pose)
     path = CirclePath(gamma0=gamma) if case.circle else LinePath(case.reference, gamma)
     return simulate_rig(
         case_plant(case), controller, path, rig, case.duration, disturbance,
@@ -230,37 +243,14 @@ def paper_rig_cases(
     with the hand, steppers on series-elastic tendons and the 30 Hz camera with its latency
     (``preset`` "rig"), on the MuJoCo twin with the paper-rig imperfections
     (:func:`~softwrist.simulation.mjcf.twin_paper_rig`): the four motions and the 2 N push.
+
+    The steppers go to the travel of the tensions at the reference pose (``pose``
+    "reference"), x = B^T u_ref + F / k_t: the paper's rig had no tension sensor, so its
+    tensions reached the tendons only as motor positions, computed in MATLAB ahead of the
+    camera's delayed frames (docs/twin.md, "The paper's rig").
     """
     hand = with_payload(wrist, True)
-    twin = twin_paper_rig()
-    cases = [
-        Case(
-            f"rig: {m}",
-            m,
-            hand,
-            hand,
-            settings,
-            reference,
-            preset="rig",
-            design="paper",
-            seed=seed,
-            twin=twin,
-        )
-        for m in MOTIONS
-    ]
-    cases.append(
-        Case(
-            "rig: ulnar + 2 N push",
-            "ulnar",
-            hand,
-            hand,
-            settings,
-            reference,
-            disturbance=True,
-            preset="rig",
-            design="paper",
-            seed=seed,
-            twin=twin,
-        )
-    )
-    return cases
+    base = Case("rig: ulnar", "ulnar", hand, hand, settings, reference, preset="rig",
+                design="paper", seed=seed, twin=twin_paper_rig(), pose="reference")  # fmt: skip
+    cases = [replace(base, name=f"rig: {m}", motion=m) for m in MOTIONS]
+    return [*cases, replace(base, name="rig: ulnar + 2 N push", disturbance=True)]
