@@ -21,8 +21,9 @@ from softwrist.control.paths import LinePath
 from softwrist.errors import ConfigError
 from softwrist.export.build import build_shared
 from softwrist.export.daqp_source import daqp_csrc
-from softwrist.export.design import PaperDesign, paper_design
-from softwrist.export.generate import Precision, write_library
+from softwrist.export.design import paper_design
+from softwrist.export.generate import Design, Precision, write_library
+from softwrist.export.robust_design import RobustDesign
 from softwrist.model.params import WristParams
 
 __all__ = ["STATUS_BITS", "CController", "CStepInfo", "c_controller"]
@@ -71,7 +72,7 @@ class CController:
 
     Parameters
     ----------
-    design : PaperDesign
+    design : PaperDesign or RobustDesign
         The design the library was generated from (sizes, periods).
     library : Path
         The compiled shared object (:func:`~softwrist.export.build.build_shared`).
@@ -79,7 +80,7 @@ class CController:
         Its floating type.
     """
 
-    def __init__(self, design: PaperDesign, library: Path, precision: Precision) -> None:
+    def __init__(self, design: Design, library: Path, precision: Precision) -> None:
         self.design = design
         self.Ts = design.Ts_inner
         self.precision = precision
@@ -129,10 +130,16 @@ class CController:
         return int(self._lib.sw_memory_used(self._state))
 
     def reset(self, path: PathLike) -> None:
-        """Start at rest (as :class:`~softwrist.simulation.rig_loop.PlanarAdapter` does)."""
+        """Start at rest (the paper's design, as
+        :class:`~softwrist.control.planar_adapter.PlanarAdapter` does) or on the path's start
+        (the robust design, as :class:`~softwrist.control.robust.RobustController` does)."""
         self._path = path
-        zero = np.zeros(2, dtype=self._np_real)
-        self._lib.sw_reset(self._state, zero.ctypes.data, zero.ctypes.data)
+        u0 = np.zeros(2, dtype=self._np_real)
+        ud0 = np.zeros(2, dtype=self._np_real)
+        if isinstance(self.design, RobustDesign):
+            u, ud, _ = path(np.array([0.0]))
+            u0[...], ud0[...] = u[0], ud[0]
+        self._lib.sw_reset(self._state, u0.ctypes.data, ud0.ctypes.data)
 
     def follow(self, path: PathLike) -> None:
         """Follow ``path`` from the next outer step on, keeping the state."""
@@ -169,10 +176,10 @@ def c_controller(
     gamma: float = 0.0,
     precision: Precision = "double",
     cache: Path | None = None,
-    design: PaperDesign | None = None,
+    design: Design | None = None,
     daqp_sdist: Path | None = None,
 ) -> CController:
-    """The paper design for ``model`` generated, compiled (cached) and loaded.
+    """A design generated, compiled (cached) and loaded (default: the paper's for ``model``).
 
     Parameters
     ----------
@@ -183,8 +190,9 @@ def c_controller(
     precision : {"double", "single"}
     cache : Path or None
         Cache folder of DAQP's sources and of the builds (default ``~/.cache/softwrist``).
-    design : PaperDesign or None
-        A design to use instead of the default settings'.
+    design : PaperDesign or RobustDesign or None
+        A design to use instead of the paper's with the default settings
+        (:func:`~softwrist.export.robust_design.robust_design` of a RobustController).
     daqp_sdist : Path or None
         DAQP's source archive, if it is not to be downloaded.
     """

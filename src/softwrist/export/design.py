@@ -23,12 +23,13 @@ from numpy.typing import NDArray
 
 from softwrist.control.allocation import TendonAllocator
 from softwrist.control.inverse_dynamics import IDMPC, IDMPCSettings
+from softwrist.control.mpc import LinearMPC
 from softwrist.control.mpc_condensed import condense
 from softwrist.control.qp import DAQP_INF
 from softwrist.errors import ConfigError
 from softwrist.model.params import WristParams
 
-__all__ = ["AllocationTables", "MPCTables", "PaperDesign", "paper_design"]
+__all__ = ["AllocationTables", "MPCTables", "PaperDesign", "mpc_tables", "paper_design"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -168,8 +169,9 @@ class PaperDesign:
         return int(self.alloc.B.shape[1])
 
 
-def _mpc_tables(ctrl: IDMPC) -> MPCTables:
-    mpc, s = ctrl.mpc, ctrl.settings.mpc_settings()
+def mpc_tables(mpc: LinearMPC) -> MPCTables:
+    """The condensed QP and prediction rows of a non-estimated, previewed ``mpc``."""
+    s = mpc.settings
     cqp = condense(mpc.model, s.resolve(2, 1), s)
     lay = cqp.layout
     nz, nb = lay.nz, cqp.n_bounds
@@ -251,7 +253,7 @@ def paper_design(
         near0, far0 = cw._near.cm0, cw._far.cm0
     pm, pc = ctrl._printed
     return PaperDesign(
-        mpc=_mpc_tables(ctrl), alloc=_allocation_tables(ctrl.allocator), Ts_outer=s.Ts,
+        mpc=mpc_tables(ctrl.mpc), alloc=_allocation_tables(ctrl.allocator), Ts_outer=s.Ts,
         Ts_inner=float(Ts_inner), gamma=float(gamma), tendon_stiffness=float(tendon_stiffness),
         inertia="series" if cw is not None else "printed", near=near, near0=float(near0),
         far=far, far0=float(far0), printed_m=np.array(pm), printed_c=np.array(pc),

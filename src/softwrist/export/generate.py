@@ -10,23 +10,24 @@ from __future__ import annotations
 
 import hashlib
 import shutil
-from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from softwrist.control.qp import DAQP_INF
+from softwrist.export.c_data import Precision, c_array, c_literal
 from softwrist.export.c_paper import CONTROLLER_C, HEADER_API
+from softwrist.export.c_robust import robust_sources
 from softwrist.export.c_runtime import ALLOC_H, ARENA_C, QP_C, QP_H
 from softwrist.export.design import PaperDesign
 from softwrist.export.project_files import cmake_lists, makefile, readme
+from softwrist.export.robust_design import RobustDesign
 
-__all__ = ["SOURCES", "GeneratedLibrary", "Precision", "c_literal", "write_library"]
+__all__ = ["SOURCES", "Design", "GeneratedLibrary", "Precision", "c_literal", "write_library"]
 
-Precision = Literal["double", "single"]
+#: A design the generator writes.
+Design = PaperDesign | RobustDesign
 
 #: The library's own C files (in ``src/``) and DAQP's (in ``third_party/daqp/csrc/src``).
 SOURCES = ("softwrist_controller.c", "sw_data.c", "sw_qp.c", "sw_arena.c")
@@ -67,28 +68,6 @@ class GeneratedLibrary:
     def daqp_sources(self) -> tuple[Path, ...]:
         """DAQP's C files."""
         return tuple(self.root / "third_party/daqp/csrc/src" / s for s in DAQP_SOURCES)
-
-
-def c_literal(x: float, precision: Precision) -> str:
-    """A C floating literal of ``x`` (round-trip decimal; ``f`` suffix in single)."""
-    x = float(x)
-    if not np.isfinite(x):
-        raise ValueError(f"cannot write the non-finite value {x} as a C literal")
-    text = repr(x)
-    return text + ("f" if precision == "single" else "")
-
-
-def _array(name: str, values: ArrayLike, precision: Precision, integer: bool = False) -> str:
-    flat = np.asarray(values).ravel()
-    if integer:
-        items: Iterable[str] = (str(int(v)) for v in flat)
-        ctype = "const int"
-    else:
-        items = (c_literal(v, precision) for v in flat)
-        ctype = "const c_float"
-    body = list(items) or ["0"]
-    lines = [", ".join(body[i : i + 6]) for i in range(0, len(body), 6)]
-    return f"{ctype} {name}[{len(body)}] = {{\n    " + ",\n    ".join(lines) + "\n};\n"
 
 
 def _arena_bytes(d: PaperDesign) -> int:
@@ -155,8 +134,8 @@ def _data(d: PaperDesign, precision: Precision) -> tuple[str, str]:
     h += [f"extern const int {k}[{max(np.size(v), 1)}];" for k, v in ints.items()]
     h += ["#endif", ""]
     c = ["/* Design data of the exported controller (generated). */", '#include "sw_data.h"', ""]
-    c += [_array(k, v, precision) for k, v in arrays.items()]
-    c += [_array(k, v, precision, integer=True) for k, v in ints.items()]
+    c += [c_array(k, v, precision) for k, v in arrays.items()]
+    c += [c_array(k, v, precision, integer=True) for k, v in ints.items()]
     c += ["size_t sw_controller_size(void) { return sizeof(sw_controller); }", ""]
     return "\n".join(h), "\n".join(c)
 
@@ -169,15 +148,46 @@ def _digest(root: Path) -> str:
     return h.hexdigest()
 
 
+def _paper_sources(design: PaperDesign, precision: Precision) -> dict[str, str]:
+    """The design-specific files of the paper's library, by path in the output."""
+    data_h, data_c = _data(design, precision)
+    return {
+        "include/softwrist_controller.h": _header(design, precision),
+        "src/sw_data.h": data_h,
+        "src/sw_data.c": data_c,
+        "src/softwrist_controller.c": CONTROLLER_C,
+    }
+
+
+def _readme(design: Design, precision: Precision) -> str:
+    if isinstance(design, RobustDesign):
+        s = design.settings
+        baked = (
+            f"The wrist model and the robust design's settings (MPC Ts = {s.mpc.Ts} s, "
+            f"p = {s.mpc.p}, m = {s.mpc.m}, inner loop {s.Ts} s, observer, pair allocation, "
+            "stopping lead, friction compensation, travel quantiser) are baked into "
+            "`src/sw_data.c`."
+        )
+        return readme("the robust ID-MPC", baked, "robust", precision)
+    s2 = design.settings
+    baked = (
+        f"The wrist model, the controller settings (Ts = {s2.Ts} s, p = {s2.p}, m = {s2.m}, "
+        f"inner loop {design.Ts_inner} s) and the bending plane (gamma = {design.gamma} rad) "
+        "are baked into `src/sw_data.c`."
+    )
+    return readme("the paper's ID-MPC", baked, "paper", precision)
+
+
 def write_library(
-    design: PaperDesign, out: str | Path, daqp_csrc: Path, precision: Precision = "double"
+    design: Design, out: str | Path, daqp_csrc: Path, precision: Precision = "double"
 ) -> GeneratedLibrary:
     """Write the C library of ``design`` into ``out`` (created; existing files replaced).
 
     Parameters
     ----------
-    design : PaperDesign
-        The design's arrays (:func:`~softwrist.export.design.paper_design`).
+    design : PaperDesign or RobustDesign
+        The design's arrays (:func:`~softwrist.export.design.paper_design`,
+        :func:`~softwrist.export.robust_design.robust_design`).
     out : path
         Output directory.
     daqp_csrc : Path
@@ -201,19 +211,18 @@ def write_library(
     lic = daqp_csrc.parent / "LICENSE"
     if lic.exists():
         shutil.copy(lic, third / "LICENSE")
-    data_h, data_c = _data(design, precision)
-    files = {
-        "include/softwrist_controller.h": _header(design, precision),
+    if isinstance(design, RobustDesign):
+        files = robust_sources(design, precision)
+    else:
+        files = _paper_sources(design, precision)
+    files |= {
         "include/sw_qp.h": QP_H,
         "src/sw_daqp_alloc.h": ALLOC_H,
-        "src/sw_data.h": data_h,
-        "src/sw_data.c": data_c,
-        "src/softwrist_controller.c": CONTROLLER_C,
         "src/sw_qp.c": QP_C,
         "src/sw_arena.c": ARENA_C,
         "Makefile": makefile(precision, SOURCES, DAQP_SOURCES),
         "CMakeLists.txt": cmake_lists(precision, SOURCES, DAQP_SOURCES),
-        "README.md": readme(design, precision),
+        "README.md": _readme(design, precision),
     }
     for name, text in files.items():
         (root / name).write_text(text)

@@ -135,6 +135,25 @@ class CompiledWrist:
         self.B = actuation_matrix(p)
         self._cols = [(float(bx), float(by)) for bx, by in self.B.T]
 
+    def horner_table(self, near: bool) -> tuple[FloatArray, float, float]:
+        """The Horner rows of :meth:`profile` for |a| <= ``NEAR_RANGE`` (``near``) or above.
+
+        Returns
+        -------
+        rows : ndarray, shape (k, 4)
+            ``(c_m, c_w, c_m', c_w')`` per power, highest first, without the constants, as
+            :meth:`profile` folds them (m'/a and w'/a series).
+        m0, w0 : float
+            The constant terms of m and w [kg m^2].
+        """
+        h = self._near if near else self._far
+        return np.array(h.all, dtype=float).reshape(-1, 4), h.cm0, h.cw0
+
+    @property
+    def sliding(self) -> tuple[float, float, float]:
+        """The tendons' sliding inertia (s11, s12, s22) [kg m^2] added to M(u)."""
+        return self._s
+
     @property
     def coefficients(self) -> tuple[FloatArray, FloatArray]:
         """Series coefficients (cm, cw) of m(a) and w(a), lowest power first, shape (N,)."""

@@ -1,0 +1,218 @@
+"""The numbers of the robust design, read from the
+:class:`~softwrist.control.robust.RobustController` that runs it.
+
+:func:`robust_design` collects everything the robust step computes with as arrays: the
+condensed MPC of the outer loop (one per curvature axis, the same tables for both), the
+inertia series of the compiled model (near and far Horner tables of m, w and their
+derivatives, the sliding inertia, stiffness and damping), the antagonistic pairs of the smooth
+allocation, the delay-compensated observer (transition, input column, gain, the first rows of
+the transition's powers), the stopping lead, the capstan friction compensation and the travel
+quantiser. The C generator (:mod:`softwrist.export.c_robust`) writes them as they are.
+
+The allocation pairs, the observer's matrices and the quantiser's settings are read from the
+objects' attributes: those classes have no public accessor for them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from softwrist.control.qp import DAQP_INF
+from softwrist.control.robust import RobustController, RobustSettings
+from softwrist.errors import ConfigError
+from softwrist.export.design import MPCTables, mpc_tables
+from softwrist.model.compiled import COMPILED_RANGE, NEAR_RANGE
+
+__all__ = ["ObserverTables", "RobustDesign", "balanced", "robust_design"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class ObserverTables:
+    """The delay-compensated ESO of :mod:`~softwrist.control.disturbance_observer`.
+
+    Attributes
+    ----------
+    dynamic : bool
+        The Kalman filter on (e, e', d0) (else the static integrator).
+    phi : ndarray, shape (3, 3)
+        Transition over one controller period.
+    gam : ndarray, shape (3,)
+        Its input column (torque w [N m]).
+    gain : ndarray, shape (3,)
+        Steady-state Kalman gain per frame (zeros when static).
+    carry_rows : ndarray, shape (n_carry, 3)
+        First row of phi^j, j = 0..n_carry - 1 (the history's revision; one row when unused).
+    K, d_inj, dt : float
+        Holding stiffness [N m / rad], damping injection [N m s / rad], period [s].
+    static_gain, stiffness_gain, stiffness_min_alpha, stiffness_rate : float
+        As :class:`~softwrist.control.disturbance_observer.ObserverSettings`.
+    latency : bool
+        Latency compensation on (frames compared with the estimate at their exposure).
+    smooth_k : float
+        Gain min(dt / tau, 1) of each stage of the smoothing filter (0: no filter).
+    history : int
+        Records of u_hat kept.
+    """
+
+    dynamic: bool
+    phi: FloatArray
+    gam: FloatArray
+    gain: FloatArray
+    carry_rows: FloatArray
+    K: float
+    d_inj: float
+    dt: float
+    static_gain: float
+    stiffness_gain: float
+    stiffness_min_alpha: float
+    stiffness_rate: float
+    latency: bool
+    smooth_k: float
+    history: int
+
+
+@dataclass(frozen=True, eq=False)
+class RobustDesign:
+    """Everything the robust design's step computes with.
+
+    Attributes
+    ----------
+    mpc : MPCTables
+        The outer MPC of one axis (the double integrator, x = [u', u]).
+    observer : ObserverTables
+    B : ndarray, shape (2, N_t)
+        Actuation map [m].
+    pairs : ndarray, shape (N_t / 2, 4)
+        ``(i, j, p_x, p_y)`` per opposing pair: tendons i, j and the row of the min-norm map
+        Q -> net pair tension [1/m].
+    near, far : ndarray, shape (k, 4)
+        Horner rows ``(c_m, c_w, c_m', c_w')`` of the compiled model, highest power first,
+        for a^2 <= 1 and above; ``near0``/``far0`` the constants ``(m0, w0)``.
+    sliding : tuple of float
+        (s11, s12, s22) [kg m^2].
+    kb, beta : float
+        Stiffness [N m / rad] and damping [N m s / rad].
+    Ts_outer, Ts_inner : float
+        MPC period and inner period [s]; ``every`` inner steps per outer one.
+    settings : RobustSettings
+        The settings the tables came from (pretension, smooth width, stepper, friction ...).
+    fmax : float
+        Tension limit [N].
+    """
+
+    mpc: MPCTables
+    observer: ObserverTables
+    B: FloatArray
+    pairs: FloatArray
+    near: FloatArray
+    near0: tuple[float, float]
+    far: FloatArray
+    far0: tuple[float, float]
+    sliding: tuple[float, float, float]
+    kb: float
+    beta: float
+    Ts_outer: float
+    Ts_inner: float
+    every: int
+    settings: RobustSettings
+    fmax: float
+
+    @property
+    def n_tendons(self) -> int:
+        """Number of tendons N_t."""
+        return int(self.B.shape[1])
+
+    @property
+    def starts_on_path(self) -> bool:
+        """The controller resets on the path's start (the plan begins there)."""
+        return True
+
+
+def _observer_tables(ctrl: RobustController) -> ObserverTables:
+    obs = ctrl.observer  # the observer keeps its matrices in attributes (no accessor)
+    s = obs.settings
+    latency = s.latency_s > 0
+    rows = obs._carry_rows if obs.dynamic and latency else np.eye(3)[:1]
+    tau = s.smoothing_s
+    return ObserverTables(
+        dynamic=bool(obs.dynamic), phi=np.array(obs._phi), gam=np.array(obs._gam),
+        gain=np.array(obs._gain), carry_rows=np.ascontiguousarray(rows), K=float(obs.K),
+        d_inj=float(obs.d_inj), dt=float(obs.dt), static_gain=float(s.static_gain),
+        stiffness_gain=float(s.stiffness_gain), stiffness_min_alpha=float(s.stiffness_min_alpha),
+        stiffness_rate=float(s.stiffness_rate), latency=latency,
+        smooth_k=min(obs.dt / tau, 1.0) if tau > 0 else 0.0,
+        history=int(obs._history.maxlen or 0),
+    )  # fmt: skip
+
+
+def _check_exportable(ctrl: RobustController) -> None:
+    if ctrl.model.gravity_on:
+        raise ConfigError("export: a wrist with gravity_on is not supported (no gravity term in C)")
+    if not ctrl._pairs._rows:
+        raise ConfigError(
+            "export: the robust design needs smooth_width > 0 and tendons in opposing pairs "
+            "(the QP allocation fallback is not exported)"
+        )
+    mpc = ctrl.settings.mpc
+    if mpc.estimator or not mpc.preview:
+        raise ConfigError("export: the robust design's MPC needs estimator = false, preview = true")
+
+
+def robust_design(ctrl: RobustController) -> RobustDesign:
+    """The robust design of ``ctrl`` as arrays (see the module docstring).
+
+    Parameters
+    ----------
+    ctrl : RobustController
+        The Python controller (its model and settings are baked in).
+
+    Raises
+    ------
+    ConfigError
+        For a design the C library does not implement (gravity, no pair allocation, an
+        estimated or non-previewed MPC).
+    """
+    _check_exportable(ctrl)
+    cw = ctrl._cw
+    near, n_m0, n_w0 = cw.horner_table(near=True)
+    far, f_m0, f_w0 = cw.horner_table(near=False)
+    pairs = np.array(ctrl._pairs._rows, dtype=float).reshape(-1, 4)
+    s = ctrl.settings
+    assert NEAR_RANGE == 1.0 and COMPILED_RANGE == 2.0  # the C step's branch points
+    return RobustDesign(
+        mpc=mpc_tables(ctrl._mpcs[0]), observer=_observer_tables(ctrl),
+        B=np.ascontiguousarray(ctrl.B, dtype=float), pairs=pairs, near=near, near0=(n_m0, n_w0),
+        far=far, far0=(f_m0, f_w0), sliding=cw.sliding, kb=float(cw.kb), beta=float(cw.beta),
+        Ts_outer=float(s.mpc.Ts), Ts_inner=float(s.Ts), every=int(ctrl._every), settings=s,
+        fmax=float(ctrl._fmax),
+    )  # fmt: skip
+
+
+def balanced(m: MPCTables) -> MPCTables:
+    """The same QP in the variables z' = z / s, s the powers of two nearest 1 / sqrt(H_ii).
+
+    The soft-bound slack's weight (rho_eps 1e5 against MV-rate weights of 0.01) makes ``H``'s
+    condition about 1e9, beyond single precision: DAQP's float build then runs to its iteration
+    cap. Scaling each variable by a power of two is exact, so the balanced tables describe the
+    very same problem (its solution is s z'); the single-precision build uses them.
+    """
+    nz, nb = m.nz, m.nz + m.mc
+    s = 2.0 ** np.round(-0.5 * np.log2(np.diag(m.H)))
+    k, v0 = m.K_hot.copy(), m.v0.copy()
+    k[:nz] *= s[:, None]
+    v0[:nz] *= s
+    for start in (nz, nz + nb):  # the simple bounds of b_upper and b_lower
+        finite = np.abs(v0[start : start + nz]) < DAQP_INF
+        v0[start : start + nz][finite] /= s[finite]
+        if start + nz <= k.shape[0]:
+            k[start : start + nz][finite] /= s[finite, None]
+    rows = m.P_rows.copy()
+    rows[:, m.n_theta :] *= s[None, :]
+    return replace(
+        m, H=m.H * s[:, None] * s[None, :], A=m.A * s[None, :], K_hot=k, v0=v0, P_rows=rows
+    )
