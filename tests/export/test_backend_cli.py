@@ -16,13 +16,18 @@ pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc
                                 reason="no C compiler")  # fmt: skip
 
 
-@pytest.mark.parametrize("preset", ["rig", "ideal"])
-def test_c_backend_reproduces_the_python_run(tmp_path: Path, preset: str) -> None:
+@pytest.mark.parametrize(
+    ("preset", "design"), [("rig", "paper"), ("ideal", "paper"), ("rig", "robust"), ("ideal", None)]
+)
+def test_c_backend_reproduces_the_python_run(
+    tmp_path: Path, preset: str, design: str | None
+) -> None:
     runs = {}
     for backend in ("python", "c"):
         out = tmp_path / backend
-        argv = ["simulate", "--preset", preset, "--design", "paper", "--plant-set", "kb=0.45",
-                "--duration", "2", "--no-plots", "--backend", backend, "--out", str(out)]  # fmt: skip
+        argv = ["simulate", "--preset", preset, "--plant-set", "kb=0.45", "--duration", "2",
+                "--no-plots", "--backend", backend, "--out", str(out)]  # fmt: skip
+        argv += ["--design", design] if design else []  # None: the default design (robust)
         assert main(argv) in (0, 1)
         runs[backend] = read_trajectory(out / "trajectory.csv")
     py, c = runs["python"], runs["c"]
@@ -33,7 +38,7 @@ def test_c_backend_reproduces_the_python_run(tmp_path: Path, preset: str) -> Non
         assert np.max(np.abs(py[col] - c[col])) <= 1e-9 * scale, col  # the CSV's 12 digits
 
 
-def test_c_backend_needs_the_papers_design_and_the_rig_loop(
+def test_c_backend_needs_an_exported_design_and_the_rig_loop(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     base = [
@@ -46,7 +51,7 @@ def test_c_backend_needs_the_papers_design_and_the_rig_loop(
         "--out",
         str(tmp_path / "x"),
     ]
-    assert main([*base, "--preset", "rig", "--design", "robust"]) == 2
-    assert "paper's design only" in capsys.readouterr().err
+    assert main([*base, "--preset", "rig", "--design", "pi-travel"]) == 2
+    assert "exports the designs paper, robust" in capsys.readouterr().err
     assert main([*base, "--preset", "paper", "--design", "paper"]) == 2
     assert "rig loop" in capsys.readouterr().err

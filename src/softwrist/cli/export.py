@@ -9,15 +9,18 @@ from pathlib import Path
 from softwrist.cli.options import AZIMUTH
 from softwrist.errors import ConfigError
 from softwrist.export.daqp_source import daqp_csrc
-from softwrist.export.design import paper_design
 from softwrist.export.errors import ExportError
 from softwrist.export.generate import write_library
+from softwrist.export.registry import EXPORTED, exported_design
+from softwrist.export.robust_design import RobustDesign
 from softwrist.io.config import PRESETS, load_wrist
 from softwrist.io.controller_config import load_controller
+from softwrist.simulation.rig import ideal_preset, rig_preset
 
 __all__ = ["register", "run"]
 
-DESIGNS = ("paper", "robust")
+#: The rigs a design can be matched to (camera, tendons, motors).
+RIGS = {"rig": rig_preset, "ideal": ideal_preset}
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -32,8 +35,15 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
             "only; depends on math.h and DAQP."
         ),
     )
-    p.add_argument("--design", choices=DESIGNS, default="paper", help="controller design")
+    p.add_argument("--design", choices=EXPORTED, default="paper", help="controller design")
     p.add_argument("--controller", metavar="CTRL.toml", help="MPC settings (paper design)")
+    p.add_argument(
+        "--preset",
+        choices=tuple(RIGS),
+        default="rig",
+        help="the camera, tendons and motors the design is matched to (rig: the prosthesis' "
+        "30 Hz camera and steppers; ideal: exact measurement, tension source)",
+    )
     p.add_argument(
         "--wrist", metavar="WRIST.toml", help=f"the controller's wrist model ({', '.join(PRESETS)})"
     )
@@ -54,11 +64,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Generate the library; 0 on success, 1 when DAQP's sources cannot be had."""
-    if args.design == "robust":
-        raise ConfigError("export --design robust is not available yet; use --design paper")
     model = load_wrist(args.wrist)
-    settings = load_controller(args.controller).controller
-    design = paper_design(model, settings, args.gamma)
+    settings = load_controller(args.controller).controller if args.controller else None
+    if settings is not None and args.design != "paper":
+        raise ConfigError("--controller (MPC settings) applies to --design paper only")
+    design = exported_design(args.design, model, args.gamma, RIGS[args.preset](), settings)
     try:
         csrc = daqp_csrc(args.daqp_sdist)
     except ExportError as exc:
@@ -68,8 +78,9 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} exists and is not a directory")
     lib = write_library(design, out, csrc, args.precision)
+    what = "the robust design" if isinstance(design, RobustDesign) else "the paper design"
     print(
-        f"wrote {lib.root}: the paper design ({args.precision}), {design.n_tendons} tendons, "
+        f"wrote {lib.root}: {what} ({args.precision}), {design.n_tendons} tendons, "
         f"MPC {design.mpc.nz} variables x {design.mpc.mc} rows; build with `make -C {lib.root}`"
     )
     return 0

@@ -13,17 +13,14 @@ import numpy as np
 from softwrist.cli.options import AZIMUTH, SEED, Number, check_output_dir, plant_wrist
 from softwrist.cli.progress import Progress
 from softwrist.cli.twin import add_twin_options, twin_settings
-from softwrist.control.command import Controller2D
 from softwrist.control.reference import REFERENCE_KINDS, Reference
 from softwrist.errors import ConfigError
 from softwrist.io.config import OVERRIDE_ALIASES, PRESETS, load_wrist
 from softwrist.io.controller_config import MAX_MOVE_TIME, load_controller
 from softwrist.io.export import FORMATS, write_run
 from softwrist.io.logs import read_trajectory, write_metrics, write_trajectory
-from softwrist.model.params import WristParams
 from softwrist.simulation.controllers import CONTROLLERS, DEFAULT_CONTROLLER
 from softwrist.simulation.metrics import Metrics
-from softwrist.simulation.rig import RigSettings
 from softwrist.simulation.scenarios import MOTIONS, PAPER_DURATION
 from softwrist.simulation.study import (
     Case,
@@ -165,7 +162,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default="python",
         help="python: the controller in Python; c: the exported C library of the design "
         "(softwrist export), compiled on the fly and cached, software in the loop (the "
-        "paper's design; rig and ideal presets)",
+        "paper's and the robust design; rig and ideal presets)",
     )
     p.add_argument("--format", choices=FORMATS, default="csv", help="also write the run as "
                    "DIR/trajectory.mcap (ROS 2) or .mat (MATLAB)")  # fmt: skip
@@ -311,22 +308,13 @@ def backend(args: argparse.Namespace, case: Case) -> ControllerFactory | None:
     """The controller factory of ``--backend c`` (None: the Python registry's design)."""
     if args.backend == "python":
         return None
-    if resolved_design(args) != "paper":
-        raise ConfigError("--backend c exports the paper's design only: add --design paper")
     if case.preset == "paper" or case.circle:
         raise ConfigError(
             "--backend c runs in the rig loop: use --preset rig or ideal, no --circle"
         )
-    from softwrist.export.ctypes_controller import c_controller
-    from softwrist.export.design import paper_design
+    from softwrist.export.registry import c_factory
 
-    def make(model: WristParams, gamma: float, rig: RigSettings) -> Controller2D:
-        k_t = rig.actuation.spring.k_t_n_per_m
-        return c_controller(
-            model, gamma, design=paper_design(model, gamma=gamma, tendon_stiffness=k_t)
-        )
-
-    return make
+    return c_factory(resolved_design(args))
 
 
 def resolved_design(args: argparse.Namespace) -> str:

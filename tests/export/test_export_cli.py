@@ -1,0 +1,44 @@
+"""``softwrist export``: the written library builds with its own Makefile, bad input is a
+one-line error."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from softwrist.cli.main import main
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="no make")
+def test_robust_export_builds_with_its_makefile(
+    tmp_path: Path, csrc: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "robust"
+    assert main(["export", "--design", "robust", "--out", str(out)]) == 0
+    assert "the robust design (double), 4 tendons" in capsys.readouterr().out
+    header = (out / "include/softwrist_controller.h").read_text()
+    assert "sw_record hist[SW_HIST]" in header and "robust ID-MPC" in header
+    run = subprocess.run(["make", "-C", str(out)], capture_output=True, text=True, check=False)
+    assert run.returncode == 0, run.stderr
+    assert (out / "build/host/libsoftwrist_controller.a").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--design", "robust", "--controller", "{toml}"], "applies to --design paper only"),
+        (["--design", "robust", "--wrist", "{missing}"], "missing.toml"),
+    ],
+)
+def test_bad_input_is_a_one_line_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], message: str
+) -> None:
+    toml = tmp_path / "ctrl.toml"
+    toml.write_text("[mpc]\nTs_s = 0.05\n")
+    args = [a.format(toml=toml, missing=tmp_path / "missing.toml") for a in argv]
+    assert main(["export", *args, "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
