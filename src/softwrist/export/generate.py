@@ -48,11 +48,14 @@ class GeneratedLibrary:
     precision : {"double", "single"}
     digest : str
         SHA-256 of every generated source and of DAQP's (keys the build cache).
+    starts_on_path : bool
+        The design resets on the path's start (the robust design) rather than at rest at 0.
     """
 
     root: Path
     precision: Precision
     digest: str
+    starts_on_path: bool = False
 
     @property
     def include_dirs(self) -> tuple[Path, ...]:
@@ -226,4 +229,5 @@ def write_library(
     }
     for name, text in files.items():
         (root / name).write_text(text)
-    return GeneratedLibrary(root, precision, _digest(root))
+    robust = isinstance(design, RobustDesign)
+    return GeneratedLibrary(root, precision, _digest(root), starts_on_path=robust)

@@ -37,6 +37,8 @@ class Recording:
         The preview given at the steps where the outer MPC ran.
     tensions, travel : list of ndarray
         The Python design's outputs [N], [m].
+    start : (u (2,), ud (2,))
+        The path's start, where a design that starts on the path is reset [rad, rad/s].
     """
 
     t: list[float] = field(default_factory=list)
@@ -44,6 +46,7 @@ class Recording:
     refs: list[tuple[FloatArray, FloatArray] | None] = field(default_factory=list)
     tensions: list[FloatArray] = field(default_factory=list)
     travel: list[FloatArray] = field(default_factory=list)
+    start: tuple[FloatArray, FloatArray] = field(default_factory=lambda: (np.zeros(2), np.zeros(2)))
 
 
 class Recorder:
@@ -66,6 +69,8 @@ class Recorder:
 
     def reset(self, path: PathLike) -> None:
         self._path = path
+        u, ud, _ = path(np.array([0.0]))
+        self.recording.start = (np.array(u[0]), np.array(ud[0]))
         self.inner.reset(path)
 
     def follow(self, path: PathLike) -> None:
@@ -135,10 +140,9 @@ static unsigned long ticks[REC_N];
 int sw_replay(void)
 {
     static char line[16 + 4 * SW_NT * (2 * sizeof(c_float) + 1)];
-    c_float zero[2] = {0, 0};
     int k;
     if (sw_init(&ctrl) != 0) return 1;
-    sw_reset(&ctrl, zero, zero);
+    sw_reset(&ctrl, rec_u0, rec_ud0);
     for (k = 0; k < REC_N; k++) {
         sw_frame f;
         unsigned long t0, t1;
@@ -170,11 +174,12 @@ int sw_replay(void)
 """
 
 
-def replay_c(rec: Recording, precision: Precision) -> str:
+def replay_c(rec: Recording, precision: Precision, starts_on_path: bool = False) -> str:
     """C source of the recorded inputs and the replay driver (``int sw_replay(void)``).
 
     The platform must define ``SW_NOW()``, ``SW_ELAPSED(t0, t1)`` and ``sw_print(const char*)``
-    before this text.
+    before this text. ``starts_on_path``: the design is reset on the path's start (the robust
+    design), else at rest at zero (the paper's).
     """
     lit = lambda x: c_literal(x, precision)  # noqa: E731
     ts, has, ft, fu, ref_idx, ru, rud = [], [], [], [], [], [], []
@@ -195,7 +200,10 @@ def replay_c(rec: Recording, precision: Precision) -> str:
     text += [_arr("rec_t", "double", ts), _arr("rec_has", "int", has)]
     text += [_arr("rec_ft", "double", ft), _arr("rec_fu", "c_float", fu)]
     text += [_arr("rec_ref", "int", ref_idx), _arr("rec_ref_u", "c_float", ru)]
-    text += [_arr("rec_ref_ud", "c_float", rud), _DRIVER]
+    u0, ud0 = rec.start if starts_on_path else (np.zeros(2), np.zeros(2))
+    text += [_arr("rec_ref_ud", "c_float", rud)]
+    text += [_arr("rec_u0", "c_float", [lit(v) for v in u0])]
+    text += [_arr("rec_ud0", "c_float", [lit(v) for v in ud0]), _DRIVER]
     return "\n".join(text)
 
 

@@ -154,7 +154,7 @@ def run_host_replay(lib: GeneratedLibrary, rec: Recording, work: Path) -> str:
     cc = find_compiler()
     objs = compile_objects(lib, work / "obj", cc)
     main = work / "replay_host.c"
-    main.write_text(_HOST + replay_c(rec, lib.precision) + _HOST_MAIN)
+    main.write_text(_HOST + replay_c(rec, lib.precision, lib.starts_on_path) + _HOST_MAIN)
     exe = work / "replay_host"
     inc = [f"-I{d}" for d in lib.include_dirs]
     cmd = [cc, *OWN_FLAGS, *WARNING_FLAGS, *inc, str(main), *map(str, objs), "-lm", "-o", str(exe)]
@@ -182,7 +182,8 @@ def _link_arm(lib: GeneratedLibrary, work: Path, main_text: str, name: str) -> P
 
 def build_firmware(lib: GeneratedLibrary, rec: Recording, work: Path) -> Path:
     """The Cortex-M4F replay firmware of ``rec`` (ELF)."""
-    text = _CM4 + replay_c(rec, lib.precision) + "#define SW_REPLAY 1\n" + _CM4_MAIN
+    text = _CM4 + replay_c(rec, lib.precision, lib.starts_on_path)
+    text += "#define SW_REPLAY 1\n" + _CM4_MAIN
     return _link_arm(lib, work, text, "replay_m4f")
 
 
