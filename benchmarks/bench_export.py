@@ -1,7 +1,8 @@
 """Timing of the exported C controller against the Python design and the bare DAQP solve.
 
-One closed-loop run of the paper design on the rig preset (camera, dropped frames) records the
-controller's inputs; then, on the same machine, side by side:
+One closed-loop run of each exported design (the paper's and the robust one) on the rig preset
+(camera, dropped frames) records the controller's inputs; then, on the same machine, side by
+side:
 
 * the C update (double, single), timed inside C with clock_gettime around each sw_update;
 * the Python update of the same design, timed with perf_counter_ns in the loop;
@@ -27,13 +28,13 @@ from softwrist.control.command import Command, Controller2D, Frame, PathLike
 from softwrist.control.paths import LinePath
 from softwrist.export.ctypes_controller import c_controller
 from softwrist.export.daqp_source import daqp_csrc
-from softwrist.export.design import paper_design
-from softwrist.export.generate import write_library
-from softwrist.export.replay import Recorder, parse_replay
+from softwrist.export.generate import Design, write_library
+from softwrist.export.registry import EXPORTED, exported_design
+from softwrist.export.replay import Recorder, Recording, parse_replay
 from softwrist.export.targets import build_firmware, footprint, run_host_replay, run_qemu
 from softwrist.model.params import WristParams
 from softwrist.simulation.controllers import make_controller
-from softwrist.simulation.rig import rig_preset
+from softwrist.simulation.rig import RigSettings, rig_preset
 from softwrist.simulation.rig_loop import simulate_rig
 
 
@@ -61,62 +62,81 @@ class Timed:
 
 
 def _row(name: str, ns: np.ndarray, note: str = "") -> None:
-    print(f"| {name:<38} | {np.median(ns) / 1e3:9.3f} | {np.percentile(ns, 99) / 1e3:9.3f} | "
+    print(f"| {name:<44} | {np.median(ns) / 1e3:9.3f} | {np.percentile(ns, 99) / 1e3:9.3f} | "
           f"{np.max(ns) / 1e3:9.2f} | {note} |")  # fmt: skip
+
+
+def _python(name: str, model: WristParams, rig: RigSettings) -> Controller2D:
+    return make_controller(name, model, 0.0, rig)
+
+
+def _design_rows(name: str, model: WristParams, rig: RigSettings, duration: float,
+                 work: Path) -> tuple[Design, Recording]:  # fmt: skip
+    """Record a closed-loop run of design ``name`` and print its host timing rows."""
+    path = LinePath()
+    d = exported_design(name, model, 0.0, rig)
+    rec = Recorder(_python(name, model, rig), d.mpc.p, d.Ts_outer)
+    simulate_rig(model, rec, path, rig, duration)
+    r = rec.recording
+    outer = np.array([x is not None for x in r.refs])
+    py = Timed(_python(name, model, rig))
+    simulate_rig(model, py, path, rig, duration)
+    cc = Timed(c_controller(model, precision="double", design=d))
+    simulate_rig(model, cc, path, rig, duration)
+    csrc = daqp_csrc()
+    c_ns = {}
+    for prec in ("double", "single"):
+        lib = write_library(d, work / name / prec, csrc, prec)  # type: ignore[arg-type]
+        c_ns[prec] = parse_replay(run_host_replay(lib, r, work / name / prec), prec, 4)[2]  # type: ignore[arg-type]
+    for prec in ("double", "single"):
+        ns = c_ns[prec]
+        _row(f"{name}: C sw_update ({prec}), all", ns, "clock_gettime in C")
+        _row(f"{name}: C sw_update ({prec}), outer", ns[outer])
+        _row(f"{name}: C sw_update ({prec}), inner", ns[~outer])
+    _row(f"{name}: Python update, all", np.array(py.ns), "perf_counter_ns")
+    _row(f"{name}: Python update, outer", np.array(py.ns)[outer])
+    _row(f"{name}: Python update, inner", np.array(py.ns)[~outer])
+    _row(f"{name}: DAQP solve (Python daqp)", np.array(py.solve_s) * 1e9, "bare solve, one QP")
+    ctypes_ns = np.array(cc.ns)
+    _row(f"{name}: C via ctypes (double), all", ctypes_ns, "Python -> C -> Command")
+    return d, r
+
+
+def _cortex(name: str, d: Design, r: Recording, work: Path) -> None:
+    lib = write_library(d, work / name / "m4f", daqp_csrc(), "single")
+    fp = footprint(lib, work / name / "m4f")
+    out = run_qemu(build_firmware(lib, r, work / name / "m4f"))
+    calib = next(float(x[2:]) for x in out.splitlines() if x.startswith("c "))
+    per_tick = 200000 / calib
+    ins = parse_replay(out, "single", 4)[2] * per_tick
+    outer = np.array([x is not None for x in r.refs])
+    print(f"\n{name}, Cortex-M4F (single): flash {fp.flash} B, RAM {fp.ram} B (static, stack "
+          f"excluded); QEMU mps2-an386, {per_tick:.0f} instructions per SysTick tick")  # fmt: skip
+    for part, sel in (("all", slice(None)), ("inner only", ~outer), ("outer", outer)):
+        x = ins[sel]
+        print(f"  instructions per update, {part:10}: median {np.median(x):9.0f}  "
+              f"p99 {np.percentile(x, 99):9.0f}  max {np.max(x):9.0f}")  # fmt: skip
+    print(f"  1 kHz loop: worst update {np.max(ins) * 1e3 / 1e6:.0f} MHz, mean load "
+          f"{np.mean(ins) * 1e3 / 1e6:.1f} MHz (1 instruction per cycle)")  # fmt: skip
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=3.0, help="closed-loop run [s]")
+    ap.add_argument("--no-qemu", action="store_true", help="skip the Cortex-M4F figures")
     args = ap.parse_args()
-    model, rig, path = WristParams(), rig_preset(seed=3), LinePath()
-    d = paper_design(model)
-    rec = Recorder(make_controller("paper", model, 0.0, rig), d.mpc.p, d.Ts_outer)
-    simulate_rig(model, rec, path, rig, args.duration)
-    r = rec.recording
-    outer = np.array([x is not None for x in r.refs])
-    py = Timed(make_controller("paper", model, 0.0, rig))
-    simulate_rig(model, py, path, rig, args.duration)
-    cc = Timed(c_controller(model, precision="double"))
-    simulate_rig(model, cc, path, rig, args.duration)
-    csrc = daqp_csrc()
+    model, rig = WristParams(), rig_preset(seed=3)
     work = Path(tempfile.mkdtemp(prefix="bench-export-"))
-    c_ns = {}
-    for prec in ("double", "single"):
-        lib = write_library(d, work / prec, csrc, prec)  # type: ignore[arg-type]
-        c_ns[prec] = parse_replay(run_host_replay(lib, r, work / prec), prec, 4)[2]  # type: ignore[arg-type]
-    n = len(r.t)
-    print(f"paper design, rig preset, {n} updates ({outer.sum()} with the outer MPC), host\n")
-    print("| update [us]                            |    median |       p99 |       max | |")
+    print(f"paper and robust designs, rig preset, {args.duration:g} s move, one run, host\n")
+    print("| update [us]                                  |    median |       p99 |       max | |")
     print("|---|---|---|---|---|")
-    for prec in ("double", "single"):
-        ns = c_ns[prec]
-        _row(f"C sw_update ({prec}), all", ns, "clock_gettime in C")
-        _row(f"C sw_update ({prec}), outer steps", ns[outer])
-    _row("Python update, all", np.array(py.ns), "perf_counter_ns")
-    _row("Python update, outer steps", np.array(py.ns)[outer])
-    _row("DAQP solve (Python daqp.Model)", np.array(py.solve_s) * 1e9, "bare solve")
-    ctypes_ns = np.array(cc.ns)
-    _row("C via ctypes (double), all", ctypes_ns, "Python -> C -> Command")
-    over = np.median(ctypes_ns[~outer]) - np.median(c_ns["double"][~outer])
-    print(f"\nctypes overhead per update (median, inner steps): {over / 1e3:.2f} us")
-    if shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None:
-        print("Cortex-M4F: arm-none-eabi-gcc or qemu-system-arm not installed")
-        return
-    lib = write_library(d, work / "m4f", csrc, "single")
-    fp = footprint(lib, work / "m4f")
-    out = run_qemu(build_firmware(lib, r, work / "m4f"))
-    calib = next(float(x[2:]) for x in out.splitlines() if x.startswith("c "))
-    per_tick = 200000 / calib
-    ins = parse_replay(out, "single", 4)[2] * per_tick
-    print(f"\nCortex-M4F (single): flash {fp.flash} B, RAM {fp.ram} B (static, stack excluded)")
-    print(f"QEMU mps2-an386, {per_tick:.0f} instructions per SysTick tick")
-    for name, sel in (("all", slice(None)), ("inner only", ~outer), ("outer", outer)):
-        x = ins[sel]
-        print(f"  instructions per update, {name:10}: median {np.median(x):9.0f}  "
-              f"p99 {np.percentile(x, 99):9.0f}  max {np.max(x):9.0f}")  # fmt: skip
-    print(f"  1 kHz loop: worst update {np.max(ins) * 1e3 / 1e6:.0f} MHz, mean load "
-          f"{np.mean(ins) * 1e3 / 1e6:.1f} MHz (1 instruction per cycle)")  # fmt: skip
+    runs = {name: _design_rows(name, model, rig, args.duration, work) for name in EXPORTED}
+    tools = shutil.which("arm-none-eabi-gcc") and shutil.which("qemu-system-arm")
+    if args.no_qemu or not tools:
+        print("Cortex-M4F: skipped (--no-qemu, or arm-none-eabi-gcc / qemu-system-arm missing)")
+    else:
+        for name, (d, r) in runs.items():
+            _cortex(name, d, r, work)
     shutil.rmtree(work)
 
 

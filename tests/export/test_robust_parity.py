@@ -22,8 +22,10 @@ from softwrist.control.robust import RobustController
 from softwrist.errors import ConfigError
 from softwrist.export.build import build_shared
 from softwrist.export.ctypes_controller import CController
+from softwrist.export.design import paper_design
 from softwrist.export.generate import Precision, write_library
-from softwrist.export.robust_design import RobustDesign, balanced, robust_design
+from softwrist.export.mpc_scaling import balanced
+from softwrist.export.robust_design import RobustDesign, robust_design
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.controllers import make_controller, robust_settings
 from softwrist.simulation.rig import RigSettings, ideal_preset, rig_preset
@@ -107,9 +109,13 @@ def test_single_precision_tracks_double(build_cache: Path, csrc: Path, tmp_path:
     assert max(ls.errors) < 1e-2, f"max relative difference {max(ls.errors):.3g}"
 
 
-def test_balanced_tables_are_the_same_problem() -> None:
-    d = robust_design(_python(MODEL, rig_preset(), 0.0))
-    m, b = d.mpc, balanced(d.mpc)
+@pytest.mark.parametrize("design", ["robust", "paper"])
+def test_balanced_tables_are_the_same_problem(design: str) -> None:
+    if design == "robust":
+        m = robust_design(_python(MODEL, rig_preset(), 0.0)).mpc
+    else:
+        m = paper_design(MODEL).mpc
+    b = balanced(m)
     s = np.sqrt(np.diag(b.H) / np.diag(m.H))  # the scaling, powers of two
     assert np.allclose(np.log2(s), np.round(np.log2(s)))
     assert np.linalg.cond(b.H) < 1e-4 * np.linalg.cond(m.H)

@@ -21,7 +21,8 @@ import numpy as np
 
 from softwrist.control.qp import DAQP_INF
 from softwrist.export.c_data import Precision, c_array, c_literal
-from softwrist.export.robust_design import RobustDesign, balanced
+from softwrist.export.mpc_scaling import balanced
+from softwrist.export.robust_design import RobustDesign
 
 __all__ = ["ROBUST_C", "ROBUST_HEADER_API", "robust_sources"]
 
@@ -218,11 +219,16 @@ static int sw_axis_mpc(sw_controller *c, int j, c_float u, c_float ud, c_float *
     c_float *theta = c->theta[j], *v = c->v[j];
     theta[SW_TH_X] = ud;
     theta[SW_TH_X + 1] = u;
-    for (i = 0; i < SW_NHOT; i++) {
-        c_float s = 0;
-        const c_float *row = sw_K_hot + (size_t)i * SW_NTH;
-        for (k = 0; k < SW_NTH; k++) s += row[k] * theta[k];
-        v[i] = s;
+    {
+    c_float acc[SW_NHR];
+    /* K_hot theta on the rows that depend on theta (the others are constant: v0), column by
+     * column: each row's sum in the order of theta, the loop over the rows vectorisable */
+    for (i = 0; i < SW_NHR; i++) acc[i] = 0;
+    for (k = 0; k < SW_NHC; k++) {
+        const c_float th = theta[sw_hot_cols[k]], *col = sw_K_cols + (size_t)k * SW_NHR;
+        for (i = 0; i < SW_NHR; i++) acc[i] += col[i] * th;
+    }
+    for (i = 0; i < SW_NHR; i++) v[sw_hot_rows[i]] = acc[i];
     }
     sw_qp_update(&c->mpc[j], v, v + SW_NZ, v + SW_NZ + SW_NB);
     flag = sw_qp_solve(&c->mpc[j], &iterations);
@@ -598,6 +604,14 @@ int sw_update(sw_controller *c, double t, const sw_frame *frame, sw_output *out)
 """
 
 
+def _live(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of ``K_hot`` that depend on theta (not only on its constant, the last entry) and
+    the columns those rows read (nonzero somewhere)."""
+    rows = np.flatnonzero(np.any(k[:, :-1] != 0, axis=1))
+    cols = np.flatnonzero(np.any(k[rows] != 0, axis=0))
+    return rows, cols
+
+
 def _arena_bytes(d: RobustDesign) -> int:
     """Arena for the two MPC workspaces [bytes] (a bound: usage is checked by the tests)."""
     n, m = d.mpc.nz, d.mpc.nz + d.mpc.mc
@@ -634,15 +648,19 @@ def _data(d: RobustDesign, precision: Precision) -> tuple[str, str]:
     """``sw_data.h`` (scalars as macros, array declarations) and ``sw_data.c`` (arrays)."""
     m, o, s = (balanced(d.mpc) if precision == "single" else d.mpc), d.observer, d.settings
     lit = lambda x: c_literal(x, precision)  # noqa: E731
+    rows, cols = _live(m.K_hot)
     arrays = {
-        "sw_H": m.H, "sw_A": m.A, "sw_K_hot": m.K_hot, "sw_v0": m.v0, "sw_P_rows": m.P_rows,
+        "sw_H": m.H, "sw_A": m.A, "sw_K_cols": m.K_hot[np.ix_(rows, cols)].T, "sw_v0": m.v0,
+        "sw_P_rows": m.P_rows,
         "sw_B": d.B, "sw_pairs": d.pairs, "sw_near": d.near, "sw_near0": np.array(d.near0),
         "sw_far": d.far, "sw_far0": np.array(d.far0), "sw_sliding": np.array(d.sliding),
         "sw_obs_phi": o.phi, "sw_obs_gam": o.gam, "sw_obs_gain": o.gain,
         "sw_carry_rows": o.carry_rows,
     }  # fmt: skip
+    ints = {"sw_hot_rows": rows, "sw_hot_cols": cols}
     accel = s.stepper_accel
     macros = {
+        "SW_NHR": rows.size, "SW_NHC": cols.size,
         "SW_NNEAR": d.near.shape[0], "SW_NFAR": d.far.shape[0], "SW_NPAIRS": d.pairs.shape[0],
         "SW_MAX_ITER": m.max_iter, "SW_PRIMAL_TOL": lit(m.primal_tol),
         "SW_DAQP_INF": lit(DAQP_INF), "sw_kb": lit(d.kb), "sw_beta": lit(d.beta),
@@ -661,9 +679,11 @@ def _data(d: RobustDesign, precision: Precision) -> tuple[str, str]:
          "#define SW_DATA_H", '#include "softwrist_controller.h"']  # fmt: skip
     h += [f"#define {k} ({v})" for k, v in macros.items()]
     h += [f"extern const c_float {k}[{max(np.size(v), 1)}];" for k, v in arrays.items()]
+    h += [f"extern const int {k}[{max(np.size(v), 1)}];" for k, v in ints.items()]
     h += ["#endif", ""]
     c = ["/* Design data of the exported controller (generated). */", '#include "sw_data.h"', ""]
     c += [c_array(k, v, precision) for k, v in arrays.items()]
+    c += [c_array(k, v, precision, integer=True) for k, v in ints.items()]
     c += ["size_t sw_controller_size(void) { return sizeof(sw_controller); }", ""]
     return "\n".join(h), "\n".join(c)
 

@@ -21,6 +21,7 @@ from softwrist.export.c_paper import CONTROLLER_C, HEADER_API
 from softwrist.export.c_robust import robust_sources
 from softwrist.export.c_runtime import ALLOC_H, ARENA_C, QP_C, QP_H
 from softwrist.export.design import PaperDesign
+from softwrist.export.mpc_scaling import balanced
 from softwrist.export.project_files import cmake_lists, makefile, readme
 from softwrist.export.robust_design import RobustDesign
 
@@ -109,7 +110,7 @@ def _header(d: PaperDesign, precision: Precision) -> str:
 
 def _data(d: PaperDesign, precision: Precision) -> tuple[str, str]:
     """``sw_data.h`` (scalars as macros, array declarations) and ``sw_data.c`` (arrays)."""
-    m, a = d.mpc, d.alloc
+    m, a = (balanced(d.mpc) if precision == "single" else d.mpc), d.alloc
     lit = lambda x: c_literal(x, precision)  # noqa: E731
     arrays = {
         "sw_H": m.H, "sw_A": m.A, "sw_K_hot": m.K_hot, "sw_v0": m.v0, "sw_P_rows": m.P_rows,

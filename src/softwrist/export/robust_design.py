@@ -15,18 +15,17 @@ objects' attributes: those classes have no public accessor for them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from softwrist.control.qp import DAQP_INF
 from softwrist.control.robust import RobustController, RobustSettings
 from softwrist.errors import ConfigError
 from softwrist.export.design import MPCTables, mpc_tables
 from softwrist.model.compiled import COMPILED_RANGE, NEAR_RANGE
 
-__all__ = ["ObserverTables", "RobustDesign", "balanced", "robust_design"]
+__all__ = ["ObserverTables", "RobustDesign", "robust_design"]
 
 FloatArray = NDArray[np.float64]
 
@@ -191,28 +190,3 @@ def robust_design(ctrl: RobustController) -> RobustDesign:
         Ts_outer=float(s.mpc.Ts), Ts_inner=float(s.Ts), every=int(ctrl._every), settings=s,
         fmax=float(ctrl._fmax),
     )  # fmt: skip
-
-
-def balanced(m: MPCTables) -> MPCTables:
-    """The same QP in the variables z' = z / s, s the powers of two nearest 1 / sqrt(H_ii).
-
-    The soft-bound slack's weight (rho_eps 1e5 against MV-rate weights of 0.01) makes ``H``'s
-    condition about 1e9, beyond single precision: DAQP's float build then runs to its iteration
-    cap. Scaling each variable by a power of two is exact, so the balanced tables describe the
-    very same problem (its solution is s z'); the single-precision build uses them.
-    """
-    nz, nb = m.nz, m.nz + m.mc
-    s = 2.0 ** np.round(-0.5 * np.log2(np.diag(m.H)))
-    k, v0 = m.K_hot.copy(), m.v0.copy()
-    k[:nz] *= s[:, None]
-    v0[:nz] *= s
-    for start in (nz, nz + nb):  # the simple bounds of b_upper and b_lower
-        finite = np.abs(v0[start : start + nz]) < DAQP_INF
-        v0[start : start + nz][finite] /= s[finite]
-        if start + nz <= k.shape[0]:
-            k[start : start + nz][finite] /= s[finite, None]
-    rows = m.P_rows.copy()
-    rows[:, m.n_theta :] *= s[None, :]
-    return replace(
-        m, H=m.H * s[:, None] * s[None, :], A=m.A * s[None, :], K_hot=k, v0=v0, P_rows=rows
-    )
