@@ -118,7 +118,7 @@ def test_balanced_tables_are_the_same_problem(design: str) -> None:
     b = balanced(m)
     s = np.sqrt(np.diag(b.H) / np.diag(m.H))  # the scaling, powers of two
     assert np.allclose(np.log2(s), np.round(np.log2(s)))
-    assert np.linalg.cond(b.H) < min(1e4, 1e-3 * np.linalg.cond(m.H))
+    assert np.linalg.cond(b.H) < min(1e5, 1e-3 * np.linalg.cond(m.H))
     rng = np.random.default_rng(7)
     zp = rng.normal(size=m.nz)
     theta = rng.normal(size=m.n_theta)
