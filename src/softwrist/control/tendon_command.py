@@ -115,7 +115,7 @@ class TravelQuantiser:
     def __init__(self, step_size: float, hysteresis: float) -> None:
         self.h = step_size
         self.hysteresis = hysteresis
-        self._held: FloatArray | None = None
+        self._held: list[float] | None = None
 
     def reset(self) -> None:
         """Forget the held command."""
@@ -125,9 +125,16 @@ class TravelQuantiser:
         """The travel command (N_t,) [m] for the wanted travel ``travel`` (N_t,) [m]."""
         if self.h <= 0:
             return travel
-        steps = travel / self.h
-        if self._held is None:
-            self._held = np.rint(steps)
-        move = np.abs(steps - self._held) > self.hysteresis
-        self._held = np.where(move, np.rint(steps), self._held)
-        return np.asarray(self._held * self.h, dtype=float)
+        h, band = self.h, self.hysteresis
+        steps = [x / h for x in travel.tolist()]  # plain floats: 4 tendons, no numpy calls
+        held = self._held
+        if held is None:
+            held = [_rint(x) for x in steps]
+        held = [_rint(x) if abs(x - k) > band else k for x, k in zip(steps, held, strict=True)]
+        self._held = held
+        return np.array([k * h for k in held])
+
+
+def _rint(x: float) -> float:
+    """``numpy.rint`` of one float: the nearest integer, halves to even (non-finite kept)."""
+    return float(round(x)) if math.isfinite(x) else x
