@@ -18,10 +18,9 @@
  * u = sqrt((A T)^2 + 2 A d) - A T on the final approach, where the step ISR never steps past the
  * target. The main loop only decodes frames and answers them.
  *
- * Travel: as the rig runs the paper design (`--pose-source reference`), the tendon path of the
- * travel is taken at the reference pose (clipped to POSE_BOUND), x = x_lib + B^T (u_ref - u_est):
- * the library's own travel at its estimate changes by less than a microstep per update at the
- * start of a move, and the wrist would not start to move.
+ * Travel: the exported library evaluates the tendon path of the travel at the reference pose
+ * (its default, as on the rig), given before every update with sw_set_pose, clipped here to
+ * POSE_BOUND (never pull the wrist beyond the bending limit).
  */
 #include <math.h>
 #include <stdint.h>
@@ -29,7 +28,6 @@
 
 #include "board.h"
 #include "softwrist_controller.h"
-#include "sw_data.h" /* sw_B: the tendon path map of the travel */
 
 /* ---- configuration (keep consistent with softwrist.model.actuation.StepperConfig) -------- */
 #define PROTOCOL_MAX 3
@@ -225,6 +223,14 @@ static void control_step(void)
             segment_at(t + (k + 1) * SW_TS_OUTER, &ref_u[2 * k], &ref_ud[2 * k]);
         sw_set_reference(&ctrl, ref_u, ref_ud);
     }
+    c_float ur[2], urd[2];
+    segment_at(t, ur, urd);
+    float norm = sqrtf(ur[0] * ur[0] + ur[1] * ur[1]);
+    if (norm > POSE_BOUND) {
+        ur[0] *= POSE_BOUND / norm;
+        ur[1] *= POSE_BOUND / norm;
+    }
+    sw_set_pose(&ctrl, ur);
     uint32_t c0 = board_cycles();
     int status = sw_update(&ctrl, t, frame, &out);
     uint32_t used = (board_cycles() - c0) & 0xFFFFFFu;
@@ -233,17 +239,9 @@ static void control_step(void)
     control_status |= (uint8_t)status; /* reported and cleared by the next $O */
     tick++;
     if (status & SW_STATUS_BAD_INPUT) return; /* nothing was updated: keep the targets */
-    c_float ur[2], urd[2];
-    segment_at(t, ur, urd);
-    float norm = sqrtf(ur[0] * ur[0] + ur[1] * ur[1]);
-    if (norm > POSE_BOUND) {
-        ur[0] *= POSE_BOUND / norm;
-        ur[1] *= POSE_BOUND / norm;
-    }
     for (int i = 0; i < 4 && i < SW_NT; i++) {
         double mn = (double)out.tensions[i] * 1000.0;
-        double travel = (double)out.travel[i] + sw_B[i] * (ur[0] - out.u_est[0])
-                        + sw_B[SW_NT + i] * (ur[1] - out.u_est[1]);
+        double travel = (double)out.travel[i];
         tension_mn[i] = (uint16_t)(mn <= 0 ? 0 : (mn >= 65535.0 ? 65535 : lrint(mn)));
         if (flags & F_ENABLED) target[i] = clamp_steps(travel * STEPS_PER_METRE);
     }

@@ -36,6 +36,8 @@ MODEL = WristParams()
 HAND = WristParams(payload=PayloadParams())
 MISMATCHED = replace(MODEL, stiffness=1.3 * MODEL.stiffness, disc_mass=1.5 * MODEL.disc_mass)
 
+IDENTIFIED = replace(MODEL, tendons=replace(MODEL.tendons, friction=0.15))
+
 
 def _compiled(
     design: RobustDesign, precision: Precision, cache: Path, csrc: Path, tmp: Path
@@ -69,6 +71,9 @@ CASES = {
     "hand-camera": (HAND, rig_preset(seed=4), LinePath(), HAND, 3.0, None, 0.0),
     # the capstan friction compensation on
     "friction": (MODEL, rig_preset(seed=5), CirclePath(), MODEL, 2.0, None, 0.3),
+    # the friction identified in the wrist file (tendons.friction), the settings' left unset
+    "friction-identified": (IDENTIFIED, rig_preset(seed=6), CirclePath(), IDENTIFIED, 2.0, None,
+                            0.0),
 }  # fmt: skip
 
 
@@ -159,6 +164,11 @@ def test_non_finite_frame_is_refused(build_cache: Path, csrc: Path, tmp_path: Pa
 
 
 def test_unexported_variants_are_one_line_errors() -> None:
+    mapped = replace(
+        MODEL, tendons=replace(MODEL.tendons, length_map=((1.0, 0.0, 0.0, 0.0, 0.0),) * 4)
+    )
+    with pytest.raises(ConfigError, match="length_map"):
+        robust_design(_python(mapped, rig_preset()))
     with pytest.raises(ConfigError, match="gravity"):
         robust_design(_python(replace(MODEL, gravity_on=True), rig_preset()))
     qp_alloc = RobustController(MODEL, replace(robust_settings(rig_preset()), smooth_width=0.0))

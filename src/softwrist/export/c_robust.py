@@ -676,7 +676,7 @@ def _data(d: RobustDesign, precision: Precision) -> tuple[str, str]:
         "SW_DAQP_INF": lit(DAQP_INF), "sw_kb": lit(d.kb), "sw_beta": lit(d.beta),
         "SW_KT": lit(s.tendon_stiffness), "SW_PRE": lit(s.pretension),
         "SW_W2": lit(s.smooth_width * s.smooth_width), "SW_FMAX": lit(d.fmax),
-        "SW_ACCEL": lit(accel), "SW_FRICTION": lit(s.friction),
+        "SW_ACCEL": lit(accel), "SW_FRICTION": lit(d.friction),
         "SW_FRICTION_SPEED": lit(s.friction_speed), "SW_STEP": lit(s.step_size),
         "SW_HYSTERESIS": lit(s.hysteresis), "SW_OBS_DYNAMIC": int(o.dynamic),
         "SW_OBS_LATENCY": int(o.latency), "SW_OBS_K": lit(o.K), "SW_OBS_DINJ": lit(o.d_inj),

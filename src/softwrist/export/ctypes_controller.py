@@ -21,7 +21,7 @@ from softwrist.control.paths import LinePath
 from softwrist.errors import ConfigError
 from softwrist.export.build import build_shared
 from softwrist.export.daqp_source import daqp_csrc
-from softwrist.export.design import paper_design
+from softwrist.export.design import PaperDesign, paper_design
 from softwrist.export.generate import Design, Precision, write_library
 from softwrist.export.robust_design import RobustDesign
 from softwrist.model.params import WristParams
@@ -156,7 +156,7 @@ class CController:
             self._ref[...] = u
             self._ref_d[...] = ud
             lib.sw_set_reference(state, self._ref.ctypes.data, self._ref_d.ctypes.data)
-        if self.design.pose == "reference":
+        if isinstance(self.design, PaperDesign) and self.design.pose == "reference":
             self._pose[...] = self._path(np.array([t]))[0][0]
             lib.sw_set_pose(state, self._pose.ctypes.data)
         fp = None

@@ -102,6 +102,9 @@ class RobustDesign:
         The settings the tables came from (pretension, smooth width, stepper, friction ...).
     fmax : float
         Tension limit [N].
+    friction : float
+        The capstan friction coefficient compensated (the settings', else the wrist's
+        identified ``tendons.friction``; 0: off).
     """
 
     mpc: MPCTables
@@ -120,6 +123,7 @@ class RobustDesign:
     every: int
     settings: RobustSettings
     fmax: float
+    friction: float = 0.0
 
     @property
     def n_tendons(self) -> int:
@@ -157,6 +161,11 @@ def _check_exportable(ctrl: RobustController) -> None:
             "export: the robust design needs smooth_width > 0 and tendons in opposing pairs "
             "(the QP allocation fallback is not exported)"
         )
+    if ctrl.model.tendons.length_map:
+        raise ConfigError(
+            "export: a wrist with an identified tendon length map (tendons.length_map) is not "
+            "supported yet (the C travel is B^T u + F / k_t); remove it from the wrist file"
+        )
     mpc = ctrl.settings.mpc
     if mpc.estimator or not mpc.preview:
         raise ConfigError("export: the robust design's MPC needs estimator = false, preview = true")
@@ -188,5 +197,5 @@ def robust_design(ctrl: RobustController) -> RobustDesign:
         B=np.ascontiguousarray(ctrl.B, dtype=float), pairs=pairs, near=near, near0=(n_m0, n_w0),
         far=far, far0=(f_m0, f_w0), sliding=cw.sliding, kb=float(cw.kb), beta=float(cw.beta),
         Ts_outer=float(s.mpc.Ts), Ts_inner=float(s.Ts), every=int(ctrl._every), settings=s,
-        fmax=float(ctrl._fmax),
+        fmax=float(ctrl._fmax), friction=float(ctrl.friction),
     )  # fmt: skip

@@ -4,10 +4,8 @@ What ``firmware/arm/softwrist_arm.c`` does on the board, without I/O: the contro
 by ``$M`` (``t = t0 + k Ts``, ticks of the board's own clock), the newest camera frame handed to
 the next update, the reference segment (:class:`SegmentPath`) the controller previews, and each
 update's tendon travel turned into motor targets ``travel_i * steps_per_metre`` (clipped to
-the position limits). The travel is taken at the reference pose, as the rig runs the paper
-design (``--pose-source reference``): ``x = x_lib + B^T (u_pose - u_est)``, ``u_pose`` the
-reference clipped to ``pose_bound`` (the exported library evaluates it at its estimate, where a
-1 kHz step's force change is below one microstep and the wrist would not start to move).
+the position limits). The exported library takes the travel's tendon path at the reference
+pose (its default, as on the rig), clipped to the bending limit less 0.03 rad.
 Times in messages are microseconds modulo 2^32: :func:`unwrap_us` takes the one nearest the
 board's clock.
 """
@@ -25,6 +23,7 @@ from softwrist.control.command import Controller2D, Frame
 from softwrist.control.paths import LinePath
 from softwrist.control.reference import Reference
 from softwrist.export.ctypes_controller import c_controller
+from softwrist.export.design import paper_design
 from softwrist.hardware import codec
 from softwrist.model.actuation import StepperConfig, clip_steps
 from softwrist.model.params import WristParams
@@ -72,8 +71,9 @@ def board_controller(
     """The ARM board's controller: the paper design exported in single precision (compiled
     and loaded through ctypes), its travel at the reference pose within ``alpha_max`` less
     0.03 rad."""
-    ctrl = c_controller(model, gamma, "single")
-    return BoardController(ctrl, np.asarray(ctrl.design.alloc.B, dtype=float), alpha_max - 0.03)
+    design = paper_design(model, gamma=gamma, pose_bound=alpha_max - 0.03)
+    ctrl = c_controller(model, gamma, "single", design=design)
+    return BoardController(ctrl, np.asarray(design.alloc.B, dtype=float), alpha_max - 0.03)
 
 
 def _four(values: ArrayLike) -> FloatArray:
@@ -197,7 +197,7 @@ class OnboardState:
             if info is not None:
                 bits = int(getattr(info, "status", _QUINTIC_BIT | (0 if info.ok else _QP_FAILED)))
                 self.control |= bits & 0xFF
-            travel = self._at_reference_pose(t, np.asarray(cmd.travel, dtype=float), cmd.u_est)
+            travel = np.asarray(cmd.travel, dtype=float)
             if not np.all(np.isfinite(travel)):
                 self.control |= 16
                 continue
@@ -205,14 +205,6 @@ class OnboardState:
             a, b, c, d = (int(x) for x in _four(mn))
             self.tensions_mn = (a, b, c, d)
             yield _four(clip_steps(travel * self.stepper.steps_per_metre, self.stepper))
-
-    def _at_reference_pose(self, t: float, travel: FloatArray, u_est: FloatArray) -> FloatArray:
-        """The travel with the tendon path at the (clipped) reference pose (module docstring)."""
-        u_ref = self.path.pose(t)
-        norm = float(np.hypot(u_ref[0], u_ref[1]))
-        if norm > self.board.pose_bound:
-            u_ref = u_ref * (self.board.pose_bound / norm)
-        return travel + (u_ref - np.asarray(u_est, dtype=float)) @ self.board.B
 
     def status(
         self, seq: int, targets: tuple[int, int, int, int], flags: int
