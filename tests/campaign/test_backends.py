@@ -50,9 +50,10 @@ def test_compiled_plant_rows_equal_the_python_rows() -> None:
 
 
 @needs_cc
-def test_c_controller_rows_equal_the_python_design() -> None:
-    ref = _rows(designs=["paper"], motions=["ulnar"])
-    fast = _rows(designs=["paper"], motions=["ulnar"], plant="cc-c", backend="c")
+@pytest.mark.parametrize("design", ["paper", "robust"])
+def test_c_controller_rows_equal_the_python_design(design: str) -> None:
+    ref = _rows(designs=[design], motions=["ulnar"])
+    fast = _rows(designs=[design], motions=["ulnar"], plant="cc-c", backend="c")
     for a, b in zip(ref, fast, strict=True):
         assert b["backend"] == "c" and a["run_id"] != b["run_id"]
         _same(a, b, 1e-9)

@@ -35,7 +35,10 @@ def params(spec) -> np.ndarray:
         ('designs = ["robust", "pid"]', "designs: unknown design 'pid'"),
         ('plant = "fem"', "plant = 'fem'; allowed: cc, cc-c, twin"),
         ('backend = "rust"', "backend = 'rust'; allowed: python, c"),
-        ('backend = "c"', "backend = 'c': design 'robust' has no C export"),
+        (
+            'designs = ["pi-travel"]\nbackend = "c"',
+            "backend = 'c': design 'pi-travel' has no C export",
+        ),
         ('colour = "red"', "unknown key colour"),
         ('motions = [{ motion = "pronation" }]', "motions[0].motion = 'pronation'"),
         ("[grid]\nkb_scale = [1.0]", "grid.kb_scale: unknown parameter 'kb_scale'"),

@@ -110,29 +110,30 @@ def simulate(case: Case, plant: str, backend: str = "python") -> tuple[SimResult
 
 def controller_factory(design: str) -> ControllerFactory:
     """The exported C library of ``design`` as a rig-loop controller factory (model, gamma,
-    rig), matched to the rig's tendons: generated and compiled (cached) once per worker
-    process and controller model, then a fresh controller on it for every run."""
+    rig), matched to the rig (its tendons; the robust design's observer, stepper and
+    quantiser): generated and compiled (cached) once per worker process, controller model and
+    rig, then a fresh controller on it for every run."""
     if design not in C_DESIGNS:
         raise ConfigError(f"design {design!r} has no C export; with one: {', '.join(C_DESIGNS)}")
 
     def make(model: WristParams, gamma: float, rig: RigSettings) -> Controller2D:
         from softwrist.export.ctypes_controller import CController
 
-        d, so = _c_library(model, gamma, rig.actuation.spring.k_t_n_per_m)
+        d, so = _c_library(design, model, gamma, rig)
         return CController(d, so, "double")
 
     return make
 
 
 @functools.lru_cache(maxsize=16)
-def _c_library(model: WristParams, gamma: float, k_t: float) -> tuple[Any, Path]:
-    """The paper design of ``model`` and its compiled library (cached per process)."""
+def _c_library(design: str, model: WristParams, gamma: float, rig: RigSettings) -> tuple[Any, Path]:
+    """The exported ``design`` of ``model`` and its compiled library (cached per process)."""
     from softwrist.export.build import build_shared
     from softwrist.export.daqp_source import daqp_csrc
-    from softwrist.export.design import paper_design
     from softwrist.export.generate import write_library
+    from softwrist.export.registry import exported_design
 
-    d = paper_design(model, gamma=gamma, tendon_stiffness=k_t)
+    d = exported_design(design, model, gamma, rig)
     with tempfile.TemporaryDirectory(prefix="softwrist-campaign-") as tmp:
         so = build_shared(write_library(d, tmp, daqp_csrc(None, None), "double"))
     return d, so

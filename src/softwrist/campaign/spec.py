@@ -70,7 +70,7 @@ PLANTS = ("cc", "cc-c", "twin")
 #: Controller backends: the registry's Python designs, or their exported C libraries.
 BACKENDS = ("python", "c")
 #: Designs with a C export (``backend = "c"``).
-C_DESIGNS = ("paper",)
+C_DESIGNS = ("paper", "robust")  #: the designs with a C export (export.registry.EXPORTED)
 _SIM_PRESETS = ("paper", "rig", "ideal")
 #: Specs shipped in ``softwrist/presets/campaigns``, by name.
 SHIPPED_SPECS = ("mismatch", "monte-carlo")
