@@ -57,6 +57,7 @@ PATHS = {
     "compiled": ("robust", "cc-c", "python", "python"),
     "paper": ("paper", "cc", "python", None),
     "paper-c": ("paper", "cc-c", "c", "paper"),
+    "robust-c": ("robust", "cc-c", "c", "python"),
     "twin": ("robust", "twin", "python", None),
 }
 
