@@ -37,7 +37,7 @@ from softwrist.campaign.sampling import iter_runs
 from softwrist.campaign.spec import load_spec, parse_spec
 
 SPEC = """\
-name = "throughput-{path}"
+name = "throughput"  # one name: every path sees the same camera noise (its seed hashes it)
 seed = 1
 preset = "rig"
 duration_s = 10.0
