@@ -55,6 +55,7 @@ from softwrist.hardware.loop_types import (
     LoopStop,
     Rig,
     RunOutcome,
+    next_cycle,
     one_line,
     stop_cause,
 )
@@ -228,11 +229,7 @@ class RigLoop(SafeStop):
 
     def _next_index(self, k: int) -> int:
         """Skip the cycles whose deadline has already passed (an overrun of a full period)."""
-        late = math.floor(self.clock.now() / self.dt)
-        if late > k:
-            self.timing.skipped += late - k
-            return late
-        return k
+        return next_cycle(k, self.clock.now(), self.dt, self.timing)
 
     def _act(self) -> tuple[TendonParams, StepperConfig, TendonSpringConfig]:
         return self.model.tendons, self.config.stepper, self.config.spring

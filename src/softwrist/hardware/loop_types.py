@@ -8,6 +8,7 @@ ended the run into the stop reason of the log and the screen.
 
 from __future__ import annotations
 
+import math
 import signal
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -33,6 +34,7 @@ __all__ = [
     "LoopStop",
     "Rig",
     "RunOutcome",
+    "next_cycle",
     "one_line",
     "stop_cause",
 ]
@@ -203,3 +205,14 @@ class Cycle:
     status: StatusReply | None = None
     flags: int = 0
     event: str = ""
+
+
+def next_cycle(k: int, now: float, dt: float, timing: TimingStats) -> int:
+    """The index of the next cycle to run, ``k``, or later when the deadlines of cycles up to
+    ``now`` [s] have already passed (an overrun of a full period ``dt`` [s]; counted in
+    ``timing.skipped``)."""
+    late = math.floor(now / dt)
+    if late > k:
+        timing.skipped += late - k
+        return late
+    return k

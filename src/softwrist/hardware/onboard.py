@@ -48,6 +48,7 @@ from softwrist.hardware.loop_types import (  # the host-side loop's contracts an
     LoopStop,
     Rig,
     RunOutcome,
+    next_cycle,
     stop_cause,
 )
 from softwrist.hardware.safety import (
@@ -249,11 +250,7 @@ class OnboardLoop:
 
     def _next_index(self, k: int) -> int:
         """Skip the cycles whose deadline has already passed (an overrun of a full period)."""
-        late = math.floor(self.clock.now() / self.dt)
-        if late > k:
-            self.timing.skipped += late - k
-            return late
-        return k
+        return next_cycle(k, self.clock.now(), self.dt, self.timing)
 
     def _act(self) -> tuple[Any, Any, Any]:
         return self.model.tendons, self.config.stepper, self.config.spring
