@@ -11,14 +11,11 @@ every other value is a function of the spec alone.
 
 from __future__ import annotations
 
-import functools
 import math
 import platform
-import tempfile
 import time
 from dataclasses import replace
 from importlib import metadata
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -26,7 +23,6 @@ import scipy
 
 from softwrist.campaign.sampling import Run
 from softwrist.campaign.spec import C_DESIGNS, check_plant
-from softwrist.control.command import Controller2D
 from softwrist.control.inverse_dynamics import IDMPCSettings
 from softwrist.errors import ConfigError
 from softwrist.io.config import apply_overrides
@@ -34,7 +30,6 @@ from softwrist.model.params import WristParams
 from softwrist.simulation.metrics import Metrics
 from softwrist.simulation.mjcf import TwinSettings
 from softwrist.simulation.results import SimResult
-from softwrist.simulation.rig import RigSettings
 from softwrist.simulation.scenarios import paper_scenario
 from softwrist.simulation.study import (
     Case,
@@ -110,33 +105,14 @@ def simulate(case: Case, plant: str, backend: str = "python") -> tuple[SimResult
 
 def controller_factory(design: str) -> ControllerFactory:
     """The exported C library of ``design`` as a rig-loop controller factory (model, gamma,
-    rig), matched to the rig (its tendons; the robust design's observer, stepper and
-    quantiser): generated and compiled (cached) once per worker process, controller model and
-    rig, then a fresh controller on it for every run."""
+    rig): :func:`softwrist.export.registry.c_factory`, whose library is generated and compiled
+    (cached) once per worker process, controller model and rig, a fresh controller on it for
+    every run."""
     if design not in C_DESIGNS:
         raise ConfigError(f"design {design!r} has no C export; with one: {', '.join(C_DESIGNS)}")
+    from softwrist.export.registry import c_factory
 
-    def make(model: WristParams, gamma: float, rig: RigSettings) -> Controller2D:
-        from softwrist.export.ctypes_controller import CController
-
-        d, so = _c_library(design, model, gamma, rig)
-        return CController(d, so, "double")
-
-    return make
-
-
-@functools.lru_cache(maxsize=16)
-def _c_library(design: str, model: WristParams, gamma: float, rig: RigSettings) -> tuple[Any, Path]:
-    """The exported ``design`` of ``model`` and its compiled library (cached per process)."""
-    from softwrist.export.build import build_shared
-    from softwrist.export.daqp_source import daqp_csrc
-    from softwrist.export.generate import write_library
-    from softwrist.export.registry import exported_design
-
-    d = exported_design(design, model, gamma, rig)
-    with tempfile.TemporaryDirectory(prefix="softwrist-campaign-") as tmp:
-        so = build_shared(write_library(d, tmp, daqp_csrc(None, None), "double"))
-    return d, so
+    return c_factory(design)
 
 
 def versions() -> str:

@@ -82,7 +82,7 @@ class CController:
     """
 
     def __init__(self, design: Design, library: Path, precision: Precision) -> None:
-        self.design = design
+        self.design, self.library = design, library
         self.Ts = design.Ts_inner
         self.precision = precision
         real = ctypes.c_double if precision == "double" else ctypes.c_float

@@ -9,6 +9,7 @@ design of :func:`~softwrist.simulation.controllers.make_controller`
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 from softwrist.control.inverse_dynamics import IDMPCSettings
@@ -89,5 +90,20 @@ class CFactory:
         self.name, self.cache, self.precision = name, cache, precision
 
     def __call__(self, model: WristParams, gamma: float, rig: RigSettings) -> CController:
-        design = exported_design(self.name, model, gamma, rig)
-        return c_controller(model, gamma, self.precision, self.cache, design=design)
+        design, so = _library(self.name, model, gamma, rig, self.precision, self.cache)
+        return CController(design, so, self.precision)
+
+
+@functools.lru_cache(maxsize=16)
+def _library(
+    name: str,
+    model: WristParams,
+    gamma: float,
+    rig: RigSettings,
+    precision: Precision,
+    cache: Path | None,
+) -> tuple[Design, Path]:
+    """The arrays of design ``name`` and its compiled library, once per process for each
+    model, plane and rig (a campaign's runs share them; each run gets a fresh controller)."""
+    design = exported_design(name, model, gamma, rig)
+    return design, c_controller(model, gamma, precision, cache, design=design).library
