@@ -373,14 +373,20 @@ class CompiledCCPlant:
         ref.step(t, dt, drive, tip)
         _put(self._x, ref.x.tolist())
 
+    def _load_drive(self, drive: Drive) -> bool:
+        """The drive's travel [m] or tensions [N] into the C buffer; True for travel."""
+        values = drive.travel if drive.travel is not None else drive.tensions
+        assert values is not None
+        self._drive[:] = [float(v) for v in values]
+        return drive.travel is not None
+
     def step(self, t: float, dt: float, drive: Drive, tip_force: TipForce | None = None) -> None:
         """One classical RK4 step from ``t`` by ``dt`` [s] (in C unless a tip force, gravity or
         a bending of 2 rad or more needs the reference)."""
         if tip_force is not None or not self._compiled:
             self._reference_step(t, dt, drive, tip_force)
             return
-        travel = drive.travel is not None
-        self._drive[:] = [float(v) for v in (drive.travel if travel else drive.tensions)]  # type: ignore[union-attr]
+        travel = self._load_drive(drive)
         lib, k_t = self._lib, drive.k_t
         lib.swp_steps(self._w, self._x, 1, dt, self._drive, int(travel), k_t, self._status_p)
         if self._status.value == 2:
@@ -404,8 +410,7 @@ class CompiledCCPlant:
         if bank is not None:
             self._load(bank)
         else:
-            travel = drive.travel is not None
-            self._drive[:] = [float(v) for v in (drive.travel if travel else drive.tensions)]  # type: ignore[union-attr]
+            travel = self._load_drive(drive)
         while done < n:
             status = 2
             if self._compiled and bank is not None:
