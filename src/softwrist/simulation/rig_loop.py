@@ -9,13 +9,18 @@ speed and acceleration limits in whole microsteps and pull series-elastic tendon
 (:class:`~softwrist.simulation.rig.StepperBank`). With ``rig.sensor.rate_hz`` None the
 controller gets the exact curvature at every step. The paper's planar ID-MPC
 runs here through :class:`~softwrist.control.planar_adapter.PlanarAdapter`, as on the rig.
+
+A plant that can run the whole loop with a controller in compiled code (a
+:class:`FusedLoopPlant`: the compiled plant with an exported C controller,
+:class:`~softwrist.export.compiled_rig.FusedRig`) is given the loop's :class:`LoopPlan` and
+returns its rows; this module's Python loop is the reference it equals.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -30,7 +35,14 @@ from softwrist.simulation.results import SimResult
 from softwrist.simulation.rig import Camera, RigSettings, StepperBank
 from softwrist.simulation.scenarios import Disturbance
 
-__all__ = ["MultiStepPlant", "simulate_rig"]
+__all__ = [
+    "FusedLoop",
+    "FusedLoopPlant",
+    "LoopOutput",
+    "LoopPlan",
+    "MultiStepPlant",
+    "simulate_rig",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -46,6 +58,68 @@ class MultiStepPlant(Plant, Protocol):
         """Steps k .. k + n - 1 of ``dt`` [s], each moving ``bank``'s motors first (if given,
         and then on their travel; else on ``drive``), without a tip force; stops after a
         step whose state has diverged. Returns the steps taken and whether it stopped so."""
+        ...
+
+
+@dataclass(frozen=True)
+class LoopPlan:
+    """The schedule of a run on the loop's step grid (steps of ``dt`` [s], 0 .. ``n``).
+
+    Attributes
+    ----------
+    n : int
+        The last step (its row is the run's last).
+    every, log_every : int
+        Controller and log periods [steps].
+    report : int
+        Progress period [steps] (0: no progress reports).
+    push : tuple of int
+        The steps lo <= k < hi that the tip pulse may act on (the plant's reference takes them).
+    dt : float
+        The step [s].
+    """
+
+    n: int
+    every: int
+    log_every: int
+    report: int
+    push: tuple[int, int]
+    dt: float
+
+
+@dataclass(frozen=True)
+class LoopOutput:
+    """What a fused loop returns: the logged rows as :func:`_row` writes them (rows, 12 + N_t),
+    the outer steps (m, 5: t, solve time, slack, iterations, ok) and the stop (time [s],
+    reason) of a diverged run (None: it ran to the end)."""
+
+    rows: FloatArray
+    steps: FloatArray
+    stop: tuple[float, str] | None
+
+
+class FusedLoop(Protocol):
+    """A whole run of the loop in compiled code."""
+
+    def run(
+        self,
+        path: PathLike,
+        plan: LoopPlan,
+        push: TipForce | None,
+        progress: Callable[[float], None] | None = None,
+    ) -> LoopOutput:
+        """The run of ``plan`` on ``path`` (``push``: the pulse of the steps ``plan.push``)."""
+        ...
+
+
+@runtime_checkable
+class FusedLoopPlant(Plant, Protocol):
+    """A :class:`~softwrist.simulation.plant.Plant` that can run the whole loop with some
+    controllers (:class:`~softwrist.export.compiled_plant.CompiledCCPlant` with an exported
+    C controller)."""
+
+    def fused_loop(self, controller: Controller2D, rig: RigSettings) -> FusedLoop | None:
+        """The loop of this plant with ``controller`` on ``rig``, or None if it has none."""
         ...
 
 
@@ -120,6 +194,12 @@ def simulate_rig(
     n = round(duration / dt)
     report_every = max(round(0.1 / dt), 1) if progress is not None else n + 1
     controller.reset(path)
+    fused = cc.fused_loop(controller, rig) if isinstance(cc, FusedLoopPlant) else None
+    if fused is not None:
+        plan = LoopPlan(n, every, log_every, report_every if progress is not None else 0,
+                        _push_window(disturbance, dt, n), dt)  # fmt: skip
+        out = fused.run(path, plan, push, progress)
+        return _finish(out.rows, out.steps, out.stop, path, params, disturbance, motion_start)
     x = cc.state()
     rows: list[list[float]] = []
     steps: list[tuple[float, float, float, int, bool]] = []
@@ -162,10 +242,38 @@ def simulate_rig(
         if why is not None:
             stop = ((k - 1) * dt + dt, why)
             break
-    result = _result(np.asarray(rows), steps, path, params, disturbance, motion_start)
+    s = np.asarray(steps, dtype=float).reshape(-1, 5)
+    return _finish(np.asarray(rows), s, stop, path, params, disturbance, motion_start)
+
+
+def _finish(
+    rows: FloatArray,
+    steps: FloatArray,
+    stop: tuple[float, str] | None,
+    path: PathLike,
+    params: WristParams,
+    disturbance: Disturbance | None,
+    motion_start: float,
+) -> SimResult:
+    """The result of the logged rows and outer steps, marked diverged at ``stop``."""
+    result = _result(rows, steps, path, params, disturbance, motion_start)
     if stop is None:
         return result
     return replace(result, diverged_at=stop[0], divergence=stop[1])
+
+
+def _push_window(d: Disturbance | None, dt: float, n: int) -> tuple[int, int]:
+    """The steps lo <= k < hi of ``dt`` [s] on which the pulse may act (:func:`_pushed` of
+    each step alone); (0, 0) without a pulse."""
+    if d is None:
+        return 0, 0
+    lo = max(int(d.start / dt) - 2, 0)
+    while lo <= n and not _pushed(d, lo * dt, (lo + 1) * dt):
+        lo += 1
+    hi = lo
+    while hi <= n and _pushed(d, hi * dt, (hi + 1) * dt):
+        hi += 1
+    return lo, hi
 
 
 def _next_event(
@@ -239,7 +347,7 @@ def _row(
 
 def _result(
     r: FloatArray,
-    steps: list[tuple[float, float, float, int, bool]],
+    s: FloatArray,
     path: PathLike,
     plant: WristParams,
     disturbance: Disturbance | None,
@@ -253,7 +361,6 @@ def _result(
     e = np.where((ar > 0)[:, None], ur / safe[:, None], np.array([1.0, 0.0]))
     r[:, 10] = np.sum(r[:, 10:12] * e, axis=1)
     r = np.delete(r, 11, axis=1)
-    s = np.asarray(steps, dtype=float).reshape(-1, 5)
     n_t = plant.tendons.count
     tip = np.zeros(r.shape[0])
     if disturbance is not None:
