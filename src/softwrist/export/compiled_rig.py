@@ -158,6 +158,9 @@ class FusedRig:
         rig: RigSettings,
         cache: Path | None = None,
     ) -> None:
+        if controller.design.n_tendons != wrist.nt:
+            raise ConfigError(f"the controller drives {controller.design.n_tendons} tendons, "
+                              f"the plant has {wrist.nt}")  # fmt: skip
         so = fused_library(controller, cache)
         self.controller = CController(controller.design, so, controller.precision)
         self._lib = lib = ctypes.CDLL(str(so))
@@ -245,7 +248,7 @@ class FusedRig:
         d = self.controller.design
         ks = np.arange(loop.k, plan.n + 1, max(round(d.Ts_outer / plan.dt), 1))[:REF_BATCH]
         offsets = d.Ts_outer * np.arange(1, d.mpc.p + 1)
-        u, ud, _ = path((ks * plan.dt)[:, None] + offsets[None, :])
+        u, ud, _ = path(((ks * plan.dt)[:, None] + offsets[None, :]).ravel())  # (B p, 2)
         real = self.controller._np_real
         loop.ref_k = self._array(ks.astype(np.int32))
         loop.ref_u, loop.ref_ud = self._array(u.astype(real)), self._array(ud.astype(real))

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.control.command import Command, Controller2D, Frame, PathLike
+from softwrist.errors import ConfigError
 from softwrist.model.params import WristParams
 from softwrist.simulation.closed_loop import tip_force_vector
 from softwrist.simulation.divergence import divergence
@@ -179,7 +180,14 @@ def simulate_rig(
         ``alpha`` is the plant's true angle; ``alpha_meas`` the last camera frame's,
         ``alpha_est`` the controller's estimate; ``alpha_ref`` = |u_ref|. A run that diverges
         (:func:`~softwrist.simulation.divergence.divergence`) stops there and is marked.
+
+    Raises
+    ------
+    ConfigError
+        For a duration that is not positive.
     """
+    if not duration > 0:
+        raise ConfigError(f"duration = {duration!r} s must be > 0")
     cc = CCPlant(plant) if isinstance(plant, WristParams) else plant
     cc.reset()
     params = cc.params
