@@ -2,10 +2,15 @@
 
 The client submits runs in a bounded window (at most ``max_in_flight`` tasks at once, taken
 lazily from :func:`~softwrist.campaign.sampling.iter_runs`), writes each finished row through a
-:class:`~softwrist.campaign.results.ResultWriter`, and tops the window up. Each task's key is
-its run id, so the scheduler never holds two copies of a run. When a worker dies, the scheduler
-gives its tasks to the other workers (they are redone from the start, and their rows arrive
-once). ``resume`` skips the runs whose ids are already written.
+:class:`~softwrist.campaign.results.ResultWriter`, and tops the window up. A task is a batch of
+consecutive runs (:func:`~softwrist.campaign.runs.execute_runs`): one at first, then as many
+as take about :data:`TASK_SECONDS` at the pace of the last finished task (at most
+:data:`MAX_BATCH`), so that Dask's own cost of a task (about 10 ms of CPU over the client,
+the scheduler and the worker) stays a few per cent of a fast run's; slow runs go one per task.
+Each task's key is its first run's id, so the scheduler never holds two copies of a run. When
+a worker dies, the scheduler gives its tasks to the other workers (they are redone from the
+start, and their rows arrive once). ``resume`` skips the runs whose ids are already written.
+A run's row does not depend on its batch.
 """
 
 from __future__ import annotations
@@ -17,25 +22,35 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from itertools import islice
 from pathlib import Path
+from typing import Any
 
 from distributed import Client, LocalCluster, as_completed
 from tqdm import tqdm
 
 from softwrist.campaign.results import ResultWriter, finished_ids, row_schema
-from softwrist.campaign.runs import execute_run
+from softwrist.campaign.runs import execute_runs
 from softwrist.campaign.sampling import Run, iter_runs
 from softwrist.campaign.spec import CampaignSpec, check_plant
 from softwrist.errors import ConfigError
 
 __all__ = [
+    "MAX_BATCH",
+    "TASK_SECONDS",
     "CampaignOutcome",
     "ClusterError",
+    "batch_size",
     "check_campaign",
     "open_client",
     "prepare_folder",
     "run_campaign",
 ]
+
+
+#: Wall time of runs [s] a task is given (see the module docstring), and its most runs.
+TASK_SECONDS = 0.25
+MAX_BATCH = 32
 
 
 class ClusterError(RuntimeError):
@@ -139,6 +154,13 @@ def _pending(spec: CampaignSpec, done: set[str]) -> Iterator[Run]:
             yield run
 
 
+def batch_size(rows: list[dict[str, Any]]) -> int:
+    """Runs of the next task: about :data:`TASK_SECONDS` at the mean wall time of ``rows``
+    (a finished task's), from 1 to :data:`MAX_BATCH`."""
+    mean = sum(float(r["wall_time_s"]) for r in rows) / max(len(rows), 1)
+    return max(1, min(MAX_BATCH, int(TASK_SECONDS / max(mean, 1e-6))))
+
+
 def _window(client: Client) -> int:
     threads = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
     return max(4, 2 * threads)
@@ -167,29 +189,36 @@ def run_campaign(
     runs = _pending(spec, done)
     queue = as_completed()
     counts = {"errors": 0, "diverged": 0, "lost": 0}
+    sizes: dict[str, int] = {}  # runs of each task in flight, by key
+    batch = 1
 
     def top_up() -> None:
         while queue.count() < window:
-            run = next(runs, None)
-            if run is None:
+            chunk = list(islice(runs, batch))
+            if not chunk:
                 return
-            queue.add(client.submit(execute_run, run, key=f"run-{run.run_id}", pure=False))
+            key = f"run-{chunk[0].run_id}"
+            sizes[key] = len(chunk)
+            queue.add(client.submit(execute_runs, chunk, key=key, pure=False))
 
     bar = tqdm(total=spec.n_runs, initial=len(done), unit="run", disable=not progress,
                desc=spec.name, dynamic_ncols=True)  # fmt: skip
     try:
         top_up()
         for future in queue:
+            n = sizes.pop(future.key)
             try:
-                row = future.result()
+                rows = future.result()
             except Exception:  # a task the cluster gave up on (KilledWorker, cancelled)
-                counts["lost"] += 1
+                counts["lost"] += n
             else:
-                writer.add(row)
-                counts["errors"] += row["status"] != "ok"
-                counts["diverged"] += bool(row["diverged"])
+                for row in rows:
+                    writer.add(row)
+                    counts["errors"] += row["status"] != "ok"
+                    counts["diverged"] += bool(row["diverged"])
+                batch = batch_size(rows)
             future.release()
-            bar.update()
+            bar.update(n)
             top_up()
     finally:
         writer.flush()

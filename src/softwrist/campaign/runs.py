@@ -47,6 +47,7 @@ __all__ = [
     "build_case",
     "controller_factory",
     "execute_run",
+    "execute_runs",
     "scale_inertia",
     "simulate",
     "versions",
@@ -173,3 +174,9 @@ def execute_run(run: Run) -> dict[str, Any]:
     row["cpu_time_s"] = time.process_time() - c0
     row["versions"] = versions()
     return row
+
+
+def execute_runs(runs: list[Run]) -> list[dict[str, Any]]:
+    """The rows of ``runs``, simulated one after the other (a campaign task of several runs:
+    each row is the one :func:`execute_run` returns alone)."""
+    return [execute_run(run) for run in runs]
