@@ -16,7 +16,10 @@ with a :class:`~softwrist.simulation.rig.StepperBank` it moves the motors
 step, and it stops after a step whose state has diverged
 (:func:`~softwrist.simulation.divergence.divergence`). What the C does not compile runs in the
 reference: a tip force, gravity, and any RK4 stage with a bending of 2 rad or more (where
-``CompiledWrist`` leaves its series for the closed form).
+``CompiledWrist`` leaves its series for the closed form). With an exported C controller,
+:meth:`CompiledCCPlant.fused_loop` runs the whole rig loop in C
+(:class:`~softwrist.export.compiled_rig.FusedRig`). The C source is
+:func:`~softwrist.export.plant_c.plant_source`.
 """
 
 from __future__ import annotations
