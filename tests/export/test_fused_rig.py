@@ -96,6 +96,17 @@ def test_exact_feedback_and_an_ideal_source_equal_the_python_loop(build_cache: P
     assert np.array_equal(fast.alpha_meas, fast.alpha)
 
 
+def test_progress_is_reported_as_the_python_loop_reports_it(build_cache: Path) -> None:
+    rig = rig_preset()
+    times: dict[str, list[float]] = {"python": [], "fused": []}
+    simulate_rig(CCPlant(WRIST), make_controller("robust", WRIST, 0.0, rig), ULNAR, rig, 0.35,
+                 progress=times["python"].append)  # fmt: skip
+    fast = simulate_rig(CompiledCCPlant(WRIST, build_cache), c_factory("robust", build_cache)(
+        WRIST, 0.0, rig), ULNAR, rig, 0.35, progress=times["fused"].append)  # fmt: skip
+    assert times["fused"] == times["python"] == pytest.approx([0.0, 0.1, 0.2, 0.3])
+    assert fast.t[-1] == pytest.approx(0.35)
+
+
 def test_another_camera_seed_is_another_run(build_cache: Path) -> None:
     """The comparison can fail: the noise reaches the rows."""
     a = simulate_rig(CompiledCCPlant(WRIST, build_cache), c_factory("robust", build_cache)(
