@@ -24,7 +24,6 @@ import scipy
 
 from softwrist.campaign.sampling import Run
 from softwrist.campaign.spec import C_DESIGNS, check_plant
-from softwrist.control.command import Controller2D
 from softwrist.control.inverse_dynamics import IDMPCSettings
 from softwrist.errors import ConfigError
 from softwrist.io.config import apply_overrides
@@ -32,7 +31,6 @@ from softwrist.model.params import WristParams
 from softwrist.simulation.metrics import Metrics
 from softwrist.simulation.mjcf import TwinSettings
 from softwrist.simulation.results import SimResult
-from softwrist.simulation.rig import RigSettings
 from softwrist.simulation.scenarios import paper_scenario
 from softwrist.simulation.study import (
     Case,
@@ -111,19 +109,12 @@ def controller_factory(design: str) -> ControllerFactory:
     """The exported C library of ``design`` as a rig-loop controller factory (model, gamma,
     rig): :func:`softwrist.export.registry.c_factory`, whose library is generated and compiled
     (cached) once per worker process, controller model and rig, a fresh controller on it for
-    every run. The design is matched to the rig's actuation and camera settings, never to its
-    noise: it is asked for with the camera seed 0, so the runs of a ``per-run`` camera seed
-    share one library (the run's own seed draws its camera in the loop)."""
+    every run (one library for every camera seed: the runs of a ``per-run`` seed share it)."""
     if design not in C_DESIGNS:
         raise ConfigError(f"design {design!r} has no C export; with one: {', '.join(C_DESIGNS)}")
     from softwrist.export.registry import c_factory
 
-    make = c_factory(design)
-
-    def build(model: WristParams, gamma: float, rig: RigSettings) -> Controller2D:
-        return make(model, gamma, replace(rig, sensor=replace(rig.sensor, seed=0)))
-
-    return build
+    return c_factory(design)
 
 
 @functools.cache

@@ -10,6 +10,7 @@ design of :func:`~softwrist.simulation.controllers.make_controller`
 from __future__ import annotations
 
 import functools
+from dataclasses import replace
 from pathlib import Path
 
 from softwrist.control.inverse_dynamics import IDMPCSettings
@@ -90,6 +91,9 @@ class CFactory:
         self.name, self.cache, self.precision = name, cache, precision
 
     def __call__(self, model: WristParams, gamma: float, rig: RigSettings) -> CController:
+        # the design follows the camera's rate, latency and noise level, never its noise draws:
+        # one library serves every camera seed (a campaign's per-run seeds)
+        rig = replace(rig, sensor=replace(rig.sensor, seed=0))
         design, so = _library(self.name, model, gamma, rig, self.precision, self.cache)
         return CController(design, so, self.precision)
 
