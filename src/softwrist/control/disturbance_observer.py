@@ -36,6 +36,12 @@ update is the nominal one, unchanged.
 
 Stiffness tracking: after each frame, the part of d0 along u_p is moved into theta by a
 normalised gradient step (d_hat is unchanged by the move).
+
+Frame error: each frame's innovation y_k - u_hat(t_k) is also filtered over the frames,
+e_bar <- e_bar + 0.2 (innov - e_bar) (:attr:`DelayedESO.frame_error`, about five frames): with
+the static observer it is the camera's error against the plan, which the controller's friction
+compensation reads as the direction the wrist has to move once the plan is at rest. It does
+not enter the estimate.
 """
 
 from __future__ import annotations
@@ -54,6 +60,7 @@ __all__ = ["DelayedESO", "ObserverSettings"]
 
 FloatArray = NDArray[np.float64]
 _HISTORY = 400  # controller periods of u_hat kept for the frames' exposure times
+FRAME_ERROR_GAIN = 0.2  # gain per frame of the filtered innovation e_bar (module docstring)
 
 
 @dataclass(frozen=True)
@@ -199,6 +206,7 @@ class DelayedESO:
         self.z = np.zeros((3, 2))
         self._filt = np.zeros((2, 2))  # the two stages of the smoothing filter of d0
         self.theta = 0.0
+        self.frame_error = np.zeros(2)  # e_bar [rad] (module docstring)
         self._history.clear()
 
     @property
@@ -288,7 +296,9 @@ class DelayedESO:
             found = self._estimate_at(t_ref)
             assert found is not None
             past, after = found
-        innov = self._weighted(np.asarray(y, dtype=float) - past, cov)
+        raw = np.asarray(y, dtype=float) - past
+        self.frame_error = self.frame_error + FRAME_ERROR_GAIN * (raw - self.frame_error)
+        innov = self._weighted(raw, cov)
         if self.dynamic:
             delta = np.outer(self._gain, innov)
             steps = max(round((t_now - t_ref) / self.dt), 0)

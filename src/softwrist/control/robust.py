@@ -89,11 +89,20 @@ class RobustSettings:
         the wrist's identified ``tendons.friction``, which ``softwrist identify
         --fit-friction`` writes, 0 when not identified). A tendon sliding towards its motor
         reaches the wrist with F e^(-mu w), w = |u_p| its wrap, and one paying out with
-        F e^(mu w); the motor is therefore asked for F e^(mu w sigma), sigma =
-        tanh(s' / ``friction_speed``) of the plan's tendon shortening rate s' = B^T u_p'.
+        F e^(mu w); the motor is therefore asked for F e^(mu w sigma), sigma_i =
+        tanh(B_i^T u_p' / ``friction_speed`` - B_i^T e_bar / (b_max ``friction_error``)): the
+        direction tendon i has to slide, from the plan's shortening rate B^T u_p' while the
+        plan moves and from the camera's filtered error e_bar
+        (:attr:`~softwrist.control.disturbance_observer.DelayedESO.frame_error`) once it
+        rests (b_max = max |B|, the largest moment arm).
     friction_speed : float
         Tendon speed [m/s] over which the compensation changes sign (smooth, for the
         steppers and because a tendon at rest holds anything up to the friction).
+    friction_error : float
+        Filtered camera error [rad] that alone turns the compensation fully in the direction
+        that reduces it (0: the plan's rate only). Without it the wrist the plan has brought to
+        rest is held by the friction wherever it stopped, and the observer's integrator hunts
+        across that band (the bare wrist on the twin at mu 0.2: +-5e-3 rad, a 2.5 s cycle).
     """
 
     Ts: float = 1e-3
@@ -112,6 +121,7 @@ class RobustSettings:
     stepper_accel: float = 0.0
     friction: float | None = None
     friction_speed: float = 1e-3
+    friction_error: float = 3e-3
 
     def __post_init__(self) -> None:
         check_range("robust.Ts", self.Ts, 0.0, 0.1, low_open=True, unit="s")
@@ -121,6 +131,7 @@ class RobustSettings:
         if self.friction is not None:
             check_range("robust.friction", self.friction, 0.0, 2.0)
         check_range("robust.friction_speed", self.friction_speed, 0.0, low_open=True, unit="m/s")
+        check_range("robust.friction_error", self.friction_error, 0.0, 1.0, unit="rad")
         ratio = self.mpc.Ts / self.Ts
         if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError(f"mpc.Ts = {self.mpc.Ts:g} s must be a multiple of Ts = {self.Ts:g} s")
@@ -178,6 +189,8 @@ class RobustController:
         self._mpcs = [LinearMPC(ad, bd, c, s.mpc.mpc_settings()) for _ in range(2)]
         self._every = round(s.mpc.Ts / s.Ts)
         self.friction = model.tendons.friction if s.friction is None else s.friction
+        #: b_max friction_error [m]: the tendon travel error that turns the compensation fully
+        self.friction_error_scale = float(np.abs(self.B).max()) * s.friction_error
         self._b = [(float(bx), float(by)) for bx, by in self.B.T]  # per tendon, floats
         self._length_map = [tuple(float(v) for v in row) for row in model.tendons.length_map]
         self._path: PathLike | None = None
@@ -248,14 +261,19 @@ class RobustController:
 
     def _with_friction(self, f: FloatArray, u: FloatArray, ud: FloatArray) -> FloatArray:
         """Motor tensions that deliver ``f`` at the wrist through the capstan friction of the
-        holes (settings ``friction``), clipped to [0, tension_max]."""
+        holes (settings ``friction``, ``friction_speed``, ``friction_error``), clipped to
+        [0, tension_max]."""
         speed, fmax = self.settings.friction_speed, self._fmax
         vx, vy = float(ud[0]), float(ud[1])
+        ex, ey = (float(v) for v in self.observer.frame_error)
+        scale = self.friction_error_scale
         mu_wrap = self.friction * math.hypot(float(u[0]), float(u[1]))
         out = []
         for (bx, by), fi in zip(self._b, f.tolist(), strict=True):
-            sigma = math.tanh((bx * vx + by * vy) / speed)
-            out.append(min(max(fi * math.exp(mu_wrap * sigma), 0.0), fmax))
+            arg = (bx * vx + by * vy) / speed
+            if scale > 0:
+                arg = arg - (bx * ex + by * ey) / scale
+            out.append(min(max(fi * math.exp(mu_wrap * math.tanh(arg)), 0.0), fmax))
         return np.array(out)
 
     def _stopping_lead(

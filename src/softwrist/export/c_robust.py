@@ -4,12 +4,14 @@
 the plan every ``SW_EVERY`` updates (``LinearMPC.step`` with the plan's state), the plan
 (quadratic within an MPC period), the observer's frame correction
 (``DelayedESO.correct``: the estimate at the exposure from the history, the Kalman or static
-innovation, the latency carry, the history's revision, the stiffness tracking), the model's
-inverse dynamics on the compiled series (``CompiledWrist.inverse_dynamics``), the observer's
-correction, the smooth pair allocation (``PairAllocation``), the series-elastic travel
-(``tendon_travel``), the stepper's stopping lead, the capstan friction compensation, the
-microstep quantiser with its dead band (``TravelQuantiser``) and the observer's prediction
-(``DelayedESO.predict``). The arithmetic is written in the order the Python evaluates it.
+innovation and its filtered frame error, the latency carry, the history's revision, the
+stiffness tracking), the model's inverse dynamics on the compiled series
+(``CompiledWrist.inverse_dynamics``), the observer's correction, the smooth pair allocation
+(``PairAllocation``), the series-elastic travel (``tendon_travel``), the stepper's stopping
+lead, the capstan friction compensation (its direction from the plan's rate and the frames'
+filtered error), the microstep quantiser with its dead band (``TravelQuantiser``) and the
+observer's prediction (``DelayedESO.predict``). The arithmetic is written in the order the
+Python evaluates it.
 
 :func:`robust_sources` returns the header, the data and the step of a
 :class:`~softwrist.export.robust_design.RobustDesign`.
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from softwrist.control.disturbance_observer import FRAME_ERROR_GAIN
 from softwrist.control.qp import DAQP_INF
 from softwrist.export.c_data import Precision, c_array, c_literal, controller_header
 from softwrist.export.mpc_scaling import balanced
@@ -68,6 +71,7 @@ typedef struct {
     c_float obs_z[3][2];               /* (e, e', d0) per axis */
     c_float filt[2][2];                /* the two stages of the smoothing filter of d0 */
     c_float obs_theta;                 /* stiffness error [N m / rad] */
+    c_float obs_err[2];                /* the frames' filtered innovation e_bar [rad] */
     sw_record hist[SW_HIST];           /* ring of u_hat records */
     int hist_start, hist_n;
     c_float held[SW_NT];               /* the quantiser's held command [steps] */
@@ -169,6 +173,7 @@ void sw_reset(sw_controller *c, const c_float u0[2], const c_float ud0[2])
     for (i = 0; i < 3; i++) c->obs_z[i][0] = c->obs_z[i][1] = 0;
     for (i = 0; i < 2; i++) c->filt[i][0] = c->filt[i][1] = 0;
     c->obs_theta = 0;
+    c->obs_err[0] = c->obs_err[1] = 0;
     c->hist_start = c->hist_n = 0;
     c->have_held = 0;
     c->ref_fresh = 0;
@@ -375,13 +380,16 @@ static void sw_stopping_lead(const sw_controller *c, double t, const c_float *tr
 }
 
 /* RobustController._with_friction */
-static void sw_friction(c_float *f, const c_float u[2], const c_float ud[2], int *status)
+static void sw_friction(c_float *f, const c_float u[2], const c_float ud[2],
+                        const c_float err[2], int *status)
 {
     c_float wrap = SW_HYPOT(u[0], u[1]);
     int i;
     for (i = 0; i < SW_NT; i++) {
-        c_float sigma = SW_TANH((sw_B[i] * ud[0] + sw_B[SW_NT + i] * ud[1]) / SW_FRICTION_SPEED);
-        f[i] = sw_clip(f[i] * SW_EXP(SW_FRICTION * wrap * sigma), 0, SW_FMAX, status);
+        c_float arg = (sw_B[i] * ud[0] + sw_B[SW_NT + i] * ud[1]) / SW_FRICTION_SPEED;
+        if (SW_FRICTION_ERR_SCALE > 0)
+            arg = arg - (sw_B[i] * err[0] + sw_B[SW_NT + i] * err[1]) / SW_FRICTION_ERR_SCALE;
+        f[i] = sw_clip(f[i] * SW_EXP(SW_FRICTION * wrap * SW_TANH(arg)), 0, SW_FMAX, status);
     }
 }
 
@@ -503,7 +511,10 @@ static void sw_correct(sw_controller *c, double t_now, const sw_frame *fr, const
         past[1] = best->u[1];
         after = c->hist_n - 1 - j;
     }
-    for (i = 0; i < 2; i++) innov[i] = fr->u[i] - past[i];
+    for (i = 0; i < 2; i++) {
+        innov[i] = fr->u[i] - past[i];
+        c->obs_err[i] = c->obs_err[i] + SW_FRAME_ERR_GAIN * (innov[i] - c->obs_err[i]);
+    }
     if (SW_OBS_DYNAMIC) {
         c_float carry[9];
         double ratio = rint((t_now - t_ref) / SW_OBS_DT);
@@ -595,7 +606,7 @@ int sw_update(sw_controller *c, double t, const sw_frame *frame, sw_output *out)
     for (i = 0; i < SW_NT; i++) lead[i] = 0;
     if (SW_ACCEL > 0) sw_stopping_lead(c, t, out->travel, q, u, q_model, lead, &status);
     if (SW_FRICTION > 0) {
-        sw_friction(out->tensions, u, ud, &status);
+        sw_friction(out->tensions, u, ud, c->obs_err, &status);
         sw_travel(out->tensions, u, out->travel);
     }
     for (i = 0; i < SW_NT; i++) out->travel[i] = out->travel[i] + lead[i];
@@ -664,7 +675,9 @@ def _data(d: RobustDesign, precision: Precision) -> tuple[str, str]:
         "SW_KT": lit(s.tendon_stiffness), "SW_PRE": lit(s.pretension),
         "SW_W2": lit(s.smooth_width * s.smooth_width), "SW_FMAX": lit(d.fmax),
         "SW_ACCEL": lit(accel), "SW_FRICTION": lit(d.friction),
-        "SW_FRICTION_SPEED": lit(s.friction_speed), "SW_STEP": lit(s.step_size),
+        "SW_FRICTION_SPEED": lit(s.friction_speed),
+        "SW_FRICTION_ERR_SCALE": lit(d.friction_error_scale),
+        "SW_FRAME_ERR_GAIN": lit(FRAME_ERROR_GAIN), "SW_STEP": lit(s.step_size),
         "SW_HYSTERESIS": lit(s.hysteresis), "SW_OBS_DYNAMIC": int(o.dynamic),
         "SW_OBS_LATENCY": int(o.latency), "SW_OBS_K": lit(o.K), "SW_OBS_DINJ": lit(o.d_inj),
         "SW_OBS_DT": repr(o.dt), "SW_STATIC_GAIN": lit(o.static_gain),

@@ -105,6 +105,9 @@ class RobustDesign:
     friction : float
         The capstan friction coefficient compensated (the settings', else the wrist's
         identified ``tendons.friction``; 0: off).
+    friction_error_scale : float
+        b_max ``friction_error`` [m]: the tendon travel of the filtered camera error that
+        turns the compensation fully (0: the plan's rate alone sets its direction).
     """
 
     mpc: MPCTables
@@ -124,6 +127,7 @@ class RobustDesign:
     settings: RobustSettings
     fmax: float
     friction: float = 0.0
+    friction_error_scale: float = 0.0
 
     @property
     def n_tendons(self) -> int:
@@ -198,4 +202,5 @@ def robust_design(ctrl: RobustController) -> RobustDesign:
         far=far, far0=(f_m0, f_w0), sliding=cw.sliding, kb=float(cw.kb), beta=float(cw.beta),
         Ts_outer=float(s.mpc.Ts), Ts_inner=float(s.Ts), every=int(ctrl._every), settings=s,
         fmax=float(ctrl._fmax), friction=float(ctrl.friction),
+        friction_error_scale=float(ctrl.friction_error_scale),
     )  # fmt: skip
