@@ -13,7 +13,8 @@ error theta, d_hat their estimate, and D_inj an optional damping injection.
 
 * ``dynamic`` (the plant's mode sqrt(K/M0) below ``dynamic_limit`` times the camera rate, e.g.
   with the hand): a steady-state Kalman filter on z = (e, e', d0), designed at the camera
-  period from the DARE, propagated at the controller's period with the known input;
+  period from the DARE, propagated at the controller's period with the known input (two
+  gains: the disturbance intensity ``q_d_moving`` while the plan moves, ``q_d`` at rest);
 * ``static`` (a mode above the camera's Nyquist rate, the bare wrist): the wrist is
   quasi-static, e = (d - d_hat)/K, and d0 integrates the innovation with gain ``static_gain``.
 
@@ -77,6 +78,13 @@ class ObserverSettings:
         Measurement noise assumed [rad].
     q_d : float
         Intensity of the disturbance random walk [N m / sqrt(s)].
+    q_d_moving : float
+        The same while the plan moves faster than ``moving_speed`` (dynamic observer; 0:
+        ``q_d`` always). The torque a stiffness or inertia error leaves changes with the plan,
+        so during a move the filter follows d0 with the gain of this larger intensity, and
+        holds the noise out with ``q_d``'s at rest.
+    moving_speed : float
+        Plan speed |u_p'| [rad/s] above which the plan moves.
     q_v : float
         Intensity of the acceleration noise [rad / s^2 / sqrt(s)].
     static_gain : float
@@ -108,6 +116,8 @@ class ObserverSettings:
     latency_s: float = 0.033
     noise_std: float = 1e-3
     q_d: float = 0.02
+    q_d_moving: float = 0.05
+    moving_speed: float = 0.05
     q_v: float = 1.0
     static_gain: float = 0.4
     stiffness_gain: float = 0.3
@@ -122,6 +132,8 @@ class ObserverSettings:
         check_range("observer.rate_hz", self.rate_hz, 0.0, 1e5, low_open=True, unit="Hz")
         check_range("observer.latency_s", self.latency_s, 0.0, 1.0, unit="s")
         check_range("observer.noise_std", self.noise_std, 0.0, 1.0, low_open=True, unit="rad")
+        check_range("observer.q_d_moving", self.q_d_moving, 0.0, 1e3, unit="N m/sqrt(s)")
+        check_range("observer.moving_speed", self.moving_speed, 0.0, 1e3, unit="rad/s")
         check_range("observer.static_gain", self.static_gain, 0.0, 1.0, low_open=True)
         check_range("observer.stiffness_gain", self.stiffness_gain, 0.0, 1.0)
         check_range("observer.stiffness_rate", self.stiffness_rate, 0.0, 1e3, unit="rad/s")
@@ -165,7 +177,11 @@ class DelayedESO:
         self.dt = dt
         self.d_inj = 2 * settings.damping_injection * math.sqrt(stiffness * m0)
         self._gain, self._prior_yy = (
-            self._kalman_gain(a, settings) if self.dynamic else (np.zeros(3), 0.0)
+            self._kalman_gain(a, settings, settings.q_d) if self.dynamic else (np.zeros(3), 0.0)
+        )
+        q_moving = settings.q_d_moving if settings.q_d_moving > 0 else settings.q_d
+        self._gain_moving, self._prior_moving = (
+            self._kalman_gain(a, settings, q_moving) if self.dynamic else (np.zeros(3), 0.0)
         )
         self._history: deque[list[float]] = deque(maxlen=_HISTORY)
         # first row of Phi^j, j = 0 .. _HISTORY: how a correction at t_k moves u_hat(t_k + j dt)
@@ -176,25 +192,27 @@ class DelayedESO:
         self.reset()
 
     @staticmethod
-    def _kalman_gain(a: FloatArray, s: ObserverSettings) -> tuple[FloatArray, float]:
-        """Steady-state gain (3,) and prior output variance c P c^T [rad^2]."""
+    def _kalman_gain(a: FloatArray, s: ObserverSettings, q_d: float) -> tuple[FloatArray, float]:
+        """Steady-state gain (3,) and prior output variance c P c^T [rad^2] for the
+        disturbance intensity ``q_d`` [N m / sqrt(s)]."""
         period = 1.0 / s.rate_hz
         phi, _ = _discrete(a, np.zeros(3), period)
-        q = np.diag([1e-12, s.q_v**2 * period, s.q_d**2 * period])
+        q = np.diag([1e-12, s.q_v**2 * period, q_d**2 * period])
         c = np.array([[1.0, 0.0, 0.0]])
         p = solve_discrete_are(phi.T, c.T, q, np.array([[s.noise_std**2]]))
         gain = np.asarray((p @ c.T / (c @ p @ c.T + s.noise_std**2)).ravel(), dtype=float)
         return gain, float(p[0, 0])
 
-    def _weighted(self, innov: FloatArray, cov: FloatArray | None) -> FloatArray:
+    def _weighted(self, innov: FloatArray, cov: FloatArray | None, prior: float) -> FloatArray:
         """The innovation as the nominal gain sees it: ``(p + R0) (p I + R_k)^-1 innov`` with
-        p the prior output variance (module docstring); ``innov`` itself when cov is None."""
+        p the prior output variance ``prior`` (dynamic; module docstring); ``innov`` itself
+        when cov is None."""
         if cov is None:
             return innov
         s = self.settings
         r0 = s.noise_std**2
         g = s.static_gain
-        p = self._prior_yy if self.dynamic else g * r0 / (1.0 - g) if g < 1 else np.inf
+        p = prior if self.dynamic else g * r0 / (1.0 - g) if g < 1 else np.inf
         if not np.isfinite(p):
             return innov
         r = np.asarray(cov, dtype=float)
@@ -298,9 +316,13 @@ class DelayedESO:
             past, after = found
         raw = np.asarray(y, dtype=float) - past
         self.frame_error = self.frame_error + FRAME_ERROR_GAIN * (raw - self.frame_error)
-        innov = self._weighted(raw, cov)
+        moving = ud_plan is not None and float(ud_plan @ ud_plan) > s.moving_speed**2
+        gain, prior = (
+            (self._gain_moving, self._prior_moving) if moving else (self._gain, self._prior_yy)
+        )
+        innov = self._weighted(raw, cov, prior)
         if self.dynamic:
-            delta = np.outer(self._gain, innov)
+            delta = np.outer(gain, innov)
             steps = max(round((t_now - t_ref) / self.dt), 0)
             carry = np.linalg.matrix_power(self._phi, steps)
             self.z = self.z + carry @ delta

@@ -519,8 +519,10 @@ static void sw_correct(sw_controller *c, double t_now, const sw_frame *fr, const
         c_float carry[9];
         double ratio = rint((t_now - t_ref) / SW_OBS_DT);
         long steps = ratio > 0 ? (long)ratio : 0;
+        const c_float *gain =
+            (ud[0] * ud[0] + ud[1] * ud[1]) > SW_OBS_MOVING2 ? sw_obs_gain_moving : sw_obs_gain;
         for (r = 0; r < 3; r++)
-            for (i = 0; i < 2; i++) delta[r][i] = sw_obs_gain[r] * innov[i];
+            for (i = 0; i < 2; i++) delta[r][i] = gain[r] * innov[i];
         sw_phi_power(steps, carry);
         for (r = 0; r < 3; r++)
             for (i = 0; i < 2; i++)
@@ -663,6 +665,7 @@ def _data(d: RobustDesign, precision: Precision) -> tuple[str, str]:
         "sw_B": d.B, "sw_pairs": d.pairs, "sw_near": d.near, "sw_near0": np.array(d.near0),
         "sw_far": d.far, "sw_far0": np.array(d.far0), "sw_sliding": np.array(d.sliding),
         "sw_obs_phi": o.phi, "sw_obs_gam": o.gam, "sw_obs_gain": o.gain,
+        "sw_obs_gain_moving": o.gain_moving,
         "sw_carry_rows": o.carry_rows,
     }  # fmt: skip
     ints = {"sw_hot_rows": rows, "sw_hot_cols": cols}
@@ -684,6 +687,7 @@ def _data(d: RobustDesign, precision: Precision) -> tuple[str, str]:
         "SW_STIFF_GAIN": lit(o.stiffness_gain),
         "SW_STIFF_MIN_A2": lit(o.stiffness_min_alpha**2),
         "SW_STIFF_RATE2": lit(o.stiffness_rate**2), "SW_SMOOTH_K": lit(o.smooth_k),
+        "SW_OBS_MOVING2": lit(o.moving_speed**2),
     }  # fmt: skip
     h = ["/* Design data of the exported controller (generated). */", "#ifndef SW_DATA_H",
          "#define SW_DATA_H", '#include "softwrist_controller.h"']  # fmt: skip

@@ -44,6 +44,8 @@ class ObserverTables:
         Its input column (torque w [N m]).
     gain : ndarray, shape (3,)
         Steady-state Kalman gain per frame (zeros when static).
+    gain_moving : ndarray, shape (3,)
+        The gain while the plan moves faster than ``moving_speed`` [rad/s].
     carry_rows : ndarray, shape (n_carry, 3)
         First row of phi^j, j = 0..n_carry - 1 (the history's revision; one row when unused).
     K, d_inj, dt : float
@@ -62,6 +64,8 @@ class ObserverTables:
     phi: FloatArray
     gam: FloatArray
     gain: FloatArray
+    gain_moving: FloatArray
+    moving_speed: float
     carry_rows: FloatArray
     K: float
     d_inj: float
@@ -148,7 +152,8 @@ def _observer_tables(ctrl: RobustController) -> ObserverTables:
     tau = s.smoothing_s
     return ObserverTables(
         dynamic=bool(obs.dynamic), phi=np.array(obs._phi), gam=np.array(obs._gam),
-        gain=np.array(obs._gain), carry_rows=np.ascontiguousarray(rows), K=float(obs.K),
+        gain=np.array(obs._gain), gain_moving=np.array(obs._gain_moving),
+        moving_speed=float(s.moving_speed), carry_rows=np.ascontiguousarray(rows), K=float(obs.K),
         d_inj=float(obs.d_inj), dt=float(obs.dt), static_gain=float(s.static_gain),
         stiffness_gain=float(s.stiffness_gain), stiffness_min_alpha=float(s.stiffness_min_alpha),
         stiffness_rate=float(s.stiffness_rate), latency=latency,
