@@ -116,7 +116,7 @@ class ObserverSettings:
     latency_s: float = 0.033
     noise_std: float = 1e-3
     q_d: float = 0.02
-    q_d_moving: float = 0.05
+    q_d_moving: float = 0.035
     moving_speed: float = 0.05
     q_v: float = 1.0
     static_gain: float = 0.4
