@@ -50,12 +50,14 @@ def _pair(
 
 
 def _assert_same(ref: SimResult, fast: SimResult, tol: float = 1e-9) -> None:
+    """Equal to ``tol`` absolute, or relative where a signal is larger than 1 (a run thrown
+    past the limit grows the rounding of the two controllers' arithmetic with its state)."""
     assert fast.t.shape == ref.t.shape and np.array_equal(fast.t, ref.t)
     for name in FIELDS:
         a, b = getattr(ref, name), getattr(fast, name)
         assert np.array_equal(np.isnan(a), np.isnan(b)), name
         diff = np.angle(np.exp(1j * (a - b))) if name == "gamma" else a - b  # atan2 wraps
-        assert np.nanmax(np.abs(diff)) <= tol, name
+        assert np.nanmax(np.abs(diff) / np.maximum(np.abs(a), 1.0)) <= tol, name
     assert np.array_equal(fast.step_t, ref.step_t)
     assert np.array_equal(fast.step_ok, ref.step_ok)
     assert (ref.diverged_at, ref.divergence) == (fast.diverged_at, fast.divergence)
