@@ -10,6 +10,9 @@ within 0.02 rad).
 from __future__ import annotations
 
 import math
+import signal
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +28,9 @@ from softwrist.hardware.camera_model import (
     load_marker_config,
     load_transform,
 )
+from softwrist.hardware.codec import StatusFlag
 from softwrist.hardware.emulated_controller import BoardController, board_controller
-from softwrist.hardware.emulator import EmulatorConfig
+from softwrist.hardware.emulator import EmulatorConfig, Faults
 from softwrist.hardware.loop import LoopConfig, RealTimeClock, RunOutcome
 from softwrist.hardware.onboard import OnboardLoop
 from softwrist.hardware.onboard_virtual import OnboardVirtualRig
@@ -34,9 +38,10 @@ from softwrist.hardware.safety import SafetyLimits
 from softwrist.hardware.serial_link import LinkConfig
 from softwrist.hardware.tracking import ArcTracker, TrackerConfig
 from softwrist.hardware.virtual import VirtualCamera, VirtualPlant
+from softwrist.io import rig_log
 from softwrist.io.config import load_wrist
 from softwrist.io.logs import read_columns
-from softwrist.io.rig_log import RigLogWriter, read_rig_log_events
+from softwrist.io.rig_log import RigLogWriter, read_rig_log, read_rig_log_events
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 
 MODEL = load_wrist()
@@ -57,7 +62,14 @@ def run_onboard(
     occlusions: tuple[tuple[float, float], ...] = (),
     unplug_at: float | None = None,
     lost_marker_s: float = 1.5,
+    fault: tuple[float, Callable[[OnboardVirtualRig, OnboardLoop], None]] | None = None,
+    watchdog_s: float = 5.0,
+    faults: Faults | None = None,
+    after: Callable[[OnboardVirtualRig], None] | None = None,
 ) -> tuple[RunOutcome, OnboardVirtualRig, Path]:
+    """A run on the virtual rig; ``fault = (t, inject)`` calls ``inject(rig, loop)`` once, in
+    the first cycle at or after t [s] (before the rig advances); ``after(rig)`` is called
+    after the run, with the emulator still running."""
     cfg = LoopConfig(rate_hz=100.0, duration_s=duration, gamma=GAMMA,
                      limits=SafetyLimits(lost_marker_timeout_s=lost_marker_s))  # fmt: skip
     plant = VirtualPlant(MODEL, StepperConfig(), TendonSpringConfig())
@@ -68,9 +80,9 @@ def run_onboard(
     link = LinkConfig(reply_timeout_s=0.02, retries=20, retry_budget_s=0.25)
     # a board watchdog of 5 s: on a loaded machine the host can stall for more than 0.5 s, and
     # these tests are about the loop, not the watchdog (test_faults.py tests that)
-    emulator = EmulatorConfig(stepper=plant.stepper, boot_delay_s=0.05, watchdog_s=5.0)
+    emulator = EmulatorConfig(stepper=plant.stepper, boot_delay_s=0.05, watchdog_s=watchdog_s)
     rig = OnboardVirtualRig(plant, cam, np.random.default_rng(5), realtime=True,
-                            link_config=link, emulator_config=emulator,
+                            link_config=link, emulator_config=emulator, faults=faults,
                             controller=board)  # fmt: skip
     ref = Reference(start=0.0, target=TARGET, t0=0.4, duration=1.2)
     path = tmp_path / "onboard.csv"
@@ -78,16 +90,21 @@ def run_onboard(
         log = RigLogWriter(path, MODEL.tendons.labels, {"design": "paper (on-board)"})
         loop = OnboardLoop(rig, tracker, MODEL, ref, cfg, RealTimeClock(), log)
         if unplug_at is not None:
-            hook = rig.advance
+            fault = (unplug_at, lambda r, _: r.emulator.unplug())
+        if fault is not None:
+            hook, (t_fault, inject), done = rig.advance, fault, []
 
             def advance(t: float) -> None:
-                if t >= unplug_at and rig.emulator.unplugged_at is None:
-                    rig.emulator.unplug()
+                if t >= t_fault and not done:
+                    done.append(t)
+                    inject(rig, loop)
                 hook(t)
 
             rig.advance = advance  # type: ignore[method-assign]
         outcome = loop.run()
         log.close()
+        if after is not None:
+            after(rig)
     return outcome, rig, path
 
 
@@ -120,6 +137,112 @@ def test_an_unplug_leaves_the_board_to_its_watchdog(tmp_path: Path, board: Board
     assert outcome.reason.startswith("device error")
     assert outcome.watchdog_relied_on
     assert not rig.plant.enabled  # the tap saw the board go: the tendons are slack
+
+
+def device_enabled(rig: OnboardVirtualRig) -> bool:
+    """The drivers' state on the board's side (the emulator's own flags)."""
+    return bool(rig.emulator.status().flags & StatusFlag.ENABLED)
+
+
+def assert_safe_stop(outcome: RunOutcome, rig: OnboardVirtualRig, path: Path, cause: str) -> None:
+    """Ramped, disable confirmed, the board's drivers off; the log's stop rows name the cause."""
+    assert cause in outcome.reason, outcome.reason
+    assert outcome.ramped and outcome.disabled, outcome.stop_problem
+    assert not device_enabled(rig) and not rig.plant.enabled
+    stops = [e for e in read_rig_log_events(path) if e[1] & rig_log.FLAG_STOPPING]
+    assert stops[0][2] == f"safe stop: {outcome.reason}"
+    assert stops[-1][2] == "motors disabled: confirmed by the device"
+    ramp = read_rig_log(path, include_stop=True)
+    n_ramp = round(SafetyLimits().ramp_s * 100.0)
+    assert ramp.t.size - read_rig_log(path).t.size == n_ramp + 1  # the ramp rows, the disable
+
+
+def test_the_boards_emergency_stop_ends_in_the_safe_stop(
+    tmp_path: Path, board: BoardController
+) -> None:
+    estop = (1.0, lambda r, _: r.emulator.press_estop())
+    outcome, rig, path = run_onboard(tmp_path, board, fault=estop)
+    # the board reports it in the next $O (after a $G), or refuses the next $C: on-board
+    # control has ended
+    cause = ("device emergency stop latched" if "emergency" in outcome.reason
+             else "refused FRAME: WRONG_MODE")  # fmt: skip
+    assert_safe_stop(outcome, rig, path, cause)
+    assert rig.emulator.status().flags & StatusFlag.ESTOP  # latched through the disable
+
+
+def test_a_frame_stream_that_stops_ends_in_the_safe_stop(
+    tmp_path: Path, board: BoardController
+) -> None:
+    def camera_stops(rig: OnboardVirtualRig, _: OnboardLoop) -> None:
+        rig.frame = lambda t: None  # type: ignore[method-assign]
+
+    outcome, rig, path = run_onboard(tmp_path, board, fault=(1.0, camera_stops), lost_marker_s=1.0)
+    assert_safe_stop(outcome, rig, path, "marker")
+    assert outcome.t_stop > 1.0  # no frame since 1 s (before it, the age is at most t < 1 s)
+
+
+def test_an_exception_in_the_tracker_ends_in_the_safe_stop(
+    tmp_path: Path, board: BoardController
+) -> None:
+    def tracker_fails(_: OnboardVirtualRig, loop: OnboardLoop) -> None:
+        def update(image: object, t: float) -> object:
+            raise RuntimeError("tracker went wrong")
+
+        loop.tracker.update = update  # type: ignore[method-assign,assignment]
+
+    # frames at 30 Hz: one arrives within a second, even on a loaded machine
+    outcome, rig, path = run_onboard(tmp_path, board, fault=(1.0, tracker_fails), duration=4.0)
+    assert_safe_stop(outcome, rig, path, "tracker failed: RuntimeError: tracker went wrong")
+
+
+def test_ctrl_c_mid_run_and_again_in_the_disable_end_disabled(
+    tmp_path: Path, board: BoardController
+) -> None:
+    def ctrl_c(rig: OnboardVirtualRig, _: OnboardLoop) -> None:
+        disable, calls = rig.link.disable, []
+
+        def interrupted_once() -> object:
+            calls.append(1)
+            if len(calls) == 1:
+                raise KeyboardInterrupt
+            return disable()
+
+        rig.link.disable = interrupted_once  # type: ignore[method-assign,assignment]
+        raise KeyboardInterrupt
+
+    outcome, rig, path = run_onboard(tmp_path, board, fault=(1.0, ctrl_c))
+    assert outcome.interrupted_by == signal.SIGINT
+    assert_safe_stop(outcome, rig, path, "interrupted (Ctrl-C)")
+
+
+def test_a_stalled_board_is_left_to_its_watchdog_which_disables(
+    tmp_path: Path, board: BoardController
+) -> None:
+    faults, stalled_at, watchdog_s = Faults(), [], 2.0
+    tripped: list[bool] = []
+
+    def stall(_: OnboardVirtualRig, __: OnboardLoop) -> None:
+        faults.stalled = True
+        stalled_at.append(time.monotonic())
+
+    def wait_for_the_watchdog(rig: OnboardVirtualRig) -> None:
+        deadline = stalled_at[0] + watchdog_s + 5.0  # the board's watchdog, not the host
+        while not rig.emulator.status().flags & StatusFlag.WATCHDOG:
+            if time.monotonic() > deadline:
+                break
+            time.sleep(0.01)
+        tripped.append(not device_enabled(rig))
+
+    # a watchdog of 2 s: shorter than the test's default, longer than a host stall under load
+    outcome, _, path = run_onboard(tmp_path, board, fault=(0.5, stall), faults=faults,
+                                   watchdog_s=watchdog_s, after=wait_for_the_watchdog)  # fmt: skip
+    assert "no reply" in outcome.reason, outcome.reason
+    assert outcome.watchdog_relied_on and not outcome.ramped
+    assert "the ramp failed" in outcome.stop_problem
+    stops = [e for e in read_rig_log_events(path) if e[1] & rig_log.FLAG_STOPPING]
+    assert stops[0][2] == f"safe stop: {outcome.reason}"
+    assert "device watchdog is relied on" in stops[-1][2]
+    assert tripped == [True]
 
 
 def test_the_cli_refuses_onboard_with_fast(capsys: pytest.CaptureFixture[str]) -> None:

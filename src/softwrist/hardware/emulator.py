@@ -3,7 +3,8 @@
 The host opens :attr:`DeviceEmulator.port` (``/dev/pts/N``) with pyserial as it would open
 ``/dev/ttyACM0``. Emulated: four steppers with speed/acceleration limits, the board's reset on
 open (bytes sent while it boots are lost, then a banner), the watchdog, and faults: dropped and
-garbage bytes, reply delay, stall (the device stops reading) and unplug (the master is closed).
+garbage bytes, reply delay, stall (the device stops reading), unplug (the master is closed) and
+the emergency-stop button.
 
 Protocol version 3 (negotiated by HELLO, like ``firmware/arm``): given a controller (the
 exported C library through :class:`~softwrist.export.ctypes_controller.CController`), the board
@@ -360,6 +361,12 @@ class DeviceEmulator:
             self._thread.join()
         self.unplugged_at = time.monotonic()
         self.stop()
+
+    def press_estop(self) -> None:
+        """Press the board's emergency-stop button: the drivers de-energise at once, on-board
+        control ends and ESTOP latches in the status flags (a DISABLE does not clear it)."""
+        with self._lock:
+            self._board.halt(codec.StatusFlag.ESTOP)
 
     def inject_garbage(self, count: int) -> None:
         """Send ``count`` random bytes to the host at once (between frames)."""

@@ -270,6 +270,21 @@ class RigLoop(SafeStop):
         if failure is not None:
             raise LoopStop(failure)
 
+    def _stop_cycle(self, t_sched: float, target: NDArray[np.float64], event: str) -> None:
+        """One cycle of the safe stop's ramp (:meth:`.SafeStop._stop_cycle`)."""
+
+        def work(cyc: Cycle) -> None:
+            cyc.flags |= rig_log.FLAG_STOPPING
+            cyc.targets, cyc.event = target, event
+            self._stopping_logged = True
+            try:
+                cyc.est = self.estimator.predict(cyc.t)
+            except Exception:
+                cyc.est = None
+            self._send(cyc, target)
+
+        self._timed(t_sched, work, stopping=True)
+
     def _retries(self) -> int:
         return int(getattr(self.rig.link, "_counts", {}).get("retries", 0))
 

@@ -18,10 +18,10 @@ cycle of :class:`OnboardLoop` at ``t_k = k / rate_hz``:
 
 Start: ENABLE, ``$M`` (on-board, the controller clock set to the loop's time) and the reference
 as one ``$R`` segment. Anything that ends the run (a stop reason, a DeviceError, an exception,
-Ctrl-C, a :class:`~.safety.StopSignal`, the end) leads to the same safe stop as the host-side
-loop's: ``$M`` back to host targets, the ramp of :func:`~.safety.ramp_targets` from the board's
-last targets to the pretension targets at the estimated pose, then DISABLE; when the link is
-dead the board's watchdog is relied on, and the outcome says so.
+Ctrl-C, a :class:`~.safety.StopSignal`, the end) leads to the host-side loop's safe stop
+(:class:`~.safe_stop.SafeStop`): ``$M`` back to host targets, the ramp from the board's last
+targets to the pretension targets at the estimated pose, then DISABLE; when the link is dead
+the board's watchdog is relied on, and the outcome says so.
 """
 
 from __future__ import annotations
@@ -51,19 +51,15 @@ from softwrist.hardware.loop_types import (  # the host-side loop's contracts an
     next_cycle,
     stop_cause,
 )
-from softwrist.hardware.safety import (
-    SafetySupervisor,
-    StopSignal,
-    pretension_steps,
-    ramp_targets,
-)
+from softwrist.hardware.safe_stop import SafeStop
+from softwrist.hardware.safety import SafetySupervisor, StopSignal, pretension_steps
 from softwrist.hardware.serial_link import SerialLink
 from softwrist.io import rig_log
 from softwrist.io.logs import tendon_order
 from softwrist.io.rig_log import RigLogWriter, log_columns
 from softwrist.io.run_stats import RunMetrics, TimingStats
-from softwrist.model.actuation import clip_steps
-from softwrist.model.params import WristParams
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig, clip_steps
+from softwrist.model.params import TendonParams, WristParams
 
 __all__ = ["OnboardLink", "OnboardLoop", "microradians", "microseconds"]
 
@@ -162,7 +158,7 @@ class _Row:
     event: str = ""
 
 
-class OnboardLoop:
+class OnboardLoop(SafeStop):
     """The host's loop of on-board control (module docstring).
 
     Parameters
@@ -252,7 +248,7 @@ class OnboardLoop:
         """Skip the cycles whose deadline has already passed (an overrun of a full period)."""
         return next_cycle(k, self.clock.now(), self.dt, self.timing)
 
-    def _act(self) -> tuple[Any, Any, Any]:
+    def _act(self) -> tuple[TendonParams, StepperConfig, TendonSpringConfig]:
         return self.model.tendons, self.config.stepper, self.config.spring
 
     def _start(self) -> None:
@@ -334,45 +330,34 @@ class OnboardLoop:
         if reason is not None:
             raise LoopStop(reason)
 
-    def _safe_stop(self, t0: float, reason: str) -> tuple[bool, bool, str]:
-        """Host targets again, ramp to pretension at the estimated pose, disable."""
-        problem, ramped = "", False
-        self._note(f"safe stop: {reason}")
-        if not self.link.is_open:
-            problem = "the link is closed, no ramp could be commanded"
-        else:
+    def _host_targets(self) -> None:
+        """``$M`` back to host targets; the ramp starts from the board's last targets."""
+        self._stage = "link"
+        st = self.link.set_mode(codec.Mode.HOST_TARGETS, self.clock.now())
+        self._targets = np.array(st.targets[: self.model.tendons.count], dtype=float)
+
+    def _stop_cycle(self, t_sched: float, target: FloatArray, event: str) -> None:
+        """One cycle of the safe stop's ramp (:meth:`.SafeStop._stop_cycle`); not counted in
+        :attr:`timing` (the board's control, not the host's, is what the run measures)."""
+        self.clock.sleep_until(t_sched)
+        start = self.clock.now()
+        row = _Row(t=t_sched, jitter=start - t_sched, targets=target,
+                   flags=rig_log.FLAG_STOPPING, event=event)  # fmt: skip
+        w0 = time.perf_counter()
+        try:
+            self._stage = "rig"
             try:
-                self._stage = "link"
-                st = self.link.set_mode(codec.Mode.HOST_TARGETS, self.clock.now())
-                start = np.array(st.targets[: self.model.tendons.count], dtype=float)
-                alpha = self._alpha_ok
-                goal = pretension_steps(self.config.pretension, alpha * self.e, *self._act())
-                n = max(round(self.config.limits.ramp_s * self.config.rate_hz), 1)
-                for i, target in enumerate(ramp_targets(start, goal, n)):
-                    self.clock.sleep_until(t0 + i * self.dt)
-                    self.rig.advance(self.clock.now())
-                    self.link.send_targets(clip_steps(target, self.config.stepper))
-                ramped = True
-            except (Exception, KeyboardInterrupt, StopSignal) as exc:
-                problem = f"the ramp failed: {stop_cause(self._stage, exc)[0]}"
-        disabled, why = False, ""
-        if self.link.is_open:
-            try:
-                disabled = not self.link.disable().enabled
-                why = "" if disabled else "the device still reports the drivers enabled"
-            except DeviceError as exc:
-                why = f"the disable failed: {exc}"
-        else:
-            why = "the link is closed, no disable could be commanded"
-        if disabled:
-            self._note("motors disabled: confirmed by the device")
-        else:
-            problem = "; ".join(p for p in (problem, why) if p)
-            self._note(f"motors_disabled_confirmed=false: {problem}; the device watchdog is "
-                       "relied on")  # fmt: skip
-        if self.log is not None:
-            self.log.flush()
-        return ramped, disabled, problem
+                self.rig.advance(start)
+            except Exception:
+                pass  # the world may be gone; the motors still get the ramp
+            self._stage = "link"
+            steps = clip_steps(target, self.config.stepper)
+            self.link.send_targets(steps)
+            self._targets = steps.astype(float)
+        finally:
+            row.compute = time.perf_counter() - w0
+            self._stopping_logged = True
+            self._write(row)
 
     def _note(self, text: str) -> None:
         self._write(_Row(t=self.clock.now(), flags=rig_log.FLAG_STOPPING, event=text))

@@ -1,16 +1,19 @@
-"""The rig loop's safe stop: ramp the tendons to pretension at the estimated pose, disable.
+"""The rig loops' one safe stop: host targets, ramp to pretension at the estimated pose, disable.
 
-:class:`SafeStop` is the part of :class:`~.loop.RigLoop` that ends every run, whatever ended
-it: it ramps the motor targets to the pretension at the last finite estimate of the pose over
-``limits.ramp_s``, then disables the drivers and logs whether the device confirmed it. Nothing
-raises out of it; when the host cannot command the ramp or the disable, the log says the
-device's watchdog is relied on.
+:class:`SafeStop` is the part of both loops, the host-side :class:`~.loop.RigLoop` and the
+on-board :class:`~.onboard.OnboardLoop`, that ends every run, whatever ended it: the motors
+are handed back to the host's targets (:meth:`SafeStop._host_targets`; the on-board loop's
+``$M``), the targets ramp from where the motors were commanded to the pretension at the last
+finite estimate of the pose over ``limits.ramp_s`` (:func:`~.safety.ramp_targets`, one cycle
+of the loop per step, each logged with :data:`~softwrist.io.rig_log.FLAG_STOPPING`), then the
+drivers are disabled and the log says whether the device confirmed it. Nothing raises out of
+it; when the host cannot command the ramp or the disable, the log says the device's watchdog is
+relied on.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,9 +21,8 @@ from numpy.typing import NDArray
 from softwrist.control.angle_estimator import AngleEstimator
 from softwrist.errors import DeviceError
 from softwrist.hardware.clock import Clock
-from softwrist.hardware.loop_types import Cycle, LoopConfig, Rig, stop_cause
+from softwrist.hardware.loop_types import LoopConfig, Rig, stop_cause
 from softwrist.hardware.safety import StopSignal, pretension_steps, ramp_targets
-from softwrist.io import rig_log
 from softwrist.io.rig_log import RigLogWriter
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import TendonParams
@@ -29,8 +31,11 @@ __all__ = ["SafeStop"]
 
 
 class SafeStop:
-    """The safe stop of :class:`~.loop.RigLoop` (module docstring); mixed into the loop, whose
-    state and cycle methods it uses."""
+    """The safe stop (module docstring); mixed into each loop, whose state it uses.
+
+    A loop provides :meth:`_act`, :meth:`_note` and :meth:`_stop_cycle`, and may override
+    :meth:`_host_targets`.
+    """
 
     rig: Rig
     clock: Clock
@@ -47,14 +52,19 @@ class SafeStop:
     def _act(self) -> tuple[TendonParams, StepperConfig, TendonSpringConfig]:
         raise NotImplementedError
 
-    def _timed(self, t_sched: float, work: Callable[[Cycle], None], stopping: bool = False) -> None:
-        raise NotImplementedError
-
-    def _send(self, cyc: Cycle, targets: NDArray[np.float64]) -> None:
-        raise NotImplementedError
-
     def _note(self, text: str) -> None:
+        """A log row with the time, :data:`~softwrist.io.rig_log.FLAG_STOPPING` and ``text``."""
         raise NotImplementedError
+
+    def _stop_cycle(self, t_sched: float, target: NDArray[np.float64], event: str) -> None:
+        """One cycle of the ramp at ``t_sched`` [s]: the world advances (if it can), ``target``
+        [microsteps, shape (N_t,)] goes out, the cycle is logged with ``event`` and
+        :data:`~softwrist.io.rig_log.FLAG_STOPPING` (then ``_stopping_logged`` is set)."""
+        raise NotImplementedError
+
+    def _host_targets(self) -> None:
+        """Before the ramp: make the device follow the host's targets, with ``_targets`` where
+        the motors were last commanded (the host-side loop: nothing to do)."""
 
     def _safe_stop(self, t0: float, reason: str) -> tuple[bool, bool, str]:
         """Ramp to pretension at the estimated pose, then disable; log the stop and its cause.
@@ -93,23 +103,13 @@ class SafeStop:
         except Exception:
             pass
         alpha = alpha if math.isfinite(alpha) else self._alpha_ok
+        self._host_targets()
         goal = pretension_steps(self.config.pretension, alpha * self.e, *self._act())
         if not np.all(np.isfinite(goal)):
             goal = self._targets  # nowhere sensible to go: hold, then disable
         n = max(round(self.config.limits.ramp_s * self.config.rate_hz), 1)
         for i, target in enumerate(ramp_targets(self._targets, goal, n)):
-
-            def work(cyc: Cycle, target: NDArray[np.float64] = target, i: int = i) -> None:
-                cyc.flags |= rig_log.FLAG_STOPPING
-                cyc.targets, cyc.event = target, (f"safe stop: {reason}" if i == 0 else "")
-                self._stopping_logged = True
-                try:
-                    cyc.est = self.estimator.predict(cyc.t)
-                except Exception:
-                    cyc.est = None
-                self._send(cyc, target)
-
-            self._timed(t0 + i * self.dt, work, stopping=True)
+            self._stop_cycle(t0 + i * self.dt, target, f"safe stop: {reason}" if i == 0 else "")
 
     def _disable(self) -> tuple[bool, str]:
         """Disable the drivers; (confirmed by the device's reply, why not)."""
