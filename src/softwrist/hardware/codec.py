@@ -3,7 +3,8 @@
 A frame is one ASCII line ``$<payload>*<CK>\\n``: a one-letter message type and comma-separated
 decimal fields, then the CRC-16/CCITT-FALSE of the payload as four upper-case hex digits. No I/O
 happens here. ``docs/protocol.md`` is the specification; the firmware implements the same state
-machine.
+machine. The messages are defined in :mod:`.messages` (version 2) and :mod:`.onboard_messages`
+(version 3) and importable from here.
 
 Version 2 is the core every board speaks (the host sends motor targets). Version 3
 (:data:`ONBOARD_VERSION`) adds the on-board controller: camera frames, reference segments, the
@@ -15,11 +16,32 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterable
-from dataclasses import dataclass, fields
-from enum import IntEnum, IntFlag
-from typing import ClassVar
+from dataclasses import fields
 
-from softwrist.errors import ConfigError
+from softwrist.hardware.messages import (
+    ONBOARD_VERSION,
+    PROTOCOL_VERSION,
+    Banner,
+    Disable,
+    Enable,
+    EStop,
+    Hello,
+    HelloReply,
+    Mode,
+    Nack,
+    NackCode,
+    Ping,
+    StatusFlag,
+    StatusReply,
+    Target,
+)
+from softwrist.hardware.onboard_messages import (
+    CameraFrame,
+    GetStatus,
+    OnboardStatus,
+    PathSegment,
+    SetMode,
+)
 
 __all__ = [
     "DEVICE_TO_HOST",
@@ -52,51 +74,10 @@ __all__ = [
     "encode",
 ]
 
-PROTOCOL_VERSION = 2
-"""The core version every board speaks; a plain ``$H,seq`` HELLO asks for it."""
-
-ONBOARD_VERSION = 3
-"""The version with the on-board controller messages (asked for with ``$H,seq,3``)."""
-
 MAX_FRAME_BYTES = 96
 """Longest valid frame in bytes, from ``$`` to ``\\n`` inclusive."""
 
-_SEQ = (0, 65535)
-_U8 = (0, 255)
-_U16 = (0, 65535)
-_I32 = (-(2**31), 2**31 - 1)
-_U32 = (0, 2**32 - 1)
-_URAD = (-4_000_000, 4_000_000)  # an angle in microradians, beyond +-pi
-_STEPS3 = (-999_999, 999_999)  # on-board targets [microsteps]: 7 characters at most
 _INT_RE = re.compile(r"-?[0-9]{1,10}\Z")
-_ID_RE = re.compile(r"[A-Za-z0-9._-]{1,24}\Z")
-
-
-class StatusFlag(IntFlag):
-    """Bits of the STATUS ``flags`` field."""
-
-    ENABLED = 1  #: drivers energised, targets are followed
-    MOVING = 2  #: at least one motor is not at rest at its target
-    WATCHDOG = 4  #: the watchdog disabled the motors (cleared by ENABLE)
-    ESTOP = 8  #: emergency stop latched (cleared by ENABLE)
-    STALLED = 16  #: a driver reported a stall (drivers with stall detection only)
-    ONBOARD = 32  #: version 3: the on-board controller drives the motors
-
-
-class Mode(IntEnum):
-    """Who computes the motor targets (version 3 ``$M``)."""
-
-    HOST_TARGETS = 0  #: the host sends TARGETs (version 2 behaviour)
-    ONBOARD = 1  #: the board's controller computes them from frames and references
-
-
-class NackCode(IntEnum):
-    """Reasons in a NACK reply."""
-
-    UNSUPPORTED = 1  #: valid frame of a type the device does not accept
-    OUT_OF_RANGE = 2  #: a target is outside the device's position limits
-    WRONG_MODE = 3  #: version 3: a TARGET in on-board mode, a frame or segment in host mode
-    NO_CONTROLLER = 4  #: version 3: on-board mode asked of a board without a controller
 
 
 def _crc16_table() -> tuple[int, ...]:
@@ -131,292 +112,6 @@ def crc16(data: bytes) -> int:
     for byte in data:
         crc = ((crc << 8) & 0xFFFF) ^ _CRC16_TABLE[(crc >> 8) ^ byte]
     return crc
-
-
-def _check_int(name: str, value: object, bounds: tuple[int, int]) -> None:
-    low, high = bounds
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ConfigError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
-
-
-def _check_positions(value: object) -> None:
-    if not isinstance(value, tuple) or len(value) != 4:
-        raise ConfigError(f"positions must be a tuple of 4 int32 steps, got {value!r}")
-    for p in value:
-        _check_int("positions[i]", p, _I32)
-
-
-@dataclass(frozen=True)
-class _SeqMessage:
-    """A message whose only field is the sequence number ``seq`` in [0, 65535]."""
-
-    seq: int
-    TAG: ClassVar[str] = "?"
-
-    def __post_init__(self) -> None:
-        _check_int("seq", self.seq, _SEQ)
-
-
-@dataclass(frozen=True)
-class Hello(_SeqMessage):
-    """Host -> device ``$H,seq[,version]``: handshake request; answered by :class:`HelloReply`.
-
-    ``version`` is the highest protocol version the host speaks (None: the version 2 form
-    without the field, which means 2); the device answers with the version both will talk.
-    """
-
-    version: int | None = None
-    TAG: ClassVar[str] = "H"
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.version is not None:
-            _check_int("version", self.version, _U8)
-
-
-@dataclass(frozen=True)
-class Enable(_SeqMessage):
-    """Host -> device ``$E,seq``: energise the drivers, clear WATCHDOG and ESTOP; STATUS reply."""
-
-    TAG: ClassVar[str] = "E"
-
-
-@dataclass(frozen=True)
-class Disable(_SeqMessage):
-    """Host -> device ``$D,seq``: de-energise the drivers at once; STATUS reply."""
-
-    TAG: ClassVar[str] = "D"
-
-
-@dataclass(frozen=True)
-class EStop(_SeqMessage):
-    """Host -> device ``$X,seq``: emergency stop, disable and latch ESTOP; STATUS reply."""
-
-    TAG: ClassVar[str] = "X"
-
-
-@dataclass(frozen=True)
-class Ping(_SeqMessage):
-    """Host -> device ``$P,seq``: keep-alive and status request; STATUS reply."""
-
-    TAG: ClassVar[str] = "P"
-
-
-@dataclass(frozen=True)
-class Target(_SeqMessage):
-    """Host -> device ``$T,seq,p1,p2,p3,p4``: absolute targets of the 4 motors in microsteps."""
-
-    positions: tuple[int, int, int, int] = (0, 0, 0, 0)
-    TAG: ClassVar[str] = "T"
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _check_positions(self.positions)
-
-
-@dataclass(frozen=True)
-class StatusReply(_SeqMessage):
-    """Device -> host ``$S,seq,p1,p2,p3,p4,flags,rx_errors``.
-
-    ``seq`` echoes the request, ``positions`` are the 4 motor positions in microsteps,
-    ``flags`` a :class:`StatusFlag` bitfield in [0, 255] and ``rx_errors`` the device's count of
-    rejected frames plus stray bytes since boot, modulo 65536.
-    """
-
-    positions: tuple[int, int, int, int] = (0, 0, 0, 0)
-    flags: int = 0
-    rx_errors: int = 0
-    TAG: ClassVar[str] = "S"
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _check_positions(self.positions)
-        _check_int("flags", self.flags, _U8)
-        _check_int("rx_errors", self.rx_errors, _U16)
-
-    @property
-    def enabled(self) -> bool:
-        """True if the drivers are energised."""
-        return bool(self.flags & StatusFlag.ENABLED)
-
-    @property
-    def moving(self) -> bool:
-        """True if a motor is not at rest at its target."""
-        return bool(self.flags & StatusFlag.MOVING)
-
-    @property
-    def watchdog_tripped(self) -> bool:
-        """True if the watchdog disabled the motors."""
-        return bool(self.flags & StatusFlag.WATCHDOG)
-
-    @property
-    def estopped(self) -> bool:
-        """True if the emergency stop is latched."""
-        return bool(self.flags & StatusFlag.ESTOP)
-
-
-@dataclass(frozen=True)
-class Nack(_SeqMessage):
-    """Device -> host ``$N,seq,code``: the request ``seq`` was refused (:class:`NackCode`)."""
-
-    code: int = 0
-    TAG: ClassVar[str] = "N"
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _check_int("code", self.code, _U8)
-
-
-@dataclass(frozen=True)
-class HelloReply(_SeqMessage):
-    """Device -> host ``$V,seq,version,firmware_id``: protocol version and firmware identity."""
-
-    version: int = PROTOCOL_VERSION
-    firmware_id: str = "unknown"
-    TAG: ClassVar[str] = "V"
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _check_int("version", self.version, _U8)
-        _check_id(self.firmware_id)
-
-
-@dataclass(frozen=True)
-class Banner:
-    """Device -> host ``$B,version,firmware_id``: sent once when the device has booted."""
-
-    version: int = PROTOCOL_VERSION
-    firmware_id: str = "unknown"
-    TAG: ClassVar[str] = "B"
-
-    def __post_init__(self) -> None:
-        _check_int("version", self.version, _U8)
-        _check_id(self.firmware_id)
-
-
-def _check_pair(name: str, value: object, bounds: tuple[int, int]) -> None:
-    if not isinstance(value, tuple) or len(value) != 2:
-        raise ConfigError(f"{name} must be a tuple of 2 integers, got {value!r}")
-    for v in value:
-        _check_int(f"{name}[i]", v, bounds)
-
-
-@dataclass(frozen=True)
-class CameraFrame(_SeqMessage):
-    """Host -> device ``$C,seq,t_us,ux,uy[,cxx,cxy,cyy]`` (version 3): one tracked frame.
-
-    ``t_us`` is the exposure time in controller time [us] modulo 2^32, ``u`` the curvature
-    (ux, uy) [urad], ``cov`` its optional covariance (cxx, cxy, cyy) [urad^2], positive
-    semi-definite. Answered by :class:`OnboardStatus`.
-    """
-
-    t_us: int = 0
-    u: tuple[int, int] = (0, 0)
-    cov: tuple[int, int, int] | None = None
-    TAG: ClassVar[str] = "C"
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _check_int("t_us", self.t_us, _U32)
-        _check_pair("u", self.u, _URAD)
-        if self.cov is not None:
-            if not isinstance(self.cov, tuple) or len(self.cov) != 3:
-                raise ConfigError(f"cov must be a tuple (cxx, cxy, cyy), got {self.cov!r}")
-            cxx, cxy, cyy = self.cov
-            _check_int("cov cxx", cxx, _U32)
-            _check_int("cov cxy", cxy, _I32)
-            _check_int("cov cyy", cyy, _U32)
-            if cxy * cxy > cxx * cyy:
-                raise ConfigError(f"cov must be positive semi-definite, got {self.cov!r}")
-
-
-@dataclass(frozen=True)
-class PathSegment(_SeqMessage):
-    """Host -> device ``$R,seq,t0_us,duration_us,ux0,uy0,ux1,uy1`` (version 3): the reference.
-
-    From ``t0_us`` (controller time [us] modulo 2^32) the reference goes from ``start`` to
-    ``goal`` (curvatures [urad]) along the quintic ``s^3 (10 - 15 s + 6 s^2)``,
-    ``s = (t - t0) / duration``; it is ``start`` before ``t0`` and ``goal`` after. A
-    ``duration_us`` of 0 is a step to the target pose. It replaces the previous segment.
-    Answered by :class:`OnboardStatus`.
-    """
-
-    t0_us: int = 0
-    duration_us: int = 0
-    start: tuple[int, int] = (0, 0)
-    goal: tuple[int, int] = (0, 0)
-    TAG: ClassVar[str] = "R"
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _check_int("t0_us", self.t0_us, _U32)
-        _check_int("duration_us", self.duration_us, (0, 2**31 - 1))
-        _check_pair("start", self.start, _URAD)
-        _check_pair("goal", self.goal, _URAD)
-
-
-@dataclass(frozen=True)
-class SetMode(_SeqMessage):
-    """Host -> device ``$M,seq,mode,t_us`` (version 3): switch :class:`Mode`.
-
-    Entering on-board mode resets the controller at rest and sets the controller clock to
-    ``t_us`` [us] (the host's loop time, so frames and segments carry the host's times);
-    leaving it holds the motors where they are. Answered by :class:`OnboardStatus`.
-    """
-
-    mode: int = 0
-    t_us: int = 0
-    TAG: ClassVar[str] = "M"
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _check_int("mode", self.mode, (0, 1))
-        _check_int("t_us", self.t_us, _U32)
-
-
-@dataclass(frozen=True)
-class GetStatus(_SeqMessage):
-    """Host -> device ``$G,seq`` (version 3): keep-alive; answered by :class:`OnboardStatus`."""
-
-    TAG: ClassVar[str] = "G"
-
-
-@dataclass(frozen=True)
-class OnboardStatus(_SeqMessage):
-    """Device -> host ``$O,seq,t_us,s1,s2,s3,s4,f1,f2,f3,f4,flags,overruns,control`` (v3).
-
-    ``t_us`` is the controller time [us] modulo 2^32, ``targets`` the motor targets the
-    controller commands [microsteps] (+-999999), ``tensions_mn`` its tendon tensions [mN]
-    (0..65535), ``flags`` the :class:`StatusFlag` bits, ``overruns`` the 1 kHz updates that
-    missed their tick since on-board mode began (modulo 65536), ``control`` the controller's
-    status bits of its last update (the exported library's ``SW_STATUS_*``).
-    """
-
-    t_us: int = 0
-    targets: tuple[int, int, int, int] = (0, 0, 0, 0)
-    tensions_mn: tuple[int, int, int, int] = (0, 0, 0, 0)
-    flags: int = 0
-    overruns: int = 0
-    control: int = 0
-    TAG: ClassVar[str] = "O"
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _check_int("t_us", self.t_us, _U32)
-        for name, value, bounds in (("targets", self.targets, _STEPS3),
-                                    ("tensions_mn", self.tensions_mn, _U16)):  # fmt: skip
-            if not isinstance(value, tuple) or len(value) != 4:
-                raise ConfigError(f"{name} must be a tuple of 4 integers, got {value!r}")
-            for v in value:
-                _check_int(f"{name}[i]", v, bounds)
-        _check_int("flags", self.flags, _U8)
-        _check_int("overruns", self.overruns, _U16)
-        _check_int("control", self.control, _U8)
-
-
-def _check_id(value: object) -> None:
-    if not isinstance(value, str) or not _ID_RE.match(value):
-        raise ConfigError(f"firmware_id must match [A-Za-z0-9._-]{{1,24}}, got {value!r}")
 
 
 Message = (
