@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from softwrist.cli.run import make_controller
+from softwrist.cli.run_controllers import make_controller
 from softwrist.control.reference import Reference
 from softwrist.control.robust import RobustController
 from softwrist.hardware.camera_model import (
@@ -285,7 +285,7 @@ def test_a_reference_beyond_the_limit_received_mid_run_is_clamped_and_the_run_ex
 ) -> None:
     """A ~/alpha_ref beyond the bending limit: the move goes to the limit less the margin, the
     outcome carries the warning, and ``softwrist run`` ends with exit status 1 for it."""
-    from softwrist.cli.run import _final_status
+    from softwrist.cli.run_report import final_status
     from softwrist.hardware.loop import POSE_MARGIN
 
     bound = SafetyLimits().alpha_max - POSE_MARGIN
@@ -302,7 +302,7 @@ def test_a_reference_beyond_the_limit_received_mid_run_is_clamped_and_the_run_ex
     assert used == [pytest.approx(bound, abs=1e-12)]
     assert outcome.completed and len(outcome.warnings) == 1
     assert "beyond the bending limit" in outcome.warnings[0]
-    assert _final_status(outcome, "") == 1
+    assert final_status(outcome, "") == 1
     c = read_columns(path)
     run = (c["flags"].astype(int) & rig_log.FLAG_STOPPING) == 0
     assert np.isclose(c["alpha_ref"][run][-1], bound)
