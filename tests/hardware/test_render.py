@@ -24,7 +24,7 @@ from softwrist.hardware.render import (
     render_depth,
     render_frame,
 )
-from softwrist.hardware.render import _marker_in_camera as marker_in_camera
+from softwrist.hardware.render_marker import marker_in_camera
 
 CALIB = load_calibration(default_camera_path())
 BASE = load_transform(default_base_path())
