@@ -16,7 +16,7 @@ ambiguity makes single frames jump by up to 0.7 rad (rig-notes "Markers";
 
 The corners come from lines fitted to the marker's edges in linear light (the camera's tone
 curve inverted, ``TrackerConfig.tone``), with a covariance from the edge points' scatter
-(:func:`~softwrist.hardware.aruco.refine_corners_edges`), scaled by ``edge_noise_scale``
+(:func:`~softwrist.hardware.marker_edges.refine_corners_edges`), scaled by ``edge_noise_scale``
 squared (neighbouring edge points share blur, JPEG blocks and interpolation, so their scatter
 understates the line's error), plus ``corner_sigma_px`` squared for what that scatter cannot
 see. Both were calibrated on camera-like frames against the true corners and the true
@@ -252,7 +252,7 @@ class ArcTracker:
     ) -> TrackResult:
         """Estimate (alpha, gamma) from one camera's corners (None: not detected).
 
-        ``corners`` is an :class:`~softwrist.hardware.aruco.EdgeFit` (from :meth:`detect`) or
+        ``corners`` is an :class:`~softwrist.hardware.marker_edges.EdgeFit` (from :meth:`detect`) or
         camera pixels (4, 2), which get ``corner_sigma_px`` as their noise; ``depth``: the
         marker centre's depth [m] and its variance [m^2] (see :meth:`estimate_views`).
         """

@@ -38,7 +38,7 @@ class TrackerConfig:
         Convergence threshold on the step |du| [rad].
     refine_edges : bool
         Refine the detected (SUBPIX) corners by edge-line fitting
-        (:func:`~softwrist.hardware.aruco.refine_corners_edges`); needs a white margin.
+        (:func:`~softwrist.hardware.marker_edges.refine_corners_edges`); needs a white margin.
     tone : str
         The camera's tone curve, undone before the edges are fitted: ``"srgb"`` (almost every
         8-bit camera), ``"linear"`` or a gamma as text.
