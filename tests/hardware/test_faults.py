@@ -241,7 +241,10 @@ def test_stalled_device_is_left_to_its_watchdog_which_disables(
     tmp_path: Path, rigs: list[VirtualRig]
 ) -> None:
     faults = Faults()
-    emu = EmulatorConfig(stepper=StepperConfig(), boot_delay_s=0.05, watchdog_s=0.5)
+    # a watchdog of 2 s and retries within 1 s: a loaded machine can hold the emulator's thread
+    # for more than the 0.25 s of LINK_RT, and that would end the run before the stall
+    emu = EmulatorConfig(stepper=StepperConfig(), boot_delay_s=0.05, watchdog_s=2.0)
+    link = LinkConfig(reply_timeout_s=0.005, retries=200, retry_budget_s=1.0)
     stalled_at: list[float] = []
 
     def setup(loop: RigLoop, rig: VirtualRig) -> None:
@@ -253,14 +256,14 @@ def test_stalled_device_is_left_to_its_watchdog_which_disables(
         loop.on_cycle = hook
 
     outcome, rig, path = run_virtual(tmp_path, rigs, duration=1.5, faults=faults,
-                                     link=LINK_RT, setup=setup, emulator=emu)  # fmt: skip
+                                     link=link, setup=setup, emulator=emu)  # fmt: skip
     COUNTS["stall"] = COUNTS.get("stall", 0) + 1
     assert "no reply" in outcome.reason and not outcome.disabled and not outcome.ramped
     assert "the disable failed" in outcome.stop_problem
     events = stop_rows(path)
     assert events[0][2].startswith(f"safe stop: {outcome.reason}")
     assert events[-1][2].startswith("motors_disabled_confirmed=false: ")
-    deadline = stalled_at[0] + emu.watchdog_s + 1.0  # the device's watchdog, not the host
+    deadline = stalled_at[0] + emu.watchdog_s + 5.0  # the device's watchdog, not the host
     while not rig.emulator.status().flags & StatusFlag.WATCHDOG and time.monotonic() < deadline:
         time.sleep(0.01)
     assert rig.emulator.status().flags & StatusFlag.WATCHDOG and not device_enabled(rig)

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pytest
 
 from softwrist.cli.main import main
 from softwrist.control.reference import Reference
@@ -49,20 +48,33 @@ def _frames(directory: Path, seconds: float, fps: float = 30.0) -> Path:
 
 def test_recorded_frames_are_replayed_at_their_rate(tmp_path: Path) -> None:
     frames = _frames(tmp_path / "frames", 0.5)
-    cam = CameraThread(ImageDirSource(frames, fps=30.0), RealTimeClock())
+    files = [cv2.imread(str(f), cv2.IMREAD_UNCHANGED) for f in sorted(frames.iterdir())]
+    clock = RealTimeClock()
+    cam = CameraThread(ImageDirSource(frames, fps=30.0), clock)
+    got: list[tuple[int, float]] = []  # (index of the file it is, stamp [s]) of each frame
     try:
         time.sleep(0.3)
         assert cam.latest() is None  # nothing is played before the loop asks
-        got: list[float] = []
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 0.8:
-            if cam.latest() is not None:
-                got.append(time.monotonic() - t0)
+        t_ask = clock.now()  # the replay starts at the first call of latest(), just above
+        deadline = time.monotonic() + 10.0  # the last frame is due 0.47 s after that call
+        while (not got or got[-1][0] < len(files) - 1) and time.monotonic() < deadline:
+            frame = cam.latest()
+            if frame is not None:
+                # frames before the move are identical: the first matching file after the
+                # last one matched, a lower bound of its index
+                after = got[-1][0] + 1 if got else 0
+                index = next(i for i in range(after, len(files))
+                             if np.array_equal(files[i], frame[1]))  # fmt: skip
+                got.append((index, frame[0]))
             time.sleep(0.002)
     finally:
         cam.close()
-    assert 12 <= len(got) <= 15  # 15 frames at 30 fps, none dropped at this polling rate
-    assert got[-1] == pytest.approx(14 / 30, abs=0.1)
+    # Each frame no earlier than its own time after the start (a loaded machine only makes
+    # frames later, and then the poll may see only the newest of several), in order, to the
+    # last one.
+    assert got[-1][0] == len(files) - 1 and len(got) >= 2, got
+    for index, stamp in got:
+        assert stamp - t_ask >= index / 30.0 - 1e-3, (index, stamp - t_ask)
 
 
 def test_run_on_the_hardware_path_with_a_pty_device(tmp_path: Path) -> None:

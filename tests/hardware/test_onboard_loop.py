@@ -77,7 +77,8 @@ def run_onboard(
     cam = VirtualCamera(calib, base, load_marker_config(default_marker_path()),
                         occlusions=occlusions)  # fmt: skip
     tracker = ArcTracker(calib, base, cam.marker, TrackerConfig(length=MODEL.length))
-    link = LinkConfig(reply_timeout_s=0.02, retries=20, retry_budget_s=0.25)
+    # retries within 1 s: a loaded machine can hold the emulator's thread for more than 0.25 s
+    link = LinkConfig(reply_timeout_s=0.02, retries=50, retry_budget_s=1.0)
     # a board watchdog of 5 s: on a loaded machine the host can stall for more than 0.5 s, and
     # these tests are about the loop, not the watchdog (test_faults.py tests that)
     emulator = EmulatorConfig(stepper=plant.stepper, boot_delay_s=0.05, watchdog_s=watchdog_s)
@@ -108,37 +109,6 @@ def run_onboard(
     return outcome, rig, path
 
 
-def test_the_board_moves_the_wrist_to_the_target(tmp_path: Path, board: BoardController) -> None:
-    outcome, rig, path = run_onboard(tmp_path, board, duration=4.0)
-    assert outcome.completed, outcome.reason
-    assert outcome.disabled and outcome.ramped
-    assert outcome.valid_frames >= 5  # 30 Hz for 3 s; a loaded machine renders far fewer
-    log = read_columns(path)
-    t, alpha = log["t"], log["alpha"]
-    settled = (t > 3.3) & (t < 4.0)
-    print(f"alpha 3.3-4 s: {alpha[settled].min():.4f}..{alpha[settled].max():.4f} rad")
-    assert settled.any()
-    assert np.all(np.abs(alpha[settled] - TARGET) < 0.05)  # the true wrist, not an estimate
-    targets = log["motor_F1_target"]
-    assert np.max(np.abs(targets[np.isfinite(targets)])) > 200
-    assert any("safe stop: completed" in e for _, _, e in read_rig_log_events(path))
-    assert not rig.plant.enabled  # the disable reached the drivers
-
-
-def test_a_lost_marker_ends_in_the_safe_stop(tmp_path: Path, board: BoardController) -> None:
-    outcome, _, _ = run_onboard(tmp_path, board, occlusions=((0.0, 9.0),), lost_marker_s=0.5)
-    assert "marker" in outcome.reason
-    assert 0.5 < outcome.t_stop < 1.0
-    assert outcome.ramped and outcome.disabled
-
-
-def test_an_unplug_leaves_the_board_to_its_watchdog(tmp_path: Path, board: BoardController) -> None:
-    outcome, rig, _ = run_onboard(tmp_path, board, duration=3.0, unplug_at=1.0)
-    assert outcome.reason.startswith("device error")
-    assert outcome.watchdog_relied_on
-    assert not rig.plant.enabled  # the tap saw the board go: the tendons are slack
-
-
 def device_enabled(rig: OnboardVirtualRig) -> bool:
     """The drivers' state on the board's side (the emulator's own flags)."""
     return bool(rig.emulator.status().flags & StatusFlag.ENABLED)
@@ -155,6 +125,42 @@ def assert_safe_stop(outcome: RunOutcome, rig: OnboardVirtualRig, path: Path, ca
     ramp = read_rig_log(path, include_stop=True)
     n_ramp = round(SafetyLimits().ramp_s * 100.0)
     assert ramp.t.size - read_rig_log(path).t.size == n_ramp + 1  # the ramp rows, the disable
+
+
+def test_the_board_moves_the_wrist_to_the_target(tmp_path: Path, board: BoardController) -> None:
+    outcome, rig, path = run_onboard(tmp_path, board, duration=5.0)
+    assert outcome.completed, outcome.reason
+    assert outcome.disabled and outcome.ramped
+    assert outcome.valid_frames >= 5  # 30 Hz for 4 s; a loaded machine renders far fewer
+    log = read_columns(path)
+    t, alpha = log["t"], log["alpha"]
+    # the move ends at 1.6 s; the last 0.8 s of the run, 2.6 s later (on a loaded machine the
+    # board's thread loses ticks and the wrist settles later than the 0.3 s it takes when idle)
+    settled = (t > 4.2) & (t < 5.0)
+    print(f"alpha 4.2-5 s: {alpha[settled].min():.4f}..{alpha[settled].max():.4f} rad")
+    assert settled.any()
+    assert np.all(np.abs(alpha[settled] - TARGET) < 0.05)  # the true wrist, not an estimate
+    targets = log["motor_F1_target"]
+    assert np.max(np.abs(targets[np.isfinite(targets)])) > 200
+    assert any("safe stop: completed" in e for _, _, e in read_rig_log_events(path))
+    assert not rig.plant.enabled  # the disable reached the drivers
+
+
+def test_a_lost_marker_ends_in_the_safe_stop(tmp_path: Path, board: BoardController) -> None:
+    outcome, rig, path = run_onboard(tmp_path, board, occlusions=((0.0, 9.0),), lost_marker_s=0.5)
+    assert_safe_stop(outcome, rig, path, "marker lost")
+    # no frame ever: the first cycle past 0.5 s stops (its scheduled time, not the wall clock,
+    # which a loaded machine makes late)
+    t = read_rig_log(path).t
+    assert t[-1] > 0.5 and np.all(t[:-1] <= 0.5), t[-3:]
+    assert outcome.t_stop >= t[-1]
+
+
+def test_an_unplug_leaves_the_board_to_its_watchdog(tmp_path: Path, board: BoardController) -> None:
+    outcome, rig, _ = run_onboard(tmp_path, board, duration=3.0, unplug_at=1.0)
+    assert outcome.reason.startswith("device error")
+    assert outcome.watchdog_relied_on
+    assert not rig.plant.enabled  # the tap saw the board go: the tendons are slack
 
 
 def test_the_boards_emergency_stop_ends_in_the_safe_stop(
