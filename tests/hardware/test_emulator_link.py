@@ -260,6 +260,26 @@ def test_stalled_device_gives_write_timeout(
     assert "\n" not in str(info.value) and not link.is_open
 
 
+def test_a_write_that_went_through_is_no_stall_however_late_the_thread_runs(
+    make_emulator: MakeEmulator, make_link: MakeLink, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A loaded machine, as pyserial's own timer sees it: a second passes between any two of
+    # its reads of the clock (pyserial 3.5's write then raises though every byte went out).
+    fake = iter(range(0, 10**9))
+    monkeypatch.setattr(serial.serialutil.Timeout, "TIME", staticmethod(lambda: float(next(fake))))
+    with pytest.raises(serial.SerialTimeoutException):  # the premise: pyserial's write raises
+        probe = serial.Serial(make_emulator().port, timeout=0.1, write_timeout=0.2)
+        try:
+            probe.write(encode(Ping(1)))
+        finally:
+            probe.close()
+    config = LinkConfig(reply_timeout_s=1.0, write_timeout_s=0.2, retries=0, boot_timeout_s=5.0)
+    link = make_link(make_emulator().port, config)
+    for k in range(20):
+        assert link.send_targets([k, 0, 0, 0]).seq >= 0  # written, answered, never a stall
+    assert link.is_open
+
+
 def test_streaming_replies_are_matched(make_emulator: MakeEmulator, make_link: MakeLink) -> None:
     link = make_link(make_emulator().port)
     seqs = [link.stream_targets([k, 0, 0, 0]) for k in range(20)]

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import errno
 import math
+import os
+import select
 import time
 from collections import deque
 from collections.abc import Callable
@@ -376,7 +378,7 @@ class SerialLink:
 
     def _write(self, frame: bytes) -> None:
         ser = self._require_open()
-        self._io(lambda: ser.write(frame), "write")
+        self._io(lambda: _write_all(ser, frame, self.config.write_timeout_s), "write")
         self._counts["requests"] += 1
 
     def _pulse_dtr(self) -> None:  # an Uno resets on the edge; a pty answers ENOTTY
@@ -426,3 +428,29 @@ def _nack_reason(code: int) -> str:
         return codec.NackCode(code).name
     except ValueError:
         return f"code {code}"
+
+
+def _write_all(ser: Any, frame: bytes, timeout: float) -> None:
+    """Write all of ``frame``; :class:`serial.SerialTimeoutException` only if the port stays
+    unwritable for ``timeout`` [s] (a device that stopped reading).
+
+    pyserial 3.5's POSIX ``write`` also raises when the write went through but this thread ran
+    again only after the timeout (a loaded machine): that is no stall. So on a port with a
+    POSIX descriptor (non-blocking, as pyserial opens it) the bytes are written here and the
+    timeout counts only while the port is not writable; other ports use their own ``write``.
+    """
+    fd = getattr(ser, "fd", None)
+    if not isinstance(fd, int) or fd < 0:
+        ser.write(frame)
+        return
+    data = memoryview(frame)
+    deadline = time.monotonic() + timeout
+    while data:
+        try:
+            data = data[os.write(fd, data) :]
+        except BlockingIOError:
+            pass
+        if data:
+            _, ready, _ = select.select([], [fd], [], max(deadline - time.monotonic(), 0.0))
+            if not ready:
+                raise serial.SerialTimeoutException("Write timeout")
