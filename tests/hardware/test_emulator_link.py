@@ -223,7 +223,7 @@ def test_late_replies_time_out_then_are_discarded(
     assert link.counters.stale_replies == 1
 
 
-def test_unplug_mid_run_is_detected_within_100_ms(
+def test_unplug_mid_run_is_detected_by_the_io_error_not_a_timeout(
     make_emulator: MakeEmulator, make_link: MakeLink
 ) -> None:
     emulator = make_emulator()
@@ -239,7 +239,10 @@ def test_unplug_mid_run_is_detected_within_100_ms(
     finally:
         timer.join()
     assert emulator.unplugged_at is not None
-    assert detected - emulator.unplugged_at < 0.100
+    # the port's I/O error (under 1 ms when idle), not the 2 x 1 s of reply timeouts it would
+    # take to notice a silent device; a loaded machine may run this thread late, not that late
+    assert "no reply" not in str(info.value) and "failed" in str(info.value), info.value
+    assert detected - emulator.unplugged_at < GENEROUS.reply_timeout_s / 2
     assert "\n" not in str(info.value) and not link.is_open
     with pytest.raises(DeviceError, match="cannot open"):
         SerialLink(emulator.port, GENEROUS).open()
