@@ -223,7 +223,7 @@ def test_late_replies_time_out_then_are_discarded(
     assert link.counters.stale_replies == 1
 
 
-def test_unplug_mid_run_is_detected_within_100_ms(
+def test_unplug_mid_run_is_detected_by_the_io_error_not_a_timeout(
     make_emulator: MakeEmulator, make_link: MakeLink
 ) -> None:
     emulator = make_emulator()
@@ -239,7 +239,10 @@ def test_unplug_mid_run_is_detected_within_100_ms(
     finally:
         timer.join()
     assert emulator.unplugged_at is not None
-    assert detected - emulator.unplugged_at < 0.100
+    # the port's I/O error (under 1 ms when idle), not the 2 x 1 s of reply timeouts it would
+    # take to notice a silent device; a loaded machine may run this thread late, not that late
+    assert "no reply" not in str(info.value) and "failed" in str(info.value), info.value
+    assert detected - emulator.unplugged_at < GENEROUS.reply_timeout_s / 2
     assert "\n" not in str(info.value) and not link.is_open
     with pytest.raises(DeviceError, match="cannot open"):
         SerialLink(emulator.port, GENEROUS).open()
@@ -258,6 +261,26 @@ def test_stalled_device_gives_write_timeout(
         for _ in range(100_000):  # a pty buffers about 20 kB before writes block
             link.stream_targets([1, 2, 3, 4])
     assert "\n" not in str(info.value) and not link.is_open
+
+
+def test_a_write_that_went_through_is_no_stall_however_late_the_thread_runs(
+    make_emulator: MakeEmulator, make_link: MakeLink, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A loaded machine, as pyserial's own timer sees it: a second passes between any two of
+    # its reads of the clock (pyserial 3.5's write then raises though every byte went out).
+    fake = iter(range(0, 10**9))
+    monkeypatch.setattr(serial.serialutil.Timeout, "TIME", staticmethod(lambda: float(next(fake))))
+    with pytest.raises(serial.SerialTimeoutException):  # the premise: pyserial's write raises
+        probe = serial.Serial(make_emulator().port, timeout=0.1, write_timeout=0.2)
+        try:
+            probe.write(encode(Ping(1)))
+        finally:
+            probe.close()
+    config = LinkConfig(reply_timeout_s=1.0, write_timeout_s=0.2, retries=0, boot_timeout_s=5.0)
+    link = make_link(make_emulator().port, config)
+    for k in range(20):
+        assert link.send_targets([k, 0, 0, 0]).seq >= 0  # written, answered, never a stall
+    assert link.is_open
 
 
 def test_streaming_replies_are_matched(make_emulator: MakeEmulator, make_link: MakeLink) -> None:
