@@ -17,7 +17,8 @@ from softwrist.control.reference import Reference
 from softwrist.control.robust import RobustController, RobustSettings
 from softwrist.errors import ConfigError
 from softwrist.io.config import load_wrist, wrist_from_dict, wrist_to_dict
-from softwrist.io.identify import read_length_log
+from softwrist.io.identify import motors_at_rest, read_length_log
+from softwrist.model.actuation import move_duration
 from softwrist.model.params import TendonParams, WristParams
 
 SLACK = 3e-4  # the twin's tendon slack [m]: the travel that only takes up slack
@@ -42,11 +43,6 @@ def run_logs(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=False,
-    reason="open defect: the still rows the fit keeps depend on the virtual rig's pty timing; "
-    "1 of 3 fresh CI runs fitted rho 0.85 for two tendons (issue 11, not yet made deterministic)",
-)
 def test_the_fitted_length_map_is_the_twins(run_logs: list[Path], tmp_path: Path) -> None:
     out = tmp_path / "fitted.toml"
     argv = ["identify", "--log", str(run_logs[0]), "--out", str(out),
@@ -76,6 +72,41 @@ def test_the_log_reader_keeps_the_rows_at_rest(run_logs: list[Path]) -> None:
     err = s - (lg.u @ b + chords[:, None] + SLACK)
     assert lg.u.shape[0] > 100
     assert np.max(np.abs(err)) < 2e-5  # measured 15 um: the chords against the hinge-plane form
+
+
+@pytest.mark.slow
+def test_the_fit_refuses_bends_of_one_size_in_a_plane(run_logs: list[Path], tmp_path: Path) -> None:
+    # Without the 35 deg run the ulnar plane has the straight wrist and one bend: the moment
+    # arm and the chords trade off (condition number ~1e3) and the fit would follow the scatter.
+    out = tmp_path / "fitted.toml"
+    argv = ["identify", "--log", str(run_logs[0]), "--out", str(out),
+            "--fit-length-map", str(run_logs[0]), str(run_logs[2])]  # fmt: skip
+    assert main(argv) == 2
+    assert not out.exists()
+
+
+def test_the_motors_at_rest_are_replayed_from_the_commands() -> None:
+    # One motor, 100 rows of 10 ms: at rest at 0, a 150-microstep move commanded at row 10;
+    # the trapezoid (4000 /s, 2e4 /s^2) takes 2 sqrt(150 / 2e4) = 0.173 s, so from row 28 on
+    # the motor stands at its target.
+    t = np.arange(100) * 0.01
+    tgt = np.where(np.arange(100) >= 10, 150.0, 0.0)[:, None]
+    arrive = 10 + math.ceil(float(move_duration(150.0, 4000.0, 2e4)) / 0.01)
+    assert arrive == 28
+    rest = motors_at_rest(t, tgt, tgt, 4000.0, 2e4)  # a device that reports its targets
+    expect = np.ones(100, bool)
+    expect[0] = False  # nothing is known before the first row
+    expect[10:arrive] = False
+    np.testing.assert_array_equal(rest, expect)
+    # A device that reports another position, or a new command at the row, is not at rest:
+    # one more microstep at row 80 takes 2 sqrt(1 / 2e4) = 14 ms, so row 82 is at rest again.
+    tgt2 = tgt.copy()
+    tgt2[80:] = 151.0
+    rep = tgt2.copy()
+    rep[60], rep[80] = 149.0, 150.0
+    rest = motors_at_rest(t, tgt2, rep, 4000.0, 2e4)
+    assert rest[59] and not rest[60] and rest[61]
+    assert rest[79] and not rest[80] and not rest[81] and rest[82]
 
 
 def test_a_simulation_log_has_no_motor_positions(tmp_path: Path) -> None:

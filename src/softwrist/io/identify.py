@@ -41,6 +41,7 @@ from scipy.signal import savgol_filter
 
 from softwrist.errors import ConfigError
 from softwrist.io.logs import FLAG_STOPPING, read_table
+from softwrist.model.actuation import step_towards
 from softwrist.model.dynamics import damping_coefficient
 from softwrist.model.params import WristParams
 from softwrist.model.planar import planar_terms
@@ -53,6 +54,7 @@ __all__ = [
     "fit_length_map",
     "fitted_wrist",
     "identify",
+    "motors_at_rest",
     "read_length_log",
     "read_log",
 ]
@@ -61,8 +63,11 @@ FloatArray = NDArray[np.float64]
 REQUIRED = ("t", "alpha", "gamma")
 #: Speed [rad/s] below which the friction's sign is smoothed (tanh(a' / FRICTION_SPEED)).
 FRICTION_SPEED = 0.05
-#: Time [s] either side of a sample in which the motors must have stood still (length map).
-STILL_S = 0.2
+#: Largest condition number of a tendon's (column-scaled) length-map regressors: three runs
+#: held at 0, 20 and 35 deg in one plane and 30 deg in the other give 12, the same without
+#: the 35 deg run 900-1000, where the moment arm and the chords trade off and the log's
+#: scatter about two bends decides the fit (rho 0.85 instead of 1).
+LENGTH_CONDITION_MAX = 100.0
 #: The terms of the length map, in the order of a ``tendons.length_map`` row.
 LENGTH_TERMS = ("rho", "kxx", "kyy", "kxy", "c")
 
@@ -180,12 +185,11 @@ def read_length_log(path: str | Path, wrist: WristParams) -> LengthLog:
     The travel is ``motor_F<label>_pos`` [microsteps] over the steps per metre of the run's
     stepper (sidecar ``settings.loop.stepper``), the tension ``Ftrue<label>`` where the plant
     reports it (virtual rig) and the commanded ``F<label>`` otherwise, k_t the run's
-    ``settings.loop.spring.k_t_n_per_m``; the safe stop's rows are left out, and so are the
-    rows where a motor moved by more than one microstep within ``STILL_S`` either side: a log
-    row's motor positions are those the device reports and its tensions the plant's now, and
-    while the motors move the two are not of the same instant (on the virtual rig the
-    reported position leads the tendon's by up to 0.1 s, 0.8 mm in a 35 deg move); at rest
-    s = x - F / k_t is exact.
+    ``settings.loop.spring.k_t_n_per_m``. Only the rows where every motor stands at rest are
+    kept (:func:`motors_at_rest`): there s = x - F / k_t is exact, while a moving motor's
+    reported position and the tension are not of the same instant (on the virtual rig the
+    device's reported position runs on the wall clock, the plant's motors on the simulated one:
+    0.8 mm apart in a 35 deg move). The safe stop's rows are left out.
 
     Raises
     ------
@@ -210,26 +214,54 @@ def read_length_log(path: str | Path, wrist: WristParams) -> LengthLog:
     flags = table.columns["flags"].astype(np.int64) if "flags" in table.columns else None
     keep = np.ones(r.t.size, bool) if flags is None else (flags & FLAG_STOPPING) == 0
     steps = np.column_stack([table.columns[c][keep] for c in pos])
+    targets = np.column_stack(
+        [table.columns[f"motor_F{k}_target"][keep] for k in wrist.tendons.labels]
+    )
+    rest = motors_at_rest(r.t, targets, steps, setting("stepper", "max_speed_steps_s"),
+                          setting("stepper", "max_accel_steps_s2"))  # fmt: skip
     travel = steps / per_metre
     labels = list(r.tendon_labels)
     tensions = r.tensions[:, [labels.index(k) for k in wrist.tendons.labels]]
     u = np.column_stack([r.ux, r.uy])
     ok = np.all(np.isfinite(u), axis=1) & np.all(np.isfinite(travel), axis=1)
-    rows = max(round(STILL_S / float(np.median(np.diff(r.t)))), 1) if r.t.size > 1 else 1
-    ok &= np.all(np.isfinite(tensions), axis=1) & _still(steps, rows)
+    ok &= np.all(np.isfinite(tensions), axis=1) & rest
     return LengthLog(u[ok], travel[ok], tensions[ok], k_t)
 
 
-def _still(steps: FloatArray, rows: int) -> NDArray[np.bool_]:
-    """Rows (N,) where no motor moved more than one microstep within ``rows`` rows."""
-    n = steps.shape[0]
-    jump = np.zeros(n + 1)
-    if n > 1:
-        jump[1:n] = np.max(np.abs(np.diff(steps, axis=0)), axis=1)
-    still = np.zeros(n, dtype=bool)
-    for k in range(rows, n - rows):
-        still[k] = jump[k - rows + 1 : k + rows + 1].max() <= 1.0 + 1e-9
-    return still
+def motors_at_rest(
+    t: FloatArray, targets: FloatArray, reported: FloatArray, max_speed: float, max_accel: float
+) -> NDArray[np.bool_]:
+    """Rows (N,) of a run log where every motor stands at rest on its target.
+
+    The motors are replayed from the log's own commands: each row's targets [microsteps]
+    (N, N_t) act from its time t [s] (N,) on, every motor starts at rest at the first row's
+    reported position and follows the stepper's time-optimal profile
+    (:func:`~softwrist.model.actuation.step_towards`, speed and acceleration limits
+    [microsteps/s, /s^2]), as the rig's firmware and the virtual rig's plant move it. A row is
+    at rest when, at its time, every replayed motor has arrived (at rest on the targets of the
+    row before), the row's own targets are the same, and the device reports the same position
+    (``reported``, (N, N_t): on the rig, the motor's own word). The replay depends only on the
+    commands, so which rows are kept does not depend on the timing of the serial link.
+    """
+    t, tgt, rep = (np.asarray(a, dtype=float) for a in (t, targets, reported))
+    n = t.size
+    rest = np.zeros(n, dtype=bool)
+    if n < 2 or not np.all(np.isfinite(rep[0])):
+        return rest
+    p, v = rep[0].copy(), np.zeros(rep.shape[1])
+    for k in range(1, n):
+        prev = tgt[k - 1]
+        if not np.all(np.isfinite(prev)):
+            continue  # no command (a note row): the motors keep their state
+        if np.any(v) or not np.array_equal(p, prev):
+            p, v = step_towards(p, v, prev, float(t[k] - t[k - 1]), max_speed, max_accel)
+        rest[k] = (
+            not np.any(v)
+            and np.array_equal(p, prev)
+            and np.array_equal(tgt[k], prev)
+            and np.array_equal(rep[k], prev)
+        )
+    return rest
 
 
 def _derivatives(t: FloatArray, a: FloatArray, window_s: float) -> tuple[FloatArray, ...]:
@@ -434,7 +466,9 @@ def fit_length_map(
     On a taut series-elastic tendon F_i = k_t (x_i - s_i), so each sample with F_i >=
     ``min_tension`` gives s_i = x_i - F_i / k_t; rho_i, kappa_i and c_i are its least-squares
     fit. A quadratic term the log does not excite (uy^2 and ux uy of a move in one plane: its
-    column is below 1 % of the largest) is left out and kept at 0.
+    column is below 1 % of the largest) is left out and kept at 0; terms that the bends do
+    not tell apart (the condition number of the scaled regressors above
+    :data:`LENGTH_CONDITION_MAX`: bends of one size in a plane) are refused.
 
     Parameters
     ----------
@@ -479,10 +513,12 @@ def fit_length_map(
         sub = cols[:, keep]
         s = x[taut, i] - f[taut, i] / tendon_stiffness
         scale = np.linalg.norm(sub, axis=0)
-        if np.linalg.cond(sub / scale) > 1e8:
+        cond = float(np.linalg.cond(sub / scale))
+        if cond > LENGTH_CONDITION_MAX:
             raise ConfigError(
                 f"tendon {label}: the log does not tell its moment arm from its bend "
-                "shortening (log bends of several sizes)"
+                f"shortening (condition number {cond:.3g} > {LENGTH_CONDITION_MAX:g}; log "
+                "bends of at least two sizes in each plane, held)"
             )
         c, *_ = np.linalg.lstsq(sub, s, rcond=None)
         coef[i, keep] = c
