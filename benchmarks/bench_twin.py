@@ -31,6 +31,7 @@ from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.mjcf import TwinSettings, twin_ideal, twin_paper_rig
 from softwrist.simulation.plant import CCPlant, Drive, Plant
 from softwrist.simulation.rig import ActuationSettings, StepperBank
+from softwrist.simulation.rig_loop import MultiStepPlant
 from softwrist.simulation.twin import WristTwin
 
 BARE = WristParams(disc_inertia_x=6.1e-7, disc_inertia_z=1.2e-6)
@@ -132,22 +133,28 @@ def sag() -> None:
 def _run_plant(
     plant: Plant, drives: np.ndarray, bank: StepperBank | None, dt: float, window: int
 ) -> np.ndarray:
-    """Drive ``plant`` through the Plant interface for one row of ``drives`` a millisecond:
-    motor targets [m] of ``bank``'s steppers, or (``bank`` None) ideal tensions [N]; plant
-    steps of ``dt`` [s]. Returns the CPU time of the process [s] of every ``window`` rows."""
+    """Drive ``plant`` for one row of ``drives`` a millisecond: motor targets [m] of ``bank``'s
+    steppers, or (``bank`` None) ideal tensions [N]; plant steps of ``dt`` [s], as the rig
+    simulator takes them (``step_many`` of a :class:`MultiStepPlant`, else ``step`` after the
+    bank's ``advance``). Returns the CPU time of the process [s] of every ``window`` rows."""
     n_sub = round(1e-3 / dt)
     plant.reset()
+    multi = isinstance(plant, MultiStepPlant)
     stamps = [time.process_time()]
+    drive = bank.drive if bank is not None else Drive(tensions=tuple(drives[0]))
     for k, row in enumerate(drives):
         if bank is None:
             drive = Drive(tensions=tuple(row))
         else:
-            bank.command(row)
-        for i in range(n_sub):
-            if bank is not None:
-                bank.advance(dt)
-                drive = bank.drive
-            plant.step(k * 1e-3 + i * dt, dt, drive)
+            bank.command(row)  # step_many moves the motors and pulls on their travel
+        if multi:
+            plant.step_many(k * n_sub, n_sub, dt, drive, bank)  # type: ignore[attr-defined]
+        else:
+            for i in range(n_sub):
+                if bank is not None:
+                    bank.advance(dt)
+                    drive = bank.drive
+                plant.step(k * 1e-3 + i * dt, dt, drive)
         if (k + 1) % window == 0:
             stamps.append(time.process_time())
     return np.diff(stamps)

@@ -21,6 +21,7 @@ from softwrist.simulation.twin import WristTwin, bending_from_rotation, bending_
 
 K_T = 2000.0
 WRIST = WristParams()
+HAND = replace(WRIST, payload=PayloadParams())
 
 
 def test_bending_rate_is_the_derivative_of_the_bending() -> None:
@@ -149,3 +150,77 @@ def test_the_default_design_tracks_the_35_degree_move_on_the_twin_as_on_the_cc_p
         assert 5.0 < peak < WRIST.tendons.tension_max
     assert twin[0] == pytest.approx(cc[0], rel=0.3)
     assert twin[1] == pytest.approx(cc[1], abs=2e-3)
+
+
+def _feedforward(p: WristParams, duration: float) -> np.ndarray:
+    """Motor targets [m] every 1 ms of the 35 deg move's CC statics (as _open_loop_move)."""
+    from softwrist.model.dynamics import actuation_matrix
+
+    ref = Reference(kind="quintic", target=math.radians(35.0), duration=1.3)
+    b = actuation_matrix(p)
+    alpha = ref(np.arange(0.0, duration, 1e-3))[0]
+    force = np.outer(p.stiffness * alpha / (2 * b[0, 2]), [0.0, 0.0, 1.0, 1.0])
+    return np.asarray(np.outer(alpha, b[0]) + force / K_T)
+
+
+@pytest.mark.parametrize(("dt", "every"), [(1e-3, 1), (5e-4, 2), (5e-4, 7)])
+def test_many_steps_are_the_steps_of_the_rig_simulator_to_the_last_bit(
+    dt: float, every: int
+) -> None:
+    # step_many (the MultiStepPlant call of simulate_rig) against the simulator's own loop:
+    # the bank's advance, then step on its drive, a step at a time; a new target every 1 ms,
+    # the calls of `every` steps; default imperfections (friction updates inside the calls).
+    from softwrist.simulation.rig import ActuationSettings, StepperBank
+    from softwrist.simulation.rig_loop import MultiStepPlant
+
+    p = replace(WRIST, damping_ratio=0.05)
+    targets = _feedforward(p, 1.6)
+    per_ms = round(1e-3 / dt)
+    out = []
+    for many in (False, True):
+        tw = WristTwin(p, TwinSettings())
+        assert isinstance(tw, MultiStepPlant)
+        bank = StepperBank(ActuationSettings(mode="stepper"), p.tendons.count)
+        k, n = 0, targets.shape[0] * per_ms
+        while k < n:
+            bank.command(targets[k // per_ms])
+            m = min(every, n - k, per_ms - k % per_ms) if every < per_ms else min(every, n - k)
+            if many:
+                done, diverged = tw.step_many(k, m, dt, bank.drive, bank)
+                assert (done, diverged) == (m, False)
+            else:
+                for j in range(k, k + m):
+                    bank.advance(dt)
+                    tw.step(j * dt, dt, bank.drive)
+            k += m
+        out.append((tw.joint_state, tw.state(), np.array(bank.motors()), tw.tension_now()))
+    for a, b in zip(*out, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert math.hypot(*out[1][1][:2]) > math.radians(30.0)  # the move was made
+
+
+def test_many_steps_stop_past_the_divergence_limit_and_end_a_held_push() -> None:
+    # The wrist with the hand bent to 1.5 rad and swinging on at 2 rad/s a hinge passes pi / 2
+    # (the divergence limit) within a few steps (11 ms): step_many stops at the first step past
+    # it, one step after one that is not. A push held from a step before is let go (step_many
+    # has no tip force), as step without one does.
+    from softwrist.simulation.divergence import divergence
+
+    def swinging() -> WristTwin:
+        tw = WristTwin(replace(HAND, damping_ratio=0.05), twin_ideal())
+        tw.data.qpos[0::2], tw.data.qvel[0::2] = 0.3, 2.0  # the y hinges
+        return tw
+
+    drive = Drive(tensions=(0.0,) * 4)
+    tw = swinging()
+    done, diverged = tw.step_many(0, 2000, 1e-3, drive)
+    assert diverged and 1 < done < 100
+    assert divergence(tw.state()) is not None
+    tw = swinging()
+    assert tw.step_many(0, done - 1, 1e-3, drive) == (done - 1, False)
+    assert divergence(tw.state()) is None
+    tw.reset()
+    tw.step(0.0, 1e-3, drive, lambda t, u: np.array([1.0, 0.0, 0.0]))
+    assert np.any(tw.data.xfrc_applied != 0.0)
+    assert tw.step_many(1, 5, 1e-3, drive) == (5, False)
+    assert np.all(tw.data.xfrc_applied == 0.0)

@@ -43,6 +43,7 @@ from softwrist.simulation.mjcf import (
     mjcf_from_params,
 )
 from softwrist.simulation.plant import Drive, TipForce
+from softwrist.simulation.rig import StepperBank
 
 __all__ = ["WristTwin", "bending_from_rotation", "bending_rate", "stable_timestep"]
 
@@ -50,6 +51,9 @@ FloatArray = NDArray[np.float64]
 _W = mujoco.mjtWarning
 #: MuJoCo's warnings of a state gone bad (NaN, Inf or huge), the likeliest cause first.
 _BAD_STATE = (_W.mjWARN_BADQACC, _W.mjWARN_BADQVEL, _W.mjWARN_BADQPOS, _W.mjWARN_BADCTRL)
+#: What a step leaves out of date (:meth:`WristTwin._sync`): the positions and everything after
+#: them, or only the com frames and tendons (after a bare mj_kinematics).
+_STALE_ALL, _STALE_TENDONS = 2, 1
 
 
 def _bending(tx: float, ty: float, tz: float) -> tuple[float, float]:
@@ -73,6 +77,12 @@ def _bending_rate(
     alpha_d = (t[2] * rho_d - rho * td[2]) / (rho**2 + t[2] ** 2)
     a, b = alpha_d / rho - alpha * rho_d / rho**2, alpha / rho
     return a * t[0] + b * td[0], a * t[1] + b * td[1]
+
+
+def _moving(bank: StepperBank) -> bool:
+    """True while a motor of ``bank`` is away from its target or not at rest."""
+    pos, vel, tgt = bank.motors()
+    return pos != tgt or any(vel)
 
 
 def bending_from_rotation(rot: ArrayLike) -> FloatArray:
@@ -208,7 +218,7 @@ class WristTwin:
         self._bad = [(k, self.data.warning[k]) for k in _BAD_STATE]  # views into data
         mujoco.mj_forward(self.model, self.data)
         self.length0 = self.data.ten_length.copy()
-        self._tendons_stale = False
+        self._stale = 0
         self._wrench = (np.zeros(3), np.zeros(3))
         self.model.tendon_stiffness[:] = 0.0
         self.model.tendon_frictionloss[:] = 0.0
@@ -231,6 +241,7 @@ class WristTwin:
         """(ux, uy, ux', uy') [rad, rad/s], shape (4,): the tip tangent's bending
         (:func:`bending_from_rotation`) and its rate (:func:`bending_rate`; the tip's
         angular velocity w is the sum of the hinge axes times their rates, t' = w x t)."""
+        self._sync()
         r = self.data.site_xmat[self._tip_site]  # row-major R: t = R e_z = (r2, r5, r8)
         t = (float(r[2]), float(r[5]), float(r[8]))
         wx, wy, wz = (float(v) for v in self.data.xaxis.T @ self.data.qvel)
@@ -266,6 +277,7 @@ class WristTwin:
         """External force [N] at the tip point and torque [N m], both (3,) in the base frame,
         held until changed."""
         f = np.asarray(force, dtype=float)
+        self._sync()
         arm = self.data.site_xpos[self._tip_site] - self.data.xipos[self._tip_body]
         self._wrench = (f, np.asarray(torque, dtype=float))
         self._wrench_on = bool(np.any(f) or np.any(self._wrench[1]))
@@ -297,7 +309,7 @@ class WristTwin:
             if friction:
                 self._until_friction -= k
             mujoco.mj_step(self.model, self.data, nstep=k)
-            self._refresh()
+            self._stale = _STALE_ALL
             if moving:
                 self.set_tip_wrench(*self._wrench)
             n -= k
@@ -323,19 +335,86 @@ class WristTwin:
             self.set_tip_wrench(np.zeros(3) if f is None else f)
         self.advance(dt)
 
-    def _refresh(self) -> None:
-        """Positions and site frames of the present state (mj_step leaves them one step
-        behind); the tendon lengths when next read (:meth:`_tendon_length`)."""
-        mujoco.mj_kinematics(self.model, self.data)
-        mujoco.mj_comPos(self.model, self.data)
-        self._tendons_stale = True
+    def step_many(
+        self, k: int, n: int, dt: float, drive: Drive, bank: StepperBank | None = None
+    ) -> tuple[int, bool]:
+        """Steps k .. k + n - 1 of ``dt`` [s] without a tip force (the simulator's
+        :class:`~softwrist.simulation.rig_loop.MultiStepPlant`): before each step ``bank``'s
+        motors move (:meth:`~softwrist.simulation.rig.StepperBank.advance`) and the twin
+        pulls on their travel, else it is driven by ``drive``; the same steps as n calls of
+        :meth:`step`, with the Python of a step only where something changes (the motors
+        move, the friction loss is due). Stops after a step whose bending has passed
+        :data:`~softwrist.simulation.divergence.DIVERGENCE_ALPHA_RAD` (the tip tangent's z
+        below 0). Returns the steps taken and whether it stopped so.
+
+        Raises
+        ------
+        ModelError
+            If the integration went unstable (:meth:`advance`).
+        """
+        m, d = self.model, self.data
+        if self._wrench_on:
+            self.set_tip_wrench(np.zeros(3))
+        travel = self._travel_of(bank) if bank is not None else None
+        if travel is None:
+            self.apply(drive if bank is None else bank.drive)
+        moving = bank is not None and _moving(bank)
+        substeps = max(round(dt / self.dt), 1)
+        friction = self.settings.friction > 0.0
+        tip = d.site_xmat[self._tip_site]  # the tip tangent's z is tip[8] (row-major R)
+        done, diverged = 0, False
+        while done < n:
+            if moving:
+                assert bank is not None
+                bank.advance(dt)
+                self._travel_of(bank)
+                moving = _moving(bank)
+            left = substeps
+            while left > 0:
+                step = left
+                if friction:
+                    if self._until_friction <= 0:
+                        self._apply_friction()
+                        self._until_friction = self._friction_steps
+                    step = min(step, self._until_friction)
+                    self._until_friction -= step
+                mujoco.mj_step(m, d, nstep=step)
+                left -= step
+            mujoco.mj_kinematics(m, d)
+            self._stale = _STALE_TENDONS
+            done += 1
+            if tip[8] < 0.0:
+                diverged = True
+                break
+        self._check_state()
+        return done, diverged
+
+    def _travel_of(self, bank: StepperBank) -> list[float] | None:
+        """Pull on ``bank``'s travel, as :meth:`apply` of its drive does, where the twin is on
+        travel of the same k_t already (None where it is not: :meth:`apply` it)."""
+        last = self._drive
+        if last is None or last.travel is None or last.k_t != bank.k_t:
+            return None
+        travel = bank.travel
+        if last.travel != tuple(travel):
+            self.model.tendon_lengthspring[:, 1] = self._free0 - np.asarray(travel)
+            self._drive = Drive(travel=tuple(travel), k_t=bank.k_t)
+        return travel
+
+    def _sync(self) -> None:
+        """Positions, site frames and tendon lengths of the present state, computed at the
+        first read after a step (mj_step leaves them one step behind)."""
+        if self._stale:
+            m, d = self.model, self.data
+            if self._stale == _STALE_ALL:
+                mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_tendon(m, d)
+            self._stale = 0
 
     def _tendon_length(self) -> FloatArray:
-        """Tendon lengths L (N_t,) [m] of the present state (``data.ten_length``, brought up
-        to date by mj_tendon at the first read after a step)."""
-        if self._tendons_stale:
-            mujoco.mj_tendon(self.model, self.data)
-            self._tendons_stale = False
+        """Tendon lengths L (N_t,) [m] of the present state (``data.ten_length``)."""
+        self._sync()
         return np.asarray(self.data.ten_length)
 
     def _apply_friction(self) -> None:
@@ -365,6 +444,7 @@ class WristTwin:
 
     def tip_pose(self) -> FloatArray:
         """Homogeneous tip pose [[R, p], [0, 1]] in the base frame [m], shape (4, 4)."""
+        self._sync()
         t = np.eye(4)
         t[:3, :3] = self.data.site_xmat[self._tip_site].reshape(3, 3)
         t[:3, 3] = self.data.site_xpos[self._tip_site]
@@ -372,6 +452,7 @@ class WristTwin:
 
     def bending(self) -> FloatArray:
         """Bending (ux, uy) [rad] of the tip tangent (:func:`bending_from_rotation`), (2,)."""
+        self._sync()
         r = self.data.site_xmat[self._tip_site]
         return np.array(_bending(float(r[2]), float(r[5]), float(r[8])))
 
@@ -382,6 +463,7 @@ class WristTwin:
     def wrap_angles(self) -> FloatArray:
         """Total wrap angle of each tendon over the holes of the base and discs 1..N-1 [rad]:
         the angles between consecutive straight segments, the first against the base axis z."""
+        self._sync()
         pts = self.data.site_xpos[self._holes]  # (N_t, N + 1, 3)
         seg = self._segments  # (N_t, N + 1, 3): the base axis e_z, then the unit segments
         np.subtract(pts[:, 1:], pts[:, :-1], out=seg[:, 1:])
