@@ -18,6 +18,7 @@ import math
 import os
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import replace
 
 import mujoco
@@ -205,11 +206,56 @@ def move(duration: float, repeats: int) -> None:
     print("  (x real time: the whole runs; median and p99 over the windows: 99 % run faster)")
 
 
+def closed_loop(duration: float, repeats: int) -> None:
+    """CPU time of the default design's closed loop on the rig (steppers, camera) of the 35 deg
+    move: the robust controller in Python and, where the export compiles, its C library."""
+    from softwrist.control.paths import LinePath
+    from softwrist.simulation.controllers import DEFAULT_CONTROLLER, make_controller
+    from softwrist.simulation.rig import rig_preset
+    from softwrist.simulation.rig_loop import simulate_rig
+
+    p = replace(BARE, damping_ratio=0.05)
+    rig = rig_preset(0)
+    path = LinePath(Reference(kind="quintic", target=math.radians(35.0), duration=1.3), 0.0)
+    makers = {"Python": lambda: make_controller(DEFAULT_CONTROLLER, p, 0.0, rig)}
+    try:
+        from softwrist.export.registry import c_factory
+
+        factory = c_factory(DEFAULT_CONTROLLER)
+        factory(p, 0.0, rig)  # compiled once, outside the timing
+        makers["C library"] = lambda: factory(p, 0.0, rig)
+    except Exception as exc:  # no C compiler: the row says why
+        print(f"  (the C controller is not available: {type(exc).__name__}: {exc})")
+    plants: list[tuple[str, Callable[[], Plant]]] = [
+        ("CC plant", lambda: CCPlant(p)),
+        ("twin (default)", lambda: WristTwin(p, TwinSettings())),
+    ]
+    print(
+        f"\nClosed loop: the default design ({DEFAULT_CONTROLLER}) on the rig (steppers, 30 Hz "
+        f"camera), 35 deg ulnar move, {repeats} x {duration:g} s, rig step {rig.dt:g} s"
+    )
+    print(f"  {'controller':<10} {'plant':<16} {'CPU s':>7} {'x real time':>11} {'RMSE rad':>9}")
+    for cname, make in makers.items():
+        for pname, plant in plants:
+            cpu, rmse = [], 0.0
+            for _ in range(repeats):
+                ctrl, pl = make(), plant()
+                t0 = time.process_time()
+                r = simulate_rig(pl, ctrl, path, rig, duration)
+                cpu.append(time.process_time() - t0)
+                err = r.alpha - r.alpha_ref
+                rmse = float(np.sqrt(np.mean(err**2)))
+            total = sum(cpu)
+            print(f"  {cname:<10} {pname:<16} {total / repeats:7.3f} "
+                  f"{duration * repeats / total:11.1f} {rmse:9.2e}")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0, help="length of the move run [s]")
     ap.add_argument("--repeats", type=int, default=3, help="runs of the move per plant")
     ap.add_argument("--speed-only", action="store_true", help="only the real-time factors")
+    ap.add_argument("--no-loop", action="store_true", help="without the closed-loop rows")
     args = ap.parse_args()
     print(f"bench_twin: {platform.node()} ({platform.machine()}, {os.cpu_count()} CPUs), "
           f"Python {platform.python_version()}, MuJoCo {mujoco.__version__}, "
@@ -221,6 +267,8 @@ def main() -> None:
         tendon_lengths()
         sag()
     move(args.duration, args.repeats)
+    if not args.no_loop:
+        closed_loop(args.duration, args.repeats)
 
 
 if __name__ == "__main__":
