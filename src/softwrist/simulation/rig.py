@@ -190,8 +190,9 @@ class StepperBank:
 
     def command(self, travel: FloatArray) -> None:
         """New motor targets: tendon travel (N_t,) [m], rounded to microsteps and clipped."""
-        lo, hi = self.cfg.min_position_steps, self.cfg.max_position_steps
-        self._tgt = [float(x) for x in np.clip(np.rint(np.asarray(travel) * self._spm), lo, hi)]
+        lo, hi = float(self.cfg.min_position_steps), float(self.cfg.max_position_steps)
+        steps = np.rint(np.asarray(travel, dtype=float) * self._spm).tolist()
+        self._tgt = [min(max(x, lo), hi) for x in steps]  # np.clip's result, a tenth the cost
 
     def motors(self) -> tuple[list[float], list[float], list[float]]:
         """Motor positions [microsteps], speeds [microsteps / s] and targets [microsteps],

@@ -186,6 +186,8 @@ class WristTwin:
         self._holes = np.array(
             [[self.model.site(f"hole_{i}_{j}").id for j in range(n + 1)] for i in range(nt)]
         )
+        self._holes_flat = self._holes.ravel()
+        self._points = np.zeros((nt, n + 1, 3))  # the holes' positions (wrap_angles)
         self._segments = np.zeros((nt, n + 1, 3))
         self._segments[:, 0, 2] = 1.0
         self.reset()
@@ -421,8 +423,8 @@ class WristTwin:
         """The capstan loss T (1 - exp(-mu w)) of every tendon (module docstring)."""
         mu = self.settings.friction
         if mu > 0.0:
-            loss = self.tension_now() * -np.expm1(-mu * self.wrap_angles())
-            self.model.tendon_frictionloss[:] = loss
+            loss = -np.expm1(-mu * self.wrap_angles())
+            np.multiply(self.tension_now(), loss, out=self.model.tendon_frictionloss)
 
     # --- measurements ------------------------------------------------------------------------
     def tensions(self, drive: Drive) -> list[float]:
@@ -464,11 +466,13 @@ class WristTwin:
         """Total wrap angle of each tendon over the holes of the base and discs 1..N-1 [rad]:
         the angles between consecutive straight segments, the first against the base axis z."""
         self._sync()
-        pts = self.data.site_xpos[self._holes]  # (N_t, N + 1, 3)
+        pts = self._points  # (N_t, N + 1, 3)
+        np.take(self.data.site_xpos, self._holes_flat, axis=0, out=pts.reshape(-1, 3))
         seg = self._segments  # (N_t, N + 1, 3): the base axis e_z, then the unit segments
-        np.subtract(pts[:, 1:], pts[:, :-1], out=seg[:, 1:])
-        seg[:, 1:] /= np.sqrt(np.einsum("ijk,ijk->ij", seg[:, 1:], seg[:, 1:]))[:, :, None]
-        cos = np.einsum("ijk,ijk->ij", seg[:, 1:], seg[:, :-1])
+        unit = seg[:, 1:]
+        np.subtract(pts[:, 1:], pts[:, :-1], out=unit)
+        unit /= np.sqrt((unit * unit).sum(axis=2))[:, :, None]
+        cos = (unit * seg[:, :-1]).sum(axis=2)
         return np.asarray(np.arccos(np.minimum(cos, 1.0)).sum(axis=1), dtype=float)
 
     def energy(self) -> tuple[float, float]:
