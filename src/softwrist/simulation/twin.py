@@ -3,7 +3,9 @@
 :mod:`softwrist.simulation.mjcf` builds the model from :class:`~softwrist.model.WristParams`;
 :class:`WristTwin` runs it. It is a :class:`~softwrist.simulation.plant.Plant`: stepped with a
 :class:`~softwrist.simulation.plant.Drive` and a follower tip force, read as (ux, uy, ux', uy'),
-with its bending (ux, uy) = alpha (cos gamma, sin gamma) taken from the tip tangent.
+with its bending (ux, uy) = alpha (cos gamma, sin gamma) taken from the tip tangent; and a
+:class:`~softwrist.simulation.rig_loop.MultiStepPlant`, whose ``step_many`` takes the rig
+simulator's steps between two events in one call (the same steps, less Python).
 
 Drives (the simulator's :class:`~softwrist.simulation.rig.StepperBank` owns the motors):
 
@@ -385,10 +387,10 @@ class WristTwin:
             mujoco.mj_kinematics(m, d)
             self._stale = _STALE_TENDONS
             done += 1
+            self._check_state()
             if tip[8] < 0.0:
                 diverged = True
                 break
-        self._check_state()
         return done, diverged
 
     def _travel_of(self, bank: StepperBank) -> list[float] | None:
