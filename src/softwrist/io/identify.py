@@ -200,10 +200,12 @@ def read_length_log(path: str | Path, wrist: WristParams) -> LengthLog:
     table = read_table(path)
     r = table.result()
     pos = [f"motor_F{k}_pos" for k in wrist.tendons.labels]
-    missing = [c for c in pos if c not in table.columns]
+    tgt = [f"motor_F{k}_target" for k in wrist.tendons.labels]
+    missing = [c for c in (*pos, *tgt) if c not in table.columns]
     if missing:
         raise ConfigError(f"{table.path}: missing column(s) {', '.join(missing)} (the length "
-                          "map needs the motor positions of a `softwrist run` log)")  # fmt: skip
+                          "map needs the motor targets and positions of a `softwrist run` "
+                          "log)")  # fmt: skip
 
     def setting(*keys: str) -> float:
         return _loop_setting(table.meta, table.path, *keys)
@@ -214,9 +216,7 @@ def read_length_log(path: str | Path, wrist: WristParams) -> LengthLog:
     flags = table.columns["flags"].astype(np.int64) if "flags" in table.columns else None
     keep = np.ones(r.t.size, bool) if flags is None else (flags & FLAG_STOPPING) == 0
     steps = np.column_stack([table.columns[c][keep] for c in pos])
-    targets = np.column_stack(
-        [table.columns[f"motor_F{k}_target"][keep] for k in wrist.tendons.labels]
-    )
+    targets = np.column_stack([table.columns[c][keep] for c in tgt])
     rest = motors_at_rest(r.t, targets, steps, setting("stepper", "max_speed_steps_s"),
                           setting("stepper", "max_accel_steps_s2"))  # fmt: skip
     travel = steps / per_metre
@@ -241,7 +241,8 @@ def motors_at_rest(
     at rest when, at its time, every replayed motor has arrived (at rest on the targets of the
     row before), the row's own targets are the same, and the device reports the same position
     (``reported``, (N, N_t): on the rig, the motor's own word). The replay depends only on the
-    commands, so which rows are kept does not depend on the timing of the serial link.
+    commands, and the report can only take rows away: every row kept is exact, whatever the
+    timing of the serial link (on the virtual rig the report runs on the wall clock).
     """
     t, tgt, rep = (np.asarray(a, dtype=float) for a in (t, targets, reported))
     n = t.size
