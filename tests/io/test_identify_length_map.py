@@ -70,7 +70,11 @@ def test_the_log_reader_keeps_the_rows_at_rest(run_logs: list[Path]) -> None:
     s = lg.travel - lg.tensions / lg.tendon_stiffness
     chords = WRIST.length / (8 * 5**2) * np.sum(lg.u**2, axis=1)
     err = s - (lg.u @ b + chords[:, None] + SLACK)
-    assert lg.u.shape[0] > 100
+    # the rows at rest: the pretensioned straight wrist before the move and the 20 deg hold
+    # (95-109 rows of 300 in ten runs; the device's report takes a few away, by the link's timing)
+    alpha = np.hypot(lg.u[:, 0], lg.u[:, 1])
+    assert np.count_nonzero(alpha < 1e-3) > 20
+    assert np.count_nonzero(np.abs(alpha - math.radians(20.0)) < 0.01) > 20
     assert np.max(np.abs(err)) < 2e-5  # measured 15 um: the chords against the hinge-plane form
 
 
