@@ -18,6 +18,7 @@ import math
 import os
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import replace
 
 import mujoco
@@ -31,6 +32,7 @@ from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.mjcf import TwinSettings, twin_ideal, twin_paper_rig
 from softwrist.simulation.plant import CCPlant, Drive, Plant
 from softwrist.simulation.rig import ActuationSettings, StepperBank
+from softwrist.simulation.rig_loop import MultiStepPlant
 from softwrist.simulation.twin import WristTwin
 
 BARE = WristParams(disc_inertia_x=6.1e-7, disc_inertia_z=1.2e-6)
@@ -132,22 +134,28 @@ def sag() -> None:
 def _run_plant(
     plant: Plant, drives: np.ndarray, bank: StepperBank | None, dt: float, window: int
 ) -> np.ndarray:
-    """Drive ``plant`` through the Plant interface for one row of ``drives`` a millisecond:
-    motor targets [m] of ``bank``'s steppers, or (``bank`` None) ideal tensions [N]; plant
-    steps of ``dt`` [s]. Returns the CPU time of the process [s] of every ``window`` rows."""
+    """Drive ``plant`` for one row of ``drives`` a millisecond: motor targets [m] of ``bank``'s
+    steppers, or (``bank`` None) ideal tensions [N]; plant steps of ``dt`` [s], as the rig
+    simulator takes them (``step_many`` of a :class:`MultiStepPlant`, else ``step`` after the
+    bank's ``advance``). Returns the CPU time of the process [s] of every ``window`` rows."""
     n_sub = round(1e-3 / dt)
     plant.reset()
+    multi = isinstance(plant, MultiStepPlant)
     stamps = [time.process_time()]
+    drive = bank.drive if bank is not None else Drive(tensions=tuple(drives[0]))
     for k, row in enumerate(drives):
         if bank is None:
             drive = Drive(tensions=tuple(row))
         else:
-            bank.command(row)
-        for i in range(n_sub):
-            if bank is not None:
-                bank.advance(dt)
-                drive = bank.drive
-            plant.step(k * 1e-3 + i * dt, dt, drive)
+            bank.command(row)  # step_many moves the motors and pulls on their travel
+        if multi:
+            plant.step_many(k * n_sub, n_sub, dt, drive, bank)  # type: ignore[attr-defined]
+        else:
+            for i in range(n_sub):
+                if bank is not None:
+                    bank.advance(dt)
+                    drive = bank.drive
+                plant.step(k * 1e-3 + i * dt, dt, drive)
         if (k + 1) % window == 0:
             stamps.append(time.process_time())
     return np.diff(stamps)
@@ -198,11 +206,56 @@ def move(duration: float, repeats: int) -> None:
     print("  (x real time: the whole runs; median and p99 over the windows: 99 % run faster)")
 
 
+def closed_loop(duration: float, repeats: int) -> None:
+    """CPU time of the default design's closed loop on the rig (steppers, camera) of the 35 deg
+    move: the robust controller in Python and, where the export compiles, its C library."""
+    from softwrist.control.paths import LinePath
+    from softwrist.simulation.controllers import DEFAULT_CONTROLLER, make_controller
+    from softwrist.simulation.rig import rig_preset
+    from softwrist.simulation.rig_loop import simulate_rig
+
+    p = replace(BARE, damping_ratio=0.05)
+    rig = rig_preset(0)
+    path = LinePath(Reference(kind="quintic", target=math.radians(35.0), duration=1.3), 0.0)
+    makers = {"Python": lambda: make_controller(DEFAULT_CONTROLLER, p, 0.0, rig)}
+    try:
+        from softwrist.export.registry import c_factory
+
+        factory = c_factory(DEFAULT_CONTROLLER)
+        factory(p, 0.0, rig)  # compiled once, outside the timing
+        makers["C library"] = lambda: factory(p, 0.0, rig)
+    except Exception as exc:  # no C compiler: the row says why
+        print(f"  (the C controller is not available: {type(exc).__name__}: {exc})")
+    plants: list[tuple[str, Callable[[], Plant]]] = [
+        ("CC plant", lambda: CCPlant(p)),
+        ("twin (default)", lambda: WristTwin(p, TwinSettings())),
+    ]
+    print(
+        f"\nClosed loop: the default design ({DEFAULT_CONTROLLER}) on the rig (steppers, 30 Hz "
+        f"camera), 35 deg ulnar move, {repeats} x {duration:g} s, rig step {rig.dt:g} s"
+    )
+    print(f"  {'controller':<10} {'plant':<16} {'CPU s':>7} {'x real time':>11} {'RMSE rad':>9}")
+    for cname, make in makers.items():
+        for pname, plant in plants:
+            cpu, rmse = [], 0.0
+            for _ in range(repeats):
+                ctrl, pl = make(), plant()
+                t0 = time.process_time()
+                r = simulate_rig(pl, ctrl, path, rig, duration)
+                cpu.append(time.process_time() - t0)
+                err = r.alpha - r.alpha_ref
+                rmse = float(np.sqrt(np.mean(err**2)))
+            total = sum(cpu)
+            print(f"  {cname:<10} {pname:<16} {total / repeats:7.3f} "
+                  f"{duration * repeats / total:11.1f} {rmse:9.2e}")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0, help="length of the move run [s]")
     ap.add_argument("--repeats", type=int, default=3, help="runs of the move per plant")
     ap.add_argument("--speed-only", action="store_true", help="only the real-time factors")
+    ap.add_argument("--no-loop", action="store_true", help="without the closed-loop rows")
     args = ap.parse_args()
     print(f"bench_twin: {platform.node()} ({platform.machine()}, {os.cpu_count()} CPUs), "
           f"Python {platform.python_version()}, MuJoCo {mujoco.__version__}, "
@@ -214,6 +267,8 @@ def main() -> None:
         tendon_lengths()
         sag()
     move(args.duration, args.repeats)
+    if not args.no_loop:
+        closed_loop(args.duration, args.repeats)
 
 
 if __name__ == "__main__":
