@@ -13,7 +13,8 @@ with the hand the 2 N push at t = 2 s (recovery), and with the hand and the +-20
 hold at 35 deg for three camera-noise seeds (the amplitude of alpha over the first and the last
 5 s: a growing oscillation grows). Prints one table and the pass counts against the targets.
 ``--set NAME=VALUE`` changes a :class:`~softwrist.control.robust.RobustSettings` field of the
-design (``--set friction=0`` is the design without its friction compensation), ``--length-map``
+design (``--set friction=0`` is the design without its friction compensation, ``--set
+friction_lead=0`` the compensation switched at the plan's own reversals), ``--length-map``
 gives the controller's wrist the twin's tendon length map as ``softwrist identify
 --fit-length-map`` reads it (the slack and the chords of the chain), and ``--kinds``,
 ``--scales``, ``--frictions`` run a part of the grid. ``--identified`` gives the controller's

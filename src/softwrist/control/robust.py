@@ -94,7 +94,8 @@ class RobustSettings:
         direction tendon i has to slide, from the plan's shortening rate B^T u_p' while the
         plan moves and from the camera's filtered error e_bar
         (:attr:`~softwrist.control.disturbance_observer.DelayedESO.frame_error`) once it
-        rests (b_max = max |B|, the largest moment arm).
+        rests (b_max = max |B|, the largest moment arm). A reversal the reference preview
+        announces within ``friction_lead`` is switched ahead of the plan.
     friction_speed : float
         Tendon speed [m/s] over which the compensation changes sign (smooth, for the
         steppers and because a tendon at rest holds anything up to the friction).
@@ -103,6 +104,16 @@ class RobustSettings:
         that reduces it (0: the plan's rate only). Without it the wrist the plan has brought to
         rest is held by the friction wherever it stopped, and the observer's integrator hunts
         across that band (the bare wrist on the twin at mu 0.2: +-5e-3 rad, a 2.5 s cycle).
+    friction_lead : float
+        How far ahead [s] the compensation anticipates each tendon's reversal (0: off; rounded
+        to whole MPC periods, at most p - 1 of them). The reference's rate that far ahead,
+        r_i = B_i^T u_ref'(t + lead) (the MPC's preview, linear between its samples), replaces
+        the plan's B_i^T u_p' in sigma_i when the two have opposite signs: the tendon is
+        about to reverse, and its capstan factor switches from e^(mu w) to e^(-mu w) (the
+        motor's travel by F (e^(mu w) - e^(-mu w)) / k_t, the friction band) before the plan
+        gets there. A tendon that only stops (the end of a move) is not anticipated. The lead
+        is measured, not derived: on the twin at mu 0.2 the 0.5 Hz circle is best at 0.08-0.1
+        s (docs/twin.md).
     """
 
     Ts: float = 1e-3
@@ -122,6 +133,7 @@ class RobustSettings:
     friction: float | None = None
     friction_speed: float = 1e-3
     friction_error: float = 3e-3
+    friction_lead: float = 0.1
 
     def __post_init__(self) -> None:
         check_range("robust.Ts", self.Ts, 0.0, 0.1, low_open=True, unit="s")
@@ -132,6 +144,8 @@ class RobustSettings:
             check_range("robust.friction", self.friction, 0.0, 2.0)
         check_range("robust.friction_speed", self.friction_speed, 0.0, low_open=True, unit="m/s")
         check_range("robust.friction_error", self.friction_error, 0.0, 1.0, unit="rad")
+        lead_max = (self.mpc.p - 1) * self.mpc.Ts
+        check_range("robust.friction_lead", self.friction_lead, 0.0, lead_max, unit="s")
         ratio = self.mpc.Ts / self.Ts
         if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError(f"mpc.Ts = {self.mpc.Ts:g} s must be a multiple of Ts = {self.Ts:g} s")
@@ -195,6 +209,9 @@ class RobustController:
         self._length_map = [tuple(float(v) for v in row) for row in model.tendons.length_map]
         self._path: PathLike | None = None
         self._k = 0
+        #: whole MPC periods of ``friction_lead``
+        self.friction_lead_steps = round(s.friction_lead / s.mpc.Ts)
+        self._ref_rate = np.zeros((s.mpc.p, 2))
 
     def reset(self, path: PathLike) -> None:
         """Start at rest on the path's start, following ``path``."""
@@ -203,6 +220,7 @@ class RobustController:
         self._plan0 = (_floats(u0[0], ud0[0], np.zeros(2)), 0.0)
         for i, mpc in enumerate(self._mpcs):
             mpc.reset(x0=np.array([ud0[0, i], u0[0, i]]), u_prev=np.zeros(1))
+        self._ref_rate = np.zeros((self.settings.mpc.p, 2))
         self.observer.reset()
         self._k = 0
         self._quantiser.reset()
@@ -227,6 +245,7 @@ class RobustController:
         p = self.settings.mpc.p
         u, ud, _ = self.plan(t)
         ref_u, ref_ud, _ = self._path(t + self.settings.mpc.Ts * np.arange(1, p + 1))
+        self._ref_rate = np.asarray(ref_ud, dtype=float)
         v = np.zeros(2)
         res: MPCStepResult | None = None
         for i, mpc in enumerate(self._mpcs):
@@ -259,18 +278,29 @@ class RobustController:
         :class:`~softwrist.control.tendon_command.PairAllocation`)."""
         return self._pairs(q)
 
-    def _with_friction(self, f: FloatArray, u: FloatArray, ud: FloatArray) -> FloatArray:
+    def _with_friction(self, f: FloatArray, u: FloatArray, ud: FloatArray, t: float) -> FloatArray:
         """Motor tensions that deliver ``f`` at the wrist through the capstan friction of the
-        holes (settings ``friction``, ``friction_speed``, ``friction_error``), clipped to
-        [0, tension_max]."""
+        holes (settings ``friction``, ``friction_speed``, ``friction_error``,
+        ``friction_lead``) at time ``t`` [s], clipped to [0, tension_max]."""
         speed, fmax = self.settings.friction_speed, self._fmax
         vx, vy = float(ud[0]), float(ud[1])
+        n = self.friction_lead_steps
+        wx = wy = 0.0  # the reference's rate friction_lead ahead
+        if n > 0:
+            frac = (t - self._plan0[1]) / self.settings.mpc.Ts
+            r0, r1 = self._ref_rate[n - 1], self._ref_rate[n]
+            wx = float(r0[0] + frac * (r1[0] - r0[0]))
+            wy = float(r0[1] + frac * (r1[1] - r0[1]))
         ex, ey = (float(v) for v in self.observer.frame_error)
         scale = self.friction_error_scale
         mu_wrap = self.friction * math.hypot(float(u[0]), float(u[1]))
         out = []
         for (bx, by), fi in zip(self._b, f.tolist(), strict=True):
-            arg = (bx * vx + by * vy) / speed
+            rate = bx * vx + by * vy
+            ahead = bx * wx + by * wy
+            if rate * ahead < 0:  # a reversal within the lead
+                rate = ahead
+            arg = rate / speed
             if scale > 0:
                 arg = arg - (bx * ex + by * ey) / scale
             out.append(min(max(fi * math.exp(mu_wrap * math.tanh(arg)), 0.0), fmax))
@@ -324,7 +354,7 @@ class RobustController:
         if self.settings.stepper_accel > 0:
             lead = self._stopping_lead(t, travel, q, u, q_model)
         if self.friction > 0:
-            f = self._with_friction(f, u, ud)
+            f = self._with_friction(f, u, ud, t)
             travel = tendon_travel(f, shortening, self.settings.tendon_stiffness)
         travel = travel + lead
         travel = self._quantiser(travel)

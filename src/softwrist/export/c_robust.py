@@ -9,9 +9,9 @@ stiffness tracking), the model's inverse dynamics on the compiled series
 (``CompiledWrist.inverse_dynamics``), the observer's correction, the smooth pair allocation
 (``PairAllocation``), the series-elastic travel (``tendon_travel``), the stepper's stopping
 lead, the capstan friction compensation (its direction from the plan's rate and the frames'
-filtered error), the microstep quantiser with its dead band (``TravelQuantiser``) and the
-observer's prediction (``DelayedESO.predict``). The arithmetic is written in the order the
-Python evaluates it.
+filtered error, a reversal within ``friction_lead`` from the reference preview's rate), the
+microstep quantiser with its dead band (``TravelQuantiser``) and the observer's prediction
+(``DelayedESO.predict``). The arithmetic is written in the order the Python evaluates it.
 
 :func:`robust_sources` returns the header, the data and the step of a
 :class:`~softwrist.export.robust_design.RobustDesign`.
@@ -379,14 +379,27 @@ static void sw_stopping_lead(const sw_controller *c, double t, const c_float *tr
     }
 }
 
-/* RobustController._with_friction */
-static void sw_friction(c_float *f, const c_float u[2], const c_float ud[2],
-                        const c_float err[2], int *status)
+/* RobustController._with_friction: the reference's rate SW_FRICTION_LEAD MPC periods ahead
+ * is read from the preview the outer MPC ran on (theta's R, set by sw_set_reference) */
+static void sw_friction(const sw_controller *c, double t, c_float *f, const c_float u[2],
+                        const c_float ud[2], const c_float err[2], int *status)
 {
-    c_float wrap = SW_HYPOT(u[0], u[1]);
+    c_float wrap = SW_HYPOT(u[0], u[1]), w[2] = {0, 0};
     int i;
+    if (SW_FRICTION_LEAD > 0) {
+        c_float frac = (c_float)((t - c->plan_t0) / SW_TS_OUTER);
+        for (i = 0; i < 2; i++) {
+            c_float r0 = c->theta[i][SW_TH_R + 2 * (SW_FRICTION_LEAD - 1)];
+            c_float r1 = c->theta[i][SW_TH_R + 2 * SW_FRICTION_LEAD];
+            w[i] = r0 + frac * (r1 - r0);
+        }
+    }
     for (i = 0; i < SW_NT; i++) {
-        c_float arg = (sw_B[i] * ud[0] + sw_B[SW_NT + i] * ud[1]) / SW_FRICTION_SPEED;
+        c_float rate = sw_B[i] * ud[0] + sw_B[SW_NT + i] * ud[1];
+        c_float ahead = sw_B[i] * w[0] + sw_B[SW_NT + i] * w[1];
+        c_float arg;
+        if (rate * ahead < 0) rate = ahead; /* a reversal within the lead */
+        arg = rate / SW_FRICTION_SPEED;
         if (SW_FRICTION_ERR_SCALE > 0)
             arg = arg - (sw_B[i] * err[0] + sw_B[SW_NT + i] * err[1]) / SW_FRICTION_ERR_SCALE;
         f[i] = sw_clip(f[i] * SW_EXP(SW_FRICTION * wrap * SW_TANH(arg)), 0, SW_FMAX, status);
@@ -608,7 +621,7 @@ int sw_update(sw_controller *c, double t, const sw_frame *frame, sw_output *out)
     for (i = 0; i < SW_NT; i++) lead[i] = 0;
     if (SW_ACCEL > 0) sw_stopping_lead(c, t, out->travel, q, u, q_model, lead, &status);
     if (SW_FRICTION > 0) {
-        sw_friction(out->tensions, u, ud, c->obs_err, &status);
+        sw_friction(c, t, out->tensions, u, ud, c->obs_err, &status);
         sw_travel(out->tensions, u, out->travel);
     }
     for (i = 0; i < SW_NT; i++) out->travel[i] = out->travel[i] + lead[i];
@@ -680,6 +693,7 @@ def _data(d: RobustDesign, precision: Precision) -> tuple[str, str]:
         "SW_ACCEL": lit(accel), "SW_FRICTION": lit(d.friction),
         "SW_FRICTION_SPEED": lit(s.friction_speed),
         "SW_FRICTION_ERR_SCALE": lit(d.friction_error_scale),
+        "SW_FRICTION_LEAD": int(d.friction_lead_steps),
         "SW_FRAME_ERR_GAIN": lit(FRAME_ERROR_GAIN), "SW_STEP": lit(s.step_size),
         "SW_HYSTERESIS": lit(s.hysteresis), "SW_OBS_DYNAMIC": int(o.dynamic),
         "SW_OBS_LATENCY": int(o.latency), "SW_OBS_K": lit(o.K), "SW_OBS_DINJ": lit(o.d_inj),

@@ -112,6 +112,9 @@ class RobustDesign:
     friction_error_scale : float
         b_max ``friction_error`` [m]: the tendon travel of the filtered camera error that
         turns the compensation fully (0: the plan's rate alone sets its direction).
+    friction_lead_steps : int
+        ``friction_lead`` in MPC periods: the reference preview's sample (and the next) whose
+        rate anticipates each tendon's reversal (0: off).
     """
 
     mpc: MPCTables
@@ -132,6 +135,7 @@ class RobustDesign:
     fmax: float
     friction: float = 0.0
     friction_error_scale: float = 0.0
+    friction_lead_steps: int = 0
 
     @property
     def n_tendons(self) -> int:
@@ -208,4 +212,5 @@ def robust_design(ctrl: RobustController) -> RobustDesign:
         Ts_outer=float(s.mpc.Ts), Ts_inner=float(s.Ts), every=int(ctrl._every), settings=s,
         fmax=float(ctrl._fmax), friction=float(ctrl.friction),
         friction_error_scale=float(ctrl.friction_error_scale),
+        friction_lead_steps=int(ctrl.friction_lead_steps),
     )  # fmt: skip
