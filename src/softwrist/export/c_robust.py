@@ -88,7 +88,8 @@ int sw_init(sw_controller *c);
 void sw_reset(sw_controller *c, const c_float u0[2], const c_float ud0[2]);
 /* 1 when the next sw_update runs the outer MPC (set the reference before it). */
 int sw_reference_due(const sw_controller *c, double t);
-/* The reference preview u(t + k Ts), u'(t + k Ts), k = 1..SW_P, each SW_P x 2 row-major. */
+/* The reference preview u(t + k Ts), u'(t + k Ts), k = 1..SW_P, each SW_P x 2 row-major; call it
+ * only when sw_reference_due says so: the friction lead reads it until the next MPC step. */
 int sw_set_reference(sw_controller *c, const c_float *u_ref, const c_float *ud_ref);
 /* The reference u(t) [rad] of the next sw_update: the same call as the paper's design takes;
  * this design evaluates the travel at its own plan u_p, so it only checks the value. */
