@@ -168,11 +168,9 @@ def test_the_boards_emergency_stop_ends_in_the_safe_stop(
 ) -> None:
     estop = (1.0, lambda r, _: r.emulator.press_estop())
     outcome, rig, path = run_onboard(tmp_path, board, fault=estop)
-    # the board reports it in the next $O (after a $G), or refuses the next $C: on-board
-    # control has ended
-    cause = ("device emergency stop latched" if "emergency" in outcome.reason
-             else "refused FRAME: WRONG_MODE")  # fmt: skip
-    assert_safe_stop(outcome, rig, path, cause)
+    # the board reports it in the next $O (after a $G), or refuses the next $C, whose status
+    # the loop then reads: either way the cause is the latched emergency stop
+    assert_safe_stop(outcome, rig, path, "device emergency stop latched")
     assert rig.emulator.status().flags & StatusFlag.ESTOP  # latched through the disable
 
 

@@ -303,7 +303,18 @@ class OnboardLoop(SafeStop):
         u = res.alpha * np.array([math.cos(res.gamma), math.sin(res.gamma)])
         self._stage = "link"
         offset = self.board_offset_s if math.isfinite(self.board_offset_s) else 0.0
-        return self.link.send_frame(t_exp + offset, u)  # its age on the board's clock
+        try:
+            return self.link.send_frame(t_exp + offset, u)  # its age on the board's clock
+        except DeviceError:
+            # a board that left on-board mode (its emergency stop, a fault) refuses the frame:
+            # its status says why, and the supervisor's check reports that, not the refusal
+            status = self.link.get_status()
+            if (
+                status.flags & codec.StatusFlag.ONBOARD
+                and not status.flags & codec.StatusFlag.ESTOP
+            ):
+                raise
+            return status
 
     def _check(self, row: _Row) -> None:
         """The supervisor's checks of the estimate and of the board's commands."""
