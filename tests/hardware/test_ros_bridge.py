@@ -124,7 +124,10 @@ def test_softwrist_run_with_ros_moves_to_a_published_reference(tmp_path: Path) -
     talker.start()
     log = tmp_path / "run.csv"
     try:
-        status = main(["run", "--virtual", "--target", "0", "--duration", "6", "--ros",
+        # 50 Hz: the bridge's executor and this peer share the process (and its GIL) with the
+        # loop; at 100 Hz the loop missed 32-59 % of its deadlines beside them and the wrist
+        # swung by +-0.3 rad in 1 of 3 runs; at 50 Hz 2-4 % (the test is of the bridge)
+        status = main(["run", "--virtual", "--target", "0", "--duration", "6", "--rate", "50", "--ros",
                        "softwrist_run", "--log", str(log)])  # fmt: skip
     finally:
         stop.set()
