@@ -180,7 +180,7 @@ class FusedRig:
         ctrl = self.controller
         ctrl.reset(path)
         loop = self._loop(path, plan)
-        state = ctrl._state  # the controller's struct, stepped by the loop directly
+        state = ctrl.state  # the controller's struct, stepped by the loop directly
         w = ctypes.byref(self._wrist)
         stop: tuple[float, str] | None = None
         while stop is None:
@@ -239,7 +239,7 @@ class FusedRig:
         d = ctrl.design
         if isinstance(d, PaperDesign) and d.pose == "reference":
             t = np.arange(0, plan.n + 1, plan.every) * plan.dt
-            L.pose, L.pose_u = 1, self._array(path(t)[0].astype(ctrl._np_real))
+            L.pose, L.pose_u = 1, self._array(path(t)[0].astype(ctrl.real))
         return L
 
     def _references(self, loop: Loop, path: PathLike, plan: LoopPlan) -> None:
@@ -249,7 +249,7 @@ class FusedRig:
         ks = np.arange(loop.k, plan.n + 1, max(round(d.Ts_outer / plan.dt), 1))[:REF_BATCH]
         offsets = d.Ts_outer * np.arange(1, d.mpc.p + 1)
         u, ud, _ = path(((ks * plan.dt)[:, None] + offsets[None, :]).ravel())  # (B p, 2)
-        real = self.controller._np_real
+        real = self.controller.real
         loop.ref_k = self._array(ks.astype(np.int32))
         loop.ref_u, loop.ref_ud = self._array(u.astype(real)), self._array(ud.astype(real))
         loop.ref_n, loop.ref_pos = ks.size, 0

@@ -12,6 +12,7 @@ import math
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -126,6 +127,16 @@ class CController:
     def struct_bytes(self) -> int:
         """``sizeof(sw_controller)``: the controller's whole RAM [bytes]."""
         return int(self._lib.sw_controller_size())
+
+    @property
+    def state(self) -> ctypes.Array[ctypes.c_double]:
+        """The controller's ``sw_controller`` struct (for a compiled loop that steps it)."""
+        return self._state
+
+    @property
+    def real(self) -> type[np.floating[Any]]:
+        """The numpy type of the library's ``c_float`` (float64 or float32)."""
+        return self._np_real
 
     @property
     def arena_used(self) -> int:
