@@ -253,7 +253,7 @@ def _detect(
     corners, ids, _, _ = detector.detectBoard(gray)
     if ids is None or len(ids) < MIN_CHARUCO_CORNERS:
         return None
-    obj = board.object_points()[np.asarray(ids).ravel()]
+    obj = board.object_points()[np.asarray(ids, dtype=np.intp).ravel()]
     if np.linalg.svd(obj[:, :2] - obj[:, :2].mean(0), compute_uv=False)[1] < 0.5 * board.square:
         return None  # the corners seen lie on one line: no homography
     return obj, refine_corners(gray, corners, board.subpix_reach)
