@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import select
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -369,3 +370,55 @@ def test_retry_budget_bounds_a_request_below_the_watchdog(
     assert c.failed_requests == 1 and c.timeouts == c.retries + 1
     with pytest.raises(Exception, match="retry_budget_s"):
         LinkConfig(retry_budget_s=0.0)
+
+
+class _Host:
+    """The host's side of the pty for the device thread's bookkeeping: its opens and closes as
+    the open watch logs them, and the hang-up state the thread samples. A late act happens
+    right after the thread's first look of a round (the log or the hang-up state), before its
+    second."""
+
+    fd = 0
+
+    def __init__(self) -> None:
+        self.open, self.opens, self.log, self.late = False, 0, list[int](), False
+
+    def act(self) -> None:
+        self.open = not self.open
+        self.opens += self.open
+        self.log.append(0x20 if self.open else 0x08)  # IN_OPEN, IN_CLOSE_NOWRITE
+
+    def events(self) -> list[int]:
+        out, self.log = self.log, []
+        self.act_if_late()
+        return out
+
+    def poll(self, timeout: int) -> list[tuple[int, int]]:
+        state = [] if self.open else [(0, select.POLLHUP)]
+        self.act_if_late()
+        return state
+
+    def act_if_late(self) -> None:
+        if self.late:
+            self.late = False
+            self.act()
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_one_boot_per_open_whatever_the_thread_sees(seed: int) -> None:
+    """The board resets once each time the host opens the closed port, however the device
+    thread's rounds fall between the host's opens and closes (under load the thread is
+    descheduled anywhere: it once booted twice for one reopen), and it talks only to an open
+    port. Truth: the host's own sequence of opens and closes."""
+    rng = np.random.default_rng(seed)
+    emulator = DeviceEmulator(EmulatorConfig(stepper=FAST), np.random.default_rng(0))
+    host = _Host()
+    emulator._watch = host  # type: ignore[assignment]
+    for k in range(300):
+        for _ in range(int(rng.integers(0, 4))):
+            host.act()
+        host.late = bool(rng.random() < 0.3)
+        connected = emulator._track_host(k * 1e-3, host)  # type: ignore[arg-type]
+        assert not connected or host.open
+    emulator._track_host(1.0, host)  # type: ignore[arg-type]
+    assert emulator.boots == host.opens

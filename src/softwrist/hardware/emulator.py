@@ -243,7 +243,7 @@ class DeviceEmulator:
             with self._lock:
                 # The firmware's order: drain the receive buffer, then the watchdog, then the
                 # motion profile, so frames that arrived while this thread waited count.
-                connected = self._track_host(now, bool(hangup.poll(0)))
+                connected = self._track_host(now, hangup)
                 if connected and reading and any(ev & select.POLLIN for _, ev in events):
                     self._receive(now)
                 self._board.step(now)
@@ -252,21 +252,33 @@ class DeviceEmulator:
             if not connected:
                 self._stop.wait(self.config.tick_s)
 
-    def _track_host(self, now: float, hung_up: bool) -> bool:
-        """Reset the board when the number of openers of the slave goes from 0 to 1."""
-        for mask in self._watch.events() if self._watch is not None else []:
-            if mask & _IN_OPEN:
-                self._openers += 1
-                if self._openers == 1:
-                    self._reset(now)
-            elif self._openers > 0:
-                self._openers -= 1
-        if hung_up:
+    def _track_host(self, now: float, hangup: select.poll) -> bool:
+        """Reset the board when the number of openers of the slave goes from 0 to 1.
+
+        With the open watch, the openers are counted from its ordered log alone, and the hang-up
+        state is sampled *after* the log is read: a sample that disagrees with the log means an
+        event is still on its way (a close or an open between the read and the sample), so the
+        host counts as not connected this round and the next round reads that event. Sampling the
+        hang-up before the log booted the board twice for one close-and-reopen when the thread was
+        descheduled between the two. Without the watch (not Linux), the hang-up state alone.
+        """
+        if self._watch is not None and self._watch.fd >= 0:
+            for mask in self._watch.events():
+                if mask & _IN_OPEN:
+                    self._openers += 1
+                    if self._openers == 1:
+                        self._reset(now)
+                elif self._openers > 0:
+                    self._openers -= 1
+                    if self._openers == 0:
+                        self._disconnect()
+            return self._openers > 0 and not hangup.poll(0)
+        if hangup.poll(0):
             self._openers = 0
             self._disconnect()
             return False
         if self._openers == 0 or self._boot_until is None:
-            self._openers = max(self._openers, 1)
+            self._openers = 1
             self._reset(now)
         return True
 
