@@ -11,7 +11,7 @@ side:
 * the Cortex-M4F build: flash and RAM, and under QEMU (-icount shift=0) the instructions per
   update and the clock a 1 kHz loop needs (at one instruction per cycle).
 
-Run: ``.venv/bin/python benchmarks/bench_export.py [--duration S]``.
+Run: ``.venv/bin/python benchmarks/bench_export.py [--duration S] [--no-host] [--write-figures]``.
 """
 
 from __future__ import annotations
@@ -70,14 +70,21 @@ def _python(name: str, model: WristParams, rig: RigSettings) -> Controller2D:
     return make_controller(name, model, 0.0, rig)
 
 
+def record(
+    name: str, model: WristParams, rig: RigSettings, duration: float
+) -> tuple[Design, Recording]:
+    """The exported design ``name`` and the inputs of its Python twin in one closed-loop run."""
+    d = exported_design(name, model, 0.0, rig)
+    rec = Recorder(_python(name, model, rig), d.mpc.p, d.Ts_outer)
+    simulate_rig(model, rec, LinePath(), rig, duration)
+    return d, rec.recording
+
+
 def _design_rows(name: str, model: WristParams, rig: RigSettings, duration: float,
                  work: Path) -> tuple[Design, Recording]:  # fmt: skip
     """Record a closed-loop run of design ``name`` and print its host timing rows."""
     path = LinePath()
-    d = exported_design(name, model, 0.0, rig)
-    rec = Recorder(_python(name, model, rig), d.mpc.p, d.Ts_outer)
-    simulate_rig(model, rec, path, rig, duration)
-    r = rec.recording
+    d, r = record(name, model, rig, duration)
     outer = np.array([x is not None for x in r.refs])
     py = Timed(_python(name, model, rig))
     simulate_rig(model, py, path, rig, duration)
@@ -102,7 +109,8 @@ def _design_rows(name: str, model: WristParams, rig: RigSettings, duration: floa
     return d, r
 
 
-def _cortex(name: str, d: Design, r: Recording, work: Path) -> None:
+def cortex(name: str, d: Design, r: Recording, work: Path) -> dict[str, str]:
+    """Print the Cortex-M4F figures of design ``name``; returns those the docs quote."""
     lib = write_library(d, work / name / "m4f", daqp_csrc(), "single")
     fp = footprint(lib, work / name / "m4f")
     out = run_qemu(build_firmware(lib, r, work / name / "m4f"))
@@ -118,25 +126,55 @@ def _cortex(name: str, d: Design, r: Recording, work: Path) -> None:
               f"p99 {np.percentile(x, 99):9.0f}  max {np.max(x):9.0f}")  # fmt: skip
     print(f"  1 kHz loop: worst update {np.max(ins) * 1e3 / 1e6:.0f} MHz, mean load "
           f"{np.mean(ins) * 1e3 / 1e6:.1f} MHz (1 instruction per cycle)")  # fmt: skip
+    return {
+        f"{name}_flash_kB": f"{fp.flash / 1e3:.1f}",
+        f"{name}_ram_kB": f"{fp.ram / 1e3:.1f}",
+        f"{name}_inner": f"{np.median(ins[~outer]):,.0f}",
+        f"{name}_outer": f"{np.median(ins[outer]):,.0f}",
+        f"{name}_outer_max": f"{np.max(ins[outer]):,.0f}",
+        f"{name}_max": f"{np.max(ins):,.0f}",
+        f"{name}_mhz": f"{np.max(ins) * 1e3 / 1e6:.0f}",
+    }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=3.0, help="closed-loop run [s]")
     ap.add_argument("--no-qemu", action="store_true", help="skip the Cortex-M4F figures")
+    ap.add_argument("--no-host", action="store_true",
+                    help="skip the host timing (record the runs only, for the Cortex-M4F figures)")  # fmt: skip
+    ap.add_argument("--write-figures", action="store_true",
+                    help="write docs/figures/export-cortex-m4f.json (the Cortex-M4F figures)")  # fmt: skip
     args = ap.parse_args()
     model, rig = WristParams(), rig_preset(seed=3)
     work = Path(tempfile.mkdtemp(prefix="bench-export-"))
-    print(f"paper and robust designs, rig preset, {args.duration:g} s move, one run, host\n")
-    print("| update [us]                                  |    median |       p99 |       max | |")
-    print("|---|---|---|---|---|")
-    runs = {name: _design_rows(name, model, rig, args.duration, work) for name in EXPORTED}
+    if args.no_host:
+        runs = {name: record(name, model, rig, args.duration) for name in EXPORTED}
+    else:
+        print(f"paper and robust designs, rig preset, {args.duration:g} s move, one run, host\n")
+        print(
+            "| update [us]                                  |    median |       p99 |       max | |"
+        )
+        print("|---|---|---|---|---|")
+        runs = {name: _design_rows(name, model, rig, args.duration, work) for name in EXPORTED}
     tools = shutil.which("arm-none-eabi-gcc") and shutil.which("qemu-system-arm")
     if args.no_qemu or not tools:
         print("Cortex-M4F: skipped (--no-qemu, or arm-none-eabi-gcc / qemu-system-arm missing)")
     else:
+        values = {}
         for name, (d, r) in runs.items():
-            _cortex(name, d, r, work)
+            values |= cortex(name, d, r, work)
+        if args.write_figures:
+            from figures import write_figure
+
+            command = (
+                f"benchmarks/bench_export.py --duration {args.duration:g} --no-host --write-figures"
+            )
+            note = ("single precision, QEMU mps2-an386 -icount shift=0, the rig preset's move (seed "
+                    "3): instructions of an inner update (median), of an MPC step (median, most), "
+                    "of any update (most) and the clock a 1 kHz loop needs for it [MHz]; flash and "
+                    "static RAM [kB]")  # fmt: skip
+            print(f"\nwrote {write_figure('export-cortex-m4f', command, values=values, note=note)}")
     shutil.rmtree(work)
 
 

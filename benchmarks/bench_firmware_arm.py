@@ -8,11 +8,12 @@ reads the firmware's timing counters through QEMU's monitor (``xp``): SysTick co
 ``sw_update`` and of each whole control tick, converted to instructions with the firmware's boot
 calibration (a loop of 200,000 instructions).
 
-    .venv/bin/python benchmarks/bench_firmware_arm.py [BUILD_DIR]
+    .venv/bin/python benchmarks/bench_firmware_arm.py [BUILD_DIR] [--write-figures]
 """
 
 from __future__ import annotations
 
+import argparse
 import re
 import select
 import socket
@@ -62,13 +63,17 @@ def symbols(elf: Path) -> dict[str, int]:
 
 def read_words(mon: socket.socket, addr: int, n: int) -> list[int]:
     mon.sendall(f"xp /{n}wx {addr:#x}\n".encode())
-    text, deadline = "", time.monotonic() + 5.0
-    while text.count("0x") < n + 1 and time.monotonic() < deadline:
+    # the monitor echoes the command (its "0x" too) before the answer: wait for the answer's line
+    text, deadline, prefix = "", time.monotonic() + 5.0, f"{addr:016x}:"
+    while time.monotonic() < deadline:
+        done = text[: text.rfind("\n") + 1].splitlines()  # complete lines only
+        lines = [x.strip() for x in done if x.strip().startswith(prefix)]
+        if lines and len(lines[-1].split(":")[1].split()) >= n:
+            return [int(w, 16) for w in lines[-1].split(":")[1].split()[:n]]
         ready, _, _ = select.select([mon], [], [], 0.2)
         if ready:
             text += mon.recv(65536).decode(errors="replace")
-    line = [x for x in text.splitlines() if x.strip().startswith(f"{addr:016x}")][-1]
-    return [int(w, 16) for w in line.split(":")[1].split()[:n]]
+    raise TimeoutError(f"QEMU's monitor did not answer xp at {addr:#x}: {text[-200:]!r}")
 
 
 def run_qemu(elf: Path, work: Path) -> dict[str, int]:
@@ -108,15 +113,19 @@ def run_qemu(elf: Path, work: Path) -> dict[str, int]:
 
 
 def main() -> None:
-    out = (
-        Path(sys.argv[1])
-        if len(sys.argv) > 1
-        else Path(tempfile.gettempdir()) / "softwrist-bench-fw"
-    )
-    elves = build(out)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("build", nargs="?", type=Path,
+                    default=Path(tempfile.gettempdir()) / "softwrist-bench-fw", help="build folder")  # fmt: skip
+    ap.add_argument("--write-figures", action="store_true",
+                    help="write docs/figures/firmware-arm.json (the numbers the docs quote)")  # fmt: skip
+    args = ap.parse_args()
+    elves = build(args.build)
+    values: dict[str, str] = {}
     print("firmware          flash [B]   RAM [B] (static; stack not counted)")
     for name, elf in elves.items():
         flash, ram = footprint(elf)
+        values |= {f"{name}_flash": f"{flash:,}", f"{name}_ram": f"{ram:,}",
+                   f"{name}_flash_kB": f"{flash / 1e3:.1f}", f"{name}_ram_kB": f"{ram / 1e3:.1f}"}  # fmt: skip
         print(f"{name:16s} {flash:10d} {ram:9d}")
     with tempfile.TemporaryDirectory() as tmp:
         v = run_qemu(elves["mps2_an386"], Path(tmp))
@@ -128,7 +137,19 @@ def main() -> None:
     for label, key in (("sw_update", "update"), ("whole tick", "tick")):
         mean = v[f"fw_{key}_cycles_sum"] / n * per_count
         worst = v[f"fw_{key}_cycles_max"] * per_count
+        values |= {f"{key}_mean": f"{mean:,.0f}", f"{key}_max": f"{worst:,.0f}",
+                   f"{key}_mhz": f"{worst / 1e3:.0f}", f"{key}_f446": f"{worst / 180e3:.2f}"}  # fmt: skip
         print(f"{label:18s} {mean:13.0f} {worst:13.0f}   {worst / 180e3:8.2f}")
+    if args.write_figures:
+        from figures import write_figure
+
+        note = ("paper design, single precision: flash (text + data) and static RAM (data + bss) "
+                "[bytes]; instructions per 1 kHz tick under QEMU (-icount shift=0), mean and max; "
+                "*_mhz: the clock [MHz] the max needs to fit one 1 ms tick, *_f446: the max's share "
+                "of a 180 MHz tick")  # fmt: skip
+        path = write_figure("firmware-arm", "benchmarks/bench_firmware_arm.py --write-figures",
+                            values=values, note=note)  # fmt: skip
+        print(f"\nwrote {path}")
 
 
 if __name__ == "__main__":
