@@ -1,4 +1,4 @@
-"""The mathematics must not pull in I/O libraries (architecture.md)."""
+"""The layer order of docs/architecture.md, and the mathematics free of I/O libraries."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ def test_core_does_not_import_io_libraries(module: str) -> None:
 
 
 #: The layers, lowest first: a module may import its own layer and the layers below it only
-#: (architecture.md: model -> control -> simulation -> {io, viz} -> hardware -> cli).
+#: (docs/architecture.md: model -> control -> simulation -> {io, viz, export, campaign} -> hardware -> cli).
 LAYERS = (
     ("errors", "provenance"),
     ("model",),
