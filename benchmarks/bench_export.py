@@ -127,6 +127,9 @@ def cortex(name: str, d: Design, r: Recording, work: Path) -> dict[str, str]:
     print(f"  1 kHz loop: worst update {np.max(ins) * 1e3 / 1e6:.0f} MHz, mean load "
           f"{np.mean(ins) * 1e3 / 1e6:.1f} MHz (1 instruction per cycle)")  # fmt: skip
     return {
+        f"{name}_flash": f"{fp.flash:,}",
+        f"{name}_ram": f"{fp.ram:,}",
+        f"{name}_mean_mhz": f"{np.mean(ins) * 1e3 / 1e6:.1f}",
         f"{name}_flash_kB": f"{fp.flash / 1e3:.1f}",
         f"{name}_ram_kB": f"{fp.ram / 1e3:.1f}",
         f"{name}_inner": f"{np.median(ins[~outer]):,.0f}",
@@ -172,8 +175,8 @@ def main() -> None:
             )
             note = ("single precision, QEMU mps2-an386 -icount shift=0, the rig preset's move (seed "
                     "3): instructions of an inner update (median), of an MPC step (median, most), "
-                    "of any update (most) and the clock a 1 kHz loop needs for it [MHz]; flash and "
-                    "static RAM [kB]")  # fmt: skip
+                    "of any update (most) and the clock a 1 kHz loop needs for it and on average "
+                    "[MHz]; flash and static RAM [bytes, kB]")  # fmt: skip
             print(f"\nwrote {write_figure('export-cortex-m4f', command, values=values, note=note)}")
     shutil.rmtree(work)
 
