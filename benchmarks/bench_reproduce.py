@@ -1,9 +1,13 @@
-"""The paper's simulation study as the README quotes it: the four motions and the paper-printed
-model as the controller's model, beside the paper's figures (``softwrist reproduce`` runs the
-same cases, with the disturbance test and the hardware experiment).
+"""The README's deterministic simulations: the paper's study and the designs on the rig preset.
 
-Deterministic (no noise, no timing): ``tests/test_docs_figures.py`` recomputes the table and
-compares it with ``docs/figures/reproduce.json``.
+``reproduce``: the four motions and the paper-printed model as the controller's model, beside
+the paper's figures (``softwrist reproduce`` runs the same cases, with the disturbance test and
+the hardware experiment). ``rig-design``: the README's ``softwrist simulate --preset rig``
+commands, parsed by the command line's own parser: the default design and the paper's ID-MPC on
+the nominal wrist and with a 30 % softer spring.
+
+Deterministic (seeded camera noise, no timing): ``tests/test_docs_figures.py`` recomputes both
+and compares them with ``docs/figures/reproduce.json`` and ``docs/figures/rig-design.json``.
 
 Run: ``.venv/bin/python benchmarks/bench_reproduce.py [--write-figures]``.
 """
@@ -12,6 +16,8 @@ from __future__ import annotations
 
 import argparse
 
+from softwrist.cli.main import build_parser
+from softwrist.cli.simulate import build_case
 from softwrist.control.reference import Reference
 from softwrist.io.config import load_wrist
 from softwrist.io.controller_config import load_controller
@@ -59,6 +65,27 @@ def table() -> list[list[str]]:
     return rows
 
 
+#: The README's rig runs: key -> the ``softwrist simulate`` options.
+RIG_RUNS = {
+    "robust-kb035": "--motion ulnar --preset rig --plant-set kb=0.35",
+    "paper": "--motion ulnar --preset rig --design paper",
+    "paper-kb035": "--motion ulnar --preset rig --design paper --plant-set kb=0.35",
+}
+
+
+def rig_values() -> dict[str, str]:
+    """RMSE, settling and final error of each of :data:`RIG_RUNS`, as the README quotes them
+    (``KEY-rmse``, ``KEY-settling``, ``KEY-final`` [rad, s, rad])."""
+    out = {}
+    for key, options in RIG_RUNS.items():
+        case = build_case(build_parser().parse_args(["simulate", *options.split()]))
+        m = run_case(case)[1]
+        out[f"{key}-rmse"] = sci(m.rmse_rad, 3)
+        out[f"{key}-settling"] = "-" if m.settling_time_s is None else f"{m.settling_time_s:.3f}"
+        out[f"{key}-final"] = sci(m.steady_state_error_rad, 2)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write-figures", action="store_true",
@@ -72,9 +99,17 @@ def main() -> None:
 
         note = ("the paper preset, the controller defaults (controller-paper.toml), 10 s runs; "
                 "settling into 2 % of the move")  # fmt: skip
-        path = write_figure("reproduce", "benchmarks/bench_reproduce.py --write-figures",
-                            columns=COLUMNS, rows=rows, note=note)  # fmt: skip
-        print(f"\nwrote {path}")
+        command = "benchmarks/bench_reproduce.py --write-figures"
+        print(
+            f"\nwrote {write_figure('reproduce', command, columns=COLUMNS, rows=rows, note=note)}"
+        )
+    values = rig_values()
+    for key, options in RIG_RUNS.items():
+        print(f"softwrist simulate {options}: RMSE {values[key + '-rmse']} rad, settling "
+              f"{values[key + '-settling']} s, final error {values[key + '-final']} rad")  # fmt: skip
+    if args.write_figures:
+        note = "softwrist simulate with the options of RIG_RUNS: RMSE [rad], 2 % settling [s], final error [rad]"
+        print(f"wrote {write_figure('rig-design', command, values=values, note=note)}")
 
 
 if __name__ == "__main__":

@@ -25,12 +25,13 @@ frames whose alpha error is within 1, 2, 3 reported ``alpha_std`` (normal: 0.683
 
 Times are the CPU time of this thread (``time.thread_time``, OpenCV limited to one thread).
 
-Run: ``.venv/bin/python benchmarks/bench_tracking.py [N per condition]``.
+Run: ``.venv/bin/python benchmarks/bench_tracking.py [N per condition] [--write-figures]``.
 """
 
 from __future__ import annotations
 
-import sys
+import argparse
+import os
 import time
 
 import cv2
@@ -132,32 +133,135 @@ def wrap(x: float) -> float:
     return abs(float(np.angle(np.exp(1j * x))))
 
 
-def row(label: str, rows: list[tuple]) -> str:
+def stats(rows: list[tuple]) -> dict[str, float]:
+    """Detection, validity, alpha error [rad] and calibration of one condition's frames."""
     vis = [x for x in rows if x[2]]
-    det = np.mean([x[3].detected for x in vis]) if vis else np.nan
     ok = [x for x in rows if x[3].valid]
     ea = np.array([abs(x[3].alpha - x[0]) for x in ok]) if ok else np.array([np.nan])
     eg = [wrap(x[3].gamma - x[1]) for x in ok if x[0] > 0.2]
     sig = np.array([x[3].alpha_std for x in ok]) if ok else np.array([np.nan])
-    within = "/".join(f"{np.mean(ea <= m * sig):.2f}" for m in (1, 2, 3))
+    out = {
+        "n": len(rows),
+        "detected": float(np.mean([x[3].detected for x in vis])) if vis else np.nan,
+        "valid": len(ok) / len(rows),
+        "median": float(np.median(ea)),
+        "p95": float(np.percentile(ea, 95)),
+        "max": float(np.max(ea)),
+        "over3": int(np.sum(ea > 3e-3)),
+        "over5": int(np.sum(ea > 5e-3)),
+        "gamma_deg": float(np.degrees(np.median(eg))) if eg else np.nan,
+        "ms": 1e3 * float(np.median([x[4] for x in rows])),
+    }
+    for m in (1, 2, 3):
+        out[f"within{m}"] = float(np.mean(ea <= m * sig))
+    return out
+
+
+def row(label: str, rows: list[tuple]) -> str:
+    s = stats(rows)
+    within = "/".join(f"{s[f'within{m}']:.2f}" for m in (1, 2, 3))
     return (
-        f"{label:26s} {len(rows):4d} {100 * det:6.1f}% {100 * len(ok) / len(rows):6.1f}% "
-        f"{np.median(ea):9.1e} {np.percentile(ea, 95):9.1e} {np.max(ea):9.1e} "
-        f"{int(np.sum(ea > 3e-3)):4d} {int(np.sum(ea > 5e-3)):4d} "
-        f"{np.degrees(np.median(eg)) if eg else np.nan:8.3f} {within:>14s} "
-        f"{1e3 * np.median([x[4] for x in rows]):6.2f}"
+        f"{label:26s} {s['n']:4d} {100 * s['detected']:6.1f}% {100 * s['valid']:6.1f}% "
+        f"{s['median']:9.1e} {s['p95']:9.1e} {s['max']:9.1e} {s['over3']:4d} {s['over5']:4d} "
+        f"{s['gamma_deg']:8.3f} {within:>14s} {s['ms']:6.2f}"
     )
 
 
+def worst_direction_p95(rows: list[tuple]) -> float:
+    """The largest alpha p95 [rad] over the bending directions' quadrants."""
+    quads = [[x for x in rows if lo <= np.degrees(x[1]) < hi] for lo, hi in DIRECTIONS]
+    return max(stats(q)["p95"] for q in quads if q)
+
+
+LENSES = {"plain": "plain, JPEG 70", "webcam": "webcam, JPEG 70",
+          "barrel": "barrel k1 = -0.2, JPEG 70", "h264": "plain, H.264 CRF 23"}  # fmt: skip
+
+
+def sci(x: float) -> str:
+    """``x`` in the docs' short form, two significant digits: 5.7e-4."""
+    mantissa, exponent = f"{x:.1e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
+def span(xs: list[float]) -> str:
+    """The range of ``xs`` as the docs write it: 4.0-5.7e-4, 8.5e-5-1.0e-4, or one value."""
+    lo, hi = sci(min(xs)), sci(max(xs))
+    if lo == hi:
+        return lo
+    if lo.split("e")[1] == hi.split("e")[1]:
+        return f"{lo.split('e')[0]}-{hi}"
+    return f"{lo}-{hi}"
+
+
+def percent_span(fractions: list[float]) -> str:
+    """The range of ``fractions`` in whole percent: 98-100, or one value."""
+    lo, hi = (f"{100 * x:.0f}" for x in (min(fractions), max(fractions)))
+    return lo if lo == hi else f"{lo}-{hi}"
+
+
+TRACKERS = {"previous": "previous", "after": "after", "with depth": "depth", "two views": "two"}
+
+
+def figure(results: dict[str, dict[str, list[tuple]]], n: int, load_at_start: str) -> None:
+    """Write docs/figures/tracking.json: the table per lens and tracker, and the values the
+    README and docs/tracking.md quote (``LENS-TRACKER-STAT``: median, p95, max, worst direction
+    p95 [rad], valid [%], within 1/2/3 sd [%]; JPEG ranges over the plain, webcam and barrel
+    lenses)."""
+    from figures import write_figure
+
+    table, s, values = [], {}, {"frames": str(n)}
+    for cond, res in results.items():
+        for name, rows in res.items():
+            st = s[cond, name] = stats(rows) | {"worst": worst_direction_p95(rows)}
+            within = "/".join(f"{st[f'within{m}']:.2f}" for m in (1, 2, 3))
+            table.append([LENSES[cond], name, f"{100 * st['detected']:.1f}%",
+                          f"{100 * st['valid']:.1f}%",
+                          f"{st['median']:.1e} / {st['p95']:.1e} / {st['max']:.1e}",
+                          f"{st['over5']}", f"{st['gamma_deg']:.3f}", within,
+                          f"{st['worst']:.1e}"])  # fmt: skip
+            key = f"{cond}-{TRACKERS[name]}"
+            values |= {f"{key}-{x}": sci(st[x]) for x in ("median", "p95", "max", "worst")}
+            values[f"{key}-valid"] = f"{100 * st['valid']:.1f}"
+            values[f"{key}-within"] = "/".join(f"{100 * st[f'within{m}']:.0f}" for m in (1, 2, 3))
+    jpeg = ("plain", "webcam", "barrel")
+    for tk, name in TRACKERS.items():
+        sel = [s[c, tk] for c in jpeg]
+        pooled = stats([x for c in jpeg for x in results[c][tk]])
+        values |= {
+            f"jpeg-{name}-median": span([x["median"] for x in sel]),
+            f"jpeg-{name}-p95": span([x["p95"] for x in sel]),
+            f"jpeg-{name}-max": sci(max(x["max"] for x in sel)),
+            f"jpeg-{name}-worst": sci(max(x["worst"] for x in sel)),
+            f"jpeg-{name}-valid": percent_span([x["valid"] for x in sel]),
+            f"jpeg-{name}-valid-pooled": f"{100 * pooled['valid']:.1f}",
+            f"jpeg-{name}-p95-pooled": sci(pooled["p95"]),
+            f"jpeg-{name}-within": "/".join(f"{100 * pooled[f'within{m}']:.0f}" for m in (1, 2, 3)),
+        }
+    columns = ["lens / codec", "tracker", "detected", "valid", "alpha median / p95 / max [rad]",
+               "> 5 mrad", "gamma median [deg]", "within 1/2/3 sd", "worst direction p95 [rad]"]  # fmt: skip
+    path = write_figure("tracking", f"benchmarks/bench_tracking.py {n} --write-figures",
+                        values=values, columns=columns, rows=table, load_at_start=load_at_start,
+                        note="alpha errors of the valid frames; worst direction: the largest p95 "
+                        "over the four quadrants of gamma; pooled: the three JPEG lenses' frames "
+                        "together")  # fmt: skip
+    print(f"\nwrote {path}")
+
+
 def main() -> None:
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 150
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("n", type=int, nargs="?", default=150, help="frames per condition")
+    ap.add_argument("--write-figures", action="store_true",
+                    help="write docs/figures/tracking.json (the numbers the docs quote)")  # fmt: skip
+    args = ap.parse_args()
+    n, start = args.n, " ".join(f"{x:.2f}" for x in os.getloadavg())
     cv2.setNumThreads(1)
     head = (
         f"{'':26s} {'N':>4s} {'detect':>7s} {'valid':>7s} {'a med':>9s} {'a p95':>9s} "
         f"{'a max':>9s} {'>3mr':>4s} {'>5mr':>4s} {'g med deg':>8s} {'in 1/2/3 sd':>14s} {'ms':>6s}"
     )
+    results = {}
     for condition in ("plain", "webcam", "barrel", "h264"):
-        res = run(condition, n, np.random.default_rng(20240611))
+        res = results[condition] = run(condition, n, np.random.default_rng(20240611))
         print(f"\n== camera-like frames, {condition} lens, {n} frames ==")
         print(head)
         for name, rows in res.items():
@@ -166,6 +270,8 @@ def main() -> None:
                 sel = [x for x in rows if lo <= np.degrees(x[1]) < hi]
                 if sel:
                     print(row(f"  gamma {lo:4d}..{hi:4d} deg", sel))
+    if args.write_figures:
+        figure(results, n, start)
 
 
 if __name__ == "__main__":

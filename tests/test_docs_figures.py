@@ -96,6 +96,11 @@ def test_reproduce_table_recomputed() -> None:
     assert rows == figures.read_figure("reproduce")["rows"]
 
 
+def test_rig_design_figures_recomputed() -> None:
+    """(c) The README's rig-preset runs of the default and the paper's design (seeded)."""
+    assert bench("bench_reproduce").rig_values() == figures.read_figure("rig-design")["values"]
+
+
 ARM = shutil.which("arm-none-eabi-gcc") and shutil.which("qemu-system-arm")
 
 
