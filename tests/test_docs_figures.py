@@ -125,3 +125,17 @@ def test_cortex_m4f_counts_recomputed(design: str, tmp_path: Path) -> None:
         assert float(value.replace(",", "")) == pytest.approx(
             float(fig["values"][key].replace(",", "")), rel=0.01
         ), key
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not ARM, reason="needs arm-none-eabi-gcc and qemu-system-arm")
+def test_firmware_footprint_recomputed(tmp_path: Path) -> None:
+    """(c) The on-board firmware's flash and static RAM of each board, rebuilt. Its tick
+    counts come from a run paced by the host's clock (how many ticks, which ones run the MPC):
+    checked for provenance only."""
+    b = bench("bench_firmware_arm")
+    fig = figures.read_figure("firmware-arm")
+    for board, elf in b.build(tmp_path).items():
+        flash, ram = b.footprint(elf)
+        for key, value in ((f"{board}_flash", flash), (f"{board}_ram", ram)):
+            assert value == pytest.approx(float(fig["values"][key].replace(",", "")), rel=0.01), key
