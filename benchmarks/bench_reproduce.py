@@ -4,10 +4,12 @@
 the paper's figures (``softwrist reproduce`` runs the same cases, with the disturbance test and
 the hardware experiment). ``rig-design``: the README's ``softwrist simulate --preset rig``
 commands, parsed by the command line's own parser: the default design and the paper's ID-MPC on
-the nominal wrist and with a 30 % softer spring.
+the nominal wrist and with a 30 % softer spring. ``paper-rig``: the paper's hardware experiment
+on the virtual rig with the twin (``softwrist reproduce``'s hardware rows): the four motions'
+ranges and the push's recovery.
 
-Deterministic (seeded camera noise, no timing): ``tests/test_docs_figures.py`` recomputes both
-and compares them with ``docs/figures/reproduce.json`` and ``docs/figures/rig-design.json``.
+Deterministic (seeded camera noise, no timing): ``tests/test_docs_figures.py`` recomputes each
+and compares it with ``docs/figures/NAME.json``.
 
 Run: ``.venv/bin/python benchmarks/bench_reproduce.py [--write-figures]``.
 """
@@ -16,23 +18,17 @@ from __future__ import annotations
 
 import argparse
 
+from figures import fixed_span, sci, span, write_figure
 from softwrist.cli.main import build_parser
 from softwrist.cli.simulate import build_case
+from softwrist.control.inverse_dynamics import IDMPCSettings
 from softwrist.control.reference import Reference
 from softwrist.io.config import load_wrist
 from softwrist.io.controller_config import load_controller
 from softwrist.simulation.metrics import Metrics
-from softwrist.simulation.study import PAPER_FIGURES, paper_study_cases, run_case
+from softwrist.simulation.study import PAPER_FIGURES, paper_rig_cases, paper_study_cases, run_case
 
 COLUMNS = ["run", "RMSE [rad]", "settling [s]", "final error [rad]"]
-
-
-def sci(x: float | None, digits: int) -> str:
-    """``x`` in the docs' short scientific form: 1.94e-3 (``digits`` significant digits)."""
-    if x is None:
-        return "-"
-    mantissa, exponent = f"{x:.{digits - 1}e}".split("e")
-    return f"{mantissa}e{int(exponent)}"
 
 
 def cells(m: Metrics) -> list[str]:
@@ -41,15 +37,19 @@ def cells(m: Metrics) -> list[str]:
     return [sci(m.rmse_rad, 3), settling, sci(m.steady_state_error_rad, 2)]
 
 
-def table() -> list[list[str]]:
-    """The rows: the paper's, the four motions (one row when they print equal), the
-    paper-printed model's."""
+def _study_settings() -> tuple[IDMPCSettings, Reference]:
+    """The controller defaults and their reference move (controller-paper.toml)."""
     settings = load_controller(None)
     ref = Reference(kind=settings.reference.kind, target=settings.reference.target,  # type: ignore[arg-type]
                     duration=settings.reference.move_time)  # fmt: skip
-    cases = paper_study_cases(
-        load_wrist(None), load_wrist("paper-printed"), settings.controller, ref
-    )
+    return settings.controller, ref
+
+
+def table() -> list[list[str]]:
+    """The rows: the paper's, the four motions (one row when they print equal), the
+    paper-printed model's."""
+    controller, ref = _study_settings()
+    cases = paper_study_cases(load_wrist(None), load_wrist("paper-printed"), controller, ref)
     motions = [c for c in cases if not c.disturbance and c.model == c.plant]
     printed = [c for c in cases if c.model != c.plant]
     paper = PAPER_FIGURES
@@ -86,6 +86,23 @@ def rig_values() -> dict[str, str]:
     return out
 
 
+def paper_rig_values() -> dict[str, str]:
+    """The paper's hardware experiment on the virtual rig: over the four motions the RMSE
+    [rad], settling to the response's final value [s] and steady-state error [rad] (ranges),
+    and the push's recovery to the final value [s]."""
+    controller, ref = _study_settings()
+    cases = paper_rig_cases(load_wrist(None), controller, ref)
+    moves = [run_case(c)[1] for c in cases if not c.disturbance]
+    push = [run_case(c)[1] for c in cases if c.disturbance]
+    settling = [m.settling_time_to_final_s for m in moves]
+    return {
+        "rmse": span([m.rmse_rad for m in moves]),
+        "settling": fixed_span([s for s in settling if s is not None], ".2f"),
+        "final": span([m.steady_state_error_rad for m in moves]),
+        "recovery": fixed_span([m.recovery_time_to_final_s or float("nan") for m in push], ".2f"),
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write-figures", action="store_true",
@@ -95,8 +112,6 @@ def main() -> None:
     print("| " + " | ".join(COLUMNS) + " |\n|" + "---|" * len(COLUMNS))
     print("\n".join("| " + " | ".join(r) + " |" for r in rows))
     if args.write_figures:
-        from figures import write_figure
-
         note = ("the paper preset, the controller defaults (controller-paper.toml), 10 s runs; "
                 "settling into 2 % of the move")  # fmt: skip
         command = "benchmarks/bench_reproduce.py --write-figures"
@@ -110,6 +125,12 @@ def main() -> None:
     if args.write_figures:
         note = "softwrist simulate with the options of RIG_RUNS: RMSE [rad], 2 % settling [s], final error [rad]"
         print(f"wrote {write_figure('rig-design', command, values=values, note=note)}")
+    values = paper_rig_values()
+    print(f"paper-rig: {values}")
+    if args.write_figures:
+        note = ("softwrist reproduce's hardware rows (the paper's ID-MPC with the hand on the twin's "
+                "paper-rig imperfections): ranges over the four motions, the push's recovery")  # fmt: skip
+        print(f"wrote {write_figure('paper-rig', command, values=values, note=note)}")
 
 
 if __name__ == "__main__":

@@ -37,6 +37,7 @@ import time
 import cv2
 import numpy as np
 
+from figures import fixed_span, sci, span, write_figure
 from softwrist.hardware.camera_effects import CameraEffects
 from softwrist.hardware.camera_model import (
     CameraCalibration,
@@ -177,28 +178,6 @@ LENSES = {"plain": "plain, JPEG 70", "webcam": "webcam, JPEG 70",
           "barrel": "barrel k1 = -0.2, JPEG 70", "h264": "plain, H.264 CRF 23"}  # fmt: skip
 
 
-def sci(x: float) -> str:
-    """``x`` in the docs' short form, two significant digits: 5.7e-4."""
-    mantissa, exponent = f"{x:.1e}".split("e")
-    return f"{mantissa}e{int(exponent)}"
-
-
-def span(xs: list[float]) -> str:
-    """The range of ``xs`` as the docs write it: 4.0-5.7e-4, 8.5e-5-1.0e-4, or one value."""
-    lo, hi = sci(min(xs)), sci(max(xs))
-    if lo == hi:
-        return lo
-    if lo.split("e")[1] == hi.split("e")[1]:
-        return f"{lo.split('e')[0]}-{hi}"
-    return f"{lo}-{hi}"
-
-
-def percent_span(fractions: list[float]) -> str:
-    """The range of ``fractions`` in whole percent: 98-100, or one value."""
-    lo, hi = (f"{100 * x:.0f}" for x in (min(fractions), max(fractions)))
-    return lo if lo == hi else f"{lo}-{hi}"
-
-
 TRACKERS = {"previous": "previous", "after": "after", "with depth": "depth", "two views": "two"}
 
 
@@ -207,8 +186,6 @@ def figure(results: dict[str, dict[str, list[tuple]]], n: int, load_at_start: st
     README and docs/tracking.md quote (``LENS-TRACKER-STAT``: median, p95, max, worst direction
     p95 [rad], valid [%], within 1/2/3 sd [%]; JPEG ranges over the plain, webcam and barrel
     lenses)."""
-    from figures import write_figure
-
     table, s, values = [], {}, {"frames": str(n)}
     for cond, res in results.items():
         for name, rows in res.items():
@@ -232,7 +209,7 @@ def figure(results: dict[str, dict[str, list[tuple]]], n: int, load_at_start: st
             f"jpeg-{name}-p95": span([x["p95"] for x in sel]),
             f"jpeg-{name}-max": sci(max(x["max"] for x in sel)),
             f"jpeg-{name}-worst": sci(max(x["worst"] for x in sel)),
-            f"jpeg-{name}-valid": percent_span([x["valid"] for x in sel]),
+            f"jpeg-{name}-valid": fixed_span([100 * x["valid"] for x in sel], ".0f"),
             f"jpeg-{name}-valid-pooled": f"{100 * pooled['valid']:.1f}",
             f"jpeg-{name}-p95-pooled": sci(pooled["p95"]),
             f"jpeg-{name}-within": "/".join(f"{100 * pooled[f'within{m}']:.0f}" for m in (1, 2, 3)),

@@ -52,6 +52,31 @@ def load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
+def sci(x: float | None, digits: int = 2) -> str:
+    """``x`` in the docs' short scientific form, ``digits`` significant digits: 1.94e-3
+    ("-" for None)."""
+    if x is None:
+        return "-"
+    mantissa, exponent = f"{x:.{digits - 1}e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
+def span(xs: list[float], digits: int = 2) -> str:
+    """The range of ``xs`` as the docs write it: 4.0-5.7e-4, 8.5e-5-1.0e-4, or one value."""
+    lo, hi = sci(min(xs), digits), sci(max(xs), digits)
+    if lo == hi:
+        return lo
+    if lo.split("e")[1] == hi.split("e")[1]:
+        return f"{lo.split('e')[0]}-{hi}"
+    return f"{lo}-{hi}"
+
+
+def fixed_span(xs: list[float], fmt: str) -> str:
+    """The range of ``xs`` in a fixed format (``fmt``, e.g. ".2f"): 1.26-1.29, or one value."""
+    lo, hi = format(min(xs), fmt), format(max(xs), fmt)
+    return lo if lo == hi else f"{lo}-{hi}"
+
+
 def write_figure(
     name: str,
     command: str,

@@ -101,6 +101,12 @@ def test_rig_design_figures_recomputed() -> None:
     assert bench("bench_reproduce").rig_values() == figures.read_figure("rig-design")["values"]
 
 
+def test_paper_rig_figures_recomputed() -> None:
+    """(c) The paper's hardware experiment on the virtual rig with the twin (seeded)."""
+    pytest.importorskip("mujoco")
+    assert bench("bench_reproduce").paper_rig_values() == figures.read_figure("paper-rig")["values"]
+
+
 ARM = shutil.which("arm-none-eabi-gcc") and shutil.which("qemu-system-arm")
 
 
