@@ -3,7 +3,9 @@
 :func:`build_shared` compiles every file with the flags of
 :mod:`~softwrist.export.project_files` (``-Wall -Wextra -Werror``, C99) plus ``-fPIC`` and
 links a shared object into ``<cache>/build-<hash>/``; a second call with the same sources,
-compiler and flags returns the cached file without compiling.
+compiler and flags returns the cached file without compiling. Processes building the same
+library take turns under a file lock (``.build-<hash>.lock``): the first compiles into a
+temporary folder moved in place when complete, the others then load its result.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -19,6 +22,7 @@ from softwrist.export.daqp_source import cache_root
 from softwrist.export.errors import ExportError
 from softwrist.export.generate import GeneratedLibrary
 from softwrist.export.project_files import DAQP_FLAGS, OWN_FLAGS, WARNING_FLAGS, precision_flags
+from softwrist.export.safe_files import exclusive_lock, replace_dir
 
 __all__ = ["build_shared", "compile_objects", "find_compiler"]
 
@@ -79,15 +83,23 @@ def build_shared(
     """
     cc = find_compiler(compiler)
     key = hashlib.sha256(f"{lib.digest}|{cc}|{OWN_FLAGS}|{DAQP_FLAGS}".encode()).hexdigest()
-    folder = (cache or cache_root()) / f"build-{key[:20]}"
+    root = cache or cache_root()
+    folder = root / f"build-{key[:20]}"
     so = folder / "libsoftwrist_controller.so"
     if so.exists():
         return so
-    tmp = folder.with_name(folder.name + f".tmp{os.getpid()}")
-    objs = compile_objects(lib, tmp, cc, arch=("-fPIC",))
-    _run([cc, "-shared", "-o", str(tmp / so.name), *map(str, objs), "-lm"])
-    if folder.exists():  # built meanwhile by another process: same sources, same result
-        shutil.rmtree(tmp)
-    else:
-        tmp.rename(folder)
+    root.mkdir(parents=True, exist_ok=True)
+    with exclusive_lock(root / f".{folder.name}.lock"):
+        if so.exists():  # built meanwhile by another process
+            return so
+        for stale in root.glob(f".{folder.name}.*.part"):  # a killed holder's
+            shutil.rmtree(stale, ignore_errors=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".part", dir=root))
+        try:
+            objs = compile_objects(lib, tmp, cc, arch=("-fPIC",))
+            _run([cc, "-shared", "-o", str(tmp / so.name), *map(str, objs), "-lm"])
+            tmp.chmod(0o755)
+            replace_dir(tmp, folder)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
     return so
