@@ -6,11 +6,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from softwrist.cli.options import AZIMUTH
+from softwrist.cli.options import AZIMUTH, check_output_dir
 from softwrist.errors import ConfigError
-from softwrist.export.daqp_source import daqp_csrc
+from softwrist.export.daqp_source import check_daqp_sdist, daqp_csrc, expected_sha256
 from softwrist.export.errors import ExportError
-from softwrist.export.generate import write_library
+from softwrist.export.generate import check_output, write_library
 from softwrist.export.registry import EXPORTED, exported_design
 from softwrist.export.robust_design import RobustDesign
 from softwrist.io.config import PRESETS, load_wrist
@@ -57,26 +57,39 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="bending-plane azimuth of the paper's design, e.g. 90deg (bare: rad; default 0)",
     )
     p.add_argument(
-        "--daqp-sdist", metavar="daqp-X.tar.gz", help="DAQP's source archive (default: pip)"
+        "--daqp-sdist",
+        metavar="daqp-X.tar.gz",
+        help="DAQP's source archive, used offline (default: downloaded from pip's index); its "
+        "sha256 must be the pinned one",
+    )
+    p.add_argument(
+        "--daqp-sha256",
+        metavar="HEX",
+        help="accept DAQP's source archive with this sha256 instead of the pinned one (a "
+        "patched DAQP; the C sources must still match the installed daqp's version)",
     )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Generate the library; 0 on success, 1 when DAQP's sources cannot be had."""
+    out = Path(args.out)
+    check_output_dir(out, "--out")
+    check_output(out)
+    if args.daqp_sdist is not None:
+        check_daqp_sdist(args.daqp_sdist, args.daqp_sha256)
+    else:
+        expected_sha256(args.daqp_sha256)
     model = load_wrist(args.wrist)
     settings = load_controller(args.controller).controller if args.controller else None
     if settings is not None and args.design != "paper":
         raise ConfigError("--controller (MPC settings) applies to --design paper only")
     design = exported_design(args.design, model, args.gamma, RIGS[args.preset](), settings)
     try:
-        csrc = daqp_csrc(args.daqp_sdist)
+        csrc = daqp_csrc(args.daqp_sdist, sha256=args.daqp_sha256)
     except ExportError as exc:
         print(f"softwrist export: error: {exc}", file=sys.stderr)
         return 1
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} exists and is not a directory")
     lib = write_library(design, out, csrc, args.precision)
     what = "the robust design" if isinstance(design, RobustDesign) else "the paper design"
     print(

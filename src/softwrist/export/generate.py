@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import math
 import shutil
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,8 +27,18 @@ from softwrist.export.design import PaperDesign
 from softwrist.export.mpc_scaling import balanced
 from softwrist.export.project_files import cmake_lists, makefile, readme
 from softwrist.export.robust_design import RobustDesign
+from softwrist.export.safe_files import refuse_symlinks, replace_dir, write_text_atomic
 
-__all__ = ["SOURCES", "Design", "GeneratedLibrary", "Precision", "c_literal", "write_library"]
+__all__ = [
+    "OUTPUT_NAMES",
+    "SOURCES",
+    "Design",
+    "GeneratedLibrary",
+    "Precision",
+    "c_literal",
+    "check_output",
+    "write_library",
+]
 
 #: A design the generator writes.
 Design = PaperDesign | RobustDesign
@@ -38,6 +49,8 @@ DAQP_SOURCES = (
     "api.c", "auxiliary.c", "avi.c", "bnb.c", "daqp.c", "daqp_prox.c", "eq_elim.c",
     "factorization.c", "hierarchical.c", "presolve.c", "utils.c",
 )  # fmt: skip
+#: What an export writes at the top of its output folder (the folders wholly its own).
+OUTPUT_NAMES = ("include", "src", "third_party", "Makefile", "CMakeLists.txt", "README.md")
 
 
 @dataclass(frozen=True)
@@ -172,10 +185,34 @@ def _readme(design: Design, precision: Precision) -> str:
     return readme("the paper's ID-MPC", baked, "paper", precision)
 
 
+def check_output(root: Path) -> None:
+    """Raise ConfigError if a file or folder an export writes in ``root`` is a symbolic link
+    (or holds one): the export writes nothing through a link."""
+    refuse_symlinks(root, OUTPUT_NAMES)
+
+
+def _copy_daqp(csrc: Path, dest: Path) -> None:
+    """DAQP's ``csrc`` and its LICENSE into ``dest``, through a temporary folder beside it."""
+    tmp = Path(tempfile.mkdtemp(prefix=".daqp.", suffix=".part", dir=dest.parent))
+    try:
+        shutil.copytree(csrc, tmp / "csrc", symlinks=True)
+        lic = csrc.parent / "LICENSE"
+        if lic.is_file():
+            shutil.copyfile(lic, tmp / "LICENSE")
+        tmp.chmod(0o755)
+        replace_dir(tmp, dest)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def write_library(
     design: Design, out: str | Path, daqp_csrc: Path, precision: Precision = "double"
 ) -> GeneratedLibrary:
     """Write the C library of ``design`` into ``out`` (created; existing files replaced).
+
+    Every file is written under a temporary name and moved in place (``os.replace``), and
+    ``third_party/daqp`` is replaced as a whole; nothing is written through a symbolic link
+    inside ``out``.
 
     Parameters
     ----------
@@ -192,19 +229,15 @@ def write_library(
     Returns
     -------
     GeneratedLibrary
+
+    Raises
+    ------
+    ConfigError
+        When a folder or file the library writes is a symbolic link in ``out``.
     """
     if precision not in ("double", "single"):
         raise ValueError(f"precision = {precision!r}; allowed 'double', 'single'")
     root = Path(out)
-    (root / "include").mkdir(parents=True, exist_ok=True)
-    (root / "src").mkdir(parents=True, exist_ok=True)
-    third = root / "third_party/daqp"
-    if third.exists():
-        shutil.rmtree(third)
-    shutil.copytree(daqp_csrc, third / "csrc")
-    lic = daqp_csrc.parent / "LICENSE"
-    if lic.exists():
-        shutil.copy(lic, third / "LICENSE")
     if isinstance(design, RobustDesign):
         files = robust_sources(design, precision)
     else:
@@ -218,7 +251,11 @@ def write_library(
         "CMakeLists.txt": cmake_lists(precision, SOURCES, DAQP_SOURCES),
         "README.md": _readme(design, precision),
     }
+    check_output(root)
+    for folder in ("include", "src", "third_party"):
+        (root / folder).mkdir(parents=True, exist_ok=True)
+    _copy_daqp(daqp_csrc, root / "third_party/daqp")
     for name, text in files.items():
-        (root / name).write_text(text)
+        write_text_atomic(root / name, text)
     robust = isinstance(design, RobustDesign)
     return GeneratedLibrary(root, precision, _digest(root), starts_on_path=robust)
