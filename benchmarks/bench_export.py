@@ -9,15 +9,21 @@ side:
 * the bare DAQP solve of the Python MPC (its daqp.Model.solve, from the step results);
 * the ctypes call overhead (the C controller stepped from Python minus the C-side time);
 * the Cortex-M4F build: flash and RAM, and under QEMU (-icount shift=0) the instructions per
-  update and the clock a 1 kHz loop needs (at one instruction per cycle).
+  update and the clock a 1 kHz loop needs (at one instruction per cycle);
+* first: a user's ``softwrist export --design paper`` (a new process, wall clock) on a cold cache
+  (an empty ``XDG_CACHE_HOME``: DAQP's source archive downloaded from pip's index, verified,
+  unpacked) and on a warm one, median and p99 over ``--runs`` runs.
 
-Run: ``.venv/bin/python benchmarks/bench_export.py [--duration S]``.
+Run: ``.venv/bin/python benchmarks/bench_export.py [--duration S] [--runs N] [--first-export-only]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -120,13 +126,53 @@ def _cortex(name: str, d: Design, r: Recording, work: Path) -> None:
           f"{np.mean(ins) * 1e3 / 1e6:.1f} MHz (1 instruction per cycle)")  # fmt: skip
 
 
+def _softwrist_s(cache: Path, *argv: str) -> float:
+    """Wall time of one ``softwrist ARGV`` in a new process with the cache ``cache`` [s]."""
+    env = {**os.environ, "XDG_CACHE_HOME": str(cache)}
+    t0 = time.perf_counter()
+    cmd = [sys.executable, "-m", "softwrist.cli.main", *argv]
+    run = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
+    dt = time.perf_counter() - t0
+    if run.returncode != 0:
+        raise SystemExit(f"softwrist {' '.join(argv)} failed: {run.stderr.strip()}")
+    return dt
+
+
+def _export_s(cache: Path, out: Path) -> float:
+    """Wall time of one ``softwrist export --design paper`` in a new process [s]."""
+    return _softwrist_s(cache, "export", "--design", "paper", "--out", str(out))
+
+
+def first_export(runs: int, work: Path) -> None:
+    """The first-export table: cold cache (a new one each run) and warm cache."""
+    cold = [_export_s(work / f"cold{i}", work / f"cold-out{i}") for i in range(runs)]
+    _export_s(work / "warm", work / "warm-out")
+    warm = [_export_s(work / "warm", work / f"warm-out{i}") for i in range(runs)]
+    start = [_softwrist_s(work / "warm", "--version") for _ in range(runs)]
+    print(f"\nfirst `softwrist export --design paper` (new process, wall clock), {runs} runs")
+    print("| cache | median [s] | p99 [s] | max [s] |\n|---|---|---|---|")
+    rows = (("cold (DAQP's archive downloaded)", cold), ("warm", warm),
+            ("start-up alone (`softwrist --version`)", start))  # fmt: skip
+    for name, t in rows:
+        x = np.array(t)
+        print(f"| {name} | {np.median(x):.2f} | {np.percentile(x, 99):.2f} | {x.max():.2f} |")
+    if hasattr(os, "getloadavg"):
+        print("load average after: {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=3.0, help="closed-loop run [s]")
     ap.add_argument("--no-qemu", action="store_true", help="skip the Cortex-M4F figures")
+    ap.add_argument("--runs", type=int, default=5, help="first exports of each kind")
+    ap.add_argument("--first-export-only", action="store_true", help="only the first-export table")
     args = ap.parse_args()
     model, rig = WristParams(), rig_preset(seed=3)
     work = Path(tempfile.mkdtemp(prefix="bench-export-"))
+    first_export(args.runs, work / "first")
+    if args.first_export_only:
+        shutil.rmtree(work)
+        return
     print(f"paper and robust designs, rig preset, {args.duration:g} s move, one run, host\n")
     print("| update [us]                                  |    median |       p99 |       max | |")
     print("|---|---|---|---|---|")

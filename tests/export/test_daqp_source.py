@@ -28,9 +28,13 @@ NAME = f"daqp-{VERSION}.tar.gz"
 
 
 @pytest.fixture(scope="session")
-def sdist(csrc: Path) -> Path:
-    """The verified archive the shared cache keeps beside its entry."""
+def sdist(csrc: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The verified archive the shared cache keeps beside its entry (fetched into a cache of
+    its own if the shared one lost it)."""
     path = csrc.parent.parent / f"{csrc.parent.name}.tar.gz"
+    if not path.is_file():
+        own = daqp_csrc(cache=tmp_path_factory.mktemp("daqp-cache")).parent
+        path = own.parent / f"{own.name}.tar.gz"
     assert hashlib.sha256(path.read_bytes()).hexdigest() == DAQP_SDIST_SHA256[VERSION]
     return path
 

@@ -81,16 +81,19 @@ def refuse_symlinks(root: Path, names: Iterable[str]) -> None:
         path = root
         for part in Path(name).parts:
             path = path / part
-            if path.is_symlink():
-                raise ConfigError(
-                    f"{path} is a symbolic link: the export writes nothing through a link "
-                    "(remove it or choose another --out)"
-                )
+            _refuse_link(path)
         if path.is_dir():
             for top, dirs, files in os.walk(path):
                 for entry in (*dirs, *files):
-                    if os.path.islink(os.path.join(top, entry)):
-                        refuse_symlinks(Path(top), [entry])
+                    _refuse_link(Path(top) / entry)
+
+
+def _refuse_link(path: Path) -> None:
+    if path.is_symlink():
+        raise ConfigError(
+            f"{path} is a symbolic link: the export writes nothing through a link "
+            "(remove it or choose another --out)"
+        )
 
 
 def write_text_atomic(path: Path, text: str) -> None:
