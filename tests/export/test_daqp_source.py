@@ -225,3 +225,20 @@ def test_a_missing_sdist_exits_2_even_with_a_warm_cache(
     err = capsys.readouterr().err.strip()
     assert f"--daqp-sdist {missing} does not exist" in err and len(err.splitlines()) == 1
     assert not out.exists()
+
+
+def test_a_failed_unpack_and_a_killed_holder_leave_no_temporary_names(
+    sdist: Path, tmp_path: Path
+) -> None:
+    cache = tmp_path / "cache"
+    junk = tmp_path / NAME
+    junk.write_bytes(b"not a gzip archive")
+    digest = hashlib.sha256(junk.read_bytes()).hexdigest()
+    with pytest.raises(ExportError, match="cannot read DAQP's source archive"):
+        daqp_csrc(junk, cache=cache, sha256=digest)
+    assert [p.name for p in cache.iterdir() if p.name.startswith(".")] == [f".daqp-{VERSION}.lock"]
+    stem = f"daqp-{VERSION}-{DAQP_SDIST_SHA256[VERSION][:16]}"
+    (cache / f".{stem}.abc.part/csrc").mkdir(parents=True)  # a killed process's folder
+    (cache / f".{stem}.tar.gz.abc.part").write_bytes(b"half")
+    daqp_csrc(sdist, cache=cache)
+    assert [p.name for p in cache.iterdir() if p.name.startswith(".")] == [f".daqp-{VERSION}.lock"]
