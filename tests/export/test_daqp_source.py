@@ -3,6 +3,7 @@ verified against the pinned sha256, unpacked atomically under a file lock."""
 
 from __future__ import annotations
 
+import base64
 import gzip
 import hashlib
 import io
@@ -44,10 +45,12 @@ class Index:
 
     def __init__(self, archive: bytes, listed: str) -> None:
         self.archive, self.listed, self.downloads = archive, listed, 0
+        self.auth: set[str | None] = set()
         index = self
 
         class Handler(BaseHTTPRequestHandler):
             def do_GET(self) -> None:
+                index.auth.add(self.headers.get("Authorization"))
                 if self.path == "/simple/daqp/":
                     body = json.dumps({
                         "meta": {"api-version": "1.1"}, "name": "daqp",
@@ -242,3 +245,15 @@ def test_a_failed_unpack_and_a_killed_holder_leave_no_temporary_names(
     (cache / f".{stem}.tar.gz.abc.part").write_bytes(b"half")
     daqp_csrc(sdist, cache=cache)
     assert [p.name for p in cache.iterdir() if p.name.startswith(".")] == [f".daqp-{VERSION}.lock"]
+
+
+def test_credentials_in_the_index_url_are_sent_and_never_printed(
+    index: Index, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _only_index(monkeypatch, index.url.replace("http://", "http://me:s3cret@"))
+    daqp_csrc(cache=tmp_path / "cache")
+    assert index.auth == {"Basic " + base64.b64encode(b"me:s3cret").decode()}
+    _only_index(monkeypatch, "http://me:s3cret@127.0.0.1:9/simple")
+    with pytest.raises(ExportError) as err:
+        daqp_csrc(cache=tmp_path / "other")
+    assert "s3cret" not in str(err.value) and "***@127.0.0.1:9" in str(err.value)

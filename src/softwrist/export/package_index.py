@@ -100,12 +100,11 @@ def sha256_file(path: Path) -> str:
 
 
 def redact(url: str) -> str:
-    """``url`` without a password (for messages)."""
+    """``url`` without its credentials (for messages)."""
     p = urllib.parse.urlsplit(url)
-    if p.password is None:
+    if "@" not in p.netloc:
         return url
-    host = p.netloc.rpartition("@")[2]
-    return urllib.parse.urlunsplit(p._replace(netloc=f"{p.username}:***@{host}"))
+    return urllib.parse.urlunsplit(p._replace(netloc="***@" + p.netloc.rpartition("@")[2]))
 
 
 class _Links(HTMLParser):
@@ -166,16 +165,24 @@ def _page_links(src: PipSources, url: str) -> list[tuple[str, str | None]]:
             raise
     if ctype == "application/vnd.pypi.simple.v1+json":
         files = json.loads(body).get("files", [])
-        return [
-            (urllib.parse.urljoin(base, f["url"]), f.get("hashes", {}).get("sha256")) for f in files
-        ]
-    parser = _Links()
-    parser.feed(body.decode("utf-8", "replace"))
-    out = []
-    for href in parser.hrefs:
-        m = re.search(r"#sha256=([0-9a-fA-F]{64})", href)
-        out.append((urllib.parse.urljoin(base, href), m.group(1).lower() if m else None))
-    return out
+        listed = [(f["url"], f.get("hashes", {}).get("sha256")) for f in files]
+    else:
+        parser = _Links()
+        parser.feed(body.decode("utf-8", "replace"))
+        listed = []
+        for href in parser.hrefs:
+            m = re.search(r"#sha256=([0-9a-fA-F]{64})", href)
+            listed.append((href, m.group(1).lower() if m else None))
+    return [(_same_auth(urllib.parse.urljoin(base, h), url), d) for h, d in listed]
+
+
+def _same_auth(link: str, page: str) -> str:
+    """``link`` with the page's credentials if it is on the page's host (as pip sends them)."""
+    p, q = urllib.parse.urlsplit(page), urllib.parse.urlsplit(link)
+    host = p.netloc.rpartition("@")[2]
+    if "@" not in p.netloc or "@" in q.netloc or q.netloc != host:
+        return link
+    return urllib.parse.urlunsplit(q._replace(netloc=p.netloc))
 
 
 def _pages(src: PipSources, project: str) -> list[str]:
