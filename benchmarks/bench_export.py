@@ -194,7 +194,7 @@ def main() -> None:
     args = ap.parse_args()
     model, rig = WristParams(), rig_preset(seed=3)
     work = Path(tempfile.mkdtemp(prefix="bench-export-"))
-    if not args.no_host:
+    if args.first_export_only or not args.no_host:
         first_export(args.runs, work / "first")
     if args.first_export_only:
         shutil.rmtree(work)
