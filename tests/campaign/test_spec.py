@@ -64,7 +64,7 @@ def params(spec) -> np.ndarray:
             '[distributions]\nkb = { normal = [0.5, 0.1] }\n[sample]\nmethod = "halton"\nn = 4',
             "sample.method = 'halton'",
         ),
-        ("duration_s = -1.0", "duration_s = -1 must be > 0"),
+        ("duration_s = -1.0", "duration_s = -1 s is out of range; allowed (0, 3600] s"),
         (
             "[[study]]\nname = 'a'\n[study.grid]\nzeta = [true]",
             "study[0].grid.zeta = True must be a finite number",

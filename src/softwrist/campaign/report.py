@@ -3,7 +3,10 @@
 * the divergence (and error) rate of each design, as a table and a bar chart;
 * the distribution of each metric per design (box plots, one figure per metric);
 * the worst runs (errors and diverged runs first, then by RMSE) with their parameters and the
-  one command that reruns each (``softwrist campaign SPEC --only RUN_ID``);
+  one command that reruns each (``softwrist campaign SPEC --only RUN_ID``); every text of a
+  command (the spec's source from ``campaign.json``, the run ids from the part files: both
+  come from the folder, which anyone may have written) is quoted with :func:`shlex.quote`, and
+  the rerun folder's name keeps only letters, digits, ``_`` and ``-``;
 * which parameters drive the tracking error: Sobol indices (first order S1 and total ST, SALib)
   for studies sampled with ``method = "saltelli"``, Spearman rank correlations of each varied
   parameter with the RMSE otherwise (a diverged run ranks as the worst);
@@ -14,6 +17,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+import shlex
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -26,7 +31,7 @@ from softwrist.campaign.spec import CampaignSpec, load_spec
 from softwrist.campaign.tables import grid_tables
 from softwrist.errors import ConfigError
 
-__all__ = ["METRICS_SHOWN", "write_report"]
+__all__ = ["METRICS_SHOWN", "rerun_command", "write_report"]
 
 #: Metrics plotted per design (those with no value in any run are left out).
 METRICS_SHOWN = (
@@ -47,10 +52,37 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+_SAFE = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def _md(text: object, code: bool = False) -> str:
+    """A text as one Markdown table cell (a code span if ``code`` and it is a plain word),
+    escaped so that it cannot end the cell or the row."""
+    t = str(text)
+    if code and _SAFE.fullmatch(t):
+        return f"`{t}`"
+    return " ".join(t.split()).replace("\\", "\\\\").replace("|", "\\|").replace("`", "\\`")
+
+
+def rerun_command(source: str, run_id: str) -> str:
+    """The shell command that reruns ``run_id`` of the spec ``source`` into ``rerun/ID``, every
+    argument quoted (:func:`shlex.join`); ``shlex.split`` gives back the argv."""
+    folder = "rerun/" + ("".join(c if _SAFE.fullmatch(c) else "_" for c in run_id) or "_")
+    return shlex.join(["softwrist", "campaign", source, "--only", run_id, "--out", folder])
+
+
+def _source(folder: Path) -> str | None:
+    """The spec's source recorded in ``campaign.json`` (None: no such file or no string)."""
+    try:
+        meta = json.loads((folder / "campaign.json").read_text())
+    except (OSError, ValueError):
+        return None
+    source = meta.get("source") if isinstance(meta, dict) else None
+    return source if isinstance(source, str) else None
+
+
 def _spec(folder: Path) -> CampaignSpec | None:
-    meta = folder / "campaign.json"
-    source = json.loads(meta.read_text()).get("source") if meta.exists() else None
-    for candidate in (source, folder / "spec.toml"):
+    for candidate in (_source(folder), folder / "spec.toml"):
         if candidate:
             try:
                 return load_spec(candidate)
@@ -123,9 +155,9 @@ def _worst(rows: list[Row], params: list[str], source: str) -> list[str]:
     for r in worst:
         status = r["status"] if r["status"] != "ok" else "diverged" if r["diverged"] else "ok"
         cells = " | ".join(_fmt(r.get(f"param_{p}")) for p in params)
-        lines.append(f"| `{r['run_id']}` | {r['design']} | {r['motion']} | {cells} | "
-                     f"{_fmt(r['rmse_rad'])} | {status} |")  # fmt: skip
-        cmds.append(f"softwrist campaign {source} --only {r['run_id']} --out rerun/{r['run_id']}")
+        lines.append(f"| {_md(r['run_id'], code=True)} | {_md(r['design'])} | {_md(r['motion'])} | "
+                     f"{cells} | {_fmt(r['rmse_rad'])} | {_md(status)} |")  # fmt: skip
+        cmds.append(rerun_command(source, r["run_id"]))
     return [*lines, "", "Rerun one (trajectory, metrics and figures):", "", "```",
             *cmds, "```", ""]  # fmt: skip
 

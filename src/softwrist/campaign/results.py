@@ -28,22 +28,40 @@ from softwrist.campaign.runs import METRIC_COLUMNS
 from softwrist.campaign.spec import BOOL_PARAMETERS, CampaignSpec
 from softwrist.errors import ConfigError
 
-__all__ = ["TIMED_COLUMNS", "ResultWriter", "finished_ids", "read_results", "row_schema"]
+__all__ = [
+    "CORRUPT_SUFFIX",
+    "TIMED_COLUMNS",
+    "ResultWriter",
+    "finished_ids",
+    "read_part",
+    "read_results",
+    "row_schema",
+    "scan_parts",
+    "set_aside",
+]
 
 _INT_METRICS = ("solver_failures", "qp_iterations_max", "unreachable_points")
 #: Columns whose values are measured clocks (not reproducible bit for bit).
 TIMED_COLUMNS = ("wall_time_s", "cpu_time_s", "solve_time_median_us", "solve_time_p99_us")
+#: Columns every row has a value in.
+_REQUIRED = ("run_id", "index", "study", "design", "motion", "status")
+#: Appended to the name of a part that cannot be read when ``--resume`` sets it aside.
+CORRUPT_SUFFIX = ".corrupt"
 
 
 def row_schema(spec: CampaignSpec) -> pa.Schema:
     """The Parquet schema of the rows of ``spec``."""
+    return _schema(spec.parameters)
+
+
+def _schema(parameters: tuple[str, ...]) -> pa.Schema:
     cols: list[tuple[str, pa.DataType]] = [
         ("run_id", pa.string()), ("index", pa.int64()), ("study", pa.string()),
         ("design", pa.string()), ("motion", pa.string()), ("plant", pa.string()),
         ("backend", pa.string()), ("preset", pa.string()), ("sample", pa.int64()),
         ("camera_seed", pa.int64()),
     ]  # fmt: skip
-    for p in spec.parameters:
+    for p in parameters:
         cols.append((f"param_{p}", pa.bool_() if p in BOOL_PARAMETERS else pa.float64()))
     for m in METRIC_COLUMNS:
         kind = pa.bool_() if m == "diverged" else pa.int64() if m in _INT_METRICS else None
@@ -109,15 +127,74 @@ def _parts(folder: Path) -> list[Path]:
     return sorted(folder.glob("part-*.parquet")) if folder.is_dir() else []
 
 
+def _check_columns(table: pa.Table, schema: pa.Schema | None) -> str | None:
+    """What is wrong with the columns of a part (None: nothing): against ``schema`` exactly,
+    or (None) against the columns every campaign has, with ``param_*`` of bool or double."""
+    want = schema if schema is not None else _schema(())
+    have = table.schema
+    for f in want:
+        if f.name not in have.names:
+            return f"it has no column {f.name!r}"
+        if not have.field(f.name).type.equals(f.type):
+            return f"its column {f.name!r} is {have.field(f.name).type}, not {f.type}"
+    for f in have:
+        if f.name in want.names:
+            continue
+        if schema is not None:
+            return f"its column {f.name!r} is not one of this spec's"
+        if f.name.startswith("param_") and f.type not in (pa.bool_(), pa.float64()):
+            return f"its column {f.name!r} is {f.type}, not bool or double"
+    for name in _REQUIRED:
+        if table.column(name).null_count:
+            return f"its column {name!r} has rows without a value"
+    return None
+
+
+def read_part(path: Path, schema: pa.Schema | None = None) -> pa.Table:
+    """The rows of one part file.
+
+    Parameters
+    ----------
+    path : Path
+        A ``part-*.parquet`` file.
+    schema : pyarrow.Schema, optional
+        The columns it must have exactly (:func:`row_schema`); None: those every campaign has.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, if it is not a Parquet file (garbage, truncated) or its columns are not
+        a campaign's.
+    """
+    try:
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowException) as exc:
+        msg = " ".join(str(exc).split())[:200]
+        raise ConfigError(f"{path}: not a readable Parquet part ({msg})") from None
+    problem = _check_columns(table, schema)
+    if problem is not None:
+        raise ConfigError(f"{path}: not a part of this campaign: {problem}")
+    return table
+
+
 def read_results(folder: Path) -> pa.Table:
-    """Every row of a campaign's ``runs`` folder, each run once (its first row), in run order."""
+    """Every row of a campaign's ``runs`` folder, each run once (its first row), in run order.
+
+    Raises
+    ------
+    ConfigError
+        No part files or no rows, or a part that cannot be read (:func:`read_part`).
+    """
     parts = _parts(folder)
     if not parts:
         raise ConfigError(f"{folder}: no results (no part-*.parquet files)")
+    tables = [read_part(p) for p in parts]
+    if not any(t.num_rows for t in tables):
+        raise ConfigError(f"{folder}: no results ({len(parts)} part files without rows)")
     try:
-        table = pa.concat_tables([pq.read_table(p) for p in parts], promote_options="default")
-    except (OSError, pa.ArrowInvalid) as exc:
-        raise ConfigError(f"{folder}: unreadable results: {exc}") from None
+        table = pa.concat_tables(tables, promote_options="default")
+    except pa.ArrowException as exc:
+        raise ConfigError(f"{folder}: the part files do not fit together: {exc}") from None
     ids = table.column("run_id").to_pylist()
     first: dict[str, int] = {}
     for i, rid in enumerate(ids):
@@ -127,9 +204,31 @@ def read_results(folder: Path) -> pa.Table:
     return table.take(keep)
 
 
-def finished_ids(folder: Path) -> set[str]:
-    """Run ids already written in ``folder`` (empty if none)."""
+def scan_parts(folder: Path, schema: pa.Schema) -> tuple[set[str], list[tuple[Path, str]]]:
+    """The run ids written in ``folder`` and the parts that cannot be read, each with its
+    one-line error (:func:`read_part` against ``schema``)."""
+    ids: set[str] = set()
+    bad: list[tuple[Path, str]] = []
+    for p in _parts(folder):
+        try:
+            ids.update(str(x) for x in read_part(p, schema).column("run_id").to_pylist())
+        except ConfigError as exc:
+            bad.append((p, str(exc)))
+    return ids, bad
+
+
+def set_aside(part: Path) -> Path:
+    """Rename an unreadable part to ``NAME.corrupt`` (kept, no longer read); returns the new
+    path."""
+    new = part.with_name(part.name + CORRUPT_SUFFIX)
+    os.replace(part, new)
+    return new
+
+
+def finished_ids(folder: Path, schema: pa.Schema | None = None) -> set[str]:
+    """Run ids already written in ``folder`` (empty if none); ConfigError for a part that
+    cannot be read."""
     out: set[str] = set()
     for p in _parts(folder):
-        out.update(str(x) for x in pq.read_table(p, columns=["run_id"]).column(0).to_pylist())
+        out.update(str(x) for x in read_part(p, schema).column("run_id").to_pylist())
     return out

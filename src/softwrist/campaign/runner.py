@@ -27,9 +27,11 @@ from pathlib import Path
 from typing import Any
 
 from distributed import Client, LocalCluster, as_completed
+from distributed.security import Security
 from tqdm import tqdm
 
-from softwrist.campaign.results import ResultWriter, finished_ids, row_schema
+from softwrist.campaign.checks import check_values
+from softwrist.campaign.results import ResultWriter, row_schema, scan_parts, set_aside
 from softwrist.campaign.runs import execute_runs
 from softwrist.campaign.sampling import Run, iter_runs
 from softwrist.campaign.spec import CampaignSpec, check_plant
@@ -86,11 +88,10 @@ class CampaignOutcome:
     elapsed_s: float
 
 
-def check_campaign(spec: CampaignSpec, out: Path, resume: bool) -> None:
-    """Raise ConfigError if ``spec`` cannot run into ``out`` (a plant that cannot run, a folder
-    holding another campaign, or one to resume with a different spec); writes nothing."""
+def _check(spec: CampaignSpec, out: Path, resume: bool) -> tuple[set[str], list[tuple[Path, str]]]:
     for study in spec.studies:
         check_plant(study.plant)
+    check_values(spec)
     stored = out / "spec.toml"
     if stored.exists():
         if not resume:
@@ -98,18 +99,38 @@ def check_campaign(spec: CampaignSpec, out: Path, resume: bool) -> None:
                               "it or choose another folder")  # fmt: skip
         if stored.read_text() != spec.text:
             raise ConfigError(f"--resume: the spec differs from {stored}, the campaign in {out}")
-    elif out.exists() and not out.is_dir():
+        return scan_parts(out / "runs", row_schema(spec))
+    if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is not a folder")
+    return set(), []
+
+
+def check_campaign(spec: CampaignSpec, out: Path, resume: bool) -> list[tuple[Path, str]]:
+    """Raise ConfigError if ``spec`` cannot run into ``out`` (a plant that cannot run, a value
+    out of range (:func:`~softwrist.campaign.checks.check_values`), a folder holding another
+    campaign, or one to resume with a different spec); writes nothing.
+
+    Returns
+    -------
+    list of (Path, str)
+        The part files of the folder that cannot be read (garbage, truncated, other columns),
+        each with its one-line error: :func:`prepare_folder` sets them aside and their runs
+        are run again.
+    """
+    return _check(spec, out, resume)[1]
 
 
 def prepare_folder(spec: CampaignSpec, out: Path, resume: bool) -> set[str]:
-    """Check (:func:`check_campaign`) and create the campaign folder; returns the ids of the
+    """Check (:func:`check_campaign`) and create the campaign folder, or set aside the parts of
+    a resumed folder that cannot be read (renamed ``NAME.corrupt``); returns the ids of the
     runs already written."""
-    check_campaign(spec, out, resume)
+    done, bad = _check(spec, out, resume)
     stored = out / "spec.toml"
-    if stored.exists():
-        return finished_ids(out / "runs")
     try:
+        if stored.exists():
+            for part, _ in bad:
+                set_aside(part)
+            return done
         out.mkdir(parents=True, exist_ok=True)
         meta = {"name": spec.name, "source": spec.source, "runs": spec.n_runs}
         (out / "campaign.json").write_text(json.dumps(meta, indent=1) + "\n")
@@ -124,26 +145,44 @@ def prepare_folder(spec: CampaignSpec, out: Path, resume: bool) -> set[str]:
 
 
 @contextmanager
-def open_client(scheduler: str | None, workers: int) -> Iterator[Client]:
-    """A client of ``scheduler`` (``tcp://HOST:PORT``), or of a new local cluster of
-    ``workers`` single-threaded worker processes, closed on exit."""
+def open_client(
+    scheduler: str | None, workers: int, security: Security | None = None
+) -> Iterator[Client]:
+    """A client of ``scheduler`` (``tcp://HOST:PORT`` or, with ``security``, ``tls://``; see
+    :func:`~softwrist.campaign.cluster.scheduler_security`), or of a new local cluster of
+    ``workers`` single-threaded worker processes on 127.0.0.1, closed on exit."""
     if scheduler is None:
         if workers < 1:
             raise ConfigError(f"--workers {workers} must be >= 1")
         try:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)  # fmt: skip
+                                   host="127.0.0.1", dashboard_address=None,
+                                   silence_logs=logging.ERROR)  # fmt: skip
         except OSError as exc:
             raise ClusterError(f"cannot start a local Dask cluster: {exc}") from None
         with cluster, Client(cluster) as client:
             yield client
         return
     try:
-        client = Client(scheduler, timeout="10s")
+        client = Client(scheduler, timeout="10s", security=security)
     except (OSError, TimeoutError, ValueError) as exc:
         raise ClusterError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
     with client:
         yield client
+
+
+def _bar(spec: CampaignSpec, done: int, progress: bool, warm: bool) -> tqdm:
+    """The progress bar: until the first task finishes, what the workers are doing and no ETA
+    (the first runs build the designs, and compile them in C: seconds of a single run); then
+    the rate and the ETA of the runs since."""
+    if warm:
+        return tqdm(total=spec.n_runs, initial=done, unit="run", disable=not progress,
+                    desc=spec.name, dynamic_ncols=True)  # fmt: skip
+    compiled = any(s.plant == "cc-c" or s.backend == "c" for s in spec.studies)
+    doing = "compiling the design's C library" if compiled else "starting the first runs"
+    return tqdm(total=spec.n_runs, initial=done, disable=not progress, desc=spec.name,
+                bar_format=f"{{desc}}: {{n}}/{{total}} runs, {doing} ... [{{elapsed}}]",
+                leave=False, dynamic_ncols=True)  # fmt: skip
 
 
 def _pending(spec: CampaignSpec, done: set[str]) -> Iterator[Run]:
@@ -201,8 +240,8 @@ def run_campaign(
             sizes[key] = len(chunk)
             queue.add(client.submit(execute_runs, chunk, key=key, pure=False))
 
-    bar = tqdm(total=spec.n_runs, initial=len(done), unit="run", disable=not progress,
-               desc=spec.name, dynamic_ncols=True)  # fmt: skip
+    bar = _bar(spec, len(done), progress, warm=False)
+    warm = False
     try:
         top_up()
         for future in queue:
@@ -218,6 +257,10 @@ def run_campaign(
                     counts["diverged"] += bool(row["diverged"])
                 batch = batch_size(rows)
             future.release()
+            if not warm:  # the first task's time is the workers' start-up: no ETA from it
+                warm = True
+                bar.close()
+                bar = _bar(spec, bar.n, progress, warm=True)
             bar.update(n)
             top_up()
     finally:

@@ -15,6 +15,7 @@ import functools
 import math
 import platform
 import time
+from collections.abc import Iterable
 from dataclasses import replace
 from importlib import metadata
 from typing import Any
@@ -27,7 +28,7 @@ from softwrist.campaign.spec import C_DESIGNS, check_plant
 from softwrist.control.inverse_dynamics import IDMPCSettings
 from softwrist.errors import ConfigError
 from softwrist.io.config import apply_overrides
-from softwrist.model.params import WristParams
+from softwrist.model.params import WristParams, check_range
 from softwrist.simulation.metrics import Metrics
 from softwrist.simulation.mjcf import TwinSettings
 from softwrist.simulation.results import SimResult
@@ -42,10 +43,12 @@ from softwrist.simulation.study import (
 
 __all__ = [
     "METRIC_COLUMNS",
+    "SCALE_PARAMETERS",
     "build_case",
     "controller_factory",
     "execute_run",
     "execute_runs",
+    "run_wrists",
     "scale_inertia",
     "simulate",
     "versions",
@@ -54,6 +57,8 @@ __all__ = [
 #: Metric columns of a row, beyond the fields of Metrics.
 EXTRA_METRICS = ("tip_direction_rmse_deg", "peak_error_after_disturbance_rad")
 METRIC_COLUMNS = (*Metrics.__dataclass_fields__, *EXTRA_METRICS)
+#: Parameters that multiply the model's values (factors, > 0).
+SCALE_PARAMETERS = ("inertia_scale", "stiffness_scale")
 
 
 def scale_inertia(p: WristParams, f: float) -> WristParams:
@@ -68,18 +73,37 @@ def scale_inertia(p: WristParams, f: float) -> WristParams:
     return out
 
 
-def build_case(run: Run) -> Case:
-    """The simulation case of a run: the controller's model is the study's wrist (with the
-    hand if ``hand``); the plant is that wrist scaled (``inertia_scale``, ``stiffness_scale``)
-    and then given the absolute values of the other parameters."""
-    params = dict(run.params)
-    model = with_payload(run.study.wrist, bool(params.pop("hand", False)))
+def run_wrists(
+    wrist: WristParams, values: Iterable[tuple[str, float | bool]]
+) -> tuple[WristParams, WristParams]:
+    """The controller's model and the plant of a run with parameter ``values``.
+
+    The model is ``wrist`` (with the hand if ``hand``); the plant is that model scaled
+    (``inertia_scale``, ``stiffness_scale``: factors > 0) and then given the absolute values of
+    the other parameters (:func:`~softwrist.io.config.apply_overrides`, the rules of
+    ``--plant-set``). Every field is checked by :class:`~softwrist.model.params.WristParams`.
+
+    Raises
+    ------
+    ConfigError
+        A factor <= 0, or a value that makes a field of the plant leave its range.
+    """
+    params = dict(values)
+    model = with_payload(wrist, bool(params.pop("hand", False)))
     plant = model
+    for name in SCALE_PARAMETERS:
+        if name in params:
+            check_range(name, float(params[name]), 0.0, math.inf, low_open=True, high_open=True)
     if "inertia_scale" in params:
         plant = scale_inertia(plant, float(params.pop("inertia_scale")))
     if "stiffness_scale" in params:
         plant = replace(plant, stiffness=model.stiffness * float(params.pop("stiffness_scale")))
-    plant = apply_overrides(plant, {k: repr(v) for k, v in params.items()})
+    return model, apply_overrides(plant, {k: repr(v) for k, v in params.items()})
+
+
+def build_case(run: Run) -> Case:
+    """The simulation case of a run: its model and plant from :func:`run_wrists`."""
+    model, plant = run_wrists(run.study.wrist, run.params)
     m = run.motion
     scenario = paper_scenario(m.motion)
     gamma = None if m.gamma_deg is None else math.radians(m.gamma_deg)

@@ -19,6 +19,7 @@ Every error is a :class:`~softwrist.errors.ConfigError` of one line naming the f
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import math
 import os
@@ -33,13 +34,14 @@ from softwrist.errors import ConfigError
 from softwrist.io.config import OVERRIDE_ALIASES, PRESETS, load_wrist, read_toml
 from softwrist.model.params import WristParams
 from softwrist.simulation.controllers import CONTROLLERS
-from softwrist.simulation.scenarios import MOTIONS
+from softwrist.simulation.scenarios import MOTIONS, check_duration
 
 __all__ = [
     "BACKENDS",
     "BOOL_PARAMETERS",
     "C_DESIGNS",
     "DISTRIBUTIONS",
+    "MAX_RUNS",
     "PARAMETERS",
     "PLANTS",
     "SAMPLE_METHODS",
@@ -72,6 +74,8 @@ BACKENDS = ("python", "c")
 #: Designs with a C export (``backend = "c"``).
 C_DESIGNS = ("paper", "robust")  #: the designs with a C export (export.registry.EXPORTED)
 _SIM_PRESETS = ("paper", "rig", "ideal")
+#: Most runs a campaign may have (a bigger spec is refused before anything runs: split it).
+MAX_RUNS = 1_000_000
 #: Specs shipped in ``softwrist/presets/campaigns``, by name.
 SHIPPED_SPECS = ("mismatch", "monte-carlo")
 
@@ -136,6 +140,8 @@ class StudySpec:
     method: str
     n: int
     backend: str = "python"
+    #: How error messages name the study's keys ("" or "study[i].").
+    prefix: str = dataclasses.field(default="", compare=False)
 
     @property
     def parameters(self) -> tuple[str, ...]:
@@ -208,9 +214,7 @@ def _parse_motion(field: str, m: Any) -> MotionSpec:
             raise ConfigError(f"{field}.{key} = {m[key]!r} must be true or false")
         flags[key] = bool(m.get(key, False))
     gamma = None if "gamma_deg" not in m else _number(f"{field}.gamma_deg", m["gamma_deg"])
-    dur = None if "duration_s" not in m else _number(f"{field}.duration_s", m["duration_s"])
-    if dur is not None and dur <= 0:
-        raise ConfigError(f"{field}.duration_s = {dur:g} must be > 0")
+    dur = None if "duration_s" not in m else check_duration(f"{field}.duration_s", m["duration_s"])
     default = motion + ("-circle" if flags["circle"] else "") + ("-pulse" * flags["disturbance"])
     name = m.get("name", default)
     if not isinstance(name, str) or not name:
@@ -338,9 +342,7 @@ def _parse_study(field: str, doc: Mapping[str, Any], base: Path) -> StudySpec:
     preset = doc.get("preset", "rig")
     if preset not in _SIM_PRESETS:
         raise ConfigError(f"{field}preset = {preset!r}; allowed: {', '.join(_SIM_PRESETS)}")
-    duration = _number(f"{field}duration_s", doc.get("duration_s", 10.0))
-    if duration <= 0:
-        raise ConfigError(f"{field}duration_s = {duration:g} must be > 0")
+    duration = check_duration(f"{field}duration_s", doc.get("duration_s", 10.0))
     cam = doc.get("camera_seed", "per-run")
     if cam != "per-run" and (isinstance(cam, bool) or not isinstance(cam, int) or cam < 0):
         raise ConfigError(f"{field}camera_seed = {cam!r} must be 'per-run' or an integer >= 0")
@@ -369,7 +371,7 @@ def _parse_study(field: str, doc: Mapping[str, Any], base: Path) -> StudySpec:
     return StudySpec(
         name, designs, ms, plant,
         preset, _parse_wrist(f"{field}wrist", doc.get("wrist", "default"), base), duration,
-        None if cam == "per-run" else int(cam), grid, tuple(dists), method, n, backend,
+        None if cam == "per-run" else int(cam), grid, tuple(dists), method, n, backend, field,
     )  # fmt: skip
 
 
@@ -405,7 +407,14 @@ def parse_spec(
         )
     if len({s.name for s in studies}) != len(studies):
         raise ConfigError("study: two studies share a name")
-    return CampaignSpec(name, int(seed), studies, text, source)
+    spec = CampaignSpec(name, int(seed), studies, text, source)
+    if spec.n_runs > MAX_RUNS:
+        counts = ", ".join(f"study {s.name}: {s.n_runs:,}" for s in studies)
+        raise ConfigError(
+            f"the spec has {spec.n_runs:,} runs ({counts}); at most {MAX_RUNS:,} a campaign: "
+            "split it or lower its grid, n, motions or designs"
+        )
+    return spec
 
 
 def load_spec(path: str | Path) -> CampaignSpec:

@@ -13,7 +13,15 @@ from softwrist.control.reference import Reference
 from softwrist.errors import ConfigError
 from softwrist.model.params import check_range
 
-__all__ = ["MOTIONS", "Disturbance", "Scenario", "SensorSettings", "paper_scenario"]
+__all__ = [
+    "MAX_DURATION_S",
+    "MOTIONS",
+    "Disturbance",
+    "Scenario",
+    "SensorSettings",
+    "check_duration",
+    "paper_scenario",
+]
 
 #: Azimuth of the bending plane of each motion [rad].
 MOTIONS = {
@@ -28,6 +36,14 @@ PAPER_MOVE_TIME = 1.3
 #: Run length of the paper study [s]: docs/model.md Section 8 suggests 6-8 s; 10 s lets the slow
 #: tail reach the paper's final error (RMSE and final error fall as the run gets longer).
 PAPER_DURATION = 10.0
+#: Longest run a scenario may have [s] (an hour of simulated time).
+MAX_DURATION_S = 3600.0
+
+
+def check_duration(name: str, value: float) -> float:
+    """Return the run length ``value`` [s] if it is in (0, :data:`MAX_DURATION_S`], else raise
+    ConfigError naming ``name`` (the one rule of every run length: scenarios and campaigns)."""
+    return check_range(name, value, 0.0, MAX_DURATION_S, low_open=True, unit="s")
 
 
 @dataclass(frozen=True)
@@ -130,7 +146,7 @@ class Scenario:
     log_rate_hz: float = 1000.0
 
     def __post_init__(self) -> None:
-        check_range("duration", self.duration, 0.0, 3600.0, low_open=True, unit="s")
+        check_duration("duration", self.duration)
         check_range("log_rate_hz", self.log_rate_hz, 0.0, 1e6, low_open=True, unit="Hz")
 
 
