@@ -66,9 +66,10 @@ def _md(text: object, code: bool = False) -> str:
 
 def rerun_command(source: str, run_id: str) -> str:
     """The shell command that reruns ``run_id`` of the spec ``source`` into ``rerun/ID``, every
-    argument quoted (:func:`shlex.join`); ``shlex.split`` gives back the argv."""
+    argument quoted (:func:`shlex.join`; ``shlex.split`` gives back the argv) and the id joined
+    to its option (``--only=ID``: an id that starts with ``-`` stays the option's value)."""
     folder = "rerun/" + ("".join(c if _SAFE.fullmatch(c) else "_" for c in run_id) or "_")
-    return shlex.join(["softwrist", "campaign", source, "--only", run_id, "--out", folder])
+    return shlex.join(["softwrist", "campaign", source, f"--only={run_id}", "--out", folder])
 
 
 def _source(folder: Path) -> str | None:
