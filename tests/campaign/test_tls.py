@@ -1,0 +1,164 @@
+"""A campaign over TLS to a real scheduler and worker on loopback, with certificates made here;
+and the addresses that are refused before connecting (plain TCP off this machine without
+``--insecure``, TLS without its files)."""
+
+from __future__ import annotations
+
+import shutil
+import signal
+import subprocess
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from campaign_helpers import DASK, _wait_for_file, softwrist
+from test_parts import SMALL
+
+from softwrist.campaign.cluster import TLSFiles, is_loopback, scheduler_security
+from softwrist.campaign.results import read_results
+from softwrist.cli.main import main
+from softwrist.errors import ConfigError
+
+OPENSSL = shutil.which("openssl")
+
+
+def _openssl(*args: str, cwd: Path) -> None:
+    assert OPENSSL is not None
+    subprocess.run([OPENSSL, *args], cwd=cwd, check=True, capture_output=True, timeout=120)
+
+
+def make_ca(d: Path, name: str) -> None:
+    """A CA ``name``.pem/.key and, signed by it, ``name``-{scheduler,worker,client}.pem/.key."""
+    _openssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2", "-subj",
+             f"/CN={name}", "-addext", "basicConstraints=critical,CA:TRUE", "-addext",
+             "keyUsage=critical,keyCertSign,cRLSign", "-keyout", f"{name}.key", "-out",
+             f"{name}.pem", cwd=d)  # fmt: skip
+    for who in ("scheduler", "worker", "client"):
+        leaf = f"{name}-{who}"
+        _openssl("req", "-newkey", "rsa:2048", "-nodes", "-subj", f"/CN={who}", "-addext",
+                 "subjectAltName=IP:127.0.0.1,DNS:localhost", "-keyout", f"{leaf}.key", "-out",
+                 f"{leaf}.csr", cwd=d)  # fmt: skip
+        _openssl("x509", "-req", "-in", f"{leaf}.csr", "-CA", f"{name}.pem", "-CAkey",
+                 f"{name}.key", "-CAcreateserial", "-days", "2", "-copy_extensions", "copyall",
+                 "-out", f"{leaf}.pem", cwd=d)  # fmt: skip
+
+
+def tls_args(d: Path, ca: str, who: str) -> list[str]:
+    return ["--tls-ca-file", str(d / f"{ca}.pem"), "--tls-cert", str(d / f"{ca}-{who}.pem"),
+            "--tls-key", str(d / f"{ca}-{who}.key")]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def tls_cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Path]]:
+    """A TLS scheduler on 127.0.0.1 and one TLS worker; (address, folder of the PEM files)."""
+    if OPENSSL is None:
+        pytest.skip("no openssl command to make the certificates")
+    d = tmp_path_factory.mktemp("tls")
+    make_ca(d, "ca")
+    make_ca(d, "other")
+    sfile = d / "scheduler.json"
+    sched = subprocess.Popen(
+        [DASK, "scheduler", "--protocol", "tls", "--host", "127.0.0.1", "--port", "0",
+         "--no-dashboard", "--scheduler-file", str(sfile), *tls_args(d, "ca", "scheduler")],
+        stdout=(d / "scheduler.log").open("wb"), stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    procs = [sched]
+    try:
+        address = _wait_for_file(sfile, sched)["address"]
+        assert address.startswith("tls://127.0.0.1:")
+        procs.append(subprocess.Popen(
+            [DASK, "worker", address, "--host", "127.0.0.1", "--nworkers", "1", "--nthreads", "1",
+             "--no-nanny", "--no-dashboard", *tls_args(d, "ca", "worker")],
+            stdout=(d / "worker.log").open("wb"), stderr=subprocess.STDOUT,
+        ))  # fmt: skip
+        from distributed import Client
+
+        sec = scheduler_security(address, TLSFiles(d / "ca.pem", d / "ca-client.pem",
+                                                   d / "ca-client.key"))  # fmt: skip
+        with Client(address, security=sec, timeout="30s") as client:
+            client.wait_for_workers(1, timeout=120)
+        yield address, d
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGKILL)
+            p.wait()
+
+
+def test_a_campaign_runs_over_tls_with_the_client_s_certificate(
+    tls_cluster: tuple[str, Path], tmp_path: Path
+) -> None:
+    address, d = tls_cluster
+    spec = tmp_path / "small.toml"
+    spec.write_text(SMALL)
+    out = tmp_path / "c"
+    res = softwrist("campaign", str(spec), "--out", str(out), "--scheduler", address,
+                    *tls_args(d, "ca", "client"), "--no-progress")  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    rows = read_results(out / "runs").to_pylist()
+    assert len(rows) == 3 and all(r["status"] == "ok" for r in rows)
+
+
+def test_a_certificate_of_another_ca_is_not_let_in(
+    tls_cluster: tuple[str, Path], tmp_path: Path
+) -> None:
+    address, d = tls_cluster
+    spec = tmp_path / "small.toml"
+    spec.write_text(SMALL)
+    args = tls_args(d, "other", "client")
+    args[1] = str(d / "ca.pem")  # trusts the scheduler, but its own certificate is a stranger's
+    res = softwrist("campaign", str(spec), "--out", str(tmp_path / "c"), "--scheduler", address,
+                    *args, "--no-progress")  # fmt: skip
+    assert res.returncode == 1 and res.stderr.count("\n") == 1, res.stderr
+    assert "cannot connect" in res.stderr and not (tmp_path / "c" / "runs").exists()
+
+
+def test_tls_without_its_files_exits_2_before_connecting(
+    tls_cluster: tuple[str, Path], tmp_path: Path
+) -> None:
+    address, d = tls_cluster
+    spec = tmp_path / "small.toml"
+    spec.write_text(SMALL)
+    res = softwrist("campaign", str(spec), "--out", str(tmp_path / "c"), "--scheduler", address)
+    assert res.returncode == 2 and "TLS needs --tls-ca-file and --tls-cert" in res.stderr
+    bad = tls_args(d, "ca", "client")
+    bad[5] = str(d / "ca-worker.key")  # the worker's key with the client's certificate
+    res = softwrist("campaign", str(spec), "--out", str(tmp_path / "c"), "--scheduler", address,
+                    *bad)  # fmt: skip
+    assert res.returncode == 2 and "cannot load the TLS files" in res.stderr, res.stderr
+    assert res.stderr.count("\n") == 1 and not (tmp_path / "c").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--scheduler", "tcp://192.0.2.7:8786"], "is plain TCP off this machine"),
+        (["--scheduler", "dask.example.org:8786"], "is plain TCP off this machine"),
+        (["--scheduler", "tcp://[2001:db8::1]:8786"], "is plain TCP off this machine"),
+        (["--scheduler", "ws://127.0.0.1:8786"], "unknown scheme 'ws'"),
+        (["--scheduler", "tcp://127.0.0.1:port"], "expected tcp://HOST:PORT"),
+        (["--scheduler", "tcp://127.0.0.1:1", "--tls-cert", "x.pem"], "need a tls:// address"),
+        (["--scheduler", "tls://127.0.0.1:1", "--tls-ca-file", "nope.pem"], "nope.pem: no such"),
+        (["--insecure"], "apply to --scheduler only"),
+    ],
+)
+def test_refused_scheduler_options_exit_2_before_connecting(
+    args: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    spec = tmp_path / "small.toml"
+    spec.write_text(SMALL)
+    assert main(["campaign", str(spec), "--out", str(tmp_path / "c"), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
+    assert not (tmp_path / "c").exists()
+
+
+def test_insecure_lets_a_plain_remote_address_through_the_check() -> None:
+    """Validation only: nothing connects."""
+    with pytest.raises(ConfigError, match="--insecure"):
+        scheduler_security("tcp://192.0.2.7:8786", TLSFiles())
+    assert scheduler_security("tcp://192.0.2.7:8786", TLSFiles(), insecure=True) is None
+    for host in ("127.0.0.1", "127.3.2.1", "::1", "[::1]", "localhost", "LOCALHOST"):
+        assert is_loopback(host), host
+    for host in ("192.0.2.7", "0.0.0.0", "localhost.example.org", "10.0.0.1", "::"):
+        assert not is_loopback(host), host
