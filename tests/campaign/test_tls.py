@@ -85,17 +85,20 @@ def tls_cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str,
             p.wait()
 
 
+def campaign(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    """The SMALL campaign into ``tmp_path/c`` with ``args``."""
+    spec = tmp_path / "small.toml"
+    spec.write_text(SMALL)
+    return softwrist("campaign", str(spec), "--out", str(tmp_path / "c"), "--no-progress", *args)
+
+
 def test_a_campaign_runs_over_tls_with_the_client_s_certificate(
     tls_cluster: tuple[str, Path], tmp_path: Path
 ) -> None:
     address, d = tls_cluster
-    spec = tmp_path / "small.toml"
-    spec.write_text(SMALL)
-    out = tmp_path / "c"
-    res = softwrist("campaign", str(spec), "--out", str(out), "--scheduler", address,
-                    *tls_args(d, "ca", "client"), "--no-progress")  # fmt: skip
+    res = campaign(tmp_path, "--scheduler", address, *tls_args(d, "ca", "client"))
     assert res.returncode == 0, res.stderr
-    rows = read_results(out / "runs").to_pylist()
+    rows = read_results(tmp_path / "c" / "runs").to_pylist()
     assert len(rows) == 3 and all(r["status"] == "ok" for r in rows)
 
 
@@ -103,12 +106,9 @@ def test_a_certificate_of_another_ca_is_not_let_in(
     tls_cluster: tuple[str, Path], tmp_path: Path
 ) -> None:
     address, d = tls_cluster
-    spec = tmp_path / "small.toml"
-    spec.write_text(SMALL)
     args = tls_args(d, "other", "client")
     args[1] = str(d / "ca.pem")  # trusts the scheduler, but its own certificate is a stranger's
-    res = softwrist("campaign", str(spec), "--out", str(tmp_path / "c"), "--scheduler", address,
-                    *args, "--no-progress")  # fmt: skip
+    res = campaign(tmp_path, "--scheduler", address, *args)
     assert res.returncode == 1 and res.stderr.count("\n") == 1, res.stderr
     assert "cannot connect" in res.stderr and not (tmp_path / "c" / "runs").exists()
 
@@ -117,14 +117,11 @@ def test_tls_without_its_files_exits_2_before_connecting(
     tls_cluster: tuple[str, Path], tmp_path: Path
 ) -> None:
     address, d = tls_cluster
-    spec = tmp_path / "small.toml"
-    spec.write_text(SMALL)
-    res = softwrist("campaign", str(spec), "--out", str(tmp_path / "c"), "--scheduler", address)
+    res = campaign(tmp_path, "--scheduler", address)
     assert res.returncode == 2 and "TLS needs --tls-ca-file and --tls-cert" in res.stderr
     bad = tls_args(d, "ca", "client")
     bad[5] = str(d / "ca-worker.key")  # the worker's key with the client's certificate
-    res = softwrist("campaign", str(spec), "--out", str(tmp_path / "c"), "--scheduler", address,
-                    *bad)  # fmt: skip
+    res = campaign(tmp_path, "--scheduler", address, *bad)
     assert res.returncode == 2 and "cannot load the TLS files" in res.stderr, res.stderr
     assert res.stderr.count("\n") == 1 and not (tmp_path / "c").exists()
 
