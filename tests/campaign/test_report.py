@@ -47,14 +47,14 @@ def test_sobol_indices_of_an_additive_function(tmp_path: Path) -> None:
     spec_file = tmp_path / "saltelli.toml"
     spec_file.write_text(
         'preset = "ideal"\ndesigns = ["robust"]\n[distributions]\n'
-        "kb = { uniform = [0.0, 1.0] }\nzeta = { uniform = [0.0, 1.0] }\n"
+        "kb = { uniform = [0.1, 1.1] }\nzeta = { uniform = [0.0, 1.0] }\n"
         '[sample]\nmethod = "saltelli"\nn = 1024\n'
     )
     spec = load_spec(spec_file)
     out = tmp_path / "c"
     prepare_folder(spec, out, resume=False)
     writer = ResultWriter(out / "runs", row_schema(spec), max_wait_s=1e9, max_rows=10**6)
-    for run in iter_runs(spec):  # y = 5 x1 + x2: S1 = ST = 25/26 and 1/26
+    for run in iter_runs(spec):  # y = 5 x1 + x2, both of width 1: S1 = ST = 25/26 and 1/26
         x = dict(run.params)
         writer.add({"run_id": run.run_id, "index": run.index, "study": run.study.name,
                     "design": run.design, "motion": run.motion.name, "sample": run.sample,
