@@ -100,6 +100,14 @@ def test_report_of_parts_without_rows_is_a_one_line_error(
     assert err.count("\n") == 1 and "no results (1 part files without rows)" in err, err
 
 
+@pytest.mark.parametrize("meta", ["{not json", '["a list"]', '{"source": 7}', ""])
+def test_a_report_reads_past_a_campaign_json_it_cannot_use(meta: str, tmp_path: Path) -> None:
+    _, out, _ = folder_with_parts(tmp_path)
+    (out / "campaign.json").write_text(meta)
+    md = write_report(out).read_text()
+    assert "3 of 3 runs finished" in md and f"softwrist campaign {out / 'spec.toml'}" in md
+
+
 def test_a_report_quotes_hostile_run_ids_and_source_in_its_rerun_commands(tmp_path: Path) -> None:
     spec, out, _ = folder_with_parts(tmp_path, n_parts=0)
     hostile = ["$(touch pwned)", "; rm -rf ~", "a'b\"c `id` | x", "../../etc", "--out=/tmp/x"]

@@ -8,8 +8,11 @@ Layout of a campaign folder::
 
 A part file holds the rows of the runs that finished since the previous one; it is written to a
 hidden temporary name and renamed (atomic on POSIX), so a killed campaign leaves only whole
-files and loses only the runs that had not been written. Every part has the same schema (from
-the spec), one row per run, one column per field of :func:`~softwrist.campaign.runs.execute_run`.
+files and loses only the runs that had not been written. A part that cannot be read (not
+Parquet, or not this campaign's columns: :func:`read_part`) is set aside by ``--resume`` as
+``part-....parquet.corrupt`` (kept, no longer read) and its runs are run again. Every part has
+the same schema (from the spec), one row per run, one column per field of
+:func:`~softwrist.campaign.runs.execute_run`.
 """
 
 from __future__ import annotations
@@ -32,7 +35,6 @@ __all__ = [
     "CORRUPT_SUFFIX",
     "TIMED_COLUMNS",
     "ResultWriter",
-    "finished_ids",
     "read_part",
     "read_results",
     "row_schema",
@@ -223,12 +225,3 @@ def set_aside(part: Path) -> Path:
     new = part.with_name(part.name + CORRUPT_SUFFIX)
     os.replace(part, new)
     return new
-
-
-def finished_ids(folder: Path, schema: pa.Schema | None = None) -> set[str]:
-    """Run ids already written in ``folder`` (empty if none); ConfigError for a part that
-    cannot be read."""
-    out: set[str] = set()
-    for p in _parts(folder):
-        out.update(str(x) for x in read_part(p, schema).column("run_id").to_pylist())
-    return out
