@@ -68,3 +68,14 @@ def test_no_eta_until_the_first_task_finishes(capsys: pytest.CaptureFixture[str]
     warm = runner._bar(spec, 7, True, warm=True)  # the ETA's clock starts here, after 7 runs
     assert warm.format_dict["initial"] == warm.n == 7
     warm.close()
+
+
+@pytest.mark.parametrize("form", [[], ["--only", "0123456789abcdef"]])
+def test_an_out_folder_that_cannot_be_written_exits_2_before_anything_runs(
+    form: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["campaign", "mismatch", "--out", str(blocker / "out"), *form]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"--out {blocker / 'out'} is not a folder" in err, err

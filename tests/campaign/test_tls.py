@@ -135,7 +135,7 @@ def test_tls_without_its_files_exits_2_before_connecting(
         (["--scheduler", "ws://127.0.0.1:8786"], "unknown scheme 'ws'"),
         (["--scheduler", "tcp://127.0.0.1:port"], "expected tcp://HOST:PORT"),
         (["--scheduler", "tcp://127.0.0.1:1", "--tls-cert", "x.pem"], "need a tls:// address"),
-        (["--scheduler", "tls://127.0.0.1:1", "--tls-ca-file", "nope.pem"], "nope.pem: no such"),
+        (["--scheduler", "tls://127.0.0.1:1", "--tls-ca-file", "nope.pem"], "nope.pem: not a file"),
         (["--insecure"], "apply to --scheduler only"),
     ],
 )

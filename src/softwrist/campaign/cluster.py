@@ -76,7 +76,7 @@ def _tls(address: str, files: TLSFiles) -> Security:
     for option, path in zip(("--tls-ca-file", "--tls-cert", "--tls-key"), given.values(),
                             strict=True):  # fmt: skip
         if path is not None and not Path(path).is_file():
-            raise ConfigError(f"{option} {path}: no such file")
+            raise ConfigError(f"{option} {path}: not a file")
     sec = Security(require_encryption=True,
                    **{k: str(v) for k, v in given.items() if v is not None})  # fmt: skip
     if not getattr(sec, "tls_ca_file", None) or not getattr(sec, "tls_client_cert", None):

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from softwrist.campaign.spec import MAX_RUNS, SHIPPED_SPECS, CampaignSpec, StudySpec, load_spec
-from softwrist.cli.options import Number
+from softwrist.cli.options import Number, check_output_dir
 from softwrist.errors import ConfigError
 
 __all__ = ["register", "run"]
@@ -199,6 +199,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out is None:
         raise ConfigError("--out DIR is required")
     out = Path(args.out)
+    check_output_dir(out, "--out")
     if args.only:
         return _only(args, out)
     from softwrist.campaign.runner import ClusterError, check_campaign, open_client, run_campaign
