@@ -4,9 +4,11 @@ and the addresses that are refused before connecting (plain TCP off this machine
 
 from __future__ import annotations
 
+import os
 import shutil
 import signal
 import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -159,3 +161,21 @@ def test_insecure_lets_a_plain_remote_address_through_the_check() -> None:
         assert is_loopback(host), host
     for host in ("192.0.2.7", "0.0.0.0", "localhost.example.org", "10.0.0.1", "::"):
         assert not is_loopback(host), host
+
+
+def test_the_tls_files_can_come_from_the_dask_config(
+    tls_cluster: tuple[str, Path], tmp_path: Path
+) -> None:
+    address, d = tls_cluster
+    spec = tmp_path / "small.toml"
+    spec.write_text(SMALL)
+    env = {**os.environ, "DASK_DISTRIBUTED__COMM__TLS__CA_FILE": str(d / "ca.pem"),
+           "DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT": str(d / "ca-client.pem"),
+           "DASK_DISTRIBUTED__COMM__TLS__CLIENT__KEY": str(d / "ca-client.key")}  # fmt: skip
+    res = subprocess.run(
+        [sys.executable, "-m", "softwrist.cli.main", "campaign", str(spec), "--out",
+         str(tmp_path / "c"), "--scheduler", address, "--no-progress"],
+        capture_output=True, text=True, timeout=600, env=env,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert len(read_results(tmp_path / "c" / "runs")) == 3
