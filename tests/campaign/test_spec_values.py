@@ -87,10 +87,14 @@ def test_good_distributions_pass_and_the_shipped_specs_pass() -> None:
         check_values(load_spec(name))
 
 
-def test_the_draws_checked_are_the_draws_the_runs_get() -> None:
+@pytest.mark.parametrize("method", ["sobol", "random", "lhs"])
+def test_the_draws_checked_are_the_draws_the_runs_get(
+    method: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
     spec = parse_spec({"preset": "ideal", "distributions": {"zeta": {"normal": [0.3, 0.1]}},
-                       "sample": {"method": "sobol", "n": 300}})  # fmt: skip
+                       "sample": {"method": method, "n": 300}})  # fmt: skip
     drawn = [dict(r.params)["zeta"] for r in sampling.iter_runs(spec)]
+    monkeypatch.setattr(checks, "CHECK_CHUNK", 7)  # the extremes over chunks, not in one
     (low, i), (high, j) = checks._drawn(spec, 0, 0)
     assert (low, high) == (min(drawn), max(drawn))
     assert drawn[i] == low and drawn[j] == high

@@ -24,11 +24,15 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 from softwrist.campaign.runs import run_wrists
-from softwrist.campaign.sampling import CHUNK, quantile, unit_points
+from softwrist.campaign.sampling import quantile, unit_points
 from softwrist.campaign.spec import BOOL_PARAMETERS, CampaignSpec, StudySpec
 from softwrist.errors import ConfigError
 
-__all__ = ["check_values"]
+__all__ = ["CHECK_CHUNK", "check_values"]
+
+#: Sample points drawn at a time by the check (the points do not depend on it; bigger than the
+#: runs' chunk, since the check keeps only the extremes).
+CHECK_CHUNK = 1 << 16
 
 
 @dataclass(frozen=True)
@@ -47,8 +51,8 @@ def _drawn(spec: CampaignSpec, s: int, c: int) -> tuple[tuple[float, int], tuple
     study = spec.studies[s]
     dist = study.distributions[c][1]
     low, high = (float("inf"), -1), (float("-inf"), -1)
-    for start in range(0, study.n_samples, CHUNK):
-        stop = min(start + CHUNK, study.n_samples)
+    for start in range(0, study.n_samples, CHECK_CHUNK):
+        stop = min(start + CHECK_CHUNK, study.n_samples)
         x = quantile(dist, unit_points(study, spec.seed, s, start, stop)[:, c])
         i, j = int(x.argmin()), int(x.argmax())
         if x[i] < low[0]:
