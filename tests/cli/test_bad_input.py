@@ -116,7 +116,7 @@ BASE_ARGV: dict[str, tuple[str, ...]] = {
         "{assets}/camera.yaml",
         "--marker-id",
         "0",
-        "--marker-size",
+        "--marker-length",
         "0.02",
         "--out",
         "{tmp}/base.yaml",
@@ -156,18 +156,15 @@ def _numeric(action: argparse.Action) -> bool:
     return kind in (int, float)
 
 
-def subcommand_parsers(
-    parser: argparse.ArgumentParser | None = None, path: str = ""
-) -> Iterator[tuple[str, argparse.ArgumentParser]]:
-    """("command [subcommand ...]", parser) of every subcommand at every depth
-    (``calibrate board``, ``twin export`` ...), from the parsers."""
-    parser = parser if parser is not None else cli_main.build_parser()
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            for name, p in action.choices.items():
-                full = f"{path} {name}".strip()
-                yield full, p
-                yield from subcommand_parsers(p, full)
+def subcommand_parsers() -> Iterator[tuple[str, argparse.ArgumentParser]]:
+    """("command [subcommand ...]", parser) of every subcommand at every depth."""
+    return cli_main.subcommand_parsers(cli_main.build_parser())
+
+
+def _spelling(action: argparse.Action) -> str:
+    """The option's current long spelling (its deprecated ones print a warning line)."""
+    old = getattr(action, "deprecated_strings", ())
+    return [s for s in action.option_strings if s not in old][-1]
 
 
 def numeric_options() -> Iterator[tuple[str, str]]:
@@ -175,7 +172,7 @@ def numeric_options() -> Iterator[tuple[str, str]]:
     for name, p in subcommand_parsers():
         for action in p._actions:
             if action.option_strings and _numeric(action):
-                yield name, action.option_strings[-1]
+                yield name, _spelling(action)
 
 
 def _strip(argv: tuple[str, ...], option: str) -> tuple[str, ...]:
@@ -312,7 +309,7 @@ def _field_cases(
 
 
 def _wrist_argv(path: str) -> tuple[str, ...]:
-    return ("model", "--alpha", "0.3", "--config", path)
+    return ("model", "--alpha", "0.3", "--wrist", path)
 
 
 def _controller_argv(path: str) -> tuple[str, ...]:
@@ -469,7 +466,7 @@ def yaml_cases() -> Iterator[Case]:
         yield Case(
             cls,
             f"calibration {label}",
-            (*render, "--camera", "{tmp}/cam.yaml"),
+            (*render, "--calib", "{tmp}/cam.yaml"),
             (("cam.yaml", text),),
             names=name if cls != "type coercion" else "cam.yaml",
         )
@@ -716,9 +713,7 @@ def misc_cases() -> Iterator[Case]:
     )
     for ts in ("nan", "1e-9", "100"):
         cls = "silently ignored" if ts == "nan" else "unbounded cost"
-        yield Case(
-            cls, f"run --ts {ts}", (*run, "--controller", "idmpc", f"--ts={ts}"), names="--ts"
-        )
+        yield Case(cls, f"run --ts {ts}", (*run, "--design", "paper", f"--ts={ts}"), names="--ts")
     for spec, names in (
         ("math:sqrt", "math:sqrt"),
         ("builtins:len", "builtins:len"),
@@ -731,8 +726,8 @@ def misc_cases() -> Iterator[Case]:
     ):
         yield Case(
             "controller factory",
-            f"run --controller {spec}",
-            (*run, "--duration", "0.2", "--controller", spec),
+            f"run --design {spec}",
+            (*run, "--duration", "0.2", "--design", spec),
             names=names,
         )
     ref = (
@@ -936,7 +931,7 @@ def test_every_numeric_option_is_range_checked() -> None:
     assert not bare
     options = set(numeric_options())
     assert len(options) > 30
-    assert {("calibrate board", "--square"), ("calibrate base", "--marker-size")} <= options
+    assert {("calibrate board", "--square"), ("calibrate base", "--marker-length")} <= options
 
 
 def _run_forked(case: Case, root: Path, assets: Path, seconds: int) -> str:

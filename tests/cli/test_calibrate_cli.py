@@ -116,7 +116,7 @@ def test_base_from_a_video(tmp_path: Path) -> None:
     save_calibration(cam, CameraCalibration(D.K_TRUE, np.zeros(5), (640, 480)))
     out = tmp_path / "base.yaml"
     code, text, err = softwrist("calibrate", "base", "--images", str(video), "--calib", str(cam),
-                                "--marker-id", "3", "--marker-size", "0.04",
+                                "--marker-id", "3", "--marker-length", "0.04",
                                 "--marker-offset", "0,-0.04,0", "--out", str(out))  # fmt: skip
     assert code == 0, err
     assert "found in 10 of 10 frames" in text
@@ -145,7 +145,7 @@ def test_base_from_a_folder_with_a_marker_pose_file(tmp_path: Path) -> None:
     fs.release()
     out = tmp_path / "base.yaml"
     code, text, err = softwrist("calibrate", "base", "--images", str(folder), "--calib", str(cam),
-                                "--marker-id", "3", "--marker-size", "0.04",
+                                "--marker-id", "3", "--marker-length", "0.04",
                                 "--marker-pose", str(pose), "--out", str(out))  # fmt: skip
     assert code == 0, err
     assert "found in 6 of 7 frames" in text
@@ -176,7 +176,7 @@ VALID_ARGV = {
     "board": ("--board", "9x6", "--square", "0.02", "--out", "{tmp}/b.png"),
     "camera": ("--images", "{tmp}", "--board", "9x6", "--square", "0.02", "--out", "{tmp}/c.yaml"),
     "base": ("--images", "{tmp}", "--calib", "{tmp}/cam.yaml", "--marker-id", "3",
-             "--marker-size", "0.03", "--out", "{tmp}/b.yaml"),
+             "--marker-length", "0.03", "--out", "{tmp}/b.yaml"),
 }  # fmt: skip
 NUMERIC = _nested_numeric_options()
 
@@ -257,7 +257,7 @@ def test_base_bad_inputs(tmp_path: Path) -> None:
     cam = tmp_path / "cam.yaml"
     save_calibration(cam, CameraCalibration(D.K_TRUE, np.zeros(5), (640, 480)))
     _blank_images(tmp_path / "blank", 3)
-    base = ["calibrate", "base", "--calib", str(cam), "--marker-id", "3", "--marker-size", "0.04"]
+    base = ["calibrate", "base", "--calib", str(cam), "--marker-id", "3", "--marker-length", "0.04"]
     out = str(tmp_path / "b.yaml")
     _check_rejected([*base, "--images", str(tmp_path / "blank"), "--out", out], tmp_path,
                     "base marker DICT_4X4_50 id 3 found in 0 of 3 images")  # fmt: skip
@@ -272,5 +272,5 @@ def test_base_bad_inputs(tmp_path: Path) -> None:
     _check_rejected([*base, "--images", str(tmp_path / "blank"), "--marker-pose",
                      str(tmp_path / "nope.yaml"), "--out", out], tmp_path, "nope.yaml")  # fmt: skip
     _check_rejected(["calibrate", "base", "--calib", str(tmp_path / "nope.yaml"), "--marker-id",
-                     "3", "--marker-size", "0.04", "--images", str(tmp_path / "blank"), "--out",
+                     "3", "--marker-length", "0.04", "--images", str(tmp_path / "blank"), "--out",
                      out], tmp_path, "nope.yaml")  # fmt: skip

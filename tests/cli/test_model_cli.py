@@ -69,11 +69,11 @@ def test_table_output_and_help() -> None:
 @pytest.mark.parametrize(
     ("args", "fragment"),
     [
-        (["--config", "{bad}", "--alpha", "0.1"], "wrist.length"),
-        (["--config", "/nonexistent.toml", "--alpha", "0.1"], "no such file"),
+        (["--wrist", "{bad}", "--alpha", "0.1"], "wrist.length"),
+        (["--wrist", "/nonexistent.toml", "--alpha", "0.1"], "no such file"),
         (["--alpha", "nan"], "finite"),
         (["--alpha", "3"], "out of range"),
-        (["--config", "nosuchpreset", "--alpha", "0.1"], "no such file"),
+        (["--wrist", "nosuchpreset", "--alpha", "0.1"], "no such file"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(tmp_path: Path, args: list[str], fragment: str) -> None:

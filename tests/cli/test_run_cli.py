@@ -62,7 +62,7 @@ def test_softer_virtual_wrist_than_the_model(
     default tracks within its simulation targets, the paper's ID-MPC does not (true angle)."""
     log = tmp_path / "run.csv"
     status = softwrist(["run", "--virtual", "--fast", "--motion", "flexion", "--duration", "4",
-                        "--controller", controller, "--plant-set", "kb=0.35",
+                        "--design", controller, "--plant-set", "kb=0.35",
                         "--log", str(log)])  # fmt: skip
     captured = capsys.readouterr()
     assert status == 0, captured.err + captured.out[-3000:]

@@ -93,7 +93,7 @@ def test_user_reference_and_controller_file(tmp_path: Path) -> None:
         (["--controller", "{badtoml}"], "invalid TOML"),
         (["--controller", "{pm}"], "m"),
         (["--controller", "{ts}"], "Ts"),
-        (["--config", "/no/such.toml"], "no such file"),
+        (["--wrist", "/no/such.toml"], "no such file"),
         (["--duration", "-1"], "duration"),
     ],
 )

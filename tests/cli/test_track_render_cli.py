@@ -86,7 +86,7 @@ def test_track_bad_calibration(tmp_path: Path, capsys: pytest.CaptureFixture[str
             "track",
             "--source",
             str(tmp_path / "frames"),
-            "--camera",
+            "--calib",
             str(cam),
             "--out",
             str(tmp_path / "p.csv"),

@@ -46,7 +46,7 @@ def test_run_with_the_firmware_as_the_board(make_board: MakeBoard, tmp_path: Pat
     frames = _frames(tmp_path / "frames", 2.5)
     board = make_board("uno")
     log = tmp_path / "run.csv"
-    status = main(["run", "--port", board.port, "--camera", str(frames),
+    status = main(["run", "--port", board.port, "--source", str(frames),
                    "--target", f"{REF.target}rad", "--start", "0.3",
                    "--move-time", "1.0", "--duration", "2.0", "--reply-timeout", "1.0",
                    "--rate", "50", "--log", str(log)])  # fmt: skip

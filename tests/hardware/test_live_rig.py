@@ -84,7 +84,7 @@ def test_run_on_the_hardware_path_with_a_pty_device(tmp_path: Path) -> None:
     ).start()
     log = tmp_path / "run.csv"
     try:
-        status = main(["run", "--port", emulator.port, "--camera", str(frames),
+        status = main(["run", "--port", emulator.port, "--source", str(frames),
                        "--target", f"{REF.target}rad", "--start", "0.3",
                        "--move-time", "1.0", "--duration", "2.0", "--reply-timeout", "0.5",
                        "--log", str(log)])  # fmt: skip

@@ -2,7 +2,7 @@
 
 * ``calibrate board`` writes a printable chessboard or ChArUco board (PNG).
 * ``calibrate camera`` finds the board in a folder of images and writes the intrinsics in the
-  ``--calib`` / ``--camera`` format (OpenCV FileStorage YAML).
+  ``--calib`` format (OpenCV FileStorage YAML).
 * ``calibrate base`` averages a fixed ArUco marker on the wrist base over a folder of images or a
   video and writes ``camera_T_base`` in the ``--base`` format.
 
@@ -20,7 +20,13 @@ from typing import Any
 import cv2
 import numpy as np
 
-from softwrist.cli.options import Number, check_output_file
+from softwrist.cli.options import (
+    PRINT_LENGTH,
+    Number,
+    add_calib_option,
+    add_marker_length_option,
+    check_output_file,
+)
 from softwrist.errors import ConfigError
 from softwrist.hardware.calibration import (
     Board,
@@ -41,7 +47,6 @@ from softwrist.hardware.camera_model import (
 
 __all__ = ["parse_board_size", "parse_offset", "register"]
 
-LENGTH = Number(float, 0.0, 1.0, low_open=True, unit="m")
 #: Reprojection RMS [px] above which a calibration is reported as suspect.
 RMS_WARN_PX = 0.5
 #: Image coverage below which the distortion is reported as poorly determined.
@@ -81,14 +86,14 @@ def _add_board_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--square",
-        type=LENGTH,
+        type=PRINT_LENGTH,
         required=True,
         metavar="M",
         help="side of one square as printed [m], e.g. 0.025",
     )
     p.add_argument(
         "--charuco-marker",
-        type=LENGTH,
+        type=PRINT_LENGTH,
         default=None,
         metavar="M",
         help="a ChArUco board with ArUco markers of this side [m] in its white "
@@ -128,7 +133,8 @@ def register(subparsers: Any) -> None:
         default=300,
         help="printer resolution [dots per inch], 50..2400 (default 300)",
     )
-    board.add_argument("--out", type=Path, required=True, metavar="BOARD.png")
+    board.add_argument("--out", type=Path, required=True, metavar="BOARD.png",
+                       help="the board image to write (PNG)")  # fmt: skip
     board.set_defaults(func=run_board)
 
     cam = sub.add_parser("camera", help="camera intrinsics from images of the board")
@@ -143,9 +149,10 @@ def register(subparsers: Any) -> None:
     cam.add_argument(
         "--k3",
         action="store_true",
-        help="also fit k3 (wide-angle lenses; needs many views to the corners)",
+        help="also fit k3 (wide-angle lenses; needs many views to the corners; default: k3 = 0)",
     )
-    cam.add_argument("--out", type=Path, required=True, metavar="CAM.yaml")
+    cam.add_argument("--out", type=Path, required=True, metavar="CAM.yaml",
+                     help="the calibration to write (OpenCV YAML), for --calib")  # fmt: skip
     cam.set_defaults(func=run_camera)
 
     base = sub.add_parser("base", help="camera_T_base from a fixed marker on the wrist base")
@@ -155,21 +162,15 @@ def register(subparsers: Any) -> None:
         metavar="DIR|VIDEO",
         help="folder of images or a video file showing the base marker",
     )
+    add_calib_option(base, required=True)
     base.add_argument(
-        "--calib",
-        type=Path,
+        "--marker-id",
+        type=Number(int, 0, 1023),
         required=True,
-        metavar="CAM.yaml",
-        help="camera calibration (from calibrate camera)",
+        metavar="N",
+        help="id of the base marker in --dictionary, 0..1023 (required)",
     )
-    base.add_argument("--marker-id", type=Number(int, 0, 1023), required=True, metavar="N")
-    base.add_argument(
-        "--marker-size",
-        type=LENGTH,
-        required=True,
-        metavar="M",
-        help="side of the marker's black square [m], e.g. 0.03",
-    )
+    add_marker_length_option(base, "base marker", "required", ("--marker-size",), required=True)
     base.add_argument(
         "--dictionary", default="DICT_4X4_50", help="marker dictionary (default DICT_4X4_50)"
     )
@@ -189,7 +190,8 @@ def register(subparsers: Any) -> None:
         metavar="POSE.yaml",
         help="file with base_T_marker (4x4, m), for a marker at any angle",
     )
-    base.add_argument("--out", type=Path, required=True, metavar="BASE.yaml")
+    base.add_argument("--out", type=Path, required=True, metavar="BASE.yaml",
+                      help="camera_T_base to write (4x4 [m]), read back by --base")  # fmt: skip
     base.set_defaults(func=run_base)
 
 
@@ -270,7 +272,7 @@ def run_base(args: argparse.Namespace) -> int:
         calib,
         args.dictionary,
         args.marker_id,
-        args.marker_size,
+        args.marker_length,
         base_T_marker,
     )
     save_transform(args.out, est)

@@ -6,15 +6,16 @@ import argparse
 import sys
 from pathlib import Path
 
-from softwrist.cli.options import AZIMUTH
+from softwrist.cli.options import AZIMUTH, add_wrist_option
 from softwrist.errors import ConfigError
 from softwrist.export.daqp_source import daqp_csrc
 from softwrist.export.errors import ExportError
 from softwrist.export.generate import write_library
 from softwrist.export.registry import EXPORTED, exported_design
 from softwrist.export.robust_design import RobustDesign
-from softwrist.io.config import PRESETS, load_wrist
+from softwrist.io.config import load_wrist
 from softwrist.io.controller_config import load_controller
+from softwrist.simulation.controllers import DEFAULT_CONTROLLER
 from softwrist.simulation.rig import ideal_preset, rig_preset
 
 __all__ = ["register", "run"]
@@ -35,8 +36,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
             "only; depends on math.h and DAQP."
         ),
     )
-    p.add_argument("--design", choices=EXPORTED, default="paper", help="controller design")
-    p.add_argument("--controller", metavar="CTRL.toml", help="MPC settings (paper design)")
+    p.add_argument("--design", choices=EXPORTED, default=DEFAULT_CONTROLLER,
+                   help=f"controller design (default {DEFAULT_CONTROLLER}, as in every "
+                   "command)")  # fmt: skip
+    p.add_argument("--controller", metavar="CTRL.toml", help="the paper design's MPC settings "
+                   "as TOML (--design paper; default: the paper's)")  # fmt: skip
     p.add_argument(
         "--preset",
         choices=tuple(RIGS),
@@ -44,11 +48,15 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="the camera, tendons and motors the design is matched to (rig: the prosthesis' "
         "30 Hz camera and steppers; ideal: exact measurement, tension source)",
     )
-    p.add_argument(
-        "--wrist", metavar="WRIST.toml", help=f"the controller's wrist model ({', '.join(PRESETS)})"
-    )
+    add_wrist_option(p, "the controller's model")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    p.add_argument("--precision", choices=("double", "single"), default="double")
+    p.add_argument(
+        "--precision",
+        choices=("double", "single"),
+        default="double",
+        help="the C real type: double (64-bit) or single (32-bit float, for a board whose FPU "
+        "has no double) (default double)",
+    )
     p.add_argument(
         "--gamma",
         type=AZIMUTH,

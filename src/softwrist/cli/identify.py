@@ -9,9 +9,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from softwrist.cli.options import Number, check_output_file
+from softwrist.cli.options import Number, add_wrist_option, check_output_file
 from softwrist.errors import ConfigError
-from softwrist.io.config import PRESETS, load_wrist, save_wrist
+from softwrist.io.config import load_wrist, save_wrist
 from softwrist.model.params import WristParams
 
 if TYPE_CHECKING:
@@ -33,17 +33,24 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
             "the fitted values as TOML."
         ),
     )
-    parser.add_argument("--log", required=True, metavar="LOG.csv", help="trajectory CSV")
     parser.add_argument(
-        "--config", metavar="WRIST", help=f"wrist TOML or preset ({', '.join(PRESETS)})"
+        "--log",
+        required=True,
+        metavar="LOG.csv",
+        help="the log to fit: a simulate trajectory.csv or a run LOG.csv",
     )
+    add_wrist_option(parser, "the fit's starting point and its fixed values", ("--config",))
     parser.add_argument("--out", required=True, metavar="FITTED.toml", help="output wrist TOML")
     parser.add_argument(
         "--fit-moment-arm",
         action="store_true",
         help="also fit the moment-arm scale (needs a hand or other inertia that matters)",
     )
-    parser.add_argument("--fit-payload", action="store_true", help="also fit the payload mass")
+    parser.add_argument(
+        "--fit-payload",
+        action="store_true",
+        help="also fit the payload mass [kg] (default: the wrist's)",
+    )
     parser.add_argument(
         "--fit-friction",
         action="store_true",
@@ -74,7 +81,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def run(args: argparse.Namespace) -> int:
     """Fit, print and write; returns 0 (bad input raises SoftWristError -> exit 2)."""
     check_output_file(Path(args.out), "--out")
-    wrist = load_wrist(args.config)
+    wrist = load_wrist(args.wrist)
     # deferred: scipy.signal costs 0.6 s, which every other subcommand would pay at start-up
     from softwrist.io.identify import fitted_wrist, identify, read_log
 

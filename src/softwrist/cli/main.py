@@ -10,17 +10,19 @@ device, a solver, the file system, or a bug) exits 1; Ctrl-C exits 130.
 from __future__ import annotations
 
 import argparse
+import copy
 import importlib
 import os
 import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any, NoReturn
 
+from softwrist.cli.options import check_extras
 from softwrist.cli.version import VersionAction
 from softwrist.errors import ConfigError, SoftWristError
 
-__all__ = ["EXIT_STATUSES", "build_parser", "main"]
+__all__ = ["EXIT_STATUSES", "build_parser", "main", "subcommand_parsers"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
 SUBCOMMANDS = (
@@ -56,10 +58,21 @@ def plain(text: str | None) -> str | None:
 
 
 class _ShowDefaults(argparse.HelpFormatter):
-    """Help that ends with the default of every option whose text does not already say it."""
+    """Help that ends with the default of every option whose text does not already say it, and
+    names a deprecated spelling (:func:`~softwrist.cli.options.deprecated_alias`) only there."""
+
+    def _format_action_invocation(self, action: argparse.Action) -> str:
+        old = getattr(action, "deprecated_strings", ())
+        if old:
+            action = copy.copy(action)
+            action.option_strings = [s for s in action.option_strings if s not in old]
+        return super()._format_action_invocation(action)
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
         text = action.help or ""
+        old = getattr(action, "deprecated_strings", ())
+        if old:
+            text += f" ({', '.join(old)}: the deprecated spelling)"
         default = action.default
         if (
             action.option_strings
@@ -106,6 +119,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def subcommand_parsers(
+    parser: argparse.ArgumentParser, path: str = ""
+) -> Iterator[tuple[str, argparse.ArgumentParser]]:
+    """``("command [subcommand ...]", parser)`` of every subcommand of ``parser`` at every depth
+    (``calibrate board``, ``twin export`` ...), walked from the parsers themselves."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                full = f"{path} {name}".strip()
+                yield full, sub
+                yield from subcommand_parsers(sub, full)
+
+
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
@@ -120,6 +146,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     name = f"softwrist {args.command}"
     try:
+        check_extras(args)  # every extra the command line asks for, before any work starts
         return int(args.func(args))
     except ConfigError as exc:
         print(f"{name}: error: {_one_line(str(exc))}", file=sys.stderr)

@@ -6,9 +6,9 @@ import argparse
 import json
 import math
 
-from softwrist.cli.options import AZIMUTH, Angle
+from softwrist.cli.options import AZIMUTH, Angle, add_wrist_option
 from softwrist.errors import ConfigError
-from softwrist.io.config import PRESETS, load_wrist
+from softwrist.io.config import load_wrist
 from softwrist.model.params import WristParams
 from softwrist.model.planar import k_terms, planar_terms
 from softwrist.model.polar import mass_matrix_arc
@@ -29,11 +29,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
             "of the preset (see the preset file's comments)."
         ),
     )
-    parser.add_argument(
-        "--config",
-        metavar="FILE",
-        help=f"wrist TOML file or preset name ({', '.join(PRESETS)}); default: the default wrist",
-    )
+    add_wrist_option(parser, old=("--config",))
     parser.add_argument(
         "--alpha",
         type=Angle(-math.pi / 2, math.pi / 2),
@@ -48,7 +44,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         metavar="ANGLE",
         help="bending-plane azimuth, e.g. 90deg (bare: rad; 0 = ulnar; default 0)",
     )
-    parser.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
+    parser.add_argument(
+        "--json", action="store_true", help="print one JSON object, SI units (default: a table)"
+    )
     parser.set_defaults(func=run)
 
 
@@ -99,7 +97,7 @@ _UNITS = {
 
 def run(args: argparse.Namespace) -> int:
     """Print the report; returns 0."""
-    p = load_wrist(args.config)
+    p = load_wrist(args.wrist)
     report = model_report(p, args.alpha, args.gamma)
     if args.json:
         print(json.dumps(report))

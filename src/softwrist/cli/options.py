@@ -1,34 +1,61 @@
-"""Option types and output checks shared by the subcommands.
+"""Option types, shared option definitions and the checks every subcommand makes up front.
 
 Every numeric option is a :class:`Number`: a finite value in its physical range, so ``nan``,
 ``inf`` and a value that would cost hours or terabytes are rejected by argparse with a one-line
 message naming the option (exit status 2). Output files and folders are checked with
-:func:`check_output_file` / :func:`check_output_dir` before any work starts, so a run is never
-lost to an output path that cannot be written.
+:func:`check_output_file` / :func:`check_output_dir`, and optional extras with
+:func:`require_extra`, before any work starts, so a run is never lost to an output path that
+cannot be written or a package that is not installed.
+
+One vocabulary: an option that means the same thing in several commands is defined once here
+(:func:`add_wrist_option`, :func:`add_calib_option`, :func:`add_base_option`,
+:func:`add_marker_option`, :func:`add_marker_length_option`, :func:`add_plant_set_option`).
+A renamed option keeps its old spelling for one release (:func:`deprecated_alias`), which
+prints a one-line deprecation warning when used.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import math
 import os
 import re
+import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from softwrist.errors import ConfigError
-from softwrist.io.config import apply_overrides, parse_assignments
+from softwrist.io.config import (
+    OVERRIDE_ALIASES,
+    OVERRIDE_UNITS,
+    PRESETS,
+    apply_overrides,
+    parse_assignments,
+)
 from softwrist.model.params import WristParams, check_int, check_range
 
 __all__ = [
     "AZIMUTH",
+    "EXTRAS",
     "SEED",
     "Angle",
     "Number",
+    "add_base_option",
+    "add_calib_option",
+    "add_marker_length_option",
+    "add_marker_option",
+    "add_plant_set_option",
+    "add_renamed",
+    "add_wrist_option",
+    "check_extras",
     "check_output_dir",
     "check_output_file",
+    "deprecated_alias",
     "plant_wrist",
+    "require_extra",
 ]
 
 
@@ -209,3 +236,220 @@ def plant_wrist(
     except ConfigError as exc:
         raise ConfigError(f"--plant-set {exc}") from None
     return apply_overrides(model, dict(file_overrides) | cli)
+
+
+#: The optional extras of ``pyproject.toml`` and the top-level modules each one provides.
+EXTRAS: dict[str, tuple[str, ...]] = {
+    "logs": ("mcap", "mcap_ros2"),
+    "nmpc": ("casadi",),
+    "ros": ("rclpy", "std_msgs", "geometry_msgs"),
+    "video": ("av",),
+}
+
+
+def _importable(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):  # a parent that fails, or a module whose spec is None
+        return False
+
+
+def require_extra(extra: str, what: str) -> None:
+    """Raise ConfigError unless every module of the extra ``extra`` can be imported.
+
+    Found with :func:`importlib.util.find_spec`: nothing is imported, so the check costs
+    microseconds and runs with the argument checks, before any work starts.
+
+    Parameters
+    ----------
+    extra : str
+        A key of :data:`EXTRAS`.
+    what : str
+        What needs it, as the user asked for it (``"--format mcap"``), for the message.
+
+    Raises
+    ------
+    ConfigError
+        ``"--format mcap needs the 'logs' extra (mcap is not installed): pip install
+        'softwrist[logs]'"``.
+    """
+    missing = [m for m in EXTRAS[extra] if not _importable(m)]
+    if missing:
+        raise ConfigError(
+            f"{what} needs the '{extra}' extra ({', '.join(missing)} not installed): "
+            f"pip install 'softwrist[{extra}]'"
+        )
+
+
+#: The extra each ``--format`` and ``--design`` value needs (none: in the core install).
+FORMAT_EXTRAS = {"mcap": "logs"}
+DESIGN_EXTRAS = {"nmpc": "nmpc"}
+
+
+def check_extras(args: argparse.Namespace) -> None:
+    """Raise ConfigError if the command line asks for an extra that is not installed.
+
+    The one check of every command, made by the dispatcher before the command runs: the
+    ``--format``, ``--design`` and ``--ros`` of any command that has them
+    (:func:`require_extra` names the extra to install).
+    """
+    fmt, design = getattr(args, "format", None), getattr(args, "design", None)
+    if fmt in FORMAT_EXTRAS:
+        require_extra(FORMAT_EXTRAS[fmt], f"--format {fmt}")
+    if design in DESIGN_EXTRAS:
+        require_extra(DESIGN_EXTRAS[design], f"--design {design}")
+    if getattr(args, "ros", None):
+        require_extra("ros", "--ros")
+
+
+_DEPRECATING: dict[type[argparse.Action], type[argparse.Action]] = {}
+
+
+def _deprecating(cls: type[argparse.Action]) -> type[argparse.Action]:
+    """``cls`` that prints one warning line when called under a deprecated option string."""
+    if cls not in _DEPRECATING:
+
+        def __call__(
+            self: argparse.Action,
+            parser: argparse.ArgumentParser,
+            namespace: argparse.Namespace,
+            values: Any,
+            option_string: str | None = None,
+        ) -> None:
+            if option_string in getattr(self, "deprecated_strings", ()):
+                print(f"{parser.prog}: warning: {option_string} is deprecated and goes in the "
+                      f"next release; use {self.option_strings[0]}", file=sys.stderr)  # fmt: skip
+            cls.__call__(self, parser, namespace, values, option_string)
+
+        _DEPRECATING[cls] = type(f"Deprecating{cls.__name__}", (cls,), {"__call__": __call__})
+    return _DEPRECATING[cls]
+
+
+def deprecated_alias(action: argparse.Action, *old: str) -> argparse.Action:
+    """Mark the option strings ``old`` of ``action`` as deprecated spellings of its first one.
+
+    They still parse to the same value; using one prints ``PROG: warning: OLD is deprecated
+    ...; use NEW`` on stderr. ``--help`` shows the new spelling only, with the old ones named
+    at the end of its text. Returns ``action``.
+    """
+    unknown = [s for s in old if s not in action.option_strings[1:]]
+    if unknown:
+        raise ValueError(f"{unknown} are not alternative spellings of {action.option_strings[0]}")
+    action.deprecated_strings = old  # type: ignore[attr-defined]
+    action.__class__ = _deprecating(type(action))
+    return action
+
+
+def add_renamed(p: Any, name: str, *old: str, **kwargs: Any) -> argparse.Action:
+    """``p.add_argument(name, *old, **kwargs)`` with ``old`` its deprecated spellings."""
+    return deprecated_alias(p.add_argument(name, *old, **kwargs), *old)
+
+
+def add_wrist_option(p: Any, role: str = "", old: Sequence[str] = ()) -> argparse.Action:
+    """``--wrist WRIST.toml``: the wrist's parameters, a TOML file or a preset name.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser or argument group
+        Where the option goes.
+    role : str
+        What the wrist is in this command, e.g. ``"the controller's model"``.
+    old : sequence of str
+        Deprecated spellings (:func:`deprecated_alias`).
+    """
+    what = f" ({role})" if role else ""
+    return add_renamed(
+        p,
+        "--wrist",
+        *old,
+        dest="wrist",
+        metavar="WRIST.toml",
+        help=f"wrist parameters{what}: a TOML file or a preset ({', '.join(PRESETS)}); "
+        "default: the default wrist (preset default)",
+    )
+
+
+def add_calib_option(
+    p: Any, old: Sequence[str] = (), *, required: bool = False, default_help: str | None = None
+) -> argparse.Action:
+    """``--calib CAM.yaml``: the camera calibration (intrinsics, distortion, image size)."""
+    tail = (
+        "required"
+        if required
+        else default_help or "default: the packaged 640x480, f = 615 px example"
+    )
+    return add_renamed(
+        p,
+        "--calib",
+        *old,
+        dest="calib",
+        type=Path,
+        required=required,
+        default=None,
+        metavar="CAM.yaml",
+        help="camera calibration, OpenCV FileStorage YAML or JSON (camera_matrix [px], "
+        f"distortion_coefficients, image_width/height [px], as calibrate camera writes); {tail}",
+    )
+
+
+def add_base_option(p: Any, marker_spec: bool = False) -> argparse.Action:
+    """``--base BASE.yaml``: camera_T_base (4x4 [m]), or with ``marker_spec`` a base marker."""
+    spec = " or a base-marker spec (base_marker_id, base_marker_length [m], base_T_marker)"
+    action: argparse.Action = p.add_argument(
+        "--base",
+        type=Path,
+        default=None,
+        metavar="BASE.yaml",
+        help="camera-to-base transform camera_T_base (4x4 [m], as calibrate base writes)"
+        f"{spec if marker_spec else ''}; default: the packaged side view at 0.3 m",
+    )
+    return action
+
+
+def add_marker_option(p: Any) -> argparse.Action:
+    """``--marker MARKER.yaml``: the tip marker's dictionary, id, side and pose on the tip."""
+    action: argparse.Action = p.add_argument(
+        "--marker",
+        type=Path,
+        default=None,
+        metavar="MARKER.yaml",
+        help="tip marker config (dictionary, marker_id, marker_length [m], tip_T_marker 4x4 "
+        "[m]); default: the packaged DICT_4X4_50 id 0, 25 mm",
+    )
+    return action
+
+
+#: A side printed on paper [m], up to 1 m: an ArUco marker's black square, a board's square.
+PRINT_LENGTH = Number(float, 0.0, 1.0, low_open=True, unit="m")
+
+
+def add_marker_length_option(
+    p: Any, marker: str, default: str, old: Sequence[str] = (), *, required: bool = False
+) -> argparse.Action:
+    """``--marker-length M``: the side of ``marker``'s black square [m]; ``default`` says what
+    it is when not given."""
+    return add_renamed(
+        p,
+        "--marker-length",
+        *old,
+        dest="marker_length",
+        type=PRINT_LENGTH,
+        required=required,
+        default=None,
+        metavar="M",
+        help=f"side of the {marker}'s black square [m], e.g. 0.025; {default}",
+    )
+
+
+def add_plant_set_option(p: Any, text: str) -> argparse.Action:
+    """``--plant-set NAME=VALUE`` (repeatable): the simulated wrist's changes, with units."""
+    names = ", ".join(f"{n} [{OVERRIDE_UNITS[OVERRIDE_ALIASES[n]]}]" for n in OVERRIDE_ALIASES)
+    action: argparse.Action = p.add_argument(
+        "--plant-set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help=f"{text} (repeatable; SI units), e.g. kb=0.35 or zeta=0.05; names: {names} "
+        "(default: none, the plant is the model)",
+    )
+    return action

@@ -105,7 +105,7 @@ def register(subparsers: Any) -> None:
         help="frame rate of the sequence [Hz]: frame k is at t = k / fps (default 30, "
         "as softwrist track)",
     )
-    add_setup_arguments(parser)
+    add_setup_arguments(parser, base_marker=False)
     parser.add_argument(
         "--blur",
         type=Number(float, 0.0, 50.0, unit="px"),
@@ -121,7 +121,9 @@ def register(subparsers: Any) -> None:
         help="Gaussian noise standard deviation [grey levels of 255], up to 255 (default 0)",
     )
     parser.add_argument("--seed", type=SEED, default=0, help="noise seed, 0..2^32-1 (default 0)")
-    parser.add_argument("--no-backbone", action="store_true", help="do not draw the backbone")
+    parser.add_argument(
+        "--no-backbone", action="store_true", help="do not draw the backbone (default: drawn, 8 mm)"
+    )
     parser.add_argument(
         "--out",
         type=Path,

@@ -9,7 +9,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from softwrist.cli.options import Number, check_output_dir
+from softwrist.cli.options import Number, add_wrist_option, check_output_dir
 from softwrist.cli.progress import Progress
 from softwrist.control.reference import Reference
 from softwrist.errors import ConfigError
@@ -46,21 +46,29 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
             "each run's trajectory.csv, metrics.json and plots in DIR/<run>/."
         ),
     )
-    p.add_argument("--out", metavar="DIR", default="out/reproduce", help="output folder")
     p.add_argument(
-        "--config", metavar="WRIST.toml", help="wrist parameters (default: the default wrist)"
+        "--out",
+        metavar="DIR",
+        default="out/reproduce",
+        help="output folder of the report and the runs",
     )
+    add_wrist_option(p, "the plant and the controller's model; consistent", ("--config",))
     p.add_argument(
-        "--controller", metavar="CTRL.toml", help="controller settings (default: the paper's)"
+        "--controller",
+        metavar="CTRL.toml",
+        help="the paper design's MPC settings as TOML (default: the paper's, "
+        "src/softwrist/presets/controller-paper.toml)",
     )
     p.add_argument(
         "--jobs",
         type=Number(int, 1, MAX_JOBS),
         default=min(2, os.cpu_count() or 1),
         metavar="N",
-        help=f"parallel worker processes, 1..{MAX_JOBS} (default: 2)",
+        help=f"parallel worker processes, 1..{MAX_JOBS} (default: 2, or 1 on one core)",
     )
-    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--no-plots", action="store_true", help="skip the PNG figures (default: written)"
+    )
     p.add_argument(
         "--no-hardware",
         action="store_true",
@@ -128,7 +136,7 @@ def report_markdown(
         "printed digit, and that is the model's symmetry, not a copy: the default wrist's four "
         "tendons sit at 45, 135, 225 and 315 degrees, so each motion's plane sees the same two "
         "pulling tendons at the same 45 degrees and the same inertia (no gravity); a wrist with "
-        "another layout (`--config paper-3-tendon`) gives four different rows. Plots are in "
+        "another layout (`--wrist paper-3-tendon`) gives four different rows. Plots are in "
         "degrees; the table's errors in radians, as the paper gives them.",
         "",
         "The disturbance test carries the 0.4 kg hand: on the bare wrist (M = 1.3e-5 kg m^2) the "
@@ -181,10 +189,10 @@ def hardware_markdown(rows: list[tuple[Case, Metrics, str]]) -> list[str]:
 
 
 def _cases(args: argparse.Namespace) -> list[Case]:
-    wrist = load_wrist(args.config)
+    wrist = load_wrist(args.wrist)
     if wrist.variant != "consistent":
         raise ConfigError(
-            "--config must be a consistent wrist; the study adds the paper-printed model itself"
+            "--wrist must be a consistent wrist; the study adds the paper-printed model itself"
         )
     printed = load_wrist("paper-printed")
     settings = load_controller(args.controller)
@@ -206,7 +214,7 @@ def _hardware_cases(args: argparse.Namespace) -> list[Case]:
         target=settings.reference.target,
         duration=settings.reference.move_time,
     )
-    return paper_rig_cases(load_wrist(args.config), settings.controller, ref)
+    return paper_rig_cases(load_wrist(args.wrist), settings.controller, ref)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,6 +1,6 @@
 """``softwrist run``: the real-time loop on the rig, or on the virtual rig.
 
-Hardware: ``softwrist run --port /dev/ttyACM0 --camera 0 --calib CAM.yaml --base BASE.yaml
+Hardware: ``softwrist run --port /dev/ttyACM0 --source 0 --calib CAM.yaml --base BASE.yaml
 --motion ulnar --log LOG.csv``. Virtual: ``softwrist run --virtual --motion ulnar --log LOG.csv``
 runs the same loop against the device emulator, the simulated wrist and frames rendered from
 its pose (``--fast``: simulated time, as fast as it can). Every cycle is logged to LOG.csv (each
@@ -23,12 +23,12 @@ constant-curvature wrist.
 
 ``--onboard`` runs the controller on the board (protocol version 3, ``firmware/arm``): the
 exported paper design at 1 kHz on the board's clock, the host only tracking the marker and
-sending the frames and the reference (:mod:`softwrist.hardware.onboard`); with ``--virtual`` the
+sending the frames and the reference (docs/protocol.md); with ``--virtual`` the
 emulated board runs the exported library (real time only, the board keeps its own clock).
-
-The command line and its checks are :mod:`.run_options`, the report and the exit status
-:mod:`.run_report`, the controller :mod:`.run_controllers`.
 """
+
+# The docstring is the command's --help. In the code: the command line and its checks are
+# .run_options, the report and the exit status .run_report, the controller .run_controllers.
 
 from __future__ import annotations
 
@@ -184,7 +184,7 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
     calib = load_calibration(args.calib or default_camera_path())
     base = load_transform(args.base or default_base_path(), "camera_T_base")
     marker = load_marker_config(args.marker or default_marker_path())
-    model = load_wrist(args.config)
+    model = load_wrist(args.wrist)
     check_arguments(args, model)
     cfg = loop_config(args, model)
     tracker = ArcTracker(calib, base, marker, TrackerConfig(length=model.length))
@@ -209,7 +209,7 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
     link = (OnboardLink if args.onboard else SerialLink)(args.port, link_cfg)
     link.open()
     clock = RealTimeClock()
-    camera = CameraThread(open_source(str(args.camera)), clock)
+    camera = CameraThread(open_source(str(args.source)), clock)
     try:
         outcome = _execute(args, HardwareRig(link, camera), clock, model, cfg, tracker, signals)
     finally:

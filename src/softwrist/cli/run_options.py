@@ -10,7 +10,19 @@ import argparse
 import math
 from pathlib import Path
 
-from softwrist.cli.options import SEED, Angle, Number, check_output_file, plant_wrist
+from softwrist.cli.options import (
+    SEED,
+    Angle,
+    Number,
+    add_base_option,
+    add_calib_option,
+    add_marker_option,
+    add_plant_set_option,
+    add_renamed,
+    add_wrist_option,
+    check_output_file,
+    plant_wrist,
+)
 from softwrist.cli.twin import add_twin_options, twin_settings
 from softwrist.control.angle_estimator import EstimatorConfig
 from softwrist.control.inverse_dynamics import IDMPCSettings
@@ -40,6 +52,10 @@ __all__ = [
 ]
 
 
+#: The options of the virtual rig only (and ``--plant twin``), refused with ``--port``.
+VIRTUAL_ONLY = ("plant_set", "fast", "occlude")
+
+
 def add_rig_arguments(p: argparse.ArgumentParser) -> None:
     """Where the loop runs: the port or ``--virtual``, the camera, calibrations, the virtual rig."""
     where = p.add_mutually_exclusive_group(required=True)
@@ -47,46 +63,21 @@ def add_rig_arguments(p: argparse.ArgumentParser) -> None:
     where.add_argument(
         "--virtual", action="store_true", help="run against the emulator and the simulated wrist"
     )
-    p.add_argument(
+    add_renamed(
+        p,
+        "--source",
         "--camera",
+        dest="source",
         default="0",
         metavar="SRC",
-        help="camera index, video file or image directory (hardware; recordings are replayed "
-        "at their frame rate; default 0)",
+        help="hardware: camera index, video file or image directory, as softwrist track's "
+        "--source (recordings are replayed at their frame rate; default 0)",
     )
-    p.add_argument(
-        "--calib",
-        type=Path,
-        default=None,
-        metavar="CAM.yaml",
-        help="camera calibration (OpenCV YAML/JSON); default: the packaged 640x480 example",
-    )
-    p.add_argument(
-        "--base",
-        type=Path,
-        default=None,
-        metavar="BASE.yaml",
-        help="camera_T_base 4x4 [m]; default: the packaged side view",
-    )
-    p.add_argument(
-        "--marker",
-        type=Path,
-        default=None,
-        metavar="MARKER.yaml",
-        help="tip marker config; default: the packaged DICT_4X4_50 id 0, 25 mm",
-    )
-    p.add_argument(
-        "--config",
-        metavar="FILE",
-        help="wrist TOML or preset of the controller's model (default: the default wrist)",
-    )
-    p.add_argument(
-        "--plant-set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="virtual plant parameter differing from the model (e.g. zeta=0.05, kb=0.6)",
-    )
+    add_calib_option(p, default_help="default: the packaged 640x480 example")
+    add_base_option(p)
+    add_marker_option(p)
+    add_wrist_option(p, "the controller's model", ("--config",))
+    add_plant_set_option(p, "virtual: a parameter of the simulated wrist differing from the model")
     p.add_argument(
         "--plant",
         choices=["cc", "twin"],
@@ -105,7 +96,7 @@ def add_rig_arguments(p: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="T0:T1",
-        help="virtual: hide the marker from T0 to T1 [s] (repeatable)",
+        help="virtual: hide the marker from T0 to T1 [s] (repeatable; default: never)",
     )
     p.add_argument(
         "--camera-rate",
@@ -115,7 +106,10 @@ def add_rig_arguments(p: argparse.ArgumentParser) -> None:
         help="virtual camera frame rate [Hz] (default 30)",
     )
     p.add_argument(
-        "--seed", type=SEED, default=0, help="virtual: seed of the frame noise (0..2^32-1)"
+        "--seed",
+        type=SEED,
+        default=0,
+        help="virtual: seed of the frame noise, 0..2^32-1 (default 0)",
     )
     p.add_argument(
         "--reply-timeout",
@@ -135,7 +129,7 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="the board runs the exported paper design at 1 kHz and drives the motors; the "
         "host tracks the marker and streams frames and the reference (protocol 3; not with "
-        "--fast, --ros or --design)",
+        "--fast, --ros or --design; default: the host runs the design)",
     )
     p.add_argument(
         "--motion", choices=tuple(MOTIONS), default="ulnar", help="bending plane (default ulnar)"
@@ -175,16 +169,18 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         metavar="HZ",
         help="control rate [Hz], 1..1000 (default 100)",
     )
-    p.add_argument(
+    add_renamed(
+        p,
         "--design",
         "--controller",
         dest="design",
         default=DEFAULT_CONTROLLER,
         metavar="NAME",
         help=f"controller design, as in simulate: {', '.join(CONTROLLERS)}, or "
-        f"package.module:factory (default {DEFAULT_CONTROLLER}; --controller and the name "
-        "idmpc for paper are deprecated)",
+        f"package.module:factory (default {DEFAULT_CONTROLLER}, as in every command; the "
+        "name idmpc for paper is deprecated)",
     )
+
     p.add_argument(
         "--ts",
         type=Number(float, TS_RANGE[0], TS_RANGE[1], unit="s"),
@@ -240,11 +236,13 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         type=Path,
         default=Path("softwrist-run.csv"),
         metavar="LOG.csv",
-        help="per-cycle log (default softwrist-run.csv), its metadata in LOG.json beside it",
+        help="per-cycle log, a CSV file (default softwrist-run.csv), its metadata in LOG.json "
+        "and the timing in LOG.timing.json beside it",
     )
     p.add_argument("--format", choices=FORMATS, default="csv",
-                   help="also write the log as LOG.mcap (ROS 2, Foxglove, PlotJuggler) or "
-                   "LOG.mat (MATLAB) after the run (default csv: the log only)")  # fmt: skip
+                   help="also write the log as LOG.mcap (ROS 2, Foxglove, PlotJuggler; needs "
+                   "the logs extra) or LOG.mat (MATLAB) after the run (default csv: the log "
+                   "only)")  # fmt: skip
     p.add_argument(
         "--ros",
         nargs="?",
@@ -254,7 +252,7 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         help="publish on ROS 2 the tracked pose (NODE/tip_pose, tip_transform, bending) and each "
         "cycle's tensions, reference, error and loop_timing, and move to each "
         "std_msgs/Float64 [rad] received on NODE/alpha_ref (node name default softwrist; "
-        "needs rclpy)",
+        "needs the ros extra; default: no ROS)",
     )
 
 
@@ -275,12 +273,17 @@ def occlusions(specs: list[str]) -> tuple[tuple[float, float], ...]:
 def check_arguments(args: argparse.Namespace, model: WristParams) -> None:
     """Every check of the command line that needs no device: before anything starts."""
     check_output_file(args.log, "--log")
+    if args.log.suffix.lower() in tuple(f".{f}" for f in FORMATS if f != "csv"):
+        raise ConfigError(f"--log {args.log}: the log is a CSV file; name it "
+                          f"{args.log.with_suffix('.csv')} (--format writes the "
+                          f"{args.log.suffix} beside it)")  # fmt: skip
     check_format(args.format)
-    if args.plant_set and not args.virtual:
-        raise ConfigError("--plant-set changes the virtual wrist only; it needs --virtual")
+    if not args.virtual:
+        virtual = [f"--{n.replace('_', '-')}" for n in VIRTUAL_ONLY if getattr(args, n)]
+        virtual += ["--plant twin"] * (args.plant == "twin")
+        if virtual:
+            raise ConfigError(f"{', '.join(virtual)}: the virtual rig's options; add --virtual")
     plant_wrist(model, args.plant_set)
-    if args.plant == "twin" and not args.virtual:
-        raise ConfigError("--plant twin is the virtual wrist; it needs --virtual")
     if args.plant != "twin" and (args.twin_set or args.twin != "default"):
         raise ConfigError("--twin and --twin-set need --plant twin")
     twin_settings(args.twin, args.twin_set)

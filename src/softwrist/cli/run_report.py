@@ -46,7 +46,7 @@ def log_meta(
 def report(args: argparse.Namespace, outcome: RunOutcome) -> int:
     """Print the timing table and the metrics, write LOG.timing.json, the outcome in the log's
     metadata and ``--format``'s export; the exit status (:func:`final_status`)."""
-    print(outcome.timing.table())
+    print(outcome.timing.table(simulated=bool(args.virtual and args.fast)))
     extra: dict[str, object] = {
         "reason": outcome.reason,
         "motors_disabled_confirmed": outcome.disabled,

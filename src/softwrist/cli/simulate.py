@@ -10,12 +10,20 @@ from pathlib import Path
 
 import numpy as np
 
-from softwrist.cli.options import AZIMUTH, SEED, Number, check_output_dir, plant_wrist
+from softwrist.cli.options import (
+    AZIMUTH,
+    SEED,
+    Number,
+    add_plant_set_option,
+    add_wrist_option,
+    check_output_dir,
+    plant_wrist,
+)
 from softwrist.cli.progress import Progress
 from softwrist.cli.twin import add_twin_options, twin_settings
 from softwrist.control.reference import REFERENCE_KINDS, Reference
 from softwrist.errors import ConfigError
-from softwrist.io.config import OVERRIDE_ALIASES, PRESETS, load_wrist
+from softwrist.io.config import load_wrist
 from softwrist.io.controller_config import MAX_MOVE_TIME, load_controller
 from softwrist.io.export import FORMATS, write_run
 from softwrist.io.logs import read_trajectory, write_metrics, write_trajectory
@@ -58,32 +66,33 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--motion",
         choices=list(MOTIONS),
         default="ulnar",
-        help="straight to 35 deg: ulnar (gamma 0), flexion (90), radial (180), extension (270)",
+        help="straight to 35 deg in the plane gamma = 0 deg (ulnar), 90 deg (flexion), 180 deg "
+        "(radial) or 270 deg (extension) (default ulnar)",
     )
-    p.add_argument(
-        "--config",
-        metavar="WRIST.toml",
-        help=f"wrist parameters: a TOML file or preset ({', '.join(PRESETS)})",
-    )
+    add_wrist_option(p, "the controller's model, and the plant before --plant-set", ("--config",))
     p.add_argument(
         "--controller",
         metavar="CTRL.toml",
-        help="MPC settings (Ts, horizons, weights, scales, bounds, ECRs, estimator, "
-        "preview); "
-        "default: the settings that reproduce the paper",
+        help="the paper design's MPC settings (Ts, horizons, weights, scales, bounds, ECRs, "
+        "estimator, preview, reference) as TOML; default: the settings that reproduce the "
+        "paper (src/softwrist/presets/controller-paper.toml)",
     )
     p.add_argument(
-        "--disturbance", action="store_true", help="2 N tip force pulse for 10 ms at t = 2 s"
+        "--disturbance",
+        action="store_true",
+        help="a 2 N tip force pulse for 10 ms at t = 2 s (default: none)",
     )
     p.add_argument(
-        "--payload", action="store_true", help="add the 0.4 kg hand at the tip (plant and model)"
+        "--payload",
+        action="store_true",
+        help="add the 0.4 kg hand at the tip, to the plant and the model (default: none)",
     )
     p.add_argument(
         "--duration",
         type=Number(float, 0.0, MAX_DURATION, low_open=True, unit="s"),
         default=PAPER_DURATION,
         metavar="S",
-        help=f"run length [s], up to {MAX_DURATION:g}",
+        help=f"run length [s], up to {MAX_DURATION:g} (default {PAPER_DURATION:g}, the paper's)",
     )
     p.add_argument(
         "--reference",
@@ -94,7 +103,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--move-time",
         type=Number(float, 0.0, MAX_MOVE_TIME, low_open=True, unit="s"),
         metavar="S",
-        help="reference move time Tr [s]",
+        help="reference move time Tr [s] (default: the controller file's, 1.3 s for the paper)",
     )
     p.add_argument(
         "--reference-csv", metavar="FILE", help="user reference: CSV of t [s], alpha [rad]"
@@ -110,22 +119,16 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--design",
         choices=list(CONTROLLERS),
-        help="controller design (default: the paper's ID-MPC for --preset paper, "
-        f"'{DEFAULT_CONTROLLER}' otherwise)",
+        help=f"controller design (default {DEFAULT_CONTROLLER}, as in every command; "
+        "--preset paper without --circle is the paper's own study and runs its design, paper)",
     )
-    p.add_argument(
-        "--plant-set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="change the simulated wrist only (repeatable), e.g. kb=0.35, "
-        f"damping_ratio=0.1; names: {', '.join(OVERRIDE_ALIASES)}",
-    )
+    add_plant_set_option(p, "change the simulated wrist only, not the controller's model")
     p.add_argument(
         "--gamma",
         type=AZIMUTH,
         metavar="ANGLE",
-        help="bending direction overriding the motion's, e.g. 45deg for a diagonal (bare: rad)",
+        help="bending direction overriding the motion's, e.g. 45deg for a diagonal (bare: rad; "
+        "default: the motion's)",
     )
     p.add_argument(
         "--plant",
@@ -139,15 +142,19 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--gamma-deg",
         type=Number(float, -360.0, 360.0, unit="deg"),
         metavar="DEG",
-        help="deprecated: --gamma DEGdeg",
+        help="deprecated: use --gamma DEGdeg (angle [deg]; default: none)",
     )
     p.add_argument(
         "--circle",
         action="store_true",
-        help="circumduction: 30 deg of bending circling at 0.5 Hz (rig/ideal presets)",
+        help="circumduction: 30 deg of bending circling at 0.5 Hz (rig/ideal presets; "
+        "default: the straight move)",
     )
     p.add_argument(
-        "--seed", type=SEED, default=0, help="seed of the camera noise and dropouts (0..2^32-1)"
+        "--seed",
+        type=SEED,
+        default=0,
+        help="seed of the camera noise and dropouts, 0..2^32-1 (default 0)",
     )
     p.add_argument(
         "--out",
@@ -165,7 +172,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "paper's and the robust design; rig and ideal presets)",
     )
     p.add_argument("--format", choices=FORMATS, default="csv", help="also write the run as "
-                   "DIR/trajectory.mcap (ROS 2) or .mat (MATLAB)")  # fmt: skip
+                   "DIR/trajectory.mcap (ROS 2; needs the logs extra) or .mat (MATLAB) "
+                   "(default csv: trajectory.csv only)")  # fmt: skip
     p.set_defaults(func=run)
 
 
@@ -185,7 +193,7 @@ def _csv_reference(path: str) -> Reference:
 
 def build_case(args: argparse.Namespace) -> Case:
     """The case described by the command-line options."""
-    model = with_payload(load_wrist(args.config), args.payload)
+    model = with_payload(load_wrist(args.wrist), args.payload)
     settings = load_controller(args.controller)
     wrist = plant_wrist(model, args.plant_set, settings.plant)
     if wrist.variant != "consistent":
@@ -228,7 +236,9 @@ def metrics_table(rows: list[tuple[str, Metrics]]) -> str:
     """A fixed-width table of the main metrics, one row per run."""
 
     def f(x: float | None, fmt: str) -> str:
-        return "-" if x is None else format(x, fmt)
+        """``x`` in ``fmt``; "-" for a value the run has not (None, or nan: the exported C
+        controller's QP solve time is not measured)."""
+        return "-".rjust(int(fmt.split(".")[0])) if x is None or math.isnan(x) else format(x, fmt)
 
     lines = [
         f"{'run':34s} {'RMSE [rad]':>11s} {'settle [s]':>10s} {'final err [rad]':>15s} "
@@ -239,7 +249,7 @@ def metrics_table(rows: list[tuple[str, Metrics]]) -> str:
             f"{name:34s} {m.rmse_rad:11.3e} {f(m.settling_time_s, '10.3f')} "
             f"{m.steady_state_error_rad:15.2e} {m.peak_error_rad:9.2e} "
             f"{f(m.recovery_time_s, '11.3f')} {m.peak_tension_N:9.2f} "
-            f"{m.solve_time_median_us:11.1f}"
+            f"{f(m.solve_time_median_us, '11.1f')}"
         )
     return "\n".join(lines)
 
@@ -249,12 +259,13 @@ def run(args: argparse.Namespace) -> int:
     case = build_case(args)
     out = Path(args.out) if args.out else default_out(args)
     check_output_dir(out, "--out")
+    make = backend(args, case)  # its conflicts and its compiler fail before --out is made
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
     with Progress(case.duration, f"simulate {out.name}", unit="s") as bar:
-        result, metrics = run_case(case, progress=bar.update_to, make=backend(args, case))
+        result, metrics = run_case(case, progress=bar.update_to, make=make)
     write_trajectory(result, out / "trajectory.csv")
     if args.format != "csv":
         write_run(result, out / f"trajectory.{args.format}", length=case.plant.length)

@@ -25,7 +25,14 @@ from typing import Any
 
 import numpy as np
 
-from softwrist.cli.options import Number, check_output_file
+from softwrist.cli.options import (
+    Number,
+    add_base_option,
+    add_calib_option,
+    add_marker_length_option,
+    add_marker_option,
+    check_output_file,
+)
 from softwrist.errors import ConfigError, DeviceError
 from softwrist.hardware.aruco import BaseMarkerEstimator, detect_markers, make_detector
 from softwrist.hardware.camera_model import (
@@ -69,47 +76,21 @@ class BaseMarkerSpec:
     base_T_marker: RigidTransform
 
 
-def add_setup_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add --camera, --base, --marker, --marker-id, --marker-length and --length."""
-    parser.add_argument(
-        "--camera",
-        type=Path,
-        default=None,
-        metavar="CAM.yaml",
-        help="camera calibration, OpenCV FileStorage YAML or JSON "
-        "(camera_matrix [px], distortion_coefficients, image_width/height [px]); "
-        "default: the packaged 640x480, f = 615 px example",
-    )
-    parser.add_argument(
-        "--base",
-        type=Path,
-        default=None,
-        metavar="BASE.yaml",
-        help="camera-to-base transform camera_T_base (4x4, m) or a base-marker "
-        "spec; default: the packaged side view at 0.3 m",
-    )
-    parser.add_argument(
-        "--marker",
-        type=Path,
-        default=None,
-        metavar="MARKER.yaml",
-        help="tip marker config (dictionary, marker_id, marker_length [m], "
-        "tip_T_marker 4x4 [m]); default: the packaged DICT_4X4_50 id 0, 25 mm",
-    )
+def add_setup_arguments(parser: argparse.ArgumentParser, base_marker: bool = True) -> None:
+    """Add --calib, --base, --marker, --marker-id, --marker-length and --length (``base_marker``:
+    ``--base`` may be a base-marker spec; ``--camera`` is the deprecated spelling of --calib)."""
+    add_calib_option(parser, ("--camera",))
+    add_base_option(parser, marker_spec=base_marker)
+    add_marker_option(parser)
     parser.add_argument(
         "--marker-id",
         type=Number(int, 0, 1023),
         default=None,
         metavar="N",
-        help="override the tip marker id (0 to the dictionary's size - 1)",
+        help="override the tip marker id, 0 to the dictionary's size - 1 (default: the marker "
+        "file's)",
     )
-    parser.add_argument(
-        "--marker-length",
-        type=Number(float, 0.0, 1.0, low_open=True, unit="m"),
-        default=None,
-        metavar="M",
-        help="override the tip marker side length [m] (e.g. 0.025)",
-    )
+    add_marker_length_option(parser, "tip marker", "default: the --marker file's marker_length")
     parser.add_argument(
         "--length",
         type=Number(float, 0.0, 2.0, low_open=True, unit="m"),
@@ -121,7 +102,7 @@ def add_setup_arguments(parser: argparse.ArgumentParser) -> None:
 
 def load_setup(args: argparse.Namespace) -> tuple[CameraCalibration, MarkerConfig]:
     """The calibration and marker config named by ``args`` (packaged defaults if None)."""
-    calib = load_calibration(args.camera or default_camera_path())
+    calib = load_calibration(args.calib or default_camera_path())
     marker = load_marker_config(args.marker or default_marker_path())
     if args.marker_id is not None:
         marker = replace(marker, marker_id=args.marker_id)
@@ -226,7 +207,7 @@ def register(subparsers: Any) -> None:
         type=Number(float, 0.0, 100.0, low_open=True, unit="px"),
         default=1.0,
         metavar="PX",
-        help="reject frames whose RMS corner reprojection error exceeds this [px]",
+        help="reject frames whose RMS corner reprojection error exceeds this [px] (default 1)",
     )
     parser.add_argument(
         "--tone",
@@ -240,14 +221,14 @@ def register(subparsers: Any) -> None:
         type=Number(float, 0.0, 1000.0, low_open=True, unit="Hz"),
         default=30.0,
         metavar="HZ",
-        help="frame rate for the time stamps of an image directory [Hz]",
+        help="frame rate for the time stamps of an image directory [Hz] (default 30)",
     )
     parser.add_argument(
         "--base-frames",
         type=Number(int, 1, 1000),
         default=30,
         metavar="N",
-        help="frames to average a base marker over (base-marker spec only)",
+        help="frames to average a base marker over, 1..1000 (base-marker spec only; default 30)",
     )
     parser.add_argument(
         "--max-frames",

@@ -13,9 +13,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from softwrist.cli.options import check_output_file
+from softwrist.cli.options import add_wrist_option, check_output_file
 from softwrist.errors import ConfigError
-from softwrist.io.config import PRESETS, load_wrist, parse_assignments
+from softwrist.io.config import load_wrist, parse_assignments
 from softwrist.simulation.mjcf import TWIN_PRESETS, TwinSettings, twin_preset
 from softwrist.simulation.study import with_payload
 
@@ -34,14 +34,15 @@ def add_twin_options(p: argparse.ArgumentParser) -> None:
         default="default",
         help="the twin's imperfections: ideal (none), default (friction 0.1, 5 %% spring "
         "spread, torsion, slack, disc contact), paper-rig (the paper's rig: springs 0.9 x, "
-        "damping 0.1, 10 %% spread)",
+        "damping 0.1, 10 %% spread) (default: default)",
     )
     p.add_argument(
         "--twin-set",
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help=f"change one twin setting (repeatable); names: {', '.join(TWIN_SETTINGS)}",
+        help=f"change one twin setting (repeatable; SI units, as in docs/twin.md); names: "
+        f"{', '.join(TWIN_SETTINGS)} (default: none, the preset's)",
     )
 
 
@@ -107,10 +108,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         ),
     )
     e.add_argument("--out", required=True, metavar="FILE.xml", help="MJCF file to write")
+    add_wrist_option(e)
     e.add_argument(
-        "--wrist", metavar="WRIST.toml", help=f"wrist TOML or preset ({', '.join(PRESETS)})"
+        "--payload", action="store_true", help="add the 0.4 kg hand at the tip (default: none)"
     )
-    e.add_argument("--payload", action="store_true", help="add the 0.4 kg hand at the tip")
     add_twin_options(e)
     e.set_defaults(func=run)
 

@@ -255,6 +255,17 @@ OVERRIDE_ALIASES = {
     "payload_mass": "payload.mass",
     "gravity_on": "gravity_on",
 }
+#: The unit of each target of :data:`OVERRIDE_ALIASES`, as ``--help`` prints it.
+OVERRIDE_UNITS = {
+    "stiffness": "N m/rad",
+    "damping_ratio": "-",
+    "disc_mass": "kg",
+    "backbone_mass": "kg",
+    "length": "m",
+    "tendons.radius": "m",
+    "payload.mass": "kg",
+    "gravity_on": "true/false",
+}
 
 
 _TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")

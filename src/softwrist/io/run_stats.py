@@ -166,8 +166,12 @@ class TimingStats:
         out["skipped_cycles"] = self.skipped
         return out
 
-    def table(self) -> str:
-        """A fixed-width text table of :meth:`summary`."""
+    def table(self, simulated: bool = False) -> str:
+        """A fixed-width text table of :meth:`summary`.
+
+        ``simulated``: the loop ran in simulated time (``softwrist run --fast``), whose cycles
+        have no deadline; the misses are then not judged (their count stays in :meth:`summary`).
+        """
         s = self.summary()
         lines = [
             f"timing: {self.cycles} cycles at {self.nominal_period * 1e3:.3f} ms nominal",
@@ -179,10 +183,13 @@ class TimingStats:
             vals = "".join(f"{st[k]:9.3f}" for k in ("mean", "std", "min", "p50", "p99", "max"))
             lines.append(f"{name:10s}{vals}")
         n = max(self.cycles, 1)
-        lines.append(
-            f"deadline misses: {self.deadline_misses} of {self.cycles} "
-            f"({100.0 * self.deadline_misses / n:.2f} %), skipped cycles: {self.skipped}"
+        misses = (
+            "not judged (simulated time: no cycle has a deadline)"
+            if simulated
+            else f"{self.deadline_misses} of {self.cycles} "
+            f"({100.0 * self.deadline_misses / n:.2f} %)"
         )
+        lines.append(f"deadline misses: {misses}, skipped cycles: {self.skipped}")
         return "\n".join(lines)
 
     def save(self, path: str | Path, extra: Mapping[str, object] | None = None) -> None:
