@@ -22,7 +22,8 @@ import pytest
 
 from softwrist.cli import main as cli_main
 from softwrist.cli import simulate as simulate_cli
-from softwrist.cli.options import EXTRAS, Number
+from softwrist.cli.extras import EXTRAS
+from softwrist.cli.options import Number
 from softwrist.io.config import OVERRIDE_ALIASES, OVERRIDE_UNITS
 from softwrist.io.run_stats import TimingStats
 from softwrist.simulation.controllers import DEFAULT_CONTROLLER
@@ -137,6 +138,8 @@ def test_every_extra_names_modules_of_its_own() -> None:
         (["simulate", "--preset", "rig", "--backend", "c", "--design", "mrac", "--out",
           "{tmp}/sim"], "--backend c"),
         (["simulate", "--out", "{tmp}/file/sim"], "--out"),
+        (["simulate", "--reference-csv", "{tmp}/file", "--move-time", "1", "--out", "{tmp}/sim"],
+         "--reference-csv"),
     ],
 )  # fmt: skip
 def test_conflicts_and_unwritable_paths_exit_2_before_any_work(

@@ -18,7 +18,7 @@ import sys
 from collections.abc import Iterator, Sequence
 from typing import Any, NoReturn
 
-from softwrist.cli.options import check_extras
+from softwrist.cli.extras import check_extras
 from softwrist.cli.version import VersionAction
 from softwrist.errors import ConfigError, SoftWristError
 

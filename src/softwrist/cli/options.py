@@ -3,9 +3,8 @@
 Every numeric option is a :class:`Number`: a finite value in its physical range, so ``nan``,
 ``inf`` and a value that would cost hours or terabytes are rejected by argparse with a one-line
 message naming the option (exit status 2). Output files and folders are checked with
-:func:`check_output_file` / :func:`check_output_dir`, and optional extras with
-:func:`require_extra`, before any work starts, so a run is never lost to an output path that
-cannot be written or a package that is not installed.
+:func:`check_output_file` / :func:`check_output_dir` before any work starts, so a run is never
+lost to an output path that cannot be written (and the extras with :mod:`.extras`).
 
 One vocabulary: an option that means the same thing in several commands is defined once here
 (:func:`add_wrist_option`, :func:`add_calib_option`, :func:`add_base_option`,
@@ -17,7 +16,6 @@ prints a one-line deprecation warning when used.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import math
 import os
 import re
@@ -39,7 +37,6 @@ from softwrist.model.params import WristParams, check_int, check_range
 
 __all__ = [
     "AZIMUTH",
-    "EXTRAS",
     "SEED",
     "Angle",
     "Number",
@@ -50,12 +47,10 @@ __all__ = [
     "add_plant_set_option",
     "add_renamed",
     "add_wrist_option",
-    "check_extras",
     "check_output_dir",
     "check_output_file",
     "deprecated_alias",
     "plant_wrist",
-    "require_extra",
 ]
 
 
@@ -238,70 +233,6 @@ def plant_wrist(
     return apply_overrides(model, dict(file_overrides) | cli)
 
 
-#: The optional extras of ``pyproject.toml`` and the top-level modules each one provides.
-EXTRAS: dict[str, tuple[str, ...]] = {
-    "logs": ("mcap", "mcap_ros2"),
-    "nmpc": ("casadi",),
-    "ros": ("rclpy", "std_msgs", "geometry_msgs"),
-    "video": ("av",),
-}
-
-
-def _importable(module: str) -> bool:
-    try:
-        return importlib.util.find_spec(module) is not None
-    except (ImportError, ValueError):  # a parent that fails, or a module whose spec is None
-        return False
-
-
-def require_extra(extra: str, what: str) -> None:
-    """Raise ConfigError unless every module of the extra ``extra`` can be imported.
-
-    Found with :func:`importlib.util.find_spec`: nothing is imported, so the check costs
-    microseconds and runs with the argument checks, before any work starts.
-
-    Parameters
-    ----------
-    extra : str
-        A key of :data:`EXTRAS`.
-    what : str
-        What needs it, as the user asked for it (``"--format mcap"``), for the message.
-
-    Raises
-    ------
-    ConfigError
-        ``"--format mcap needs the 'logs' extra (mcap is not installed): pip install
-        'softwrist[logs]'"``.
-    """
-    missing = [m for m in EXTRAS[extra] if not _importable(m)]
-    if missing:
-        raise ConfigError(
-            f"{what} needs the '{extra}' extra ({', '.join(missing)} not installed): "
-            f"pip install 'softwrist[{extra}]'"
-        )
-
-
-#: The extra each ``--format`` and ``--design`` value needs (none: in the core install).
-FORMAT_EXTRAS = {"mcap": "logs"}
-DESIGN_EXTRAS = {"nmpc": "nmpc"}
-
-
-def check_extras(args: argparse.Namespace) -> None:
-    """Raise ConfigError if the command line asks for an extra that is not installed.
-
-    The one check of every command, made by the dispatcher before the command runs: the
-    ``--format``, ``--design`` and ``--ros`` of any command that has them
-    (:func:`require_extra` names the extra to install).
-    """
-    fmt, design = getattr(args, "format", None), getattr(args, "design", None)
-    if fmt in FORMAT_EXTRAS:
-        require_extra(FORMAT_EXTRAS[fmt], f"--format {fmt}")
-    if design in DESIGN_EXTRAS:
-        require_extra(DESIGN_EXTRAS[design], f"--design {design}")
-    if getattr(args, "ros", None):
-        require_extra("ros", "--ros")
-
-
 _DEPRECATING: dict[type[argparse.Action], type[argparse.Action]] = {}
 
 
@@ -335,8 +266,9 @@ def deprecated_alias(action: argparse.Action, *old: str) -> argparse.Action:
     unknown = [s for s in old if s not in action.option_strings[1:]]
     if unknown:
         raise ValueError(f"{unknown} are not alternative spellings of {action.option_strings[0]}")
-    action.deprecated_strings = old  # type: ignore[attr-defined]
-    action.__class__ = _deprecating(type(action))
+    if old:
+        action.deprecated_strings = old  # type: ignore[attr-defined]
+        action.__class__ = _deprecating(type(action))
     return action
 
 

@@ -48,7 +48,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``simulate`` subcommand."""
     p = sub.add_parser(
         "simulate",
-        help="simulate the ID-MPC on the wrist for one of the paper's motions",
+        help="simulate a controller design on the wrist for one of the paper's motions",
         description=(
             "One closed-loop run of a controller design on a simulated wrist. --preset paper: "
             "the paper's ID-MPC on the 2-DOF model as the paper's Simulink study ran it "
@@ -119,7 +119,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--design",
         choices=list(CONTROLLERS),
-        help=f"controller design (default {DEFAULT_CONTROLLER}, as in every command; "
+        metavar="NAME",
+        help=f"controller design: {', '.join(CONTROLLERS)} (default {DEFAULT_CONTROLLER}, as "
+        "in every command; "
         "--preset paper without --circle is the paper's own study and runs its design, paper)",
     )
     add_plant_set_option(p, "change the simulated wrist only, not the controller's model")
@@ -201,6 +203,9 @@ def build_case(args: argparse.Namespace) -> Case:
             "the paper-printed variant is not a valid plant; use it as a controller model"
         )
     ref = settings.reference
+    if args.reference_csv and (args.reference or args.move_time is not None):
+        raise ConfigError("--reference-csv is the whole reference: it takes no --reference "
+                          "or --move-time")  # fmt: skip
     if args.reference_csv:
         reference = _csv_reference(args.reference_csv)
     else:
