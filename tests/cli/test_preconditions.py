@@ -221,7 +221,7 @@ def test_every_option_has_a_help_with_its_unit_or_default() -> None:
     problems = []
     for name, parser in parsers:
         page = parser.format_help()
-        if "run_options" in page or "softwrist.cli" in page or ":mod:" in page:
+        if re.search(r"softwrist\.\w|\w+_options\b|:mod:|\.py\b", page):
             problems.append(f"{name}: --help names an internal module")
         for action in parser._actions:
             if not action.option_strings or isinstance(action, argparse._HelpAction):

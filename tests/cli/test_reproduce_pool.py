@@ -9,7 +9,7 @@ from softwrist.cli import reproduce
 
 
 def test_study_cases_and_worker_survive_pickling() -> None:
-    cases = reproduce._cases(argparse.Namespace(config=None, controller=None))
+    cases = reproduce._cases(argparse.Namespace(wrist=None, controller=None))
     assert len(cases) == 6
     back = pickle.loads(pickle.dumps(cases))
     assert repr(back) == repr(cases)  # every field of every case, nested dataclasses included
