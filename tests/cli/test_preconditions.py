@@ -237,6 +237,25 @@ def test_every_option_has_a_help_with_its_unit_or_default() -> None:
     assert not problems, "\n".join(problems)
 
 
+#: Commands whose help another change owns (the campaign command's options and extras).
+OWN_HELP_ELSEWHERE = ("campaign",)
+
+
+def test_every_option_that_takes_a_value_states_its_default() -> None:
+    """A value option that is not required says what it is when not given."""
+    missing = [
+        f"{name} {action.option_strings[0]}"
+        for name, parser in _parsers()
+        if name.split()[0] not in OWN_HELP_ELSEWHERE
+        for action in parser._actions
+        if action.option_strings
+        and action.nargs != 0
+        and not action.required
+        and "default" not in (parser._get_formatter()._get_help_string(action) or "")
+    ]
+    assert not missing, missing
+
+
 def test_plant_set_help_gives_every_name_its_unit() -> None:
     parser = dict(_parsers())["simulate"]
     action = next(a for a in parser._actions if "--plant-set" in a.option_strings)

@@ -188,7 +188,8 @@ def register(subparsers: Any) -> None:
         type=Path,
         default=None,
         metavar="POSE.yaml",
-        help="file with base_T_marker (4x4, m), for a marker at any angle",
+        help="file with base_T_marker (4x4, m), for a marker at any angle (default: "
+        "--marker-offset)",
     )
     base.add_argument("--out", type=Path, required=True, metavar="BASE.yaml",
                       help="camera_T_base to write (4x4 [m]), read back by --base")  # fmt: skip

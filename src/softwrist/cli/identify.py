@@ -65,7 +65,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
             "of the bend) from the motor positions and tensions of `softwrist run` logs (these, "
             "or --log): rows where the motors stand still, so log holds at several bends and "
             "in both planes; written to the fitted wrist as tendons.length_map, where the "
-            "robust design's travel reads it"
+            "robust design's travel reads it (default: not fitted)"
         ),
     )
     parser.add_argument(

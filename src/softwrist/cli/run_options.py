@@ -59,7 +59,11 @@ VIRTUAL_ONLY = ("plant_set", "fast", "occlude")
 def add_rig_arguments(p: argparse.ArgumentParser) -> None:
     """Where the loop runs: the port or ``--virtual``, the camera, calibrations, the virtual rig."""
     where = p.add_mutually_exclusive_group(required=True)
-    where.add_argument("--port", metavar="DEV", help="serial port of the board (e.g. /dev/ttyACM0)")
+    where.add_argument(
+        "--port",
+        metavar="DEV",
+        help="serial port of the board, e.g. /dev/ttyACM0 (no default: it or --virtual)",
+    )
     where.add_argument(
         "--virtual", action="store_true", help="run against the emulator and the simulated wrist"
     )

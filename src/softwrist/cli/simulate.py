@@ -106,7 +106,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="reference move time Tr [s] (default: the controller file's, 1.3 s for the paper)",
     )
     p.add_argument(
-        "--reference-csv", metavar="FILE", help="user reference: CSV of t [s], alpha [rad]"
+        "--reference-csv",
+        metavar="FILE",
+        help="user reference: CSV of t [s], alpha [rad] (default: the --reference shape)",
     )
     p.add_argument(
         "--preset",
