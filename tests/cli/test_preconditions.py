@@ -192,6 +192,22 @@ def test_an_old_spelling_parses_the_same_with_one_deprecation_line(
     assert len(err) == 1 and "deprecated" in err[0] and old in err[0] and new in err[0], err
 
 
+@pytest.mark.parametrize(
+    ("argv", "dest", "value", "use"),
+    [
+        (["simulate", "--gamma-deg", "90"], "gamma_deg", 90.0, "use --gamma DEGdeg"),
+        (["run", "--virtual", "--design", "idmpc"], "design", "paper", "use --design paper"),
+    ],
+)
+def test_a_deprecated_option_or_name_warns_in_one_line(
+    argv: list[str], dest: str, value: object, use: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = cli_main.build_parser().parse_args(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert getattr(args, dest) == value
+    assert len(err) == 1 and "deprecated" in err[0] and err[0].endswith(use), err
+
+
 def test_an_old_spelling_still_runs(capsys: pytest.CaptureFixture[str]) -> None:
     status, err = _main(["model", "--config", "config-b", "--alpha", "10deg", "--json"], capsys)
     assert status == 0

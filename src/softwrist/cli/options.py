@@ -50,6 +50,7 @@ __all__ = [
     "check_output_dir",
     "check_output_file",
     "deprecated_alias",
+    "deprecated_option",
     "plant_wrist",
 ]
 
@@ -247,9 +248,11 @@ def _deprecating(cls: type[argparse.Action]) -> type[argparse.Action]:
             values: Any,
             option_string: str | None = None,
         ) -> None:
-            if option_string in getattr(self, "deprecated_strings", ()):
+            use = getattr(self, "replacement", None)
+            if use is not None or option_string in getattr(self, "deprecated_strings", ()):
                 print(f"{parser.prog}: warning: {option_string} is deprecated and goes in the "
-                      f"next release; use {self.option_strings[0]}", file=sys.stderr)  # fmt: skip
+                      f"next release; use {use or self.option_strings[0]}",
+                      file=sys.stderr)  # fmt: skip
             cls.__call__(self, parser, namespace, values, option_string)
 
         _DEPRECATING[cls] = type(f"Deprecating{cls.__name__}", (cls,), {"__call__": __call__})
@@ -269,6 +272,14 @@ def deprecated_alias(action: argparse.Action, *old: str) -> argparse.Action:
     if old:
         action.deprecated_strings = old  # type: ignore[attr-defined]
         action.__class__ = _deprecating(type(action))
+    return action
+
+
+def deprecated_option(action: argparse.Action, use: str) -> argparse.Action:
+    """Mark the whole option ``action`` deprecated: using it prints ``PROG: warning: OPTION is
+    deprecated ...; use USE`` on stderr (``use``: what replaces it). Returns ``action``."""
+    action.replacement = use  # type: ignore[attr-defined]
+    action.__class__ = _deprecating(type(action))
     return action
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
 from softwrist.cli.options import (
@@ -54,6 +55,15 @@ __all__ = [
 
 #: The options of the virtual rig only (and ``--plant twin``), refused with ``--port``.
 VIRTUAL_ONLY = ("plant_set", "fast", "occlude")
+
+
+def _design(name: str) -> str:
+    """``--design NAME``; the deprecated name ``idmpc`` is ``paper`` (with one warning line)."""
+    if name != "idmpc":
+        return name
+    print("softwrist run: warning: --design idmpc is deprecated and goes in the next release; "
+          "use --design paper", file=sys.stderr)  # fmt: skip
+    return "paper"
 
 
 def add_rig_arguments(p: argparse.ArgumentParser) -> None:
@@ -178,6 +188,7 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         "--design",
         "--controller",
         dest="design",
+        type=_design,
         default=DEFAULT_CONTROLLER,
         metavar="NAME",
         help=f"controller design, as in simulate: {', '.join(CONTROLLERS)}, or "
@@ -292,7 +303,7 @@ def check_arguments(args: argparse.Namespace, model: WristParams) -> None:
         raise ConfigError("--twin and --twin-set need --plant twin")
     twin_settings(args.twin, args.twin_set)
     occlusions(args.occlude)
-    if args.design not in (*CONTROLLERS, "idmpc") and ":" not in args.design:
+    if args.design not in CONTROLLERS and ":" not in args.design:
         raise ConfigError(f"unknown design {args.design!r}; allowed: "
                           f"{', '.join(CONTROLLERS)} or module:function")  # fmt: skip
     if args.tension_max is not None and args.tension_max > model.tendons.tension_max:

@@ -17,6 +17,7 @@ from softwrist.cli.options import (
     add_plant_set_option,
     add_wrist_option,
     check_output_dir,
+    deprecated_option,
     plant_wrist,
 )
 from softwrist.cli.progress import Progress
@@ -142,12 +143,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "(the MuJoCo chain of discs, an independent physics; --twin, --twin-set)",
     )
     add_twin_options(p)
-    p.add_argument(
+    gamma_deg = p.add_argument(
         "--gamma-deg",
         type=Number(float, -360.0, 360.0, unit="deg"),
         metavar="DEG",
         help="deprecated: use --gamma DEGdeg (angle [deg]; default: none)",
     )
+    deprecated_option(gamma_deg, "--gamma DEGdeg")
     p.add_argument(
         "--circle",
         action="store_true",
