@@ -36,7 +36,7 @@ def run(design: str, rate: float, plant: str, duration: float, motion: str) -> d
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
             status = softwrist(["run", "--virtual", "--fast", "--motion", motion,
                                 "--duration", str(duration), "--rate", str(rate),
-                                "--controller", design, "--plant-set", plant,
+                                "--design", design, "--plant-set", plant,
                                 "--log", str(log)])  # fmt: skip
         summary = json.loads(log.with_suffix(".timing.json").read_text())
     summary["status"] = status

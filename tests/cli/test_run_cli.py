@@ -95,6 +95,6 @@ def test_unknown_port_exits_2_with_one_line(
 
 
 def test_unknown_controller_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    status = softwrist(["run", "--virtual", "--fast", "--controller", "nope", "--duration", "0.1",
+    status = softwrist(["run", "--virtual", "--fast", "--design", "nope", "--duration", "0.1",
                         "--log", str(tmp_path / "l.csv")])  # fmt: skip
     assert status == 2 and "unknown design" in capsys.readouterr().err

@@ -142,7 +142,7 @@ def test_exception_in_the_controller_stops_safely(
     )
     monkeypatch.syspath_prepend(str(tmp_path))
     log = tmp_path / "run.csv"
-    status = softwrist(["run", "--virtual", "--fast", "--duration", "3", "--controller",
+    status = softwrist(["run", "--virtual", "--fast", "--duration", "3", "--design",
                         "failing_controller:make", "--log", str(log)])  # fmt: skip
     err = messages(capsys.readouterr().err)
     assert status == 1 and err.count("\n") == 1 and "Traceback" not in err
