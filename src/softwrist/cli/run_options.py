@@ -297,7 +297,8 @@ def check_arguments(args: argparse.Namespace, model: WristParams) -> None:
         virtual = [f"--{n.replace('_', '-')}" for n in VIRTUAL_ONLY if getattr(args, n)]
         virtual += ["--plant twin"] * (args.plant == "twin")
         if virtual:
-            raise ConfigError(f"{', '.join(virtual)}: the virtual rig's options; add --virtual")
+            verb = "needs" if len(virtual) == 1 else "need"
+            raise ConfigError(f"{', '.join(virtual)} {verb} --virtual (the virtual rig's options)")
     plant_wrist(model, args.plant_set)
     if args.plant != "twin" and (args.twin_set or args.twin != "default"):
         raise ConfigError("--twin and --twin-set need --plant twin")
