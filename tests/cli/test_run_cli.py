@@ -62,7 +62,7 @@ def test_softer_virtual_wrist_than_the_model(
     default tracks within its simulation targets, the paper's ID-MPC does not (true angle)."""
     log = tmp_path / "run.csv"
     status = softwrist(["run", "--virtual", "--fast", "--motion", "flexion", "--duration", "4",
-                        "--controller", controller, "--plant-set", "kb=0.35",
+                        "--design", controller, "--plant-set", "kb=0.35",
                         "--log", str(log)])  # fmt: skip
     captured = capsys.readouterr()
     assert status == 0, captured.err + captured.out[-3000:]
@@ -95,6 +95,6 @@ def test_unknown_port_exits_2_with_one_line(
 
 
 def test_unknown_controller_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    status = softwrist(["run", "--virtual", "--fast", "--controller", "nope", "--duration", "0.1",
+    status = softwrist(["run", "--virtual", "--fast", "--design", "nope", "--duration", "0.1",
                         "--log", str(tmp_path / "l.csv")])  # fmt: skip
     assert status == 2 and "unknown design" in capsys.readouterr().err
