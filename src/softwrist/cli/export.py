@@ -74,7 +74,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--daqp-sha256",
         metavar="HEX",
         help="accept DAQP's source archive with this sha256 instead of the pinned one (a "
-        "patched DAQP; the C sources must still match the installed daqp's version)",
+        "patched DAQP; the C sources must still match the installed daqp's version; default: the "
+        "pinned sha256 of the installed daqp's version)",
     )
     p.set_defaults(func=run)
 
