@@ -24,7 +24,7 @@ def test_without_the_campaign_extra_every_form_exits_2_naming_the_install(
     assert main(["campaign", *[str(out) if a == "OUT" else a for a in form]]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "pip install 'softwrist[campaign]'" in err, err
-    assert f"({missing} missing)" in err and "internal error" not in err
+    assert f"({missing} not installed)" in err and "internal error" not in err
     assert not out.exists()
 
 

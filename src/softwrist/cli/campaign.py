@@ -13,20 +13,17 @@ one line; a cluster that cannot be reached or loses runs exits 1.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import sys
 from pathlib import Path
 from typing import Any, NoReturn
 
 from softwrist.campaign.spec import MAX_RUNS, SHIPPED_SPECS, CampaignSpec, StudySpec, load_spec
+from softwrist.cli.extras import require_extra
 from softwrist.cli.options import Number, check_output_dir
 from softwrist.errors import ConfigError
 
 __all__ = ["register", "run"]
-
-#: The modules of the ``campaign`` extra (pyproject.toml), by the name they are imported as.
-EXTRA_MODULES = ("distributed", "pyarrow", "SALib")
 
 _RUN_HELP = (
     "Run every run of SPEC (designs x motions x grid x samples, at most {max_runs:,}) on a Dask "
@@ -46,14 +43,6 @@ _REPORT_HELP = (
     "(Spearman rank correlations; Sobol indices for saltelli studies). A part file that cannot "
     "be read is refused with its name (exit 2)."
 )
-
-
-def _require_extra() -> None:
-    """ConfigError naming the install command unless the ``campaign`` extra is installed."""
-    missing = [m for m in EXTRA_MODULES if importlib.util.find_spec(m) is None]
-    if missing:
-        raise ConfigError(f"the campaign commands need the campaign extra ({', '.join(missing)} "
-                          "missing): pip install 'softwrist[campaign]'")  # fmt: skip
 
 
 def _summary(spec: CampaignSpec) -> str:
@@ -191,7 +180,7 @@ def _check_options(args: argparse.Namespace) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     """Run the campaign (or the report); 0, or 1 when the cluster failed or lost runs."""
-    _require_extra()
+    require_extra("campaign", "softwrist campaign")
     if args.spec == "report":
         return _report(args)
     if args.folder is not None:

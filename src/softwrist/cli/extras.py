@@ -17,6 +17,7 @@ __all__ = ["DESIGN_EXTRAS", "EXTRAS", "FORMAT_EXTRAS", "check_extras", "require_
 
 #: The optional extras of ``pyproject.toml`` and the top-level modules each one provides.
 EXTRAS: dict[str, tuple[str, ...]] = {
+    "campaign": ("distributed", "pyarrow", "SALib"),
     "logs": ("mcap", "mcap_ros2"),
     "nmpc": ("casadi",),
     "ros": ("rclpy", "std_msgs", "geometry_msgs"),
