@@ -36,7 +36,7 @@ SIM = ["t", "alpha_ref", "alpha_dot_ref", "alpha", "alpha_dot", "gamma", "ux", "
 
 
 def test_simulation_and_rig_share_their_column_names() -> None:
-    assert list(trajectory_columns(LABELS)) == [*SIM, "tip_force"]
+    assert list(trajectory_columns(LABELS)) == [*SIM, "tip_force", "ux_ref", "uy_ref"]
     rig = list(log_columns(LABELS))
     assert rig[: len(SIM)] == SIM  # the same names first, in the same order
     assert rig[len(SIM) :] == [
@@ -53,7 +53,7 @@ def test_trajectory_round_trips_through_read_log(tmp_path: Path) -> None:
     write_trajectory(run, path)
     with path.open(newline="") as fh:
         rows = list(csv.DictReader(fh))
-    assert list(rows[0]) == [*SIM, "tip_force"]
+    assert list(rows[0]) == [*SIM, "tip_force", "ux_ref", "uy_ref"]
     np.testing.assert_allclose([float(r["F5"]) for r in rows], run.tensions[:, 2], rtol=1e-11)
     back = read_log(path)
     for name in ("t", "alpha", "gamma", "ux", "alpha_ref", "alpha_meas", "v", "tip_force"):

@@ -35,6 +35,7 @@ SUBCOMMANDS = (
     "export",
     "campaign",
     "twin",
+    "rerun",
 )
 
 #: The exit statuses of every subcommand (printed by ``softwrist --help``).
@@ -118,6 +119,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("softwrist: interrupted while starting", file=sys.stderr)
         return 130
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # for the sidecars (cli.record)
     name = f"softwrist {args.command}"
     try:
         return int(args.func(args))

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from softwrist.cli.progress import Progress
+from softwrist.cli.record import invocation
 from softwrist.cli.run_controllers import make_controller
 from softwrist.cli.run_options import (
     add_rig_arguments,
@@ -123,7 +124,8 @@ def _execute(
         pose=args.pose_source,
     )
     bridge = RosBridge(model.length, args.ros) if args.ros else None
-    log = RigLogWriter(args.log, model.tendons.labels, log_meta(args, model, cfg, args.design))
+    log = RigLogWriter(args.log, model.tendons.labels, log_meta(args, model, cfg, args.design),
+                       command=invocation(args))  # fmt: skip
     try:
         loop = RigLoop(rig, tracker, ctrl, model, ref, cfg, clock, log)
         if bridge is not None:
@@ -150,9 +152,8 @@ def _execute_onboard(
     ref: Reference,
 ) -> RunOutcome:
     """The loop of ``--onboard`` (:class:`~softwrist.hardware.onboard.OnboardLoop`)."""
-    log = RigLogWriter(
-        args.log, model.tendons.labels, log_meta(args, model, cfg, "paper (on-board)")
-    )
+    log = RigLogWriter(args.log, model.tendons.labels, log_meta(args, model, cfg,
+                       "paper (on-board)"), command=invocation(args))  # fmt: skip
     try:
         loop = OnboardLoop(rig, tracker, model, ref, cfg, clock, log)
         with Progress(cfg.duration_s, "run", unit="s") as bar:

@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 
 from softwrist.cli.options import SEED, Angle, Number, check_output_file, plant_wrist
+from softwrist.cli.record import check_fresh_file
 from softwrist.cli.twin import add_twin_options, twin_settings
 from softwrist.control.angle_estimator import EstimatorConfig
 from softwrist.control.inverse_dynamics import IDMPCSettings
@@ -240,8 +241,11 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         type=Path,
         default=Path("softwrist-run.csv"),
         metavar="LOG.csv",
-        help="per-cycle log (default softwrist-run.csv), its metadata in LOG.json beside it",
+        help="per-cycle log (default softwrist-run.csv), its metadata in LOG.json beside it; "
+        "an existing log is refused unless --overwrite",
     )
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing log (LOG.csv and its LOG.json)")  # fmt: skip
     p.add_argument("--format", choices=FORMATS, default="csv",
                    help="also write the log as LOG.mcap (ROS 2, Foxglove, PlotJuggler) or "
                    "LOG.mat (MATLAB) after the run (default csv: the log only)")  # fmt: skip
@@ -275,6 +279,7 @@ def occlusions(specs: list[str]) -> tuple[tuple[float, float], ...]:
 def check_arguments(args: argparse.Namespace, model: WristParams) -> None:
     """Every check of the command line that needs no device: before anything starts."""
     check_output_file(args.log, "--log")
+    check_fresh_file(args.log, "--log", args.overwrite)
     check_format(args.format)
     if args.plant_set and not args.virtual:
         raise ConfigError("--plant-set changes the virtual wrist only; it needs --virtual")

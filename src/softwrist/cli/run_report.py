@@ -11,6 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from softwrist.cli.options import plant_wrist
+from softwrist.cli.record import options
 from softwrist.cli.twin import twin_settings
 from softwrist.errors import ConfigError
 from softwrist.hardware.loop import (
@@ -27,7 +29,8 @@ __all__ = ["final_status", "log_meta", "report"]
 def log_meta(
     args: argparse.Namespace, model: WristParams, cfg: LoopConfig, design: str
 ) -> dict[str, object]:
-    """The log's metadata."""
+    """The log's metadata: the run's resolved settings (the model wrist, the virtual wrist
+    with ``--plant-set``, the twin, the loop) and every option as parsed."""
     return {
         "motion": args.motion,
         "gamma": cfg.gamma,
@@ -39,7 +42,10 @@ def log_meta(
         "plant_set": list(args.plant_set),
         "twin": twin_settings(args.twin, args.twin_set) if args.plant == "twin" else None,
         "wrist": model,
+        "plant_wrist": plant_wrist(model, args.plant_set) if args.virtual else None,
         "loop": cfg,
+        "seed": args.seed,
+        "options": options(args),
     }
 
 

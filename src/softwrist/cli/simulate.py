@@ -12,13 +12,14 @@ import numpy as np
 
 from softwrist.cli.options import AZIMUTH, SEED, Number, check_output_dir, plant_wrist
 from softwrist.cli.progress import Progress
+from softwrist.cli.record import check_fresh_dir, invocation, options, settings_hash
 from softwrist.cli.twin import add_twin_options, twin_settings
 from softwrist.control.reference import REFERENCE_KINDS, Reference
 from softwrist.errors import ConfigError
 from softwrist.io.config import OVERRIDE_ALIASES, PRESETS, load_wrist
 from softwrist.io.controller_config import MAX_MOVE_TIME, load_controller
 from softwrist.io.export import FORMATS, write_run
-from softwrist.io.logs import read_trajectory, write_metrics, write_trajectory
+from softwrist.io.logs import read_sidecar, read_trajectory, write_metrics, write_trajectory
 from softwrist.simulation.controllers import CONTROLLERS, DEFAULT_CONTROLLER
 from softwrist.simulation.metrics import Metrics
 from softwrist.simulation.scenarios import MOTIONS, PAPER_DURATION
@@ -152,8 +153,16 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--out",
         metavar="DIR",
-        help="output folder (default: one per run, "
-        "out/simulate-MOTION-PRESET-DESIGN[-hand][-circle][-push][-NAME=VALUE...])",
+        help="output folder (default: one per run, named from every setting that changes it: "
+        "out/simulate-MOTION-PRESET-DESIGN[-twin[-TWIN]][-NAME=VALUE of --twin-set...][-hand]"
+        "[-circle][-push][-gammaGdeg][-seedN][-backend-c][-NAME=VALUE of --plant-set...]"
+        "[-HASH of --config, --controller, --duration and the reference]); a folder holding "
+        "files is refused unless --overwrite",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="write into an output folder that holds an earlier run's files",
     )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument(
@@ -219,7 +228,8 @@ def build_case(args: argparse.Namespace) -> Case:
         )
     twin = twin_settings(args.twin, args.twin_set) if args.plant == "twin" else None
     return Case(
-        args.motion, args.motion, wrist, model, settings.controller, reference, args.duration,
+        "circle" if args.circle else args.motion, args.motion, wrist, model, settings.controller,
+        reference, args.duration,
         args.disturbance, args.preset, args.design, gamma, args.circle, args.seed, twin,
     )  # fmt: skip
 
@@ -247,17 +257,20 @@ def metrics_table(rows: list[tuple[str, Metrics]]) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run the simulation and write its files; 0, or 1 when the run diverged."""
     case = build_case(args)
-    out = Path(args.out) if args.out else default_out(args)
+    out = Path(args.out) if args.out else default_out(args, case)
     check_output_dir(out, "--out")
+    check_fresh_dir(out, "--out", args.overwrite)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
     with Progress(case.duration, f"simulate {out.name}", unit="s") as bar:
         result, metrics = run_case(case, progress=bar.update_to, make=backend(args, case))
-    write_trajectory(result, out / "trajectory.csv")
+    log = out / "trajectory.csv"
+    write_trajectory(result, log, {"command": invocation(args), "settings": settings(args, case)})
     if args.format != "csv":
-        write_run(result, out / f"trajectory.{args.format}", length=case.plant.length)
+        write_run(result, out / f"trajectory.{args.format}", length=case.plant.length,
+                  sidecar=read_sidecar(log))  # fmt: skip
     extra: dict[str, object] = {
         "motion": args.motion,
         "preset": args.preset,
@@ -274,7 +287,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_plots:
         from softwrist.viz.plots import save_figures
 
-        save_figures(result, out, title=f"{args.motion}: {resolved_design(args)} design")
+        save_figures(result, out, title=f"{run_label(case)}: {resolved_design(args)} design")
     print(metrics_table([(case.name, metrics)]))
     if circle is not None:
         print(f"tip direction RMSE after spin-up: {circle:.3f} deg")
@@ -292,13 +305,53 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def default_out(args: argparse.Namespace) -> Path:
-    """One folder per run, named from what makes it differ: the motion, preset and design, the
-    hand, the circle and the disturbance, and every plant change (``--plant-set``, in order)."""
-    parts = [args.motion, args.preset, resolved_design(args)]
-    parts += ["circle"] * bool(args.circle) + ["push"] * bool(args.disturbance)
-    parts += [item.replace(" ", "") for item in args.plant_set]
-    name = "-".join(parts)
+def settings(args: argparse.Namespace, case: Case) -> dict[str, object]:
+    """The run's resolved settings for its sidecar: the options as parsed, the design, and the
+    case (plant and model wrists, controller, reference, twin, seed) with the rig it ran on."""
+    from softwrist.simulation.rig import ideal_preset, rig_preset
+
+    paper = case.preset == "paper" and resolved_design(args) == "paper" and not case.circle
+    rig = case.rig or (None if paper else rig_preset(case.seed) if case.preset == "rig"
+                       else ideal_preset())  # fmt: skip
+    return {"options": options(args), "design": resolved_design(args),
+            "case": dataclasses.replace(case, rig=rig)}  # fmt: skip
+
+
+def run_label(case: Case) -> str:
+    """What a figure's title calls the run: the motion, or the circle, and its azimuth."""
+    label = "circle" if case.circle else case.motion
+    return label if case.gamma is None else f"{label} at gamma {math.degrees(case.gamma):g} deg"
+
+
+#: Options of simulate that change the run and have no readable part in the default folder
+#: name (a hash of the resolved case stands for them, :func:`default_out`).
+_HASHED = ("config", "controller", "reference", "move_time", "reference_csv")
+_NAME_MAX = 100  #: longest default folder name before its tail becomes a hash [characters]
+
+
+def default_out(args: argparse.Namespace, case: Case) -> Path:
+    """One folder per run, named from every setting that changes it: the motion, preset and
+    design, the twin and its changes, the hand, the circle and the disturbance, the azimuth,
+    the seed, the backend and every plant change (``--plant-set``, in order); the other
+    settings (the wrist and controller files, the duration, the reference) by a short hash
+    of the resolved case. A name longer than 100 characters keeps the motion, preset and
+    design and ends with the hash."""
+    head = [args.motion, args.preset, resolved_design(args)]
+    parts: list[str] = []
+    if args.plant == "twin":
+        parts += ["twin" if args.twin == "default" else f"twin-{args.twin}", *args.twin_set]
+    parts += ["hand"] * bool(args.payload) + ["circle"] * bool(args.circle)
+    parts += ["push"] * bool(args.disturbance)
+    if case.gamma is not None:
+        parts.append(f"gamma{math.degrees(case.gamma):.6g}deg")
+    parts += [f"seed{args.seed}"] * (args.seed != 0 and args.preset == "rig")
+    parts += [f"backend-{args.backend}"] * (args.backend != "python")
+    parts += args.plant_set
+    digest = settings_hash(dataclasses.replace(case, name=""))
+    hashed = args.duration != PAPER_DURATION or any(getattr(args, k) is not None for k in _HASHED)
+    name = "-".join(head + parts + [digest] * hashed).replace(" ", "")
+    if len(name) > _NAME_MAX:
+        name = "-".join([*head, digest])
     return Path("out") / (
         "simulate-" + "".join(c if c.isalnum() or c in "-_.=" else "_" for c in name)
     )

@@ -91,7 +91,9 @@ def write_run(
     timing : LoopTiming, optional
         A rig log's loop timing (MCAP ``/rig/timing``, MAT ``timing``; CSV: the log itself).
     sidecar : mapping, optional
-        The log's sidecar (MCAP: a metadata record).
+        The log's sidecar with the command and the settings of the run (MCAP: the
+        ``softwrist_log`` metadata record; MAT: ``meta.sidecar``, JSON text; CSV: merged into
+        the new sidecar).
 
     Raises
     ------
@@ -106,9 +108,9 @@ def write_run(
     _check_target(out)
     try:
         if fmt == "csv":
-            write_trajectory(result, out)
+            write_trajectory(result, out, sidecar)
         elif fmt == "mat":
-            write_mat(result, out, length, timing)
+            write_mat(result, out, length, timing, sidecar)
         else:
             _mcap_module().write_mcap(result, out, length, timing=timing, sidecar=sidecar)
     except OSError as exc:

@@ -5,15 +5,18 @@ A simulation's ``trajectory.csv`` and a rig log share the column names of the sa
 :func:`trajectory_columns`::
 
     t, alpha_ref, alpha_dot_ref, alpha, alpha_dot, gamma, ux, uy, alpha_meas, alpha_est, v,
-    F<label>..., tip_force
+    F<label>..., tip_force, ux_ref, uy_ref
 
 with the tendon tensions ``F<label>`` in the order of the paper's tendon numbers (``F1 F2 F4 F5``
 for the default wrist, whatever the order of the model's arrays, :func:`tendon_order`).
-``alpha`` is the plant's true angle (NaN on hardware, where it is unknown). A rig log has more
-columns (:func:`softwrist.io.rig_log.log_columns`), never other names for these, and no
-``tip_force`` (the rig does not measure one). ``LOG.json`` (:func:`sidecar_path`) holds what is
-not a column: the tendon labels, the columns' units, the run's scalars and settings, and the
-provenance (:func:`~softwrist.provenance.provenance`).
+``alpha`` is the plant's true angle (NaN on hardware, where it is unknown); ``ux_ref, uy_ref``
+the reference curvature, which a 2-D path (the circle) needs besides ``alpha_ref`` = |u_ref|.
+A rig log has more columns (:func:`softwrist.io.rig_log.log_columns`), never other names for
+these, and no ``tip_force`` (the rig does not measure one) nor ``ux_ref, uy_ref`` (its move is
+along the one azimuth ``gamma_rad`` of its sidecar). ``LOG.json`` (:func:`sidecar_path`) holds
+what is not a column: the tendon labels, the columns' units, the run's scalars and settings,
+the command that made it (``command``: its argv, folder and input files) and the provenance
+(:func:`~softwrist.provenance.provenance`).
 
 :func:`read_log` reads either into a :class:`~softwrist.simulation.results.SimResult`, and also
 the older rig logs that start with a ``#`` metadata line.
@@ -49,6 +52,7 @@ __all__ = [
     "UNITS",
     "LogTable",
     "column_units",
+    "jsonable",
     "read_columns",
     "read_log",
     "read_sidecar",
@@ -100,6 +104,8 @@ UNITS: dict[str, str] = {
     "alpha_est": "rad",
     "v": "rad/s^2",
     "tip_force": "N",
+    "ux_ref": "rad",
+    "uy_ref": "rad",
 }
 
 _TENSION = re.compile(r"F(\d+)")
@@ -121,7 +127,7 @@ def tension_columns(labels: Sequence[int], prefix: str = "F") -> tuple[str, ...]
 
 def trajectory_columns(labels: Sequence[int]) -> tuple[str, ...]:
     """The columns of a simulation's ``trajectory.csv`` (module docstring)."""
-    return (*SHARED_COLUMNS, *tension_columns(labels), "tip_force")
+    return (*SHARED_COLUMNS, *tension_columns(labels), "tip_force", "ux_ref", "uy_ref")
 
 
 def column_units(columns: Sequence[str]) -> dict[str, str]:
@@ -154,7 +160,7 @@ def write_sidecar(path: str | Path, doc: Mapping[str, Any]) -> None:
     """
     target = sidecar_path(path)
     tmp = target.with_name(target.name + ".tmp")
-    text = json.dumps(_jsonable(dict(doc)), indent=2, default=str) + "\n"
+    text = json.dumps(jsonable(dict(doc)), indent=2, default=str) + "\n"
     try:
         tmp.write_text(text)
         os.replace(tmp, target)
@@ -163,24 +169,28 @@ def write_sidecar(path: str | Path, doc: Mapping[str, Any]) -> None:
         raise
 
 
-def write_trajectory(result: SimResult, path: str | Path) -> None:
+def write_trajectory(
+    result: SimResult, path: str | Path, extra: Mapping[str, Any] | None = None
+) -> None:
     """Write the uniform-grid trajectory as CSV (module docstring), flushed line by line, and
-    its sidecar (tendon labels, units, motion and disturbance start, divergence, provenance)."""
+    its sidecar (tendon labels, units, motion and disturbance start, divergence, provenance,
+    and the entries of ``extra``: the command and the settings of the run that made it)."""
     order = tendon_order(result.tendon_labels)
     header = trajectory_columns(result.tendon_labels)
     cols = [getattr(result, name) for name in SHARED_COLUMNS]
+    u_ref = result.u_ref
     with Path(path).open("w", newline="", buffering=1) as fh:
         w = csv.writer(fh)
         w.writerow(header)
         for k in range(result.t.size):
             row = [c[k] for c in cols] + [result.tensions[k, i] for i in order]
-            w.writerow([f"{x:.12g}" for x in [*row, result.tip_force[k]]])
+            w.writerow([f"{x:.12g}" for x in [*row, result.tip_force[k], *u_ref[k]]])
     write_sidecar(path, {
         "format": "softwrist log", "version": FORMAT_VERSION, "source": "simulation",
         "tendon_labels": sorted(result.tendon_labels), "columns": column_units(header),
         "motion_start_s": result.motion_start, "disturbance_start_s": result.disturbance_start,
         "unreachable": result.unreachable, "diverged_at_s": result.diverged_at,
-        "divergence": result.divergence, "provenance": provenance(),
+        "divergence": result.divergence, "provenance": provenance(), **(extra or {}),
     })  # fmt: skip
 
 
@@ -359,6 +369,7 @@ def _result(table: LogTable, include_stop: bool) -> SimResult:
     ux, uy = c.get("ux", nan), c.get("uy", nan)
     gamma = col("gamma")
     gamma = np.where(np.isfinite(gamma), gamma, np.where(np.isfinite(ux), np.arctan2(uy, ux), g0))
+    c_ref = col("alpha_ref")
     true = [c.get(f"Ftrue{k}", nan) for k in labels]
     tensions = np.column_stack([np.where(np.isfinite(f), f, c[f"F{k}"])
                                 for f, k in zip(true, labels, strict=True)])  # fmt: skip
@@ -379,6 +390,7 @@ def _result(table: LogTable, include_stop: bool) -> SimResult:
         disturbance_start=None if dist is None else float(dist),
         motion_start=float(meta.get("motion_start_s", 0.0)),
         diverged_at=meta.get("diverged_at_s"), divergence=str(meta.get("divergence", "")),
+        ux_ref=c.get("ux_ref", c_ref * math.cos(g0)), uy_ref=c.get("uy_ref", c_ref * math.sin(g0)),
     )  # fmt: skip
 
 
@@ -393,21 +405,21 @@ def write_metrics(metrics: Metrics, path: str | Path, extra: dict[str, Any] | No
     ``provenance`` (:func:`~softwrist.provenance.provenance`); non-finite numbers as null."""
     doc = {k: _clean(v) for k, v in metrics.as_dict().items()}
     if extra:
-        doc.update({k: _jsonable(v) for k, v in extra.items()})
+        doc.update({k: jsonable(v) for k, v in extra.items()})
     doc["provenance"] = provenance()
     Path(path).write_text(json.dumps(doc, indent=2) + "\n")
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
     """Settings as JSON: dataclasses as tables, tuples as lists, non-finite floats as null."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return {f.name: jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.generic):
-        return _jsonable(value.item())
+        return jsonable(value.item())
     if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
+        return jsonable(value.tolist())
     return _clean(value)

@@ -5,7 +5,7 @@ unit of every field (``bending.units.alpha`` is ``'rad'``). Grid signals are col
 length N, tensions an N x N_t matrix, per-step signals column vectors of length K:
 
 * ``bending``: t, alpha, alpha_dot, gamma, ux, uy (the true state);
-* ``reference``: t, alpha_ref, alpha_dot_ref;
+* ``reference``: t, alpha_ref, alpha_dot_ref, ux_ref, uy_ref;
 * ``control``: t, alpha_meas, alpha_est, error (= alpha_ref - alpha), v, tip_force;
 * ``tensions``: t, F (N x N_t, columns ordered by the paper's tendon numbers, ``labels``:
   1 2 4 5 for the default wrist), labels;
@@ -13,15 +13,19 @@ length N, tensions an N x N_t matrix, per-step signals column vectors of length 
 * ``steps``: t, solve_time_s, slack, iterations, ok (one row per outer step);
 * ``timing`` (rig logs only): t, jitter_s, compute_s, solve_time_s, flags, one row per cycle;
 * ``meta``: softwrist_version, wrist_length_m, motion_start_s, disturbance_start_s (NaN if none),
-  unreachable.
+  unreachable, and ``sidecar``: the log's sidecar as JSON text (the command line and the
+  resolved settings of the run; ``jsondecode(s.meta.sidecar)``), when it is given.
 
 In MATLAB: ``s = load('run.mat'); plot(s.bending.t, s.bending.alpha)``.
 """
 
 from __future__ import annotations
 
+import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.io import savemat
@@ -49,12 +53,15 @@ def _group(t: np.ndarray, fields: dict[str, tuple[object, str]]) -> Group:
 
 
 def mat_groups(
-    result: SimResult, length: float, timing: LoopTiming | None = None
+    result: SimResult,
+    length: float,
+    timing: LoopTiming | None = None,
+    sidecar: Mapping[str, Any] | None = None,
 ) -> dict[str, Group]:
     """The structs written by :func:`write_mat` (module docstring), as nested dicts.
 
     ``length`` is the backbone length l [m], for the tip position; ``timing`` a rig log's
-    loop timing (the ``timing`` struct).
+    loop timing (the ``timing`` struct); ``sidecar`` the log's sidecar (``meta.sidecar``).
     """
     r = result
     t = r.t
@@ -71,7 +78,13 @@ def mat_groups(
             },
         ),
         "reference": _group(
-            t, {"alpha_ref": (r.alpha_ref, "rad"), "alpha_dot_ref": (r.alpha_dot_ref, "rad/s")}
+            t,
+            {
+                "alpha_ref": (r.alpha_ref, "rad"),
+                "alpha_dot_ref": (r.alpha_dot_ref, "rad/s"),
+                "ux_ref": (r.u_ref[:, 0], "rad"),
+                "uy_ref": (r.u_ref[:, 1], "rad"),
+            },
         ),
         "control": _group(
             t,
@@ -116,6 +129,8 @@ def mat_groups(
             "unreachable": float(r.unreachable),
         },
     }
+    if sidecar is not None:
+        groups["meta"]["sidecar"] = json.dumps(dict(sidecar), default=str)
     if timing is not None:
         groups["timing"] = _group(
             timing.t,
@@ -130,8 +145,12 @@ def mat_groups(
 
 
 def write_mat(
-    result: SimResult, path: str | Path, length: float, timing: LoopTiming | None = None
+    result: SimResult,
+    path: str | Path,
+    length: float,
+    timing: LoopTiming | None = None,
+    sidecar: Mapping[str, Any] | None = None,
 ) -> None:
     """Write ``result`` as a ``.mat`` file (module docstring); ``length`` is l [m]."""
-    groups = mat_groups(result, length, timing)
+    groups = mat_groups(result, length, timing, sidecar)
     savemat(Path(path), groups, do_compression=True, oned_as="column")

@@ -8,7 +8,8 @@ controller commanded, sorted by tendon number), then the rig's own: the camera's
 ``motor_F<label>_target``, ``motor_F<label>_pos`` [microsteps] (named by the tendon it pulls,
 same order), ``flags`` (``FLAG_*``), ``device_flags``, ``rx_errors``, ``jitter_us``,
 ``compute_us``, ``solve_us`` [us], ``qp_ok`` and the ``event`` text. ``LOG.json`` holds the
-run's settings, the provenance, the tendon labels and units at the start, and the stop (its
+run's settings, the command that made it (``softwrist rerun LOG.json`` runs it again), the
+provenance, the tendon labels and units at the start, and the stop (its
 reason, whether the device confirmed the motors disabled) once :func:`record_outcome` wrote it.
 
 Rows are CSV written by the :mod:`csv` module (an event text with a comma or a quote is quoted)
@@ -73,6 +74,7 @@ __all__ = [
     "read_rig_log",
     "read_rig_log_events",
     "record_outcome",
+    "wall_clock_columns",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -83,6 +85,17 @@ FLAG_HOLD = 4  #: marker lost: the motors are held in place
 
 _RIG = ("gamma_meas", "reproj_px", "alpha_dot_est")
 _TAIL = ("flags", "device_flags", "rx_errors", "jitter_us", "compute_us", "solve_us", "qp_ok")
+
+
+def wall_clock_columns(columns: Sequence[str]) -> tuple[str, ...]:
+    """The columns of a rig log that follow the wall clock rather than the run: the host's
+    ``jitter_us``, ``compute_us`` and ``solve_us``, and what the board reports of its steppers
+    (``motor_F<label>_pos``, ``device_flags``: it steps them on its own clock, also when the
+    loop runs in simulated time), so two runs of one command differ only in these."""
+    timing = ("jitter_us", "compute_us", "solve_us", "device_flags")
+    return tuple(
+        c for c in columns if c in timing or (c.startswith("motor_") and c.endswith("_pos"))
+    )
 
 
 def log_columns(labels: Sequence[int]) -> tuple[str, ...]:
@@ -122,6 +135,9 @@ class RigLogWriter:
         Interval of the forced writes to disk [s] (<= 0: after every row).
     reserve_bytes : int
         Disk space set aside for the rows after a full disk (0: none).
+    command : mapping, optional
+        The command that made the run (the sidecar's ``command``: its argv, folder and input
+        files, :func:`softwrist.cli.record.invocation`).
 
     Raises
     ------
@@ -136,6 +152,7 @@ class RigLogWriter:
         meta: Mapping[str, object],
         fsync_s: float = 0.1,
         reserve_bytes: int = 32768,
+        command: Mapping[str, object] | None = None,
     ) -> None:
         self.path = Path(path)
         if not self.path.parent.is_dir():
@@ -160,7 +177,8 @@ class RigLogWriter:
                 "tendon_labels": sorted(labels), "columns": column_units(self.columns),
                 "motion_start_s": float(meta.get("motion_start", 0.0)),  # type: ignore[arg-type]
                 "gamma_rad": float(meta.get("gamma", 0.0)),  # type: ignore[arg-type]
-                "settings": dict(meta), "provenance": provenance(), "outcome": None,
+                "settings": dict(meta), "command": None if command is None else dict(command),
+                "provenance": provenance(), "outcome": None,
             })  # fmt: skip
         except OSError as exc:
             self._close_fd()

@@ -262,5 +262,6 @@ def _result(run: _Runner, sc: Scenario) -> SimResult:
         step_slack=steps[:, 2].astype(float), step_iterations=steps[:, 3].astype(np.int64),
         step_ok=steps[:, 4].astype(bool), unreachable=run.log.unreachable,
         disturbance_start=sc.disturbance.start if sc.disturbance else None,
-        motion_start=sc.reference.t0,
+        motion_start=sc.reference.t0, ux_ref=rows[:, 6] * math.cos(sc.gamma),
+        uy_ref=rows[:, 6] * math.sin(sc.gamma),
     )  # fmt: skip

@@ -53,6 +53,9 @@ class SimResult:
         there (:mod:`~softwrist.simulation.divergence`).
     divergence : str
         Why it diverged (empty when it did not).
+    ux_ref, uy_ref : ndarray or None
+        Reference curvature coordinates u_ref [rad] (None: alpha_ref along the true azimuth,
+        :attr:`u_ref`).
     """
 
     t: FloatArray
@@ -79,11 +82,32 @@ class SimResult:
     motion_start: float = 0.0
     diverged_at: float | None = None
     divergence: str = ""
+    ux_ref: FloatArray | None = None
+    uy_ref: FloatArray | None = None
 
     @property
     def diverged(self) -> bool:
         """True when the run diverged and was stopped early."""
         return self.diverged_at is not None
+
+    @property
+    def u_ref(self) -> FloatArray:
+        """Reference curvature (ux_ref, uy_ref) [rad], shape (N, 2) (without them: alpha_ref
+        along the true azimuth gamma)."""
+        if self.ux_ref is not None and self.uy_ref is not None:
+            return np.column_stack([self.ux_ref, self.uy_ref])
+        return self.alpha_ref[:, None] * np.column_stack([np.cos(self.gamma), np.sin(self.gamma)])
+
+    @property
+    def planar(self) -> bool:
+        """True when the reference stays in one bending plane (a 1-D move along a fixed
+        azimuth), False for a 2-D path such as the circle."""
+        u = self.u_ref
+        a = np.hypot(u[:, 0], u[:, 1])
+        if not np.any(a > 0):
+            return True
+        e = u[int(np.argmax(a))] / float(np.max(a))
+        return bool(np.all(np.abs(u[:, 0] * e[1] - u[:, 1] * e[0]) <= 1e-9 * max(1.0, a.max())))
 
     @property
     def error(self) -> FloatArray:

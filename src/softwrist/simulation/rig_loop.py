@@ -381,4 +381,5 @@ def _result(
         tip_force=tip, step_t=s[:, 0], step_solve_time_s=s[:, 1], step_slack=s[:, 2],
         step_iterations=s[:, 3].astype(np.int64), step_ok=s[:, 4].astype(bool),
         disturbance_start=disturbance.start if disturbance else None, motion_start=motion_start,
+        ux_ref=ur[:, 0], uy_ref=ur[:, 1],
     )  # fmt: skip
