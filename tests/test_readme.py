@@ -42,19 +42,32 @@ def readme_path() -> list[tuple[str, int]]:
     return out
 
 
+def _files(folder: Path) -> dict[str, tuple[int, bytes]]:
+    """Every file under ``folder``: its size and content, by relative path."""
+    return {str(p.relative_to(folder)): (p.stat().st_size, p.read_bytes())
+            for p in sorted(folder.rglob("*")) if p.is_file()}  # fmt: skip
+
+
 def test_readme_path_runs_in_order(tmp_path: Path) -> None:
     """Every command of the README's first session, in order, in a fresh folder, through the
-    installed command line; then what their comments promise."""
+    installed command line, none changing a file an earlier one wrote; then what their
+    comments promise."""
     commands = readme_path()
     assert len(commands) >= 8
     env = {**os.environ, "MPLBACKEND": "Agg"}
     for command, status in commands:
         argv = shlex.split(command)
         assert argv[0] == "softwrist"
+        before = _files(tmp_path)
         done = subprocess.run([sys.executable, "-m", "softwrist.cli.main", *argv[1:]], cwd=tmp_path,
                               capture_output=True, text=True, timeout=600, env=env)  # fmt: skip
         assert done.returncode == status, f"{command}: exit {done.returncode}\n{done.stderr}"
         assert "Traceback" not in done.stderr, done.stderr
+        after = _files(tmp_path)
+        changed = [p for p, stamp in before.items() if after.get(p) != stamp]
+        assert not changed, f"{command} overwrote an earlier output: {changed}"
+    reruns = [c for c, _ in commands if c.startswith("softwrist rerun")]
+    assert len(reruns) >= 2  # a simulation and the rig run, each compared with its original
     fitted = tomllib.loads((tmp_path / "fitted.toml").read_text())
     assert fitted["wrist"]["stiffness_N_m_per_rad"] == pytest.approx(0.35, rel=1e-3)
     rig = tomllib.loads((tmp_path / "fitted-rig.toml").read_text())

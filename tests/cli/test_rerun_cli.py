@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 from scipy.io import loadmat
 
 from softwrist.cli.main import build_parser, main
@@ -100,9 +101,13 @@ def test_simulate_reruns_bit_for_bit_with_its_settings_recorded(tmp_path: Path) 
 def test_the_twin_reruns_bit_for_bit(tmp_path: Path) -> None:
     out = tmp_path / "twin"
     assert main(["simulate", *SHORT, "--plant", "twin", "--twin-set", "friction=0.2",
-                 "--out", str(out)]) == 0  # fmt: skip
+                 "--format", "mcap", "--out", str(out)]) == 0  # fmt: skip
     side = json.loads((out / "trajectory.json").read_text())
     assert side["settings"]["case"]["twin"]["friction"] == 0.2
+    with (out / "trajectory.mcap").open("rb") as fh:
+        meta = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}
+    in_mcap = json.loads(meta["softwrist_log"]["sidecar"])
+    assert in_mcap["command"] == side["command"] and in_mcap["settings"] == side["settings"]
     assert main(["rerun", str(out / "trajectory.csv")]) == 0  # default: DIR-rerun
     copy = tmp_path / "twin-rerun" / "trajectory.csv"
     assert copy.read_bytes() == (out / "trajectory.csv").read_bytes()
@@ -127,11 +132,18 @@ def test_a_virtual_rig_log_reruns_in_every_column_but_wall_clock(tmp_path: Path)
             np.testing.assert_array_equal(b.columns[name], col, err_msg=name)
 
 
-def test_rerun_refuses_a_sidecar_without_a_command(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_rerun_refuses_a_sidecar_without_a_command_or_of_hardware(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
     (tmp_path / "trajectory.csv").write_text("t,alpha\n0,0\n")
     (tmp_path / "trajectory.json").write_text('{"format": "softwrist log"}')
     assert main(["rerun", str(tmp_path / "trajectory.json")]) == 2
     assert "no command line" in capsys.readouterr().err
+    (tmp_path / "rig.csv").write_text("t,alpha\n0,0\n")
+    (tmp_path / "rig.json").write_text(json.dumps({
+        "settings": {"virtual": False},
+        "command": {"argv": ["run", "--port", "/dev/null", "--log", "rig.csv"], "cwd": "/"},
+    }))  # fmt: skip
+    assert main(["rerun", str(tmp_path / "rig.json")]) == 2
+    assert "hardware" in capsys.readouterr().err
 
 
 def test_a_circle_logs_its_2d_reference(tmp_path: Path) -> None:

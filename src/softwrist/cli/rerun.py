@@ -9,7 +9,9 @@ again from the recorded folder with its output sent to a new place (``--out``; b
 the original: a simulation's ``trajectory.csv`` byte for byte, a rig log column by column but
 for the columns of wall-clock time (:func:`~softwrist.io.rig_log.wall_clock_columns`). Exit
 status 0 when the copy is identical, 1 when it differs (one line naming the columns), 2 for bad
-input (a sidecar without a command line, a changed input file, an output that exists).
+input (a sidecar without a command line, a changed input file, an output that exists, a run
+on the hardware, which cannot be made to do it again). A real-time run of the virtual rig is
+rerun with a warning: its timing follows the machine's load; ``--fast`` runs reproduce.
 """
 
 from __future__ import annotations
@@ -57,10 +59,22 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _command(side: Path) -> dict[str, Any]:
-    """The recorded command of the sidecar ``side``, checked."""
+    """The recorded command of the sidecar ``side``, checked: a simulation, or a run of the
+    virtual rig (a run on hardware is refused: its wrist cannot be made to do it again)."""
     if not side.is_file():
         raise ConfigError(f"{side}: no such sidecar (a run's trajectory.json or LOG.json)")
-    command = read_sidecar(side.with_suffix(".csv")).get("command")
+    doc = read_sidecar(side.with_suffix(".csv"))
+    command = doc.get("command")
+    settings = doc.get("settings")
+    if isinstance(settings, dict) and settings.get("virtual") is False:
+        raise ConfigError(f"{side}: a run on the hardware cannot be reproduced; rerun runs "
+                          "simulations and the virtual rig")  # fmt: skip
+    if isinstance(settings, dict) and settings.get("virtual") and not settings.get("fast", True):
+        print(
+            f"softwrist rerun: warning: {side} is a real-time run: its timing, and so its "
+            "log, follows the machine's load; --fast runs reproduce",
+            file=sys.stderr,
+        )
     argv = command.get("argv") if isinstance(command, dict) else None
     if not isinstance(argv, list) or not argv:
         raise ConfigError(f"{side}: the sidecar holds no command line (written by an older "
@@ -74,8 +88,10 @@ def _command(side: Path) -> dict[str, Any]:
 def _check_inputs(side: Path, cwd: Path, inputs: dict[str, Any]) -> None:
     """Refuse a rerun whose input files are gone or changed since the run."""
     for dest, rec in inputs.items():
-        path = cwd / rec["path"]
         option = "--" + dest.replace("_", "-")
+        if not isinstance(rec, dict) or not {"path", "sha256"} <= set(rec):
+            raise ConfigError(f"{side}: the record of {option} is not a path and a SHA-256")
+        path = cwd / rec["path"]
         if not path.is_file():
             raise ConfigError(f"{side}: {option} {rec['path']} is gone; the rerun needs it")
         if file_sha256(path) != rec["sha256"]:

@@ -38,6 +38,7 @@ def log_meta(
         "rate_hz": cfg.rate_hz,
         "design": design,
         "virtual": bool(args.virtual),
+        "fast": bool(args.fast),
         "plant": args.plant if args.virtual else "hardware",
         "plant_set": list(args.plant_set),
         "twin": twin_settings(args.twin, args.twin_set) if args.plant == "twin" else None,
