@@ -70,7 +70,7 @@ def test_an_earlier_runs_folder_is_refused_before_any_work(tmp_path: Path, capsy
     assert (out / "trajectory.csv").read_text().startswith("t,alpha_ref")
 
 
-def test_simulate_reruns_bit_for_bit_with_its_settings_recorded(tmp_path: Path) -> None:
+def test_simulate_reruns_bit_for_bit_with_its_settings_recorded(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
     wrist = tmp_path / "wrist.toml"
     src = Path(__file__).parents[2] / "src/softwrist/presets/default.toml"
     wrist.write_text(src.read_text())
@@ -92,6 +92,18 @@ def test_simulate_reruns_bit_for_bit_with_its_settings_recorded(tmp_path: Path) 
     assert main(["rerun", str(out / "trajectory.json"), "--out", str(copy)]) == 0
     assert (copy / "trajectory.csv").read_bytes() == (out / "trajectory.csv").read_bytes()
     assert main(["rerun", str(out / "trajectory.json"), "--out", str(copy)]) == 2  # exists
+    capsys.readouterr()
+
+    older = tmp_path / "older"  # the same run, recorded by another softwrist version
+    older.mkdir()
+    (older / "trajectory.csv").write_bytes((out / "trajectory.csv").read_bytes())
+    side["command"]["softwrist"] = "0.0.1"
+    (older / "trajectory.json").write_text(json.dumps(side))
+    assert main(["rerun", str(older / "trajectory.json")]) == 0
+    assert "softwrist 0.0.1" in capsys.readouterr().err
+    assert (tmp_path / "older-rerun" / "trajectory.csv").read_bytes() == (
+        out / "trajectory.csv"
+    ).read_bytes()
 
     wrist.write_text(src.read_text() + "\n# edited after the run\n")  # the input changed
     assert main(["rerun", str(out / "trajectory.json"), "--out", str(tmp_path / "c2")]) == 2
