@@ -40,8 +40,16 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
         "rerun",
         help="run a recorded simulate or run command again and check it reproduces",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=(
+            "Runs again the command a run's sidecar records (DIR/trajectory.json of simulate, "
+            "LOG.json of run), from the folder it ran in, into a new place, and compares the "
+            "new log with the original: a simulation's trajectory.csv byte for byte, a rig "
+            "log in every column but the wall-clock ones (jitter_us, compute_us, solve_us, "
+            "the board's motor_F<label>_pos and device_flags). An input file (--config, "
+            "--controller, --reference-csv, a calibration) that changed since the run is "
+            "refused, a different softwrist version warned about. Exit status 0 when the "
+            "copy is identical, 1 when it differs (naming the columns), 2 for bad input."
+        ),
     )
     p.add_argument(
         "sidecar",
