@@ -26,6 +26,7 @@ from softwrist.simulation.scenarios import MOTIONS, PAPER_DURATION
 from softwrist.simulation.study import (
     Case,
     ControllerFactory,
+    case_rig,
     circle_direction_rmse,
     run_case,
     with_payload,
@@ -308,13 +309,8 @@ def run(args: argparse.Namespace) -> int:
 def settings(args: argparse.Namespace, case: Case) -> dict[str, object]:
     """The run's resolved settings for its sidecar: the options as parsed, the design, and the
     case (plant and model wrists, controller, reference, twin, seed) with the rig it ran on."""
-    from softwrist.simulation.rig import ideal_preset, rig_preset
-
-    paper = case.preset == "paper" and resolved_design(args) == "paper" and not case.circle
-    rig = case.rig or (None if paper else rig_preset(case.seed) if case.preset == "rig"
-                       else ideal_preset())  # fmt: skip
     return {"options": options(args), "design": resolved_design(args),
-            "case": dataclasses.replace(case, rig=rig)}  # fmt: skip
+            "case": dataclasses.replace(case, rig=case_rig(case))}  # fmt: skip
 
 
 def run_label(case: Case) -> str:

@@ -32,6 +32,7 @@ __all__ = [
     "PAPER_HARDWARE",
     "Case",
     "case_plant",
+    "case_rig",
     "paper_rig_cases",
     "paper_study_cases",
     "run_case",
@@ -139,10 +140,10 @@ def _run_rig(
 ) -> SimResult:
     from softwrist.control.paths import CirclePath, LinePath
     from softwrist.simulation.controllers import DEFAULT_CONTROLLER, make_controller
-    from softwrist.simulation.rig import ideal_preset, rig_preset
     from softwrist.simulation.rig_loop import simulate_rig
 
-    rig = case.rig or (rig_preset(case.seed) if case.preset == "rig" else ideal_preset())
+    rig = case_rig(case)
+    assert rig is not None  # a rig-loop case
     if make is not None:
         controller = make(case.model, gamma, rig)
     else:
@@ -155,6 +156,23 @@ def _run_rig(
         path, rig, case.duration, disturbance,
         motion_start=case.reference.t0, progress=progress,
     )  # fmt: skip
+
+
+def _paper_loop(case: Case) -> bool:
+    """True when ``case`` runs the paper's continuous-time loop, not the rig loop."""
+    paper = case.preset == "paper" and case.design in (None, "paper") and not case.circle
+    return paper and case.twin is None
+
+
+def case_rig(case: Case) -> RigSettings | None:
+    """The actuation and camera ``case`` runs on: its own ``rig``, or its preset's ("rig":
+    :func:`~softwrist.simulation.rig.rig_preset` with its seed; "ideal": ideal parts); None for
+    the paper's continuous-time loop (an ideal tension source, exact measurement)."""
+    from softwrist.simulation.rig import ideal_preset, rig_preset
+
+    if _paper_loop(case):
+        return None
+    return case.rig or (rig_preset(case.seed) if case.preset == "rig" else ideal_preset())
 
 
 def case_plant(case: Case) -> WristParams | Plant:
@@ -210,13 +228,12 @@ def run_case(
             "the twin plant runs in the rig loop: use --preset rig (steppers, camera) or "
             "--preset ideal (ideal source, exact measurement) with --plant twin"
         )
-    paper = case.preset == "paper" and case.design in (None, "paper") and not case.circle
-    if paper and case.twin is None and make is not None:
+    if _paper_loop(case) and make is not None:
         raise ConfigError(
             "the paper preset runs the ID-MPC's inner loop in continuous time, as Simulink did; "
             "another controller backend needs --preset rig or ideal"
         )
-    if paper and case.twin is None:
+    if _paper_loop(case):
         controller = IDMPC(case.model, case.controller, gamma=gamma)
         result = simulate(case.plant, controller, scenario, progress)
     else:
