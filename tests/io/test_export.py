@@ -64,6 +64,8 @@ def make_run(rng: np.random.Generator, n: int = 400, k: int = 40) -> SimResult:
         unreachable=3,
         disturbance_start=0.4,
         motion_start=0.25,
+        ux_ref=rng.normal(0, 0.3, n),
+        uy_ref=rng.normal(0, 0.3, n),
     )
 
 
@@ -123,6 +125,7 @@ def test_mcap_messages_decode_to_the_run(run: SimResult, tmp_path: Path) -> None
     for name in ("alpha_ref", "alpha_dot_ref", "alpha_meas", "alpha_est", "v", "tip_force"):
         same([getattr(s, name) for s in track], getattr(run, name))
     same([s.error for s in track], run.alpha_ref - run.alpha)
+    same([[s.ux_ref, s.uy_ref] for s in track], np.column_stack([run.ux_ref, run.uy_ref]))
     tens = got["/wrist/tensions"]
     same([list(s.data) for s in tens], run.tensions[:, [0, 1, 3, 2]])  # F1 F2 F4 F5
     assert {(d.label, d.size) for s in tens for d in s.layout.dim} == {("F1,F2,F4,F5", 4)}
@@ -175,6 +178,8 @@ def test_mat_file_loads_as_structs_with_units(run: SimResult, tmp_path: Path) ->
     np.testing.assert_array_equal(b.t, run.t)
     assert (b.units.alpha, b.units.alpha_dot, b.units.t) == ("rad", "rad/s", "s")
     np.testing.assert_array_equal(m["reference"].alpha_ref, run.alpha_ref)
+    np.testing.assert_array_equal(m["reference"].ux_ref, run.ux_ref)
+    np.testing.assert_array_equal(m["reference"].uy_ref, run.uy_ref)
     c = m["control"]
     np.testing.assert_array_equal(c.alpha_est, run.alpha_est)  # NaNs survive
     np.testing.assert_array_equal(c.error, run.alpha_ref - run.alpha)

@@ -56,7 +56,8 @@ def test_trajectory_round_trips_through_read_log(tmp_path: Path) -> None:
     assert list(rows[0]) == [*SIM, "tip_force", "ux_ref", "uy_ref"]
     np.testing.assert_allclose([float(r["F5"]) for r in rows], run.tensions[:, 2], rtol=1e-11)
     back = read_log(path)
-    for name in ("t", "alpha", "gamma", "ux", "alpha_ref", "alpha_meas", "v", "tip_force"):
+    for name in ("t", "alpha", "gamma", "ux", "alpha_ref", "alpha_meas", "v", "tip_force",
+                 "ux_ref", "uy_ref"):  # fmt: skip
         np.testing.assert_allclose(getattr(back, name), getattr(run, name), rtol=1e-11)
     np.testing.assert_array_equal(np.isnan(back.alpha_est), np.isnan(run.alpha_est))
     assert back.tendon_labels == (1, 2, 4, 5)

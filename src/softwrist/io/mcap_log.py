@@ -10,7 +10,8 @@ topic                  type                                content (SI units)
 =====================  ==================================  =========================================
 ``/wrist/state``       ``softwrist_msgs/msg/Bending``      alpha, alpha_dot, gamma, ux, uy (true)
 ``/wrist/tracking``    ``softwrist_msgs/msg/Tracking``     reference, measurement, estimate, error,
-                                                           commanded acceleration v, tip force
+                                                           commanded acceleration v, tip force,
+                                                           reference curvature ux_ref, uy_ref
 ``/wrist/tip_pose``    ``geometry_msgs/msg/PoseStamped``   tip pose in ``wrist_base`` [m]
 ``/wrist/tensions``    ``std_msgs/msg/Float64MultiArray``  tendon tensions [N] by tendon number,
                                                            the order the layout's label spells
@@ -75,7 +76,9 @@ _MSGS: dict[str, tuple[str, tuple[str, ...]]] = {
         "# Reference, measurement and command: rad, rad/s, rad/s^2; tip_force in N.\n"
         "std_msgs/Header header\n"
         "float64 alpha_ref\nfloat64 alpha_dot_ref\nfloat64 alpha_meas\nfloat64 alpha_est\n"
-        "float64 error\nfloat64 v\nfloat64 tip_force\n",
+        "float64 error\nfloat64 v\nfloat64 tip_force\n"
+        "# The reference curvature u_ref (a 2-D path such as the circle): rad.\n"
+        "float64 ux_ref\nfloat64 uy_ref\n",
         _HEADER_DEPS,
     ),
     "softwrist_msgs/msg/ControllerStep": (
@@ -212,6 +215,7 @@ def _write_grid(
     pos = tip_position_from_curvature(result.ux, result.uy, length)
     quat = tip_quaternion_from_curvature(result.ux, result.uy)
     err = result.error
+    u_ref = result.u_ref
     n_t = result.tensions.shape[1]
     order = tendon_order(result.tendon_labels)
     dims = [{"label": ",".join(tension_columns(result.tendon_labels)), "size": n_t, "stride": n_t}]
@@ -236,6 +240,8 @@ def _write_grid(
             "error": float(err[k]),
             "v": float(result.v[k]),
             "tip_force": float(result.tip_force[k]),
+            "ux_ref": float(u_ref[k, 0]),
+            "uy_ref": float(u_ref[k, 1]),
         }
         x, y, z = (float(c) for c in pos[k])
         qx, qy, qz, qw = (float(c) for c in quat[k])
