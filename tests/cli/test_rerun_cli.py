@@ -66,8 +66,13 @@ def test_an_earlier_runs_folder_is_refused_before_any_work(tmp_path: Path, capsy
     assert "--out" in err and "--overwrite" in err and str(out) in err and "\n" not in err
     assert (out / "trajectory.csv").read_text() == "earlier\n"  # untouched
     assert sorted(p.name for p in out.iterdir()) == ["trajectory.csv"]
-    assert main(["simulate", *SHORT, "--out", str(out), "--overwrite"]) == 0
+    capsys.readouterr()
+    (out / "response.png").write_bytes(b"an earlier run's figure")
+    (out / "notes.txt").write_text("the user's\n")
+    assert main(["simulate", *SHORT, "--out", str(out), "--overwrite"]) == 0  # --no-plots
     assert (out / "trajectory.csv").read_text().startswith("t,alpha_ref")
+    assert not (out / "response.png").exists()  # no stale figure beside the new run
+    assert (out / "notes.txt").read_text() == "the user's\n"  # not simulate's: kept
 
 
 def test_simulate_reruns_bit_for_bit_with_its_settings_recorded(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]

@@ -31,6 +31,7 @@ from softwrist.simulation.study import (
     run_case,
     with_payload,
 )
+from softwrist.viz.plots import FIGURES
 
 __all__ = ["metrics_table", "register", "run"]
 
@@ -163,7 +164,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--overwrite",
         action="store_true",
-        help="write into an output folder that holds an earlier run's files",
+        help="write into an output folder that holds an earlier run's files (the files "
+        "simulate writes are removed from it first, so none is left from the earlier run; "
+        "other files are kept)",
     )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument(
@@ -265,6 +268,8 @@ def run(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
+    for name in OUTPUTS:  # --overwrite: no earlier run's file is left beside this run's
+        (out / name).unlink(missing_ok=True)
     with Progress(case.duration, f"simulate {out.name}", unit="s") as bar:
         result, metrics = run_case(case, progress=bar.update_to, make=backend(args, case))
     log = out / "trajectory.csv"
@@ -294,7 +299,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"tip direction RMSE after spin-up: {circle:.3f} deg")
     print(
         f"wrote {out}/trajectory.csv, metrics.json"
-        + ("" if args.no_plots else ", response.png, error.png, tensions.png")
+        + ("" if args.no_plots else "".join(f", {name}" for name, _ in FIGURES))
     )
     if result.diverged:
         print(
@@ -304,6 +309,13 @@ def run(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+#: The files simulate writes into its folder.
+OUTPUTS = (
+    "trajectory.csv", "trajectory.json", *(f"trajectory.{f}" for f in FORMATS if f != "csv"),
+    "metrics.json", *(name for name, _ in FIGURES),
+)  # fmt: skip
 
 
 def settings(args: argparse.Namespace, case: Case) -> dict[str, object]:
