@@ -24,6 +24,7 @@ from softwrist.cli.options import (
     check_output_file,
     plant_wrist,
 )
+from softwrist.cli.record import check_fresh_file
 from softwrist.cli.twin import add_twin_options, twin_settings
 from softwrist.control.angle_estimator import EstimatorConfig
 from softwrist.control.inverse_dynamics import IDMPCSettings
@@ -252,8 +253,11 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         default=Path("softwrist-run.csv"),
         metavar="LOG.csv",
         help="per-cycle log, a CSV file (default softwrist-run.csv), its metadata in LOG.json "
-        "and the timing in LOG.timing.json beside it",
+        "and the timing in LOG.timing.json beside it; an existing log is refused unless "
+        "--overwrite",
     )
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing log (LOG.csv and its LOG.json)")  # fmt: skip
     p.add_argument("--format", choices=FORMATS, default="csv",
                    help="also write the log as LOG.mcap (ROS 2, Foxglove, PlotJuggler; needs "
                    "the logs extra) or LOG.mat (MATLAB) after the run (default csv: the log "
@@ -292,6 +296,7 @@ def check_arguments(args: argparse.Namespace, model: WristParams) -> None:
         raise ConfigError(f"--log {args.log}: the log is a CSV file; name it "
                           f"{args.log.with_suffix('.csv')} (--format writes the "
                           f"{args.log.suffix} beside it)")  # fmt: skip
+    check_fresh_file(args.log, "--log", args.overwrite)
     check_format(args.format)
     if not args.virtual:
         virtual = [f"--{n.replace('_', '-')}" for n in VIRTUAL_ONLY if getattr(args, n)]
