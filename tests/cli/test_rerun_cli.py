@@ -49,7 +49,7 @@ def test_default_folders_differ_in_every_setting_that_changes_the_run() -> None:
         ["--duration", "5"],
         ["--move-time", "2"],
         ["--reference", "step"],
-        ["--config", "config-b"],
+        ["--wrist", "config-b"],
         ["--plant-set", "zeta=0.2"],
     ]
     names = [_folder(*base, *v) for v in variants]
@@ -80,12 +80,12 @@ def test_simulate_reruns_bit_for_bit_with_its_settings_recorded(tmp_path: Path, 
     src = Path(__file__).parents[2] / "src/softwrist/presets/default.toml"
     wrist.write_text(src.read_text())
     out = tmp_path / "first"
-    argv = ["simulate", *SHORT, "--plant-set", "kb=0.35", "--config", str(wrist),
+    argv = ["simulate", *SHORT, "--plant-set", "kb=0.35", "--wrist", str(wrist),
             "--seed", "7", "--format", "mat", "--out", str(out)]  # fmt: skip
     assert main(argv) == 0
     side = json.loads((out / "trajectory.json").read_text())
     assert side["command"]["argv"] == argv
-    assert side["command"]["inputs"]["config"]["path"] == str(wrist)
+    assert side["command"]["inputs"]["wrist"]["path"] == str(wrist)
     case = side["settings"]["case"]
     assert case["plant"]["stiffness"] == 0.35 and case["model"]["stiffness"] != 0.35
     assert case["seed"] == 7 and case["rig"]["sensor"]["rate_hz"] == 30.0
