@@ -9,19 +9,37 @@ import shlex
 import subprocess
 import sys
 import tomllib
+import warnings
 from pathlib import Path
 
 import pytest
 
+from softwrist.errors import MismatchWarning
+
 
 def test_readme_python_example_runs(capsys) -> None:  # type: ignore[no-untyped-def]
+    """Every Python block of the README as written. The default design's loop must beat its
+    camera: a loop that put the wrist on each frame would keep the frame's error, RMSE sigma
+    sqrt(2) of the 2-vector for ``noise`` = sigma per axis; the design filters the frames, so
+    its RMSE against the reference is below sigma. Built without a rig and fed a frame every
+    period, it is told nothing is amiss (no ``MismatchWarning``)."""
     text = (Path(__file__).parents[1] / "README.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
     assert blocks
-    for code in blocks:
-        exec(compile(code, "README.md", "exec"), {})
+    spaces = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MismatchWarning)
+        for code in blocks:
+            space: dict[str, object] = {}
+            exec(compile(code, "README.md", "exec"), space)
+            spaces.append(space)
     out = capsys.readouterr().out
     assert out.count("v = ") == 3
+    loops = [sp for sp in spaces if "rmse" in sp]
+    assert len(loops) == 1, "README: one Python block runs the default design in a loop"
+    loop = loops[0]
+    assert loop["noise"] == pytest.approx(1e-3)
+    assert isinstance(loop["rmse"], float) and 0.0 < loop["rmse"] < loop["noise"]
 
 
 README = Path(__file__).parents[1] / "README.md"

@@ -6,7 +6,14 @@ any of them into a one-line message and exit status 2.
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "DeviceError", "ModelError", "SoftWristError", "SolverError"]
+__all__ = [
+    "ConfigError",
+    "DeviceError",
+    "MismatchWarning",
+    "ModelError",
+    "SoftWristError",
+    "SolverError",
+]
 
 
 class SoftWristError(Exception):
@@ -27,3 +34,9 @@ class SolverError(SoftWristError):
 
 class DeviceError(SoftWristError):
     """A hardware device (serial port, camera) failed, timed out or sent invalid data."""
+
+
+class MismatchWarning(UserWarning):
+    """Data that do not fit the settings they are processed with (frames noisier or at another
+    rate than a controller's observer assumes, images off the tracker's tone curve); the
+    message says what to set."""

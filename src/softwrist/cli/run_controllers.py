@@ -12,7 +12,12 @@ from softwrist.errors import ConfigError
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import WristParams
 from softwrist.simulation import controllers
-from softwrist.simulation.rig import ActuationSettings, RigSettings
+from softwrist.simulation.rig import (
+    CAMERA_LATENCY_S,
+    CAMERA_NOISE_STD,
+    ActuationSettings,
+    RigSettings,
+)
 from softwrist.simulation.scenarios import SensorSettings
 
 __all__ = ["loop_rig", "make_controller"]
@@ -22,11 +27,14 @@ def loop_rig(
     camera_hz: float, stepper: StepperConfig | None, spring: TendonSpringConfig | None
 ) -> RigSettings:
     """The rig loop's hardware as the registry reads it: steppers on series-elastic tendons and
-    a camera at ``camera_hz`` with the observer's default latency (33 ms) and noise (1 mrad)."""
+    a camera at ``camera_hz`` with the rig camera's latency (33 ms) and noise (1 mrad)."""
     act = ActuationSettings(
         mode="stepper", stepper=stepper or StepperConfig(), spring=spring or TendonSpringConfig()
     )
-    return RigSettings(act, SensorSettings(rate_hz=camera_hz, latency_s=0.033, noise_std=1e-3))
+    return RigSettings(
+        act,
+        SensorSettings(rate_hz=camera_hz, latency_s=CAMERA_LATENCY_S, noise_std=CAMERA_NOISE_STD),
+    )
 
 
 def make_controller(

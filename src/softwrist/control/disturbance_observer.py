@@ -43,6 +43,11 @@ e_bar <- e_bar + 0.2 (innov - e_bar) (:attr:`DelayedESO.frame_error`, about five
 the static observer it is the camera's error against the plan, which the controller's friction
 compensation reads as the direction the wrist has to move once the plan is at rest. It does
 not enter the estimate.
+
+Frame check: each frame's innovation and exposure time also go to :attr:`DelayedESO.frame_check`
+(:class:`~softwrist.control.frame_check.FrameCheck`), which warns once when the frames are much
+noisier than ``noise_std`` or arrive at another rate than ``rate_hz``; it changes nothing in the
+estimate.
 """
 
 from __future__ import annotations
@@ -55,6 +60,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm, solve_discrete_are
 
+from softwrist.control.frame_check import FrameCheck
 from softwrist.model.params import check_range
 
 __all__ = ["DelayedESO", "ObserverSettings"]
@@ -189,6 +195,9 @@ class DelayedESO:
         for _ in range(_HISTORY):
             rows.append(rows[-1] @ self._phi)
         self._carry_rows = np.array(rows)
+        #: warns once when the frames do not fit ``rate_hz`` and ``noise_std``
+        #: (:mod:`~softwrist.control.frame_check`)
+        self.frame_check = FrameCheck(settings.noise_std, settings.rate_hz)
         self.reset()
 
     @staticmethod
@@ -209,15 +218,34 @@ class DelayedESO:
         when cov is None."""
         if cov is None:
             return innov
-        s = self.settings
-        r0 = s.noise_std**2
-        g = s.static_gain
-        p = prior if self.dynamic else g * r0 / (1.0 - g) if g < 1 else np.inf
+        p = self._output_prior(prior)
         if not np.isfinite(p):
             return innov
+        r0 = self.settings.noise_std**2
+        return np.asarray(
+            (p + r0) * np.linalg.solve(p * np.eye(2) + self._frame_noise(cov), innov), dtype=float
+        )
+
+    def _output_prior(self, prior: float) -> float:
+        """The prior output variance p [rad^2]: the dynamic filter's ``prior``, or the static
+        gain g read as the Kalman gain of p = g R0 / (1 - g) (module docstring)."""
+        r0 = self.settings.noise_std**2
+        g = self.settings.static_gain
+        return prior if self.dynamic else g * r0 / (1.0 - g) if g < 1 else math.inf
+
+    def _frame_noise(self, cov: FloatArray) -> FloatArray:
+        """A frame's noise as the gain sees it: its covariance (2, 2), symmetrised, plus the
+        floor ``min_noise_std^2 I`` [rad^2]."""
         r = np.asarray(cov, dtype=float)
-        r = 0.5 * (r + r.T) + s.min_noise_std**2 * np.eye(2)
-        return np.asarray((p + r0) * np.linalg.solve(p * np.eye(2) + r, innov), dtype=float)
+        return np.asarray(0.5 * (r + r.T) + self.settings.min_noise_std**2 * np.eye(2))
+
+    def _innovation_cov(self, cov: FloatArray | None, prior: float) -> FloatArray:
+        """The innovation covariance S (2, 2) [rad^2] the gain assumes for a frame: p I + R,
+        R = ``noise_std^2 I`` without a covariance, the frame's own noise with one."""
+        p = self._output_prior(prior)
+        p = p if np.isfinite(p) else 0.0
+        r = self.settings.noise_std**2 * np.eye(2) if cov is None else self._frame_noise(cov)
+        return np.asarray(p * np.eye(2) + r, dtype=float)
 
     def reset(self) -> None:
         """Zero state: no deviation, no disturbance, no stiffness error."""
@@ -226,6 +254,7 @@ class DelayedESO:
         self.theta = 0.0
         self.frame_error = np.zeros(2)  # e_bar [rad] (module docstring)
         self._history.clear()
+        self.frame_check.reset()
 
     @property
     def deviation(self) -> FloatArray:
@@ -320,6 +349,7 @@ class DelayedESO:
         gain, prior = (
             (self._gain_moving, self._prior_moving) if moving else (self._gain, self._prior_yy)
         )
+        self.frame_check.add(t_exposure, raw, self._innovation_cov(cov, prior))
         innov = self._weighted(raw, cov, prior)
         if self.dynamic:
             delta = np.outer(gain, innov)

@@ -35,7 +35,7 @@ from softwrist.control.planar_adapter import (
 from softwrist.control.robust import RobustController, RobustSettings
 from softwrist.errors import ConfigError
 from softwrist.model.params import WristParams
-from softwrist.simulation.rig import RigSettings, ideal_preset
+from softwrist.simulation.rig import RigSettings, default_rig
 
 __all__ = [
     "CONTROLLERS",
@@ -134,7 +134,10 @@ def make_controller(
     gamma : float
         Bending-plane azimuth [rad] of the planar designs (the robust ones follow any path).
     rig : RigSettings or None
-        Actuation and camera the controller is matched to (None: ideal).
+        Actuation and camera the controller is matched to (None:
+        :func:`~softwrist.simulation.rig.default_rig`, an ideal tension source and a frame
+        every period with a real camera's 1 mrad noise; an exact sensor only when asked for,
+        :func:`~softwrist.simulation.rig.ideal_preset`).
     rate_hz : float
         The loop's rate [Hz]: the controller's ``Ts`` is its period.
     ts : float or None
@@ -162,7 +165,7 @@ def make_controller(
             "the design name 'idmpc' is deprecated: it is 'paper' now", FutureWarning, stacklevel=2
         )
         name = "paper"
-    rig = rig or ideal_preset()
+    rig = default_rig(rate_hz) if rig is None else rig
     if name in ("paper", "fast-offset-free"):
         base = IDMPCSettings()
         if name == "fast-offset-free":

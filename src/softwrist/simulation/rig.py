@@ -40,15 +40,24 @@ from softwrist.simulation.plant import Drive
 from softwrist.simulation.scenarios import SensorSettings
 
 __all__ = [
+    "CAMERA_LATENCY_S",
+    "CAMERA_NOISE_STD",
     "ActuationSettings",
     "Camera",
     "RigSettings",
     "StepperBank",
+    "default_rig",
     "ideal_preset",
     "rig_preset",
 ]
 
 FloatArray = NDArray[np.float64]
+#: Noise of the rig's camera on each bending component [rad] (about the tracker's alpha p95 on
+#: webcam-like 640x480 frames, ``docs/tracking.md``), and what a design built without a rig
+#: assumes.
+CAMERA_NOISE_STD = 1e-3
+#: The rig camera's latency, exposure to frame at the controller [s].
+CAMERA_LATENCY_S = 0.033
 ActuationMode = Literal["tension", "stepper"]
 
 
@@ -102,13 +111,25 @@ class RigSettings:
 
 def rig_preset(seed: int = 0) -> RigSettings:
     """The rig: steppers on 2000 N/m tendons, camera 30 Hz, 33 ms, 1 mrad, 2 % dropped frames."""
-    sensor = SensorSettings(rate_hz=30.0, latency_s=0.033, noise_std=1e-3, dropout=0.02, seed=seed)
+    sensor = SensorSettings(
+        rate_hz=30.0, latency_s=CAMERA_LATENCY_S, noise_std=CAMERA_NOISE_STD, dropout=0.02,
+        seed=seed,
+    )  # fmt: skip
     return RigSettings(ActuationSettings(mode="stepper"), sensor, name="rig")
 
 
 def ideal_preset() -> RigSettings:
     """Ideal tension source and exact continuous measurement (the paper's simulation)."""
     return RigSettings()
+
+
+def default_rig(rate_hz: float) -> RigSettings:
+    """What a design is matched to when it is given no rig: an ideal tension source and a
+    frame every loop period (``rate_hz`` [Hz]), exposed when it is given, with a real camera's
+    noise (:data:`CAMERA_NOISE_STD`). Never an exact sensor: a design that trusts its frames to
+    1e-5 rad diverges on a camera's (``docs/controller.md``, "Built without a rig")."""
+    sensor = SensorSettings(rate_hz=rate_hz, noise_std=CAMERA_NOISE_STD)
+    return RigSettings(sensor=sensor, name="default")
 
 
 class Camera:
