@@ -25,6 +25,7 @@ from softwrist.hardware.calibration import (
     refine_corners,
     save_transform,
 )
+from softwrist.hardware.camera_effects import encode_tone
 from softwrist.hardware.camera_model import (
     CameraCalibration,
     RigidTransform,
@@ -61,15 +62,28 @@ def warp_plane(texture: np.ndarray, tex_px: np.ndarray, img_px: np.ndarray) -> n
     return cv2.resize(canvas, SIZE, interpolation=cv2.INTER_AREA)
 
 
-def board_view(board: Board, camera_T_board: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """A camera image of ``board``; inner corner (0, 0) is the board origin."""
+def board_view(
+    board: Board,
+    camera_T_board: np.ndarray,
+    rng: np.random.Generator,
+    tone: str | None = None,
+    blur: float = 0.6,
+) -> np.ndarray:
+    """A camera image of ``board``; inner corner (0, 0) is the board origin. With ``tone``: the
+    board in linear light between reflectances 0.05 and 0.9, blurred, encoded with that curve
+    (:func:`~softwrist.hardware.camera_effects.encode_tone`), then the noise and 8 bits."""
     tex = board_image(board, PX)
     h, w = tex.shape
     tex_px = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [w - 0.5, h - 0.5], [-0.5, h - 0.5]])
     board_m = np.column_stack([(tex_px - (2 * PX - 0.5)) * board.square / PX, np.zeros(4)])
     cam = board_m @ camera_T_board[:3, :3].T + camera_T_board[:3, 3]
     img = warp_plane(tex, tex_px, project(cam)).astype(float)
-    img = cv2.GaussianBlur(img, (0, 0), 0.6) + rng.normal(0, 1.5, img.shape)
+    if tone is not None:
+        lin = 0.05 + 0.85 * img / 255.0
+        lin = cv2.GaussianBlur(lin, (0, 0), blur) if blur > 0 else lin
+        img = 255.0 * encode_tone(lin, tone) + rng.normal(0, 1.5, img.shape)
+        return np.clip(np.round(img), 0, 255).astype(np.uint8)
+    img = cv2.GaussianBlur(img, (0, 0), blur) + rng.normal(0, 1.5, img.shape)
     return np.clip(img, 0, 255).astype(np.uint8)
 
 

@@ -2,7 +2,8 @@
 
 * ``calibrate board`` writes a printable chessboard or ChArUco board (PNG).
 * ``calibrate camera`` finds the board in a folder of images and writes the intrinsics in the
-  ``--calib`` / ``--camera`` format (OpenCV FileStorage YAML).
+  ``--calib`` / ``--camera`` format (OpenCV FileStorage YAML), with the camera's tone curve
+  measured from the board's black/white edges (``tone_curve``, which the tracker undoes).
 * ``calibrate base`` averages a fixed ArUco marker on the wrist base over a folder of images or a
   video and writes ``camera_T_base`` in the ``--base`` format.
 
@@ -230,6 +231,7 @@ def _report(res: IntrinsicsResult, out: Path) -> None:
         f"{res.view_rms_px[worst]:.3f} px); board outlines cover {res.coverage:.0%} of the "
         f"image -> {out}"
     )
+    _report_tone(res)
     if res.rms_px > RMS_WARN_PX:
         print(
             f"warning: RMS above {RMS_WARN_PX} px: check the board is flat, the square size, "
@@ -242,6 +244,24 @@ def _report(res: IntrinsicsResult, out: Path) -> None:
             "near the corners and edges so the distortion is determined",
             file=sys.stderr,
         )
+
+
+def _report_tone(res: IntrinsicsResult) -> None:
+    """The measured tone curve, and how far the other curves would move the board's edges."""
+    fit = res.tone
+    others = ", ".join(f"{name} {e:+.3f} px" for name, e in fit.offsets_px.items())
+    if fit.determined:
+        print(
+            f"tone curve {fit.tone} (stored; the tracker undoes it): mean edge offset in "
+            f"linear light {others} (+- {fit.std_px:.3f} px, {fit.edges} edges)"
+        )
+        return
+    print(
+        f"warning: the board's edges do not determine the tone curve ({fit.edges} edges"
+        + (f"; {others}" if others else "")
+        + "): none stored, the tracker assumes srgb; add sharper views, or track with --tone",
+        file=sys.stderr,
+    )
 
 
 def run_camera(args: argparse.Namespace) -> int:

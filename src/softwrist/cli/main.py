@@ -14,11 +14,12 @@ import importlib
 import os
 import re
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
 from softwrist.cli.version import VersionAction
-from softwrist.errors import ConfigError, SoftWristError
+from softwrist.errors import ConfigError, MismatchWarning, SoftWristError
 
 __all__ = ["EXIT_STATUSES", "build_parser", "main"]
 
@@ -110,6 +111,19 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+def _warning_printer(name: str, default: Callable[..., None]) -> Callable[..., None]:
+    """``warnings.showwarning`` that prints a :class:`MismatchWarning` (data that do not fit
+    their settings, with what to set) as one ``softwrist CMD: warning: ...`` line."""
+
+    def show(message: Warning | str, category: type[Warning], *rest: Any, **kw: Any) -> None:
+        if issubclass(category, MismatchWarning):
+            print(f"{name}: warning: {_one_line(str(message))}", file=sys.stderr)
+        else:
+            default(message, category, *rest, **kw)
+
+    return show
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (:data:`EXIT_STATUSES`)."""
     try:
@@ -120,7 +134,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     name = f"softwrist {args.command}"
     try:
-        return int(args.func(args))
+        with warnings.catch_warnings():
+            warnings.showwarning = _warning_printer(name, warnings.showwarning)
+            return int(args.func(args))
     except ConfigError as exc:
         print(f"{name}: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2

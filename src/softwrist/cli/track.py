@@ -17,7 +17,9 @@ from __future__ import annotations
 import argparse
 import csv
 import itertools
+import re
 import sys
+from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -231,9 +233,10 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--tone",
         choices=("srgb", "linear"),
-        default="srgb",
+        default=None,
         help="the camera's tone curve, undone before the marker edges are fitted "
-        "(default: srgb, as almost every 8-bit camera)",
+        "(default: the curve calibrate camera measured and stored in the calibration, "
+        "else srgb, as almost every 8-bit camera)",
     )
     parser.add_argument(
         "--fps",
@@ -284,6 +287,7 @@ def run(args: argparse.Namespace) -> int:
     base = load_base(args.base)
     check_output_file(args.out, "--out")
     n_valid = n_frames = n_unreadable = 0
+    refused: Counter[str] = Counter()
     try:
         source = open_source(str(args.source), fps=args.fps)
     except DeviceError as exc:
@@ -310,8 +314,19 @@ def run(args: argparse.Namespace) -> int:
                 n_frames += 1
                 n_valid += int(result.valid)
                 n_unreadable += image is None
+                if not result.valid and image is not None:
+                    refused[refusal_kind(result.reason)] += 1
     bad = f", {n_unreadable} unreadable" if n_unreadable else ""
     print(
         f"softwrist track: {n_frames} frames, {n_valid} valid{bad} -> {args.out}", file=sys.stderr
     )
+    if refused:
+        kinds = ", ".join(f"{n} {kind}" for kind, n in refused.most_common())
+        print(f"softwrist track: refused: {kinds} (tone curve {tracker.tone})", file=sys.stderr)
     return 0
+
+
+def refusal_kind(reason: str) -> str:
+    """The kind of a refusal, its reason without the numbers ("alpha std 3.1e-03 rad > ..."
+    -> "alpha std")."""
+    return re.split(r" [-+]?[0-9]", reason, maxsplit=1)[0] or "refused"

@@ -4,8 +4,10 @@
   squares hold ArUco markers) seen from several poses. Chessboard corners are found with
   ``cv2.findChessboardCornersSB``, ChArUco corners with ``cv2.aruco.CharucoDetector``; both are
   then refined with ``cv2.cornerSubPix`` (:func:`refine_corners`) and fed to
-  ``cv2.calibrateCameraExtended``. Written with
-  :func:`~softwrist.hardware.camera_model.save_calibration` (the ``--calib`` format).
+  ``cv2.calibrateCameraExtended``. The camera's tone curve is measured from the same views'
+  black/white edges (:mod:`~softwrist.hardware.tone_fit`) and stored with the intrinsics.
+  Written with :func:`~softwrist.hardware.camera_model.save_calibration` (the ``--calib``
+  format).
 * Base transform: a fixed ArUco marker at a known pose ``base_T_marker`` in the wrist base frame,
   detected in every frame and averaged by
   :class:`~softwrist.hardware.aruco.BaseMarkerEstimator`. Written as ``camera_T_base`` (the
@@ -35,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from softwrist.errors import ConfigError, DeviceError, SolverError
 from softwrist.hardware.aruco import BaseMarkerEstimator, detect_markers, make_detector, to_gray
 from softwrist.hardware.camera_model import CameraCalibration, RigidTransform
+from softwrist.hardware.tone_fit import EdgeSamples, ToneFit, board_edge_samples, fit_tone
 from softwrist.hardware.video import VideoFileSource
 
 __all__ = [
@@ -154,9 +157,14 @@ class Board:
         """Half window of :func:`refine_corners` as a fraction of the square seen in the image:
         0.3 on a chessboard; on a ChArUco board 0.6 of the white gap between a square's corner
         and its marker, ``(square - marker) / (2 square)``, so the window sees no marker edge."""
-        if not self.is_charuco:
-            return 0.3
-        return min(0.3, 0.6 * (self.square - self.marker) / (2 * self.square))
+        return 0.3 if not self.is_charuco else min(0.3, 0.6 * self.clear)
+
+    @property
+    def clear(self) -> float:
+        """Depth of plain square on either side of an edge between two corners, as a fraction
+        of the side: 0.5 on a chessboard, the white gap ``(square - marker) / (2 square)``
+        around a ChArUco board's markers."""
+        return 0.5 if not self.is_charuco else (self.square - self.marker) / (2 * self.square)
 
     def object_points(self) -> FloatArray:
         """Inner-corner coordinates on the board [m], shape (cols * rows, 3), z = 0, row by row
@@ -277,6 +285,9 @@ class IntrinsicsResult:
         Fraction of the image inside at least one view's board outline, in [0, 1].
     used, skipped : tuple of Path
         Images whose board was found, and those where it was not.
+    tone : ToneFit
+        The tone curve measured from the board's edges (:mod:`~softwrist.hardware.tone_fit`);
+        ``calibration.tone`` is its curve when the edges determine it, else None.
     """
 
     calibration: CameraCalibration
@@ -286,6 +297,7 @@ class IntrinsicsResult:
     coverage: float
     used: tuple[Path, ...]
     skipped: tuple[Path, ...]
+    tone: ToneFit
 
 
 def _coverage(views: Sequence[FloatArray], size: tuple[int, int]) -> float:
@@ -299,9 +311,10 @@ def _coverage(views: Sequence[FloatArray], size: tuple[int, int]) -> float:
 
 
 def _find_views(
-    files: Sequence[Path], board: Board
+    files: Sequence[Path], board: Board, edges: list[EdgeSamples]
 ) -> tuple[list[tuple[FloatArray, FloatArray]], list[Path], list[Path], tuple[int, int] | None]:
-    """Detections in each file: (views, used, skipped, image size); ConfigError on bad files."""
+    """Detections in each file: (views, used, skipped, image size); ConfigError on bad files.
+    The pixels across each view's board edges are appended to ``edges`` (the tone curve)."""
     detector = cv2.aruco.CharucoDetector(board.charuco()) if board.is_charuco else None
     size: tuple[int, int] | None = None
     views: list[tuple[FloatArray, FloatArray]] = []
@@ -319,6 +332,7 @@ def _find_views(
         (used if found else skipped).append(f)
         if found:
             views.append(found)
+            edges.append(board_edge_samples(gray, found[0], found[1], board.square, board.clear))
     return views, used, skipped, size
 
 
@@ -341,7 +355,8 @@ def calibrate_intrinsics(
     ConfigError
         Unreadable image, images of different sizes, or the board found in < MIN_VIEWS images.
     """
-    views, used, skipped, size = _find_views(files, board)
+    edges: list[EdgeSamples] = []
+    views, used, skipped, size = _find_views(files, board, edges)
     if len(views) < MIN_VIEWS or size is None:
         kind = "ChArUco board" if board.is_charuco else "chessboard"
         raise ConfigError(
@@ -354,9 +369,11 @@ def calibrate_intrinsics(
     rms, k, dist, _, _, std, _, per_view = cv2.calibrateCameraExtended(
         obj, img, size, np.eye(3), np.zeros(5), flags=flags
     )
+    tone = fit_tone(EdgeSamples.join(edges))
     calib = CameraCalibration(
-        np.asarray(k, dtype=float), np.asarray(dist, dtype=np.float64).ravel()[:5], size
-    )
+        np.asarray(k, dtype=float), np.asarray(dist, dtype=np.float64).ravel()[:5], size,
+        tone.tone if tone.determined else None,
+    )  # fmt: skip
     s = np.asarray(std, dtype=float).ravel()
     return IntrinsicsResult(
         calib,
@@ -366,6 +383,7 @@ def calibrate_intrinsics(
         _coverage([i for _, i in views], size),
         tuple(used),
         tuple(skipped),
+        tone,
     )
 
 

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from softwrist.errors import ConfigError
+from softwrist.hardware.camera_effects import linearising_lut
 
 __all__ = [
     "CameraCalibration",
@@ -83,13 +84,20 @@ class CameraCalibration:
         OpenCV distortion ``(k1, k2, p1, p2[, k3, ...])`` with n in {4, 5, 8, 12, 14} [-].
     image_size : tuple of int
         ``(width, height)`` [px].
+    tone : str or None
+        The camera's tone curve as ``softwrist calibrate camera`` measured it (``"srgb"``,
+        ``"linear"`` or a gamma as text; :mod:`~softwrist.hardware.tone_fit`), which the
+        tracker undoes; None: not measured.
     """
 
     camera_matrix: FloatArray
     dist_coeffs: FloatArray
     image_size: tuple[int, int]
+    tone: str | None = None
 
     def __post_init__(self) -> None:
+        if self.tone is not None:
+            linearising_lut(self.tone)  # validates the curve
         k = _frozen_array(self.camera_matrix, (3, 3), "camera_matrix")
         d = np.array(self.dist_coeffs, dtype=float).ravel()
         if d.size not in _DIST_LENGTHS or not np.all(np.isfinite(d)):
@@ -348,13 +356,15 @@ def _pixels(data: dict[str, Any], key: str, path: str | Path) -> int:
 
 def load_calibration(path: str | Path) -> CameraCalibration:
     """Load an OpenCV-style calibration (camera_matrix, distortion_coefficients, image_width,
-    image_height) from FileStorage YAML/XML or JSON; ConfigError with a one-line message."""
+    image_height, optionally the measured tone_curve) from FileStorage YAML/XML or JSON;
+    ConfigError with a one-line message."""
     data = read_config_file(path)
     k = _as_array(_field(data, "camera_matrix", path), (3, 3), "camera_matrix", path)
     d = _as_array(_field(data, "distortion_coefficients", path), (-1,), "dist", path)
     size = [_pixels(data, key, path) for key in ("image_width", "image_height")]
+    tone = data.get("tone_curve")
     try:
-        return CameraCalibration(k, d, (size[0], size[1]))
+        return CameraCalibration(k, d, (size[0], size[1]), None if tone is None else str(tone))
     except (ConfigError, TypeError, ValueError) as exc:
         raise ConfigError(f"{path}: {exc}") from None
 
@@ -367,6 +377,8 @@ def save_calibration(path: str | Path, calib: CameraCalibration) -> None:
         fs.write("image_height", int(calib.image_size[1]))
         fs.write("camera_matrix", np.array(calib.camera_matrix))
         fs.write("distortion_coefficients", np.array(calib.dist_coeffs).reshape(1, -1))
+        if calib.tone is not None:
+            fs.write("tone_curve", calib.tone)
     finally:
         fs.release()
 

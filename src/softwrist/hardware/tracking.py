@@ -14,17 +14,18 @@ about ten times more accurate than reading alpha from the marker pose, whose two
 ambiguity makes single frames jump by up to 0.7 rad (rig-notes "Markers";
 :func:`arc_from_marker_pose` is that baseline).
 
-The corners come from lines fitted to the marker's edges in linear light (the camera's tone
-curve inverted, ``TrackerConfig.tone``), with a covariance from the edge points' scatter
-(:func:`~softwrist.hardware.marker_edges.refine_corners_edges`), scaled by ``edge_noise_scale``
-squared (neighbouring edge points share blur, JPEG blocks and interpolation, so their scatter
-understates the line's error), plus ``corner_sigma_px`` squared for what that scatter cannot
-see. Both were calibrated on camera-like frames against the true corners and the true
-curvature (docs/tracking.md): the errors of alpha then fall within 1, 2, 3 reported sigma in
-about 68, 95 and 99.7 % of the frames. The fit is weighted by the inverse of that covariance,
-and each frame carries the covariance of u (2x2), ``alpha_std`` and ``gamma_std``
-(:mod:`~softwrist.hardware.corner_fit`). Several cameras (:meth:`ArcTracker.multi_view`) are
-fused in one fit of u to all their corners.
+The corners come from lines fitted to the marker's edges in linear light (the camera's tone curve
+inverted, ``TrackerConfig.tone``, or the curve measured with the calibration; frames that do not
+fit that curve are warned of once, :mod:`.tone_check`), with a covariance from the edge points'
+scatter (:func:`~softwrist.hardware.marker_edges.refine_corners_edges`), scaled by
+``edge_noise_scale`` squared (neighbouring edge points share blur, JPEG blocks and interpolation,
+so their scatter understates the line's error), plus ``corner_sigma_px`` squared for what that
+scatter cannot see. Both were calibrated on camera-like frames against the true corners and the
+true curvature (docs/tracking.md): the errors of alpha then fall within 1, 2, 3 reported sigma in
+about 68, 95 and 99.7 % of the frames. The fit is weighted by the inverse of that covariance, and
+each frame carries the covariance of u (2x2), ``alpha_std`` and ``gamma_std``
+(:mod:`~softwrist.hardware.corner_fit`). Several cameras (:meth:`ArcTracker.multi_view`) are fused
+in one fit of u to all their corners.
 
 Every frame yields a :class:`TrackResult` with ``valid`` False (and alpha, gamma NaN) when the
 marker was not detected, the fit did not converge, the RMS reprojection error exceeds
@@ -38,6 +39,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -55,6 +57,7 @@ from softwrist.hardware.camera_model import (
     CameraCalibration,
     MarkerConfig,
     RigidTransform,
+    distort_pixels,
     undistort_pixels,
 )
 from softwrist.hardware.corner_fit import (
@@ -67,6 +70,9 @@ from softwrist.hardware.corner_fit import (
     fit_curvature,
     plate_depth,
 )
+from softwrist.hardware.marker_edges import to_gray
+from softwrist.hardware.tone_check import ToneCheck
+from softwrist.hardware.tone_fit import marker_ring_samples
 from softwrist.hardware.tracking_types import TrackerConfig, TrackResult
 from softwrist.model.kinematics import (
     arc_from_curvature,
@@ -146,7 +152,11 @@ class ArcTracker:
         self._detectors = [make_detector(marker.dictionary, threshold_window=FAST_THRESHOLD_WINDOW),
                            self.detector]  # fmt: skip
         self._cells = int(self.detector.getDictionary().markerSize) + 2
-        self._lut = linearising_lut(self.config.tone)
+        #: the tone curve undone before the edges are fitted (``TrackerConfig.tone``)
+        self.tone = self.config.tone or calib.tone or "srgb"
+        self._lut = linearising_lut(self.tone)
+        #: warns once when the frames do not fit :attr:`tone` (:mod:`.tone_check`)
+        self.tone_check = ToneCheck(self.tone, self._lut)
         self._tip_inv = marker.tip_T_marker.inverse().matrix
         self._views: list[_View] = []
         self._seen: list[FloatArray | None] = []  # each view's last detected corners [px]
@@ -215,8 +225,26 @@ class ArcTracker:
         if fit is None:
             ideal = undistort_pixels(corners, v.calib)
             return EdgeFit(ideal, cfg.raw_corner_sigma_px**2 * np.eye(8), float("nan"))
+        self._check_tone(image, fit.corners, v.calib)
         cov = cfg.edge_noise_scale**2 * fit.cov + cfg.corner_sigma_px**2 * np.eye(8)
         return EdgeFit(fit.corners, cov, fit.line_rms_px)
+
+    def _check_tone(
+        self, image: NDArray[np.uint8], ideal: FloatArray, calib: CameraCalibration
+    ) -> None:
+        """The ring edges of a frame whose corners the edges refined (``ideal``, pinhole px),
+        to :attr:`tone_check`."""
+        cells = self._cells
+        square = np.array([[0, 0], [cells, 0], [cells, cells], [0, cells]], dtype=np.float32)
+        h = cv2.getPerspectiveTransform(square, np.asarray(ideal, dtype=np.float32))
+        lens = calib if calib.has_distortion else None
+
+        def to_image(p: FloatArray) -> FloatArray:
+            q = cv2.perspectiveTransform(np.asarray(p, dtype=np.float64).reshape(-1, 1, 2), h)
+            q = np.asarray(q, dtype=float).reshape(-1, 2)
+            return np.asarray(distort_pixels(q, lens) if lens is not None else q, dtype=float)
+
+        self.tone_check.add(marker_ring_samples(to_gray(image), to_image, cells))
 
     def update(
         self,

@@ -39,9 +39,10 @@ class TrackerConfig:
     refine_edges : bool
         Refine the detected (SUBPIX) corners by edge-line fitting
         (:func:`~softwrist.hardware.marker_edges.refine_corners_edges`); needs a white margin.
-    tone : str
+    tone : str or None
         The camera's tone curve, undone before the edges are fitted: ``"srgb"`` (almost every
-        8-bit camera), ``"linear"`` or a gamma as text.
+        8-bit camera), ``"linear"`` or a gamma as text; None: the curve measured with the
+        calibration (``CameraCalibration.tone``), ``"srgb"`` when it has none.
     corner_sigma_px : float
         Corner noise [px] added (in quadrature) to the edge fit's scaled covariance; the whole
         corner noise of corners given as pixels.
@@ -70,7 +71,7 @@ class TrackerConfig:
     max_iterations: int = 30
     tolerance: float = 1e-8
     refine_edges: bool = True
-    tone: str = "srgb"
+    tone: str | None = None
     corner_sigma_px: float = 0.01
     edge_noise_scale: float = 2.0
     raw_corner_sigma_px: float = 0.5
@@ -80,7 +81,8 @@ class TrackerConfig:
     max_edge_shift_cells: float = 1.0
 
     def __post_init__(self) -> None:
-        linearising_lut(self.tone)  # validates the name
+        if self.tone is not None:
+            linearising_lut(self.tone)  # validates the name
         if min(self.corner_sigma_px, self.raw_corner_sigma_px) <= 0:
             raise ConfigError("corner_sigma_px and raw_corner_sigma_px must be > 0")
         if min(self.max_chi2_dof, self.max_alpha_std, self.max_edge_shift_cells) <= 0:
