@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections import deque
 
 import numpy as np
 from numpy.typing import NDArray
@@ -62,6 +63,8 @@ class FrameCheck:
     innovation_std : float
         The last full block's innovation standard deviation per axis [rad], from the median of
         |nu_k|^2 (NaN before one).
+    history : deque of (float, float)
+        (variance_ratio, interval_ratio) of the last 1000 full blocks.
     """
 
     def __init__(
@@ -81,6 +84,7 @@ class FrameCheck:
         self.interval_ratio = math.nan
         self.innovation_std = math.nan
         self.warned: set[str] = set()
+        self.history: deque[tuple[float, float]] = deque(maxlen=1000)
         self.reset()
 
     def reset(self) -> None:
@@ -109,6 +113,7 @@ class FrameCheck:
         self.innovation_std = math.sqrt(float(np.median(self._sq)) / _CHI2_2_MEDIAN)
         if self._intervals:
             self.interval_ratio = float(np.median(self._intervals)) * self.rate_hz
+        self.history.append((self.variance_ratio, self.interval_ratio))
         self._nis.clear()
         self._sq.clear()
         self._intervals.clear()

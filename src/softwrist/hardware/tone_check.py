@@ -11,9 +11,9 @@ with the right curve, whatever the pose.
 
 :class:`ToneCheck` averages that offset per frame over the frames and, once ``min_frames``
 frames give a mean above both ``min_offset_px`` and four standard errors, raises one
-:class:`~softwrist.errors.MismatchWarning` saying what to do. On rendered frames (blur 0.7 px,
-noise 2 levels) the right curve gives 0.00-0.03 px (sd 0.05-0.1 px a frame) and sRGB frames
-undone as linear, or linear ones as sRGB, 0.4-0.5 px.
+:class:`~softwrist.errors.MismatchWarning` saying what to do; after ``max_frames`` frames that fit
+it stops. ``benchmarks/bench_mismatch_checks.py`` prints the offset on rendered frames for each
+pair of curves.
 """
 
 from __future__ import annotations
@@ -43,6 +43,9 @@ class ToneCheck:
         Frames with ring edges before the mean is judged.
     min_offset_px : float
         Mean offset [px] below which the frames fit.
+    max_frames : int
+        Frames with ring edges after which the check is done (a camera's curve does not change
+        from frame to frame; the check costs about 1 ms a frame).
 
     Attributes
     ----------
@@ -58,11 +61,13 @@ class ToneCheck:
         lut: NDArray[np.float32],
         min_frames: int = 10,
         min_offset_px: float = 0.15,
+        max_frames: int = 30,
     ) -> None:
         self.tone = tone
         self.lut = lut
         self.min_frames = min_frames
         self.min_offset_px = min_offset_px
+        self.max_frames = max_frames
         self.frames = 0
         self._sum = self._sum_sq = 0.0
         self.warned = False
@@ -71,6 +76,11 @@ class ToneCheck:
     def mean_px(self) -> float:
         """Mean ring-edge offset over the frames [px] (NaN before one)."""
         return self._sum / self.frames if self.frames else math.nan
+
+    @property
+    def done(self) -> bool:
+        """True once warned, or after ``max_frames`` frames that fit."""
+        return self.warned or self.frames >= self.max_frames
 
     def add(self, samples: EdgeSamples) -> None:
         """One frame's ring edges (:func:`~softwrist.hardware.tone_fit.marker_ring_samples`)."""

@@ -225,7 +225,8 @@ class ArcTracker:
         if fit is None:
             ideal = undistort_pixels(corners, v.calib)
             return EdgeFit(ideal, cfg.raw_corner_sigma_px**2 * np.eye(8), float("nan"))
-        self._check_tone(image, fit.corners, v.calib)
+        if not self.tone_check.done:
+            self._check_tone(image, fit.corners, v.calib)
         cov = cfg.edge_noise_scale**2 * fit.cov + cfg.corner_sigma_px**2 * np.eye(8)
         return EdgeFit(fit.corners, cov, fit.line_rms_px)
 
