@@ -97,11 +97,13 @@ class FrameCheck:
     def add(self, t_exposure: float, innovation: FloatArray, s_cov: FloatArray) -> None:
         """One frame exposed at ``t_exposure`` [s] with its innovation (2,) [rad] and the
         innovation covariance (2, 2) [rad^2] the observer assumed for it."""
-        nu = np.asarray(innovation, dtype=float)
-        if not np.all(np.isfinite(nu)):
+        x, y = float(innovation[0]), float(innovation[1])
+        (a, b), (c, d) = np.asarray(s_cov, dtype=float).tolist()
+        det = a * d - b * c
+        if not (math.isfinite(x) and math.isfinite(y) and det > 0):
             return
-        self._nis.append(float(nu @ np.linalg.solve(s_cov, nu)))
-        self._sq.append(float(nu @ nu))
+        self._nis.append((d * x * x - (b + c) * x * y + a * y * y) / det)  # nu^T S^-1 nu
+        self._sq.append(x * x + y * y)
         if self._last_exposure is not None and t_exposure > self._last_exposure:
             self._intervals.append(t_exposure - self._last_exposure)
         self._last_exposure = t_exposure
