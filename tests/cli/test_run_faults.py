@@ -88,7 +88,12 @@ def test_ctrl_c_while_starting_is_one_line(tmp_path: Path) -> None:
         _wait_until_loading_numpy(proc)
         time.sleep(delay)
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
+        try:
+            _, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:  # seen once at load 12: say where the run was
+            proc.kill()
+            out, err = proc.communicate()
+            raise AssertionError(f"no exit 60 s after Ctrl-C at {delay} s: {err[-3000:]}") from None
         err = messages(err)
         # 130, or killed by SIGINT (a shell shows 130 too): CPython ends that way when the
         # interrupt fell into Python code an extension module ran while being imported.
