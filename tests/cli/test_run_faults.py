@@ -92,7 +92,7 @@ def test_ctrl_c_while_starting_is_one_line(tmp_path: Path) -> None:
             _, err = proc.communicate(timeout=60)
         except subprocess.TimeoutExpired:  # seen once at load 12: say where the run was
             proc.kill()
-            out, err = proc.communicate()
+            _, err = proc.communicate()
             raise AssertionError(f"no exit 60 s after Ctrl-C at {delay} s: {err[-3000:]}") from None
         err = messages(err)
         # 130, or killed by SIGINT (a shell shows 130 too): CPython ends that way when the
