@@ -25,6 +25,7 @@ import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -176,18 +177,34 @@ def test_onboard_targets_match_the_emulated_board(qemu: QemuBoard) -> None:
     assert worst <= 1
 
 
+class _ClockedLink(_TappedOnboardLink):
+    """The tapped link that also notes each on-board status's board time against the loop's
+    clock, so the test can read the run on the board's clock."""
+
+    clock: RealTimeClock
+    stamps: list[tuple[float, int]]
+
+    def _tap_onboard(self, request: Any, *args: Any) -> codec.OnboardStatus:
+        status = super()._tap_onboard(request, *args)
+        self.stamps.append((self.clock.now(), status.t_us))
+        return status
+
+
 class _QemuRig(VirtualRig):
     """The virtual plant and camera with the board in QEMU instead of the emulator."""
 
-    def __init__(self, port: str, plant: VirtualPlant, camera: VirtualCamera) -> None:
+    def __init__(
+        self, port: str, plant: VirtualPlant, camera: VirtualCamera, clock: RealTimeClock
+    ) -> None:
         link = LinkConfig(reply_timeout_s=0.1, retries=20, retry_budget_s=1.5,
                           reset_on_open=False, boot_timeout_s=20.0)  # fmt: skip
         super().__init__(plant, camera, np.random.default_rng(9), realtime=True, link_config=link)
-        self._port = port
+        self._port, self._clock = port, clock
+        self.stamps: list[tuple[float, int]] = []
 
     def open(self) -> _QemuRig:
-        link = _TappedOnboardLink(self._port, self._link_config)
-        link.plant = self.plant
+        link = _ClockedLink(self._port, self._link_config)
+        link.plant, link.clock, link.stamps = self.plant, self._clock, self.stamps
         self.link = link
         link.open()
         return self
@@ -200,20 +217,31 @@ def test_the_wrist_follows_the_firmware_in_qemu(qemu: QemuBoard, tmp_path: Path)
     calib, base = load_calibration(default_camera_path()), load_transform(default_base_path())
     cam = VirtualCamera(calib, base, load_marker_config(default_marker_path()))
     tracker = ArcTracker(calib, base, cam.marker, TrackerConfig(length=MODEL.length))
-    cfg = LoopConfig(rate_hz=100.0, duration_s=4.0, limits=SafetyLimits(lost_marker_timeout_s=1.5))
+    # The board's controller runs the move on its own clock, which a loaded host slows (QEMU
+    # loses timer ticks while it waits for a core): the run is judged on the board's clock, as
+    # the same 3.3-4 s after the start there, and runs long enough for the board to get there
+    # at a third of real time.
+    cfg = LoopConfig(rate_hz=100.0, duration_s=12.0, limits=SafetyLimits(lost_marker_timeout_s=1.5))
     ref = Reference(start=0.0, target=target, t0=0.4, duration=1.2)
     path = tmp_path / "qemu.csv"
-    with _QemuRig(qemu.port, plant, cam) as rig:
+    clock = RealTimeClock()
+    with _QemuRig(qemu.port, plant, cam, clock) as rig:
         log = RigLogWriter(path, MODEL.tendons.labels, {"design": "paper (on-board, QEMU)"})
-        loop = OnboardLoop(rig, tracker, MODEL, ref, cfg, RealTimeClock(), log)
+        loop = OnboardLoop(rig, tracker, MODEL, ref, cfg, clock, log)
         outcome = loop.run()
         log.close()
     cols = read_columns(path)
-    settled = (cols["t"] > 3.3) & (cols["t"] < 4.0)
+    loop_t, board_us = (np.array(x, dtype=float) for x in zip(*rig.stamps, strict=True))
+    board_t = np.unwrap(board_us * 1e-6, period=2**32 * 1e-6)
+    on_board = board_t - (board_t[0] - loop_t[0])  # the loop's time had the board kept pace
+    settled = np.interp(cols["t"], loop_t, on_board)
+    settled = (settled > 3.3) & (settled < 4.0) & (cols["t"] <= loop_t[-1])
     alpha = cols["alpha"][settled]
+    rate = (on_board[-1] - on_board[0]) / (loop_t[-1] - loop_t[0])
     print(
-        f"alpha 3.3-4 s {alpha.min():.4f}..{alpha.max():.4f} rad; board clock minus loop "
-        f"{loop.board_offset_s * 1e3:.1f} ms; overruns {loop.max_overruns}"
+        f"{settled.sum()} rows 3.3-4 s on the board's clock, alpha {np.min(alpha, initial=9):.4f}"
+        f"..{np.max(alpha, initial=-9):.4f} rad; the board's clock ran at {rate:.2f} of real "
+        f"time; overruns {loop.max_overruns}"
     )
     assert outcome.completed, outcome.reason
     assert outcome.disabled
