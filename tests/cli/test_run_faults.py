@@ -130,6 +130,27 @@ def test_full_disk_stops_safely_and_logs_the_stop(
     assert 50 < read_rig_log(log).t.size < 500  # 64 KB less the sidecar: a second of rows
 
 
+def test_full_disk_stops_the_onboard_run_safely_too(
+    tiny_disk: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The on-board path (real time: the board runs the controller) takes the same safe stop as
+    the host's on a log that cannot be written: the ramp and the disable, logged, exit 1; it
+    used to record a warning a row, move the wrist to the end with no rows and say 'completed'."""
+    log = tiny_disk / "run.csv"
+    status = softwrist(["run", "--virtual", "--onboard", "--duration", "20", "--log", str(log)])
+    err = messages(capsys.readouterr().err)
+    assert status == 1
+    assert err.count("\n") == 1 and "No space left on device" in err, err
+    assert "motors disabled (confirmed by the device)" in err
+    events = stop_events(log)
+    assert events[0].startswith("safe stop: log write failed: [Errno 28] No space left")
+    assert events[-1] == "motors disabled: confirmed by the device"
+    rows = read_rig_log(log).t
+    assert rows.size > 50 and rows[-1] < 19.0  # stopped when the disk filled, not at the end
+    timing = json.loads(log.with_suffix(".timing.json").read_text())
+    assert timing["reason"].startswith("log write failed") and not timing["warnings"]
+
+
 def test_exception_in_the_controller_stops_safely(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:

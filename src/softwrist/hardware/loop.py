@@ -56,7 +56,6 @@ from softwrist.hardware.loop_types import (
     Rig,
     RunOutcome,
     next_cycle,
-    one_line,
     stop_cause,
 )
 from softwrist.hardware.safe_stop import SafeStop
@@ -154,7 +153,7 @@ class RigLoop(SafeStop):
         """Enable the motors, run to the end or a stop, then do the safe stop."""
         self.clock.reset()
         self.timing = TimingStats(self.dt)
-        self.warnings = []
+        self.warnings, self._log_failed = [], False
         self.reference = self._within_limit(self.reference)
         self.metrics = RunMetrics(log_columns(self.model.tendons.labels), self.model.tendons.labels,
                                   self.reference.t0)  # fmt: skip
@@ -366,23 +365,15 @@ class RigLoop(SafeStop):
         self._write(Cycle(t=t, flags=rig_log.FLAG_STOPPING, event=text))
 
     def _write(self, cyc: Cycle) -> str | None:
-        """Log the cycle; the reason to stop if that failed for the first time (never raises
-        an Exception: a log that failed must not keep the safe stop from the motors). The row
-        is kept in :attr:`last_row` (in the order of :func:`~softwrist.io.rig_log.log_columns`)
-        for the ROS bridge."""
-        try:
-            values = self._row(cyc)
-            self.last_row: list[object] | None = values
-            self.metrics.add(values)
-            if self.log is not None:
-                self.log.write(values)
-        except Exception as exc:
-            if self._log_failed:
-                return None
-            self._log_failed = True
-            err = self.log.error if self.log is not None else None
-            return err or f"log failed: {type(exc).__name__}: {one_line(exc)}"
-        return None
+        """Log the cycle (:meth:`.SafeStop._log_row`: the reason to stop if that failed for the
+        first time); the row is kept in :attr:`last_row` (in the order of
+        :func:`~softwrist.io.rig_log.log_columns`) for the ROS bridge."""
+
+        def row() -> list[object]:
+            self.last_row: list[object] | None = self._row(cyc)
+            return self.last_row
+
+        return self._log_row(row)
 
     def _row(self, cyc: Cycle) -> list[object]:
         """The log row of a cycle; the model's tendon arrays mapped to the log's sorted order."""

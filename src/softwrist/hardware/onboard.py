@@ -223,7 +223,7 @@ class OnboardLoop(SafeStop):
         self.metrics = RunMetrics(log_columns(labels), labels, self.reference.t0)
         self._frames = self._valid = 0
         self._targets = pretension_steps(0.0, np.zeros(2), *self._act())
-        self._alpha_ok, self._first_event = 0.0, ""
+        self._alpha_ok, self._first_event, self._log_failed = 0.0, "", False
         k, reason, signum = 0, "completed", None
         try:
             self.estimator.reset(0.0)
@@ -281,8 +281,10 @@ class OnboardLoop(SafeStop):
             self._check(row)
         finally:
             row.compute = time.perf_counter() - w0
-            self._write(row)
+            failure = self._write(row)
             self.timing.add(start, row.jitter, row.compute)
+        if failure is not None:  # a full disk, a log write error: the safe stop, with the cause
+            raise LoopStop(failure)
 
     def _frame(self, row: _Row, frame: tuple[float, Any]) -> codec.OnboardStatus | None:
         """Track a frame; a valid one goes to the board (its reply returned)."""
@@ -373,14 +375,10 @@ class OnboardLoop(SafeStop):
     def _note(self, text: str) -> None:
         self._write(_Row(t=self.clock.now(), flags=rig_log.FLAG_STOPPING, event=text))
 
-    def _write(self, row: _Row) -> None:
-        try:
-            values = self._values(row)
-            self.metrics.add(values)
-            if self.log is not None:
-                self.log.write(values)
-        except Exception as exc:  # a failing log must not keep the motors from the safe stop
-            self.warnings.append(f"log failed: {type(exc).__name__}: {exc}")
+    def _write(self, row: _Row) -> str | None:
+        """Log the row (:meth:`.SafeStop._log_row`: the reason to stop if that failed for the
+        first time)."""
+        return self._log_row(lambda: self._values(row))
 
     def _values(self, row: _Row) -> list[object]:
         """The rig log's row (the host-side loop's columns; what the board does not report,

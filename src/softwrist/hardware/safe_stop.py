@@ -14,6 +14,7 @@ relied on.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,9 +22,10 @@ from numpy.typing import NDArray
 from softwrist.control.angle_estimator import AngleEstimator
 from softwrist.errors import DeviceError
 from softwrist.hardware.clock import Clock
-from softwrist.hardware.loop_types import LoopConfig, Rig, stop_cause
+from softwrist.hardware.loop_types import LoopConfig, Rig, one_line, stop_cause
 from softwrist.hardware.safety import StopSignal, pretension_steps, ramp_targets
 from softwrist.io.rig_log import RigLogWriter
+from softwrist.io.run_stats import RunMetrics
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import TendonParams
 
@@ -48,6 +50,28 @@ class SafeStop:
     _alpha_ok: float
     _stage: str
     _stopping_logged: bool
+    _log_failed: bool = False
+    metrics: RunMetrics
+
+    def _log_row(self, values: Callable[[], list[object]]) -> str | None:
+        """Add one log row (``values()``, in the order of
+        :func:`~softwrist.io.rig_log.log_columns`) to the metrics and the log; the reason to stop
+        the first time that fails (a full disk, a write error), else None. Never raises an
+        Exception: a log that failed must not keep the safe stop from the motors, and after the
+        first failure nothing accumulates (the log's reserve takes the safe stop's rows).
+        """
+        try:
+            row = values()
+            self.metrics.add(row)
+            if self.log is not None:  # after a failure its reserve takes the stop's rows
+                self.log.write(row)
+        except Exception as exc:
+            if self._log_failed:
+                return None
+            self._log_failed = True
+            err = self.log.error if self.log is not None else None
+            return err or f"log failed: {type(exc).__name__}: {one_line(exc)}"
+        return None
 
     def _act(self) -> tuple[TendonParams, StepperConfig, TendonSpringConfig]:
         raise NotImplementedError
