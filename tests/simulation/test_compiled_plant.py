@@ -128,13 +128,13 @@ def test_gravity_runs_in_the_reference(cache: Path) -> None:
 def test_one_cached_build_serves_every_wrist(tmp_path: Path) -> None:
     """The wrist is the C's data: a second wrist (or process) compiles nothing."""
     CompiledCCPlant(NOMINAL, tmp_path)
-    builds = sorted(p.name for p in tmp_path.iterdir())
+    builds = sorted(p.name for p in tmp_path.glob("build-*"))  # beside it: its lock file
     assert len(builds) == 1
     so = next(tmp_path.glob("build-*/*.so"))
     mtime = so.stat().st_mtime_ns
     CompiledCCPlant(replace(HAND, stiffness=0.7), tmp_path / "..")  # another cache: built
     CompiledCCPlant(replace(HAND, stiffness=0.7), tmp_path)
-    assert sorted(p.name for p in tmp_path.iterdir()) == builds
+    assert sorted(p.name for p in tmp_path.glob("build-*")) == builds
     assert so.stat().st_mtime_ns == mtime
     cm = CCPlant(NOMINAL).fast.coefficients[0]
     assert repr(float(cm[0])) not in plant_source()  # no wrist's number in the code
