@@ -723,6 +723,10 @@ def misc_cases() -> Iterator[Case]:
         (":f", ":f"),
         ("os:getcwd", "os:getcwd"),
         ("softwrist.errors:ConfigError", "ConfigError"),
+        ("../../etc:passwd", "../../etc:passwd"),  # a path, not a module: no relative import
+        ("os.path:", "os.path:"),
+        ("a b:c", "a b:c"),
+        ("{tmp}/exits:make", "exits:make"),
     ):
         yield Case(
             "controller factory",
@@ -730,6 +734,20 @@ def misc_cases() -> Iterator[Case]:
             (*run, "--duration", "0.2", "--design", spec),
             names=names,
         )
+    yield Case(
+        "track", "track --source 99 (no such camera)",
+        ("track", "--source", "99", "--out", "{tmp}/poses.csv"), names="camera 99",
+    )  # fmt: skip
+    yield Case(
+        "type coercion", "a wrist file nested 5000 deep",
+        ("model", "--alpha", "0.3", "--wrist", "{tmp}/deep.toml"),
+        (("deep.toml", "x = " + "[" * 5000 + "]" * 5000 + "\n"),), names="nested too deeply",
+    )  # fmt: skip
+    yield Case(
+        "unbounded cost", "twin --twin-set timestep=1e-12",
+        ("twin", "export", "--twin-set", "timestep=1e-12", "--out", "{tmp}/t.xml"),
+        names="twin.timestep",
+    )  # fmt: skip
     ref = (
         "t,alpha\n0,0\n1,0.5\n",
         "t,alpha\n0,0\n1,nan\n",
@@ -1115,3 +1133,19 @@ def test_through_a_real_process(argv: list[str], fragment: str, tmp_path: Path) 
     assert proc.returncode == 2 and proc.stdout == ""
     assert proc.stderr.count("\n") == 1 and fragment in proc.stderr, proc.stderr
     assert not list(tmp_path.iterdir())
+
+
+def test_a_factory_that_exits_is_reported(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The user's factory calls sys.exit: one line naming it, exit 2 (it was exit 3, silent)."""
+    (tmp_path / "softwrist_exit_factory.py").write_text(
+        "def make(**kw):\n    raise SystemExit(3)\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    argv = ["run", "--virtual", "--fast", "--duration", "0.2", "--log", str(tmp_path / "r.csv"),
+            "--design", "softwrist_exit_factory:make"]  # fmt: skip
+    assert cli_main.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "SystemExit: 3" in err and "softwrist_exit_factory" in err
+    assert not (tmp_path / "r.csv").exists()

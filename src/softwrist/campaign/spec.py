@@ -229,7 +229,8 @@ def check_plant(name: object) -> None:
     if name == "cc-c" and shutil.which(os.environ.get("CC") or "cc") is None:
         raise ConfigError("plant = 'cc-c' needs a C compiler (set CC or install gcc)")
     if name == "twin" and importlib.util.find_spec("mujoco") is None:
-        raise ConfigError("plant = 'twin' needs MuJoCo: pip install 'softwrist[twin]'")
+        raise ConfigError("plant = 'twin' needs MuJoCo, a dependency of softwrist that is not "
+                          "installed: pip install mujoco")  # fmt: skip
 
 
 def _check_backend(field: str, backend: object, designs: tuple[str, ...]) -> str:

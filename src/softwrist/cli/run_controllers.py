@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import re
 
 from softwrist.control.command import Controller2D
 from softwrist.control.planar_adapter import PosePolicy
@@ -21,6 +22,9 @@ from softwrist.simulation.rig import (
 from softwrist.simulation.scenarios import SensorSettings
 
 __all__ = ["loop_rig", "make_controller"]
+
+#: A dotted module name (``package.module``), as ``--design MODULE:FUNCTION`` takes it.
+_DOTTED = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*")
 
 
 def loop_rig(
@@ -67,6 +71,9 @@ def make_controller(
             ts=ts, alpha_max=alpha_max, pretension=pretension, pose=pose,
         )  # fmt: skip
     module, _, name = spec.partition(":")
+    if not (_DOTTED.fullmatch(module) and name.isidentifier()):
+        raise ConfigError(f"controller {spec!r}: not a module:function (a dotted module name on "
+                          "the Python path, a colon, a function name)")  # fmt: skip
     try:
         factory = getattr(importlib.import_module(module), name) if module and name else None
     except (ImportError, AttributeError, ValueError) as exc:
@@ -76,7 +83,7 @@ def make_controller(
     try:
         ctrl = factory(model=model, gamma=gamma, ts=ts, alpha_max=alpha_max,
                        pretension=pretension, rate_hz=rate_hz)  # fmt: skip
-    except Exception as exc:  # the user's code: any failure is reported, not a traceback
+    except (Exception, SystemExit) as exc:  # the user's code: any failure is reported
         raise ConfigError(
             f"controller factory {spec!r} failed: {type(exc).__name__}: {exc!s:.200}"
         ) from None

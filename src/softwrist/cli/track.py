@@ -274,6 +274,8 @@ def run(args: argparse.Namespace) -> int:
     except DeviceError as exc:
         if Path(args.source).is_file():  # a file OpenCV cannot decode: bad input
             raise ConfigError(f"--source {args.source}: not a video OpenCV can read") from exc
+        if str(args.source).isdigit():  # a camera index that names no camera: bad input too
+            raise ConfigError(f"--source {args.source}: {exc}") from None
         raise
     with source:
         frames: Frames = _frames(source)

@@ -123,6 +123,8 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{p}: cannot read: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: invalid TOML: {exc}") from None
+    except RecursionError:  # arrays or tables nested thousands deep: no wrist file is
+        raise ConfigError(f"{p}: invalid TOML: nested too deeply") from None
 
 
 def _table(

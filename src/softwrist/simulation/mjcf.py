@@ -132,7 +132,8 @@ class TwinSettings:
         check_range("twin.tendon_slack", self.tendon_slack, 0.0, 0.05, unit="m")
         check_range("twin.disc_thickness", self.disc_thickness, 0.0, 0.1, low_open=True, unit="m")
         if self.timestep is not None:
-            check_range("twin.timestep", self.timestep, 0.0, 0.01, low_open=True, unit="s")
+            # below 1 us a 10 s run is 1e7 steps (minutes); the stable step is ~2.5e-4 s
+            check_range("twin.timestep", self.timestep, 1e-6, 0.01, unit="s")
         if self.integrator not in ("RK4", "implicitfast"):
             raise ConfigError(
                 f"twin.integrator = {self.integrator!r} is unknown; allowed 'RK4', 'implicitfast'"
