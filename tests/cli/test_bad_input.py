@@ -743,6 +743,16 @@ def misc_cases() -> Iterator[Case]:
         ("model", "--alpha", "0.3", "--wrist", "{tmp}/deep.toml"),
         (("deep.toml", "x = " + "[" * 5000 + "]" * 5000 + "\n"),), names="nested too deeply",
     )  # fmt: skip
+    for angles, names in (("[45.0, 45.0, -315.0, 45.0]", "one way only"),
+                          ("[1e300, 135.0, 45.0, 315.0]", "angles_deg[0]")):  # fmt: skip
+        wrist = (PRESETS / "default.toml").read_text()
+        wrist = "\n".join(f"angles_deg = {angles}" if line.startswith("angles_deg") else line
+                           for line in wrist.splitlines())  # fmt: skip
+        yield Case(
+            "type coercion", f"tendon angles {angles}",
+            ("model", "--alpha", "0.3", "--wrist", "{tmp}/w.toml"), (("w.toml", wrist),),
+            names=names,
+        )  # fmt: skip
     yield Case(
         "unbounded cost", "twin --twin-set timestep=1e-12",
         ("twin", "export", "--twin-set", "timestep=1e-12", "--out", "{tmp}/t.xml"),

@@ -157,6 +157,18 @@ class TendonParams:
             )
         for i, a in enumerate(self.angles):
             check_finite(f"tendons.angles[{i}]", a)
+            if abs(a) > 2 * math.pi + 1e-9:
+                raise ConfigError(f"tendons.angles[{i}] = {math.degrees(a):g} deg is out of range; "
+                                  "allowed [-360, 360] deg")  # fmt: skip
+        dirs = {
+            round(math.remainder(a, 2 * math.pi), 9) % round(2 * math.pi, 9) for a in self.angles
+        }
+        if len(self.angles) > 1 and len(dirs) == 1:
+            raise ConfigError(
+                f"tendons.angles: all {len(self.angles)} tendons at "
+                f"{math.degrees(self.angles[0]):g} deg pull the wrist one way only; place them "
+                "around the backbone"
+            )
         if len(self.labels) != len(self.angles):
             raise ConfigError(
                 f"tendons.labels has {len(self.labels)} entries; it must have one per tendon "
