@@ -11,32 +11,22 @@ from __future__ import annotations
 import math
 import shutil
 import subprocess
-from dataclasses import replace
 from pathlib import Path
 
 import daqp
 import numpy as np
 import pytest
 
-from softwrist.control.paths import CirclePath, LinePath
-from softwrist.control.qp_record import RecordedSolver, recording
-from softwrist.control.reference import Reference
-from softwrist.control.robust import RobustController
+from softwrist.control.qp_record import RecordedSolver
 from softwrist.export.errors import ExportError
 from softwrist.export.project_files import CORTEX_M4F_FLAGS
+from softwrist.export.qp_cases import closed_loop_qps
 from softwrist.export.qp_solver import CSRC, STRICT_FLAGS, CQPSolver, build_qp_shared, qp_flags
 from softwrist.export.soft_double import check_no_soft_double, soft_double_calls
 from softwrist.export.stack_usage import StackError, stack_usage
-from softwrist.model.params import WristParams
-from softwrist.simulation.controllers import make_controller, robust_settings
-from softwrist.simulation.rig import ideal_preset, rig_preset
-from softwrist.simulation.rig_loop import simulate_rig
-from softwrist.simulation.scenarios import Disturbance
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler (cc)")
 
-MODEL = WristParams()
-MISMATCHED = replace(MODEL, stiffness=1.3 * MODEL.stiffness, disc_mass=1.5 * MODEL.disc_mass)
 INF = 1e30
 NMAX, MMAX = 8, 48  # the robust MPC has 6 variables and 6 + 40 constraints
 TOL = 1e-9
@@ -47,33 +37,9 @@ def so(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return build_qp_shared(tmp_path_factory.mktemp("sw_qp"), nmax=NMAX, mmax=MMAX)
 
 
-def _closed_loop_runs() -> list[RecordedSolver]:
-    """The QPs of both designs in the paper move, circle on a mismatched plant, push, friction
-    and two moves that drive the constraints (80 degrees, a 60 degree step)."""
-    step = LinePath(Reference(kind="step", target=math.radians(60)))
-    cases = [  # (design, rig, path, plant, duration, push)
-        ("paper-move", ideal_preset(), LinePath(), MODEL, 1.5, None),
-        ("circle-mismatch", rig_preset(seed=1), CirclePath(), MISMATCHED, 1.5, None),
-        ("push", rig_preset(seed=2), LinePath(), MODEL, 1.0, Disturbance(start=0.5, magnitude=5.0)),
-        ("move-80", ideal_preset(), LinePath(Reference(target=math.radians(80))), MODEL, 1.5, None),
-        ("step-60", rig_preset(seed=3), step, MODEL, 1.0, None),
-    ]
-    out: list[RecordedSolver] = []
-    with recording() as solvers:
-        for _, rig, path, plant, duration, push in cases:
-            for name in ("paper", "robust"):
-                ctrl = make_controller(name, MODEL, 0.0, rig)
-                simulate_rig(plant, ctrl, path, rig, duration, disturbance=push)
-        rig = rig_preset(seed=5)  # the robust design's capstan friction compensation
-        ctrl = RobustController(MODEL, replace(robust_settings(rig), friction=0.3))
-        simulate_rig(MODEL, ctrl, CirclePath(), rig, 1.5)
-        out.extend(solvers)
-    return [r for r in out if r.solves]
-
-
 @pytest.fixture(scope="module")
 def recorded() -> list[RecordedSolver]:
-    return _closed_loop_runs()
+    return closed_loop_qps()
 
 
 def _daqp(H: np.ndarray, f: np.ndarray, A: np.ndarray, bu: np.ndarray, bl: np.ndarray):  # type: ignore[no-untyped-def]
