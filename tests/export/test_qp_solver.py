@@ -123,6 +123,19 @@ def test_random_strictly_convex_problems_match_daqp(so: Path) -> None:
     assert active > 400
 
 
+def test_single_precision_build_matches_daqp_to_float_accuracy(tmp_path: Path) -> None:
+    """-DSW_SINGLE: the same minimisers to float accuracy on well-conditioned random problems."""
+    so32 = build_qp_shared(tmp_path, "single", nmax=NMAX, mmax=MMAX)
+    rng = np.random.default_rng(21)
+    for _ in range(200):
+        n = int(rng.integers(1, NMAX + 1))
+        H, f, A, bu, bl = _random_problem(rng, n, int(rng.integers(0, 12)))
+        x, flag, _ = _daqp(H, f, A, bu, bl)
+        out = CQPSolver(so32, H, A, n, nmax=NMAX, precision="single").solve(f, bu, bl)
+        assert flag == 1 and out.status == 1
+        assert np.abs(out.x - x).max() <= 1e-3 * max(1.0, float(np.abs(x).max()))
+
+
 def test_general_rows_without_simple_bounds(so: Path) -> None:
     """ms = 0: every constraint a row of A (the solver's layout allows it, DAQP's too)."""
     rng = np.random.default_rng(3)

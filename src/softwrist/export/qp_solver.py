@@ -13,6 +13,7 @@ import subprocess
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -90,7 +91,7 @@ class CQPResult:
 
 
 class CQPSolver:
-    """``sw_qp_setup`` once, then ``sw_qp_solve`` per call, through ctypes (double precision).
+    """``sw_qp_setup`` once, then ``sw_qp_solve`` per call, through ctypes.
 
     Parameters
     ----------
@@ -103,6 +104,8 @@ class CQPSolver:
     iter_limit : int
     nmax : int
         The ``SW_QP_NMAX`` the library was built with.
+    precision : {"double", "single"}
+        The precision the library was built with (single: the data are passed as float32).
 
     Raises
     ------
@@ -111,9 +114,10 @@ class CQPSolver:
     """
 
     def __init__(self, so: Path, H: FloatArray, A: FloatArray, ms: int, iter_limit: int = 1000,
-                 nmax: int = 8) -> None:  # fmt: skip
+                 nmax: int = 8, precision: str = "double") -> None:  # fmt: skip
         self._lib = ctypes.CDLL(str(so))
-        dp = ctypes.POINTER(ctypes.c_double)
+        self._dtype = np.float32 if precision == "single" else np.float64
+        dp = ctypes.c_void_p
         self._lib.sw_qp_setup.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int,
                                           ctypes.c_int, dp, dp, ctypes.c_int]  # fmt: skip
         self._lib.sw_qp_setup.restype = ctypes.c_int
@@ -121,9 +125,9 @@ class CQPSolver:
                                           ctypes.POINTER(ctypes.c_int)]  # fmt: skip
         self._lib.sw_qp_solve.restype = ctypes.c_int
         self._lib.sw_qp_cold.argtypes = [ctypes.c_void_p]
-        self._H = np.ascontiguousarray(H, dtype=np.float64)
+        self._H = np.ascontiguousarray(H, dtype=self._dtype)
         self.n = int(self._H.shape[0])
-        self._A = np.ascontiguousarray(np.reshape(A, (-1, self.n)), dtype=np.float64)
+        self._A = np.ascontiguousarray(np.reshape(A, (-1, self.n)), dtype=self._dtype)
         self.m = ms + int(self._A.shape[0])
         self._q = ctypes.create_string_buffer(_struct_bytes(nmax))
         status = self._lib.sw_qp_setup(self._q, self.n, self.m, ms, _ptr(self._H),
@@ -133,18 +137,18 @@ class CQPSolver:
 
     def solve(self, f: FloatArray, bupper: FloatArray, blower: FloatArray) -> CQPResult:
         """Solve with DAQP's stacked bounds ``bupper``/``blower`` (m,) and cost ``f`` (n,)."""
-        x = np.zeros(self.n)
-        lam = np.zeros(self.m)
+        x = np.zeros(self.n, dtype=self._dtype)
+        lam = np.zeros(self.m, dtype=self._dtype)
         it = ctypes.c_int(0)
-        fc, bu, bl = (np.ascontiguousarray(v, dtype=np.float64) for v in (f, bupper, blower))
+        fc, bu, bl = (np.ascontiguousarray(v, dtype=self._dtype) for v in (f, bupper, blower))
         status = self._lib.sw_qp_solve(self._q, _ptr(fc), _ptr(bu), _ptr(bl), _ptr(x), _ptr(lam),
                                        ctypes.byref(it))  # fmt: skip
-        return CQPResult(x, lam, int(status), int(it.value))
+        return CQPResult(x.astype(np.float64), lam.astype(np.float64), int(status), int(it.value))
 
     def cold(self) -> None:
         """Forget the working set (``sw_qp_cold``)."""
         self._lib.sw_qp_cold(self._q)
 
 
-def _ptr(a: FloatArray) -> ctypes._Pointer[ctypes.c_double]:
-    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+def _ptr(a: NDArray[Any]) -> ctypes.c_void_p:
+    return a.ctypes.data_as(ctypes.c_void_p)
