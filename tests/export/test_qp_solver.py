@@ -8,6 +8,7 @@ random strictly convex ones, degenerate, infeasible and non-finite ones.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import shutil
 import subprocess
@@ -230,6 +231,19 @@ def test_non_finite_inputs_and_bad_setup(so: Path) -> None:
         CQPSolver(so, np.eye(NMAX + 1), np.zeros((0, NMAX + 1)), NMAX + 1, nmax=NMAX)
     with pytest.raises(ExportError, match="bad-setup"):
         CQPSolver(so, np.eye(2), np.ones((MMAX, 2)), 2, nmax=NMAX)  # m = MMAX + 2
+
+
+def test_solve_before_setup_is_refused(so: Path) -> None:
+    """A solver never set up (zeroed) or given as NULL: SW_QP_BAD_SETUP, no crash."""
+    lib = ctypes.CDLL(str(so))
+    lib.sw_qp_solve.restype = ctypes.c_int
+    vec = (ctypes.c_double * 64)()
+    it = ctypes.c_int(-7)
+    zeroed = ctypes.create_string_buffer(4096)
+    assert lib.sw_qp_solve(zeroed, vec, vec, vec, vec, vec, ctypes.byref(it)) == -4
+    assert it.value == 0
+    assert lib.sw_qp_solve(None, vec, vec, vec, vec, vec, ctypes.byref(it)) == -4
+    lib.sw_qp_cold(None)  # harmless
 
 
 def test_warm_start_sequence_matches_daqp_and_saves_iterations(so: Path) -> None:

@@ -149,7 +149,7 @@ static void drop_active(sw_qp_t *q, int l)
 static void working_point(sw_qp_t *q, const sw_real *f, const sw_real *bu, const sw_real *bl,
                           sw_real *x)
 {
-    sw_real y[SW_QP_NMAX], g[SW_QP_NMAX];
+    sw_real y[SW_QP_NMAX] = {QC(0.0)}, g[SW_QP_NMAX] = {QC(0.0)};
     int i, k, n = q->n, p = q->nact;
     for (k = 0; k < SW_QP_NMAX && k < n; ++k) {
         g[k] = QC(0.0);
