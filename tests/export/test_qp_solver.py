@@ -336,7 +336,15 @@ def test_stack_usage_refuses_unbounded_graphs(tmp_path: Path) -> None:
         stack_usage([_toy_ci(tmp_path, "ind", ind)])
     chain = "int c(int x) { volatile int big[64]; big[0] = x; return big[0]; }\n"
     chain += "int d(int x) { volatile int y[4]; y[0] = c(x); return y[0]; }\n"
-    use = stack_usage([_toy_ci(tmp_path, "chain", chain)])
+    static = "static int s(int x) { volatile int y[8]; y[0] = x; return y[0]; }\n"
+    static += "int e(int x) { return s(x) + 1; }\n"
+    chain_ci = _toy_ci(tmp_path, "chain", chain)
+    with pytest.raises(StackError, match="'nowhere' is not in the call graph"):
+        stack_usage([chain_ci], ["nowhere"])
+    two = stack_usage([chain_ci, _toy_ci(tmp_path, "static", static)], ["e", "d"])
+    assert two.path == ("d", "c")  # d's chain is the deeper of the two entries
+    assert stack_usage([_toy_ci(tmp_path, "static2", static)], ["s"]).path == ("s",)
+    use = stack_usage([chain_ci])
     assert use.path == ("d", "c") and use.bytes == use.frames["d"] + use.frames["c"]
     assert use.frames["c"] > use.frames["d"]  # the 256-byte array
 

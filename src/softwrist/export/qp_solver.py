@@ -71,8 +71,8 @@ def build_qp_shared(
 
 
 def _struct_bytes(nmax: int) -> int:
-    """An upper bound on ``sizeof(sw_qp_t)`` [bytes] (the buffer handed to C)."""
-    return 64 + 8 * (3 * nmax * nmax + nmax) + 4 * 2 * nmax + 64
+    """Twice an upper bound on ``sizeof(sw_qp_t)`` [bytes] (the buffer handed to C)."""
+    return 2 * (64 + 8 * (3 * nmax * nmax + nmax) + 4 * 2 * nmax + 64)
 
 
 @dataclass(frozen=True)

@@ -56,6 +56,17 @@ def _name(title: str) -> str:
     return title.rsplit(":", 1)[-1]
 
 
+def _title(entry: str, nodes: set[str]) -> str:
+    """The node title of ``entry``: itself, or the one function of that name (``file:name``)."""
+    if entry in nodes:
+        return entry
+    named = [n for n in nodes if _name(n) == entry]
+    if len(named) != 1:
+        what = "is not in the call graph" if not named else f"names {len(named)} functions"
+        raise StackError(f"entry {entry!r} {what}")
+    return named[0]
+
+
 def _read(files: Iterable[Path]) -> tuple[dict[str, int], dict[str, set[str]], list[str]]:
     frames: dict[str, int] = {}
     edges: dict[str, set[str]] = {}
@@ -86,7 +97,7 @@ def stack_usage(
     ci_files : sequence of Path
         gcc ``-fcallgraph-info=su`` outputs, one per translation unit of the library.
     entries : sequence of str or None
-        Entry functions (their node titles: the name for an external function); None: every
+        Entry functions (names, or node titles ``file:name`` for a static one); None: every
         function that no other calls. Recursion anywhere in the graph is refused either way.
     externals : mapping of str to int or None
         Stack of functions outside the files [bytes] (default 0 each).
@@ -112,10 +123,10 @@ def stack_usage(
     ext = dict(externals or {})
     called = {d for ds in edges.values() for d in ds}
     nodes = set(frames) | set(edges) | called
-    roots = sorted(n for n in nodes if n not in called) if entries is None else list(entries)
-    for e in roots:
-        if e not in nodes:
-            raise StackError(f"entry {e!r} is not in the call graph")
+    if entries is None:
+        roots = sorted(n for n in nodes if n not in called)
+    else:
+        roots = [_title(e, nodes) for e in entries]
     # depth-first search with an explicit stack: colour 1 = on the path, 2 = done
     colour: dict[str, int] = {}
     best: dict[str, tuple[int, tuple[str, ...]]] = {}
