@@ -100,7 +100,7 @@ def main() -> None:
     groups: dict[tuple[int, int], list[RecordedSolver]] = {}
     for r in solvers:
         groups.setdefault((r.n, r.m), []).append(r)
-    print("| QP (n, m) | solves | active | sw_qp median / p99 [us] | DAQP median / p99 [us] "
+    print("| QP (n, m) | solves | DAQP lam != 0 | sw_qp median / p99 [us] | DAQP median / p99 [us] "
           "| max abs(x - x_daqp) |")  # fmt: skip
     print("|---|---|---|---|---|---|")
     for (n, m), rs in sorted(groups.items()):
