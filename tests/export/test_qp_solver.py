@@ -220,8 +220,10 @@ def test_non_finite_inputs_and_bad_setup(so: Path) -> None:
         out = c.solve(np.array(f), np.array(u), np.array(lo))
         assert out.status == -3
         assert np.array_equal(out.x, np.zeros(2)) and np.array_equal(out.lam, np.zeros(3))
-    # an infinite bound is an absent one
+    # a bound with |b| >= SW_QP_INF is absent, whatever its sign
     out = c.solve(np.array([-10.0, 0.0]), np.array([np.inf, 1.0, np.inf]), -np.full(3, np.inf))
+    assert out.status == 1 and np.abs(out.x - [5.0, 0.0]).max() <= 1e-12
+    out = c.solve(np.array([-10.0, 0.0]), np.array([-INF, 1.0, -np.inf]), np.full(3, INF))
     assert out.status == 1 and np.abs(out.x - [5.0, 0.0]).max() <= 1e-12
     with pytest.raises(ExportError, match="bad-setup"):
         CQPSolver(so, np.diag([1.0, -1.0]), A, 2, nmax=NMAX)  # not positive definite

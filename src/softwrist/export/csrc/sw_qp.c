@@ -18,8 +18,10 @@
 
 static int finite_r(sw_real v) { return v == v && v - v == QC(0.0); }
 
-static int has_upper(sw_real bu) { return bu < SW_QP_INF; }
-static int has_lower(sw_real bl) { return bl > -SW_QP_INF; }
+/* A bound is present when |b| < SW_QP_INF (an upper bound of -Inf is absent too). */
+static int present(sw_real b) { return b < SW_QP_INF && b > -SW_QP_INF; }
+static int has_upper(sw_real bu) { return present(bu); }
+static int has_lower(sw_real bl) { return present(bl); }
 
 /* Constraint i is an equality: both bounds present and bu - bl <= SW_QP_EQ_TOL. */
 static int is_equality(const sw_real *bu, const sw_real *bl, int i)
