@@ -17,6 +17,7 @@ from pathlib import Path
 import daqp
 import numpy as np
 import pytest
+from scipy.optimize import linprog
 
 from softwrist.control.qp_record import RecordedSolver
 from softwrist.export.errors import ExportError
@@ -204,6 +205,46 @@ def test_infeasible_problems(so: Path) -> None:
         good_u[2] = -1.0
         x, _, _ = _daqp(H, f, A, good_u, good_l)
         assert np.abs(c.solve(f, good_u, good_l).x - x).max() <= TOL
+
+
+def test_feasibility_verdicts_match_a_linear_program(so: Path) -> None:
+    """Ill-conditioned H (eigenvalues 1e-3..1e5), duplicated rows, equalities, some problems
+    infeasible: INFEASIBLE exactly when scipy's HiGHS finds no feasible point, and every
+    OPTIMAL point feasible and DAQP's minimiser where DAQP solves."""
+    rng = np.random.default_rng(5)
+    verdicts = {True: 0, False: 0}
+    for k in range(400):
+        n = int(rng.integers(1, NMAX + 1))
+        mc = int(rng.integers(0, MMAX - n + 1))
+        Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+        H = Q @ np.diag(10 ** rng.uniform(-3, 5, n)) @ Q.T
+        H = (H + H.T) / 2
+        A = rng.standard_normal((mc, n))
+        if mc > 2 and k % 3 == 0:
+            A[1], A[2] = A[0], -3 * A[0]
+        f = rng.standard_normal(n) * 10 ** rng.uniform(-1, 3)
+        ax = np.concatenate((x0 := 0.1 * rng.standard_normal(n), A @ x0))
+        bu = ax + rng.uniform(0, 2, n + mc)
+        bl = ax - rng.uniform(0, 2, n + mc)
+        bu[rng.uniform(size=n + mc) < 0.2] = INF
+        bl[rng.uniform(size=n + mc) < 0.2] = -INF
+        eq = (rng.uniform(size=n + mc) < 0.05) & (bu < INF)
+        bl[eq] = bu[eq]  # equalities off x0: some problems have no point
+        out = CQPSolver(so, H, A, n, nmax=NMAX).solve(f, bu, bl)
+        M = np.vstack((np.eye(n), A))
+        up, lo = bu < INF, bl > -INF
+        a_ub, b_ub = np.vstack((M[up], -M[lo])), np.concatenate((bu[up], -bl[lo]))
+        lp = linprog(np.zeros(n), A_ub=a_ub, b_ub=b_ub, bounds=[(None, None)] * n)
+        feasible = lp.status == 0
+        assert out.status == (1 if feasible else -2), (k, lp.status, out.status)
+        verdicts[feasible] += 1
+        if feasible:
+            full = M @ out.x
+            assert np.all(full[up] <= bu[up] + 1e-8) and np.all(full[lo] >= bl[lo] - 1e-8)
+            x, flag, _ = _daqp(H, f, A, bu, bl)
+            if flag == 1:
+                assert np.abs(out.x - x).max() <= 1e-9 * max(1.0, float(np.abs(x).max()))
+    assert min(verdicts.values()) > 50
 
 
 def test_non_finite_inputs_and_bad_setup(so: Path) -> None:
