@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -323,6 +324,18 @@ def test_iteration_limit_is_flagged(so: Path) -> None:
     assert out.status == -1 and out.iterations == 2 and np.isfinite(out.x).all()
     out = c.solve(np.array([10.0, 10.0, 10.0]), np.full(3, INF), np.zeros(3))
     assert out.status == -1  # no warm start kept from a failed solve
+
+
+def test_every_loop_has_a_compile_time_bound_and_no_heap() -> None:
+    """Each for loop of sw_qp.c names SW_QP_NMAX, SW_QP_MMAX or SW_QP_ITER_MAX in its header;
+    no while, goto or allocator."""
+    code = re.sub(r"/\*.*?\*/", "", (CSRC / "sw_qp.c").read_text(), flags=re.S)
+    headers = re.findall(r"\bfor\s*\(([^)]*)\)", code)
+    assert len(headers) > 30
+    for h in headers:
+        assert re.search(r"SW_QP_(NMAX|MMAX|ITER_MAX)", h), h
+    for word in ("while", "goto", "malloc", "calloc", "realloc", "free", "alloca"):
+        assert re.search(rf"\b{word}\b", code) is None, word
 
 
 def _compile(cc: str, out: Path, flags: tuple[str, ...], *extra: str) -> Path:
