@@ -8,7 +8,12 @@ package's C timer). Each solve keeps the fastest of ``--repeats`` replays (the m
 the minimum is the least disturbed measure). Also printed: the largest ``|x - x_daqp|`` and the
 M4F figures: the object's size (``arm-none-eabi-size``) and the static stack bound of
 ``sw_qp_solve`` (:func:`softwrist.export.stack_usage.stack_usage` on gcc's call graph), single
-precision at the recorded sizes (``SW_QP_NMAX`` 8, ``SW_QP_MMAX`` 48).
+precision at the recorded sizes (``SW_QP_NMAX`` 8, ``SW_QP_MMAX`` 48); and, when
+``qemu-system-arm`` is installed, the instructions of each ``sw_qp_solve`` on the recorded
+problems (float data) in a bare-metal MPS2 AN386 image (``benchmarks/qp_m4f_count.c``) under
+``-icount shift=0``: SysTick counts at the 25 MHz system clock, converted with a calibration
+loop of 200,000 instructions (resolution: one count, 40 instructions). Instructions, not cycles:
+no flash wait states or multi-cycle instructions are modelled.
 
 Run: ``.venv/bin/python benchmarks/bench_qp_solver.py [--duration S] [--repeats N]``.
 """
@@ -17,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import re
 import shutil
 import subprocess
 import tempfile
@@ -33,6 +39,12 @@ from softwrist.export.soft_double import soft_double_calls
 from softwrist.export.stack_usage import stack_usage
 
 HARNESS = Path(__file__).with_name("qp_timing.c")
+M4F_HARNESS = Path(__file__).with_name("qp_m4f_count.c")
+LINKER = Path(__file__).resolve().parents[1] / "firmware/arm/mps2_an386.ld"
+_GROUP = re.compile(
+    r"group (\d+) n (\d+) m (\d+) solves (\d+) worst (\d+) sum (\d+) iterations (\d+) "
+    r"failed (\d+)"
+)
 
 
 def _ours(so: Path, r: RecordedSolver, repeats: int) -> tuple[np.ndarray, np.ndarray]:
@@ -90,6 +102,69 @@ def _m4f(out: Path) -> None:
           f"{', '.join(soft_double_calls([obj])) or 'none'} |")  # fmt: skip
 
 
+def _c_array(name: str, values: np.ndarray, ctype: str = "sw_real") -> str:
+    flat = np.asarray(values).ravel()
+    if ctype == "sw_real":
+        body = ", ".join(f"{float(np.float32(v))!r}f" for v in flat) or "0.0f"
+    else:
+        body = ", ".join(str(int(v)) for v in flat) or "0"
+    return f"static const {ctype} {name}[] = {{{body}}};\n"
+
+
+def _m4f_data(solvers: list[RecordedSolver]) -> str:
+    """The problems as C data (``qp_m4f_data.h``): one group per recorded solver."""
+    out = ["typedef struct { int n, m, count; const sw_real *H, *A, *f, *bu, *bl;\n",
+           "                 const unsigned char *warm; } qp_group_t;\n"]  # fmt: skip
+    groups = []
+    for g, r in enumerate(solvers):
+        out += [_c_array(f"H{g}", r.H), _c_array(f"A{g}", r.A if r.A.size else np.zeros(1)),
+                _c_array(f"f{g}", np.array([s.f for s in r.solves])),
+                _c_array(f"bu{g}", np.array([s.bupper for s in r.solves])),
+                _c_array(f"bl{g}", np.array([s.blower for s in r.solves])),
+                _c_array(f"w{g}", np.array([s.warm for s in r.solves]), "unsigned char")]  # fmt: skip
+        groups.append(f"{{{r.n}, {r.m}, {len(r.solves)}, H{g}, A{g}, f{g}, bu{g}, bl{g}, w{g}}}")
+    out.append(f"#define QP_GROUPS {len(groups)}\n")
+    out.append(f"static const qp_group_t qp_groups[] = {{{', '.join(groups)}}};\n")
+    return "".join(out)
+
+
+def _m4f_instructions(solvers: list[RecordedSolver], out: Path) -> None:
+    """Print the instructions per sw_qp_solve on the M4F (QEMU), per QP shape."""
+    if shutil.which("qemu-system-arm") is None or shutil.which("arm-none-eabi-gcc") is None:
+        print("qemu-system-arm or arm-none-eabi-gcc not installed: no M4F instruction counts")
+        return
+    (out / "qp_m4f_data.h").write_text(_m4f_data(solvers))
+    elf = out / "qp_m4f.elf"
+    cmd = ["arm-none-eabi-gcc", "-std=c99", "-O2", *CORTEX_M4F_FLAGS, *qp_flags("single", 8, 48),
+           f"-I{CSRC}", f"-I{out}", "-nostartfiles", "-T", str(LINKER), "--specs=nano.specs",
+           "--specs=nosys.specs", str(M4F_HARNESS), str(CSRC / "sw_qp.c"), "-lm", "-o", str(elf)]  # fmt: skip
+    subprocess.run(cmd, check=True)
+    qemu = ["qemu-system-arm", "-M", "mps2-an386", "-icount", "shift=0", "-nographic",
+            "-monitor", "none", "-serial", "none", "-semihosting-config",
+            "enable=on,target=native", "-kernel", str(elf)]  # fmt: skip
+    run = subprocess.run(qemu, capture_output=True, text=True, timeout=600, check=False)
+    text = run.stdout + run.stderr
+    calib = re.search(r"calibration (\d+)", text)
+    if calib is None:
+        print(f"the M4F count image printed no calibration: {text[:200]!r}")
+        return
+    per_count = 200000.0 / int(calib.group(1))
+    rows: dict[tuple[int, int], list[int]] = {}
+    for m in _GROUP.finditer(text):
+        _, n, mm, count, worst, total, iters, failed = map(int, m.groups())
+        acc = rows.setdefault((n, mm), [0, 0, 0, 0, 0])
+        acc[0] += count
+        acc[1] = max(acc[1], worst)
+        acc[2] += total
+        acc[3] = max(acc[3], iters)
+        acc[4] += failed
+    print("\n| M4F QEMU, single: QP (n, m) | solves | mean / worst instructions per solve "
+          "| worst iterations | not optimal |\n|---|---|---|---|---|")  # fmt: skip
+    for (n, mm), (count, worst, total, iters, failed) in sorted(rows.items()):
+        print(f"| ({n}, {mm}) | {count} | {per_count * total / count:,.0f} / "
+              f"{per_count * worst:,.0f} | {iters} | {failed} |")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--duration", type=float, default=1.5, help="length of each run [s]")
@@ -118,6 +193,7 @@ def main() -> None:
               f"{np.percentile(a, 99):.2f} | {np.median(b):.2f} / {np.percentile(b, 99):.2f} "
               f"| {err:.1e} |")  # fmt: skip
     _m4f(so.parent)
+    _m4f_instructions(solvers, so.parent)
 
 
 if __name__ == "__main__":
