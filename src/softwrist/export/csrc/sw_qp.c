@@ -23,11 +23,11 @@ static int present(sw_real b) { return b < SW_QP_INF && b > -SW_QP_INF; }
 static int has_upper(sw_real bu) { return present(bu); }
 static int has_lower(sw_real bl) { return present(bl); }
 
-/* Constraint i is an equality: both bounds present and bu - bl <= SW_QP_EQ_TOL. */
-static int is_equality(const sw_real *bu, const sw_real *bl, int i)
-{
-    return has_upper(bu[i]) && has_lower(bl[i]) && bu[i] - bl[i] <= SW_QP_EQ_TOL;
-}
+/* Per-constraint flags of one solve (set once from the bounds, the working set kept in step). */
+#define K_UP 1u  /* upper bound present */
+#define K_LO 2u  /* lower bound present */
+#define K_EQ 4u  /* both present and bu - bl <= SW_QP_EQ_TOL: an equality, never dropped */
+#define K_ACT 8u /* in the working set */
 
 /* Right-hand side of side s of constraint i, written as (s a_i)' x <= rhs. */
 static sw_real rhs_of(const sw_real *bu, const sw_real *bl, int i, int s)
@@ -262,22 +262,10 @@ sw_qp_status_t sw_qp_setup(sw_qp_t *q, int n, int m, int ms, const sw_real *H, c
     return SW_QP_OPTIMAL;
 }
 
-/* Index of constraint i in the working set, or -1. */
-static int active_pos(const sw_qp_t *q, int i)
-{
-    int k;
-    for (k = 0; k < SW_QP_NMAX && k < q->nact; ++k) {
-        if (q->act[k] == i) {
-            return k;
-        }
-    }
-    return -1;
-}
-
 /* Re-enter the remembered working set, then drop entries whose multipliers have the wrong
    sign until the point is dual feasible. Returns the drops made. */
 static int warm_start(sw_qp_t *q, const sw_real *f, const sw_real *bu, const sw_real *bl,
-                      sw_real *x)
+                      unsigned char *kind, sw_real *x)
 {
     int wl[SW_QP_NMAX], ws[SW_QP_NMAX];
     sw_real d[SW_QP_NMAX];
@@ -295,7 +283,7 @@ static int warm_start(sw_qp_t *q, const sw_real *f, const sw_real *bu, const sw_
     for (k = 0; k < SW_QP_NMAX && k < nw; ++k) {
         sw_real dz = QC(0.0), dn = QC(0.0);
         int c = wl[k], s = ws[k];
-        if (c < 0 || c >= q->m || (s > 0 ? !has_upper(bu[c]) : !has_lower(bl[c]))) {
+        if (c < 0 || c >= q->m || (kind[c] & (s > 0 ? K_UP : K_LO)) == 0u) {
             continue;
         }
         jt_normal(q, c, s, d);
@@ -314,7 +302,7 @@ static int warm_start(sw_qp_t *q, const sw_real *f, const sw_real *bu, const sw_
         int l = -1;
         sw_real worst = QC(0.0);
         for (j = 0; j < SW_QP_NMAX && j < q->nact; ++j) {
-            if (!is_equality(bu, bl, q->act[j]) && q->u[j] < worst) {
+            if ((kind[q->act[j]] & K_EQ) == 0u && q->u[j] < worst) {
                 worst = q->u[j];
                 l = j;
             }
@@ -326,6 +314,9 @@ static int warm_start(sw_qp_t *q, const sw_real *f, const sw_real *bu, const sw_
         working_point(q, f, bu, bl, x);
         ++drops;
     }
+    for (k = 0; k < SW_QP_NMAX && k < q->nact; ++k) {
+        kind[q->act[k]] |= K_ACT;
+    }
     return drops;
 }
 
@@ -333,6 +324,7 @@ sw_qp_status_t sw_qp_solve(sw_qp_t *q, const sw_real *f, const sw_real *bu, cons
                            sw_real *x, sw_real *lam, int *iterations)
 {
     sw_real d[SW_QP_NMAX], z[SW_QP_NMAX], r[SW_QP_NMAX];
+    unsigned char kind[SW_QP_MMAX];
     sw_qp_status_t status = SW_QP_ITER_LIMIT;
     int i, j, k, it = 0, n, m, stop = 0;
     if (iterations != NULL) {
@@ -364,28 +356,34 @@ sw_qp_status_t sw_qp_solve(sw_qp_t *q, const sw_real *f, const sw_real *bu, cons
             q->nact = 0;
             return SW_QP_NONFINITE;
         }
-        if (has_upper(bu[i]) && has_lower(bl[i]) && bl[i] - bu[i] > SW_QP_PRIMAL_TOL) {
-            q->nact = 0;
-            return SW_QP_INFEASIBLE;
+        kind[i] = (unsigned char)((has_upper(bu[i]) ? K_UP : 0u) | (has_lower(bl[i]) ? K_LO : 0u));
+        if (kind[i] == (K_UP | K_LO)) {
+            if (bl[i] - bu[i] > SW_QP_PRIMAL_TOL) {
+                q->nact = 0;
+                return SW_QP_INFEASIBLE;
+            }
+            if (bu[i] - bl[i] <= SW_QP_EQ_TOL) {
+                kind[i] = (unsigned char)(kind[i] | K_EQ);
+            }
         }
     }
-    it = warm_start(q, f, bu, bl, x);
+    it = warm_start(q, f, bu, bl, kind, x);
     for (k = 0; k < SW_QP_ITER_MAX; ++k) {
         sw_real best = SW_QP_PRIMAL_TOL, uplus = QC(0.0);
         int p = -1, ps = 0, step;
         /* the most violated constraint outside the working set */
         for (i = 0; i < SW_QP_MMAX && i < m; ++i) {
             sw_real ax;
-            if (active_pos(q, i) >= 0) {
+            if ((kind[i] & K_ACT) != 0u || (kind[i] & (K_UP | K_LO)) == 0u) {
                 continue;
             }
             ax = normal_dot(q, i, x);
-            if (has_upper(bu[i]) && ax - bu[i] > best) {
+            if ((kind[i] & K_UP) != 0u && ax - bu[i] > best) {
                 best = ax - bu[i];
                 p = i;
                 ps = 1;
             }
-            if (has_lower(bl[i]) && bl[i] - ax > best) {
+            if ((kind[i] & K_LO) != 0u && bl[i] - ax > best) {
                 best = bl[i] - ax;
                 p = i;
                 ps = -1;
@@ -432,7 +430,7 @@ sw_qp_status_t sw_qp_solve(sw_qp_t *q, const sw_real *f, const sw_real *bu, cons
                 r[j] = acc / q->R[j][j];
             }
             for (j = 0; j < SW_QP_NMAX && j < q->nact; ++j) {
-                if (r[j] > QC(0.0) && !is_equality(bu, bl, q->act[j]) && q->u[j] / r[j] < t1) {
+                if (r[j] > QC(0.0) && (kind[q->act[j]] & K_EQ) == 0u && q->u[j] / r[j] < t1) {
                     t1 = q->u[j] / r[j];
                     l = j;
                 }
@@ -457,9 +455,11 @@ sw_qp_status_t sw_qp_solve(sw_qp_t *q, const sw_real *f, const sw_real *bu, cons
             uplus += t;
             if (!dep && !(t1 < t2)) {
                 add_active(q, p, ps, d, uplus);
+                kind[p] = (unsigned char)(kind[p] | K_ACT);
                 working_point(q, f, bu, bl, x);
                 break;
             }
+            kind[q->act[l]] = (unsigned char)(kind[q->act[l]] & ~K_ACT);
             drop_active(q, l);
         }
         if (stop) {
