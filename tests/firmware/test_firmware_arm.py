@@ -41,8 +41,8 @@ from softwrist.hardware.camera_model import (
     load_transform,
 )
 from softwrist.hardware.emulated_controller import OnboardState, board_controller
-from softwrist.hardware.loop import LoopConfig, RealTimeClock
-from softwrist.hardware.onboard import OnboardLink, OnboardLoop
+from softwrist.hardware.loop import LoopConfig, RealTimeClock, RigLoop
+from softwrist.hardware.onboard import OnboardCommander, OnboardLink
 from softwrist.hardware.onboard_virtual import _TappedOnboardLink
 from softwrist.hardware.safety import SafetyLimits
 from softwrist.hardware.serial_link import LinkConfig, SerialLink
@@ -83,7 +83,7 @@ class QemuBoard:
 
     ``icount``: QEMU's ``-icount`` setting, or None: the board's clock is the host's (a loaded
     host loses timer ticks, so the board's controller clock lags; the host stamps frames by
-    their age on the board's clock, :class:`~softwrist.hardware.onboard.OnboardLoop`).
+    their age on the board's clock, :class:`~softwrist.hardware.onboard.OnboardCommander`).
     """
 
     def __init__(self, elf: Path, icount: str | None = None) -> None:
@@ -227,7 +227,8 @@ def test_the_wrist_follows_the_firmware_in_qemu(qemu: QemuBoard, tmp_path: Path)
     clock = RealTimeClock()
     with _QemuRig(qemu.port, plant, cam, clock) as rig:
         log = RigLogWriter(path, MODEL.tendons.labels, {"design": "paper (on-board, QEMU)"})
-        loop = OnboardLoop(rig, tracker, MODEL, ref, cfg, clock, log)
+        board = OnboardCommander(rig.link)
+        loop = RigLoop(rig, tracker, board, MODEL, ref, cfg, clock, log)
         outcome = loop.run()
         log.close()
     cols = read_columns(path)
@@ -241,7 +242,7 @@ def test_the_wrist_follows_the_firmware_in_qemu(qemu: QemuBoard, tmp_path: Path)
     print(
         f"{settled.sum()} rows 3.3-4 s on the board's clock, alpha {np.min(alpha, initial=9):.4f}"
         f"..{np.max(alpha, initial=-9):.4f} rad; the board's clock ran at {rate:.2f} of real "
-        f"time; overruns {loop.max_overruns}"
+        f"time; overruns {board.max_overruns}"
     )
     assert outcome.completed, outcome.reason
     assert outcome.disabled

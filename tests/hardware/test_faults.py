@@ -105,11 +105,13 @@ def test_an_exception_in_each_component_ends_in_the_safe_stop(
         elif component == "estimator":  # also breaks the safe stop's own pose estimate
             loop.estimator.predict = raise_at(0.8, loop.estimator.predict, boom, c)  # type: ignore[method-assign]
         elif component == "controller":
-            loop.ctrl.update = raise_at(0.8, loop.ctrl.update, boom, c)  # type: ignore[method-assign]
+            loop.commander.ctrl.update = raise_at(0.8, loop.commander.ctrl.update, boom, c)  # type: ignore[method-assign]
         elif component == "controller step":
-            loop.ctrl.ctrl.step = raise_at(0.8, loop.ctrl.ctrl.step, boom, c)  # type: ignore[method-assign]
+            loop.commander.ctrl.ctrl.step = raise_at(0.8, loop.commander.ctrl.ctrl.step, boom, c)  # type: ignore[method-assign]
         elif component == "controller tensions":
-            loop.ctrl.ctrl.tensions = raise_at(0.8, loop.ctrl.ctrl.tensions, boom, c)  # type: ignore[method-assign]
+            loop.commander.ctrl.ctrl.tensions = raise_at(
+                0.8, loop.commander.ctrl.ctrl.tensions, boom, c
+            )  # type: ignore[method-assign]
         elif component == "on_cycle hook":  # where the ROS bridge drives the loop
             loop.on_cycle = raise_at(0.8, lambda lp, t: None, boom, c)
         else:
@@ -159,6 +161,53 @@ class FullDiskWriter(RigLogWriter):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         super()._put(data)
         self.written += len(data)
+
+
+class BrokenDiskWriter(RigLogWriter):
+    """A real writer whose device fails every write (EIO) once ``after`` rows are written; it
+    counts the writes asked of it (``puts``)."""
+
+    def __init__(self, *args: Any, after: int, **kwargs: Any) -> None:
+        self.after, self.puts = after, 0
+        super().__init__(*args, **kwargs)
+
+    def _put(self, data: bytes) -> None:
+        self.puts += 1
+        if self.rows >= self.after:
+            raise OSError(errno.EIO, os.strerror(errno.EIO))
+        super()._put(data)
+
+
+def assert_log_error_stop(outcome: RunOutcome, writer: BrokenDiskWriter, path: Path) -> None:
+    """A log write error (not a full disk): the safe stop with the cause, the log cut at the
+    failure, and nothing kept per row after it (the loop stopped; the stop's rows are tried
+    once each and dropped)."""
+    assert outcome.reason == "log write failed: [Errno 5] Input/output error", outcome.reason
+    assert outcome.log_error == outcome.reason and not outcome.warnings
+    assert outcome.ramped and outcome.disabled, outcome.stop_problem
+    assert read_rig_log(path, include_stop=True).t.size == writer.after  # nothing after it
+    n_ramp = round(SafetyLimits().ramp_s * 100.0)
+    # the header, the rows, the failed row (and the reserve's retry), the ramp, the disable
+    assert writer.puts <= 1 + writer.after + 2 + n_ramp + 1
+
+
+def test_a_log_write_error_stops_safely_and_the_ramp_goes_on(
+    tmp_path: Path, rigs: list[VirtualRig], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    made: list[BrokenDiskWriter] = []
+
+    def writer(path: Path, labels: Any, meta: Any) -> RigLogWriter:
+        made.append(BrokenDiskWriter(path, labels, meta, after=120))
+        return made[-1]
+
+    import test_virtual_rig
+
+    monkeypatch.setattr(test_virtual_rig, "RigLogWriter", writer)
+    outcome, rig, path = run_virtual(tmp_path, rigs, duration=3.0)
+    COUNTS["log write error"] = COUNTS.get("log write error", 0) + 1
+    assert_log_error_stop(outcome, made[0], path)
+    assert not device_enabled(rig)
+    assert outcome.timing.cycles < 300  # it stopped at the failure, not at the end
 
 
 @pytest.mark.parametrize("reserve", [True, False])

@@ -10,6 +10,7 @@ within 0.02 rad).
 from __future__ import annotations
 
 import math
+import os
 import signal
 import time
 from collections.abc import Callable
@@ -17,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_faults import BrokenDiskWriter, FullDiskWriter, assert_log_error_stop
 
 from softwrist.cli.main import main
 from softwrist.control.reference import Reference
@@ -31,10 +33,10 @@ from softwrist.hardware.camera_model import (
 from softwrist.hardware.codec import StatusFlag
 from softwrist.hardware.emulated_controller import BoardController, board_controller
 from softwrist.hardware.emulator import EmulatorConfig, Faults
-from softwrist.hardware.loop import LoopConfig, RealTimeClock, RunOutcome
-from softwrist.hardware.onboard import OnboardLoop
+from softwrist.hardware.loop import LoopConfig, RealTimeClock, RigLoop, RunOutcome
+from softwrist.hardware.onboard import OnboardCommander
 from softwrist.hardware.onboard_virtual import OnboardVirtualRig
-from softwrist.hardware.safety import SafetyLimits
+from softwrist.hardware.safety import SafetyLimits, stop_signals
 from softwrist.hardware.serial_link import LinkConfig
 from softwrist.hardware.tracking import ArcTracker, TrackerConfig
 from softwrist.hardware.virtual import VirtualCamera, VirtualPlant
@@ -62,14 +64,16 @@ def run_onboard(
     occlusions: tuple[tuple[float, float], ...] = (),
     unplug_at: float | None = None,
     lost_marker_s: float = 1.5,
-    fault: tuple[float, Callable[[OnboardVirtualRig, OnboardLoop], None]] | None = None,
+    fault: tuple[float, Callable[[OnboardVirtualRig, RigLoop], None]] | None = None,
     watchdog_s: float = 5.0,
     faults: Faults | None = None,
     after: Callable[[OnboardVirtualRig], None] | None = None,
+    writer: Callable[..., RigLogWriter] = RigLogWriter,
 ) -> tuple[RunOutcome, OnboardVirtualRig, Path]:
     """A run on the virtual rig; ``fault = (t, inject)`` calls ``inject(rig, loop)`` once, in
     the first cycle at or after t [s] (before the rig advances); ``after(rig)`` is called
-    after the run, with the emulator still running."""
+    after the run, with the emulator still running; ``writer(path, labels, meta)`` makes the
+    log."""
     cfg = LoopConfig(rate_hz=100.0, duration_s=duration, gamma=GAMMA,
                      limits=SafetyLimits(lost_marker_timeout_s=lost_marker_s))  # fmt: skip
     plant = VirtualPlant(MODEL, StepperConfig(), TendonSpringConfig())
@@ -88,8 +92,9 @@ def run_onboard(
     ref = Reference(start=0.0, target=TARGET, t0=0.4, duration=1.2)
     path = tmp_path / "onboard.csv"
     with rig:
-        log = RigLogWriter(path, MODEL.tendons.labels, {"design": "paper (on-board)"})
-        loop = OnboardLoop(rig, tracker, MODEL, ref, cfg, RealTimeClock(), log)
+        log = writer(path, MODEL.tendons.labels, {"design": "paper (on-board)"})
+        loop = RigLoop(rig, tracker, OnboardCommander(rig.link), MODEL, ref, cfg, RealTimeClock(),
+                       log)  # fmt: skip
         if unplug_at is not None:
             fault = (unplug_at, lambda r, _: r.emulator.unplug())
         if fault is not None:
@@ -177,7 +182,7 @@ def test_the_boards_emergency_stop_ends_in_the_safe_stop(
 def test_a_frame_stream_that_stops_ends_in_the_safe_stop(
     tmp_path: Path, board: BoardController
 ) -> None:
-    def camera_stops(rig: OnboardVirtualRig, _: OnboardLoop) -> None:
+    def camera_stops(rig: OnboardVirtualRig, _: RigLoop) -> None:
         rig.frame = lambda t: None  # type: ignore[method-assign]
 
     outcome, rig, path = run_onboard(tmp_path, board, fault=(1.0, camera_stops), lost_marker_s=1.0)
@@ -188,7 +193,7 @@ def test_a_frame_stream_that_stops_ends_in_the_safe_stop(
 def test_an_exception_in_the_tracker_ends_in_the_safe_stop(
     tmp_path: Path, board: BoardController
 ) -> None:
-    def tracker_fails(_: OnboardVirtualRig, loop: OnboardLoop) -> None:
+    def tracker_fails(_: OnboardVirtualRig, loop: RigLoop) -> None:
         def update(image: object, t: float) -> object:
             raise RuntimeError("tracker went wrong")
 
@@ -202,7 +207,7 @@ def test_an_exception_in_the_tracker_ends_in_the_safe_stop(
 def test_ctrl_c_mid_run_and_again_in_the_disable_end_disabled(
     tmp_path: Path, board: BoardController
 ) -> None:
-    def ctrl_c(rig: OnboardVirtualRig, _: OnboardLoop) -> None:
+    def ctrl_c(rig: OnboardVirtualRig, _: RigLoop) -> None:
         disable, calls = rig.link.disable, []
 
         def interrupted_once() -> object:
@@ -225,7 +230,7 @@ def test_a_stalled_board_is_left_to_its_watchdog_which_disables(
     faults, stalled_at, watchdog_s = Faults(), [], 2.0
     tripped: list[bool] = []
 
-    def stall(_: OnboardVirtualRig, __: OnboardLoop) -> None:
+    def stall(_: OnboardVirtualRig, __: RigLoop) -> None:
         faults.stalled = True
         stalled_at.append(time.monotonic())
 
@@ -253,3 +258,46 @@ def test_the_cli_refuses_onboard_with_fast(capsys: pytest.CaptureFixture[str]) -
     assert main(["run", "--virtual", "--onboard", "--fast", "--log", "x.csv"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--onboard" in err[0] and "--fast" in err[0]
+
+
+def test_a_full_disk_ends_in_the_safe_stop_with_the_reserve(
+    tmp_path: Path, board: BoardController
+) -> None:
+    """The same safe stop as the host's: the reserve takes the stop's rows."""
+    made: list[FullDiskWriter] = []
+
+    def writer(path: Path, labels: object, meta: object) -> RigLogWriter:
+        made.append(FullDiskWriter(path, labels, meta, room=40_000, reserve_bytes=32768))
+        return made[-1]
+
+    outcome, rig, path = run_onboard(tmp_path, board, duration=20.0, writer=writer)
+    assert outcome.reason == "log write failed: [Errno 28] No space left on device"
+    assert outcome.log_error == outcome.reason and not outcome.warnings
+    assert_safe_stop(outcome, rig, path, "No space left")
+    assert read_rig_log(path).t[-1] < 19.0  # stopped when the disk filled, not at the end
+    assert not list(tmp_path.glob("*.reserve"))
+
+
+def test_a_log_write_error_ends_in_the_safe_stop(tmp_path: Path, board: BoardController) -> None:
+    made: list[BrokenDiskWriter] = []
+
+    def writer(path: Path, labels: object, meta: object) -> RigLogWriter:
+        made.append(BrokenDiskWriter(path, labels, meta, after=120))
+        return made[-1]
+
+    outcome, rig, path = run_onboard(tmp_path, board, duration=20.0, writer=writer)
+    assert_log_error_stop(outcome, made[0], path)
+    assert not device_enabled(rig) and not rig.plant.enabled
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_ends_in_the_safe_stop(
+    tmp_path: Path, board: BoardController, sig: signal.Signals
+) -> None:
+    def send(_: OnboardVirtualRig, __: RigLoop) -> None:
+        os.kill(os.getpid(), sig)
+
+    with stop_signals():
+        outcome, rig, path = run_onboard(tmp_path, board, fault=(1.0, send))
+    assert outcome.interrupted_by == sig
+    assert_safe_stop(outcome, rig, path, f"interrupted ({sig.name})")

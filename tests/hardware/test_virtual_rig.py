@@ -24,6 +24,7 @@ from softwrist.hardware.camera_model import (
 )
 from softwrist.hardware.codec import StatusFlag
 from softwrist.hardware.emulator import EmulatorConfig, Faults
+from softwrist.hardware.host_commander import HostCommander
 from softwrist.hardware.loop import (
     Clock,
     LoopConfig,
@@ -91,7 +92,7 @@ def run_virtual(
     tracker = ArcTracker(CALIB, BASE, MARKER)
     ctrl = make_controller(controller, MODEL, 0.0, stepper=stepper, spring=spring)
     assert isinstance(ctrl, RobustController) is (controller == "robust")
-    loop = RigLoop(rig, tracker, ctrl, MODEL, ref, cfg, clock, log)
+    loop = RigLoop(rig, tracker, HostCommander(ctrl, cfg.rate_hz), MODEL, ref, cfg, clock, log)
     if callable(setup):
         setup(loop, rig)
     try:
@@ -255,7 +256,7 @@ def test_ctrl_c_ramps_to_pretension_and_disables(tmp_path: Path, rigs: list[Virt
 
 def test_nan_in_the_controller_stops_safely(tmp_path: Path, rigs: list[VirtualRig]) -> None:
     def setup(loop: RigLoop, rig: VirtualRig) -> None:
-        real = loop.ctrl.ctrl.tensions  # the ID-MPC inside the planar adapter
+        real = loop.commander.ctrl.ctrl.tensions  # the ID-MPC inside the planar adapter
 
         def bad(alpha: float, alpha_dot: float, tau: float):  # type: ignore[no-untyped-def]
             out = real(alpha, alpha_dot, tau)
@@ -263,7 +264,7 @@ def test_nan_in_the_controller_stops_safely(tmp_path: Path, rigs: list[VirtualRi
                 out.tensions[1] = math.nan
             return out
 
-        loop.ctrl.ctrl.tensions = bad  # type: ignore[method-assign]
+        loop.commander.ctrl.ctrl.tensions = bad  # type: ignore[method-assign]
 
     outcome, _, _ = run_virtual(tmp_path, rigs, setup=setup, duration=1.5)
     assert outcome.reason.startswith("non-finite") and outcome.disabled

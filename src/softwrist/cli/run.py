@@ -61,16 +61,18 @@ from softwrist.hardware.camera_model import (
     load_transform,
 )
 from softwrist.hardware.emulated_controller import board_controller
+from softwrist.hardware.host_commander import HostCommander
 from softwrist.hardware.live import CameraThread, HardwareRig
 from softwrist.hardware.loop import (
     Clock,
+    Commander,
     LoopConfig,
     RealTimeClock,
     RigLoop,
     RunOutcome,
     SimulatedClock,
 )
-from softwrist.hardware.onboard import OnboardLink, OnboardLoop
+from softwrist.hardware.onboard import OnboardCommander, OnboardLink
 from softwrist.hardware.onboard_virtual import OnboardVirtualRig
 from softwrist.hardware.ros_bridge import RosBridge
 from softwrist.hardware.safety import StopSignal, StopSignals, stop_signals
@@ -107,27 +109,31 @@ def _execute(
     tracker: ArcTracker,
     signals: StopSignals,
 ) -> RunOutcome:
+    """The one rig loop, its commander the host's controller or (``--onboard``) the board's."""
     ref = Reference(start=0.0, target=args.target, t0=args.start, duration=args.move_time)
+    commander: Commander
     if args.onboard:
-        return _execute_onboard(args, rig, clock, model, cfg, tracker, signals, ref)
-    ctrl = make_controller(
-        args.design,
-        model,
-        cfg.gamma,
-        ts=args.ts,
-        alpha_max=cfg.limits.alpha_max,
-        pretension=cfg.pretension,
-        rate_hz=cfg.rate_hz,
-        camera_hz=args.camera_rate,
-        stepper=cfg.stepper,
-        spring=cfg.spring,
-        pose=args.pose_source,
-    )
+        commander, design = OnboardCommander(rig.link), "paper (on-board)"
+    else:
+        ctrl = make_controller(
+            args.design,
+            model,
+            cfg.gamma,
+            ts=args.ts,
+            alpha_max=cfg.limits.alpha_max,
+            pretension=cfg.pretension,
+            rate_hz=cfg.rate_hz,
+            camera_hz=args.camera_rate,
+            stepper=cfg.stepper,
+            spring=cfg.spring,
+            pose=args.pose_source,
+        )
+        commander, design = HostCommander(ctrl, cfg.rate_hz), args.design
     bridge = RosBridge(model.length, args.ros) if args.ros else None
-    log = RigLogWriter(args.log, model.tendons.labels, log_meta(args, model, cfg, args.design),
+    log = RigLogWriter(args.log, model.tendons.labels, log_meta(args, model, cfg, design),
                        command=invocation(args))  # fmt: skip
     try:
-        loop = RigLoop(rig, tracker, ctrl, model, ref, cfg, clock, log)
+        loop = RigLoop(rig, tracker, commander, model, ref, cfg, clock, log)
         if bridge is not None:
             bridge.attach(loop)
         with Progress(cfg.duration_s, "run", unit="s") as bar:
@@ -139,30 +145,6 @@ def _execute(
         log.close()
         if bridge is not None:
             bridge.close()
-
-
-def _execute_onboard(
-    args: argparse.Namespace,
-    rig: Any,
-    clock: Clock,
-    model: WristParams,
-    cfg: LoopConfig,
-    tracker: ArcTracker,
-    signals: StopSignals,
-    ref: Reference,
-) -> RunOutcome:
-    """The loop of ``--onboard`` (:class:`~softwrist.hardware.onboard.OnboardLoop`)."""
-    log = RigLogWriter(args.log, model.tendons.labels, log_meta(args, model, cfg,
-                       "paper (on-board)"), command=invocation(args))  # fmt: skip
-    try:
-        loop = OnboardLoop(rig, tracker, model, ref, cfg, clock, log)
-        with Progress(cfg.duration_s, "run", unit="s") as bar:
-            loop.progress = bar.update_to
-            outcome = loop.run()  # every failure and signal in it ends in its safe stop
-        signals.defer()
-        return outcome
-    finally:
-        log.close()
 
 
 def run(args: argparse.Namespace) -> int:

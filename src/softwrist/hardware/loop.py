@@ -1,23 +1,29 @@
-"""The real-time rig loop: camera, estimator, controller and motors at fixed rates.
+"""The real-time rig loop: camera, estimator, commander and motors at fixed rates.
 
-Each cycle k starts at the scheduled time ``t_k = k / rate_hz`` of a :class:`Clock`:
+One loop for both places the controller can run; a :class:`~.loop_types.Commander` says which:
+:class:`~.host_commander.HostCommander` (host-side targets: the host runs the controller) or
+:class:`~.onboard.OnboardCommander` (the board runs it, protocol version 3: the host sends the
+tracked frames and the reference). Each cycle k starts at the scheduled time
+``t_k = k / rate_hz`` of a :class:`Clock`:
 
 1. the rig advances to t_k (the virtual plant integrates; hardware does nothing);
 2. if a camera frame has arrived it is tracked (:class:`~.tracking.ArcTracker`); a valid one
    corrects the loop's in-plane estimator
    (:class:`~softwrist.control.angle_estimator.AngleEstimator`, for the safety limits and the
-   hold policy) and becomes the controller's newest :class:`~softwrist.control.command.Frame`;
-3. the controller (:class:`~softwrist.control.command.Controller2D`, the one contract; the
-   paper's planar ID-MPC through :class:`~softwrist.control.planar_adapter.PlanarAdapter`) is
-   stepped with that frame, and its tendon travel becomes the motor targets,
-   ``travel_i * steps_per_metre``; while the marker is lost they are held;
-4. the safety supervisor checks everything, then the targets go out with
-   :meth:`~.serial_link.SerialLink.send_targets` and the cycle is logged.
+   hold policy) and becomes the newest :class:`~softwrist.control.command.Frame`;
+3. the commander turns it into the cycle's motor targets and tensions (the host's controller
+   stepped with it, its targets held while the marker is lost; or the frame sent to the board
+   as ``$C``, ``$G`` without one, and the board's ``$O`` report);
+4. the safety supervisor checks the estimate and the commands, the commander sends the
+   targets (host) or checks what only the board reports (on-board), and the cycle is logged:
+   one row format for both (:func:`~softwrist.io.rig_log.log_columns`).
 
-Anything that ends the run leads to the safe stop (:mod:`.safe_stop`: ramp to pretension,
-disable): a stop reason of the supervisor, a :class:`~softwrist.errors.DeviceError`, an
-exception raised by any component (rig, ``on_cycle`` hook, camera, tracker, estimator,
-controller, log), Ctrl-C or a :class:`~.safety.StopSignal`; the end of the run does the same.
+Anything that ends the run leads to the one safe stop (:mod:`.safe_stop`: the device back to
+host targets, the ramp to pretension, the disable), whichever the commander: a stop reason of
+the supervisor, a :class:`~softwrist.errors.DeviceError` (a lost link), an exception raised by
+any component (rig, ``on_cycle`` hook, camera, tracker, estimator, controller, log), a log that
+cannot be written (a full disk, a write error), Ctrl-C or a :class:`~.safety.StopSignal`; the
+end of the run does the same.
 The stop and its cause are the event of a log row, and a last row says whether the device
 confirmed the motors disabled; when the host cannot command the ramp or the disable (link dead,
 device stalled), that row says so and the device's watchdog is relied on. A target beyond the
@@ -43,12 +49,11 @@ from softwrist.control.angle_estimator import (
     AngleEstimator,
     inplane_angle,
 )
-from softwrist.control.command import Controller2D, Frame
-from softwrist.control.paths import LinePath
+from softwrist.control.command import Frame
 from softwrist.control.reference import Reference
-from softwrist.errors import ConfigError
 from softwrist.hardware.clock import Clock, RealTimeClock, SimulatedClock
 from softwrist.hardware.loop_types import (
+    Commander,
     Cycle,
     FrameTracker,
     LoopConfig,
@@ -74,6 +79,7 @@ from softwrist.model.params import TendonParams, WristParams
 
 __all__ = [
     "Clock",
+    "Commander",
     "LoopConfig",
     "RealTimeClock",
     "Rig",
@@ -96,14 +102,13 @@ class RigLoop(SafeStop):
         Link, camera and world.
     tracker : FrameTracker
         Frame to (alpha, gamma), e.g. :class:`~.tracking.ArcTracker`.
-    controller : Controller2D
-        Stepped every cycle with the newest valid frame (the paper's planar ID-MPC through
-        :class:`~softwrist.control.planar_adapter.PlanarAdapter`); its ``Ts`` must be the
-        loop period ``1 / config.rate_hz``.
+    commander : Commander
+        Who commands the motors: :class:`~.host_commander.HostCommander` (the host's
+        controller) or :class:`~.onboard.OnboardCommander` (the board's).
     model : WristParams
         The controller's wrist model (tendon layout).
     reference : Reference
-        alpha_ref(t) [rad].
+        alpha_ref(t) [rad] (clamped to the bending limit less :data:`POSE_MARGIN`).
     config : LoopConfig
         Rates, limits and actuators.
     clock : Clock
@@ -116,19 +121,14 @@ class RigLoop(SafeStop):
         self,
         rig: Rig,
         tracker: FrameTracker,
-        controller: Controller2D,
+        commander: Commander,
         model: WristParams,
         reference: Reference,
         config: LoopConfig,
         clock: Clock,
         log: RigLogWriter | None = None,
     ) -> None:
-        if abs(controller.Ts * config.rate_hz - 1.0) > 1e-9:
-            raise ConfigError(
-                f"controller period {controller.Ts:g} s is not the loop period "
-                f"{1.0 / config.rate_hz:g} s"
-            )
-        self.rig, self.tracker, self.ctrl = rig, tracker, controller
+        self.rig, self.tracker, self.commander = rig, tracker, commander
         self._frame: Frame | None = None  # the newest valid frame since the last cycle
         self.model, self.reference, self.config = model, reference, config
         self.clock, self.log = clock, log
@@ -158,13 +158,17 @@ class RigLoop(SafeStop):
         self.metrics = RunMetrics(log_columns(self.model.tendons.labels), self.model.tendons.labels,
                                   self.reference.t0)  # fmt: skip
         self._stage = "controller"
+        self._frames = self._valid = 0
+        self._alpha_ok = 0.0
         k, reason, signum = 0, "completed", None
         try:
-            self._reset_controller()
+            self._reset_commander()
             self.estimator.reset(0.0)
             self._targets = pretension_steps(0.0, np.zeros(2), *self._act())
             self._stage = "link"
             self.rig.link.enable()
+            started = self.commander.start(self)
+            self._event = "; ".join(e for e in (started, self._event) if e)
             n = round(self.config.duration_s * self.config.rate_hz)
             every = max(round(0.5 * self.config.rate_hz), 1)
             while k < n:
@@ -205,8 +209,8 @@ class RigLoop(SafeStop):
         self.warnings.append(text)
         self._event = f"{self._event}; warning: {text}" if self._event else f"warning: {text}"
 
-    def _reset_controller(self) -> None:
-        self.ctrl.reset(LinePath(self.reference, self.config.gamma))
+    def _reset_commander(self) -> None:
+        self.commander.reset(self)
         self._frame = None
 
     def retarget(self, t: float, target: float) -> float:
@@ -223,7 +227,7 @@ class RigLoop(SafeStop):
         self.reference = self._within_limit(ref)  # a warning if clamped
         goal = self.reference.target
         self._event = "; ".join(e for e in (pending, f"retarget {goal:.6f} rad", self._event) if e)
-        self.ctrl.follow(LinePath(self.reference, self.config.gamma))
+        self.commander.follow(self, self.reference)
         return goal
 
     def _next_index(self, k: int) -> int:
@@ -306,23 +310,15 @@ class RigLoop(SafeStop):
             self._frame = Frame(min(t_frame, cyc.t), u, res.cov)
 
     def _cycle(self, cyc: Cycle) -> None:
-        """Step the controller with the newest valid frame; its travel becomes the motor
-        targets, held while the marker is lost; the supervisor checks, the targets go out."""
+        """The commander's command from the newest valid frame; the supervisor checks it, the
+        commander sends it (host) or checks the board's own report (on-board)."""
         est = self._predict(cyc)
-        self._stage = "controller"
-        cmd = self.ctrl.update(cyc.t, self._frame)
-        self._frame = None
-        cyc.v = float(self.e @ cmd.v)
-        cyc.tensions = np.asarray(cmd.tensions, dtype=float)
-        if cmd.mpc is not None:
-            cyc.solve_s, cyc.qp_ok = float(cmd.mpc.solve_time_s), bool(cmd.mpc.ok)
-            cyc.flags |= rig_log.FLAG_OUTER
-        if est.holding:
-            cyc.flags |= rig_log.FLAG_HOLD
-            cyc.targets = self._targets.copy()
-        else:
-            cyc.targets = np.asarray(cmd.travel, dtype=float) * self.config.stepper.steps_per_metre
-        self._supervise(cyc, est, cyc.v, cyc.tensions)
+        frame, self._frame = self._frame, None
+        self.commander.command(self, cyc, frame)
+        assert cyc.tensions is not None
+        v = 0.0 if cyc.board is not None else cyc.v  # the board reports no virtual acceleration
+        self._supervise(cyc, est, v, cyc.tensions)
+        self.commander.send(self, cyc)
 
     def _predict(self, cyc: Cycle) -> AngleEstimate:
         self._stage = "estimator"
@@ -335,14 +331,17 @@ class RigLoop(SafeStop):
     def _supervise(
         self, cyc: Cycle, est: AngleEstimate, v: float, tensions: NDArray[np.float64]
     ) -> None:
-        """The supervisor's checks, then the targets go out."""
+        """The supervisor's checks of the estimate and the cycle's commands."""
         self._stage = "supervisor"
         assert cyc.targets is not None
         age = min(est.age_s, cyc.t)  # before the first frame: the time since the start
         reason = self.supervisor.check(est.alpha, est.alpha_dot, v, tensions, cyc.targets, age)
         if reason is not None:
             raise LoopStop(reason)
-        self._send(cyc, cyc.targets)
+
+    def _host_targets(self) -> None:
+        """Before the ramp (:meth:`.SafeStop._host_targets`): the commander's hand-over."""
+        self.commander.host_targets(self)
 
     def _send(self, cyc: Cycle, targets: NDArray[np.float64]) -> None:
         self._stage = "link"
@@ -385,14 +384,15 @@ class RigLoop(SafeStop):
         a = math.hypot(x[0], x[1])
         ad = float(self.e @ x[2:]) if a == 0 or math.isnan(a) else float(x[:2] @ x[2:]) / a
         gamma = math.atan2(x[1], x[0]) if a > 0 else (self.config.gamma if a == 0 else NAN)
-        tr, est, st = cyc.track, cyc.est, cyc.status
+        tr, est, st, board = cyc.track, cyc.est, cyc.status, cyc.board
         forces = cyc.tensions if cyc.tensions is not None else np.full(n_t, NAN)
         targets = cyc.targets if cyc.targets is not None else np.full(n_t, NAN)
-        pos = st.positions if st else (NAN,) * n_t
+        pos = st.positions if st else (NAN,) * n_t  # the board's report has no positions
+        dev_flags = st.flags if st else (board.flags if board else -1)
         return [cyc.t, ref, dref, float(self.e @ x[:2]), ad, gamma, x[0], x[1], cyc.meas,
             est.alpha if est else NAN, cyc.v, *(forces[i] for i in order),
             tr.gamma if tr else NAN, tr.reproj_px if tr else NAN,
             est.alpha_dot if est else NAN, *(f_true[i] for i in order),
             *(targets[i] for i in order), *(pos[i] for i in order), cyc.flags,
-            st.flags if st else -1, st.rx_errors if st else -1, cyc.jitter * 1e6,
+            dev_flags, st.rx_errors if st else -1, cyc.jitter * 1e6,
             cyc.compute * 1e6, cyc.solve_s * 1e6, int(cyc.qp_ok), cyc.event]  # fmt: skip

@@ -1,7 +1,7 @@
 """What the rig loop drives and reports: its protocols, settings, outcome and cycle record.
 
-:class:`Rig` and :class:`FrameTracker` are what :class:`~.loop.RigLoop` drives;
-:class:`LoopConfig` its settings; :class:`RunOutcome` how a run ended; :class:`Cycle` the
+:class:`Rig`, :class:`FrameTracker` and a :class:`Commander` are what :class:`~.loop.RigLoop`
+drives; :class:`LoopConfig` its settings; :class:`RunOutcome` how a run ended; :class:`Cycle` the
 numbers of one cycle for its log row; :class:`LoopStop` and :func:`stop_cause` turn whatever
 ended the run into the stop reason of the log and the screen.
 """
@@ -11,14 +11,16 @@ from __future__ import annotations
 import math
 import signal
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.control.angle_estimator import AngleEstimate, EstimatorConfig
+from softwrist.control.command import Frame
+from softwrist.control.reference import Reference
 from softwrist.errors import DeviceError
-from softwrist.hardware.codec import StatusReply
+from softwrist.hardware.codec import OnboardStatus, StatusReply
 from softwrist.hardware.safety import SafetyLimits, StopSignal
 from softwrist.hardware.serial_link import LinkCounters, SerialLink
 from softwrist.hardware.tracking import TrackResult
@@ -27,7 +29,11 @@ from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import check_range
 from softwrist.simulation.metrics import Metrics
 
+if TYPE_CHECKING:
+    from softwrist.hardware.loop import RigLoop
+
 __all__ = [
+    "Commander",
     "Cycle",
     "FrameTracker",
     "LoopConfig",
@@ -62,6 +68,40 @@ class FrameTracker(Protocol):
     """Anything with :meth:`ArcTracker.update`."""
 
     def update(self, image: Image, t: float = ...) -> TrackResult: ...
+
+
+class Commander(Protocol):
+    """Who commands the motors in :class:`~.loop.RigLoop`: the host's controller
+    (:class:`~.host_commander.HostCommander`, host-side targets) or the board's
+    (:class:`~.onboard.OnboardCommander`, on-board frames and references, protocol v3).
+
+    The loop owns everything else (the clock, the camera and tracker, the estimator, the
+    reference clamp, the supervisor, the log row and the safe stop); each method may set
+    ``loop._stage`` to name the component at work for the stop reason.
+    """
+
+    def reset(self, loop: RigLoop) -> None:
+        """Before the motors are enabled: start from ``loop.reference`` (already clamped)."""
+
+    def start(self, loop: RigLoop) -> str:
+        """After ENABLE: take control; the event text of the first row ("" for none)."""
+
+    def command(self, loop: RigLoop, cyc: Cycle, frame: Frame | None) -> None:
+        """One cycle's command, with the newest valid frame since the last cycle (or None):
+        set ``cyc.targets`` [microsteps, shape (N_t,)], ``cyc.tensions`` [N], ``cyc.v``
+        [rad/s^2] and their flags (``cyc.board`` if the board computed them); may raise
+        :class:`LoopStop`. The supervisor then checks them."""
+
+    def send(self, loop: RigLoop, cyc: Cycle) -> None:
+        """After the supervisor passed ``cyc``: the host sends its targets; the board's report
+        is checked for what only the board knows."""
+
+    def follow(self, loop: RigLoop, reference: Reference) -> None:
+        """A new reference during the run (already clamped; the ROS bridge's retarget)."""
+
+    def host_targets(self, loop: RigLoop) -> None:
+        """Before the safe stop's ramp: the device follows the host's targets, with
+        ``loop._targets`` where the motors were last commanded."""
 
 
 @dataclass(frozen=True)
@@ -203,6 +243,7 @@ class Cycle:
     tensions: NDArray[np.float64] | None = None
     targets: NDArray[np.float64] | None = None
     status: StatusReply | None = None
+    board: OnboardStatus | None = None  #: the board's report when it commands the motors
     flags: int = 0
     event: str = ""
 

@@ -1,7 +1,7 @@
-"""The rig loops' one safe stop: host targets, ramp to pretension at the estimated pose, disable.
+"""The rig loop's one safe stop: host targets, ramp to pretension at the estimated pose, disable.
 
-:class:`SafeStop` is the part of both loops, the host-side :class:`~.loop.RigLoop` and the
-on-board :class:`~.onboard.OnboardLoop`, that ends every run, whatever ended it: the motors
+:class:`SafeStop` is the part of :class:`~.loop.RigLoop` that ends every run, whichever its
+commander (the host's controller or the board's) and whatever ended it: the motors
 are handed back to the host's targets (:meth:`SafeStop._host_targets`; the on-board loop's
 ``$M``), the targets ramp from where the motors were commanded to the pretension at the last
 finite estimate of the pose over ``limits.ramp_s`` (:func:`~.safety.ramp_targets`, one cycle
@@ -33,9 +33,9 @@ __all__ = ["SafeStop"]
 
 
 class SafeStop:
-    """The safe stop (module docstring); mixed into each loop, whose state it uses.
+    """The safe stop (module docstring); mixed into the loop, whose state it uses.
 
-    A loop provides :meth:`_act`, :meth:`_note` and :meth:`_stop_cycle`, and may override
+    The loop provides :meth:`_act`, :meth:`_note` and :meth:`_stop_cycle`, and may override
     :meth:`_host_targets`.
     """
 
@@ -88,7 +88,7 @@ class SafeStop:
 
     def _host_targets(self) -> None:
         """Before the ramp: make the device follow the host's targets, with ``_targets`` where
-        the motors were last commanded (the host-side loop: nothing to do)."""
+        the motors were last commanded (the loop asks its commander; host-side: nothing)."""
 
     def _safe_stop(self, t0: float, reason: str) -> tuple[bool, bool, str]:
         """Ramp to pretension at the estimated pose, then disable; log the stop and its cause.

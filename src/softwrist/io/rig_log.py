@@ -17,9 +17,14 @@ with one ``write(2)`` each, so every row reaches the operating system when it is
 crash of the program loses nothing), and a thread forces them to disk every ``fsync_s`` of wall
 time whether or not rows arrive (a stalled loop leaves nothing unsynced for longer).
 
-A full disk: the writer sets aside ``reserve_bytes`` in a ballast file next to the log when it
-opens; the first failed write frees it, completes the row, records the error in
-:attr:`RigLogWriter.error` and raises, so that the loop can stop and still log its safe stop.
+A full disk: the writer sets aside ``reserve_bytes`` of disk space when it opens, in a file of
+the log's folder that has no name (Linux ``O_TMPFILE``; elsewhere one unlinked as soon as it is
+made) and that the writer holds open; the first failed write closes it, which frees the space,
+completes the row, records the error in :attr:`RigLogWriter.error` and raises, so that the loop
+can stop and still log its safe stop. A process that is killed (SIGKILL, a crash, a power cut
+on a tmpfs) leaves no reserve behind: the system frees a file with no name when its last
+descriptor closes. A ``LOG.csv.reserve`` left by an earlier version of the writer is removed
+when the log is opened again.
 
 On hardware the true angle is unknown and its columns are NaN; :func:`read_rig_log` (the one
 reader, :func:`~softwrist.io.logs.read_log`) then uses the estimate, so a rig log plots and
@@ -28,10 +33,13 @@ evaluates (``compute_metrics``) like a simulation.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
 import io
 import math
 import os
+import tempfile
 import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -164,13 +172,15 @@ class RigLogWriter:
         self.syncs = 0  #: forced writes to disk done
         self.error: str | None = None  #: the first failure to write or sync, one line
         self._partial = False  # a failed write left part of a row in the file
-        self._reserve = self.path.with_name(self.path.name + ".reserve") if reserve_bytes else None
+        self._reserve: int | None = None  # the descriptor of the reserve's nameless file
         self._fd = -1
         try:
             self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC,
                                0o644)  # fmt: skip
-            if self._reserve is not None:
-                self._reserve.write_bytes(bytes(reserve_bytes))
+            with contextlib.suppress(FileNotFoundError):  # an earlier writer's, killed
+                self.path.with_name(self.path.name + ".reserve").unlink()
+            if reserve_bytes > 0:
+                self._reserve = _nameless_reserve(self.path.parent, int(reserve_bytes))
             self._put(self._line(self.columns).encode())
             write_sidecar(self.path, {
                 "format": "softwrist log", "version": FORMAT_VERSION, "source": "rig",
@@ -280,14 +290,48 @@ class RigLogWriter:
                     self.error = f"log close failed: {_one_line(exc)}"
 
     def _drop_reserve(self) -> bool:
+        """Close the reserve's file, which frees its space; False if there was none."""
         reserve, self._reserve = self._reserve, None
         if reserve is None:
             return False
         try:
-            reserve.unlink()
+            os.close(reserve)
         except OSError:
             return False
         return True
+
+
+def _nameless_reserve(folder: Path, size: int) -> int:
+    """An open descriptor of a file of ``size`` bytes in ``folder`` that has no name, so that
+    nothing is left behind when the process dies (module docstring).
+
+    Raises
+    ------
+    OSError
+        The file cannot be made or the space is not there.
+    """
+    flags = os.O_RDWR | os.O_CLOEXEC
+    tmpfile = getattr(os, "O_TMPFILE", 0)
+    fd = -1
+    if tmpfile:
+        with contextlib.suppress(OSError):  # a file system without O_TMPFILE: a named one
+            fd = os.open(folder, flags | tmpfile, 0o600)
+    if fd < 0:
+        fd, name = tempfile.mkstemp(prefix=".softwrist-reserve-", dir=folder)
+        os.unlink(name)  # open, it keeps its space; with no name, nothing is left behind
+    try:
+        try:
+            os.posix_fallocate(fd, 0, size)
+        except (AttributeError, OSError) as exc:
+            if isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
+                raise
+            view = memoryview(bytes(size))  # a file system without fallocate: write the space
+            while view:
+                view = view[os.write(fd, view) :]
+    except OSError:
+        os.close(fd)
+        raise
+    return fd
 
 
 def record_outcome(path: str | Path, outcome: Mapping[str, Any]) -> str:

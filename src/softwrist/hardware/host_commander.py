@@ -1,0 +1,83 @@
+"""Host-side targets: the host runs the controller and sends the motor targets.
+
+:class:`HostCommander` is the :class:`~.loop_types.Commander` of :class:`~.loop.RigLoop` when
+the controller (:class:`~softwrist.control.command.Controller2D`, the one contract; the
+paper's planar ID-MPC through :class:`~softwrist.control.planar_adapter.PlanarAdapter`) runs
+on the host: each cycle it is stepped with the newest valid frame, its tendon travel becomes
+the motor targets ``travel_i * steps_per_metre`` (held while the marker is lost), and after the
+supervisor's checks the loop sends them with
+:meth:`~.serial_link.SerialLink.send_targets`.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from softwrist.control.command import Controller2D, Frame
+from softwrist.control.paths import LinePath
+from softwrist.control.reference import Reference
+from softwrist.errors import ConfigError
+from softwrist.hardware.loop_types import Cycle
+from softwrist.io import rig_log
+
+if TYPE_CHECKING:
+    from softwrist.hardware.loop import RigLoop
+
+__all__ = ["HostCommander"]
+
+
+class HostCommander:
+    """The host's controller commands the motors (module docstring).
+
+    Parameters
+    ----------
+    controller : Controller2D
+        Stepped every cycle; its ``Ts`` [s] must be the loop period ``1 / rate_hz``.
+    rate_hz : float
+        The loop's rate [Hz].
+    """
+
+    def __init__(self, controller: Controller2D, rate_hz: float) -> None:
+        if abs(controller.Ts * rate_hz - 1.0) > 1e-9:
+            raise ConfigError(
+                f"controller period {controller.Ts:g} s is not the loop period {1.0 / rate_hz:g} s"
+            )
+        self.ctrl = controller
+
+    def reset(self, loop: RigLoop) -> None:
+        """The controller starts on the reference's path."""
+        self.ctrl.reset(LinePath(loop.reference, loop.config.gamma))
+
+    def start(self, loop: RigLoop) -> str:
+        """Nothing to hand over: the host already commands the motors."""
+        return ""
+
+    def command(self, loop: RigLoop, cyc: Cycle, frame: Frame | None) -> None:
+        """Step the controller; its travel becomes the targets, held while the marker is lost."""
+        loop._stage = "controller"
+        cmd = self.ctrl.update(cyc.t, frame)
+        cyc.v = float(loop.e @ cmd.v)
+        cyc.tensions = np.asarray(cmd.tensions, dtype=float)
+        if cmd.mpc is not None:
+            cyc.solve_s, cyc.qp_ok = float(cmd.mpc.solve_time_s), bool(cmd.mpc.ok)
+            cyc.flags |= rig_log.FLAG_OUTER
+        assert cyc.est is not None
+        if cyc.est.holding:
+            cyc.flags |= rig_log.FLAG_HOLD
+            cyc.targets = loop._targets.copy()
+        else:
+            cyc.targets = np.asarray(cmd.travel, dtype=float) * loop.config.stepper.steps_per_metre
+
+    def send(self, loop: RigLoop, cyc: Cycle) -> None:
+        """The checked targets go out."""
+        assert cyc.targets is not None
+        loop._send(cyc, cyc.targets)
+
+    def follow(self, loop: RigLoop, reference: Reference) -> None:
+        """The controller follows the new reference."""
+        self.ctrl.follow(LinePath(reference, loop.config.gamma))
+
+    def host_targets(self, loop: RigLoop) -> None:
+        """Nothing to do: the device already follows the host's targets."""
