@@ -9,6 +9,7 @@ import contextlib
 import json
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import time
@@ -30,7 +31,8 @@ def stop_events(log: Path) -> list[str]:
 
 def start_run(log: Path, *extra: str) -> subprocess.Popen[str]:
     """A long virtual run (``--fast``: in simulated time, so the load of the machine cannot
-    end it before the signal does)."""
+    end it before the signal does; the on-board run, real time only, is signalled in
+    tests/hardware/test_onboard_loop.py with a board watchdog a loaded machine cannot trip)."""
     return subprocess.Popen(
         [*SOFTWRIST, "run", "--virtual", "--fast", "--duration", "600", "--log", str(log), *extra],
         stdout=subprocess.PIPE,
@@ -130,15 +132,58 @@ def test_full_disk_stops_safely_and_logs_the_stop(
     assert 50 < read_rig_log(log).t.size < 500  # 64 KB less the sidecar: a second of rows
 
 
-def test_full_disk_stops_the_onboard_run_safely_too(
-    tiny_disk: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+PATIENT_BOARD = """
+import sys
+from softwrist.cli import run
+from softwrist.cli.main import main
+from softwrist.hardware.emulator import EmulatorConfig
+board = run.OnboardVirtualRig
+def patient(plant, *args, **kwargs):
+    cfg = EmulatorConfig(stepper=plant.stepper, boot_delay_s=0.05, watchdog_s=5.0)
+    return board(plant, *args, emulator_config=cfg, **kwargs)
+run.OnboardVirtualRig = patient
+sys.exit(main(sys.argv[1:]))
+"""  # ``softwrist`` whose emulated board has a watchdog of 5 s
+
+
+def rss_kib(pid: int) -> int | None:
+    """The resident memory of process ``pid`` [KiB] (None once it has gone)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return None
+    line = next((x for x in status.splitlines() if x.startswith("VmRSS:")), None)
+    return int(line.split()[1]) if line else None
+
+
+def test_full_disk_stops_the_onboard_run_safely_too(tiny_disk: Path) -> None:
     """The on-board path (real time: the board runs the controller) takes the same safe stop as
-    the host's on a log that cannot be written: the ramp and the disable, logged, exit 1; it
-    used to record a warning a row, move the wrist to the end with no rows and say 'completed'."""
+    the host's on a log that cannot be written: the ramp and the disable, logged, exit 1, its
+    memory flat; it used to record a warning a row, move the wrist to the end with no rows
+    and say 'completed'."""
     log = tiny_disk / "run.csv"
-    status = softwrist(["run", "--virtual", "--onboard", "--duration", "20", "--log", str(log)])
-    err = messages(capsys.readouterr().err)
+    # a marker timeout and a board watchdog (the emulator's, 5 s) that a loaded machine's
+    # renderer and scheduler cannot trip: this run is about the disk
+    argv = ["run", "--virtual", "--onboard", "--duration", "20", "--lost-marker-timeout", "30"]
+    proc = subprocess.Popen([sys.executable, "-c", PATIENT_BOARD, *argv, "--log", str(log)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    wait_for_rows(log, proc, 20)
+    rss: list[int] = []
+    while (kib := rss_kib(proc.pid)) is not None and proc.poll() is None:
+        rss.append(kib)
+        time.sleep(0.02)
+    _, err = proc.communicate(timeout=60)
+    err, status = messages(err), proc.returncode
+    print(
+        f"resident memory from row 20 to the exit: {min(rss)}..{max(rss)} KiB, {len(rss)} "
+        f"samples: {rss[:: max(len(rss) // 20, 1)]}"
+    )
+    # flat: the renderer's frames come and go (+-8 MB), nothing is kept per row or failure
+    quarter = max(len(rss) // 4, 1)
+    assert (
+        len(rss) >= 8
+        and statistics.median(rss[-quarter:]) - statistics.median(rss[:quarter]) < 4 * 1024
+    )
     assert status == 1
     assert err.count("\n") == 1 and "No space left on device" in err, err
     assert "motors disabled (confirmed by the device)" in err
@@ -149,6 +194,47 @@ def test_full_disk_stops_the_onboard_run_safely_too(
     assert rows.size > 50 and rows[-1] < 19.0  # stopped when the disk filled, not at the end
     timing = json.loads(log.with_suffix(".timing.json").read_text())
     assert timing["reason"].startswith("log write failed") and not timing["warnings"]
+    assert sorted(p.name for p in tiny_disk.iterdir()) == ["run.csv", "run.json",
+                                                           "run.timing.json"]  # fmt: skip
+
+
+def test_the_disk_reserve_holds_its_space_and_frees_it_when_the_run_is_killed(
+    tiny_disk: Path,
+) -> None:
+    """The reserve is disk space the system frees when the process dies: SIGKILL of a real
+    run leaves no ``.reserve`` file and the 32 KB come back."""
+
+    def used() -> int:
+        st = os.statvfs(tiny_disk)
+        return (st.f_blocks - st.f_bfree) * st.f_frsize
+
+    log = tiny_disk / "run.csv"
+    before = used()
+    proc = start_run(log)
+    wait_for_rows(log, proc, 10)
+    running, logged = used(), os.path.getsize(log) + os.path.getsize(log.with_suffix(".json"))
+    proc.kill()
+    proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    after, left = used(), os.path.getsize(log) + os.path.getsize(log.with_suffix(".json"))
+    print(f"used: {before} B before, {running} B running ({logged} B of log), {after} B after")
+    assert running - before >= 32768 + logged - 4096  # the reserve, beside the log (pages)
+    assert after - before <= left + 8192  # the log and its sidecar only: the reserve is freed
+    assert sorted(p.name for p in tiny_disk.iterdir()) == ["run.csv", "run.json"]
+
+
+def test_sigkill_leaves_no_reserve_and_a_stale_one_is_removed(tmp_path: Path) -> None:
+    log = tmp_path / "run.csv"
+    stale = tmp_path / "run.csv.reserve"  # what an earlier version left when it was killed
+    stale.write_bytes(bytes(32768))
+    proc = start_run(log)
+    wait_for_rows(log, proc, 30)
+    assert not stale.exists()  # removed when the log was opened
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.json"]
+    assert read_rig_log(log).t.size >= 30  # the rows up to the kill are all there
 
 
 def test_exception_in_the_controller_stops_safely(
