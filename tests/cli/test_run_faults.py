@@ -29,12 +29,30 @@ def stop_events(log: Path) -> list[str]:
     return [e[2] for e in read_rig_log_events(log) if e[1] & rig_log.FLAG_STOPPING]
 
 
-def start_run(log: Path, *extra: str) -> subprocess.Popen[str]:
-    """A long virtual run (``--fast``: in simulated time, so the load of the machine cannot
-    end it before the signal does; the on-board run, real time only, is signalled in
-    tests/hardware/test_onboard_loop.py with a board watchdog a loaded machine cannot trip)."""
+PATIENT_BOARD = """
+import sys
+from softwrist.cli import run
+from softwrist.cli.main import main
+from softwrist.hardware.emulator import EmulatorConfig
+board = run.OnboardVirtualRig
+def patient(plant, *args, **kwargs):
+    cfg = EmulatorConfig(stepper=plant.stepper, boot_delay_s=0.05, watchdog_s=5.0)
+    return board(plant, *args, emulator_config=cfg, **kwargs)
+run.OnboardVirtualRig = patient
+sys.exit(main(sys.argv[1:]))
+"""  # ``softwrist`` whose emulated board has a watchdog of 5 s
+
+
+def start_run(log: Path, *, onboard: bool = False, duration: float = 600) -> subprocess.Popen[str]:
+    """A long virtual run: ``--fast``, in simulated time, so the load of the machine cannot end
+    it before the signal does; or ``--onboard`` (real time only) with a marker timeout and a
+    board watchdog (:data:`PATIENT_BOARD`) that a loaded machine's renderer and scheduler cannot
+    trip: these runs are about how they end."""
+    how = ([sys.executable, "-c", PATIENT_BOARD, "run", "--virtual", "--onboard",
+            "--lost-marker-timeout", "30"] if onboard else [*SOFTWRIST, "run", "--virtual",
+            "--fast"])  # fmt: skip
     return subprocess.Popen(
-        [*SOFTWRIST, "run", "--virtual", "--fast", "--duration", "600", "--log", str(log), *extra],
+        [*how, "--duration", f"{duration:g}", "--log", str(log)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -50,10 +68,13 @@ def wait_for_rows(log: Path, proc: subprocess.Popen[str], rows: int) -> None:
     raise AssertionError(f"the run did not get to {rows} rows: {proc.communicate()}")
 
 
+@pytest.mark.parametrize("onboard", [False, True])
 @pytest.mark.parametrize(("sig", "status"), [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
-def test_sigterm_and_sighup_mid_run_stop_safely(tmp_path: Path, sig: int, status: int) -> None:
+def test_sigterm_and_sighup_mid_run_stop_safely(
+    tmp_path: Path, sig: int, status: int, onboard: bool
+) -> None:
     log = tmp_path / "run.csv"
-    proc = start_run(log)
+    proc = start_run(log, onboard=onboard)
     wait_for_rows(log, proc, 60)
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
@@ -132,20 +153,6 @@ def test_full_disk_stops_safely_and_logs_the_stop(
     assert 50 < read_rig_log(log).t.size < 500  # 64 KB less the sidecar: a second of rows
 
 
-PATIENT_BOARD = """
-import sys
-from softwrist.cli import run
-from softwrist.cli.main import main
-from softwrist.hardware.emulator import EmulatorConfig
-board = run.OnboardVirtualRig
-def patient(plant, *args, **kwargs):
-    cfg = EmulatorConfig(stepper=plant.stepper, boot_delay_s=0.05, watchdog_s=5.0)
-    return board(plant, *args, emulator_config=cfg, **kwargs)
-run.OnboardVirtualRig = patient
-sys.exit(main(sys.argv[1:]))
-"""  # ``softwrist`` whose emulated board has a watchdog of 5 s
-
-
 def rss_kib(pid: int) -> int | None:
     """The resident memory of process ``pid`` [KiB] (None once it has gone)."""
     try:
@@ -162,11 +169,7 @@ def test_full_disk_stops_the_onboard_run_safely_too(tiny_disk: Path) -> None:
     memory flat; it used to record a warning a row, move the wrist to the end with no rows
     and say 'completed'."""
     log = tiny_disk / "run.csv"
-    # a marker timeout and a board watchdog (the emulator's, 5 s) that a loaded machine's
-    # renderer and scheduler cannot trip: this run is about the disk
-    argv = ["run", "--virtual", "--onboard", "--duration", "20", "--lost-marker-timeout", "30"]
-    proc = subprocess.Popen([sys.executable, "-c", PATIENT_BOARD, *argv, "--log", str(log)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    proc = start_run(log, onboard=True, duration=20)
     wait_for_rows(log, proc, 20)
     rss: list[int] = []
     while (kib := rss_kib(proc.pid)) is not None and proc.poll() is None:
@@ -223,11 +226,14 @@ def test_the_disk_reserve_holds_its_space_and_frees_it_when_the_run_is_killed(
     assert sorted(p.name for p in tiny_disk.iterdir()) == ["run.csv", "run.json"]
 
 
-def test_sigkill_leaves_no_reserve_and_a_stale_one_is_removed(tmp_path: Path) -> None:
+@pytest.mark.parametrize("onboard", [False, True])
+def test_sigkill_leaves_no_reserve_and_a_stale_one_is_removed(
+    tmp_path: Path, onboard: bool
+) -> None:
     log = tmp_path / "run.csv"
     stale = tmp_path / "run.csv.reserve"  # what an earlier version left when it was killed
     stale.write_bytes(bytes(32768))
-    proc = start_run(log)
+    proc = start_run(log, onboard=onboard)
     wait_for_rows(log, proc, 30)
     assert not stale.exists()  # removed when the log was opened
     proc.send_signal(signal.SIGKILL)
