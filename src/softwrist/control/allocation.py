@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -33,12 +34,14 @@ from softwrist.control.qp import DaqpSolver, QuadraticProgram
 from softwrist.errors import ConfigError
 from softwrist.model.dynamics import actuation_matrix
 from softwrist.model.params import WristParams
+from softwrist.model.table import frozen_array
 
-__all__ = ["Allocation", "TendonAllocator"]
+__all__ = ["Allocation", "AllocationTable", "TendonAllocator"]
 
 _new = object.__new__
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,6 +76,81 @@ class Allocation:
         return np.asarray(self.B @ self.tensions - self.demand, dtype=float)
 
 
+@dataclass(frozen=True, eq=False)
+class AllocationTable:
+    """The numbers :class:`TendonAllocator` computes with (its ``table``; module docstring).
+
+    Attributes
+    ----------
+    B : ndarray, shape (2, N_t), read-only
+        Actuation map [m].
+    inverses : ndarray, shape (n_sets, 3), read-only
+        ``(i11, i12, i22)`` of ``(B_S B_S^T)^-1`` per candidate set S [1/m^2].
+    on : ndarray of int, shape (n_sets, N_t), read-only
+        1 where a tendon is in the set.
+    by_heading : ndarray of int, shape (64, n_sets), read-only
+        Candidate sets nearest each heading sector first (sector k: headings
+        [-pi + 2 pi k / 64, -pi + 2 pi (k + 1) / 64) of Q - B F_lo).
+    lo : ndarray, shape (N_t,), read-only
+        Lower bound F_lo = max(F_min, F_pre) of the exact problem [N].
+    t_min, t_max : ndarray, shape (N_t,), read-only
+        Tendon limits [N].
+    pre : ndarray, shape (N_t,), read-only
+        Pretension F_pre [N].
+    offset : ndarray, shape (2,), read-only
+        ``B @ lo`` [N m].
+    mu : float
+        Regularisation of the fallback least-squares fit [m^2].
+    """
+
+    B: FloatArray
+    inverses: FloatArray
+    on: IntArray
+    by_heading: IntArray
+    lo: FloatArray
+    t_min: FloatArray
+    t_max: FloatArray
+    pre: FloatArray
+    offset: FloatArray
+    mu: float
+
+    @property
+    def fit_H(self) -> FloatArray:
+        """Hessian ``2 B^T B + 2 mu I`` (N_t, N_t) of the fallback fit [m^2]."""
+        return np.asarray(2 * (self.B.T @ self.B) + 2 * self.mu * np.eye(self.B.shape[1]))
+
+    @cached_property
+    def rows(
+        self,
+    ) -> tuple[
+        tuple[tuple[float, float, float], tuple[tuple[float, float, bool, float, float], ...]],
+        ...,
+    ]:
+        """Per candidate set: ``(i11, i12, i22)`` and per tendon ``(b_x, b_y, on, F_lo,
+        F_max)``, as floats (the scalar fast path iterates these)."""
+        cols = [(float(bx), float(by)) for bx, by in self.B.T]
+        return tuple(
+            (
+                (float(inv[0]), float(inv[1]), float(inv[2])),
+                tuple(
+                    (bx, by, bool(on), float(lo), float(hi))
+                    for (bx, by), on, lo, hi in zip(cols, mask, self.lo, self.t_max, strict=True)
+                ),
+            )
+            for inv, mask in zip(self.inverses, self.on, strict=True)
+        )
+
+    @cached_property
+    def heading_order(self) -> tuple[tuple[int, ...], ...]:
+        """:attr:`by_heading` as tuples of int."""
+        return tuple(tuple(int(k) for k in row) for row in self.by_heading)
+
+    @cached_property
+    def offset_xy(self) -> tuple[float, float]:
+        """:attr:`offset` as two floats [N m]."""
+        return float(self.offset[0]), float(self.offset[1])
+
+
 class TendonAllocator:
     """Allocate tendon tensions for a demanded generalised force (module docstring).
 
@@ -93,53 +171,50 @@ class TendonAllocator:
                 f"pretension = {pretension:g} N is out of range; allowed "
                 f"[{t.tension_min:g}, {t.tension_max:g}] N (the tendon limits)"
             )
-        self.B = actuation_matrix(params)
+        b = actuation_matrix(params)
         n = t.count
         self.pretension = float(pretension)
-        self._pre = np.full(n, float(pretension))
-        self._lo = np.full(n, float(pretension))
-        self._min = np.full(n, t.tension_min)
-        self._max = np.full(n, t.tension_max)
-        zero = np.zeros(2)
-        self._exact = DaqpSolver(
-            QuadraticProgram(np.eye(n), -self._pre, self.B, zero, zero, self._lo, self._max)
-        )
-        h = 2 * (self.B.T @ self.B) + 2 * mu * np.eye(n)
-        self._mu = mu
-        self._fit = DaqpSolver(QuadraticProgram(h, np.zeros(n), lb=self._min, ub=self._max))
-        self._offset = self.B @ self._lo
-        self._phi = np.asarray(t.angles)
-        sets = _candidate_sets(self.B)
-        # per candidate set: the inverse (i11, i12, i22) of B_S B_S^T and, per tendon,
-        # (b_x, b_y, on, F_lo); Delta_i = b_i . lambda with lambda = inverse (Q - B F_lo).
-        # Two stages, not the product B^T inverse: mirror-image tendons then get bit-identical
-        # tensions, so an in-plane demand gives an exactly in-plane force.
-        self._rows = [
-            (
-                (float(inv[0, 0]), float(inv[0, 1]), float(inv[1, 1])),
-                tuple(
-                    (float(bx), float(by), bool(on), float(lo))
-                    for (bx, by), on, lo in zip(self.B.T, mask, self._lo, strict=True)
-                ),
-            )
-            for _, mask, inv in sets
-        ]
+        lo = np.full(n, float(pretension))
+        sets = _candidate_sets(b)
         thetas = np.array([s[0] for s in sets])
         # for each of 64 heading sectors, the candidate sets ordered by angular distance
         centres = -np.pi + (np.arange(64) + 0.5) * 2 * np.pi / 64
-        self._by_heading = [
-            [int(k) for k in np.argsort(np.abs(np.mod(thetas - c + np.pi, 2 * np.pi) - np.pi))]
-            for c in centres
-        ]
-        self._off = (float(self._offset[0]), float(self._offset[1]))
-        self._fmax = float(t.tension_max)
+        order = [np.argsort(np.abs(np.mod(thetas - c + np.pi, 2 * np.pi) - np.pi)) for c in centres]
+        # per candidate set the inverse (i11, i12, i22) of B_S B_S^T; Delta_i = b_i . lambda
+        # with lambda = inverse (Q - B F_lo). Two stages, not the product B^T inverse:
+        # mirror-image tendons then get bit-identical tensions, so an in-plane demand gives an
+        # exactly in-plane force.
+        self.table = AllocationTable(
+            B=frozen_array(b),
+            inverses=frozen_array([(inv[0, 0], inv[0, 1], inv[1, 1]) for _, _, inv in sets]),
+            on=frozen_array([mask for _, mask, _ in sets], dtype=np.intp),
+            by_heading=frozen_array(order, dtype=np.intp),
+            lo=frozen_array(lo),
+            t_min=frozen_array(np.full(n, t.tension_min)),
+            t_max=frozen_array(np.full(n, t.tension_max)),
+            pre=frozen_array(np.full(n, float(pretension))),
+            offset=frozen_array(b @ lo),
+            mu=float(mu),
+        )
+        tab = self.table
+        zero = np.zeros(2)
+        self._exact = DaqpSolver(
+            QuadraticProgram(np.eye(n), -tab.pre, tab.B, zero, zero, tab.lo, tab.t_max)
+        )
+        self._fit = DaqpSolver(QuadraticProgram(tab.fit_H, np.zeros(n), lb=tab.t_min, ub=tab.t_max))
         self._last: int | None = None
+
+    @property
+    def B(self) -> FloatArray:
+        """Actuation map (2, N_t) [m] (``table.B``, read-only)."""
+        return self.table.B
 
     def _search(self, qx: float, qy: float) -> list[float] | None:
         """:meth:`_try` over the candidate sets, nearest the heading of ``(qx, qy)`` first."""
         heading = math.atan2(qy, qx)
-        start = int((heading + math.pi) / (2 * math.pi) * len(self._by_heading))
-        for k in self._by_heading[start % len(self._by_heading)]:
+        order = self.table.heading_order
+        start = int((heading + math.pi) / (2 * math.pi) * len(order))
+        for k in order[start % len(order)]:
             f = self._try(k, qx, qy)
             if f is not None:
                 self._last = k
@@ -150,11 +225,10 @@ class TendonAllocator:
         """F_lo + Delta for candidate set ``k`` if its KKT sign conditions hold, else None; an
         empty list if they hold but a tension passes the upper limit."""
         out = []
-        fmax = self._fmax
-        (i11, i12, i22), rows = self._rows[k]
+        (i11, i12, i22), rows = self.table.rows[k]
         lx = i11 * qx + i12 * qy
         ly = i12 * qx + i22 * qy
-        for bx, by, on, lo in rows:
+        for bx, by, on, lo, fmax in rows:
             g = bx * lx + by * ly
             if on:
                 if g < -1e-12:
@@ -181,7 +255,8 @@ class TendonAllocator:
         # Fast path (plain floats: this runs inside the simulator's integrator and the rig's
         # inner loop): the active set of the last call, else a search; an empty list means the
         # lower-bounded solution passes an upper limit, which DAQP handles below.
-        dx, dy = qx - self._off[0], qy - self._off[1]
+        off = self.table.offset_xy
+        dx, dy = qx - off[0], qy - off[1]
         fast = None if self._last is None else self._try(self._last, dx, dy)
         if fast is None:
             fast = self._search(dx, dy)
@@ -199,12 +274,13 @@ class TendonAllocator:
         qv = np.array([qx, qy], dtype=float)
         self._exact.update(lower=qv, upper=qv)
         sol = self._exact.solve()
+        tab = self.table
         if sol.ok:
-            f = np.clip(sol.z, self._min, self._max)
+            f = np.clip(sol.z, tab.t_min, tab.t_max)
             return Allocation(f, True, (qx, qy), self.B)
-        self._fit.update(f=-2 * (self.B.T @ qv) - 2 * self._mu * self._pre)
+        self._fit.update(f=-2 * (tab.B.T @ qv) - 2 * tab.mu * tab.pre)
         fit = self._fit.solve()
-        f = np.clip(fit.z, self._min, self._max) if fit.ok else self._pre.copy()
+        f = np.clip(fit.z, tab.t_min, tab.t_max) if fit.ok else tab.pre.copy()
         return Allocation(f, False, (qx, qy), self.B)
 
 

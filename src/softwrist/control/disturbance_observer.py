@@ -62,8 +62,9 @@ from scipy.linalg import expm, solve_discrete_are
 
 from softwrist.control.frame_check import FrameCheck
 from softwrist.model.params import check_range
+from softwrist.model.table import frozen_array
 
-__all__ = ["DelayedESO", "ObserverSettings"]
+__all__ = ["DelayedESO", "ObserverSettings", "ObserverTable"]
 
 FloatArray = NDArray[np.float64]
 _HISTORY = 400  # controller periods of u_hat kept for the frames' exposure times
@@ -157,6 +158,53 @@ def _discrete(a: FloatArray, b: FloatArray, dt: float) -> tuple[FloatArray, Floa
     return e[:n, :n], e[:n, n]
 
 
+@dataclass(frozen=True, eq=False)
+class ObserverTable:
+    """The numbers :class:`DelayedESO` computes with (its ``table``; module docstring).
+
+    Attributes
+    ----------
+    dynamic : bool
+        The Kalman filter on (e, e', d0) (else the static integrator of d0).
+    phi : ndarray, shape (3, 3), read-only
+        Transition of (e [rad], e' [rad/s], d0 [N m]) over one controller period ``dt``.
+    gam : ndarray, shape (3,), read-only
+        Its input column for the torque w [N m].
+    gain : ndarray, shape (3,), read-only
+        Steady-state Kalman gain per frame [1, 1/s, N m / rad] (zeros when static).
+    gain_moving : ndarray, shape (3,), read-only
+        The gain while the plan moves faster than ``moving_speed``.
+    prior, prior_moving : float
+        Prior output variance c P c^T of the two gains [rad^2] (0 when static).
+    carry_rows : ndarray, shape (history + 1, 3), read-only
+        First row of phi^j, j = 0 .. history: how a correction at t_k moves u_hat(t_k + j dt).
+    K : float
+        Holding stiffness [N m / rad].
+    d_inj : float
+        Damping injection [N m s / rad].
+    dt : float
+        Controller period [s].
+    smooth_k : float
+        Gain min(dt / tau, 1) of each stage of the smoothing filter of d0 (0: no filter).
+    history : int
+        Records of u_hat kept (controller periods).
+    """
+
+    dynamic: bool
+    phi: FloatArray
+    gam: FloatArray
+    gain: FloatArray
+    gain_moving: FloatArray
+    prior: float
+    prior_moving: float
+    carry_rows: FloatArray
+    K: float
+    d_inj: float
+    dt: float
+    smooth_k: float
+    history: int
+
+
 class DelayedESO:
     """Observer of (e, e', d0) per axis and of the stiffness error theta (module docstring).
 
@@ -174,31 +222,63 @@ class DelayedESO:
         self, settings: ObserverSettings, m0: float, stiffness: float, beta: float, dt: float
     ) -> None:
         self.settings = settings
-        self.K = stiffness
         omega = math.sqrt(stiffness / m0)
-        self.dynamic = omega / settings.rate_hz < settings.dynamic_limit
+        dynamic = omega / settings.rate_hz < settings.dynamic_limit
         a = np.array([[0, 1, 0], [-stiffness / m0, -beta / m0, 1 / m0], [0, 0, 0]], dtype=float)
         bw = np.array([0.0, 1.0 / m0, 0.0])
-        self._phi, self._gam = _discrete(a, bw, dt)
-        self.dt = dt
-        self.d_inj = 2 * settings.damping_injection * math.sqrt(stiffness * m0)
-        self._gain, self._prior_yy = (
-            self._kalman_gain(a, settings, settings.q_d) if self.dynamic else (np.zeros(3), 0.0)
+        phi, gam = _discrete(a, bw, dt)
+        gain, prior = (
+            self._kalman_gain(a, settings, settings.q_d) if dynamic else (np.zeros(3), 0.0)
         )
         q_moving = settings.q_d_moving if settings.q_d_moving > 0 else settings.q_d
-        self._gain_moving, self._prior_moving = (
-            self._kalman_gain(a, settings, q_moving) if self.dynamic else (np.zeros(3), 0.0)
+        gain_moving, prior_moving = (
+            self._kalman_gain(a, settings, q_moving) if dynamic else (np.zeros(3), 0.0)
         )
-        self._history: deque[list[float]] = deque(maxlen=_HISTORY)
         # first row of Phi^j, j = 0 .. _HISTORY: how a correction at t_k moves u_hat(t_k + j dt)
         rows = [np.eye(3)[0]]
         for _ in range(_HISTORY):
-            rows.append(rows[-1] @ self._phi)
-        self._carry_rows = np.array(rows)
+            rows.append(rows[-1] @ phi)
+        tau = settings.smoothing_s
+        self.table = ObserverTable(
+            dynamic=bool(dynamic),
+            phi=frozen_array(phi),
+            gam=frozen_array(gam),
+            gain=frozen_array(gain),
+            gain_moving=frozen_array(gain_moving),
+            prior=float(prior),
+            prior_moving=float(prior_moving),
+            carry_rows=frozen_array(rows),
+            K=float(stiffness),
+            d_inj=2 * settings.damping_injection * math.sqrt(stiffness * m0),
+            dt=float(dt),
+            smooth_k=min(dt / tau, 1.0) if tau > 0 else 0.0,
+            history=_HISTORY,
+        )
+        self._history: deque[list[float]] = deque(maxlen=_HISTORY)
         #: warns once when the frames do not fit ``rate_hz`` and ``noise_std``
         #: (:mod:`~softwrist.control.frame_check`)
         self.frame_check = FrameCheck(settings.noise_std, settings.rate_hz)
         self.reset()
+
+    @property
+    def K(self) -> float:
+        """Holding stiffness [N m / rad] (``table.K``)."""
+        return self.table.K
+
+    @property
+    def dt(self) -> float:
+        """Controller period [s] (``table.dt``)."""
+        return self.table.dt
+
+    @property
+    def d_inj(self) -> float:
+        """Damping injection [N m s / rad] (``table.d_inj``)."""
+        return self.table.d_inj
+
+    @property
+    def dynamic(self) -> bool:
+        """The Kalman filter on (e, e', d0) is used (``table.dynamic``)."""
+        return self.table.dynamic
 
     @staticmethod
     def _kalman_gain(a: FloatArray, s: ObserverSettings, q_d: float) -> tuple[FloatArray, float]:
@@ -279,14 +359,14 @@ class DelayedESO:
     def predict(self, t: float, u_plan: FloatArray) -> None:
         """Advance one period from ``t`` [s]; record u_hat(t) = u_p(t) + e_hat(t)."""
         self._history.append([t, *(u_plan + self.deviation)])
-        if self.dynamic:
+        tab = self.table
+        if tab.dynamic:
             w = -self._filt[1] + self.injected()
-            self.z = self._phi @ self.z + np.outer(self._gam, w)
-        tau = self.settings.smoothing_s
-        if tau <= 0:
+            self.z = tab.phi @ self.z + np.outer(tab.gam, w)
+        k = tab.smooth_k
+        if k <= 0:
             self._filt[:] = self.z[2]
             return
-        k = min(self.dt / tau, 1.0)
         self._filt[0] += k * (self.z[2] - self._filt[0])
         self._filt[1] += k * (self._filt[0] - self._filt[1])
 
@@ -312,7 +392,7 @@ class DelayedESO:
         for j in range(after + 1):
             rec = self._history[n - 1 - after + j]
             if self.dynamic:
-                step = self._carry_rows[j] @ delta
+                step = self.table.carry_rows[j] @ delta
             else:
                 step = delta[2] / self.K
             rec[1] += float(step[0])
@@ -346,15 +426,14 @@ class DelayedESO:
         raw = np.asarray(y, dtype=float) - past
         self.frame_error = self.frame_error + FRAME_ERROR_GAIN * (raw - self.frame_error)
         moving = ud_plan is not None and float(ud_plan @ ud_plan) > s.moving_speed**2
-        gain, prior = (
-            (self._gain_moving, self._prior_moving) if moving else (self._gain, self._prior_yy)
-        )
+        tab = self.table
+        gain, prior = (tab.gain_moving, tab.prior_moving) if moving else (tab.gain, tab.prior)
         self.frame_check.add(t_exposure, raw, self._innovation_cov(cov, prior))
         innov = self._weighted(raw, cov, prior)
         if self.dynamic:
             delta = np.outer(gain, innov)
             steps = max(round((t_now - t_ref) / self.dt), 0)
-            carry = np.linalg.matrix_power(self._phi, steps)
+            carry = np.linalg.matrix_power(tab.phi, steps)
             self.z = self.z + carry @ delta
         else:
             delta = np.zeros((3, 2))

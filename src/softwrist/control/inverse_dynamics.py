@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
@@ -34,8 +35,9 @@ from softwrist.model.compiled import CompiledWrist
 from softwrist.model.dynamics import damping_coefficient
 from softwrist.model.params import MAX_TENSION, WristParams, check_range
 from softwrist.model.planar import moment_arm, paper_printed_polynomials, planar_terms
+from softwrist.model.table import frozen_array
 
-__all__ = ["IDMPC", "IDMPCSettings", "IDMPCStep", "double_integrator"]
+__all__ = ["IDMPC", "IDMPCSettings", "IDMPCStep", "IDMPCTable", "double_integrator"]
 
 _new = object.__new__
 
@@ -159,6 +161,52 @@ class IDMPCStep:
     mpc: MPCStepResult
 
 
+@dataclass(frozen=True, eq=False)
+class IDMPCTable:
+    """The numbers of the inner loop of :class:`IDMPC` (its ``table``; module docstring).
+
+    The outer loop's numbers are ``IDMPC.mpc.table``, the allocation's
+    ``IDMPC.allocator.table`` and the consistent model's series ``IDMPC.compiled.table``.
+
+    Attributes
+    ----------
+    gamma : float
+        Azimuth of the bending plane [rad].
+    direction : ndarray, shape (2,), read-only
+        ``(cos gamma, sin gamma)``: Q = Q_alpha e in (ux, uy) coordinates.
+    m_tendons : float
+        The tendon masses' term ``m_t r^2 sum cos^2(gamma - phi_i)`` of the planar M [kg m^2].
+    kb : float
+        Bending stiffness [N m / rad].
+    beta : float
+        Viscous damping [N m s / rad] (0 for the paper's printed model).
+    printed_m, printed_c : ndarray, read-only
+        The paper's printed polynomials M(a) [kg m^2] and C(a) [kg m^2 / rad], highest power
+        first (used by the printed model variant).
+    predicted : bool
+        Linearise at the MPC's predicted state (``linearization = "predicted"``).
+    """
+
+    gamma: float
+    direction: FloatArray
+    m_tendons: float
+    kb: float
+    beta: float
+    printed_m: FloatArray
+    printed_c: FloatArray
+    predicted: bool
+
+    @cached_property
+    def direction_xy(self) -> tuple[float, float]:
+        """:attr:`direction` as two floats."""
+        return float(self.direction[0]), float(self.direction[1])
+
+    @cached_property
+    def printed(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """:attr:`printed_m` and :attr:`printed_c` as tuples of floats."""
+        return tuple(float(c) for c in self.printed_m), tuple(float(c) for c in self.printed_c)
+
+
 class IDMPC:
     """Inverse-dynamics MPC for planar motion in the plane at azimuth ``gamma``.
 
@@ -181,12 +229,20 @@ class IDMPC:
         ad, bd, c = double_integrator(settings.Ts)
         self.mpc = LinearMPC(ad, bd, c, settings.mpc_settings())
         self.allocator = TendonAllocator(model, settings.pretension)
-        self._e = (math.cos(gamma), math.sin(gamma))
-        self._cos2 = float(np.sum(np.cos(gamma - np.asarray(model.tendons.angles)) ** 2))
-        self._compiled = CompiledWrist(model) if model.variant == "consistent" else None
+        cos2 = float(np.sum(np.cos(gamma - np.asarray(model.tendons.angles)) ** 2))
+        self.compiled = CompiledWrist(model) if model.variant == "consistent" else None
         pm, pc = paper_printed_polynomials(model, gamma)
-        self._printed = ([float(c) for c in pm], [float(c) for c in pc])
-        self._beta = damping_coefficient(model) if model.variant == "consistent" else 0.0
+        t = model.tendons
+        self.table = IDMPCTable(
+            gamma=float(gamma),
+            direction=frozen_array((math.cos(gamma), math.sin(gamma))),
+            m_tendons=t.mass * t.radius**2 * cos2,  # tendon masses in the planar M
+            kb=float(model.stiffness),
+            beta=float(damping_coefficient(model)) if model.variant == "consistent" else 0.0,
+            printed_m=frozen_array(pm),
+            printed_c=frozen_array(pc),
+            predicted=settings.linearization == "predicted",
+        )
         self.D = moment_arm(model, gamma)
         self._ref = np.zeros((settings.p, 2))
         self._y = np.zeros(2)
@@ -201,12 +257,8 @@ class IDMPC:
         self._step_in_place = self.mpc.step_in_place
         self._allocate_xy = self.allocator.allocate_xy
         self._i_u0 = self.mpc.prediction_layout.u0.start
-        t = model.tendons
-        self._m_tendons = t.mass * t.radius**2 * self._cos2  # tendon masses in the planar M
-        self._predicted = settings.linearization == "predicted"
-        cw = self._compiled
+        cw = self.compiled
         self._radial = cw.radial if cw is not None and not model.gravity_on else None
-        self._kb = model.stiffness
         self.reset()
 
     def reset(self, alpha: float = 0.0, alpha_dot: float = 0.0) -> None:
@@ -253,30 +305,32 @@ class IDMPC:
     def generalized_force(self, alpha: float, alpha_dot: float, tau: float) -> float:
         """Inner loop: Q_alpha [N m] at ``tau`` [s] after the last outer step (module docstring)."""
         v, alpha, alpha_dot = self.v, float(alpha), float(alpha_dot)
-        if self._predicted:
+        tab = self.table
+        if tab.predicted:
             ad0, a0 = float(self._pred0[0]), float(self._pred0[1])
             alpha, alpha_dot = a0 + ad0 * tau + 0.5 * v * tau * tau, ad0 + v * tau
         radial = self._radial
         if radial is not None:  # the consistent model without gravity: the compiled series
             m, dm = radial(alpha)
             return (
-                (m + self._m_tendons) * v
+                (m + tab.m_tendons) * v
                 + 0.5 * dm * alpha_dot * alpha_dot
-                + self._kb * alpha
-                + self._beta * alpha_dot
+                + tab.kb * alpha
+                + tab.beta * alpha_dot
             )
-        if self._compiled is None and not self.model.gravity_on:
+        if self.compiled is None and not self.model.gravity_on:
             m = c = 0.0
-            for k in self._printed[0]:
+            printed_m, printed_c = tab.printed
+            for k in printed_m:
                 m = m * alpha + k
-            for k in self._printed[1]:
+            for k in printed_c:
                 c = c * alpha + k
-            return m * v + c * alpha_dot**2 + self.model.stiffness * alpha + self._beta * alpha_dot
+            return m * v + c * alpha_dot**2 + tab.kb * alpha + tab.beta * alpha_dot
         t = planar_terms(self.model, alpha, self.gamma)
         return t.M * v + t.C * alpha_dot**2 + t.kb * alpha + t.beta * alpha_dot + t.G
 
     def tensions(self, alpha: float, alpha_dot: float, tau: float) -> Allocation:
         """Tendon tensions [N] for the in-plane state, ``tau`` [s] after the last outer step."""
         q = self.generalized_force(alpha, alpha_dot, tau)
-        ex, ey = self._e
+        ex, ey = self.table.direction_xy
         return self._allocate_xy(q * ex, q * ey)

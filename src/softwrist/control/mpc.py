@@ -109,11 +109,11 @@ class LinearMPC:
         self.kalman = self._make_kalman(rs, kalman_q, kalman_r)
         self.nx, self.nu, self.ny = a.shape[0], b.shape[1], c.shape[0]
         cqp = condense(self.model, rs, settings)
-        self._lay, self._K, self._P = cqp.layout, cqp.K, cqp.P
+        self.table = cqp
         self._nb = cqp.n_bounds
         self._buffers()
-        np.dot(self._K, self._theta, out=self._v)
-        nz = self._lay.nz
+        np.dot(self.table.K, self._theta, out=self._v)
+        nz = self.table.layout.nz
         f, bu, bl = self._f, self._bu, self._bl
         self.qp = QuadraticProgram(cqp.H, f, cqp.A, bl[nz:], bu[nz:], bl[:nz], bu[:nz])
         """The condensed QP at construction (zero state, MV, reference and target)."""
@@ -140,7 +140,8 @@ class LinearMPC:
 
     def _buffers(self) -> None:
         """Allocate the step buffer ``w`` (see the class notes), its views and the QP vectors."""
-        lay, nx, ny, n, nu, p = self._lay, self.nx, self.ny, self._lay.n, self.nu, self._lay.p
+        lay = self.table.layout
+        nx, ny, n, nu, p = self.nx, self.ny, lay.n, self.nu, lay.p
         self._w = w = np.zeros(ny + n + lay.n_theta + lay.nz)
         self._est = w[: ny + n]  # [y(k); x(k|k-1)]
         self._est_y, self._prior = w[:ny], w[ny : ny + n]
@@ -155,7 +156,7 @@ class LinearMPC:
         self._ut_set = False
         self._zv = self._theta_z[lay.n_theta :]
         self._w_theta = w[: ny + n + lay.n_theta]
-        self._K_est, self._P_est = self._K, self._P
+        self._K_est, self._P_est = self.table.K, self.table.P
         if self.kalman is not None:
             # Estimator folded into the maps: x(k|k) = [M, I - M C] [y; x(k|k-1)] replaces the
             # x columns, so an estimated step reads [y; x_prior; theta] (x slot unused).
@@ -163,18 +164,18 @@ class LinearMPC:
             corr = np.hstack((corr[:, n:], corr[:, :n]))
             self._K_est, self._P_est = (
                 np.ascontiguousarray(np.hstack((M[:, lay.x] @ corr, _zero_cols(M, lay.x))))
-                for M in (self._K, self._P)
+                for M in (self.table.K, self.table.P)
             )
-        self._v = np.zeros(self._K.shape[0])
+        self._v = np.zeros(self.table.K.shape[0])
         nz, nb = lay.nz, self._nb
         self._f, self._bu, self._bl = self._v[:nz], self._v[nz : nz + nb], self._v[nz + nb :]
         # With no two-sided general row the lower bounds do not depend on theta (see
         # mpc_condensed.bound_rows): they are written once and only [f; b_upper] per step.
-        lower = self._K[nz + nb :]
+        lower = self.table.K[nz + nb :]
         self._bl_const = not np.any(np.delete(lower, lay.one, axis=1))
         hot = slice(0, nz + nb) if self._bl_const else slice(None)
         self._v_hot = self._v[hot]
-        self._K_hot = np.ascontiguousarray(self._K[hot])
+        self._K_hot = np.ascontiguousarray(self.table.K[hot])
         self._K_est_hot = np.ascontiguousarray(self._K_est[hot])
         # Rows of pred = P @ [theta; z] (mpc_condensed.prediction_map).
         xs, us = (p + 1) * nx, (p + 1) * nx + p * nu
@@ -319,7 +320,7 @@ class LinearMPC:
                 raise ConfigError(_NO_ESTIMATOR)
             K, k_in, P, p_in = self._K_est_hot, self._w_theta, self._P_est, self._w
         else:  # the disturbance part of the x slot is never written: it stays zero
-            K, k_in, P, p_in = self._K_hot, self._theta, self._P, self._theta_z
+            K, k_in, P, p_in = self._K_hot, self._theta, self.table.P, self._theta_z
         v = self._v_hot
         np.dot(K, k_in, out=v)  # not K.dot: that also warns on NaN inputs
         if not math.isfinite(v[0]):  # 0 * nan = nan: any non-finite input reaches v[0]
@@ -379,7 +380,7 @@ class LinearMPC:
     def _load_reference(self, reference: ArrayLike) -> None:
         """Write the reference (p, ny) into ``theta`` (general path of :meth:`step`)."""
         r = np.asarray(reference, dtype=np.float64)
-        lay = self._lay
+        lay = self.table.layout
         if r.shape == (lay.p, lay.ny):
             self._ref[:] = r if self._preview else r[0]
         elif r.shape == (lay.ny,):

@@ -51,6 +51,7 @@ from numpy.typing import NDArray
 from softwrist.control.estimator import AugmentedModel
 from softwrist.control.mpc_settings import MPCSettings, ResolvedSettings
 from softwrist.control.qp import DAQP_INF
+from softwrist.model.table import frozen_array
 
 __all__ = [
     "Bounds",
@@ -311,14 +312,15 @@ def condensed_constraints(
 
 @dataclass(frozen=True, eq=False)
 class CondensedMPC:
-    """The condensed MPC QP (see the module docstring).
+    """The condensed MPC QP (see the module docstring); ``LinearMPC.table``, the numbers the
+    MPC step computes with (frozen, the arrays read-only).
 
     Attributes
     ----------
     layout : Layout
         Layout of ``theta`` and ``z``.
     H : ndarray, shape (nz, nz)
-        Hessian.
+        Hessian (cost weight units: 1 / scale^2 of the decision variables).
     A : ndarray, shape (mc, nz)
         General constraint matrix.
     K : ndarray, shape (nz + 2 (nz + mc), n_theta)
@@ -369,4 +371,4 @@ def condense(model: AugmentedModel, rs: ResolvedSettings, settings: MPCSettings)
     k_ub[:, lay.one] = np.clip(ub, -DAQP_INF, DAQP_INF)
     k_lb[:, lay.one] = np.clip(lb, -DAQP_INF, DAQP_INF)
     K = np.ascontiguousarray(np.vstack((F, k_ub, k_up, k_lb, k_lo)))
-    return CondensedMPC(lay, H, a_con, K, np.ascontiguousarray(P))
+    return CondensedMPC(lay, frozen_array(H), frozen_array(a_con), frozen_array(K), frozen_array(P))

@@ -26,22 +26,25 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.control.allocation import TendonAllocator
 from softwrist.control.command import Command, Frame, PathLike
-from softwrist.control.disturbance_observer import DelayedESO, ObserverSettings
+from softwrist.control.disturbance_observer import DelayedESO, ObserverSettings, ObserverTable
 from softwrist.control.inverse_dynamics import IDMPCSettings, double_integrator
 from softwrist.control.mpc import LinearMPC, MPCStepResult
-from softwrist.control.tendon_command import PairAllocation, TravelQuantiser
+from softwrist.control.mpc_condensed import CondensedMPC
+from softwrist.control.tendon_command import PairAllocation, PairTable, TravelQuantiser
 from softwrist.model.actuation import tendon_travel
-from softwrist.model.compiled import CompiledWrist
+from softwrist.model.compiled import CompiledTable, CompiledWrist
 from softwrist.model.dynamics import damping_coefficient, gravity_gradient, sliding_inertia
 from softwrist.model.params import WristParams, check_range
+from softwrist.model.table import frozen_array
 
-__all__ = ["RobustController", "RobustSettings", "inverse_dynamics_u"]
+__all__ = ["RobustController", "RobustSettings", "RobustTable", "inverse_dynamics_u"]
 
 FloatArray = NDArray[np.float64]
 
@@ -172,6 +175,68 @@ def _floats(
     return float(u[0]), float(u[1]), float(ud[0]), float(ud[1]), float(v[0]), float(v[1])
 
 
+@dataclass(frozen=True, eq=False)
+class RobustTable:
+    """The numbers :class:`RobustController` computes with (its ``table``; module docstring).
+
+    The sub-tables are the very objects the parts compute with: ``compiled`` is
+    ``CompiledWrist.table`` of the inverse dynamics, ``pairs`` the smooth allocation's
+    ``PairAllocation.table``, ``observer`` ``DelayedESO.table`` and ``mpc`` the condensed QP
+    ``LinearMPC.table`` shared by both axes' MPCs (the same settings, equal tables).
+
+    Attributes
+    ----------
+    compiled : CompiledTable
+        Inertia series, sliding inertia, stiffness, damping and actuation map of the model.
+    pairs : PairTable
+        Opposing pairs of the smooth allocation (empty: the QP allocator).
+    observer : ObserverTable
+        The delay-compensated ESO.
+    mpc : CondensedMPC
+        The outer MPC of one axis (the double integrator, x = [u', u]).
+    B : ndarray, shape (2, N_t), read-only
+        Actuation map [m].
+    length_map : ndarray, shape (N_t, 5) or (0, 5), read-only
+        The identified taut travel ``(rho, kxx, kyy, kxy, c)`` per tendon [-, m, m, m, m]
+        (empty: B^T u).
+    every : int
+        Inner steps per MPC step.
+    fmax : float
+        Tension limit [N].
+    friction : float
+        The capstan friction coefficient compensated [-] (0: off).
+    friction_error_scale : float
+        b_max ``friction_error`` [m]: the tendon travel of the filtered camera error that
+        turns the compensation fully (0: the plan's rate alone).
+    friction_lead_steps : int
+        ``friction_lead`` in whole MPC periods (0: off).
+    """
+
+    compiled: CompiledTable
+    pairs: PairTable
+    observer: ObserverTable
+    mpc: CondensedMPC
+    B: FloatArray
+    length_map: FloatArray
+    every: int
+    fmax: float
+    friction: float
+    friction_error_scale: float
+    friction_lead_steps: int
+
+    @cached_property
+    def columns(self) -> tuple[tuple[float, float], ...]:
+        """The columns ``(b_x, b_y)`` of :attr:`B` as floats [m]."""
+        return tuple((float(bx), float(by)) for bx, by in self.B.T)
+
+    @cached_property
+    def length_rows(self) -> tuple[tuple[float, float, float, float, float], ...]:
+        """:attr:`length_map` as tuples of floats."""
+        return tuple(
+            (float(a), float(b), float(c), float(d), float(e)) for a, b, c, d, e in self.length_map
+        )
+
+
 class RobustController:
     """The robust 2-D ID-MPC (module docstring).
 
@@ -181,6 +246,11 @@ class RobustController:
         The controller's model (it may differ from the real wrist).
     settings : RobustSettings
         Loop rates, MPC, observer and actuation settings.
+
+    Attributes
+    ----------
+    table : RobustTable
+        Every number the step computes with (frozen; the C export is written from it).
     """
 
     def __init__(self, model: WristParams, settings: RobustSettings | None = None) -> None:
@@ -191,8 +261,8 @@ class RobustController:
         self._cw = CompiledWrist(model)
         self.allocator = TendonAllocator(model, s.pretension)
         self.B = self.allocator.B
-        self._fmax = float(model.tendons.tension_max)
-        self._pairs = PairAllocation(self.allocator, s.smooth_width, s.pretension, self._fmax)
+        fmax = float(model.tendons.tension_max)
+        self._pairs = PairAllocation(self.allocator, s.smooth_width, s.pretension, fmax)
         self._quantiser = TravelQuantiser(s.step_size, s.hysteresis)
         m0 = self._cw.profile(0.0)[0] + float(sliding_inertia(model)[0, 0])
         k_hold = model.stiffness
@@ -201,17 +271,43 @@ class RobustController:
         self.observer = DelayedESO(s.observer, m0, k_hold, damping_coefficient(model), s.Ts)
         ad, bd, c = double_integrator(s.mpc.Ts)
         self._mpcs = [LinearMPC(ad, bd, c, s.mpc.mpc_settings()) for _ in range(2)]
-        self._every = round(s.mpc.Ts / s.Ts)
-        self.friction = model.tendons.friction if s.friction is None else s.friction
-        #: b_max friction_error [m]: the tendon travel error that turns the compensation fully
-        self.friction_error_scale = float(np.abs(self.B).max()) * s.friction_error
-        self._b = [(float(bx), float(by)) for bx, by in self.B.T]  # per tendon, floats
-        self._length_map = [tuple(float(v) for v in row) for row in model.tendons.length_map]
+        self.table = RobustTable(
+            compiled=self._cw.table,
+            pairs=self._pairs.table,
+            observer=self.observer.table,
+            mpc=self._mpcs[0].table,
+            B=self.B,
+            length_map=frozen_array(np.reshape(model.tendons.length_map, (-1, 5))),
+            every=round(s.mpc.Ts / s.Ts),
+            fmax=fmax,
+            friction=float(model.tendons.friction if s.friction is None else s.friction),
+            # b_max friction_error [m]: the tendon travel error that turns the compensation fully
+            friction_error_scale=float(np.abs(self.B).max()) * s.friction_error,
+            friction_lead_steps=round(s.friction_lead / s.mpc.Ts),  # whole MPC periods
+        )
         self._path: PathLike | None = None
         self._k = 0
-        #: whole MPC periods of ``friction_lead``
-        self.friction_lead_steps = round(s.friction_lead / s.mpc.Ts)
         self._ref_rate = np.zeros((s.mpc.p, 2))
+
+    @property
+    def mpcs(self) -> tuple[LinearMPC, LinearMPC]:
+        """The outer MPCs of the two curvature axes (both compute with ``table.mpc``)."""
+        return self._mpcs[0], self._mpcs[1]
+
+    @property
+    def friction(self) -> float:
+        """The capstan coefficient compensated [-] (``table.friction``)."""
+        return self.table.friction
+
+    @property
+    def friction_error_scale(self) -> float:
+        """b_max ``friction_error`` [m] (``table.friction_error_scale``)."""
+        return self.table.friction_error_scale
+
+    @property
+    def friction_lead_steps(self) -> int:
+        """``friction_lead`` in whole MPC periods (``table.friction_lead_steps``)."""
+        return self.table.friction_lead_steps
 
     def reset(self, path: PathLike) -> None:
         """Start at rest on the path's start, following ``path``."""
@@ -282,9 +378,10 @@ class RobustController:
         """Motor tensions that deliver ``f`` at the wrist through the capstan friction of the
         holes (settings ``friction``, ``friction_speed``, ``friction_error``,
         ``friction_lead``) at time ``t`` [s], clipped to [0, tension_max]."""
-        speed, fmax = self.settings.friction_speed, self._fmax
+        tab = self.table
+        speed, fmax = self.settings.friction_speed, tab.fmax
         vx, vy = float(ud[0]), float(ud[1])
-        n = self.friction_lead_steps
+        n = tab.friction_lead_steps
         wx = wy = 0.0  # the reference's rate friction_lead ahead
         if n > 0:
             frac = (t - self._plan0[1]) / self.settings.mpc.Ts
@@ -292,10 +389,10 @@ class RobustController:
             wx = float(r0[0] + frac * (r1[0] - r0[0]))
             wy = float(r0[1] + frac * (r1[1] - r0[1]))
         ex, ey = (float(v) for v in self.observer.frame_error)
-        scale = self.friction_error_scale
-        mu_wrap = self.friction * math.hypot(float(u[0]), float(u[1]))
+        scale = tab.friction_error_scale
+        mu_wrap = tab.friction * math.hypot(float(u[0]), float(u[1]))
         out = []
-        for (bx, by), fi in zip(self._b, f.tolist(), strict=True):
+        for (bx, by), fi in zip(tab.columns, f.tolist(), strict=True):
             rate = bx * vx + by * vy
             ahead = bx * wx + by * wy
             if rate * ahead < 0:  # a reversal within the lead
@@ -329,18 +426,21 @@ class RobustController:
         """The travel s(u) (N_t,) [m] at which each tendon is just taut at the bend u (2,):
         B^T u, or the wrist's identified length map (``tendons.length_map``) rho_i B_i^T u
         + kxx_i ux^2 + kyy_i uy^2 + kxy_i ux uy + c_i."""
-        if not self._length_map:
-            return np.asarray(self.B.T @ u, dtype=float)
+        tab = self.table
+        if not tab.length_rows:
+            return np.asarray(tab.B.T @ u, dtype=float)
         ux, uy = float(u[0]), float(u[1])
         xx, yy, xy = ux * ux, uy * uy, ux * uy
         return np.array([
             rho * (bx * ux + by * uy) + kxx * xx + kyy * yy + kxy * xy + c
-            for (bx, by), (rho, kxx, kyy, kxy, c) in zip(self._b, self._length_map, strict=True)
+            for (bx, by), (rho, kxx, kyy, kxy, c) in zip(
+                tab.columns, tab.length_rows, strict=True
+            )
         ])  # fmt: skip
 
     def update(self, t: float, frame: Frame | None) -> Command:
         """One inner step at time ``t`` [s] with the newest camera frame (or None)."""
-        res = self._outer(t) if self._k % self._every == 0 else None
+        res = self._outer(t) if self._k % self.table.every == 0 else None
         self._k += 1
         u, ud, v = self.plan(t)
         if frame is not None:
@@ -353,7 +453,7 @@ class RobustController:
         lead: FloatArray | float = 0.0
         if self.settings.stepper_accel > 0:
             lead = self._stopping_lead(t, travel, q, u, q_model)
-        if self.friction > 0:
+        if self.table.friction > 0:
             f = self._with_friction(f, u, ud, t)
             travel = tendon_travel(f, shortening, self.settings.tendon_stiffness)
         travel = travel + lead

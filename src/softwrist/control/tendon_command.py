@@ -13,13 +13,16 @@ allocation and the microstep travel command with a dead band.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.control.allocation import TendonAllocator
+from softwrist.model.table import frozen_array
 
-__all__ = ["PairAllocation", "TravelQuantiser", "antagonistic_pairs"]
+__all__ = ["PairAllocation", "PairTable", "TravelQuantiser", "antagonistic_pairs"]
 
 FloatArray = NDArray[np.float64]
 
@@ -51,6 +54,36 @@ def antagonistic_pairs(b: FloatArray) -> tuple[list[int], list[int], FloatArray]
     return idx_i, idx_j, np.asarray(np.linalg.pinv(bp), dtype=float)
 
 
+@dataclass(frozen=True, eq=False)
+class PairTable:
+    """The numbers :class:`PairAllocation` computes with (its ``table``).
+
+    Attributes
+    ----------
+    pairs : ndarray, shape (n_pairs, 4), read-only
+        ``(i, j, p_x, p_y)`` per opposing pair: tendons i, j (as floats) and the row of the
+        min-norm map Q -> net pair tension D = F_i - F_j [1/m]; shape (0, 4) when the smooth
+        allocation is off (the QP allocator is used).
+    smooth_width : float
+        Width w [N] of the smooth allocation.
+    pretension, tension_max : float
+        F_pre and F_max [N].
+    n_tendons : int
+        N_t.
+    """
+
+    pairs: FloatArray
+    smooth_width: float
+    pretension: float
+    tension_max: float
+    n_tendons: int
+
+    @cached_property
+    def rows(self) -> tuple[tuple[int, int, float, float], ...]:
+        """:attr:`pairs` as ``(i, j, p_x, p_y)`` tuples (the scalar step iterates these)."""
+        return tuple((int(i), int(j), float(px), float(py)) for i, j, px, py in self.pairs)
+
+
 class PairAllocation:
     """Tendon tensions for a generalised force (module docstring).
 
@@ -73,26 +106,33 @@ class PairAllocation:
     ) -> None:
         self.allocator = allocator
         self.B = allocator.B
-        self._w2 = smooth_width * smooth_width
-        self._pre = pretension
-        self._fmax = float(tension_max)
         pairs = antagonistic_pairs(self.B) if smooth_width > 0 else None
-        self._rows: list[tuple[int, int, float, float]] = []  # (i, j, row of the pinv)
+        rows: list[tuple[float, float, float, float]] = []
         if pairs is not None:
             idx_i, idx_j, pinv = pairs
-            self._rows = [
+            rows = [
                 (i, j, float(pinv[k, 0]), float(pinv[k, 1]))
                 for k, (i, j) in enumerate(zip(idx_i, idx_j, strict=True))
             ]
+        self.table = PairTable(
+            pairs=frozen_array(np.array(rows, dtype=float).reshape(-1, 4)),
+            smooth_width=float(smooth_width),
+            pretension=float(pretension),
+            tension_max=float(tension_max),
+            n_tendons=int(self.B.shape[1]),
+        )
 
     def __call__(self, q: FloatArray) -> FloatArray:
         """Tendon tensions F (N_t,) [N] for Q (2,) [N m]."""
-        if not self._rows:
+        tab = self.table
+        rows = tab.rows
+        if not rows:
             return np.asarray(self.allocator.allocate(q).tensions, dtype=float)
         qx, qy = float(q[0]), float(q[1])
-        w2, pre, fmax = self._w2, self._pre, self._fmax
-        f = [0.0] * self.B.shape[1]
-        for i, j, px, py in self._rows:
+        w = tab.smooth_width
+        w2, pre, fmax = w * w, tab.pretension, tab.tension_max
+        f = [0.0] * tab.n_tendons
+        for i, j, px, py in rows:
             net = px * qx + py * qy
             fi = pre + 0.5 * (net + math.sqrt(net * net + w2))
             f[i] = min(max(fi, 0.0), fmax)

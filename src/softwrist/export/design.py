@@ -8,10 +8,10 @@ reads), the tendon allocation (candidate active sets and their 2x2 inverses, the
 the two fallback QPs) and the inertia series of the inverse dynamics. The C generator writes
 these arrays as they are, so the C step computes with the very numbers the Python step uses.
 
-The condensed MPC comes from :func:`~softwrist.control.mpc_condensed.condense` (the same call
-:class:`~softwrist.control.mpc.LinearMPC` makes). The allocation tables and the compiled series
-are read from the allocator's and the compiled wrist's attributes: those classes have no public
-accessor for them yet.
+Every number is read from the public frozen design tables the Python step itself computes
+with: the condensed MPC from ``LinearMPC.table``, the allocation from ``TendonAllocator.table``,
+the inertia series from ``CompiledWrist.table`` and the inner loop's terms from
+``IDMPC.table`` (no private attribute: ``tests/export/test_no_private_reads.py``).
 """
 
 from __future__ import annotations
@@ -25,7 +25,6 @@ from numpy.typing import NDArray
 from softwrist.control.allocation import TendonAllocator
 from softwrist.control.inverse_dynamics import IDMPC, IDMPCSettings
 from softwrist.control.mpc import LinearMPC
-from softwrist.control.mpc_condensed import condense
 from softwrist.control.planar_adapter import DEFAULT_POSE, POSE_POLICIES, PosePolicy
 from softwrist.control.qp import DAQP_INF
 from softwrist.errors import ConfigError
@@ -179,9 +178,10 @@ class PaperDesign:
 
 
 def mpc_tables(mpc: LinearMPC) -> MPCTables:
-    """The condensed QP and prediction rows of a non-estimated, previewed ``mpc``."""
+    """The condensed QP (``mpc.table``) and prediction rows of a non-estimated, previewed
+    ``mpc``."""
     s = mpc.settings
-    cqp = condense(mpc.model, s.resolve(2, 1), s)
+    cqp = mpc.table
     lay = cqp.layout
     nz, nb = lay.nz, cqp.n_bounds
     lower = cqp.K[nz + nb :]
@@ -201,15 +201,10 @@ def mpc_tables(mpc: LinearMPC) -> MPCTables:
 
 
 def _allocation_tables(a: TendonAllocator) -> AllocationTables:
-    # The allocator keeps its precomputed fast path in attributes (no public accessor).
-    rows = a._rows
-    inverses = np.array([inv for inv, _ in rows], dtype=float)
-    on = np.array([[int(r[2]) for r in tendons] for _, tendons in rows], dtype=np.intp)
+    t = a.table
     return AllocationTables(
-        inverses=inverses, on=on, by_heading=np.array(a._by_heading, dtype=np.intp),
-        B=np.asarray(a.B, dtype=float), lo=a._lo.copy(), t_min=a._min.copy(),
-        t_max=a._max.copy(), pre=a._pre.copy(), offset=np.array(a._off),
-        fit_H=2 * (a.B.T @ a.B) + 2 * a._mu * np.eye(a.B.shape[1]), mu=float(a._mu),
+        inverses=t.inverses, on=t.on, by_heading=t.by_heading, B=t.B, lo=t.lo, t_min=t.t_min,
+        t_max=t.t_max, pre=t.pre, offset=t.offset, fit_H=t.fit_H, mu=t.mu,
     )  # fmt: skip
 
 
@@ -262,23 +257,21 @@ def paper_design(
     if not pose_bound > 0:
         raise ConfigError(f"pose_bound = {pose_bound!r} rad must be > 0")
     ctrl = IDMPC(model, s, gamma)
-    cw = ctrl._compiled
+    cw = ctrl.compiled
     empty = np.zeros((0, 2))
     near = far = empty
     near0 = far0 = 0.0
-    if cw is not None:  # the compiled wrist keeps its two Horner tables in attributes
-        near = np.array(cw._near.radial, dtype=float).reshape(-1, 2)
-        far = np.array(cw._far.radial, dtype=float).reshape(-1, 2)
-        near0, far0 = cw._near.cm0, cw._far.cm0
-    pm, pc = ctrl._printed
+    if cw is not None:  # the (c_m, c_m') columns of the compiled wrist's Horner tables
+        near, far = cw.table.near.rows[:, [0, 2]], cw.table.far.rows[:, [0, 2]]
+        near0, far0 = cw.table.near.m0, cw.table.far.m0
+    tab = ctrl.table
     return PaperDesign(
         mpc=mpc_tables(ctrl.mpc), alloc=_allocation_tables(ctrl.allocator), Ts_outer=s.Ts,
-        Ts_inner=float(Ts_inner), gamma=float(gamma), tendon_stiffness=float(tendon_stiffness),
+        Ts_inner=float(Ts_inner), gamma=tab.gamma, tendon_stiffness=float(tendon_stiffness),
         pose=pose, pose_bound=float(pose_bound),
         inertia="series" if cw is not None else "printed", near=near, near0=float(near0),
-        far=far, far0=float(far0), printed_m=np.array(pm), printed_c=np.array(pc),
-        m_tendons=float(ctrl._m_tendons), kb=float(ctrl._kb), beta=float(ctrl._beta),
-        predicted=s.linearization == "predicted", settings=s,
+        far=far, far0=float(far0), printed_m=tab.printed_m, printed_c=tab.printed_c,
+        m_tendons=tab.m_tendons, kb=tab.kb, beta=tab.beta, predicted=tab.predicted, settings=s,
     )  # fmt: skip
 
 

@@ -15,7 +15,7 @@ import ctypes
 from collections.abc import Sequence
 from typing import Any, cast
 
-from softwrist.model.compiled import COMPILED_RANGE, NEAR_RANGE
+from softwrist.model.compiled import COMPILED_RANGE, NEAR_RANGE, HornerSeries
 from softwrist.model.functions import N_TERMS
 from softwrist.simulation.divergence import DIVERGENCE_ALPHA_RAD
 from softwrist.simulation.plant import CCPlant
@@ -43,28 +43,30 @@ class Wrist(ctypes.Structure):
     ]  # fmt: skip
 
 
-def _series(h: Any) -> _Series:
-    """A ``_Horner`` of CompiledWrist as the C's (cm, cw, dcm, dcw per power, highest first)."""
+def _series(h: HornerSeries) -> _Series:
+    """One series of ``CompiledWrist.table`` as the C's (cm, cw, dcm, dcw per power, highest
+    first)."""
     out = _Series()
-    out.n, out.cm0, out.cw0 = len(h.all), h.cm0, h.cw0
-    put(out.c, [float(v) for row in h.all for v in row] + [0.0] * (4 * (MAX_TERMS - len(h.all))))
+    n = len(h.rows)
+    out.n, out.cm0, out.cw0 = n, h.m0, h.w0
+    put(out.c, [float(v) for v in h.rows.ravel()] + [0.0] * (4 * (MAX_TERMS - n)))
     return out
 
 
 def wrist_data(plant: CCPlant) -> Wrist:
     """The C's numbers of ``plant``: the folded series of its CompiledWrist, its stiffness,
     damping, sliding inertia and actuation matrix, each the Python's double."""
-    fast = plant.fast
-    bx, by = zip(*fast._cols, strict=True)
+    t = plant.fast.table
+    bx, by = zip(*t.columns, strict=True)
     nt = len(bx)
-    if nt > MAX_TENDONS or max(len(fast._near.all), len(fast._far.all)) > MAX_TERMS:
+    if nt > MAX_TENDONS or max(len(t.near.rows), len(t.far.rows)) > MAX_TERMS:
         raise ValueError(f"the compiled plant takes at most {MAX_TENDONS} tendons")
     w = Wrist()
-    w.nt, w.kb, w.beta = nt, float(fast.kb), float(fast.beta)
-    w.s11, w.s12, w.s22 = fast._s
+    w.nt, w.kb, w.beta = nt, t.kb, t.beta
+    w.s11, w.s12, w.s22 = t.sliding
     put(w.bx, [*bx, *[0.0] * (MAX_TENDONS - nt)])
     put(w.by, [*by, *[0.0] * (MAX_TENDONS - nt)])
-    w.near, w.far = _series(fast._near), _series(fast._far)
+    w.near, w.far = _series(t.near), _series(t.far)
     return w
 
 

@@ -9,8 +9,8 @@ allocation, the delay-compensated observer (transition, input column, gain, the 
 the transition's powers), the stopping lead, the capstan friction compensation and the travel
 quantiser. The C generator (:mod:`softwrist.export.c_robust`) writes them as they are.
 
-The allocation pairs, the observer's matrices and the quantiser's settings are read from the
-objects' attributes: those classes have no public accessor for them.
+Every number is read from ``RobustController.table``, the frozen design table the Python step
+itself computes with (no private attribute: ``tests/export/test_no_private_reads.py``).
 """
 
 from __future__ import annotations
@@ -149,32 +149,29 @@ class RobustDesign:
 
 
 def _observer_tables(ctrl: RobustController) -> ObserverTables:
-    obs = ctrl.observer  # the observer keeps its matrices in attributes (no accessor)
-    s = obs.settings
+    t = ctrl.table.observer
+    s = ctrl.observer.settings
     latency = s.latency_s > 0
-    rows = obs._carry_rows if obs.dynamic and latency else np.eye(3)[:1]
-    tau = s.smoothing_s
+    rows = t.carry_rows if t.dynamic and latency else np.eye(3)[:1]
     return ObserverTables(
-        dynamic=bool(obs.dynamic), phi=np.array(obs._phi), gam=np.array(obs._gam),
-        gain=np.array(obs._gain), gain_moving=np.array(obs._gain_moving),
-        moving_speed=float(s.moving_speed), carry_rows=np.ascontiguousarray(rows), K=float(obs.K),
-        d_inj=float(obs.d_inj), dt=float(obs.dt), static_gain=float(s.static_gain),
+        dynamic=t.dynamic, phi=t.phi, gam=t.gam, gain=t.gain, gain_moving=t.gain_moving,
+        moving_speed=float(s.moving_speed), carry_rows=np.ascontiguousarray(rows), K=t.K,
+        d_inj=t.d_inj, dt=t.dt, static_gain=float(s.static_gain),
         stiffness_gain=float(s.stiffness_gain), stiffness_min_alpha=float(s.stiffness_min_alpha),
-        stiffness_rate=float(s.stiffness_rate), latency=latency,
-        smooth_k=min(obs.dt / tau, 1.0) if tau > 0 else 0.0,
-        history=int(obs._history.maxlen or 0),
+        stiffness_rate=float(s.stiffness_rate), latency=latency, smooth_k=t.smooth_k,
+        history=t.history,
     )  # fmt: skip
 
 
 def _check_exportable(ctrl: RobustController) -> None:
     if ctrl.model.gravity_on:
         raise ConfigError("export: a wrist with gravity_on is not supported (no gravity term in C)")
-    if not ctrl._pairs._rows:
+    if not len(ctrl.table.pairs.pairs):
         raise ConfigError(
             "export: the robust design needs smooth_width > 0 and tendons in opposing pairs "
             "(the QP allocation fallback is not exported)"
         )
-    if ctrl.model.tendons.length_map:
+    if len(ctrl.table.length_map):
         raise ConfigError(
             "export: a wrist with an identified tendon length map (tendons.length_map) is not "
             "supported yet (the C travel is B^T u + F / k_t); remove it from the wrist file"
@@ -199,18 +196,15 @@ def robust_design(ctrl: RobustController) -> RobustDesign:
         estimated or non-previewed MPC).
     """
     _check_exportable(ctrl)
-    cw = ctrl._cw
-    near, n_m0, n_w0 = cw.horner_table(near=True)
-    far, f_m0, f_w0 = cw.horner_table(near=False)
-    pairs = np.array(ctrl._pairs._rows, dtype=float).reshape(-1, 4)
+    t = ctrl.table
+    cw = t.compiled
     s = ctrl.settings
     assert NEAR_RANGE == 1.0 and COMPILED_RANGE == 2.0  # the C step's branch points
     return RobustDesign(
-        mpc=mpc_tables(ctrl._mpcs[0]), observer=_observer_tables(ctrl),
-        B=np.ascontiguousarray(ctrl.B, dtype=float), pairs=pairs, near=near, near0=(n_m0, n_w0),
-        far=far, far0=(f_m0, f_w0), sliding=cw.sliding, kb=float(cw.kb), beta=float(cw.beta),
-        Ts_outer=float(s.mpc.Ts), Ts_inner=float(s.Ts), every=int(ctrl._every), settings=s,
-        fmax=float(ctrl._fmax), friction=float(ctrl.friction),
-        friction_error_scale=float(ctrl.friction_error_scale),
-        friction_lead_steps=int(ctrl.friction_lead_steps),
+        mpc=mpc_tables(ctrl.mpcs[0]), observer=_observer_tables(ctrl), B=t.B,
+        pairs=t.pairs.pairs, near=cw.near.rows, near0=(cw.near.m0, cw.near.w0), far=cw.far.rows,
+        far0=(cw.far.m0, cw.far.w0), sliding=cw.sliding, kb=cw.kb, beta=cw.beta,
+        Ts_outer=float(s.mpc.Ts), Ts_inner=float(s.Ts), every=t.every, settings=s, fmax=t.fmax,
+        friction=t.friction, friction_error_scale=t.friction_error_scale,
+        friction_lead_steps=t.friction_lead_steps,
     )  # fmt: skip

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,8 +34,9 @@ from softwrist.model.dynamics import (
 from softwrist.model.functions import COSC, K1, K2_OVER_X2, N_TERMS, PA2, PG2, SINC
 from softwrist.model.inertia import inertia_profile
 from softwrist.model.params import WristParams
+from softwrist.model.table import frozen_array
 
-__all__ = ["COMPILED_RANGE", "CompiledWrist"]
+__all__ = ["COMPILED_RANGE", "CompiledTable", "CompiledWrist", "HornerSeries"]
 
 #: |a| below which the folded series are used [rad].
 COMPILED_RANGE = 2.0
@@ -93,18 +96,72 @@ def _trim(cm: FloatArray, cw: FloatArray, a_max: float) -> tuple[FloatArray, Flo
     return cm[:keep], cw[:keep]
 
 
-class _Horner:
-    """The series of m, w and of m'/a, w'/a, highest power first, for one range of |a|."""
+@dataclass(frozen=True, eq=False)
+class HornerSeries:
+    """The series of m, w and of m'/a, w'/a for one range of |a|, as the step folds them.
 
-    def __init__(self, cm: FloatArray, cw: FloatArray) -> None:
-        self.cm = [float(c) for c in cm[::-1]]
-        self.cw = [float(c) for c in cw[::-1]]
-        dcm = [float(2 * k * c) for k, c in reversed(list(enumerate(cm)))][:-1]
-        dcw = [float(2 * k * c) for k, c in reversed(list(enumerate(cw)))][:-1]
-        # both (or all four) Horner sums in one loop: the same operations, less interpreter
-        self.radial = list(zip(self.cm[:-1], dcm, strict=True))
-        self.all = list(zip(self.cm[:-1], self.cw[:-1], dcm, dcw, strict=True))
-        self.cm0, self.cw0 = self.cm[-1], self.cw[-1]
+    Attributes
+    ----------
+    rows : ndarray, shape (k, 4), read-only
+        ``(c_m, c_w, c_m', c_w')`` per power of a^2, highest first, without the constants:
+        m = sum c_m a^(2j) [kg m^2], and the series of m'/a, w'/a [kg m^2 / rad^2].
+    m0, w0 : float
+        The constant terms of m and w [kg m^2].
+    """
+
+    rows: FloatArray
+    m0: float
+    w0: float
+
+    @classmethod
+    def of(cls, cm: FloatArray, cw: FloatArray) -> HornerSeries:
+        """The series of coefficients ``cm``, ``cw`` (shape (N,), lowest power first)."""
+        dcm = [2 * k * c for k, c in enumerate(cm)]
+        dcw = [2 * k * c for k, c in enumerate(cw)]
+        rows = np.column_stack([cm[1:], cw[1:], dcm[1:], dcw[1:]])[::-1]
+        return cls(frozen_array(rows.reshape(-1, 4)), float(cm[0]), float(cw[0]))
+
+    @cached_property
+    def all(self) -> tuple[tuple[float, float, float, float], ...]:
+        """:attr:`rows` as tuples of floats (the scalar hot path iterates these)."""
+        return tuple((float(a), float(b), float(c), float(d)) for a, b, c, d in self.rows)
+
+    @cached_property
+    def radial(self) -> tuple[tuple[float, float], ...]:
+        """The ``(c_m, c_m')`` columns of :attr:`rows` as tuples of floats."""
+        return tuple((float(a), float(c)) for a, _, c, _ in self.rows)
+
+
+@dataclass(frozen=True, eq=False)
+class CompiledTable:
+    """The numbers :class:`CompiledWrist` computes with (its ``table``).
+
+    Attributes
+    ----------
+    near, far : HornerSeries
+        The folded series for |a| <= ``NEAR_RANGE`` and for ``NEAR_RANGE`` < |a| <
+        ``COMPILED_RANGE`` [rad].
+    sliding : tuple of float
+        The tendons' sliding inertia (s11, s12, s22) [kg m^2] added to M(u).
+    kb : float
+        Bending stiffness [N m / rad].
+    beta : float
+        Viscous damping [N m s / rad].
+    B : ndarray, shape (2, N_t), read-only
+        Actuation map [m], Q = B F.
+    """
+
+    near: HornerSeries
+    far: HornerSeries
+    sliding: tuple[float, float, float]
+    kb: float
+    beta: float
+    B: FloatArray
+
+    @cached_property
+    def columns(self) -> tuple[tuple[float, float], ...]:
+        """The columns ``(b_x, b_y)`` of :attr:`B`, one per tendon, as floats [m]."""
+        return tuple((float(bx), float(by)) for bx, by in self.B.T)
 
 
 class CompiledWrist:
@@ -119,21 +176,38 @@ class CompiledWrist:
     ----------
     params : WristParams
         The parameters it was compiled from.
-    kb, beta : float
-        Stiffness [N m / rad] and viscous damping [N m s / rad].
+    table : CompiledTable
+        The folded series, sliding inertia, stiffness, damping and actuation map every method
+        computes with (frozen).
     """
 
     def __init__(self, p: WristParams) -> None:
         self.params = p
         cm, cw = _trim(*_series(p), COMPILED_RANGE)
-        self._far = _Horner(cm, cw)
-        self._near = _Horner(*_trim(cm, cw, NEAR_RANGE))  # 9 terms instead of 14 here
         s = sliding_inertia(p)
-        self._s = (float(s[0, 0]), float(s[0, 1]), float(s[1, 1]))
-        self.kb = p.stiffness
-        self.beta = damping_coefficient(p)
-        self.B = actuation_matrix(p)
-        self._cols = [(float(bx), float(by)) for bx, by in self.B.T]
+        self.table = CompiledTable(
+            near=HornerSeries.of(*_trim(cm, cw, NEAR_RANGE)),  # 9 terms instead of 14 here
+            far=HornerSeries.of(cm, cw),
+            sliding=(float(s[0, 0]), float(s[0, 1]), float(s[1, 1])),
+            kb=float(p.stiffness),
+            beta=float(damping_coefficient(p)),
+            B=frozen_array(actuation_matrix(p)),
+        )
+
+    @property
+    def kb(self) -> float:
+        """Bending stiffness [N m / rad] (``table.kb``)."""
+        return self.table.kb
+
+    @property
+    def beta(self) -> float:
+        """Viscous damping [N m s / rad] (``table.beta``)."""
+        return self.table.beta
+
+    @property
+    def B(self) -> FloatArray:
+        """Actuation map (2, N_t) [m] (``table.B``, read-only)."""
+        return self.table.B
 
     def horner_table(self, near: bool) -> tuple[FloatArray, float, float]:
         """The Horner rows of :meth:`profile` for |a| <= ``NEAR_RANGE`` (``near``) or above.
@@ -146,24 +220,26 @@ class CompiledWrist:
         m0, w0 : float
             The constant terms of m and w [kg m^2].
         """
-        h = self._near if near else self._far
-        return np.array(h.all, dtype=float).reshape(-1, 4), h.cm0, h.cw0
+        h = self.table.near if near else self.table.far
+        return np.array(h.rows), h.m0, h.w0
 
     @property
     def sliding(self) -> tuple[float, float, float]:
         """The tendons' sliding inertia (s11, s12, s22) [kg m^2] added to M(u)."""
-        return self._s
+        return self.table.sliding
 
     @property
     def coefficients(self) -> tuple[FloatArray, FloatArray]:
         """Series coefficients (cm, cw) of m(a) and w(a), lowest power first, shape (N,)."""
-        return np.asarray(self._far.cm[::-1]), np.asarray(self._far.cw[::-1])
+        far = self.table.far
+        return np.append(far.m0, far.rows[::-1, 0]), np.append(far.w0, far.rows[::-1, 1])
 
     def profile(self, a: float) -> tuple[float, float, float, float]:
         """m(a), m'(a), w(a), w'(a) [kg m^2, kg m^2 / rad]."""
         x2 = a * a
-        h = self._near if x2 <= NEAR_RANGE * NEAR_RANGE else self._far
-        if h is self._far and abs(a) >= COMPILED_RANGE:
+        tab = self.table
+        h = tab.near if x2 <= NEAR_RANGE * NEAR_RANGE else tab.far
+        if h is tab.far and abs(a) >= COMPILED_RANGE:
             ip = inertia_profile(self.params, a)
             return ip.m, ip.dm, ip.w, ip.dw
         m = w = dm = dw = 0.0
@@ -172,20 +248,21 @@ class CompiledWrist:
             w = w * x2 + cw
             dm = dm * x2 + dc
             dw = dw * x2 + dcw
-        return m * x2 + h.cm0, dm * a, w * x2 + h.cw0, dw * a
+        return m * x2 + h.m0, dm * a, w * x2 + h.w0, dw * a
 
     def radial(self, a: float) -> tuple[float, float]:
         """m(a) and m'(a) only [kg m^2, kg m^2 / rad] (the planar inner loop needs no more)."""
         x2 = a * a
-        h = self._near if x2 <= NEAR_RANGE * NEAR_RANGE else self._far
-        if h is self._far and abs(a) >= COMPILED_RANGE:
+        tab = self.table
+        h = tab.near if x2 <= NEAR_RANGE * NEAR_RANGE else tab.far
+        if h is tab.far and abs(a) >= COMPILED_RANGE:
             ip = inertia_profile(self.params, a)
             return ip.m, ip.dm
         m = dm = 0.0
         for c, dc in h.radial:
             m = m * x2 + c
             dm = dm * x2 + dc
-        return m * x2 + h.cm0, dm * a
+        return m * x2 + h.m0, dm * a
 
     def planar(self, a: float, cos2_sum: float) -> tuple[float, float]:
         """Planar M(a) and C(a) = M'(a) / 2 for tendons with sum cos^2(gamma - phi_i) given."""
@@ -214,7 +291,7 @@ class CompiledWrist:
             (:func:`~softwrist.model.dynamics.tip_jacobian`).
         """
         qx = qy = 0.0
-        for (bx, by), f in zip(self._cols, tensions, strict=True):
+        for (bx, by), f in zip(self.table.columns, tensions, strict=True):
             qx += bx * f
             qy += by * f
         if tip_force is not None:
@@ -241,10 +318,12 @@ class CompiledWrist:
         mw_a = (m - w) / a if a > 0.0 else 0.0
         radial = 0.5 * dm * pr * pr + (mw_a - 0.5 * dw) * tr * tr
         tang = dw * pr * tr
-        bx = (radial * ex - tang * ey) + self.kb * ux + self.beta * vx
-        by = (radial * ey + tang * ex) + self.kb * uy + self.beta * vy
+        tab = self.table
+        kb, beta = tab.kb, tab.beta
+        bx = (radial * ex - tang * ey) + kb * ux + beta * vx
+        by = (radial * ey + tang * ex) + kb * uy + beta * vy
         d = m - w
-        s11, s12, s22 = self._s
+        s11, s12, s22 = tab.sliding
         return w + d * ex * ex + s11, d * ex * ey + s12, w + d * ey * ey + s22, bx, by
 
     def acceleration(

@@ -117,7 +117,7 @@ class NMPC(StateFeedbackBaseline):
         ca, cw = self.ca, self.act.cw
         cm, cwc = cw.coefficients
         d = (cm - cwc)[1:]  # (m - w) / a^2 as a series in a^2 (m(0) = w(0))
-        s11, s12, s22 = cw._s
+        s11, s12, s22 = cw.sliding
         x = ca.SX.sym("x", 4)
         q = ca.SX.sym("q", 2)
         ra = ca.SX.sym("ra", 2)
