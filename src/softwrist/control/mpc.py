@@ -171,11 +171,8 @@ class LinearMPC:
         self._f, self._bu, self._bl = self._v[:nz], self._v[nz : nz + nb], self._v[nz + nb :]
         # With no two-sided general row the lower bounds do not depend on theta (see
         # mpc_condensed.bound_rows): they are written once and only [f; b_upper] per step.
-        lower = self.table.K[nz + nb :]
-        self._bl_const = not np.any(np.delete(lower, lay.one, axis=1))
-        hot = slice(0, nz + nb) if self._bl_const else slice(None)
+        hot = slice(0, nz + nb) if self.table.lower_const else slice(None)
         self._v_hot = self._v[hot]
-        self._K_hot = np.ascontiguousarray(self.table.K[hot])
         self._K_est_hot = np.ascontiguousarray(self._K_est[hot])
         # Rows of pred = P @ [theta; z] (mpc_condensed.prediction_map).
         xs, us = (p + 1) * nx, (p + 1) * nx + p * nu
@@ -320,7 +317,7 @@ class LinearMPC:
                 raise ConfigError(_NO_ESTIMATOR)
             K, k_in, P, p_in = self._K_est_hot, self._w_theta, self._P_est, self._w
         else:  # the disturbance part of the x slot is never written: it stays zero
-            K, k_in, P, p_in = self._K_hot, self._theta, self.table.P, self._theta_z
+            K, k_in, P, p_in = self.table.K_hot, self._theta, self.table.P, self._theta_z
         v = self._v_hot
         np.dot(K, k_in, out=v)  # not K.dot: that also warns on NaN inputs
         if not math.isfinite(v[0]):  # 0 * nan = nan: any non-finite input reaches v[0]
@@ -330,7 +327,7 @@ class LinearMPC:
                 self._ut_set = False
             raise ConfigError("MPC step inputs (y_meas, reference, x, u_target) must be finite")
         model = self._daqp
-        if self._bl_const:
+        if self.table.lower_const:
             model.update(f=self._f, bupper=self._bu)
         else:
             model.update(f=self._f, bupper=self._bu, blower=self._bl)

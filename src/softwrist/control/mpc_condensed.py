@@ -44,6 +44,7 @@ one matrix-vector product, and ``pred = P [theta; z]`` gives all the predictions
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -340,6 +341,19 @@ class CondensedMPC:
     def n_bounds(self) -> int:
         """Length ``nz + mc`` of each DAQP-stacked bound vector."""
         return self.layout.nz + int(self.A.shape[0])
+
+    @cached_property
+    def lower_const(self) -> bool:
+        """True when ``b_lower`` does not depend on ``theta`` (no two-sided general row, see
+        :func:`bound_rows`): it is then written once and only ``[f; b_upper]`` per step."""
+        lower = self.K[self.layout.nz + self.n_bounds :]
+        return not np.any(np.delete(lower, self.layout.one, axis=1))
+
+    @cached_property
+    def K_hot(self) -> FloatArray:
+        """The rows of ``K`` a step recomputes, read-only: ``[F; K_ub; K_up]``
+        (nz + n_bounds, n_theta) when :attr:`lower_const`, else all of ``K``."""
+        return self.K[: self.layout.nz + self.n_bounds] if self.lower_const else self.K
 
 
 def condense(model: AugmentedModel, rs: ResolvedSettings, settings: MPCSettings) -> CondensedMPC:

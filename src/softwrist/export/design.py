@@ -183,19 +183,16 @@ def mpc_tables(mpc: LinearMPC) -> MPCTables:
     s = mpc.settings
     cqp = mpc.table
     lay = cqp.layout
-    nz, nb = lay.nz, cqp.n_bounds
-    lower = cqp.K[nz + nb :]
-    lower_const = not np.any(np.delete(lower, lay.one, axis=1))
-    hot = cqp.K[: nz + nb] if lower_const else cqp.K
+    nz = lay.nz
     theta0 = np.zeros(lay.n_theta)
     theta0[lay.one] = 1.0
     pl = mpc.prediction_layout
     next_u = pl.y.stop + lay.n  # u(k) of the prediction tail [x(k+1|k); u(k)]
     rows = cqp.P[[0, 1, pl.u0.start, next_u]]
     return MPCTables(
-        H=cqp.H, A=cqp.A, K_hot=np.ascontiguousarray(hot), v0=cqp.K @ theta0,
+        H=cqp.H, A=cqp.A, K_hot=cqp.K_hot, v0=cqp.K @ theta0,
         P_rows=np.ascontiguousarray(rows), p=lay.p, nz=nz, mc=int(cqp.A.shape[0]),
-        n_theta=lay.n_theta, lower_const=bool(lower_const), primal_tol=s.primal_tol,
+        n_theta=lay.n_theta, lower_const=cqp.lower_const, primal_tol=s.primal_tol,
         max_iter=s.max_iter,
     )  # fmt: skip
 
