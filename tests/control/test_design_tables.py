@@ -205,3 +205,20 @@ def test_robust_table_holds_the_parts_own_tables() -> None:
     assert ctrl.table.mpc is ctrl.mpcs[0].table
     assert np.array_equal(ctrl.mpcs[1].table.K, ctrl.table.mpc.K)  # both axes: one design
     assert ctrl.table.B is ctrl.allocator.table.B
+
+
+def test_mpc_step_computes_with_its_table() -> None:
+    """f = F theta is the QP's linear term: with the F rows of ``table.K`` zeroed the QP is
+    min 1/2 z^T H z (H positive definite, z = 0 feasible at rest), so z = 0 and the MV stays
+    at u_prev = 0; with the real table the same reference moves it."""
+    mpc = IDMPC(WRIST, IDMPCSettings()).mpc
+    ref = np.column_stack([np.zeros(10), np.full(10, 0.5)])  # [alpha', alpha] rows
+    mpc.reset(x0=np.zeros(2), u_prev=np.zeros(1))
+    assert abs(mpc.step(None, ref, x=np.zeros(2)).u[0]) > 1e-3
+    t = mpc.table
+    k = np.array(t.K)
+    k[: t.layout.nz] = 0.0
+    mpc.table = dataclasses.replace(t, K=frozen_array(k))
+    assert mpc.table.lower_const == t.lower_const  # the step's buffers keep their shape
+    mpc.reset(x0=np.zeros(2), u_prev=np.zeros(1))
+    assert mpc.step(None, ref, x=np.zeros(2)).u[0] == pytest.approx(0.0, abs=1e-12)
