@@ -25,6 +25,10 @@ from pathlib import Path
 import pytest
 
 import softwrist.export
+from softwrist.control.robust import RobustController
+from softwrist.export.design import paper_design
+from softwrist.export.robust_design import robust_design
+from softwrist.model.params import WristParams
 
 EXPORT = Path(softwrist.export.__file__).parent
 
@@ -120,3 +124,14 @@ ALLOWED = [
 @pytest.mark.parametrize("code", ALLOWED)
 def test_scan_passes_public_and_own_access(code: str) -> None:
     assert private_reads(f"x = {code}\n") == []
+
+
+def test_export_holds_the_step_tables_own_arrays() -> None:
+    """What the C is written from is the very array the Python step computes with."""
+    ctrl = RobustController(WristParams())
+    d, t = robust_design(ctrl), ctrl.table
+    assert d.observer.phi is t.observer.phi and d.observer.gain is t.observer.gain
+    assert d.pairs is t.pairs.pairs and d.near is t.compiled.near.rows and d.B is t.B
+    assert d.mpc.H is t.mpc.H and d.mpc.K_hot is t.mpc.K_hot
+    paper = paper_design(WristParams())
+    assert not paper.alloc.inverses.flags.writeable and not paper.mpc.A.flags.writeable
