@@ -44,6 +44,7 @@ one matrix-vector product, and ``pred = P [theta; z]`` gives all the predictions
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,6 +52,7 @@ from numpy.typing import NDArray
 from softwrist.control.estimator import AugmentedModel
 from softwrist.control.mpc_settings import MPCSettings, ResolvedSettings
 from softwrist.control.qp import DAQP_INF
+from softwrist.model.table import frozen_array
 
 __all__ = [
     "Bounds",
@@ -311,14 +313,15 @@ def condensed_constraints(
 
 @dataclass(frozen=True, eq=False)
 class CondensedMPC:
-    """The condensed MPC QP (see the module docstring).
+    """The condensed MPC QP (see the module docstring); ``LinearMPC.table``, the numbers the
+    MPC step computes with (frozen, the arrays read-only).
 
     Attributes
     ----------
     layout : Layout
         Layout of ``theta`` and ``z``.
     H : ndarray, shape (nz, nz)
-        Hessian.
+        Hessian (cost weight units: 1 / scale^2 of the decision variables).
     A : ndarray, shape (mc, nz)
         General constraint matrix.
     K : ndarray, shape (nz + 2 (nz + mc), n_theta)
@@ -338,6 +341,19 @@ class CondensedMPC:
     def n_bounds(self) -> int:
         """Length ``nz + mc`` of each DAQP-stacked bound vector."""
         return self.layout.nz + int(self.A.shape[0])
+
+    @cached_property
+    def lower_const(self) -> bool:
+        """True when ``b_lower`` does not depend on ``theta`` (no two-sided general row, see
+        :func:`bound_rows`): it is then written once and only ``[f; b_upper]`` per step."""
+        lower = self.K[self.layout.nz + self.n_bounds :]
+        return not np.any(np.delete(lower, self.layout.one, axis=1))
+
+    @cached_property
+    def K_hot(self) -> FloatArray:
+        """The rows of ``K`` a step recomputes, read-only: ``[F; K_ub; K_up]``
+        (nz + n_bounds, n_theta) when :attr:`lower_const`, else all of ``K``."""
+        return self.K[: self.layout.nz + self.n_bounds] if self.lower_const else self.K
 
 
 def condense(model: AugmentedModel, rs: ResolvedSettings, settings: MPCSettings) -> CondensedMPC:
@@ -369,4 +385,4 @@ def condense(model: AugmentedModel, rs: ResolvedSettings, settings: MPCSettings)
     k_ub[:, lay.one] = np.clip(ub, -DAQP_INF, DAQP_INF)
     k_lb[:, lay.one] = np.clip(lb, -DAQP_INF, DAQP_INF)
     K = np.ascontiguousarray(np.vstack((F, k_ub, k_up, k_lb, k_lo)))
-    return CondensedMPC(lay, H, a_con, K, np.ascontiguousarray(P))
+    return CondensedMPC(lay, frozen_array(H), frozen_array(a_con), frozen_array(K), frozen_array(P))
