@@ -48,6 +48,11 @@ Frame check: each frame's innovation and exposure time also go to :attr:`Delayed
 (:class:`~softwrist.control.frame_check.FrameCheck`), which warns once when the frames are much
 noisier than ``noise_std`` or arrive at another rate than ``rate_hz``; it changes nothing in the
 estimate.
+
+Health (``docs/health.md``): with a :attr:`DelayedESO.gate` (the owning design's
+:class:`~softwrist.control.health.FrameGate`) a frame farther from the estimate at its exposure
+than the wrist can move is rejected before anything changes, the stiffness error stays in its
+band and d0 within the tendons' reach; without one (the default) nothing is checked.
 """
 
 from __future__ import annotations
@@ -61,6 +66,7 @@ from numpy.typing import NDArray
 from scipy.linalg import expm, solve_discrete_are
 
 from softwrist.control.frame_check import FrameCheck
+from softwrist.control.health import Fault, FrameGate
 from softwrist.model.params import check_range
 
 __all__ = ["DelayedESO", "ObserverSettings"]
@@ -198,6 +204,9 @@ class DelayedESO:
         #: warns once when the frames do not fit ``rate_hz`` and ``noise_std``
         #: (:mod:`~softwrist.control.frame_check`)
         self.frame_check = FrameCheck(settings.noise_std, settings.rate_hz)
+        #: the rate gate and the estimates' bands (``docs/health.md``; None: off), set by the
+        #: design that owns the observer
+        self.gate: FrameGate | None = None
         self.reset()
 
     @staticmethod
@@ -255,6 +264,13 @@ class DelayedESO:
         self.frame_error = np.zeros(2)  # e_bar [rad] (module docstring)
         self._history.clear()
         self.frame_check.reset()
+        if self.gate is not None:
+            self.gate.reset()
+
+    @property
+    def history_span(self) -> float:
+        """How far back the stored estimates reach [s]: the oldest exposure a frame may have."""
+        return _HISTORY * self.dt
 
     @property
     def deviation(self) -> FloatArray:
@@ -326,12 +342,13 @@ class DelayedESO:
         u_plan: FloatArray,
         ud_plan: FloatArray | None = None,
         cov: FloatArray | None = None,
-    ) -> None:
+    ) -> bool:
         """Use a frame ``y`` (2,) [rad] exposed at ``t_exposure`` and received at ``t_now``.
 
         ``u_plan``, ``ud_plan``: the plan and its rate now (for the stiffness tracking).
         ``cov``: the frame's covariance (2, 2) [rad^2], weighting its gain (module
-        docstring); None: the nominal gain.
+        docstring); None: the nominal gain. Returns False, changing nothing, when the
+        :attr:`gate` rejects the frame's innovation (``docs/health.md``, Section 3.4).
         """
         s = self.settings
         t_ref = t_exposure if s.latency_s > 0 else t_now
@@ -344,6 +361,11 @@ class DelayedESO:
             assert found is not None
             past, after = found
         raw = np.asarray(y, dtype=float) - past
+        gate = self.gate
+        if gate is not None:
+            if not gate.admits(math.hypot(float(raw[0]), float(raw[1])), t_exposure):
+                return False
+            gate.accept(t_exposure)
         self.frame_error = self.frame_error + FRAME_ERROR_GAIN * (raw - self.frame_error)
         moving = ud_plan is not None and float(ud_plan @ ud_plan) > s.moving_speed**2
         gain, prior = (
@@ -363,6 +385,19 @@ class DelayedESO:
         if s.latency_s > 0:
             self._revise_history(after, delta)
         self._track_stiffness(u_plan, ud_plan)
+        if gate is not None:
+            self._bound_disturbance(gate)
+        return True
+
+    def _bound_disturbance(self, gate: FrameGate) -> None:
+        """Clip d0 and the smoothing stages to +-``disturbance_max`` (``docs/health.md``, 4)."""
+        d = gate.limits.disturbance_max
+        if float(np.abs(self.z[2]).max()) > d or float(np.abs(self._filt).max()) > d:
+            gate.record.flag(
+                Fault.DISTURBANCE_BAND, f"disturbance estimate {self.z[2].tolist()!r} N m clipped"
+            )
+            self.z[2] = np.clip(self.z[2], -d, d)
+            self._filt = np.clip(self._filt, -d, d)
 
     def _track_stiffness(self, u_plan: FloatArray, ud_plan: FloatArray | None) -> None:
         s = self.settings
@@ -373,6 +408,19 @@ class DelayedESO:
         if s.stiffness_rate > 0 and ud_plan is not None:
             gain /= 1.0 + float(ud_plan @ ud_plan) / s.stiffness_rate**2
         dtheta = -gain * float(self.z[2] @ u_plan) / n2
+        if self.gate is not None:
+            dtheta = self._banded(dtheta, self.gate)
         self.theta += dtheta
         self.z[2] += dtheta * u_plan
         self._filt += dtheta * u_plan
+
+    def _banded(self, dtheta: float, gate: FrameGate) -> float:
+        """The stiffness step cut so that theta stays in its band (``docs/health.md``, 4)."""
+        lim = gate.limits
+        new = self.theta + dtheta
+        if lim.theta_min <= new <= lim.theta_max:
+            return dtheta
+        gate.record.flag(
+            Fault.STIFFNESS_BAND, f"stiffness error estimate {new:.6g} N m/rad cut to its band"
+        )
+        return min(max(new, lim.theta_min), lim.theta_max) - self.theta

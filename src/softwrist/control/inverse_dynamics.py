@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from softwrist.control.allocation import Allocation, TendonAllocator
+from softwrist.control.health import check_pose
 from softwrist.control.mpc import LinearMPC, MPCStepResult
 from softwrist.control.mpc_settings import MPCSettings
 from softwrist.errors import ConfigError
@@ -210,7 +211,15 @@ class IDMPC:
         self.reset()
 
     def reset(self, alpha: float = 0.0, alpha_dot: float = 0.0) -> None:
-        """Start again from rest-like conditions (MV 0, state (alpha, alpha'))."""
+        """Start again from rest-like conditions (MV 0, state (alpha, alpha')).
+
+        Raises
+        ------
+        ConfigError
+            For a state that is not finite or beyond the bending range
+            (:func:`~softwrist.control.health.check_pose`); the state is then untouched.
+        """
+        check_pose("paper reset", np.array([alpha]), np.array([alpha_dot]))
         self.mpc.reset(x0=np.array([alpha_dot, alpha]), u_prev=np.zeros(1))
         self.v = 0.0
         self._pred0 = np.array([alpha_dot, alpha], dtype=float)

@@ -29,6 +29,12 @@ filter shortens the move's transient a little but its error grows while holding 
 (rig preset, 15-20 s: 3e-2 rad against 5e-3 with the finite difference; on the virtual rig's
 latency-free frames it holds better, the open question of the docs). With an ideal tension
 source the travel is unused and the estimators agree to 2 %.
+
+Health (``docs/health.md``): the adapter keeps the design's clock (re-anchored when the caller's
+time is not finite, goes back or jumps, so the outer step keeps its schedule), rejects
+implausible frames (the rate gate predicts from the line through the last two accepted frames)
+and keeps the outputs finite and in range; :attr:`PlanarAdapter.limits` are the thresholds,
+:attr:`PlanarAdapter.health` counts what fired.
 """
 
 from __future__ import annotations
@@ -42,11 +48,20 @@ from numpy.typing import NDArray
 
 from softwrist.control.angle_estimator import AngleEstimator, EstimatorConfig
 from softwrist.control.command import Command, Frame, PathLike, StepStats
+from softwrist.control.health import (
+    Clock,
+    Fault,
+    FrameGate,
+    HealthRecord,
+    clamp_outputs,
+    finite,
+    health_limits,
+)
 from softwrist.control.inverse_dynamics import IDMPC
 from softwrist.control.paths import LinePath
 from softwrist.errors import ConfigError
 from softwrist.model.actuation import tendon_travel
-from softwrist.model.dynamics import actuation_matrix
+from softwrist.model.dynamics import actuation_matrix, dynamics_terms
 from softwrist.model.params import WristParams, check_range
 
 __all__ = ["DEFAULT_POSE", "POSE_POLICIES", "PlanarAdapter", "PlanarSettings", "PosePolicy"]
@@ -116,6 +131,15 @@ class PlanarAdapter:
         self.e = np.array([math.cos(controller.gamma), math.sin(controller.gamma)])
         self.kf = AngleEstimator(s.estimator) if s.estimator is not None else None
         self._path: PathLike = LinePath()
+        m0 = float(dynamics_terms(np.zeros(2), np.zeros(2), model).M[0, 0])
+        #: what the health gates found (``docs/health.md``)
+        self.health = HealthRecord()
+        #: the health gates' thresholds (``docs/health.md``, Section 1)
+        self.limits = health_limits(
+            model, self.B, m0, Ts=s.Ts, outer_Ts=controller.Ts, tendon_stiffness=s.tendon_stiffness
+        )
+        self._clock = Clock(self.limits, s.Ts, self.health)
+        self._gate = FrameGate(self.limits, self.health)
         self.reset(self._path)
 
     def reset(self, path: PathLike) -> None:
@@ -129,6 +153,42 @@ class PlanarAdapter:
         self._next = 0.0
         self._t_step, self._v = 0.0, 0.0
         self._x_step = (0.0, 0.0)
+        self._clock.reset()
+        self._gate.reset()
+        self.health.clear_last()
+        f = np.full(self.B.shape[1], self.ctrl.settings.pretension)
+        travel = tendon_travel(f, np.zeros_like(f), self.settings.tendon_stiffness)
+        self._held = Command(f, travel, np.zeros(2), np.zeros(2))
+
+    def _safe(self) -> Command:
+        """The last valid command's tensions and travel, v = 0 (``docs/health.md``, 5)."""
+        h = self._held
+        return Command(h.tensions, h.travel, h.u_est, np.zeros(2))
+
+    def _admit(self, frame: Frame, t: float) -> Frame | None:
+        """The frame on the design's clock, or None when a gate rejects it
+        (``docs/health.md``, Section 3; the rate gate's prediction is the line through the
+        last two accepted frames)."""
+        gate = self._gate
+        tau_e = self._clock.map(frame.t_exposure)
+        if not gate.check(frame, t, tau_e):
+            return None
+        a = float(self.e @ frame.u)
+        if gate.accepted and not gate.admits(a - gate.predict(tau_e), tau_e):
+            return None
+        gate.accept(tau_e, a)
+        return frame if tau_e == frame.t_exposure else Frame(tau_e, frame.u, frame.cov)
+
+    def _recover(self, t: float, a: float) -> None:
+        """After a non-finite output: the MPC and the rate estimate restart at rest at the
+        last accepted angle ``a`` [rad] (0 when none), the outer step runs next."""
+        a = a if math.isfinite(a) and abs(a) <= self.limits.bend_max else 0.0
+        self.ctrl.reset(a, 0.0)
+        if self.kf is not None:
+            self.kf.reset(a)
+        self._meas, self._last = (a, 0.0), None
+        self._next, self._v = t, 0.0
+        self._gate.reset()
 
     def follow(self, path: PathLike) -> None:
         """Follow ``path`` from the next outer step on, keeping the state."""
@@ -161,7 +221,15 @@ class PlanarAdapter:
         return min(max(a, -s.pose_bound), s.pose_bound)
 
     def update(self, t: float, frame: Frame | None) -> Command:
-        """One inner step (module docstring)."""
+        """One inner step (module docstring); the health gates first (``docs/health.md``: a
+        refused call returns the safe output)."""
+        self.health.begin(t)
+        tau = self._clock.admit(t)
+        if tau is None:
+            return self._safe()
+        t = tau  # the design's clock from here on
+        if frame is not None:
+            frame = self._admit(frame, t)
         a, ad = self._measure(t, frame)
         mpc: StepStats | None = None
         if t >= self._next - 1e-12:
@@ -174,4 +242,10 @@ class PlanarAdapter:
         f = np.asarray(self.ctrl.tensions(a, ad, t - self._t_step).tensions, dtype=float)
         u_pose = self._pose(t, a) * self.e
         travel = tendon_travel(f, self.B.T @ u_pose, self.settings.tendon_stiffness)
-        return Command(f, travel, a * self.e, self._v * self.e, mpc)
+        if not finite(f, travel):
+            self.health.flag(Fault.OUTPUT_NONFINITE, "non-finite output: the MPC restarts, held")
+            self._recover(t, self._gate.accepted[-1][1] if self._gate.accepted else 0.0)
+            return self._safe()
+        f, travel = clamp_outputs(f, travel, self.limits, self.health)
+        self._held = Command(f, travel, a * self.e, self._v * self.e, mpc)
+        return self._held

@@ -20,6 +20,11 @@ Structure (``docs/controller.md`` explains the choices):
    torque the model misses and the stiffness error, and (with the hand) damps the wrist; a
    frame that carries the tracker's covariance (``Frame.cov``) is weighted by it (a Kalman
    gain against that frame's noise), one without by the nominal gain.
+
+Health (``docs/health.md``): the design keeps its own clock (re-anchored when the caller's time
+is not finite, goes back or jumps), rejects implausible frames, keeps its estimates in their
+bands and its outputs finite and in range; :attr:`RobustController.limits` are the thresholds,
+:attr:`RobustController.health` counts what fired.
 """
 
 from __future__ import annotations
@@ -33,6 +38,17 @@ from numpy.typing import NDArray
 from softwrist.control.allocation import TendonAllocator
 from softwrist.control.command import Command, Frame, PathLike
 from softwrist.control.disturbance_observer import DelayedESO, ObserverSettings
+from softwrist.control.health import (
+    FRAME_AGE_MAX_S,
+    Clock,
+    Fault,
+    FrameGate,
+    HealthRecord,
+    check_pose,
+    clamp_outputs,
+    finite,
+    health_limits,
+)
 from softwrist.control.inverse_dynamics import IDMPCSettings, double_integrator
 from softwrist.control.mpc import LinearMPC, MPCStepResult
 from softwrist.control.tendon_command import PairAllocation, TravelQuantiser
@@ -212,11 +228,46 @@ class RobustController:
         #: whole MPC periods of ``friction_lead``
         self.friction_lead_steps = round(s.friction_lead / s.mpc.Ts)
         self._ref_rate = np.zeros((s.mpc.p, 2))
+        #: what the health gates found (``docs/health.md``)
+        self.health = HealthRecord()
+        #: the health gates' thresholds (``docs/health.md``, Section 1)
+        self.limits = health_limits(
+            model, self.B, m0, Ts=s.Ts, outer_Ts=s.mpc.Ts, tendon_stiffness=s.tendon_stiffness,
+            noise_std=s.observer.noise_std,
+            frame_age_max=min(FRAME_AGE_MAX_S, self.observer.history_span),
+        )  # fmt: skip
+        self._clock = Clock(self.limits, s.Ts, self.health)
+        self.observer.gate = FrameGate(self.limits, self.health)
+        self._held = self._rest_command(np.zeros(2))
+
+    def _rest_command(self, u0: FloatArray) -> Command:
+        """The safe output before a valid one: pretension, at rest at ``u0`` (2,) [rad]."""
+        s = self.settings
+        f = np.full(self.B.shape[1], s.pretension)
+        travel = tendon_travel(f, self.taut_travel(u0), s.tendon_stiffness)
+        return Command(tensions=f, travel=travel, u_est=np.asarray(u0, float), v=np.zeros(2))
+
+    def _safe(self) -> Command:
+        """The last valid command's tensions and travel, v = 0 (``docs/health.md``, 5)."""
+        h = self._held
+        return Command(tensions=h.tensions, travel=h.travel, u_est=h.u_est, v=np.zeros(2))
 
     def reset(self, path: PathLike) -> None:
-        """Start at rest on the path's start, following ``path``."""
-        self._path = path
+        """Start at rest on the path's start, following ``path``.
+
+        Raises
+        ------
+        ConfigError
+            For a start pose that is not finite or beyond the bending range; the state is
+            then untouched.
+        """
         u0, ud0, _ = path(np.array([0.0]))
+        try:
+            check_pose("robust reset", u0[0], ud0[0])
+        except ValueError as exc:
+            self.health.flag(Fault.RESET_REFUSED, str(exc))
+            raise
+        self._path = path
         self._plan0 = (_floats(u0[0], ud0[0], np.zeros(2)), 0.0)
         for i, mpc in enumerate(self._mpcs):
             mpc.reset(x0=np.array([ud0[0, i], u0[0, i]]), u_prev=np.zeros(1))
@@ -224,6 +275,9 @@ class RobustController:
         self.observer.reset()
         self._k = 0
         self._quantiser.reset()
+        self._clock.reset()
+        self.health.clear_last()
+        self._held = self._rest_command(np.asarray(u0[0], dtype=float))
 
     def follow(self, path: PathLike) -> None:
         """Follow ``path`` from the next MPC step on, keeping the plan and the observer."""
@@ -339,12 +393,29 @@ class RobustController:
         ])  # fmt: skip
 
     def update(self, t: float, frame: Frame | None) -> Command:
-        """One inner step at time ``t`` [s] with the newest camera frame (or None)."""
+        """One inner step at time ``t`` [s] with the newest camera frame (or None); the health
+        gates first (``docs/health.md``: a refused call returns the safe output)."""
+        self.health.begin(t)
+        if self._path is None:
+            self.health.flag(Fault.NOT_RESET, "update before reset: no reference to follow")
+            return self._safe()
+        tau = self._clock.admit(t)
+        if tau is None:
+            return self._safe()
+        t = tau  # the design's clock from here on
+        gate = self.observer.gate
+        assert gate is not None
+        if frame is not None and not gate.check(frame, t, self._clock.map(frame.t_exposure)):
+            frame = None
         res = self._outer(t) if self._k % self._every == 0 else None
         self._k += 1
         u, ud, v = self.plan(t)
+        if not (finite(u, ud, v) and math.hypot(float(u[0]), float(u[1])) <= self.limits.bend_max):
+            self._restart_plan(t)
+            u, ud, v = self.plan(t)
         if frame is not None:
-            self.observer.correct(t, frame.t_exposure, frame.u, u, ud, frame.cov)
+            t_e = self._clock.map(frame.t_exposure)
+            self.observer.correct(t, t_e, frame.u, u, ud, frame.cov)
         q_model = self.model_force(u, ud, v)
         q = self._correct(q_model, u)
         f = self.allocate(q)
@@ -357,7 +428,27 @@ class RobustController:
             f = self._with_friction(f, u, ud, t)
             travel = tendon_travel(f, shortening, self.settings.tendon_stiffness)
         travel = travel + lead
+        if not finite(f, travel):
+            self.health.flag(Fault.OUTPUT_NONFINITE, "non-finite output: observer reset, held")
+            self.observer.reset()
+            return self._safe()
         travel = self._quantiser(travel)
+        f, travel = clamp_outputs(f, travel, self.limits, self.health)
         u_est = u + self.observer.deviation
         self.observer.predict(t, u)
-        return Command(tensions=f, travel=travel, u_est=u_est, v=v, mpc=res)
+        self._held = Command(tensions=f, travel=travel, u_est=u_est, v=v, mpc=res)
+        return self._held
+
+    def _restart_plan(self, t: float) -> None:
+        """A plan that is no longer finite or in range restarts at rest on the reference at
+        ``t`` [s], with a fresh observer (``docs/health.md``, Section 5, step 2)."""
+        assert self._path is not None
+        self.health.flag(Fault.PLAN_RESET, f"plan not finite or beyond range at t = {t:.6g} s")
+        u0, _, _ = self._path(np.array([t]))
+        u = np.asarray(u0[0], dtype=float)
+        if not (finite(u) and math.hypot(float(u[0]), float(u[1])) <= self.limits.bend_max):
+            u = np.zeros(2)
+        self._plan0 = (_floats(u, np.zeros(2), np.zeros(2)), t)
+        for i, mpc in enumerate(self._mpcs):
+            mpc.reset(x0=np.array([0.0, u[i]]), u_prev=np.zeros(1))
+        self.observer.reset()
