@@ -53,6 +53,7 @@ from softwrist.control.health import (
     Fault,
     FrameGate,
     HealthRecord,
+    check_pose,
     clamp_outputs,
     finite,
     health_limits,
@@ -143,7 +144,20 @@ class PlanarAdapter:
         self.reset(self._path)
 
     def reset(self, path: PathLike) -> None:
-        """Start at rest; ``path`` gives the previewed reference (projected on the plane)."""
+        """Start at rest; ``path`` gives the previewed reference (projected on the plane).
+
+        Raises
+        ------
+        ConfigError
+            For a path whose start pose is not finite or beyond the bending range
+            (``docs/health.md``, Section 6); the state is then untouched.
+        """
+        u0, ud0, _ = path(np.array([0.0]))
+        try:
+            check_pose("paper reset", u0[0], ud0[0])
+        except ConfigError as exc:
+            self.health.flag(Fault.RESET_REFUSED, str(exc))
+            raise
         self._path = path
         self.ctrl.reset(0.0, 0.0)
         if self.kf is not None:
@@ -239,9 +253,11 @@ class PlanarAdapter:
             self._v, self._t_step, self._next = step.v, t, t + self.ctrl.Ts
             self._x_step = (a, ad)
             mpc = step.mpc
-        f = np.asarray(self.ctrl.tensions(a, ad, t - self._t_step).tensions, dtype=float)
-        u_pose = self._pose(t, a) * self.e
-        travel = tendon_travel(f, self.B.T @ u_pose, self.settings.tendon_stiffness)
+        f = travel = np.full(self.B.shape[1], math.nan)
+        if math.isfinite(a) and math.isfinite(ad) and math.isfinite(self.ctrl.v):
+            f = np.asarray(self.ctrl.tensions(a, ad, t - self._t_step).tensions, dtype=float)
+            u_pose = self._pose(t, a) * self.e
+            travel = tendon_travel(f, self.B.T @ u_pose, self.settings.tendon_stiffness)
         if not finite(f, travel):
             self.health.flag(Fault.OUTPUT_NONFINITE, "non-finite output: the MPC restarts, held")
             self._recover(t, self._gate.accepted[-1][1] if self._gate.accepted else 0.0)

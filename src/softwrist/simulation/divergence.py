@@ -14,9 +14,12 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from softwrist.control.health import BEND_MAX_RAD
+
 __all__ = ["DIVERGENCE_ALPHA_RAD", "divergence"]
 
-DIVERGENCE_ALPHA_RAD = math.pi / 2  #: bending angle beyond which a run has diverged [rad]
+#: bending angle beyond which a run has diverged [rad]: the designs' own bending range
+DIVERGENCE_ALPHA_RAD = BEND_MAX_RAD
 
 
 def divergence(x: NDArray[np.float64], limit: float = DIVERGENCE_ALPHA_RAD) -> str | None:
