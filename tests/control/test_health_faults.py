@@ -278,6 +278,8 @@ def test_no_gate_fires_in_the_nominal_run(name: str) -> None:
 CASES = [(name, c) for c in FAULT_CASES for name in c.designs]
 
 
+# the observer's frame check rightly warns of the wild frames that pass the gates
+@pytest.mark.filterwarnings("ignore::softwrist.errors.MismatchWarning")
 @pytest.mark.parametrize(("name", "case"), CASES, ids=[f"{n}-{c.name}" for n, c in CASES])
 def test_fault_is_flagged_bounded_and_recovers(name: str, case: FaultCase) -> None:
     end = START + max(case.duration, 1e-3)

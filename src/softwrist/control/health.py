@@ -47,7 +47,8 @@ FloatArray = NDArray[np.float64]
 #: The bend beyond which the constant-curvature section is no longer a wrist [rad]
 #: (twice the design limit pi / 4).
 BEND_MAX_RAD = math.pi / 2
-#: Camera noise a design without an observer assumes for its frame gate [rad].
+#: Noise of the rig's camera on each bending component [rad]: what the frame gate of a design
+#: without an observer assumes (``simulation.rig.CAMERA_NOISE_STD`` is this value).
 CAMERA_NOISE_SIGMA = 1e-3
 FRAME_SIGMAS = 6.0  #: camera noise standard deviations inside the frame gate's radius
 FRAME_MODEL_ERROR = 0.02  #: the prediction's model error at zero age [rad]

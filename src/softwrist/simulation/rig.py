@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.control.command import Frame
+from softwrist.control.health import CAMERA_NOISE_SIGMA
 from softwrist.errors import ConfigError
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import check_range
@@ -54,8 +55,8 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 #: Noise of the rig's camera on each bending component [rad] (about the tracker's alpha p95 on
 #: webcam-like 640x480 frames, ``docs/tracking.md``), and what a design built without a rig
-#: assumes.
-CAMERA_NOISE_STD = 1e-3
+#: assumes (the paper design's frame gate assumes it too: ``control.health``).
+CAMERA_NOISE_STD = CAMERA_NOISE_SIGMA
 #: The rig camera's latency, exposure to frame at the controller [s].
 CAMERA_LATENCY_S = 0.033
 ActuationMode = Literal["tension", "stepper"]
