@@ -44,6 +44,7 @@ from softwrist.control.angle_estimator import (
     inplane_angle,
 )
 from softwrist.control.command import Controller2D, Frame
+from softwrist.control.health import Fault
 from softwrist.control.paths import LinePath
 from softwrist.control.reference import Reference
 from softwrist.errors import ConfigError
@@ -312,6 +313,9 @@ class RigLoop(SafeStop):
         self._stage = "controller"
         cmd = self.ctrl.update(cyc.t, self._frame)
         self._frame = None
+        health = getattr(self.ctrl, "health", None)  # a design's gates (docs/health.md)
+        if health is not None and Fault.OUTPUT_NONFINITE in health.step:
+            raise LoopStop(f"non-finite value in the controller ({health.last_message})")
         cyc.v = float(self.e @ cmd.v)
         cyc.tensions = np.asarray(cmd.tensions, dtype=float)
         if cmd.mpc is not None:
