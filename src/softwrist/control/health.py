@@ -54,7 +54,7 @@ FRAME_SIGMAS = 6.0  #: camera noise standard deviations inside the frame gate's 
 FRAME_MODEL_ERROR = 0.02  #: the prediction's model error at zero age [rad]
 ACCEL_FACTOR = 2.0  #: real inertia down to 1 / this of the model's, pushes as large again
 FRAME_AGE_MAX_S = 0.4  #: frames older than this are stale [s]
-TIME_MAX_S = 1e9  #: the largest clock value accepted [s]
+TIME_MAX_S = 1e10  #: the largest clock value accepted [s] (a Unix time fits)
 STIFFNESS_BAND = (0.25, 4.0)  #: the stiffness estimate's band, as multiples of kb
 
 
@@ -276,7 +276,8 @@ class Clock:
         """The internal time of a call at ``t`` [s], or None when the call is refused."""
         rec, lim = self.record, self.limits
         if not (math.isfinite(t) and abs(t) <= lim.time_max):
-            rec.flag(Fault.TIME_INVALID, f"t = {t!r} s is not a finite time within 1e9 s")
+            msg = f"t = {t!r} s is not a finite time within {lim.time_max:g} s"
+            rec.flag(Fault.TIME_INVALID, msg)
             return None
         tau = self.map(t)
         last = self.tau_last
