@@ -16,10 +16,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from softwrist.control.command import Controller2D, Frame
+from softwrist.control.health import Fault
 from softwrist.control.paths import LinePath
 from softwrist.control.reference import Reference
 from softwrist.errors import ConfigError
-from softwrist.hardware.loop_types import Cycle
+from softwrist.hardware.loop_types import Cycle, LoopStop
 from softwrist.io import rig_log
 
 if TYPE_CHECKING:
@@ -58,6 +59,9 @@ class HostCommander:
         """Step the controller; its travel becomes the targets, held while the marker is lost."""
         loop._stage = "controller"
         cmd = self.ctrl.update(cyc.t, frame)
+        health = getattr(self.ctrl, "health", None)  # a design's gates (docs/health.md)
+        if health is not None and Fault.OUTPUT_NONFINITE in health.step:
+            raise LoopStop(f"non-finite value in the controller ({health.last_message})")
         cyc.v = float(loop.e @ cmd.v)
         cyc.tensions = np.asarray(cmd.tensions, dtype=float)
         if cmd.mpc is not None:
