@@ -14,6 +14,7 @@ reports its flash and RAM.
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 from collections.abc import Sequence
@@ -26,7 +27,14 @@ from softwrist.export.generate import GeneratedLibrary
 from softwrist.export.project_files import CORTEX_M4F_FLAGS, OWN_FLAGS, WARNING_FLAGS
 from softwrist.export.replay import Recording, replay_c
 
-__all__ = ["Footprint", "build_firmware", "footprint", "run_host_replay", "run_qemu"]
+__all__ = [
+    "Footprint",
+    "build_firmware",
+    "footprint",
+    "map_flash",
+    "run_host_replay",
+    "run_qemu",
+]
 
 _HOST = r"""#define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -175,7 +183,7 @@ def _link_arm(lib: GeneratedLibrary, work: Path, main_text: str, name: str) -> P
     inc = [f"-I{d}" for d in lib.include_dirs]
     cmd = [ARM_CC, *OWN_FLAGS, *WARNING_FLAGS, *_ARM_ARCH, *inc, str(src), *map(str, objs)]
     cmd += ["-nostartfiles", "--specs=nano.specs", "--specs=nosys.specs", f"-T{work / 'm4f.ld'}"]
-    cmd += ["-Wl,--gc-sections", "-lm", "-o", str(elf)]
+    cmd += ["-Wl,--gc-sections", f"-Wl,-Map={elf.with_suffix('.map')}", "-lm", "-o", str(elf)]
     _run(cmd, f"linking {name} for the Cortex-M4F")
     return elf
 
@@ -207,10 +215,15 @@ class Footprint:
         ``.text`` + ``.rodata`` + ``.data`` initialisers (library, libm/libc parts, startup).
     ram : int
         ``.data`` + ``.bss`` (the static ``sw_controller`` included), stack not counted.
+    library : int
+        The flash of the library's own objects alone (its sources and DAQP's: ``.text``,
+        ``.rodata`` and ``.data`` kept by ``--gc-sections``, from the link map), without the
+        C library, libm, libgcc and the startup.
     """
 
     flash: int
     ram: int
+    library: int
 
 
 def footprint(lib: GeneratedLibrary, work: Path) -> Footprint:
@@ -224,4 +237,28 @@ def footprint(lib: GeneratedLibrary, work: Path) -> Footprint:
             sizes[parts[0]] = int(parts[1])
     text = sizes.get(".text", 0) + sizes.get(".ARM.exidx", 0)
     data, bss = sizes.get(".data", 0), sizes.get(".bss", 0)
-    return Footprint(flash=text + data, ram=data + bss)
+    own = map_flash(elf.with_suffix(".map"), work / "obj-m4f")
+    return Footprint(flash=text + data, ram=data + bss, library=own)
+
+
+_MAPPED = re.compile(r"^\s+0x[0-9a-f]+\s+0x([0-9a-f]+)\s+(\S+\.o)$")
+
+
+def map_flash(link_map: Path, folder: Path) -> int:
+    """Bytes of ``.text*``, ``.rodata*`` and ``.data*`` input sections that the link kept from
+    the objects in ``folder`` (a GNU ld ``-Map`` file)."""
+    text = link_map.read_text()
+    kept = text[text.find("Linker script and memory map") :]
+    total, name = 0, ""
+    for line in kept.splitlines():
+        head = re.match(r"^ (\.\S+)(.*)$", line)
+        if head:
+            name, line = head.group(1), head.group(2)
+        m = _MAPPED.match(line)
+        if (
+            m
+            and name.startswith((".text", ".rodata", ".data"))
+            and Path(m.group(2)).parent == folder
+        ):
+            total += int(m.group(1), 16)
+    return total
