@@ -1,6 +1,7 @@
 """The ARM firmware's footprint and its 1 kHz update budget under QEMU (firmware/arm).
 
-Builds the firmware (``make -C firmware arm nucleo``), prints flash and RAM of each board's ELF
+Builds the paper design's firmware (``make -C firmware DESIGN=paper arm nucleo``; the robust
+default's worst case is in ``bench_cycles.py``), prints flash and RAM of each board's ELF
 (``arm-none-eabi-size``), then runs the MPS2 AN386 build under ``qemu-system-arm -icount
 shift=0`` (one instruction per ns of virtual time), drives on-board control through the pty for
 a reference move (``OnboardLink``: MODE, SEGMENT, FRAMEs of the reference itself, GET STATUS), and
@@ -39,8 +40,9 @@ COUNTERS = ("fw_calibration", "fw_ticks", "fw_update_cycles_max", "fw_update_cyc
 def build(out: Path) -> dict[str, Path]:
     softwrist = Path(sys.executable).with_name("softwrist")
     subprocess.run(["make", "-s", "-C", str(REPO / "firmware"), f"BUILD={out}",
-                    f"SOFTWRIST={softwrist}", "GAMMA=0", "arm", "nucleo"], check=True)  # fmt: skip
-    d = out / "arm" / "gamma0"
+                    f"SOFTWRIST={softwrist}", "GAMMA=0", "DESIGN=paper", "arm", "nucleo"],
+                   check=True)  # fmt: skip
+    d = out / "arm" / "paper-gamma0"
     return {
         "mps2_an386": d / "softwrist_mps2_an386.elf",
         "nucleo_f446": d / "softwrist_nucleo_f446.elf",

@@ -4,6 +4,7 @@
 #
 #   make -C firmware BUILD=/tmp/softwrist-fw uno mega sim
 #   make -C firmware BUILD=/tmp/softwrist-fw SOFTWRIST=.venv/bin/softwrist GAMMA=0 arm nucleo
+#   make -C firmware ... DESIGN=paper arm      (the paper's design instead of the robust one)
 #
 # Needs gcc-avr, avr-libc, arduino-core-avr (the sketch) and gcc, libsimavr-dev (the harness);
 # gcc-arm-none-eabi, libnewlib-arm-none-eabi and softwrist itself (the ARM firmware), plus
@@ -66,28 +67,31 @@ endef
 $(eval $(call board,uno))
 $(eval $(call board,mega))
 
-# ---- ARM Cortex-M4F: `softwrist export` writes the controller (bending plane GAMMA [rad]) into
-# BUILD, its Makefile builds the static library, then each board's firmware links it.
+# ---- ARM Cortex-M4F: `softwrist export` writes the controller (DESIGN: robust, the default, or
+# paper; bending plane GAMMA [rad]) into BUILD, its Makefile builds the static library, then each
+# board's firmware links it.
 SOFTWRIST ?= softwrist
 GAMMA     ?= 0
+DESIGN    ?= robust
 ARM_CC    := arm-none-eabi-gcc
 ARM_ARCH  := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -ffunction-sections \
              -fdata-sections
-EXPORT    := $(BUILD)/arm/export-gamma$(GAMMA)
+EXPORT    := $(BUILD)/arm/export-$(DESIGN)-gamma$(GAMMA)
+ARM_OUT   := $(BUILD)/arm/$(DESIGN)-gamma$(GAMMA)
 ARM_LIB   := $(EXPORT)/build/cortex-m4f/libsoftwrist_controller.a
 ARM_SRC   := arm/softwrist_arm.c arm/board.h
 
-arm: $(BUILD)/arm/gamma$(GAMMA)/softwrist_mps2_an386.elf
-nucleo: $(BUILD)/arm/gamma$(GAMMA)/softwrist_nucleo_f446.elf
+arm: $(ARM_OUT)/softwrist_mps2_an386.elf
+nucleo: $(ARM_OUT)/softwrist_nucleo_f446.elf
 
 $(EXPORT)/include/softwrist_controller.h:
-	$(SOFTWRIST) export --design paper --precision single --gamma $(GAMMA) --out $(EXPORT)
+	$(SOFTWRIST) export --design $(DESIGN) --precision single --gamma $(GAMMA) --out $(EXPORT)
 
 $(ARM_LIB): $(EXPORT)/include/softwrist_controller.h
 	@$(MAKE) -s -C $(EXPORT) TARGET=cortex-m4f CC=$(ARM_CC) AR=arm-none-eabi-ar \
 	  ARCH="$(ARM_ARCH)" all
 
-$(BUILD)/arm/gamma$(GAMMA)/softwrist_%.elf: $(ARM_SRC) arm/board_%.c arm/%.ld $(ARM_LIB) Makefile
+$(ARM_OUT)/softwrist_%.elf: $(ARM_SRC) arm/board_%.c arm/%.ld $(ARM_LIB) Makefile
 	@mkdir -p $(@D)
 	$(ARM_CC) -O2 -std=c99 -Wall -Wextra -Werror $(ARM_ARCH) -DDAQP_SINGLE_PRECISION \
 	  -I$(EXPORT)/include -I$(EXPORT)/src -I$(EXPORT)/third_party/daqp/csrc/include -Iarm arm/softwrist_arm.c arm/board_$*.c -nostartfiles \

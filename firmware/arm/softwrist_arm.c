@@ -1,7 +1,8 @@
 /* softwrist_arm.c - firmware of the softwrist wrist for ARM Cortex-M4F boards, protocol 3.
  *
- * The board runs the exported controller (`softwrist export --precision single`, linked at
- * build time, see firmware/Makefile) at 1 kHz and steps the four tendon motors itself; the host
+ * The board runs the exported controller (`softwrist export --design robust --precision single`
+ * by default, the paper's design with DESIGN=paper; linked at build time, see firmware/Makefile)
+ * at 1 kHz and steps the four tendon motors itself; the host
  * only tracks the marker and sends camera frames and reference segments. A version 2 host
  * (plain `$H,seq`) gets the version 2 protocol of the AVR sketch, byte for byte.
  *
@@ -21,6 +22,9 @@
  * Travel: the exported library evaluates the tendon path of the travel at the reference pose
  * (its default, as on the rig), given before every update with sw_set_pose, clipped here to
  * POSE_BOUND (never pull the wrist beyond the bending limit).
+ *
+ * Every call into the controller library is in the adapter section below (ctl_*); the rest of
+ * the firmware keeps time in integer microseconds and works in single precision.
  */
 #include <math.h>
 #include <stdint.h>
@@ -40,7 +44,7 @@
 #define MAX_ACCEL 20000.0f       /* microsteps/s^2 */
 #define MIN_POS (-6400L)         /* microsteps (inclusive) */
 #define MAX_POS 6400L
-#define STEPS_PER_METRE 63661.977236758134 /* 200 steps x 16 microsteps / (2 pi 8 mm) */
+#define STEPS_PER_METRE 63661.977f /* 200 steps x 16 microsteps / (2 pi 8 mm) */
 #ifndef POSE_BOUND
 #define POSE_BOUND 0.75539816f /* the travel's reference pose within pi/4 less 0.03 rad */
 #endif
@@ -67,18 +71,14 @@ static uint16_t rx_errors;
 static uint8_t version = 2;           /* negotiated by HELLO */
 
 /* ---- on-board controller state ---------------------------------------------------------------- */
-static sw_controller ctrl;
-static sw_output out;
 static volatile uint8_t onboard;
 static volatile uint32_t tick;        /* control ticks since on-board mode began */
 static uint32_t t_base_us;            /* controller time at tick 0 [us, modulo 2^32] */
 static volatile uint16_t overruns;
-static volatile uint8_t control_status; /* SW_STATUS_* bits since the last $O */
+static volatile uint8_t control_status; /* the library's status bits since the last $O */
 static volatile uint16_t tension_mn[4];
-static sw_frame mailbox;              /* the newest frame, for the next update */
-static volatile uint8_t mailbox_full;
-static struct { double t0, dur; float u0[2], u1[2]; } segment; /* the reference segment */
-static c_float ref_u[2 * SW_P], ref_ud[2 * SW_P];
+/* The reference segment: times in controller microseconds (t_base_us + 1000 tick, unwrapped). */
+static struct { int64_t t0_us, dur_us; float u0[2], u1[2]; } segment;
 /* Timing of the control tick in core cycles (read by a debugger or QEMU's monitor). */
 volatile uint32_t fw_update_cycles_max, fw_tick_cycles_max, fw_ticks;
 volatile uint64_t fw_update_cycles_sum, fw_tick_cycles_sum;
@@ -187,63 +187,135 @@ static void enable_motors(void)
 }
 
 /* ---- the reference segment and the on-board controller ------------------------------------- */
-static void segment_at(double t, c_float *u, c_float *ud)
+/* The controller time of the current tick [us since the controller's zero]. */
+static int64_t now_us(void) { return (int64_t)t_base_us + (int64_t)tick * (1000000 / FW_CONTROL_HZ); }
+
+/* The segment's reference at controller time t_us: u [rad] and u' [rad/s] (quintic blend). */
+static void segment_at(int64_t t_us, float u[2], float ud[2])
 {
-    double s = segment.dur > 0 ? (t - segment.t0) / segment.dur : (t >= segment.t0 ? 1.0 : 0.0);
-    double shape = 0, rate_s = 0;
-    if (s >= 1.0) shape = 1.0;
-    else if (s > 0.0) {
-        shape = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
-        rate_s = 30.0 * s * s * (1.0 - s) * (1.0 - s) / segment.dur;
+    int64_t d = t_us - segment.t0_us;
+    float s, shape = 0.0f, rate_s = 0.0f;
+    if (d <= 0) s = segment.dur_us > 0 || d < 0 ? 0.0f : 1.0f;
+    else if (d >= segment.dur_us) s = 1.0f;
+    else s = (float)(int32_t)d / (float)(int32_t)segment.dur_us; /* dur_us < 2^31 (parse) */
+    if (s >= 1.0f) shape = 1.0f;
+    else if (s > 0.0f) {
+        shape = s * s * s * (10.0f - 15.0f * s + 6.0f * s * s);
+        rate_s = 30.0f * s * s * (1.0f - s) * (1.0f - s) / ((float)(int32_t)segment.dur_us * 1e-6f);
     }
     for (int j = 0; j < 2; j++) {
-        double d = (double)segment.u1[j] - (double)segment.u0[j];
-        u[j] = (c_float)(segment.u0[j] + d * shape);
-        ud[j] = (c_float)(d * rate_s);
+        float delta = segment.u1[j] - segment.u0[j];
+        u[j] = segment.u0[j] + delta * shape;
+        ud[j] = delta * rate_s;
     }
 }
 
-static int32_t clamp_steps(double steps)
+/* The pose the travel is evaluated at: the reference now, within POSE_BOUND. */
+static void bounded_pose(int64_t t_us, float u[2])
 {
-    if (!(steps >= MIN_POS)) return MIN_POS; /* NaN too */
-    if (steps > MAX_POS) return MAX_POS;
-    return (int32_t)lrint(steps);
+    float ud[2];
+    segment_at(t_us, u, ud);
+    float norm = sqrtf(u[0] * u[0] + u[1] * u[1]);
+    if (norm > POSE_BOUND) {
+        u[0] *= POSE_BOUND / norm;
+        u[1] *= POSE_BOUND / norm;
+    }
 }
 
-static void control_step(void)
+/* ==== adapter: every call into the controller library (softwrist_controller.h) ================
+ * The firmware gives the controller its time in microseconds and single-precision poses, and
+ * gets four tensions [N] and travels [m] back; nothing outside this section names a library
+ * type, constant or function. */
+#define CTL_BAD_INPUT (-1) /* ctl_update: the input was refused, nothing updated */
+static sw_controller ctrl;
+static sw_output out;
+static sw_frame mailbox;             /* the newest frame, for the next update */
+static volatile uint8_t mailbox_full;
+static c_float ref_u[2 * SW_P], ref_ud[2 * SW_P];
+
+static int ctl_init(void) { return sw_init(&ctrl); }
+
+/* Motors the controller drives (the first SW_NT of the four). */
+static int ctl_tendons(void) { return SW_NT < 4 ? SW_NT : 4; }
+
+/* Controller time [s] of t_us, the library's time type. */
+static double ctl_time(int64_t t_us) { return (double)t_us * 1e-6; }
+
+static void ctl_reset(void)
 {
-    double t = (double)t_base_us * 1e-6 + (double)tick * (1.0 / FW_CONTROL_HZ);
+    static const c_float zero[2] = {0.0f, 0.0f};
+    sw_reset(&ctrl, zero, zero);
+    mailbox_full = 0;
+}
+
+/* A camera frame exposed at t_us: handed to the next update (call with interrupts off). */
+static void ctl_frame(int64_t t_us, float ux, float uy)
+{
+    mailbox.t_exposure = ctl_time(t_us);
+    mailbox.u[0] = (c_float)ux;
+    mailbox.u[1] = (c_float)uy;
+    mailbox_full = 1;
+}
+
+/* One update at t_us; the status bits (0-255), or CTL_BAD_INPUT with them in *bits. */
+static int ctl_update(int64_t t_us, float tensions[4], float travel[4], uint8_t *bits)
+{
     const sw_frame *frame = 0;
     if (mailbox_full) {
         frame = &mailbox;
         mailbox_full = 0;
     }
+    double t = ctl_time(t_us);
     if (sw_reference_due(&ctrl, t)) {
-        for (int k = 0; k < SW_P; k++)
-            segment_at(t + (k + 1) * SW_TS_OUTER, &ref_u[2 * k], &ref_ud[2 * k]);
+        int64_t step_us = (int64_t)(SW_TS_OUTER * 1e6 + 0.5);
+        for (int k = 0; k < SW_P; k++) {
+            float u[2], ud[2];
+            segment_at(t_us + (k + 1) * step_us, u, ud);
+            for (int j = 0; j < 2; j++) {
+                ref_u[2 * k + j] = (c_float)u[j];
+                ref_ud[2 * k + j] = (c_float)ud[j];
+            }
+        }
         sw_set_reference(&ctrl, ref_u, ref_ud);
     }
-    c_float ur[2], urd[2];
-    segment_at(t, ur, urd);
-    float norm = sqrtf(ur[0] * ur[0] + ur[1] * ur[1]);
-    if (norm > POSE_BOUND) {
-        ur[0] *= POSE_BOUND / norm;
-        ur[1] *= POSE_BOUND / norm;
-    }
+    float pose[2];
+    bounded_pose(t_us, pose);
+    const c_float ur[2] = {(c_float)pose[0], (c_float)pose[1]};
     sw_set_pose(&ctrl, ur);
     uint32_t c0 = board_cycles();
     int status = sw_update(&ctrl, t, frame, &out);
     uint32_t used = (board_cycles() - c0) & 0xFFFFFFu;
     fw_update_cycles_sum += used;
     if (used > fw_update_cycles_max) fw_update_cycles_max = used;
-    control_status |= (uint8_t)status; /* reported and cleared by the next $O */
+    *bits = (uint8_t)status;
+    if (status & SW_STATUS_BAD_INPUT) return CTL_BAD_INPUT;
+    for (int i = 0; i < ctl_tendons(); i++) {
+        tensions[i] = (float)out.tensions[i];
+        travel[i] = (float)out.travel[i];
+    }
+    return status;
+}
+/* ==== end of the adapter ======================================================================= */
+
+static int32_t clamp_steps(float steps)
+{
+    if (!(steps >= (float)MIN_POS)) return MIN_POS; /* NaN too */
+    if (steps > (float)MAX_POS) return MAX_POS;
+    return (int32_t)lrintf(steps);
+}
+
+static void control_step(void)
+{
+    float tensions[4], travel[4];
+    uint8_t bits;
+    int status = ctl_update(now_us(), tensions, travel, &bits);
+    control_status |= bits; /* reported and cleared by the next $O */
     tick++;
-    if (status & SW_STATUS_BAD_INPUT) return; /* nothing was updated: keep the targets */
-    for (int i = 0; i < 4 && i < SW_NT; i++) {
-        double mn = (double)out.tensions[i] * 1000.0;
-        double travel = (double)out.travel[i];
-        tension_mn[i] = (uint16_t)(mn <= 0 ? 0 : (mn >= 65535.0 ? 65535 : lrint(mn)));
-        if (flags & F_ENABLED) target[i] = clamp_steps(travel * STEPS_PER_METRE);
+    if (status == CTL_BAD_INPUT) return; /* nothing was updated: keep the targets */
+    for (int i = 0; i < ctl_tendons(); i++) {
+        float mn = tensions[i] * 1000.0f;
+        tension_mn[i] = (uint16_t)(mn <= 0.0f ? 0 : (mn >= 65535.0f ? 65535 : lrintf(mn)));
+        if (flags & F_ENABLED) target[i] = clamp_steps(travel[i] * STEPS_PER_METRE);
     }
 }
 
@@ -421,12 +493,12 @@ static int parse_all(char **f, int first, int n, int64_t lo, int64_t hi, int64_t
     return 1;
 }
 
-/* Controller time [s] of a 32-bit microsecond stamp: the one nearest the board's clock. */
-static double unwrap_us(int64_t t_us)
+/* Controller time [us] of a 32-bit microsecond stamp: the one nearest the board's clock. */
+static int64_t unwrap_us(int64_t t_us)
 {
-    uint32_t now = t_base_us + tick * (1000000u / FW_CONTROL_HZ);
-    int32_t delta = (int32_t)((uint32_t)t_us - now);
-    return (double)t_base_us * 1e-6 + (double)tick * (1.0 / FW_CONTROL_HZ) + delta * 1e-6;
+    int64_t now = now_us();
+    int32_t delta = (int32_t)((uint32_t)t_us - (uint32_t)now);
+    return now + delta;
 }
 
 static int handle_v3(char tag, int64_t seq, char **f, int n)
@@ -455,25 +527,20 @@ static int handle_v3(char tag, int64_t seq, char **f, int n)
     }
     board_irq_off();
     if (tag == 'C') {
-        mailbox.t_exposure = unwrap_us(v[0]);
-        mailbox.u[0] = (c_float)(v[1] * 1e-6);
-        mailbox.u[1] = (c_float)(v[2] * 1e-6);
-        mailbox_full = 1;
+        ctl_frame(unwrap_us(v[0]), (float)(int32_t)v[1] * 1e-6f, (float)(int32_t)v[2] * 1e-6f);
     } else if (tag == 'R') {
-        segment.t0 = unwrap_us(v[0]);
-        segment.dur = (double)v[1] * 1e-6;
+        segment.t0_us = unwrap_us(v[0]);
+        segment.dur_us = v[1];
         for (int j = 0; j < 2; j++) {
-            segment.u0[j] = (float)(v[2 + j] * 1e-6);
-            segment.u1[j] = (float)(v[4 + j] * 1e-6);
+            segment.u0[j] = (float)(int32_t)v[2 + j] * 1e-6f;
+            segment.u1[j] = (float)(int32_t)v[4 + j] * 1e-6f;
         }
     } else if (tag == 'M' && v[0] == 1 && !onboard) {
-        static const c_float zero[2] = {0.0f, 0.0f};
-        sw_reset(&ctrl, zero, zero);
+        ctl_reset();
         memset(&segment, 0, sizeof segment);
         t_base_us = (uint32_t)v[1];
         tick = 0;
         overruns = 0;
-        mailbox_full = 0;
         onboard = 1;
     } else if (tag == 'M' && v[0] == 0) {
         onboard = 0; /* the motors settle on the last target */
@@ -565,7 +632,7 @@ int fw_main(void)
         step_dir[i] = 1;
         board_dir((uint32_t)i, 1);
     }
-    if (sw_init(&ctrl) != 0) {
+    if (ctl_init() != 0) {
         for (;;) board_wait(); /* no banner: the host reports a board that does not answer */
     }
     {

@@ -1,7 +1,8 @@
 """The ARM firmware (firmware/arm) under QEMU's MPS2 AN386, its UART on a pty, end to end.
 
-``make -C firmware arm`` exports the paper design (``softwrist export --precision single``),
-builds it with arm-none-eabi-gcc and links the firmware; QEMU runs it with the CMSDK UART on a
+``make -C firmware arm`` exports the robust design (``softwrist export --design robust
+--precision single``; ``DESIGN=paper`` the paper's), builds it with arm-none-eabi-gcc and links
+the firmware; QEMU runs it with the CMSDK UART on a
 pseudo-terminal that the host's links open like ``/dev/ttyACM0``. Checked against independent
 truth: a version 2 host's targets reached (positions counted by the firmware's own step
 interrupt), and in on-board mode the motor targets against the emulated board's side
@@ -59,9 +60,8 @@ MODEL = WristParams()
 QEMU_LINK = LinkConfig(reply_timeout_s=0.5, retries=2, reset_on_open=False, boot_timeout_s=20.0)
 
 
-@pytest.fixture(scope="session")
-def arm_build() -> Path:
-    """The firmware ELF for the MPS2 AN386 (bending plane 0), built once per session."""
+def build_arm(design: str) -> Path:
+    """The firmware ELF of ``design`` for the MPS2 AN386 (bending plane 0)."""
     absent = [t for t in ("make", "arm-none-eabi-gcc", "qemu-system-arm") if not shutil.which(t)]
     if absent:
         pytest.skip(f"the ARM firmware under QEMU needs {', '.join(absent)} (see .ci/run)")
@@ -70,12 +70,24 @@ def arm_build() -> Path:
     build = Path(tempfile.gettempdir()) / f"softwrist-fw-{os.getuid()}" / key
     done = subprocess.run(
         ["make", "-s", "-C", str(REPO / "firmware"), f"BUILD={build}",
-         f"SOFTWRIST={softwrist}", "GAMMA=0", "arm"],
+         f"SOFTWRIST={softwrist}", "GAMMA=0", f"DESIGN={design}", "arm"],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     if done.returncode != 0:
         pytest.fail(f"ARM firmware build failed:\n{done.stdout}{done.stderr}")
-    return build / "arm" / "gamma0" / "softwrist_mps2_an386.elf"
+    return build / "arm" / f"{design}-gamma0" / "softwrist_mps2_an386.elf"
+
+
+@pytest.fixture(scope="session")
+def arm_build() -> Path:
+    """The default firmware (the robust design), built once per session."""
+    return build_arm("robust")
+
+
+@pytest.fixture(scope="session")
+def paper_build() -> Path:
+    """The firmware built with DESIGN=paper (the emulated board's design)."""
+    return build_arm("paper")
 
 
 class QemuBoard:
@@ -118,6 +130,13 @@ def qemu(arm_build: Path) -> Iterator[QemuBoard]:
     board.stop()
 
 
+@pytest.fixture
+def paper_qemu(paper_build: Path) -> Iterator[QemuBoard]:
+    board = QemuBoard(paper_build)
+    yield board
+    board.stop()
+
+
 def wait_at_rest(link: SerialLink, timeout_s: float = 20.0) -> codec.StatusReply:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -144,12 +163,13 @@ def test_a_version2_host_drives_the_motors(qemu: QemuBoard) -> None:
         assert not link.disable().enabled
 
 
-def test_onboard_targets_match_the_emulated_board(qemu: QemuBoard) -> None:
-    """Open loop on the reference (no frames): the firmware's targets at its reported times
-    against the emulated board's side tick by tick, within a microstep."""
+def test_onboard_targets_match_the_emulated_board(paper_qemu: QemuBoard) -> None:
+    """Open loop on the reference (no frames): the paper firmware's targets at its reported
+    times against the emulated board's side (the paper design) tick by tick, within a
+    microstep."""
     ref = Reference(start=0.0, target=0.5, t0=0.3, duration=1.0)
     samples: list[codec.OnboardStatus] = []
-    with OnboardLink(qemu.port, QEMU_LINK) as link:
+    with OnboardLink(paper_qemu.port, QEMU_LINK) as link:
         assert link.hello is not None and link.hello.version == 3
         link.enable()
         link.set_mode(codec.Mode.ONBOARD, 0.0)
@@ -211,8 +231,10 @@ class _QemuRig(VirtualRig):
 
 
 def test_the_wrist_follows_the_firmware_in_qemu(qemu: QemuBoard, tmp_path: Path) -> None:
-    """The on-board loop closed through the firmware: the simulated wrist reaches the target."""
-    target = math.radians(30.0)
+    """The on-board loop closed through the default firmware (the robust design): the
+    simulated wrist reaches the default 35 degree target."""
+    target = Reference().target
+    assert target == pytest.approx(math.radians(35.0))
     plant = VirtualPlant(MODEL, StepperConfig(), TendonSpringConfig())
     calib, base = load_calibration(default_camera_path()), load_transform(default_base_path())
     cam = VirtualCamera(calib, base, load_marker_config(default_marker_path()))
@@ -226,7 +248,7 @@ def test_the_wrist_follows_the_firmware_in_qemu(qemu: QemuBoard, tmp_path: Path)
     path = tmp_path / "qemu.csv"
     clock = RealTimeClock()
     with _QemuRig(qemu.port, plant, cam, clock) as rig:
-        log = RigLogWriter(path, MODEL.tendons.labels, {"design": "paper (on-board, QEMU)"})
+        log = RigLogWriter(path, MODEL.tendons.labels, {"design": "robust (on-board, QEMU)"})
         loop = OnboardLoop(rig, tracker, MODEL, ref, cfg, clock, log)
         outcome = loop.run()
         log.close()
