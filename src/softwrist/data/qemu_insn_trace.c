@@ -1,12 +1,14 @@
 /* qemu_insn_trace.c - a QEMU TCG plugin that records executed instructions and data reads.
  *
  * Used by softwrist.export.cycle_trace: built with the host's C compiler as a shared object and
- * loaded with `qemu-system-arm ... -plugin qemu_insn_trace.so,start=A,stop=B,out=FILE[,select=S]`.
- * Between each execution of the instruction at A (a function's entry) and the next execution of
- * the one at B (the instruction after its call), it writes little-endian uint32 pairs to FILE:
- * (pc, 0) per executed instruction, (address, 1) per data read, (address, 2) per data write,
- * and (0, 3) at the end of each window. S, if given, is a file of one byte per window (0: skip
- * window k, nonzero: record it; windows past its end are skipped).
+ * loaded with `qemu-system-arm ... -plugin qemu_insn_trace.so,start=A,stop=B,out=FILE[,select=S]`
+ * (up to MAX_PAIRS start/stop arguments, pair i the i-th of each). Between each execution of the
+ * instruction at A (a function's entry) and the next execution of the one at B (the instruction
+ * after its call), it writes little-endian uint32 pairs to FILE: (pc, 16 i) per executed
+ * instruction, (address, 16 i + 1) per data read, (address, 16 i + 2) per data write, and
+ * (0, 16 i + 3) at the end of each window of pair i; an instruction inside the windows of two
+ * pairs (an interrupt inside a traced call) is recorded for each. S, if given, is a file of one
+ * byte per window of pair 0 (0: skip window k, nonzero: record it; later windows are skipped).
  *
  * The plugin API (QEMU_PLUGIN_VERSION 1, QEMU 7.x) is declared here: Debian ships no
  * qemu-plugin.h. Only the calls used are declared.
@@ -42,9 +44,10 @@ void qemu_plugin_register_atexit_cb(qemu_plugin_id_t, atexit_cb, void *);
 #define EXPORT __attribute__((visibility("default")))
 EXPORT int qemu_plugin_version = 1;
 
+#define MAX_PAIRS 4
 static FILE *out;
-static uint32_t start, stop;
-static int inside;
+static uint32_t start[MAX_PAIRS], stop[MAX_PAIRS];
+static int inside[MAX_PAIRS], n_start, n_stop;
 static unsigned char *selected;
 static size_t n_selected, window;
 static uint32_t buf[1 << 17];
@@ -60,27 +63,34 @@ static void put(uint32_t a, uint32_t b)
     buf[nbuf++] = b;
 }
 
-static int recording(void) { return !selected || (window < n_selected && selected[window]); }
+static int recording(int i)
+{
+    return inside[i] && (i > 0 || !selected || (window < n_selected && selected[window]));
+}
 
 static void on_exec(unsigned int vcpu, void *udata)
 {
     uint32_t pc = (uint32_t)(uintptr_t)udata;
     (void)vcpu;
-    if (!inside && pc == start) {
-        inside = 1;
-    } else if (inside && pc == stop) {
-        inside = 0;
-        if (recording()) put(0, 3);
-        window++;
+    for (int i = 0; i < n_start; i++) {
+        if (!inside[i] && pc == start[i]) {
+            inside[i] = 1;
+        } else if (inside[i] && pc == stop[i]) {
+            if (recording(i)) put(0, 16u * (uint32_t)i + 3u);
+            inside[i] = 0;
+            if (i == 0) window++;
+        }
+        if (recording(i)) put(pc, 16u * (uint32_t)i);
     }
-    if (inside && recording()) put(pc, 0);
 }
 
 static void on_mem(unsigned int vcpu, qemu_plugin_meminfo_t info, uint64_t addr, void *udata)
 {
+    uint32_t kind = qemu_plugin_mem_is_store(info) ? 2u : 1u;
     (void)vcpu;
     (void)udata;
-    if (inside && recording()) put((uint32_t)addr, qemu_plugin_mem_is_store(info) ? 2u : 1u);
+    for (int i = 0; i < n_start; i++)
+        if (recording(i)) put((uint32_t)addr, 16u * (uint32_t)i + kind);
 }
 
 static void on_tb(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
@@ -122,12 +132,14 @@ EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const qemu_info_t *info, int
     const char *path = NULL;
     (void)info;
     for (int i = 0; i < argc; i++) {
-        if (!strncmp(argv[i], "start=", 6)) start = (uint32_t)strtoul(argv[i] + 6, NULL, 0);
-        else if (!strncmp(argv[i], "stop=", 5)) stop = (uint32_t)strtoul(argv[i] + 5, NULL, 0);
+        if (!strncmp(argv[i], "start=", 6) && n_start < MAX_PAIRS)
+            start[n_start++] = (uint32_t)strtoul(argv[i] + 6, NULL, 0);
+        else if (!strncmp(argv[i], "stop=", 5) && n_stop < MAX_PAIRS)
+            stop[n_stop++] = (uint32_t)strtoul(argv[i] + 5, NULL, 0);
         else if (!strncmp(argv[i], "out=", 4)) path = argv[i] + 4;
         else if (!strncmp(argv[i], "select=", 7) && read_selection(argv[i] + 7) != 0) return -1;
     }
-    if (!path || !(out = fopen(path, "wb"))) return -1;
+    if (!path || n_start == 0 || n_start != n_stop || !(out = fopen(path, "wb"))) return -1;
     qemu_plugin_register_vcpu_tb_trans_cb(id, on_tb);
     qemu_plugin_register_atexit_cb(id, at_exit, NULL);
     return 0;

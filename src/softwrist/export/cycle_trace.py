@@ -29,7 +29,15 @@ from softwrist.export.errors import ExportError
 
 _CALL = re.compile(r"^\s*([0-9a-f]+):\s+((?:[0-9a-f]{4} ?){1,2})\s+bl\S*\s+[0-9a-f]+ <(\S+)>")
 
-__all__ = ["Window", "call_site", "plugin", "trace_calls", "window_cycles"]
+__all__ = [
+    "Window",
+    "call_site",
+    "plugin",
+    "qemu_trace_command",
+    "read_trace",
+    "trace_calls",
+    "window_cycles",
+]
 
 
 @dataclass(frozen=True)
@@ -95,6 +103,18 @@ def call_site(elf: Path, caller: str, callee: str) -> tuple[int, int]:
     return entry, calls[0]
 
 
+def qemu_trace_command(elf: Path, pairs: Sequence[tuple[int, int]], out: Path,
+                       select: Path | None = None) -> list[str]:  # fmt: skip
+    """The ``qemu-system-arm -M mps2-an386 -icount shift=0`` arguments that run ``elf`` with
+    the trace plugin recording the windows of each (start, stop) pair into ``out``
+    (``select``: the file of one byte per window of the first pair; UART and semihosting are
+    the caller's to add)."""
+    args = f"{plugin()}" + "".join(f",start={a:#x},stop={b:#x}" for a, b in pairs)
+    args += f",out={out}" + (f",select={select}" if select is not None else "")
+    cmd = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-icount", "shift=0"]
+    return [*cmd, "-plugin", args, "-kernel", str(elf)]
+
+
 def trace_calls(elf: Path, start: int, stop: int, select: Sequence[bool] | None = None,
                 timeout: float = 1800) -> list[Window]:  # fmt: skip
     """Run ``elf`` under QEMU (semihosting exits it) and trace every window start..stop.
@@ -118,26 +138,30 @@ def trace_calls(elf: Path, start: int, stop: int, select: Sequence[bool] | None 
     if shutil.which("qemu-system-arm") is None:
         raise ExportError("qemu-system-arm not found (apt-get install qemu-system-arm)")
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "trace.bin"
-        args = f"{plugin()},start={start:#x},stop={stop:#x},out={out}"
+        out, chosen = Path(tmp) / "trace.bin", None
         if select is not None:
-            (Path(tmp) / "select").write_bytes(bytes(1 if s else 0 for s in select))
-            args += f",select={Path(tmp) / 'select'}"
-        cmd = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none"]
-        cmd += ["-serial", "none", "-icount", "shift=0", "-plugin", args]
-        cmd += ["-semihosting-config", "enable=on,target=native", "-kernel", str(elf)]
+            chosen = Path(tmp) / "select"
+            chosen.write_bytes(bytes(1 if s else 0 for s in select))
+        cmd = qemu_trace_command(elf, [(start, stop)], out, chosen)
+        cmd += ["-monitor", "none", "-serial", "none"]
+        cmd += ["-semihosting-config", "enable=on,target=native"]
         try:
             run = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
         except subprocess.TimeoutExpired:
             raise ExportError(f"the traced QEMU run timed out after {timeout:g} s") from None
         if run.returncode != 0:
             raise ExportError(f"the traced QEMU run failed: {run.stderr.strip()[:200]}")
-        rec = np.fromfile(out, dtype="<u4").reshape(-1, 2).astype(np.int64)
-    return split_windows(rec)
+        return read_trace(out, 1)[0]
+
+
+def read_trace(path: Path, n_pairs: int) -> list[list[Window]]:
+    """The windows of each pair in the plugin's file ``path``."""
+    rec = np.fromfile(path, dtype="<u4").reshape(-1, 2).astype(np.int64)
+    return [split_windows(rec[rec[:, 1] // 16 == i] % [1 << 32, 16]) for i in range(n_pairs)]
 
 
 def split_windows(rec: NDArray[np.int64]) -> list[Window]:
-    """The windows of the plugin's records ``(value, tag)``, shape (r, 2)."""
+    """The windows of one pair's records ``(value, kind)``, shape (r, 2)."""
     ends = np.flatnonzero(rec[:, 1] == 3)
     windows, begin = [], 0
     for end in ends.tolist():
