@@ -78,28 +78,41 @@ def read_words(mon: socket.socket, addr: int, n: int) -> list[int]:
     raise TimeoutError(f"QEMU's monitor did not answer xp at {addr:#x}: {text[-200:]!r}")
 
 
+def drive_onboard(port: str, seconds: float = 1.5) -> None:
+    """A reference move in on-board mode over ``port``: MODE, SEGMENT, frames of the reference
+    itself at 30 Hz of board time until ``seconds`` of board time, then back and disabled."""
+    cfg = LinkConfig(reply_timeout_s=1.0, retries=3, reset_on_open=False, boot_timeout_s=20)
+    ref = Reference(start=0.0, target=0.5, t0=0.2, duration=1.0)
+    line = LinePath(ref, 0.0)
+    with OnboardLink(port, cfg) as link:
+        link.enable()
+        st = link.set_mode(codec.Mode.ONBOARD, 0.0)
+        link.send_segment(ref, 0.0)
+        while st.t_us < seconds * 1e6:
+            t = st.t_us * 1e-6
+            st = link.send_frame(t, line(np.array([t]))[0][0])
+            time.sleep(0.033)
+        link.set_mode(codec.Mode.HOST_TARGETS, 0.0)
+        link.disable()
+
+
+def qemu_pty(proc: subprocess.Popen[bytes]) -> str:
+    """The pty QEMU (started with ``-serial pty``) put the board's UART on."""
+    assert proc.stdout is not None
+    for _ in range(20):
+        port = re.search(r"/dev/pts/\d+", proc.stdout.readline().decode())
+        if port:
+            return port.group(0)
+    raise AssertionError("QEMU did not open a pty")
+
+
 def run_qemu(elf: Path, work: Path) -> dict[str, int]:
     sock = work / "monitor.sock"
     cmd = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-serial", "pty", "-icount",
            "shift=0", "-monitor", f"unix:{sock},server,nowait", "-kernel", str(elf)]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
-        assert proc.stdout is not None
-        port = re.search(r"/dev/pts/\d+", proc.stdout.readline().decode())
-        assert port is not None, "QEMU did not open a pty"
-        cfg = LinkConfig(reply_timeout_s=1.0, retries=3, reset_on_open=False, boot_timeout_s=20)
-        ref = Reference(start=0.0, target=0.5, t0=0.2, duration=1.0)
-        line = LinePath(ref, 0.0)
-        with OnboardLink(port.group(0), cfg) as link:
-            link.enable()
-            st = link.set_mode(codec.Mode.ONBOARD, 0.0)
-            link.send_segment(ref, 0.0)
-            while st.t_us < 1_500_000:  # frames of the reference at 30 Hz of board time
-                t = st.t_us * 1e-6
-                st = link.send_frame(t, line(np.array([t]))[0][0])
-                time.sleep(0.033)
-            link.set_mode(codec.Mode.HOST_TARGETS, 0.0)
-            link.disable()
+        drive_onboard(qemu_pty(proc))
         syms = symbols(elf)
         mon = socket.socket(socket.AF_UNIX)
         mon.connect(str(sock))

@@ -115,16 +115,22 @@ void board_drivers(int on)
 uint32_t board_cycles(void) { return 0xFFFFFFu - (SYST_CVR & 0xFFFFFFu); }
 
 /* ---- interrupts, vector table, reset --------------------------------------------------------- */
+/* A call, not a tail call: the cycle benchmark (benchmarks/bench_cycles.py) times each handler
+ * from its entry to the instruction after the call. */
+#define NOT_A_TAIL_CALL() __asm__ volatile("" ::: "memory")
+
 void Timer0_Handler(void)
 {
     T_INT(TIMER0) = 1u;
     fw_step_isr();
+    NOT_A_TAIL_CALL();
 }
 
 void Timer1_Handler(void)
 {
     T_INT(TIMER1) = 1u;
     fw_control_isr();
+    NOT_A_TAIL_CALL();
 }
 
 void Uart0Rx_Handler(void) { UART_INT = 0x2u; } /* only wakes the main loop, which reads */

@@ -47,6 +47,7 @@ The model assumes zero-wait RAM and no bus contention between the core and DMA.
 
 from __future__ import annotations
 
+import functools
 import re
 import shutil
 import subprocess
@@ -63,7 +64,8 @@ __all__ = ["Flash", "Instruction", "Program", "Timing", "WindowCycles", "classif
 
 _COND = "eq|ne|cs|hs|cc|lo|mi|pl|vs|vc|hi|ls|ge|lt|gt|le|al"
 _ALU = (
-    "adc add adr and asr bfc bfi bic clz cmn cmp eor lsl lsr mov movt movw mvn orn orr rbit rev "
+    "adc add addw subw neg pld udf adr and asr bfc bfi bic clz cmn cmp eor lsl lsr mov movt "
+    "movw mvn orn orr rbit rev "
     "rev16 revsh ror rrx rsb sbc sbfx ssat sub sxtb sxth teq tst ubfx usat uxtb uxth uxtab "
     "uxtah sxtab sxtah nop dmb dsb isb cpsid cpsie wfi wfe sev bkpt svc mrs msr qadd qsub sel "
     "uadd8 usub8 sadd8 ssub8 pkhbt pkhtb"
@@ -129,6 +131,7 @@ def _registers(operands: str) -> int:
     return n
 
 
+@functools.lru_cache(maxsize=65536)
 def classify(mnemonic: str, operands: str = "") -> Timing:
     """The timing class of one instruction (objdump's spelling: ``ldr.w``, ``bne.n``...).
 
@@ -190,7 +193,9 @@ class Program:
     def from_objdump(cls, text: str) -> Program:
         """Parse ``objdump -d`` output (raw bytes shown: they give each instruction's size)."""
         out = []
-        line_re = re.compile(r"^\s*([0-9a-f]+):\s+((?:[0-9a-f]{4} ?){1,2})\s+(\S+)\s*([^@;]*)")
+        line_re = re.compile(
+            r"^\s*([0-9a-f]+):\s+([0-9a-f]{4}(?: [0-9a-f]{4})?)\s+(\S+)\s*([^@;]*)"
+        )
         for line in text.splitlines():
             m = line_re.match(line)
             if m is None or m.group(3).startswith("."):
