@@ -137,3 +137,14 @@ def test_the_robust_library_footprint(robust_single: GeneratedLibrary, tmp_path:
 @pytest.mark.xfail(strict=True, reason="issue 20: the whole DAQP solver is linked (~50 kB)")
 def test_the_robust_library_fits_64_kb(robust_single: GeneratedLibrary, tmp_path: Path) -> None:
     assert footprint(robust_single, tmp_path).library <= 64_000
+
+
+@needs_arm
+def test_a_single_literal_below_the_float_range_compiles_as_zero(tmp_path: Path) -> None:
+    from softwrist.export.c_data import c_literal
+
+    assert (c_literal(1e-50, "single"), c_literal(-1e-60, "single")) == ("0.0f", "-0.0f")
+    assert c_literal(1e-40, "single") == "1e-40f" and c_literal(1e-50, "double") == "1e-50"
+    src = tmp_path / "lit.c"
+    src.write_text(f"float tiny(void) {{ return {c_literal(1e-50, 'single')}; }}\n")
+    compile_m4f(src, "-Werror", "-Woverflow")  # 1e-50f: "floating constant truncated to zero"

@@ -19,12 +19,20 @@ Precision = Literal["double", "single"]
 
 
 def c_literal(x: float, precision: Precision) -> str:
-    """A C floating literal of ``x`` (round-trip decimal; ``f`` suffix in single)."""
+    """A C floating literal of ``x`` (round-trip decimal; ``f`` suffix in single).
+
+    In single precision a value below the float range is written as the (signed) 0 it becomes,
+    not as a literal the compiler warns is truncated to zero."""
     x = float(x)
     if not np.isfinite(x):
         raise ValueError(f"cannot write the non-finite value {x} as a C literal")
-    text = repr(x)
-    return text + ("f" if precision == "single" else "")
+    if precision == "single":
+        with np.errstate(over="ignore"):
+            f = float(np.float32(x))
+        if not np.isfinite(f):
+            raise ValueError(f"{x} is beyond the single-precision range")
+        return repr(f if f == 0.0 else x) + "f"
+    return repr(x)
 
 
 def c_array(name: str, values: ArrayLike, precision: Precision, integer: bool = False) -> str:
