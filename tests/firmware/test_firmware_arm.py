@@ -43,6 +43,7 @@ from softwrist.hardware.camera_model import (
 )
 from softwrist.hardware.emulated_controller import OnboardState, board_controller
 from softwrist.hardware.loop import LoopConfig, RealTimeClock
+from softwrist.hardware.loop_types import LoopStop
 from softwrist.hardware.onboard import OnboardLink, OnboardLoop
 from softwrist.hardware.onboard_virtual import _TappedOnboardLink
 from softwrist.hardware.safety import SafetyLimits
@@ -55,6 +56,7 @@ from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import WristParams
 
 REPO = Path(__file__).resolve().parents[2]
+BOARD_DONE = "the board's clock ran 4.2 s"
 MODEL = WristParams()
 #: QEMU does not reset the board when the port opens; the banner waits in its UART until then.
 QEMU_LINK = LinkConfig(reply_timeout_s=0.5, retries=2, reset_on_open=False, boot_timeout_s=20.0)
@@ -199,14 +201,20 @@ def test_onboard_targets_match_the_emulated_board(paper_qemu: QemuBoard) -> None
 
 class _ClockedLink(_TappedOnboardLink):
     """The tapped link that also notes each on-board status's board time against the loop's
-    clock, so the test can read the run on the board's clock."""
+    clock, so the test can read the run on the board's clock, and ends the run (once) when
+    the board's clock has run ``until_s`` [s] (however slowly QEMU runs it)."""
 
     clock: RealTimeClock
     stamps: list[tuple[float, int]]
+    until_s: float
 
     def _tap_onboard(self, request: Any, *args: Any) -> codec.OnboardStatus:
         status = super()._tap_onboard(request, *args)
         self.stamps.append((self.clock.now(), status.t_us))
+        board_s = ((status.t_us - self.stamps[0][1]) % 2**32) * 1e-6
+        if board_s > self.until_s and self.until_s > 0:
+            self.until_s = 0.0  # the safe stop's own statuses pass
+            raise LoopStop(BOARD_DONE)
         return status
 
 
@@ -214,17 +222,23 @@ class _QemuRig(VirtualRig):
     """The virtual plant and camera with the board in QEMU instead of the emulator."""
 
     def __init__(
-        self, port: str, plant: VirtualPlant, camera: VirtualCamera, clock: RealTimeClock
+        self,
+        port: str,
+        plant: VirtualPlant,
+        camera: VirtualCamera,
+        clock: RealTimeClock,
+        until_s: float,
     ) -> None:
         link = LinkConfig(reply_timeout_s=0.1, retries=20, retry_budget_s=1.5,
                           reset_on_open=False, boot_timeout_s=20.0)  # fmt: skip
         super().__init__(plant, camera, np.random.default_rng(9), realtime=True, link_config=link)
-        self._port, self._clock = port, clock
+        self._port, self._clock, self._until = port, clock, until_s
         self.stamps: list[tuple[float, int]] = []
 
     def open(self) -> _QemuRig:
         link = _ClockedLink(self._port, self._link_config)
         link.plant, link.clock, link.stamps = self.plant, self._clock, self.stamps
+        link.until_s = self._until
         self.link = link
         link.open()
         return self
@@ -241,13 +255,14 @@ def test_the_wrist_follows_the_firmware_in_qemu(qemu: QemuBoard, tmp_path: Path)
     tracker = ArcTracker(calib, base, cam.marker, TrackerConfig(length=MODEL.length))
     # The board's controller runs the move on its own clock, which a loaded host slows (QEMU
     # loses timer ticks while it waits for a core): the run is judged on the board's clock, as
-    # the same 3.3-4 s after the start there, and runs long enough for the board to get there
-    # at a third of real time.
-    cfg = LoopConfig(rate_hz=100.0, duration_s=12.0, limits=SafetyLimits(lost_marker_timeout_s=1.5))
+    # the same 3.3-4 s after the start there, and ends when the board's clock has run 4.2 s
+    # (the loop's 120 s only bounds a board that stalls).
+    cfg = LoopConfig(rate_hz=100.0, duration_s=120.0,
+                     limits=SafetyLimits(lost_marker_timeout_s=1.5))  # fmt: skip
     ref = Reference(start=0.0, target=target, t0=0.4, duration=1.2)
     path = tmp_path / "qemu.csv"
     clock = RealTimeClock()
-    with _QemuRig(qemu.port, plant, cam, clock) as rig:
+    with _QemuRig(qemu.port, plant, cam, clock, until_s=4.2) as rig:
         log = RigLogWriter(path, MODEL.tendons.labels, {"design": "robust (on-board, QEMU)"})
         loop = OnboardLoop(rig, tracker, MODEL, ref, cfg, clock, log)
         outcome = loop.run()
@@ -265,6 +280,6 @@ def test_the_wrist_follows_the_firmware_in_qemu(qemu: QemuBoard, tmp_path: Path)
         f"..{np.max(alpha, initial=-9):.4f} rad; the board's clock ran at {rate:.2f} of real "
         f"time; overruns {loop.max_overruns}"
     )
-    assert outcome.completed, outcome.reason
+    assert outcome.reason == BOARD_DONE, outcome.reason
     assert outcome.disabled
     assert settled.any() and np.all(np.abs(alpha - target) < 0.05)
