@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from softwrist.export.cycle_model import Flash, Program, WindowCycles, classify, count
-from softwrist.export.cycle_trace import call_site, trace_calls, window_cycles
+from softwrist.export.cycle_trace import call_site, read_trace, trace_calls, window_cycles
 from softwrist.export.errors import ExportError
 
 RAM, FLASH_DATA = 0x2000_0000, 0x0800_0100
@@ -188,3 +188,16 @@ def test_a_traced_routine_under_qemu_counts_as_derived(tmp_path: Path) -> None:
     assert c.core == 27
     # the literal read from flash pays 5 wait states; the fetches pay at least the entry's 5
     assert c.conservative >= c.core + 5 + 5 and c.art <= c.conservative
+
+
+def test_the_records_of_two_pairs_split_into_their_windows(tmp_path: Path) -> None:
+    # pair 0 (tag 0-3) holds a call whose second instruction is interrupted by pair 1 (16-19),
+    # whose instructions the plugin writes for both
+    rec = [(0x10, 0), (0x20, 1), (0x12, 0), (0x40, 16), (0x40, 0), (0x2000_0000, 17),
+           (0x2000_0000, 1), (0, 19), (0x14, 0), (0, 3), (0x10, 0), (0, 3)]  # fmt: skip
+    path = tmp_path / "trace.bin"
+    np.array(rec, dtype="<u4").tofile(path)
+    (calls, irq) = read_trace(path, 2)
+    assert [w.pcs.tolist() for w in calls] == [[0x10, 0x12, 0x40, 0x14], [0x10]]
+    assert calls[0].reads.tolist() == [0x20, 0x2000_0000] and calls[0].owner.tolist() == [0, 2]
+    assert [w.pcs.tolist() for w in irq] == [[0x40]] and irq[0].owner.tolist() == [0]
