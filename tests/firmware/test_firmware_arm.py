@@ -1,7 +1,8 @@
 """The ARM firmware (firmware/arm) under QEMU's MPS2 AN386, its UART on a pty, end to end.
 
-``make -C firmware arm`` exports the paper design (``softwrist export --precision single``),
-builds it with arm-none-eabi-gcc and links the firmware; QEMU runs it with the CMSDK UART on a
+``make -C firmware arm`` exports the robust design (``softwrist export --design robust
+--precision single``; ``DESIGN=paper`` the paper's), builds it with arm-none-eabi-gcc and links
+the firmware; QEMU runs it with the CMSDK UART on a
 pseudo-terminal that the host's links open like ``/dev/ttyACM0``. Checked against independent
 truth: a version 2 host's targets reached (positions counted by the firmware's own step
 interrupt), and in on-board mode the motor targets against the emulated board's side
@@ -42,6 +43,7 @@ from softwrist.hardware.camera_model import (
 )
 from softwrist.hardware.emulated_controller import OnboardState, board_controller
 from softwrist.hardware.loop import LoopConfig, RealTimeClock, RigLoop
+from softwrist.hardware.loop_types import LoopStop
 from softwrist.hardware.onboard import OnboardCommander, OnboardLink
 from softwrist.hardware.onboard_virtual import _TappedOnboardLink
 from softwrist.hardware.safety import SafetyLimits
@@ -54,14 +56,14 @@ from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import WristParams
 
 REPO = Path(__file__).resolve().parents[2]
+BOARD_DONE = "the board's clock ran 4.2 s"
 MODEL = WristParams()
 #: QEMU does not reset the board when the port opens; the banner waits in its UART until then.
 QEMU_LINK = LinkConfig(reply_timeout_s=0.5, retries=2, reset_on_open=False, boot_timeout_s=20.0)
 
 
-@pytest.fixture(scope="session")
-def arm_build() -> Path:
-    """The firmware ELF for the MPS2 AN386 (bending plane 0), built once per session."""
+def build_arm(design: str) -> Path:
+    """The firmware ELF of ``design`` for the MPS2 AN386 (bending plane 0)."""
     absent = [t for t in ("make", "arm-none-eabi-gcc", "qemu-system-arm") if not shutil.which(t)]
     if absent:
         pytest.skip(f"the ARM firmware under QEMU needs {', '.join(absent)} (see .ci/run)")
@@ -70,12 +72,24 @@ def arm_build() -> Path:
     build = Path(tempfile.gettempdir()) / f"softwrist-fw-{os.getuid()}" / key
     done = subprocess.run(
         ["make", "-s", "-C", str(REPO / "firmware"), f"BUILD={build}",
-         f"SOFTWRIST={softwrist}", "GAMMA=0", "arm"],
+         f"SOFTWRIST={softwrist}", "GAMMA=0", f"DESIGN={design}", "arm"],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     if done.returncode != 0:
         pytest.fail(f"ARM firmware build failed:\n{done.stdout}{done.stderr}")
-    return build / "arm" / "gamma0" / "softwrist_mps2_an386.elf"
+    return build / "arm" / f"{design}-gamma0" / "softwrist_mps2_an386.elf"
+
+
+@pytest.fixture(scope="session")
+def arm_build() -> Path:
+    """The default firmware (the robust design), built once per session."""
+    return build_arm("robust")
+
+
+@pytest.fixture(scope="session")
+def paper_build() -> Path:
+    """The firmware built with DESIGN=paper (the emulated board's design)."""
+    return build_arm("paper")
 
 
 class QemuBoard:
@@ -118,6 +132,13 @@ def qemu(arm_build: Path) -> Iterator[QemuBoard]:
     board.stop()
 
 
+@pytest.fixture
+def paper_qemu(paper_build: Path) -> Iterator[QemuBoard]:
+    board = QemuBoard(paper_build)
+    yield board
+    board.stop()
+
+
 def wait_at_rest(link: SerialLink, timeout_s: float = 20.0) -> codec.StatusReply:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -144,12 +165,13 @@ def test_a_version2_host_drives_the_motors(qemu: QemuBoard) -> None:
         assert not link.disable().enabled
 
 
-def test_onboard_targets_match_the_emulated_board(qemu: QemuBoard) -> None:
-    """Open loop on the reference (no frames): the firmware's targets at its reported times
-    against the emulated board's side tick by tick, within a microstep."""
+def test_onboard_targets_match_the_emulated_board(paper_qemu: QemuBoard) -> None:
+    """Open loop on the reference (no frames): the paper firmware's targets at its reported
+    times against the emulated board's side (the paper design) tick by tick, within a
+    microstep."""
     ref = Reference(start=0.0, target=0.5, t0=0.3, duration=1.0)
     samples: list[codec.OnboardStatus] = []
-    with OnboardLink(qemu.port, QEMU_LINK) as link:
+    with OnboardLink(paper_qemu.port, QEMU_LINK) as link:
         assert link.hello is not None and link.hello.version == 3
         link.enable()
         link.set_mode(codec.Mode.ONBOARD, 0.0)
@@ -179,14 +201,20 @@ def test_onboard_targets_match_the_emulated_board(qemu: QemuBoard) -> None:
 
 class _ClockedLink(_TappedOnboardLink):
     """The tapped link that also notes each on-board status's board time against the loop's
-    clock, so the test can read the run on the board's clock."""
+    clock, so the test can read the run on the board's clock, and ends the run (once) when
+    the board's clock has run ``until_s`` [s] (however slowly QEMU runs it)."""
 
     clock: RealTimeClock
     stamps: list[tuple[float, int]]
+    until_s: float
 
     def _tap_onboard(self, request: Any, *args: Any) -> codec.OnboardStatus:
         status = super()._tap_onboard(request, *args)
         self.stamps.append((self.clock.now(), status.t_us))
+        board_s = ((status.t_us - self.stamps[0][1]) % 2**32) * 1e-6
+        if board_s > self.until_s and self.until_s > 0:
+            self.until_s = 0.0  # the safe stop's own statuses pass
+            raise LoopStop(BOARD_DONE)
         return status
 
 
@@ -194,39 +222,48 @@ class _QemuRig(VirtualRig):
     """The virtual plant and camera with the board in QEMU instead of the emulator."""
 
     def __init__(
-        self, port: str, plant: VirtualPlant, camera: VirtualCamera, clock: RealTimeClock
+        self,
+        port: str,
+        plant: VirtualPlant,
+        camera: VirtualCamera,
+        clock: RealTimeClock,
+        until_s: float,
     ) -> None:
         link = LinkConfig(reply_timeout_s=0.1, retries=20, retry_budget_s=1.5,
                           reset_on_open=False, boot_timeout_s=20.0)  # fmt: skip
         super().__init__(plant, camera, np.random.default_rng(9), realtime=True, link_config=link)
-        self._port, self._clock = port, clock
+        self._port, self._clock, self._until = port, clock, until_s
         self.stamps: list[tuple[float, int]] = []
 
     def open(self) -> _QemuRig:
         link = _ClockedLink(self._port, self._link_config)
         link.plant, link.clock, link.stamps = self.plant, self._clock, self.stamps
+        link.until_s = self._until
         self.link = link
         link.open()
         return self
 
 
 def test_the_wrist_follows_the_firmware_in_qemu(qemu: QemuBoard, tmp_path: Path) -> None:
-    """The on-board loop closed through the firmware: the simulated wrist reaches the target."""
-    target = math.radians(30.0)
+    """The on-board loop closed through the default firmware (the robust design): the
+    simulated wrist reaches the default 35 degree target."""
+    target = Reference().target
+    assert target == pytest.approx(math.radians(35.0))
     plant = VirtualPlant(MODEL, StepperConfig(), TendonSpringConfig())
     calib, base = load_calibration(default_camera_path()), load_transform(default_base_path())
     cam = VirtualCamera(calib, base, load_marker_config(default_marker_path()))
     tracker = ArcTracker(calib, base, cam.marker, TrackerConfig(length=MODEL.length))
     # The board's controller runs the move on its own clock, which a loaded host slows (QEMU
     # loses timer ticks while it waits for a core): the run is judged on the board's clock, as
-    # the same 3.3-4 s after the start there, and runs long enough for the board to get there
-    # at a third of real time.
-    cfg = LoopConfig(rate_hz=100.0, duration_s=12.0, limits=SafetyLimits(lost_marker_timeout_s=1.5))
+    # the same 3.3-4 s after the start there, and ends when the board's clock has run 4.2 s
+    # (the loop's 120 s only bounds a board that stalls).
+    cfg = LoopConfig(rate_hz=100.0, duration_s=120.0,
+                     limits=SafetyLimits(lost_marker_timeout_s=1.5))  # fmt: skip
     ref = Reference(start=0.0, target=target, t0=0.4, duration=1.2)
     path = tmp_path / "qemu.csv"
     clock = RealTimeClock()
-    with _QemuRig(qemu.port, plant, cam, clock) as rig:
-        log = RigLogWriter(path, MODEL.tendons.labels, {"design": "paper (on-board, QEMU)"})
+    with _QemuRig(qemu.port, plant, cam, clock, until_s=4.2) as rig:
+        log = RigLogWriter(path, MODEL.tendons.labels, {"design": "robust (on-board, QEMU)"})
         board = OnboardCommander(rig.link)
         loop = RigLoop(rig, tracker, board, MODEL, ref, cfg, clock, log)
         outcome = loop.run()
@@ -244,6 +281,6 @@ def test_the_wrist_follows_the_firmware_in_qemu(qemu: QemuBoard, tmp_path: Path)
         f"..{np.max(alpha, initial=-9):.4f} rad; the board's clock ran at {rate:.2f} of real "
         f"time; overruns {board.max_overruns}"
     )
-    assert outcome.completed, outcome.reason
+    assert outcome.reason == BOARD_DONE, outcome.reason
     assert outcome.disabled
     assert settled.any() and np.all(np.abs(alpha - target) < 0.05)
