@@ -19,8 +19,8 @@ def test_robust_export_builds_with_its_makefile(
     out = tmp_path / "robust"
     assert main(["export", "--design", "robust", "--out", str(out)]) == 0
     assert "the robust design (double), 4 tendons" in capsys.readouterr().out
-    header = (out / "include/softwrist_controller.h").read_text()
-    assert "sw_record hist[SW_HIST]" in header and "robust ID-MPC" in header
+    data = (out / "include/sw_data.h").read_text()
+    assert "#define SW_DESIGN 2" in data and "robust ID-MPC" in data
     run = subprocess.run(["make", "-C", str(out)], capture_output=True, text=True, check=False)
     assert run.returncode == 0, run.stderr
     assert (out / "build/host/libsoftwrist_controller.a").stat().st_size > 10_000

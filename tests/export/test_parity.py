@@ -136,9 +136,10 @@ def test_reference_pose_not_set_is_flagged(c_double: CController) -> None:
     assert c_double.design.pose == "reference"
     c_double.reset(LinePath())
     c_double.update(0.0, Frame(0.0, np.zeros(2)))  # the wrapper sets the pose each step
-    lib, state = c_double._lib, c_double._state
-    status = lib.sw_update(state, 1e-3, None, c_double._out_p)
-    assert status & 64 and not status & 16  # stale pose, not refused
+    lib, state = c_double.lib, c_double.state
+    error = lib.sw_update(state, 1e-3, None, c_double._out_p)
+    flags = c_double._out.flags
+    assert error == 0 and flags & 64 and not flags & 16  # stale pose, not refused
 
 
 def test_non_finite_frame_is_refused(c_double: CController) -> None:

@@ -21,7 +21,14 @@ from pathlib import Path
 from softwrist.export.daqp_source import cache_root
 from softwrist.export.errors import ExportError
 from softwrist.export.generate import GeneratedLibrary
-from softwrist.export.project_files import DAQP_FLAGS, OWN_FLAGS, WARNING_FLAGS, precision_flags
+from softwrist.export.project_files import (
+    DAQP_FLAGS,
+    DAQP_INCLUDE,
+    OWN_FLAGS,
+    QP_SOURCE,
+    WARNING_FLAGS,
+    precision_flags,
+)
 from softwrist.export.safe_files import exclusive_lock, replace_dir
 
 __all__ = ["build_shared", "compile_objects", "find_compiler"]
@@ -50,15 +57,18 @@ def compile_objects(
     out.mkdir(parents=True, exist_ok=True)
     inc = [f"-I{d}" for d in lib.include_dirs]
     common = [*WARNING_FLAGS, *precision_flags(lib.precision), *inc, *arch]
+    daqp_inc = f"-I{lib.root / DAQP_INCLUDE}"
     alloc = str(lib.root / "src/sw_daqp_alloc.h")
     objs = []
     for src in lib.own_sources:
         obj = out / f"{src.stem}.o"
-        _run([cc, *OWN_FLAGS, *common, "-c", str(src), "-o", str(obj)])
+        qp = [daqp_inc] if src.name == QP_SOURCE else []
+        _run([cc, *OWN_FLAGS, *common, *qp, "-c", str(src), "-o", str(obj)])
         objs.append(obj)
     for src in lib.daqp_sources:
         obj = out / f"daqp_{src.stem}.o"
-        _run([cc, *DAQP_FLAGS, *common, "-include", alloc, "-c", str(src), "-o", str(obj)])
+        cmd = [cc, *DAQP_FLAGS, *common, daqp_inc, "-include", alloc]
+        _run([*cmd, "-c", str(src), "-o", str(obj)])
         objs.append(obj)
     return objs
 

@@ -96,7 +96,10 @@ def fused_library(controller: CController, cache: Path | None = None) -> Path:
             source = rig_source()
             (lib.root / "src" / _SOURCE).write_text(source)
             digest = hashlib.sha256(f"rig\0{lib.digest}\0{source}".encode()).hexdigest()
-            _FUSED[key] = build_shared(FusedLibrary(lib.root, lib.precision, digest), cache)
+            _FUSED[key] = build_shared(
+                FusedLibrary(lib.root, lib.precision, digest, lib.starts_on_path, lib.sources),
+                cache,
+            )
     return _FUSED[key]
 
 

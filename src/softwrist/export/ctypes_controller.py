@@ -27,19 +27,37 @@ from softwrist.export.generate import Design, Precision, write_library
 from softwrist.export.robust_design import RobustDesign
 from softwrist.model.params import WristParams
 
-__all__ = ["STATUS_BITS", "CController", "CStepInfo", "c_controller"]
+__all__ = ["ERRORS", "FLAG_BITS", "CController", "CStepInfo", "c_controller"]
 
 FloatArray = NDArray[np.float64]
 
-#: Names of the ``status`` bits of the C step (``SW_STATUS_*`` of the header).
-STATUS_BITS = {
+#: Names of the ``flags`` bits of the C step's output (``SW_FLAG_*`` of softwrist.h).
+FLAG_BITS = {
     1: "outer",
     2: "qp-failed",
     4: "unreachable",
     8: "range",
-    16: "bad-input",
+    16: "refused",
     32: "stale-reference",
     64: "stale-pose",
+    128: "frame-rejected",
+    256: "time-reanchored",
+    512: "estimate-clamped",
+    1024: "output-clamped",
+}
+#: What each ``sw_error_t`` of softwrist.h means.
+ERRORS = {
+    0: "ok",
+    1: "an MPC QP failed (its last MV held)",
+    2: "the step's output was not finite (the safe output written)",
+    -1: "the controller is not initialised",
+    -2: "a NULL argument",
+    -3: "a non-finite input",
+    -4: "an input out of its documented range",
+    -5: "a time earlier than the last update's",
+    -6: "a time jump beyond the design's bound",
+    -7: "a frame rejected by the plausibility gate",
+    -8: "a QP could not be set up",
 }
 
 
@@ -52,19 +70,19 @@ class CStepInfo:
     ok : bool
         The QP solved (else the last MV was held).
     iterations : int
-        DAQP iterations.
-    exitflag : int
-        DAQP exit flag.
-    status : int
-        The step's ``SW_STATUS_*`` bits.
+        QP iterations.
+    qp_status : int
+        The ``sw_qp_status_t`` of the solve (1 solved).
+    flags : int
+        The step's ``SW_FLAG_*`` bits.
     solve_time_s, eps : float
         Not reported by the C step (NaN).
     """
 
     ok: bool
     iterations: int
-    exitflag: int
-    status: int
+    qp_status: int
+    flags: int
     solve_time_s: float = math.nan
     eps: float = math.nan
 
@@ -96,16 +114,14 @@ class CController:
         class Output(ctypes.Structure):
             _fields_ = [
                 ("tensions", real * nt), ("travel", real * nt), ("u_est", real * 2),
-                ("v", real * 2), ("status", ctypes.c_int), ("qp_iterations", ctypes.c_int),
-                ("qp_exitflag", ctypes.c_int),
+                ("v", real * 2), ("flags", ctypes.c_uint32), ("qp_iterations", ctypes.c_int),
+                ("qp_status", ctypes.c_int),
             ]  # fmt: skip
 
         self._lib = lib = ctypes.CDLL(str(library))
         lib.sw_controller_size.restype = ctypes.c_size_t
-        lib.sw_memory_used.restype = ctypes.c_size_t
         vp = ctypes.c_void_p
         lib.sw_init.argtypes = [vp]
-        lib.sw_memory_used.argtypes = [vp]
         lib.sw_reset.argtypes = [vp, vp, vp]
         lib.sw_set_reference.argtypes = [vp, vp, vp]
         lib.sw_reference_due.argtypes = [vp, ctypes.c_double]
@@ -114,8 +130,7 @@ class CController:
         self._state = (ctypes.c_double * (lib.sw_controller_size() // 8 + 1))()
         self._frame, self._out = Frame(), Output()
         self._frame_p, self._out_p = ctypes.byref(self._frame), ctypes.byref(self._out)
-        if lib.sw_init(self._state) != 0:
-            raise ConfigError("the exported controller's QP setup failed (sw_init)")
+        self._check("sw_init", lib.sw_init(self._state))
         p = design.mpc.p
         self._ref = np.zeros((p, 2), dtype=self._np_real)
         self._ref_d = np.zeros((p, 2), dtype=self._np_real)
@@ -125,23 +140,29 @@ class CController:
 
     @property
     def struct_bytes(self) -> int:
-        """``sizeof(sw_controller)``: the controller's whole RAM [bytes]."""
+        """``sizeof(sw_controller_t)``: the controller's whole RAM [bytes]."""
         return int(self._lib.sw_controller_size())
 
     @property
     def state(self) -> ctypes.Array[ctypes.c_double]:
-        """The controller's ``sw_controller`` struct (for a compiled loop that steps it)."""
+        """The controller's ``sw_controller_t`` (for a compiled loop that steps it)."""
         return self._state
 
     @property
     def real(self) -> type[np.floating[Any]]:
-        """The numpy type of the library's ``c_float`` (float64 or float32)."""
+        """The numpy type of the library's ``sw_real`` (float64 or float32)."""
         return self._np_real
 
     @property
-    def arena_used(self) -> int:
-        """Bytes of the struct's arena DAQP uses [bytes]."""
-        return int(self._lib.sw_memory_used(self._state))
+    def lib(self) -> ctypes.CDLL:
+        """The loaded library (its ``sw_*`` functions with their argument types set)."""
+        return self._lib
+
+    @staticmethod
+    def _check(call: str, error: int) -> None:
+        """ConfigError naming the refusal when ``error`` (an ``sw_error_t``) is negative."""
+        if error < 0:
+            raise ConfigError(f"exported controller, {call}: {ERRORS.get(error, error)}")
 
     def reset(self, path: PathLike) -> None:
         """Start at rest (the paper's design, as
@@ -153,7 +174,7 @@ class CController:
         if isinstance(self.design, RobustDesign):
             u, ud, _ = path(np.array([0.0]))
             u0[...], ud0[...] = u[0], ud[0]
-        self._lib.sw_reset(self._state, u0.ctypes.data, ud0.ctypes.data)
+        self._check("sw_reset", self._lib.sw_reset(self._state, u0.ctypes.data, ud0.ctypes.data))
 
     def follow(self, path: PathLike) -> None:
         """Follow ``path`` from the next outer step on, keeping the state."""
@@ -166,22 +187,21 @@ class CController:
             u, ud, _ = self._path(t + self._offsets)
             self._ref[...] = u
             self._ref_d[...] = ud
-            lib.sw_set_reference(state, self._ref.ctypes.data, self._ref_d.ctypes.data)
+            error = lib.sw_set_reference(state, self._ref.ctypes.data, self._ref_d.ctypes.data)
+            self._check("sw_set_reference", error)
         if isinstance(self.design, PaperDesign) and self.design.pose == "reference":
             self._pose[...] = self._path(np.array([t]))[0][0]
-            lib.sw_set_pose(state, self._pose.ctypes.data)
+            self._check("sw_set_pose", lib.sw_set_pose(state, self._pose.ctypes.data))
         fp = None
         if frame is not None:
             self._frame.t_exposure = frame.t_exposure
             self._frame.u[0], self._frame.u[1] = float(frame.u[0]), float(frame.u[1])
             fp = self._frame_p
-        status = lib.sw_update(state, t, fp, self._out_p)
-        if status & 16:
-            raise ConfigError("exported controller: non-finite frame or reference")
+        self._check("sw_update", lib.sw_update(state, t, fp, self._out_p))
         o = self._out
         info = None
-        if status & 1:
-            info = CStepInfo(not status & 2, o.qp_iterations, o.qp_exitflag, status)
+        if o.flags & 1:
+            info = CStepInfo(not o.flags & 2, o.qp_iterations, o.qp_status, o.flags)
         return Command(
             tensions=np.array(o.tensions, dtype=float), travel=np.array(o.travel, dtype=float),
             u_est=np.array(o.u_est, dtype=float), v=np.array(o.v, dtype=float), mpc=info,

@@ -1,50 +1,53 @@
-"""Write the C99 library of a design: header, data, step, DAQP glue, Makefile, CMake, README.
+"""Write the C99 library of a design: the fixed C, the design's data, Makefile, CMake, README.
 
-Every number is written with ``repr(float)`` (shortest round-trip decimal), so a double build
-holds exactly the doubles the Python controller computes with; a single build rounds each to
-the nearest float (``f`` suffix). DAQP's C sources are copied from the cache into
-``third_party/daqp`` of the output (the library's only dependency besides ``math.h``).
+The fixed C (the public header ``softwrist.h``, the API, each design's step, the QP) are files
+of the package (``softwrist/export/csrc``, :data:`CSRC`) copied as they are; only
+``sw_data.h`` / ``sw_data.c`` are generated (:func:`~softwrist.export.c_data.data_files`).
+DAQP's C sources are copied from the cache into ``third_party/daqp`` of the output (used by
+``src/sw_qp.c`` only; the library's only dependency besides ``math.h``).
 """
 
 from __future__ import annotations
 
 import hashlib
-import math
+import importlib.resources
 import shutil
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from importlib.resources.abc import Traversable
 from pathlib import Path
 
-import numpy as np
-
-from softwrist.control.planar_adapter import POSE_POLICIES
-from softwrist.control.qp import DAQP_INF
-from softwrist.export.c_data import Precision, c_array, c_literal, controller_header
-from softwrist.export.c_paper import CONTROLLER_C, HEADER_API
-from softwrist.export.c_robust import robust_sources
-from softwrist.export.c_runtime import ALLOC_H, ARENA_C, QP_C, QP_H
+from softwrist.export.c_data import Precision, c_literal, data_files
+from softwrist.export.c_paper import paper_data
+from softwrist.export.c_robust import robust_data
 from softwrist.export.design import PaperDesign
-from softwrist.export.mpc_scaling import balanced
 from softwrist.export.project_files import cmake_lists, makefile, readme
 from softwrist.export.robust_design import RobustDesign
 from softwrist.export.safe_files import refuse_symlinks, replace_dir, write_text_atomic
 
 __all__ = [
+    "CSRC",
+    "HEADERS",
     "OUTPUT_NAMES",
-    "SOURCES",
     "Design",
     "GeneratedLibrary",
     "Precision",
     "c_literal",
     "check_output",
+    "design_sources",
     "write_library",
 ]
 
 #: A design the generator writes.
 Design = PaperDesign | RobustDesign
 
-#: The library's own C files (in ``src/``) and DAQP's (in ``third_party/daqp/csrc/src``).
-SOURCES = ("softwrist_controller.c", "sw_data.c", "sw_qp.c", "sw_arena.c")
+#: The package's fixed C: public headers (into ``include/``) and the private header of the
+#: design steps, the API and the QP (into ``src/``).
+CSRC: Traversable = importlib.resources.files("softwrist.export") / "csrc"
+HEADERS = ("softwrist.h", "sw_qp.h")
+_PRIVATE = ("sw_design.h", "sw_daqp_alloc.h")
+#: The step file of each design.
+_STEP = {PaperDesign: "sw_paper.c", RobustDesign: "sw_robust.c"}
 DAQP_SOURCES = (
     "api.c", "auxiliary.c", "avi.c", "bnb.c", "daqp.c", "daqp_prox.c", "eq_elim.c",
     "factorization.c", "hierarchical.c", "presolve.c", "utils.c",
@@ -72,16 +75,17 @@ class GeneratedLibrary:
     precision: Precision
     digest: str
     starts_on_path: bool = False
+    sources: tuple[str, ...] = field(default=("sw_api.c", "sw_paper.c", "sw_data.c", "sw_qp.c"))
 
     @property
     def include_dirs(self) -> tuple[Path, ...]:
-        """Header directories: the library's and DAQP's."""
-        return (self.root / "include", self.root / "third_party/daqp/csrc/include")
+        """Header directories of the library's API (DAQP's are for ``src/sw_qp.c`` only)."""
+        return (self.root / "include",)
 
     @property
     def own_sources(self) -> tuple[Path, ...]:
         """The library's C files."""
-        return tuple(self.root / "src" / s for s in SOURCES)
+        return tuple(self.root / "src" / s for s in self.sources)
 
     @property
     def daqp_sources(self) -> tuple[Path, ...]:
@@ -89,62 +93,9 @@ class GeneratedLibrary:
         return tuple(self.root / "third_party/daqp/csrc/src" / s for s in DAQP_SOURCES)
 
 
-def _arena_bytes(d: PaperDesign) -> int:
-    """Arena for the three DAQP workspaces [bytes] (a bound: usage is checked by the tests)."""
-    total = 0
-    nt = d.n_tendons
-    for n, m in ((d.mpc.nz, d.mpc.nz + d.mpc.mc), (nt, nt + 2), (nt, nt)):
-        total += 8 * (2 * (n + 2) ** 2 + 2 * n * m + 8 * m + 8 * n + 64)
-    return (total + 7) // 8 * 8
-
-
-def _header(d: PaperDesign, precision: Precision) -> str:
-    m = d.mpc
-    single = precision == "single"
-    defs = {
-        "SW_NT": d.n_tendons, "SW_P": m.p, "SW_NZ": m.nz, "SW_MC": m.mc, "SW_NB": m.nz + m.mc,
-        "SW_NTH": m.n_theta, "SW_NHOT": m.K_hot.shape[0], "SW_NV": m.v0.size,
-        "SW_ARENA_BYTES": _arena_bytes(d),
-    }  # fmt: skip
-    return controller_header("the paper's ID-MPC", defs, d.Ts_outer, d.Ts_inner, HEADER_API, single)
-
-
-def _data(d: PaperDesign, precision: Precision) -> tuple[str, str]:
-    """``sw_data.h`` (scalars as macros, array declarations) and ``sw_data.c`` (arrays)."""
-    m, a = (balanced(d.mpc) if precision == "single" else d.mpc), d.alloc
-    lit = lambda x: c_literal(x, precision)  # noqa: E731
-    arrays = {
-        "sw_H": m.H, "sw_A": m.A, "sw_K_hot": m.K_hot, "sw_v0": m.v0, "sw_P_rows": m.P_rows,
-        "sw_e": np.array([np.cos(d.gamma), np.sin(d.gamma)]), "sw_B": a.B, "sw_lo": a.lo,
-        "sw_tmin": a.t_min, "sw_tmax": a.t_max, "sw_pre": a.pre, "sw_offset": a.offset,
-        "sw_inverses": a.inverses, "sw_fit_H": a.fit_H, "sw_eye": np.eye(d.n_tendons),
-        "sw_near": d.near, "sw_far": d.far, "sw_printed_m": d.printed_m,
-        "sw_printed_c": d.printed_c,
-    }  # fmt: skip
-    ints = {"sw_on": a.on, "sw_by_heading": a.by_heading}
-    macros = {
-        "SW_NNEAR": d.near.shape[0], "SW_NFAR": d.far.shape[0], "SW_NPM": d.printed_m.size,
-        "SW_NPC": d.printed_c.size, "SW_NSETS": a.inverses.shape[0],
-        "SW_NHEAD": a.by_heading.shape[0], "SW_INERTIA_SERIES": int(d.inertia == "series"),
-        "SW_PREDICTED": int(d.predicted), "SW_MAX_ITER": m.max_iter, "SW_ALLOC_ITER": 1000,
-        "SW_PRIMAL_TOL": lit(m.primal_tol), "SW_ALLOC_TOL": lit(1e-9),
-        "SW_DAQP_INF": lit(DAQP_INF), "SW_MU": lit(a.mu), "SW_KT": lit(d.tendon_stiffness),
-        "sw_near0": lit(d.near0), "sw_far0": lit(d.far0), "sw_m_tendons": lit(d.m_tendons),
-        "sw_kb": lit(d.kb), "sw_beta": lit(d.beta), "SW_PI": repr(float(np.pi)),
-        "SW_POSE": POSE_POLICIES.index(d.pose), "SW_POSE_CLIP": int(math.isfinite(d.pose_bound)),
-        "SW_POSE_BOUND": lit(d.pose_bound if math.isfinite(d.pose_bound) else 0.0),
-    }  # fmt: skip
-    h = ["/* Design data of the exported controller (generated). */", "#ifndef SW_DATA_H",
-         "#define SW_DATA_H", '#include "softwrist_controller.h"']  # fmt: skip
-    h += [f"#define {k} ({v})" for k, v in macros.items()]
-    h += [f"extern const c_float {k}[{max(np.size(v), 1)}];" for k, v in arrays.items()]
-    h += [f"extern const int {k}[{max(np.size(v), 1)}];" for k, v in ints.items()]
-    h += ["#endif", ""]
-    c = ["/* Design data of the exported controller (generated). */", '#include "sw_data.h"', ""]
-    c += [c_array(k, v, precision) for k, v in arrays.items()]
-    c += [c_array(k, v, precision, integer=True) for k, v in ints.items()]
-    c += ["size_t sw_controller_size(void) { return sizeof(sw_controller); }", ""]
-    return "\n".join(h), "\n".join(c)
+def design_sources(design: Design) -> tuple[str, ...]:
+    """The library's own C files of ``design`` (in ``src/`` of the output)."""
+    return ("sw_api.c", _STEP[type(design)], "sw_data.c", "sw_qp.c")
 
 
 def _digest(root: Path) -> str:
@@ -153,17 +104,6 @@ def _digest(root: Path) -> str:
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())
     return h.hexdigest()
-
-
-def _paper_sources(design: PaperDesign, precision: Precision) -> dict[str, str]:
-    """The design-specific files of the paper's library, by path in the output."""
-    data_h, data_c = _data(design, precision)
-    return {
-        "include/softwrist_controller.h": _header(design, precision),
-        "src/sw_data.h": data_h,
-        "src/sw_data.c": data_c,
-        "src/softwrist_controller.c": CONTROLLER_C,
-    }
 
 
 def _readme(design: Design, precision: Precision) -> str:
@@ -224,7 +164,7 @@ def write_library(
     daqp_csrc : Path
         DAQP's ``csrc`` directory (:func:`~softwrist.export.daqp_source.daqp_csrc`).
     precision : {"double", "single"}
-        Floating type of the controller and of DAQP (``c_float``).
+        Floating type of the controller and of DAQP (``sw_real``; ``-DSW_SINGLE`` in single).
 
     Returns
     -------
@@ -239,16 +179,18 @@ def write_library(
         raise ValueError(f"precision = {precision!r}; allowed 'double', 'single'")
     root = Path(out)
     if isinstance(design, RobustDesign):
-        files = robust_sources(design, precision)
+        data_h, data_c = data_files(robust_data(design, precision), precision)
     else:
-        files = _paper_sources(design, precision)
+        data_h, data_c = data_files(paper_data(design, precision), precision)
+    sources = design_sources(design)
+    fixed = [(f"include/{n}", n) for n in HEADERS]
+    fixed += [(f"src/{n}", n) for n in (*_PRIVATE, *sources) if n != "sw_data.c"]
+    files = {dest: (CSRC / name).read_text() for dest, name in fixed}
     files |= {
-        "include/sw_qp.h": QP_H,
-        "src/sw_daqp_alloc.h": ALLOC_H,
-        "src/sw_qp.c": QP_C,
-        "src/sw_arena.c": ARENA_C,
-        "Makefile": makefile(precision, SOURCES, DAQP_SOURCES),
-        "CMakeLists.txt": cmake_lists(precision, SOURCES, DAQP_SOURCES),
+        "include/sw_data.h": data_h,
+        "src/sw_data.c": data_c,
+        "Makefile": makefile(precision, sources, DAQP_SOURCES),
+        "CMakeLists.txt": cmake_lists(precision, sources, DAQP_SOURCES),
         "README.md": _readme(design, precision),
     }
     check_output(root)
@@ -258,4 +200,4 @@ def write_library(
     for name, text in files.items():
         write_text_atomic(root / name, text)
     robust = isinstance(design, RobustDesign)
-    return GeneratedLibrary(root, precision, _digest(root), starts_on_path=robust)
+    return GeneratedLibrary(root, precision, _digest(root), robust, sources)

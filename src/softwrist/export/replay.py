@@ -4,7 +4,7 @@
 controller was given at every step (time, frame or none, the reference now for the travel's
 pose, the reference preview when the outer MPC ran). :func:`replay_c` writes those inputs as C
 arrays with a driver that steps the library over them and prints each step's tensions and
-travels as the hex bits of ``c_float`` (exact),
+travels as the hex bits of ``sw_real`` (exact),
 and, per step, the time of the :c:func:`sw_update` call measured by a clock the platform gives
 (``clock_gettime`` on the host, the SysTick counter on a Cortex-M).
 """
@@ -110,17 +110,17 @@ _DRIVER = r"""
 /* Steps the exported controller over the recorded inputs; SW_NOW() and sw_print() come from
  * the platform part above. Prints "o <hex bits of tensions and travels>" per step, then
  * "t <clock ticks of each sw_update>" lines and "done". */
-static sw_controller ctrl;
-static sw_output out;
+static sw_controller_t ctrl;
+static sw_output_t out;
 
-static void sw_hex(char *p, const c_float *x, int n)
+static void sw_hex(char *p, const sw_real *x, int n)
 {
     static const char digits[] = "0123456789abcdef";
     int i, k;
     for (i = 0; i < n; i++) {
         const unsigned char *b = (const unsigned char *)&x[i];
         *p++ = ' ';
-        for (k = (int)sizeof(c_float) - 1; k >= 0; k--) {
+        for (k = (int)sizeof(sw_real) - 1; k >= 0; k--) {
             *p++ = digits[b[k] >> 4];
             *p++ = digits[b[k] & 15];
         }
@@ -145,12 +145,12 @@ static unsigned long ticks[REC_N];
 
 int sw_replay(void)
 {
-    static char line[16 + 4 * SW_NT * (2 * sizeof(c_float) + 1)];
+    static char line[16 + 4 * SW_NT * (2 * sizeof(sw_real) + 1)];
     int k;
-    if (sw_init(&ctrl) != 0) return 1;
-    sw_reset(&ctrl, rec_u0, rec_ud0);
+    if (sw_init(&ctrl) != SW_OK) return 1;
+    if (sw_reset(&ctrl, rec_u0, rec_ud0) != SW_OK) return 1;
     for (k = 0; k < REC_N; k++) {
-        sw_frame f;
+        sw_frame_t f;
         unsigned long t0, t1;
         if (rec_ref[k] >= 0) {
             int r = 2 * SW_P * rec_ref[k];
@@ -206,12 +206,12 @@ def replay_c(rec: Recording, precision: Precision, starts_on_path: bool = False)
             rud += [lit(v) for v in r[1].ravel()]
     text = [f"#define REC_N {len(ts)}\n"]
     text += [_arr("rec_t", "double", ts), _arr("rec_has", "int", has)]
-    text += [_arr("rec_ft", "double", ft), _arr("rec_fu", "c_float", fu)]
-    text += [_arr("rec_ref", "int", ref_idx), _arr("rec_ref_u", "c_float", ru)]
+    text += [_arr("rec_ft", "double", ft), _arr("rec_fu", "sw_real", fu)]
+    text += [_arr("rec_ref", "int", ref_idx), _arr("rec_ref_u", "sw_real", ru)]
     u0, ud0 = rec.start if starts_on_path else (np.zeros(2), np.zeros(2))
-    text += [_arr("rec_ref_ud", "c_float", rud), _arr("rec_pose", "c_float", pose)]
-    text += [_arr("rec_u0", "c_float", [lit(v) for v in u0])]
-    text += [_arr("rec_ud0", "c_float", [lit(v) for v in ud0]), _DRIVER]
+    text += [_arr("rec_ref_ud", "sw_real", rud), _arr("rec_pose", "sw_real", pose)]
+    text += [_arr("rec_u0", "sw_real", [lit(v) for v in u0])]
+    text += [_arr("rec_ud0", "sw_real", [lit(v) for v in ud0]), _DRIVER]
     return "\n".join(text)
 
 

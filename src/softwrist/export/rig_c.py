@@ -2,7 +2,7 @@
 
 ``softwrist_rig.c`` is one translation unit: the compiled plant's source
 (:func:`~softwrist.export.plant_c.plant_source`) followed by :data:`RIG_LOOP_C`, which includes
-the exported controller's header (``softwrist_controller.h``) and steps, per plant step k of
+the exported controller's header (``softwrist.h``) and steps, per plant step k of
 ``dt``, what :func:`~softwrist.simulation.rig_loop.simulate_rig` steps in Python:
 
 1. a camera exposure when due (``t >= next - 1e-12``, ``next += period``;
@@ -59,7 +59,7 @@ class Loop(ctypes.Structure):
 
 RIG_LOOP_C = r"""
 /* ---- The fused rig loop (softwrist.simulation.rig_loop.simulate_rig in C). ---- */
-#include "softwrist_controller.h"
+#include "softwrist.h"
 
 #define SWR_END 0
 #define SWR_DIVERGED 1
@@ -83,11 +83,11 @@ typedef struct {
     double *rows_out;     /* ncol per logged row */
     double *steps_out;    /* t [s], iterations, ok per outer step */
     const int *ref_k;     /* the steps of the reference table's rows */
-    const c_float *ref_u, *ref_ud; /* p x 2 per row */
-    const c_float *pose_u; /* 2 per controller update */
+    const sw_real *ref_u, *ref_ud; /* p x 2 per row */
+    const sw_real *pose_u; /* 2 per controller update */
 } swr_loop;
 
-int swr_run(swr_loop *L, const sw_wrist *w, sw_controller *c);
+int swr_run(swr_loop *L, const sw_wrist *w, sw_controller_t *c);
 
 /* Camera.expose: the frame of the state now, kept or dropped as pre-drawn. */
 static void swr_expose(swr_loop *L, double t) {
@@ -119,7 +119,7 @@ static const double *swr_receive(swr_loop *L, double t) {
 }
 
 /* rig_loop._apply: StepperBank.reset (first update) and .command, or the source's tensions. */
-static void swr_apply(swr_loop *L, const sw_output *o) {
+static void swr_apply(swr_loop *L, const sw_output_t *o) {
     int i, nt = L->nt;
     double *pos = L->motor, *vel = L->motor + nt, *tgt = L->motor + 2 * nt;
     double *travel = L->motor + 3 * nt, spm = L->cfg[2], s;
@@ -143,24 +143,25 @@ static void swr_apply(swr_loop *L, const sw_output *o) {
 }
 
 /* One controller update at step k (time t); 0 or SWR_BAD_INPUT / SWR_OVERFLOW. */
-static int swr_update(swr_loop *L, sw_controller *c, double t, int k) {
-    sw_frame fr;
-    sw_output out;
-    const sw_frame *fp = NULL;
+static int swr_update(swr_loop *L, sw_controller_t *c, double t, int k) {
+    sw_frame_t fr;
+    sw_output_t out;
+    const sw_frame_t *fp = NULL;
     const double *f;
-    int st, p2 = 2 * L->p;
+    sw_error_t st;
+    int p2 = 2 * L->p;
     if (L->camera) {
         f = swr_receive(L, t);
         if (f != NULL) {
             fr.t_exposure = f[0];
-            fr.u[0] = (c_float)f[2];
-            fr.u[1] = (c_float)f[3];
+            fr.u[0] = (sw_real)f[2];
+            fr.u[1] = (sw_real)f[3];
             fp = &fr;
         }
     } else {
         fr.t_exposure = t;
-        fr.u[0] = (c_float)L->x[0];
-        fr.u[1] = (c_float)L->x[1];
+        fr.u[0] = (sw_real)L->x[0];
+        fr.u[1] = (sw_real)L->x[1];
         fp = &fr;
     }
     if (sw_reference_due(c, t)) { /* the table's row of step k (swr_run checked it) */
@@ -169,14 +170,14 @@ static int swr_update(swr_loop *L, sw_controller *c, double t, int k) {
     }
     if (L->pose) sw_set_pose(c, L->pose_u + 2 * (k / L->every));
     st = sw_update(c, t, fp, &out);
-    if (st & SW_STATUS_BAD_INPUT) return SWR_BAD_INPUT;
-    if (st & SW_STATUS_OUTER) {
+    if (st < 0) return SWR_BAD_INPUT;
+    if (out.flags & SW_FLAG_OUTER) {
         double *s;
         if (L->steps >= L->max_steps) return SWR_OVERFLOW;
         s = L->steps_out + 3 * L->steps++;
         s[0] = t;
         s[1] = (double)out.qp_iterations;
-        s[2] = (st & SW_STATUS_QP_FAILED) ? 0.0 : 1.0;
+        s[2] = (out.flags & SW_FLAG_QP_FAILED) ? 0.0 : 1.0;
     }
     L->u_est = hypot((double)out.u_est[0], (double)out.u_est[1]);
     L->v[0] = (double)out.v[0];
@@ -219,7 +220,7 @@ static void swr_row(swr_loop *L, const sw_wrist *w, double t) {
    step), a step for the host (SWR_HOST_STEP: the motors of step k moved, phase 2; the host
    steps the wrist and sets k + 1, phase 0), a reference the table lacks (SWR_NEED_REF, at
    phase 0 of the step, nothing of it done) or a progress report (SWR_REPORT). */
-int swr_run(swr_loop *L, const sw_wrist *w, sw_controller *c) {
+int swr_run(swr_loop *L, const sw_wrist *w, sw_controller_t *c) {
     int k, st, nt = L->nt;
     double t, *drive = L->stepper ? L->motor + 3 * nt : L->drive;
     for (;;) {

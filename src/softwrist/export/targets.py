@@ -23,7 +23,12 @@ from pathlib import Path
 from softwrist.export.build import compile_objects, find_compiler
 from softwrist.export.errors import ExportError
 from softwrist.export.generate import GeneratedLibrary
-from softwrist.export.project_files import CORTEX_M4F_FLAGS, OWN_FLAGS, WARNING_FLAGS
+from softwrist.export.project_files import (
+    CORTEX_M4F_FLAGS,
+    OWN_FLAGS,
+    WARNING_FLAGS,
+    precision_flags,
+)
 from softwrist.export.replay import Recording, replay_c
 
 __all__ = ["Footprint", "build_firmware", "footprint", "run_host_replay", "run_qemu"]
@@ -31,7 +36,7 @@ __all__ = ["Footprint", "build_firmware", "footprint", "run_host_replay", "run_q
 _HOST = r"""#define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <time.h>
-#include "softwrist_controller.h"
+#include "softwrist.h"
 static unsigned long SW_NOW(void)
 {
     struct timespec ts;
@@ -44,7 +49,7 @@ static void sw_print(const char *s) { fputs(s, stdout); }
 
 _HOST_MAIN = "\nint main(void) { return sw_replay(); }\n"
 
-_CM4 = r"""#include "softwrist_controller.h"
+_CM4 = r"""#include "softwrist.h"
 #define SYST_CSR (*(volatile unsigned long *)0xE000E010u)
 #define SYST_RVR (*(volatile unsigned long *)0xE000E014u)
 #define SYST_CVR (*(volatile unsigned long *)0xE000E018u)
@@ -103,14 +108,14 @@ static void sw_calibrate(void)
 }
 int main(void) { sw_calibrate(); return sw_replay(); }
 #else
-static sw_controller ctrl;
+static sw_controller_t ctrl;
 int main(void)
 {
-    static sw_output out;
-    static const c_float zero[2 * SW_P] = {0};
-    if (sw_init(&ctrl) != 0) return 1;
+    static sw_output_t out;
+    static const sw_real zero[2 * SW_P] = {0};
+    if (sw_init(&ctrl) != SW_OK) return 1;
     sw_set_reference(&ctrl, zero, zero);
-    return sw_update(&ctrl, 0.0, NULL, &out) & SW_STATUS_BAD_INPUT;
+    return sw_update(&ctrl, 0.0, NULL, &out) < 0;
 }
 #endif
 """
@@ -156,7 +161,7 @@ def run_host_replay(lib: GeneratedLibrary, rec: Recording, work: Path) -> str:
     main = work / "replay_host.c"
     main.write_text(_HOST + replay_c(rec, lib.precision, lib.starts_on_path) + _HOST_MAIN)
     exe = work / "replay_host"
-    inc = [f"-I{d}" for d in lib.include_dirs]
+    inc = [f"-I{d}" for d in lib.include_dirs] + list(precision_flags(lib.precision))
     cmd = [cc, *OWN_FLAGS, *WARNING_FLAGS, *inc, str(main), *map(str, objs), "-lm", "-o", str(exe)]
     _run(cmd, "compiling the host replay")
     return _run([str(exe)], "the host replay")
@@ -172,7 +177,7 @@ def _link_arm(lib: GeneratedLibrary, work: Path, main_text: str, name: str) -> P
     src = work / f"{name}.c"
     src.write_text(main_text)
     elf = work / f"{name}.elf"
-    inc = [f"-I{d}" for d in lib.include_dirs]
+    inc = [f"-I{d}" for d in lib.include_dirs] + list(precision_flags(lib.precision))
     cmd = [ARM_CC, *OWN_FLAGS, *WARNING_FLAGS, *_ARM_ARCH, *inc, str(src), *map(str, objs)]
     cmd += ["-nostartfiles", "--specs=nano.specs", "--specs=nosys.specs", f"-T{work / 'm4f.ld'}"]
     cmd += ["-Wl,--gc-sections", "-lm", "-o", str(elf)]
@@ -206,7 +211,7 @@ class Footprint:
     flash : int
         ``.text`` + ``.rodata`` + ``.data`` initialisers (library, libm/libc parts, startup).
     ram : int
-        ``.data`` + ``.bss`` (the static ``sw_controller`` included), stack not counted.
+        ``.data`` + ``.bss`` (the static ``sw_controller_t`` included), stack not counted.
     """
 
     flash: int

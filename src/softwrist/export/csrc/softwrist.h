@@ -1,0 +1,171 @@
+/* softwrist exported controller: the public API of every design (the paper's ID-MPC and the
+ * robust ID-MPC). Fixed C shipped with softwrist; the design's numbers are in the generated
+ * sw_data.h / sw_data.c. Units SI (m, N, s, rad). C99, static memory only, no globals: every
+ * call takes the caller's sw_controller_t, so controllers are independent and reentrant.
+ *
+ * Every call checks its instance (NULL, or not set up by sw_init: SW_ERR_NULL,
+ * SW_ERR_NOT_INIT) and its inputs against the ranges documented below; a refused call changes
+ * nothing in the controller, and sw_update then writes the safe output (the last valid travel
+ * and its tensions, flagged SW_FLAG_REFUSED). Compile with -DSW_SINGLE for a single-precision
+ * export (sw_data.h refuses a mismatch). */
+#ifndef SOFTWRIST_H
+#define SOFTWRIST_H
+#include <stddef.h>
+#include <stdint.h>
+
+#ifndef SW_REAL_DEFINED
+#define SW_REAL_DEFINED
+#ifdef SW_SINGLE
+typedef float sw_real;
+#else
+typedef double sw_real;
+#endif
+#endif
+
+#define SW_DESIGN_PAPER 1  /* SW_DESIGN of the paper's ID-MPC (PlanarAdapter + IDMPC) */
+#define SW_DESIGN_ROBUST 2 /* SW_DESIGN of the robust ID-MPC (RobustController) */
+#include "sw_data.h"       /* sizes SW_NT, SW_P, ..., SW_DESIGN, the periods SW_TS_* [s] */
+#include "sw_qp.h"
+
+/* Valid ranges of the inputs (a value outside is refused with SW_ERR_RANGE) */
+#define SW_T_MAX 1.0e7        /* |t| and |t_exposure| <= SW_T_MAX [s] */
+#define SW_U_MAX 6.283185307179586 /* |u| component of a frame, reference or pose [rad] */
+#define SW_UD_MAX 1000.0      /* |u'| component of a reference or reset rate [rad/s] */
+#define SW_LATENCY_MAX 1.0    /* t - SW_LATENCY_MAX <= t_exposure <= t [s] */
+
+/* What a call returns: SW_OK, a refusal (< 0: nothing changed, the safe output written) or a
+ * warning (> 0: the step ran, degraded; the flags say how). */
+typedef enum {
+    SW_OK = 0,
+    SW_WARN_QP = 1,              /* sw_update: an MPC QP failed, its last MV held (du = 0) */
+    SW_WARN_OUTPUT = 2,          /* sw_update: the step's output was not finite: the safe
+                                    output was written instead (SW_FLAG_OUTPUT_CLAMPED) */
+    SW_ERR_NOT_INIT = -1,        /* the instance was not set up by sw_init (or sw_init failed) */
+    SW_ERR_NULL = -2,            /* a NULL pointer argument */
+    SW_ERR_NONFINITE = -3,       /* a NaN or infinite input */
+    SW_ERR_RANGE = -4,           /* an input outside its documented range */
+    SW_ERR_TIME = -5,            /* t earlier than the last accepted update's */
+    SW_ERR_TIME_JUMP = -6,       /* t jumped beyond the design's bound (clock re-anchored) */
+    SW_ERR_FRAME_REJECTED = -7,  /* the frame failed the design's plausibility gate */
+    SW_ERR_SETUP = -8            /* sw_init: a QP could not be set up */
+} sw_error_t;
+
+/* sw_output_t.flags: what happened at this update (informational; errors are sw_error_t) */
+#define SW_FLAG_OUTER 1u              /* the outer MPC ran at this update */
+#define SW_FLAG_QP_FAILED 2u          /* an MPC QP failed: its last MV is held (du = 0) */
+#define SW_FLAG_UNREACHABLE 4u        /* the tendon limits made the wanted force unreachable */
+#define SW_FLAG_RANGE 8u              /* |alpha| beyond the inertia series' range (2 rad) */
+#define SW_FLAG_REFUSED 16u           /* the call was refused: this is the safe output */
+#define SW_FLAG_STALE_REF 32u         /* the outer MPC ran on a reference not set since its last run */
+#define SW_FLAG_STALE_POSE 64u        /* SW_POSE_REFERENCE: the pose was not set since the last update */
+#define SW_FLAG_FRAME_REJECTED 128u   /* the frame was rejected by the plausibility gate */
+#define SW_FLAG_TIME_REANCHORED 256u  /* a time jump was refused and the clock re-anchored */
+#define SW_FLAG_ESTIMATE_CLAMPED 512u /* an online estimate was held inside its band */
+#define SW_FLAG_OUTPUT_CLAMPED 1024u  /* a travel or tension was clamped to its limit */
+
+/* SW_POSE (paper design, sw_data.h): where the travel x = B^T (a_pose e) + F / k_t takes a_pose */
+#define SW_POSE_ESTIMATED 0 /* the measured angle */
+#define SW_POSE_PREDICTED 1 /* the outer step's prediction a0 + a0' tau + v tau^2 / 2 */
+#define SW_POSE_REFERENCE 2 /* the reference now (sw_set_pose before each sw_update) */
+
+typedef struct {
+    double t_exposure; /* exposure time of the frame [s]: t - SW_LATENCY_MAX .. t */
+    sw_real u[2];      /* measured curvature (ux, uy) [rad]: |u_i| <= SW_U_MAX */
+} sw_frame_t;
+
+typedef struct {
+    sw_real tensions[SW_NT]; /* tendon tensions [N] */
+    sw_real travel[SW_NT];   /* tendon travel command [m] */
+    sw_real u_est[2];        /* the controller's curvature estimate [rad] */
+    sw_real v[2];            /* the outer loop's acceleration [rad/s^2] */
+    uint32_t flags;          /* SW_FLAG_* bits */
+    int qp_iterations;       /* iterations of the last MPC solve (the larger of the axes) */
+    int qp_status;           /* sw_qp_status_t of the last MPC solve (the lower of the axes) */
+} sw_output_t;
+
+#if SW_DESIGN == SW_DESIGN_ROBUST
+typedef struct {
+    double t;     /* time of the record [s] */
+    sw_real u[2]; /* u_hat = u_p + e_hat then [rad] */
+} sw_record_t;
+
+typedef struct { /* the robust design's state (sw_robust.c) */
+    sw_qp_t mpc[2];                      /* the outer MPC of ux and uy */
+    sw_real theta[2][SW_NTH];            /* [u_prev, x (u', u), R (p x [u', u]), Ut, 1] */
+    sw_real v[2][SW_NV];                 /* [f; b_upper; b_lower] of each QP */
+    sw_real z[2][SW_NZ], mpc_x[2][SW_NZ], mpc_lam[2][SW_NZ + SW_MC];
+    sw_real plan[6];                     /* u_p, u_p', v (x, y) at plan_t0 */
+    double plan_t0;                      /* start of the plan's MPC period [s] */
+    long k;                              /* updates since the reset */
+    sw_real obs_z[3][2];                 /* (e, e', d0) per axis */
+    sw_real filt[2][2];                  /* the two stages of the smoothing filter of d0 */
+    sw_real obs_theta;                   /* stiffness error [N m / rad] */
+    sw_real obs_err[2];                  /* the frames' filtered innovation e_bar [rad] */
+    sw_record_t hist[SW_HIST];           /* ring of u_hat records */
+    int hist_start, hist_n;
+    sw_real held[SW_NT];                 /* the quantiser's held command [steps] */
+    int have_held;
+    int ref_fresh;
+    int last_iterations, last_status;
+} sw_state_t;
+#else
+typedef struct { /* the paper design's state (sw_paper.c) */
+    sw_qp_t mpc, exact, fit;
+    sw_real theta[SW_NTH];       /* [u_prev, x (alpha', alpha), R (p x [alpha', alpha]), Ut, 1] */
+    sw_real v[SW_NV];            /* [f; b_upper; b_lower] of the MPC QP */
+    sw_real z[SW_NZ], mpc_x[SW_NZ], mpc_lam[SW_NZ + SW_MC];
+    sw_real ex_f[SW_NT], ex_bu[SW_NT + 2], ex_bl[SW_NT + 2], ex_x[SW_NT], ex_lam[SW_NT + 2];
+    sw_real fit_f[SW_NT], fit_bu[SW_NT], fit_bl[SW_NT], fit_x[SW_NT], fit_lam[SW_NT];
+    int alloc_last;              /* candidate set of the last allocation (-1: none) */
+    sw_real mv, pred0[2];        /* v held over the MPC period; x(k|k) = [alpha', alpha] */
+    double next, t_step;         /* time of the next outer step, of the last one [s] */
+    sw_real meas_a, meas_rate;   /* measured alpha [rad], alpha' [rad/s] */
+    sw_real step_a, step_ad;     /* the (alpha, alpha') the last outer step ran from */
+    sw_real pose_ref;            /* the reference's in-plane angle now [rad] (sw_set_pose) */
+    int pose_fresh;
+    int have_last;
+    double last_t;
+    sw_real last_a;
+    int ref_fresh;
+    int last_iterations, last_status;
+} sw_state_t;
+#endif
+
+/* One controller: the caller owns it (static, stack or pool); sizeof is its whole RAM. Set it
+ * up with sw_init before any other call; copy it only by a new sw_init. */
+typedef struct {
+    uint32_t magic;               /* SW_MAGIC once sw_init succeeded */
+    const void *self;             /* the instance's own address (a moved copy is not set up) */
+    sw_state_t s;                 /* the design's state */
+    sw_real safe_tensions[SW_NT]; /* the safe output: the last valid tensions [N] */
+    sw_real safe_travel[SW_NT];   /* ... the last valid travel [m] */
+    sw_real safe_u_est[2];        /* ... the last valid estimate [rad] */
+    int have_t;                   /* an update was accepted since the reset */
+    double t_last;                /* its time [s] */
+} sw_controller_t;
+
+/* Set up the QPs and reset at rest (0 pose, 0 rate). Any memory content is accepted (zeroed,
+ * garbage, a copy). SW_OK, SW_ERR_NULL or SW_ERR_SETUP (the instance then stays unusable). */
+sw_error_t sw_init(sw_controller_t *c);
+/* Start again at the pose u0 [rad] (|u0_i| <= SW_U_MAX) with rate ud0 [rad/s]
+ * (|ud0_i| <= SW_UD_MAX), MV 0; the safe output becomes the rest output at u0. */
+sw_error_t sw_reset(sw_controller_t *c, const sw_real u0[2], const sw_real ud0[2]);
+/* 1 when sw_update at time t [s] runs the outer MPC (set the reference before it); 0 otherwise
+ * and for an instance that is NULL or not set up. */
+int sw_reference_due(const sw_controller_t *c, double t);
+/* The reference preview u(t + k SW_TS_OUTER) [rad] and u'(t + k SW_TS_OUTER) [rad/s],
+ * k = 1..SW_P, each SW_P x 2 row-major, |u| <= SW_U_MAX, |u'| <= SW_UD_MAX. A refused
+ * preview is not taken: the next outer step runs on the previous one, flagged
+ * SW_FLAG_STALE_REF. */
+sw_error_t sw_set_reference(sw_controller_t *c, const sw_real *u_ref, const sw_real *ud_ref);
+/* The reference u(t) [rad] (|u_i| <= SW_U_MAX) at the time t of the next sw_update: the travel's
+ * pose of the paper design when SW_POSE is SW_POSE_REFERENCE (call it before every sw_update;
+ * checked and otherwise ignored by the other designs). */
+sw_error_t sw_set_pose(sw_controller_t *c, const sw_real u_ref[2]);
+/* One inner step at time t [s] (finite, |t| <= SW_T_MAX, not earlier than the last accepted
+ * update's) with the newest frame (NULL: none since the last step). Always writes *out (unless
+ * out is NULL): the step's output, or on a refusal the safe output flagged SW_FLAG_REFUSED. */
+sw_error_t sw_update(sw_controller_t *c, double t, const sw_frame_t *frame, sw_output_t *out);
+/* sizeof(sw_controller_t) [bytes] (for bindings that allocate it). */
+size_t sw_controller_size(void);
+#endif

@@ -1,0 +1,516 @@
+/* The robust design's step (RobustController.update; the Python it mirrors is named at each
+ * function): the outer MPC of each curvature axis on the plan every SW_EVERY updates
+ * (LinearMPC.step with the plan's state), the plan (quadratic within an MPC period), the
+ * observer's frame correction (DelayedESO.correct: the estimate at the exposure from the
+ * history, the Kalman or static innovation and its filtered frame error, the latency carry, the
+ * history's revision, the stiffness tracking), the model's inverse dynamics on the compiled
+ * series (CompiledWrist.inverse_dynamics), the observer's correction, the smooth pair allocation
+ * (PairAllocation), the series-elastic travel (tendon_travel), the stepper's stopping lead, the
+ * capstan friction compensation, the microstep quantiser with its dead band (TravelQuantiser)
+ * and the observer's prediction (DelayedESO.predict). The arithmetic is written in the order
+ * the Python evaluates it. */
+#include "sw_design.h"
+
+static void sw_allocate(const sw_real q[2], sw_real *f, uint32_t *status);
+static void sw_travel(const sw_real *f, const sw_real u[2], sw_real *x);
+
+static sw_real sw_clip(sw_real x, sw_real lo, sw_real hi, uint32_t *status)
+{
+    if (x > hi) *status |= SW_FLAG_UNREACHABLE;
+    return x < lo ? lo : (x > hi ? hi : x);
+}
+
+int sw_design_init(sw_state_t *c)
+{
+    int i, j;
+    sw_real zero2[2] = {0, 0};
+    for (j = 0; j < 2; j++) {
+        for (i = 0; i < SW_NTH; i++) c->theta[j][i] = 0;
+        c->theta[j][SW_TH_ONE] = 1;
+        for (i = 0; i < SW_NV; i++) c->v[j][i] = sw_v0[i];
+        if (sw_qp_setup(&c->mpc[j], SW_NZ, SW_NZ + SW_MC, SW_NZ, sw_H, sw_A, SW_MAX_ITER) !=
+            SW_QP_OPTIMAL)
+            return -1;
+    }
+    c->last_iterations = 0;
+    c->last_status = 0;
+    sw_design_reset(c, zero2, zero2);
+    return 0;
+}
+
+/* PairAllocation at zero load (each tendon at SW_PRE + w / 2) and its travel at u0 */
+void sw_design_rest(const sw_real u0[2], sw_real *tensions, sw_real *travel)
+{
+    static const sw_real zero[2] = {0, 0};
+    uint32_t status = 0;
+    sw_allocate(zero, tensions, &status);
+    sw_travel(tensions, u0, travel);
+}
+
+/* RobustController.reset (LinearMPC.reset, DelayedESO.reset, TravelQuantiser.reset) */
+void sw_design_reset(sw_state_t *c, const sw_real u0[2], const sw_real ud0[2])
+{
+    int i, j;
+    for (j = 0; j < 2; j++) {
+        c->theta[j][SW_TH_UP] = 0;
+        c->theta[j][SW_TH_X] = ud0[j];
+        c->theta[j][SW_TH_X + 1] = u0[j];
+        sw_qp_cold(&c->mpc[j]);
+        c->plan[j] = u0[j];
+        c->plan[2 + j] = ud0[j];
+        c->plan[4 + j] = 0;
+    }
+    c->plan_t0 = 0.0;
+    c->k = 0;
+    for (i = 0; i < 3; i++) c->obs_z[i][0] = c->obs_z[i][1] = 0;
+    for (i = 0; i < 2; i++) c->filt[i][0] = c->filt[i][1] = 0;
+    c->obs_theta = 0;
+    c->obs_err[0] = c->obs_err[1] = 0;
+    c->hist_start = c->hist_n = 0;
+    c->have_held = 0;
+    c->ref_fresh = 0;
+}
+
+int sw_design_due(const sw_state_t *c, double t)
+{
+    (void)t;
+    return c->k % SW_EVERY == 0;
+}
+
+/* this design evaluates the travel at its own plan u_p: the pose is only checked (sw_api.c) */
+void sw_design_set_pose(sw_state_t *c, const sw_real u_ref[2])
+{
+    (void)c;
+    (void)u_ref;
+}
+
+void sw_design_set_reference(sw_state_t *c, const sw_real *u_ref, const sw_real *ud_ref)
+{
+    int i, j;
+    for (j = 0; j < 2; j++)
+        for (i = 0; i < SW_P; i++) { /* np.column_stack([ref_ud[:, j], ref_u[:, j]]) */
+            c->theta[j][SW_TH_R + 2 * i] = ud_ref[2 * i + j];
+            c->theta[j][SW_TH_R + 2 * i + 1] = u_ref[2 * i + j];
+        }
+    c->ref_fresh = 1;
+}
+
+/* RobustController.plan */
+static void sw_plan(const sw_state_t *c, double t, sw_real u[2], sw_real ud[2])
+{
+    sw_real tau = (sw_real)(t - c->plan_t0);
+    sw_real h = SW_HALF * tau * tau;
+    int j;
+    for (j = 0; j < 2; j++) {
+        u[j] = c->plan[j] + c->plan[2 + j] * tau + c->plan[4 + j] * h;
+        ud[j] = c->plan[2 + j] + c->plan[4 + j] * tau;
+    }
+}
+
+/* LinearMPC.step(None, ref, x=[u'_j, u_j]) of one axis; the MV into *mv */
+static uint32_t sw_axis_mpc(sw_state_t *c, int j, sw_real u, sw_real ud, sw_real *mv)
+{
+    int i, k, iterations = 0;
+    sw_qp_status_t flag;
+    uint32_t status = 0;
+    sw_real *theta = c->theta[j], *v = c->v[j];
+    theta[SW_TH_X] = ud;
+    theta[SW_TH_X + 1] = u;
+    {
+    sw_real acc[SW_NHR];
+    /* K_hot theta on the rows that depend on theta (the others are constant: v0), column by
+     * column: each row's sum in the order of theta, the loop over the rows vectorisable */
+    for (i = 0; i < SW_NHR; i++) acc[i] = 0;
+    for (k = 0; k < SW_NHC; k++) {
+        const sw_real th = theta[sw_hot_cols[k]], *col = sw_K_cols + (size_t)k * SW_NHR;
+        for (i = 0; i < SW_NHR; i++) acc[i] += col[i] * th;
+    }
+    for (i = 0; i < SW_NHR; i++) v[sw_hot_rows[i]] = acc[i];
+    }
+    flag = sw_qp_solve(&c->mpc[j], v, v + SW_NZ, v + SW_NZ + SW_NB, c->mpc_x[j], c->mpc_lam[j],
+                       &iterations);
+    if (j == 0 || iterations > c->last_iterations) c->last_iterations = iterations;
+    if (j == 0 || (int)flag < c->last_status) c->last_status = (int)flag;
+    if (flag == SW_QP_OPTIMAL) {
+        for (i = 0; i < SW_NZ; i++) c->z[j][i] = c->mpc_x[j][i];
+    } else {
+        for (i = 0; i < SW_NZ; i++) c->z[j][i] = 0;
+        status |= SW_FLAG_QP_FAILED;
+    }
+    *mv = sw_row_dot(sw_P_rows + 2 * (SW_NTH + SW_NZ), theta, c->z[j]);
+    theta[SW_TH_UP] = sw_row_dot(sw_P_rows + 3 * (SW_NTH + SW_NZ), theta, c->z[j]);
+    return status;
+}
+
+/* RobustController._outer */
+static uint32_t sw_outer(sw_state_t *c, double t)
+{
+    sw_real u[2], ud[2], mv[2];
+    int j;
+    uint32_t status = SW_FLAG_OUTER;
+    sw_plan(c, t, u, ud);
+    for (j = 0; j < 2; j++) status |= sw_axis_mpc(c, j, u[j], ud[j], &mv[j]);
+    for (j = 0; j < 2; j++) {
+        c->plan[j] = u[j];
+        c->plan[2 + j] = ud[j];
+        c->plan[4 + j] = mv[j];
+    }
+    c->plan_t0 = t;
+    return status;
+}
+
+/* CompiledWrist.profile: m, m', w, w' */
+static void sw_profile(sw_real a, sw_real *p, uint32_t *status)
+{
+    sw_real x2 = a * a, m = 0, w = 0, dm = 0, dw = 0, m0, w0;
+    const sw_real *h;
+    int k, n;
+    if (x2 <= 1) {
+        h = sw_near; n = SW_NNEAR; m0 = sw_near0[0]; w0 = sw_near0[1];
+    } else {
+        h = sw_far; n = SW_NFAR; m0 = sw_far0[0]; w0 = sw_far0[1];
+        if (SW_FABS(a) >= 2) *status |= SW_FLAG_RANGE;
+    }
+    for (k = 0; k < n; k++) {
+        m = m * x2 + h[4 * k];
+        w = w * x2 + h[4 * k + 1];
+        dm = dm * x2 + h[4 * k + 2];
+        dw = dw * x2 + h[4 * k + 3];
+    }
+    p[0] = m * x2 + m0;
+    p[1] = dm * a;
+    p[2] = w * x2 + w0;
+    p[3] = dw * a;
+}
+
+/* CompiledWrist.inverse_dynamics (through _terms): Q = M(u) u'' + c + kb u + beta u' */
+static void sw_inverse_dynamics(const sw_real u[2], const sw_real ud[2], const sw_real acc[2],
+                                sw_real q[2], uint32_t *status)
+{
+    sw_real a = SW_HYPOT(u[0], u[1]), ex = 1, ey = 0, p[4], pr, tr, mw_a = 0, radial, tang;
+    sw_real bx, by, d, m11, m12, m22;
+    if (a > 0) {
+        ex = u[0] / a;
+        ey = u[1] / a;
+    }
+    sw_profile(a, p, status);
+    pr = ex * ud[0] + ey * ud[1];
+    tr = -ey * ud[0] + ex * ud[1];
+    if (a > 0) mw_a = (p[0] - p[2]) / a;
+    radial = SW_HALF * p[1] * pr * pr + (mw_a - SW_HALF * p[3]) * tr * tr;
+    tang = p[3] * pr * tr;
+    bx = (radial * ex - tang * ey) + sw_kb * u[0] + sw_beta * ud[0];
+    by = (radial * ey + tang * ex) + sw_kb * u[1] + sw_beta * ud[1];
+    d = p[0] - p[2];
+    m11 = p[2] + d * ex * ex + sw_sliding[0];
+    m12 = d * ex * ey + sw_sliding[1];
+    m22 = p[2] + d * ey * ey + sw_sliding[2];
+    q[0] = m11 * acc[0] + m12 * acc[1] + bx;
+    q[1] = m12 * acc[0] + m22 * acc[1] + by;
+}
+
+/* DelayedESO.deviation */
+static void sw_deviation(const sw_state_t *c, sw_real e[2])
+{
+    int j;
+    for (j = 0; j < 2; j++)
+        e[j] = SW_OBS_DYNAMIC ? c->obs_z[0][j] : (c->obs_z[2][j] - c->filt[1][j]) / SW_OBS_K;
+}
+
+/* PairAllocation.__call__ */
+static void sw_allocate(const sw_real q[2], sw_real *f, uint32_t *status)
+{
+    int k;
+    for (k = 0; k < SW_NPAIRS; k++) {
+        const sw_real *r = sw_pairs + 4 * k;
+        sw_real net = r[2] * q[0] + r[3] * q[1];
+        sw_real fi = SW_PRE + SW_HALF * (net + SW_SQRT(net * net + SW_W2));
+        f[(int)r[0]] = sw_clip(fi, 0, SW_FMAX, status);
+        f[(int)r[1]] = sw_clip(fi - net, 0, SW_FMAX, status);
+    }
+}
+
+/* tendon_travel(f, B^T u, k_t) */
+static void sw_travel(const sw_real *f, const sw_real u[2], sw_real *x)
+{
+    int i;
+    for (i = 0; i < SW_NT; i++) x[i] = (sw_B[i] * u[0] + sw_B[SW_NT + i] * u[1]) + f[i] / SW_KT;
+}
+
+/* RobustController._stopping_lead */
+static void sw_stopping_lead(const sw_state_t *c, double t, const sw_real *travel,
+                             const sw_real q[2], const sw_real u0[2], const sw_real q0[2],
+                             sw_real *lead, uint32_t *status)
+{
+    sw_real u1[2], ud1[2], v1[2], q1[2], dq[2], f1[SW_NT], x1[SW_NT];
+    int j, i;
+    sw_plan(c, t + SW_TS_INNER, u1, ud1);
+    v1[0] = c->plan[4];
+    v1[1] = c->plan[5];
+    sw_inverse_dynamics(u1, ud1, v1, q1, status);
+    for (j = 0; j < 2; j++) {
+        dq[j] = q1[j] - q0[j];
+        dq[j] = dq[j] - ((c->filt[1][j] - c->obs_theta * u1[j]) -
+                         (c->filt[1][j] - c->obs_theta * u0[j]));
+        dq[j] = q[j] + dq[j];
+    }
+    sw_allocate(dq, f1, status);
+    sw_travel(f1, u1, x1);
+    for (i = 0; i < SW_NT; i++) {
+        sw_real rate = (x1[i] - travel[i]) / (sw_real)SW_TS_INNER;
+        lead[i] = rate * SW_FABS(rate) / (2 * SW_ACCEL);
+    }
+}
+
+/* RobustController._with_friction: the reference's rate SW_FRICTION_LEAD MPC periods ahead
+ * is read from the preview the outer MPC ran on (theta's R, set by sw_set_reference) */
+static void sw_friction(const sw_state_t *c, double t, sw_real *f, const sw_real u[2],
+                        const sw_real ud[2], const sw_real err[2], uint32_t *status)
+{
+    sw_real wrap = SW_HYPOT(u[0], u[1]), w[2] = {0, 0};
+    int i;
+    if (SW_FRICTION_LEAD > 0) {
+        sw_real frac = (sw_real)((t - c->plan_t0) / SW_TS_OUTER);
+        for (i = 0; i < 2; i++) {
+            sw_real r0 = c->theta[i][SW_TH_R + 2 * (SW_FRICTION_LEAD - 1)];
+            sw_real r1 = c->theta[i][SW_TH_R + 2 * SW_FRICTION_LEAD];
+            w[i] = r0 + frac * (r1 - r0);
+        }
+    }
+    for (i = 0; i < SW_NT; i++) {
+        sw_real rate = sw_B[i] * ud[0] + sw_B[SW_NT + i] * ud[1];
+        sw_real ahead = sw_B[i] * w[0] + sw_B[SW_NT + i] * w[1];
+        sw_real arg;
+        if (rate * ahead < 0) rate = ahead; /* a reversal within the lead */
+        arg = rate / SW_FRICTION_SPEED;
+        if (SW_FRICTION_ERR_SCALE > 0)
+            arg = arg - (sw_B[i] * err[0] + sw_B[SW_NT + i] * err[1]) / SW_FRICTION_ERR_SCALE;
+        f[i] = sw_clip(f[i] * SW_EXP(SW_FRICTION * wrap * SW_TANH(arg)), 0, SW_FMAX, status);
+    }
+}
+
+/* TravelQuantiser.__call__ */
+static void sw_quantise(sw_state_t *c, sw_real *x)
+{
+    int i;
+    if (!(SW_STEP > 0)) return;
+    for (i = 0; i < SW_NT; i++) {
+        sw_real steps = x[i] / SW_STEP;
+        if (!c->have_held) c->held[i] = SW_RINT(steps);
+        if (SW_FABS(steps - c->held[i]) > SW_HYSTERESIS) c->held[i] = SW_RINT(steps);
+        x[i] = c->held[i] * SW_STEP;
+    }
+    c->have_held = 1;
+}
+
+/* numpy.linalg.matrix_power(phi, n) (its special cases and binary decomposition) */
+static void sw_mat3(const sw_real *a, const sw_real *b, sw_real *out)
+{
+    sw_real r[9];
+    int i, j;
+    for (i = 0; i < 3; i++)
+        for (j = 0; j < 3; j++)
+            r[3 * i + j] = a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j];
+    for (i = 0; i < 9; i++) out[i] = r[i];
+}
+
+static void sw_phi_power(long n, sw_real *out)
+{
+    sw_real z[9];
+    int i, have_z = 0, have_r = 0;
+    if (n <= 3) {
+        for (i = 0; i < 9; i++) out[i] = (i % 4 == 0) ? 1 : 0;
+        if (n >= 1) for (i = 0; i < 9; i++) out[i] = sw_obs_phi[i];
+        if (n >= 2) sw_mat3(sw_obs_phi, sw_obs_phi, out);
+        if (n == 3) sw_mat3(out, sw_obs_phi, out);
+        return;
+    }
+    while (n > 0) {
+        int bit;
+        if (!have_z) {
+            for (i = 0; i < 9; i++) z[i] = sw_obs_phi[i];
+            have_z = 1;
+        } else {
+            sw_mat3(z, z, z);
+        }
+        bit = (int)(n % 2);
+        n /= 2;
+        if (bit) {
+            if (!have_r) {
+                for (i = 0; i < 9; i++) out[i] = z[i];
+                have_r = 1;
+            } else {
+                sw_mat3(out, z, out);
+            }
+        }
+    }
+}
+
+static sw_record_t *sw_hist_at(sw_state_t *c, int j)
+{
+    return &c->hist[(c->hist_start + j) % SW_HIST];
+}
+
+/* DelayedESO._revise_history */
+static void sw_revise(sw_state_t *c, int after, sw_real delta[3][2])
+{
+    int j, i, n = c->hist_n;
+    for (j = 0; j <= after; j++) {
+        sw_record_t *rec = sw_hist_at(c, n - 1 - after + j);
+        for (i = 0; i < 2; i++) {
+            sw_real step;
+            if (SW_OBS_DYNAMIC) {
+                const sw_real *cr = sw_carry_rows + 3 * j;
+                step = cr[0] * delta[0][i] + cr[1] * delta[1][i] + cr[2] * delta[2][i];
+            } else {
+                step = delta[2][i] / SW_OBS_K;
+            }
+            rec->u[i] += step;
+        }
+    }
+}
+
+/* DelayedESO._track_stiffness */
+static void sw_track_stiffness(sw_state_t *c, const sw_real u[2], const sw_real ud[2])
+{
+    sw_real n2 = u[0] * u[0] + u[1] * u[1], gain = SW_STIFF_GAIN, dtheta;
+    int j;
+    if (!(SW_STIFF_GAIN > 0) || n2 < SW_STIFF_MIN_A2) return;
+    if (SW_STIFF_RATE2 > 0) gain /= 1 + (ud[0] * ud[0] + ud[1] * ud[1]) / SW_STIFF_RATE2;
+    dtheta = -gain * (c->obs_z[2][0] * u[0] + c->obs_z[2][1] * u[1]) / n2;
+    c->obs_theta += dtheta;
+    for (j = 0; j < 2; j++) {
+        c->obs_z[2][j] += dtheta * u[j];
+        c->filt[0][j] += dtheta * u[j];
+        c->filt[1][j] += dtheta * u[j];
+    }
+}
+
+/* DelayedESO.correct (with the plan u_p, u_p' now) */
+static void sw_correct(sw_state_t *c, double t_now, const sw_frame_t *fr, const sw_real u[2],
+                       const sw_real ud[2])
+{
+    double t_ref = SW_OBS_LATENCY ? fr->t_exposure : t_now;
+    sw_real past[2], delta[3][2], innov[2];
+    int after = -1, i, j, r;
+    if (c->hist_n == 0 || t_ref >= sw_hist_at(c, c->hist_n - 1)->t + 0.5 * SW_OBS_DT) {
+        sw_deviation(c, past);
+        for (i = 0; i < 2; i++) past[i] = u[i] + past[i];
+    } else { /* DelayedESO._estimate_at */
+        const sw_record_t *best = NULL;
+        for (j = c->hist_n - 1; j >= 0; j--) {
+            best = sw_hist_at(c, j);
+            if (best->t <= t_ref + 1e-9) break;
+        }
+        if (j < 0) j = 0;
+        past[0] = best->u[0];
+        past[1] = best->u[1];
+        after = c->hist_n - 1 - j;
+    }
+    for (i = 0; i < 2; i++) {
+        innov[i] = fr->u[i] - past[i];
+        c->obs_err[i] = c->obs_err[i] + SW_FRAME_ERR_GAIN * (innov[i] - c->obs_err[i]);
+    }
+    if (SW_OBS_DYNAMIC) {
+        sw_real carry[9];
+        double ratio = rint((t_now - t_ref) / SW_OBS_DT);
+        long steps = ratio > 0 ? (long)ratio : 0;
+        const sw_real *gain =
+            (ud[0] * ud[0] + ud[1] * ud[1]) > SW_OBS_MOVING2 ? sw_obs_gain_moving : sw_obs_gain;
+        for (r = 0; r < 3; r++)
+            for (i = 0; i < 2; i++) delta[r][i] = gain[r] * innov[i];
+        sw_phi_power(steps, carry);
+        for (r = 0; r < 3; r++)
+            for (i = 0; i < 2; i++)
+                c->obs_z[r][i] = c->obs_z[r][i] + (carry[3 * r] * delta[0][i] +
+                                 carry[3 * r + 1] * delta[1][i] + carry[3 * r + 2] * delta[2][i]);
+    } else {
+        for (r = 0; r < 2; r++) delta[r][0] = delta[r][1] = 0;
+        for (i = 0; i < 2; i++) {
+            delta[2][i] = SW_STATIC_GAIN * SW_OBS_K * innov[i];
+            c->obs_z[2][i] += delta[2][i];
+        }
+    }
+    if (SW_OBS_LATENCY) sw_revise(c, after, delta);
+    sw_track_stiffness(c, u, ud);
+}
+
+/* DelayedESO.predict */
+static void sw_predict(sw_state_t *c, double t, const sw_real u[2])
+{
+    sw_real e[2];
+    int i, r;
+    sw_record_t *rec;
+    sw_deviation(c, e);
+    if (c->hist_n < SW_HIST) {
+        rec = sw_hist_at(c, c->hist_n);
+        c->hist_n++;
+    } else { /* the deque drops its oldest record */
+        rec = sw_hist_at(c, 0);
+        c->hist_start = (c->hist_start + 1) % SW_HIST;
+    }
+    rec->t = t;
+    rec->u[0] = u[0] + e[0];
+    rec->u[1] = u[1] + e[1];
+    if (SW_OBS_DYNAMIC) {
+        sw_real w[2], z[3][2];
+        for (i = 0; i < 2; i++) w[i] = -c->filt[1][i] + -SW_OBS_DINJ * c->obs_z[1][i];
+        for (r = 0; r < 3; r++)
+            for (i = 0; i < 2; i++)
+                z[r][i] = (sw_obs_phi[3 * r] * c->obs_z[0][i] + sw_obs_phi[3 * r + 1] *
+                           c->obs_z[1][i] + sw_obs_phi[3 * r + 2] * c->obs_z[2][i]) +
+                          sw_obs_gam[r] * w[i];
+        for (r = 0; r < 3; r++)
+            for (i = 0; i < 2; i++) c->obs_z[r][i] = z[r][i];
+    }
+    for (i = 0; i < 2; i++) {
+        if (!(SW_SMOOTH_K > 0)) {
+            c->filt[0][i] = c->filt[1][i] = c->obs_z[2][i];
+            continue;
+        }
+        c->filt[0][i] += SW_SMOOTH_K * (c->obs_z[2][i] - c->filt[0][i]);
+        c->filt[1][i] += SW_SMOOTH_K * (c->filt[0][i] - c->filt[1][i]);
+    }
+}
+
+/* RobustController.update */
+uint32_t sw_design_update(sw_state_t *c, double t, const sw_frame_t *frame, sw_output_t *out)
+{
+    int i, j;
+    uint32_t status = 0;
+    sw_real u[2], ud[2], v[2], q_model[2], q[2], e[2], lead[SW_NT];
+    if (c->k % SW_EVERY == 0) {
+        if (!c->ref_fresh) status |= SW_FLAG_STALE_REF;
+        status |= sw_outer(c, t);
+        c->ref_fresh = 0;
+    }
+    c->k++;
+    sw_plan(c, t, u, ud);
+    v[0] = c->plan[4];
+    v[1] = c->plan[5];
+    if (frame != NULL) sw_correct(c, t, frame, u, ud);
+    sw_inverse_dynamics(u, ud, v, q_model, &status);
+    for (j = 0; j < 2; j++) {
+        sw_real inj = SW_OBS_DYNAMIC ? -SW_OBS_DINJ * c->obs_z[1][j] : 0;
+        q[j] = q_model[j] - (c->filt[1][j] - c->obs_theta * u[j]) + inj;
+    }
+    sw_allocate(q, out->tensions, &status);
+    sw_travel(out->tensions, u, out->travel);
+    for (i = 0; i < SW_NT; i++) lead[i] = 0;
+    if (SW_ACCEL > 0) sw_stopping_lead(c, t, out->travel, q, u, q_model, lead, &status);
+    if (SW_FRICTION > 0) {
+        sw_friction(c, t, out->tensions, u, ud, c->obs_err, &status);
+        sw_travel(out->tensions, u, out->travel);
+    }
+    for (i = 0; i < SW_NT; i++) out->travel[i] = out->travel[i] + lead[i];
+    sw_quantise(c, out->travel);
+    sw_deviation(c, e);
+    out->u_est[0] = u[0] + e[0];
+    out->u_est[1] = u[1] + e[1];
+    sw_predict(c, t, u);
+    out->v[0] = v[0];
+    out->v[1] = v[1];
+    out->qp_iterations = c->last_iterations;
+    out->qp_status = c->last_status;
+    return status;
+}

@@ -1,0 +1,260 @@
+"""The exported library's C API as a firmware engineer uses it: fixed C shipped as package
+files, no mutable globals, independent instances, an init guard, refusals that write the safe
+output and change nothing, and warning-free strict builds of both designs in both precisions.
+
+Independent truth: the package's files on disk (what an export copies), ``nm``'s symbol
+table, a second controller stepped on its own (what an interleaved one must equal), the
+design's numbers (the rest output: pretensions and their travel) and the compilers.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.resources
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from softwrist.control.command import Frame
+from softwrist.control.paths import CirclePath, LinePath
+from softwrist.control.reference import Reference
+from softwrist.control.robust import RobustController
+from softwrist.export.build import build_shared, compile_objects
+from softwrist.export.ctypes_controller import CController
+from softwrist.export.design import paper_design
+from softwrist.export.generate import Design, Precision, design_sources, write_library
+from softwrist.export.project_files import DAQP_INCLUDE, STRICT_FLAGS, precision_flags
+from softwrist.export.robust_design import RobustDesign, robust_design
+from softwrist.model.params import WristParams
+
+MODEL = WristParams()
+CSRC = Path(str(importlib.resources.files("softwrist.export") / "csrc"))
+FIXED = ("softwrist.h", "sw_qp.h", "sw_design.h", "sw_daqp_alloc.h", "sw_api.c", "sw_qp.c")
+SW_OK, SW_ERR_NOT_INIT, SW_ERR_NULL, SW_ERR_NONFINITE, SW_ERR_RANGE = 0, -1, -2, -3, -4
+SW_ERR_TIME = -5
+REFUSED = 16  # SW_FLAG_REFUSED
+
+
+def _design(name: str) -> Design:
+    return paper_design(MODEL) if name == "paper" else robust_design(RobustController(MODEL))
+
+
+@pytest.fixture(scope="module", params=["paper", "robust"])
+def ctrl(
+    request: pytest.FixtureRequest,
+    build_cache: Path,
+    csrc: Path,
+    tmp_path_factory: pytest.TempPathFactory,
+) -> CController:
+    d = _design(request.param)
+    lib = write_library(d, tmp_path_factory.mktemp(request.param), csrc, "double")
+    return CController(d, build_shared(lib, build_cache), "double")
+
+
+def test_fixed_c_ships_as_package_files_and_export_copies_them(csrc: Path, tmp_path: Path) -> None:
+    names = {p.name for p in CSRC.iterdir()}
+    assert {*FIXED, "sw_paper.c", "sw_robust.c"} <= names
+    for design in ("paper", "robust"):
+        d = _design(design)
+        lib = write_library(d, tmp_path / design, csrc, "double")
+        written = {p.relative_to(lib.root).as_posix() for p in lib.root.glob("[is]*/*")}
+        step = "sw_robust.c" if isinstance(d, RobustDesign) else "sw_paper.c"
+        assert written == {
+            "include/softwrist.h", "include/sw_qp.h", "include/sw_data.h", "src/sw_design.h",
+            "src/sw_daqp_alloc.h", "src/sw_api.c", f"src/{step}", "src/sw_qp.c", "src/sw_data.c",
+        }  # fmt: skip
+        for name in (*FIXED, step):  # byte for byte the package's files
+            folder = "include" if name in ("softwrist.h", "sw_qp.h") else "src"
+            assert (lib.root / folder / name).read_bytes() == (CSRC / name).read_bytes()
+        assert design_sources(d) == lib.sources
+
+
+def test_only_sw_qp_c_includes_daqp(csrc: Path) -> None:
+    daqp_headers = {p.name for p in (csrc / "include").iterdir()}
+    for path in CSRC.iterdir():
+        lines = [ln.split()[1].strip('"<>') for ln in path.read_text().splitlines()
+                 if ln.startswith("#include")]  # fmt: skip
+        uses = bool(set(lines) & daqp_headers)
+        assert uses == (path.name == "sw_qp.c"), path.name
+
+
+def _writable_symbols(obj: Path) -> set[str]:
+    """Symbols of ``obj`` in writable data (nm types b, B, d, D, C)."""
+    out = subprocess.run(["nm", str(obj)], capture_output=True, text=True, check=True).stdout
+    rows = [ln.split() for ln in out.splitlines()]
+    return {r[-1] for r in rows if len(r) >= 2 and r[-2] in ("b", "B", "d", "D", "C")}
+
+
+@pytest.mark.skipif(shutil.which("nm") is None, reason="no nm")
+@pytest.mark.parametrize("design", ["paper", "robust"])
+def test_no_writable_statics_in_the_library(design: str, csrc: Path, tmp_path: Path) -> None:
+    lib = write_library(_design(design), tmp_path / "lib", csrc, "double")
+    objs = compile_objects(lib, tmp_path / "obj", "cc")
+    own = {o.stem: _writable_symbols(o) for o in objs if not o.stem.startswith("daqp_")}
+    assert set(own) == {Path(s).stem for s in lib.sources}
+    # the DAQP shim's one pointer, set only during sw_qp_setup (leaves with DAQP)
+    assert own.pop("sw_qp") <= {"sw_setup_arena"}
+    assert all(not names for names in own.values()), own
+
+
+def _outputs(c: CController) -> tuple[ctypes.Structure, ctypes.Structure]:
+    return type(c._out)(), type(c._frame)()  # fresh structs of the library's layout
+
+
+def _rest(c: CController) -> tuple[np.ndarray, np.ndarray]:
+    """Pretensions and their travel at the zero pose, from the design's numbers."""
+    d = c.design
+    if isinstance(d, RobustDesign):  # the pair allocation at zero load: pre + w / 2 each
+        f = np.full(d.n_tendons, d.settings.pretension + 0.5 * d.settings.smooth_width)
+        return f, f / d.settings.tendon_stiffness
+    f = np.asarray(d.alloc.pre, dtype=float)
+    return f, f / d.tendon_stiffness
+
+
+@pytest.mark.parametrize("fill", ["zeros", "garbage", "moved-copy"])
+def test_uninitialised_instance_is_refused_with_the_rest_output(
+    ctrl: CController, fill: str
+) -> None:
+    lib, size = ctrl.lib, ctrl.struct_bytes
+    buf = (ctypes.c_ubyte * size)()
+    if fill == "garbage":
+        buf[:] = np.random.default_rng(7).integers(0, 256, size).tolist()
+    elif fill == "moved-copy":  # an initialised controller copied elsewhere is not set up
+        ctypes.memmove(buf, ctrl.state, size)
+    out, frame = _outputs(ctrl)
+    frame.t_exposure, frame.u[0] = 0.0, 0.1
+    assert lib.sw_update(buf, 0.0, ctypes.byref(frame), ctypes.byref(out)) == SW_ERR_NOT_INIT
+    tens, trav = _rest(ctrl)
+    assert out.flags == REFUSED
+    assert np.allclose(list(out.tensions), tens, rtol=1e-12)
+    assert np.allclose(list(out.travel), trav, rtol=1e-12)
+    two = (ctypes.c_double * (2 * ctrl.design.mpc.p))()
+    assert lib.sw_reset(buf, two, two) == SW_ERR_NOT_INIT
+    assert lib.sw_set_reference(buf, two, two) == SW_ERR_NOT_INIT
+    assert lib.sw_set_pose(buf, two) == SW_ERR_NOT_INIT
+    assert lib.sw_reference_due(buf, 0.0) == 0
+    assert lib.sw_init(buf) == SW_OK  # any content is set up by sw_init
+    assert lib.sw_update(buf, 0.0, ctypes.byref(frame), ctypes.byref(out)) == SW_OK
+
+
+def test_null_arguments_are_refused(ctrl: CController) -> None:
+    lib = ctrl.lib
+    out, _ = _outputs(ctrl)
+    out.flags = 0
+    assert lib.sw_update(None, 0.0, None, ctypes.byref(out)) == SW_ERR_NULL
+    assert out.flags == REFUSED and np.allclose(list(out.tensions), _rest(ctrl)[0])
+    assert lib.sw_update(ctrl.state, 0.0, None, None) == SW_ERR_NULL
+    assert lib.sw_init(None) == SW_ERR_NULL
+    assert lib.sw_reset(ctrl.state, None, None) == SW_ERR_NULL
+    assert lib.sw_set_reference(ctrl.state, None, None) == SW_ERR_NULL
+    assert lib.sw_reference_due(None, 0.0) == 0
+
+
+def _drive(c: CController, path: object, steps: int, t0: int = 0) -> list[np.ndarray]:
+    """``steps`` updates with a frame of the path itself every 10th step; the travels."""
+    rows = []
+    for k in range(t0, t0 + steps):
+        t = k * c.Ts
+        u = path(np.array([t]))[0][0]  # type: ignore[operator]
+        cmd = c.update(t, Frame(t, u) if k % 10 == 0 else None)
+        rows.append(np.array(cmd.travel))
+    return rows
+
+
+def test_two_controllers_interleaved_equal_their_solo_runs(ctrl: CController) -> None:
+    d, so = ctrl.design, ctrl.library
+    a, b = CController(d, so, "double"), CController(d, so, "double")  # one loaded library
+    pa, pb = LinePath(Reference(target=math.radians(40))), CirclePath()
+    a.reset(pa)
+    solo_a = _drive(a, pa, 300)
+    b.reset(pb)
+    solo_b = _drive(b, pb, 300)
+    a.reset(pa)
+    b.reset(pb)
+    for k in range(300):  # step by step, alternating
+        assert np.array_equal(_drive(a, pa, 1, k)[0], solo_a[k])
+        assert np.array_equal(_drive(b, pb, 1, k)[0], solo_b[k])
+
+
+BAD = {  # a refused sw_update and its error
+    "nan frame": (lambda t: (t, Frame(t, np.array([math.nan, 0.0]))), SW_ERR_NONFINITE),
+    "inf exposure": (lambda t: (t, Frame(math.inf, np.zeros(2))), SW_ERR_NONFINITE),
+    "nan time": (lambda t: (math.nan, None), SW_ERR_NONFINITE),
+    "1e300 time": (lambda t: (1e300, None), SW_ERR_RANGE),
+    "1e6 rad frame": (lambda t: (t, Frame(t, np.array([1e6, 0.0]))), SW_ERR_RANGE),
+    "future exposure": (lambda t: (t, Frame(t + 1.0, np.zeros(2))), SW_ERR_RANGE),
+    "time backwards": (lambda t: (t - 0.5, None), SW_ERR_TIME),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_refused_update_writes_the_safe_output_and_changes_nothing(
+    ctrl: CController, case: str
+) -> None:
+    d, so = ctrl.design, ctrl.library
+    path = LinePath(Reference(target=math.radians(30)))
+    hit, twin = CController(d, so, "double"), CController(d, so, "double")
+    for c in (hit, twin):
+        c.reset(path)
+        last = _drive(c, path, 200)[-1]
+    make, error = BAD[case]
+    t, frame = make(200 * d.Ts_inner)
+    out, fr = _outputs(hit)
+    fp = None
+    if frame is not None:
+        fr.t_exposure, fr.u[0], fr.u[1] = frame.t_exposure, frame.u[0], frame.u[1]
+        fp = ctypes.byref(fr)
+    assert hit.lib.sw_update(hit.state, t, fp, ctypes.byref(out)) == error
+    assert out.flags == REFUSED
+    assert np.array_equal(list(out.travel), last)  # the last valid travel, held
+    assert np.array_equal(list(out.tensions), list(hit._out.tensions))  # and its tensions
+    # nothing changed: the hit controller goes on exactly as the twin that never saw it
+    for k in range(200, 260):
+        assert np.array_equal(_drive(hit, path, 1, k)[0], _drive(twin, path, 1, k)[0])
+
+
+def test_refused_reference_and_reset_change_nothing(ctrl: CController) -> None:
+    lib, state = ctrl.lib, ctrl.state
+    p = ctrl.design.mpc.p
+    bad = (ctypes.c_double * (2 * p))(*([math.nan] + [0.0] * (2 * p - 1)))
+    far = (ctypes.c_double * (2 * p))(*([100.0] * (2 * p)))
+    ok = (ctypes.c_double * (2 * p))()
+    assert lib.sw_set_reference(state, bad, ok) == SW_ERR_NONFINITE
+    assert lib.sw_set_reference(state, far, ok) == SW_ERR_RANGE
+    assert lib.sw_reset(state, bad, ok) == SW_ERR_NONFINITE
+    assert lib.sw_set_pose(state, far) == SW_ERR_RANGE
+
+
+def _strict_cases() -> list[tuple[str, str, str]]:
+    ccs = [c for c in ("gcc", "clang") if shutil.which(c)]
+    return [(cc, d, p) for cc in ccs for d in ("paper", "robust") for p in ("double", "single")]
+
+
+@pytest.mark.parametrize(("cc", "design", "precision"), _strict_cases())
+def test_strict_warning_build(
+    cc: str, design: str, precision: Precision, csrc: Path, tmp_path: Path
+) -> None:
+    lib = write_library(_design(design), tmp_path / "lib", csrc, precision)
+    flags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", *STRICT_FLAGS]
+    flags += [*precision_flags(precision), f"-I{lib.root / 'include'}"]
+    for src in lib.own_sources:
+        extra = [f"-I{lib.root / DAQP_INCLUDE}"] if src.name == "sw_qp.c" else []
+        run = subprocess.run(
+            [cc, *flags, *extra, "-c", str(src), "-o", str(tmp_path / f"{src.stem}.o")],
+            capture_output=True, text=True, check=False,
+        )  # fmt: skip
+        assert run.returncode == 0 and not run.stderr, run.stderr
+
+
+def test_precision_mismatch_does_not_compile(csrc: Path, tmp_path: Path) -> None:
+    lib = write_library(_design("paper"), tmp_path / "lib", csrc, "single")
+    src = lib.root / "src" / "sw_api.c"
+    run = subprocess.run(
+        ["cc", "-std=c99", f"-I{lib.root / 'include'}", "-c", str(src), "-o", str(tmp_path / "o")],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert run.returncode != 0 and "-DSW_SINGLE" in run.stderr
