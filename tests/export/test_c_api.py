@@ -180,41 +180,106 @@ def test_two_controllers_interleaved_equal_their_solo_runs(ctrl: CController) ->
         assert np.array_equal(_drive(b, pb, 1, k)[0], solo_b[k])
 
 
-BAD = {  # a refused sw_update and its error
-    "nan frame": (lambda t: (t, Frame(t, np.array([math.nan, 0.0]))), SW_ERR_NONFINITE),
-    "inf exposure": (lambda t: (t, Frame(math.inf, np.zeros(2))), SW_ERR_NONFINITE),
-    "nan time": (lambda t: (math.nan, None), SW_ERR_NONFINITE),
-    "1e300 time": (lambda t: (1e300, None), SW_ERR_RANGE),
-    "1e6 rad frame": (lambda t: (t, Frame(t, np.array([1e6, 0.0]))), SW_ERR_RANGE),
-    "future exposure": (lambda t: (t, Frame(t + 1.0, np.zeros(2))), SW_ERR_RANGE),
-    "time backwards": (lambda t: (t - 0.5, None), SW_ERR_TIME),
+SW_WARN_FRAME_REJECTED, SW_WARN_TIME_JUMP = 3, 4
+FRAME_REJECTED, TIME_REANCHORED = 128, 256  # SW_FLAG_*
+REFUSED_TIME = {  # a refused sw_update at the step time t: (its time, its error)
+    "nan time": (lambda t: math.nan, SW_ERR_NONFINITE),
+    "1e300 time": (lambda t: 1e300, SW_ERR_RANGE),
+    "inf time": (lambda t: -math.inf, SW_ERR_NONFINITE),
+}
+REJECTED_FRAME = {  # a frame the gates reject at the step time t
+    "nan frame": lambda t: Frame(t, np.array([math.nan, 0.0])),
+    "inf exposure": lambda t: Frame(math.inf, np.zeros(2)),
+    "1e6 rad frame": lambda t: Frame(t, np.array([1e6, 0.0])),
+    "bend beyond pi/2": lambda t: Frame(t, np.array([1.2, 1.2])),
+    "future exposure": lambda t: Frame(t + 1.0, np.zeros(2)),
+    "stale exposure": lambda t: Frame(t - 1.0, np.zeros(2)),
 }
 
 
-@pytest.mark.parametrize("case", list(BAD))
-def test_refused_update_writes_the_safe_output_and_changes_nothing(
-    ctrl: CController, case: str
-) -> None:
+def _twins(ctrl: CController) -> tuple[CController, CController, LinePath, list[np.ndarray]]:
+    """Two controllers of one library driven alike for 200 steps; the path, their travels."""
     d, so = ctrl.design, ctrl.library
     path = LinePath(Reference(target=math.radians(30)))
     hit, twin = CController(d, so, "double"), CController(d, so, "double")
     for c in (hit, twin):
         c.reset(path)
-        last = _drive(c, path, 200)[-1]
-    make, error = BAD[case]
-    t, frame = make(200 * d.Ts_inner)
-    out, fr = _outputs(hit)
+        rows = _drive(c, path, 200)
+    return hit, twin, path, rows
+
+
+def _call(c: CController, t: float, frame: Frame | None) -> tuple[int, ctypes.Structure]:
+    """Raw sw_update of ``c`` at ``t`` with ``frame``: (its sw_error_t, its output)."""
+    out, fr = _outputs(c)
     fp = None
     if frame is not None:
         fr.t_exposure, fr.u[0], fr.u[1] = frame.t_exposure, frame.u[0], frame.u[1]
         fp = ctypes.byref(fr)
-    assert hit.lib.sw_update(hit.state, t, fp, ctypes.byref(out)) == error
-    assert out.flags == REFUSED
-    assert np.array_equal(list(out.travel), last)  # the last valid travel, held
+    return c.lib.sw_update(c.state, t, fp, ctypes.byref(out)), out
+
+
+def _health(c: CController) -> list[int]:
+    counts = (ctypes.c_uint32 * 20)()  # sw_health_t: 16 counts, last, last_time
+    assert c.lib.sw_health(c.state, counts) == SW_OK
+    return list(counts[:16])
+
+
+@pytest.mark.parametrize("case", list(REFUSED_TIME))
+def test_refused_update_writes_the_safe_output_and_changes_nothing(
+    ctrl: CController, case: str
+) -> None:
+    hit, twin, path, rows = _twins(ctrl)
+    make, error = REFUSED_TIME[case]
+    t = 200 * ctrl.design.Ts_inner
+    e, out = _call(hit, make(t), None)
+    assert e == error and out.flags == REFUSED
+    assert np.array_equal(list(out.travel), rows[-1])  # the last valid travel, held
     assert np.array_equal(list(out.tensions), list(hit._out.tensions))  # and its tensions
+    assert _health(hit)[2] == 1  # SW_FAULT_TIME_INVALID counted
     # nothing changed: the hit controller goes on exactly as the twin that never saw it
     for k in range(200, 260):
         assert np.array_equal(_drive(hit, path, 1, k)[0], _drive(twin, path, 1, k)[0])
+
+
+@pytest.mark.parametrize("case", list(REJECTED_FRAME))
+def test_rejected_frame_steps_as_without_a_frame(ctrl: CController, case: str) -> None:
+    hit, twin, path, _ = _twins(ctrl)
+    t = 200 * ctrl.design.Ts_inner
+    e, out = _call(hit, t, REJECTED_FRAME[case](t))
+    e_twin, out_twin = _call(twin, t, None)
+    assert e == SW_WARN_FRAME_REJECTED and e_twin == SW_OK
+    assert out.flags == out_twin.flags | FRAME_REJECTED
+    assert np.array_equal(list(out.travel), list(out_twin.travel))
+    assert np.array_equal(list(out.tensions), list(out_twin.tensions))
+    assert sum(_health(hit)[5:8]) == 1  # one of FRAME_NONFINITE, FRAME_RANGE, FRAME_TIME
+    for k in range(201, 260):
+        assert np.array_equal(_drive(hit, path, 1, k)[0], _drive(twin, path, 1, k)[0])
+
+
+def test_time_going_back_is_refused_and_the_clock_continues(ctrl: CController) -> None:
+    hit, twin, path, rows = _twins(ctrl)
+    t = 200 * ctrl.design.Ts_inner
+    for bad in (199 * ctrl.design.Ts_inner, t - 0.5):  # the last step's t again, back 0.5 s
+        e, out = _call(hit, bad, None)
+        assert e == SW_ERR_TIME and out.flags == REFUSED | TIME_REANCHORED
+        assert np.array_equal(list(out.travel), rows[-1])
+    assert _health(hit)[3] == 2  # SW_FAULT_TIME_BACKWARDS
+    # re-anchored: the next tick continues one period on, as the twin's (to rounding)
+    for k in range(200, 260):
+        a, b = _drive(hit, path, 1, k)[0], _drive(twin, path, 1, k)[0]
+        assert np.allclose(a, b, rtol=1e-9, atol=1e-12)
+
+
+def test_time_jump_is_one_tick_not_a_burst(ctrl: CController) -> None:
+    hit, twin, _, rows = _twins(ctrl)
+    t = 200 * ctrl.design.Ts_inner
+    e, out = _call(hit, t + 100.0, None)  # the issue's +100 s: 7.7e7 m of travel before
+    _, out_twin = _call(twin, t, None)  # one tick on
+    assert e == SW_WARN_TIME_JUMP and out.flags & TIME_REANCHORED
+    assert np.allclose(list(out.travel), list(out_twin.travel), rtol=1e-9, atol=1e-12)
+    assert _health(hit)[4] == 1  # SW_FAULT_TIME_JUMP
+    e, out = _call(hit, t + 100.0 + ctrl.design.Ts_inner, None)  # and the clock goes on
+    assert e == SW_OK and np.max(np.abs(np.array(out.travel) - rows[-1])) < 1e-3
 
 
 def test_refused_reference_and_reset_change_nothing(ctrl: CController) -> None:

@@ -142,11 +142,12 @@ def test_reference_pose_not_set_is_flagged(c_double: CController) -> None:
     assert error == 0 and flags & 64 and not flags & 16  # stale pose, not refused
 
 
-def test_non_finite_frame_is_refused(c_double: CController) -> None:
+def test_non_finite_frame_is_rejected_and_the_step_runs(c_double: CController) -> None:
     c_double.reset(LinePath())
     c_double.update(0.0, Frame(0.0, np.zeros(2)))
-    with pytest.raises(ConfigError, match="non-finite"):
-        c_double.update(1e-3, Frame(1e-3, np.array([math.nan, 0.0])))
+    cmd = c_double.update(1e-3, Frame(1e-3, np.array([math.nan, 0.0])))
+    assert c_double._out.flags & 128 and not c_double._out.flags & 16  # rejected, not refused
+    assert np.all(np.isfinite(cmd.travel)) and np.all(np.isfinite(cmd.tensions))
 
 
 def test_gravity_model_is_not_exported() -> None:

@@ -154,13 +154,18 @@ def test_one_perturbed_entry_breaks_parity(
     assert max(ls.errors) > 1e-9
 
 
-def test_non_finite_frame_is_refused(build_cache: Path, csrc: Path, tmp_path: Path) -> None:
+def test_non_finite_frame_is_rejected_and_the_step_runs(
+    build_cache: Path, csrc: Path, tmp_path: Path
+) -> None:
     d = robust_design(_python(MODEL, rig_preset()))
     c = _compiled(d, "double", build_cache, csrc, tmp_path)
     c.reset(LinePath())
     c.update(0.0, Frame(0.0, np.zeros(2)))
-    with pytest.raises(ConfigError, match="non-finite"):
-        c.update(1e-3, Frame(1e-3, np.array([math.nan, 0.0])))
+    cmd = c.update(1e-3, Frame(1e-3, np.array([math.nan, 0.0])))
+    assert c._out.flags & 128 and not c._out.flags & 16  # rejected, not refused
+    assert np.all(np.isfinite(cmd.travel)) and np.all(np.isfinite(cmd.tensions))
+    with pytest.raises(ConfigError, match="not later than"):  # a refusal raises
+        c.update(1e-3, None)
 
 
 def test_unexported_variants_are_one_line_errors() -> None:

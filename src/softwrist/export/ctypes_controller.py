@@ -54,10 +54,10 @@ ERRORS = {
     -2: "a NULL argument",
     -3: "a non-finite input",
     -4: "an input out of its documented range",
-    -5: "a time earlier than the last update's",
-    -6: "a time jump beyond the design's bound",
-    -7: "a frame rejected by the plausibility gate",
-    -8: "a QP could not be set up",
+    3: "the frame failed a gate (the step ran without it)",
+    4: "a time jump, taken as one tick (the clock re-anchored)",
+    -5: "a time not later than the last update's",
+    -6: "a QP could not be set up",
 }
 
 

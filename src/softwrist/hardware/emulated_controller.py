@@ -39,10 +39,11 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 _WRAP = 2**32
-_QUINTIC_BIT, _QP_FAILED = 1, 2  # SW_STATUS_OUTER, SW_STATUS_QP_FAILED of the exported header
+_QUINTIC_BIT, _QP_FAILED = 1, 2  # SW_FLAG_OUTER, SW_FLAG_QP_FAILED of softwrist.h
 
 #: ``control`` bits that end on-board control in the safe stop: |alpha| beyond the model's range
-#: (8), a non-finite frame or reference (16), a reference not set before the MPC ran (32).
+#: (8), a refused (non-finite or out-of-range) input (16), a reference not set before the MPC
+#: ran (32).
 CONTROL_STOP_BITS = 8 | 16 | 32
 
 
@@ -195,7 +196,7 @@ class OnboardState:
             self.ticks += 1
             info = cmd.mpc
             if info is not None:
-                bits = int(getattr(info, "status", _QUINTIC_BIT | (0 if info.ok else _QP_FAILED)))
+                bits = int(getattr(info, "flags", _QUINTIC_BIT | (0 if info.ok else _QP_FAILED)))
                 self.control |= bits & 0xFF
             travel = np.asarray(cmd.travel, dtype=float)
             if not np.all(np.isfinite(travel)):

@@ -27,11 +27,22 @@ typedef double sw_real;
 #include "sw_data.h"       /* sizes SW_NT, SW_P, ..., SW_DESIGN, the periods SW_TS_* [s] */
 #include "sw_qp.h"
 
-/* Valid ranges of the inputs (a value outside is refused with SW_ERR_RANGE) */
-#define SW_T_MAX 1.0e7        /* |t| and |t_exposure| <= SW_T_MAX [s] */
-#define SW_U_MAX 6.283185307179586 /* |u| component of a frame, reference or pose [rad] */
-#define SW_UD_MAX 1000.0      /* |u'| component of a reference or reset rate [rad/s] */
-#define SW_LATENCY_MAX 1.0    /* t - SW_LATENCY_MAX <= t_exposure <= t [s] */
+/* Valid ranges of the inputs and the health gates (docs/health.md of softwrist):
+ * - t: finite, |t| <= SW_T_MAX, later than the last accepted update's (else refused,
+ *   SW_ERR_TIME, and the clock re-anchors so that the next call continues one tick on); a gap
+ *   beyond SW_TIME_JUMP_MAX is taken as one tick SW_TS_INNER and the clock re-anchored
+ *   (SW_WARN_TIME_JUMP, SW_FLAG_TIME_REANCHORED): no catch-up burst.
+ * - a frame: finite, hypot(ux, uy) <= SW_BEND_MAX, exposed at most SW_TS_INNER after t and at
+ *   most SW_FRAME_AGE_MAX before it, not before the last accepted frame; else the frame is
+ *   rejected (SW_WARN_FRAME_REJECTED, SW_FLAG_FRAME_REJECTED) and the step runs without it.
+ * - a reference preview, a pose, a reset: |u_i| <= SW_U_MAX, |u'_i| <= SW_UD_MAX, finite
+ *   (else refused with SW_ERR_NONFINITE or SW_ERR_RANGE); a reset also |u0| <= SW_BEND_MAX. */
+#define SW_T_MAX 1.0e9                  /* largest |t| [s] (31.7 years) */
+#define SW_TIME_JUMP_MAX (SW_TS_OUTER + 2 * SW_TS_INNER) /* largest gap that is a late tick [s] */
+#define SW_BEND_MAX 1.5707963267948966  /* largest bend |u| of a frame or a reset [rad] */
+#define SW_FRAME_AGE_MAX (400 * SW_TS_INNER < 0.4 ? 400 * SW_TS_INNER : 0.4) /* [s] */
+#define SW_U_MAX 6.283185307179586      /* largest |u_i| of a reference or a pose [rad] */
+#define SW_UD_MAX 1000.0                /* largest |u'_i| of a reference or a reset [rad/s] */
 
 /* What a call returns: SW_OK, a refusal (< 0: nothing changed, the safe output written) or a
  * warning (> 0: the step ran, degraded; the flags say how). */
@@ -40,15 +51,42 @@ typedef enum {
     SW_WARN_QP = 1,              /* sw_update: an MPC QP failed, its last MV held (du = 0) */
     SW_WARN_OUTPUT = 2,          /* sw_update: the step's output was not finite: the safe
                                     output was written instead (SW_FLAG_OUTPUT_CLAMPED) */
+    SW_WARN_FRAME_REJECTED = 3,  /* sw_update: the frame failed a gate, the step ran without it */
+    SW_WARN_TIME_JUMP = 4,       /* sw_update: t jumped, taken as one tick, clock re-anchored */
     SW_ERR_NOT_INIT = -1,        /* the instance was not set up by sw_init (or sw_init failed) */
     SW_ERR_NULL = -2,            /* a NULL pointer argument */
     SW_ERR_NONFINITE = -3,       /* a NaN or infinite input */
     SW_ERR_RANGE = -4,           /* an input outside its documented range */
-    SW_ERR_TIME = -5,            /* t earlier than the last accepted update's */
-    SW_ERR_TIME_JUMP = -6,       /* t jumped beyond the design's bound (clock re-anchored) */
-    SW_ERR_FRAME_REJECTED = -7,  /* the frame failed the design's plausibility gate */
-    SW_ERR_SETUP = -8            /* sw_init: a QP could not be set up */
+    SW_ERR_TIME = -5,            /* t not later than the last accepted update's (re-anchored) */
+    SW_ERR_SETUP = -6            /* sw_init: a QP could not be set up */
 } sw_error_t;
+
+/* The events the health record counts: the codes of softwrist.control.health.Fault */
+typedef enum {
+    SW_FAULT_NONE = 0,
+    SW_FAULT_NOT_RESET = 1,        /* a call on an instance not set up */
+    SW_FAULT_TIME_INVALID = 2,     /* t not finite or beyond SW_T_MAX: refused */
+    SW_FAULT_TIME_BACKWARDS = 3,   /* t not later than the last: refused, re-anchored */
+    SW_FAULT_TIME_JUMP = 4,        /* t jumped: one tick, re-anchored */
+    SW_FAULT_FRAME_NONFINITE = 5,  /* a frame rejected: not finite */
+    SW_FAULT_FRAME_RANGE = 6,      /* a frame rejected: bend beyond SW_BEND_MAX */
+    SW_FAULT_FRAME_TIME = 7,       /* a frame rejected: future, stale or out of order */
+    SW_FAULT_FRAME_RATE = 8,       /* (the rate gate: not in this library yet) */
+    SW_FAULT_STIFFNESS_BAND = 9,   /* (the estimate bands: not in this library yet) */
+    SW_FAULT_DISTURBANCE_BAND = 10,
+    SW_FAULT_PLAN_RESET = 11,
+    SW_FAULT_OUTPUT_NONFINITE = 12, /* the step's output not finite: the safe output */
+    SW_FAULT_TENSION_CLAMP = 13,
+    SW_FAULT_TRAVEL_CLAMP = 14,
+    SW_FAULT_RESET_REFUSED = 15,   /* sw_reset refused */
+    SW_FAULT_COUNT = 16
+} sw_fault_t;
+
+typedef struct {
+    uint32_t counts[SW_FAULT_COUNT]; /* how many times each sw_fault_t fired (since sw_init) */
+    int last;                        /* the last sw_fault_t (SW_FAULT_NONE before any) */
+    double last_time;                /* the t [s] of the call it fired at */
+} sw_health_t;
 
 /* sw_output_t.flags: what happened at this update (informational; errors are sw_error_t) */
 #define SW_FLAG_OUTER 1u              /* the outer MPC ran at this update */
@@ -141,17 +179,22 @@ typedef struct {
     sw_real safe_travel[SW_NT];   /* ... the last valid travel [m] */
     sw_real safe_u_est[2];        /* ... the last valid estimate [rad] */
     int have_t;                   /* an update was accepted since the reset */
-    double t_last;                /* its time [s] */
+    double tau_last;              /* its internal time [s] */
+    double t_anchor, tau_anchor;  /* the clock: tau(t) = tau_anchor + (t - t_anchor) [s] */
+    int have_frame;               /* a frame was accepted since the reset */
+    double tau_frame;             /* its internal exposure time [s] */
+    sw_health_t health;           /* what the gates counted */
 } sw_controller_t;
 
 /* Set up the QPs and reset at rest (0 pose, 0 rate). Any memory content is accepted (zeroed,
  * garbage, a copy). SW_OK, SW_ERR_NULL or SW_ERR_SETUP (the instance then stays unusable). */
 sw_error_t sw_init(sw_controller_t *c);
-/* Start again at the pose u0 [rad] (|u0_i| <= SW_U_MAX) with rate ud0 [rad/s]
- * (|ud0_i| <= SW_UD_MAX), MV 0; the safe output becomes the rest output at u0. */
+/* Start again at the pose u0 [rad] (hypot(u0) <= SW_BEND_MAX) with rate ud0 [rad/s]
+ * (|ud0_i| <= SW_UD_MAX), MV 0; the clock restarts (tau = t); the safe output becomes the rest
+ * output at u0. A refused reset changes nothing. */
 sw_error_t sw_reset(sw_controller_t *c, const sw_real u0[2], const sw_real ud0[2]);
-/* 1 when sw_update at time t [s] runs the outer MPC (set the reference before it); 0 otherwise
- * and for an instance that is NULL or not set up. */
+/* 1 when sw_update at time t [s] runs the outer MPC (set the reference before it); 0 otherwise,
+ * for a t sw_update would refuse and for an instance that is NULL or not set up. */
 int sw_reference_due(const sw_controller_t *c, double t);
 /* The reference preview u(t + k SW_TS_OUTER) [rad] and u'(t + k SW_TS_OUTER) [rad/s],
  * k = 1..SW_P, each SW_P x 2 row-major, |u| <= SW_U_MAX, |u'| <= SW_UD_MAX. A refused
@@ -162,10 +205,12 @@ sw_error_t sw_set_reference(sw_controller_t *c, const sw_real *u_ref, const sw_r
  * pose of the paper design when SW_POSE is SW_POSE_REFERENCE (call it before every sw_update;
  * checked and otherwise ignored by the other designs). */
 sw_error_t sw_set_pose(sw_controller_t *c, const sw_real u_ref[2]);
-/* One inner step at time t [s] (finite, |t| <= SW_T_MAX, not earlier than the last accepted
- * update's) with the newest frame (NULL: none since the last step). Always writes *out (unless
- * out is NULL): the step's output, or on a refusal the safe output flagged SW_FLAG_REFUSED. */
+/* One inner step at time t [s] with the newest frame (NULL: none since the last step); t and the
+ * frame pass the gates above. Always writes *out (unless out is NULL): the step's output, or on
+ * a refusal the safe output flagged SW_FLAG_REFUSED. */
 sw_error_t sw_update(sw_controller_t *c, double t, const sw_frame_t *frame, sw_output_t *out);
+/* A copy of the instance's health record into *h. */
+sw_error_t sw_health(const sw_controller_t *c, sw_health_t *h);
 /* sizeof(sw_controller_t) [bytes] (for bindings that allocate it). */
 size_t sw_controller_size(void);
 #endif

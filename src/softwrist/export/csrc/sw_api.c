@@ -1,5 +1,6 @@
-/* The public API (softwrist.h) of every design: the instance guard, the input ranges, the safe
- * output; the step itself is the design's (sw_design.h). */
+/* The public API (softwrist.h) of every design: the instance guard, the input ranges, the
+ * clock and frame gates of softwrist's docs/health.md (sections 2, 3.1-3.3, 5.3), the safe
+ * output and the health record; the step itself is the design's (sw_design.h). */
 #include "sw_design.h"
 
 #define SW_MAGIC 0x53574331u /* "SWC1" */
@@ -55,17 +56,61 @@ static void sw_take_safe(sw_controller_t *c, const sw_real u0[2])
     c->safe_u_est[0] = u0[0];
     c->safe_u_est[1] = u0[1];
     c->have_t = 0;
-    c->t_last = 0.0;
+    c->tau_last = 0.0;
+    c->t_anchor = c->tau_anchor = 0.0;
+    c->have_frame = 0;
+    c->tau_frame = 0.0;
+}
+
+static void sw_count(sw_controller_t *c, sw_fault_t f, double t)
+{
+    c->health.counts[f]++;
+    c->health.last = (int)f;
+    c->health.last_time = t;
+}
+
+/* The internal time of a call at t (docs/health.md section 2); 0: accepted (*jump set for a
+ * gap taken as one tick), SW_ERR_TIME: not later than the last accepted call. */
+static sw_error_t sw_clock(const sw_controller_t *c, double t, double *tau, int *jump)
+{
+    double d;
+    *jump = 0;
+    *tau = c->tau_anchor + (t - c->t_anchor);
+    if (!c->have_t) return SW_OK;
+    d = *tau - c->tau_last;
+    if (!(d > 0)) return SW_ERR_TIME;
+    if (d > SW_TIME_JUMP_MAX) {
+        *tau = c->tau_last + SW_TS_INNER;
+        *jump = 1;
+    }
+    return SW_OK;
+}
+
+/* The frame gates 3.1-3.3: SW_FAULT_NONE, or the fault that rejects the frame. */
+static sw_fault_t sw_frame_gate(const sw_controller_t *c, double tau, double tau_e,
+                                const sw_frame_t *f)
+{
+    if (!isfinite(f->t_exposure) || !isfinite(f->u[0]) || !isfinite(f->u[1]))
+        return SW_FAULT_FRAME_NONFINITE;
+    if (SW_HYPOT(f->u[0], f->u[1]) > (sw_real)SW_BEND_MAX) return SW_FAULT_FRAME_RANGE;
+    if (tau_e > tau + SW_TS_INNER || tau - tau_e > SW_FRAME_AGE_MAX ||
+        (c->have_frame && tau_e < c->tau_frame))
+        return SW_FAULT_FRAME_TIME;
+    return SW_FAULT_NONE;
 }
 
 sw_error_t sw_init(sw_controller_t *c)
 {
     static const sw_real zero[2] = {0, 0};
+    int i;
     if (c == NULL) return SW_ERR_NULL;
     c->magic = 0;
     c->self = NULL;
     if (sw_design_init(&c->s) != 0) return SW_ERR_SETUP;
     sw_take_safe(c, zero);
+    for (i = 0; i < SW_FAULT_COUNT; i++) c->health.counts[i] = 0;
+    c->health.last = SW_FAULT_NONE;
+    c->health.last_time = 0.0;
     c->self = c;
     c->magic = SW_MAGIC;
     return SW_OK;
@@ -76,8 +121,14 @@ sw_error_t sw_reset(sw_controller_t *c, const sw_real u0[2], const sw_real ud0[2
     sw_error_t e;
     if (c == NULL || u0 == NULL || ud0 == NULL) return SW_ERR_NULL;
     if (!sw_ready(c)) return SW_ERR_NOT_INIT;
-    if ((e = sw_check(u0, 2, (sw_real)SW_U_MAX)) != SW_OK) return e;
-    if ((e = sw_check(ud0, 2, (sw_real)SW_UD_MAX)) != SW_OK) return e;
+    if ((e = sw_check(u0, 2, (sw_real)SW_U_MAX)) == SW_OK &&
+        SW_HYPOT(u0[0], u0[1]) > (sw_real)SW_BEND_MAX)
+        e = SW_ERR_RANGE;
+    if (e == SW_OK) e = sw_check(ud0, 2, (sw_real)SW_UD_MAX);
+    if (e != SW_OK) {
+        sw_count(c, SW_FAULT_RESET_REFUSED, c->tau_last);
+        return e;
+    }
     sw_design_reset(&c->s, u0, ud0);
     sw_take_safe(c, u0);
     return SW_OK;
@@ -85,8 +136,19 @@ sw_error_t sw_reset(sw_controller_t *c, const sw_real u0[2], const sw_real ud0[2
 
 int sw_reference_due(const sw_controller_t *c, double t)
 {
+    double tau;
+    int jump;
     if (c == NULL || !sw_ready(c) || sw_check_time(t) != SW_OK) return 0;
-    return sw_design_due(&c->s, t);
+    if (sw_clock(c, t, &tau, &jump) != SW_OK) return 0;
+    return sw_design_due(&c->s, tau);
+}
+
+sw_error_t sw_health(const sw_controller_t *c, sw_health_t *h)
+{
+    if (c == NULL || h == NULL) return SW_ERR_NULL;
+    if (!sw_ready(c)) return SW_ERR_NOT_INIT;
+    *h = c->health;
+    return SW_OK;
 }
 
 sw_error_t sw_set_reference(sw_controller_t *c, const sw_real *u_ref, const sw_real *ud_ref)
@@ -110,43 +172,61 @@ sw_error_t sw_set_pose(sw_controller_t *c, const sw_real u_ref[2])
     return SW_OK;
 }
 
-static sw_error_t sw_check_update(const sw_controller_t *c, double t, const sw_frame_t *frame)
-{
-    sw_error_t e;
-    if ((e = sw_check_time(t)) != SW_OK) return e;
-    if (c->have_t && t < c->t_last) return SW_ERR_TIME;
-    if (frame == NULL) return SW_OK;
-    if (!isfinite(frame->t_exposure)) return SW_ERR_NONFINITE;
-    if ((e = sw_check(frame->u, 2, (sw_real)SW_U_MAX)) != SW_OK) return e;
-    if (frame->t_exposure > t || frame->t_exposure < t - SW_LATENCY_MAX) return SW_ERR_RANGE;
-    return SW_OK;
-}
-
 sw_error_t sw_update(sw_controller_t *c, double t, const sw_frame_t *frame, sw_output_t *out)
 {
     sw_error_t e;
-    uint32_t flags;
-    int i, finite = 1;
+    sw_fault_t rejected = SW_FAULT_NONE;
+    sw_frame_t mapped;
+    const sw_frame_t *fp = NULL;
+    uint32_t flags = 0;
+    double tau, tau_e = 0.0;
+    int i, jump, finite = 1;
     if (out == NULL) return SW_ERR_NULL;
-    if (c == NULL) {
+    if (c == NULL || !sw_ready(c)) {
         sw_safe(NULL, out, SW_FLAG_REFUSED);
-        return SW_ERR_NULL;
+        return c == NULL ? SW_ERR_NULL : SW_ERR_NOT_INIT;
     }
-    if (!sw_ready(c)) {
-        sw_safe(NULL, out, SW_FLAG_REFUSED);
-        return SW_ERR_NOT_INIT;
-    }
-    if ((e = sw_check_update(c, t, frame)) != SW_OK) {
+    if ((e = sw_check_time(t)) != SW_OK) {
+        sw_count(c, SW_FAULT_TIME_INVALID, t);
         sw_safe(c, out, SW_FLAG_REFUSED);
         return e;
     }
-    flags = sw_design_update(&c->s, t, frame, out);
+    if (sw_clock(c, t, &tau, &jump) != SW_OK) { /* re-anchor: the next tick continues */
+        c->t_anchor = t;
+        c->tau_anchor = c->tau_last;
+        sw_count(c, SW_FAULT_TIME_BACKWARDS, t);
+        sw_safe(c, out, SW_FLAG_REFUSED | SW_FLAG_TIME_REANCHORED);
+        return SW_ERR_TIME;
+    }
+    if (jump) {
+        c->t_anchor = t;
+        c->tau_anchor = tau;
+        flags |= SW_FLAG_TIME_REANCHORED;
+        sw_count(c, SW_FAULT_TIME_JUMP, t);
+    }
+    if (frame != NULL) {
+        tau_e = c->tau_anchor + (frame->t_exposure - c->t_anchor);
+        rejected = sw_frame_gate(c, tau, tau_e, frame);
+        if (rejected != SW_FAULT_NONE) {
+            flags |= SW_FLAG_FRAME_REJECTED;
+            sw_count(c, rejected, t);
+        } else {
+            mapped.t_exposure = tau_e;
+            mapped.u[0] = frame->u[0];
+            mapped.u[1] = frame->u[1];
+            fp = &mapped;
+            c->have_frame = 1;
+            c->tau_frame = tau_e;
+        }
+    }
+    flags |= sw_design_update(&c->s, tau, fp, out);
     c->have_t = 1;
-    c->t_last = t;
+    c->tau_last = tau;
     for (i = 0; i < SW_NT; i++)
         if (!isfinite(out->tensions[i]) || !isfinite(out->travel[i])) finite = 0;
     if (!finite || !isfinite(out->u_est[0]) || !isfinite(out->u_est[1])) {
         int iterations = out->qp_iterations, status = out->qp_status;
+        sw_count(c, SW_FAULT_OUTPUT_NONFINITE, t);
         sw_safe(c, out, flags | SW_FLAG_OUTPUT_CLAMPED); /* never command a NaN */
         out->qp_iterations = iterations;
         out->qp_status = status;
@@ -159,5 +239,7 @@ sw_error_t sw_update(sw_controller_t *c, double t, const sw_frame_t *frame, sw_o
     c->safe_u_est[0] = out->u_est[0];
     c->safe_u_est[1] = out->u_est[1];
     out->flags = flags;
-    return (flags & SW_FLAG_QP_FAILED) ? SW_WARN_QP : SW_OK;
+    if (flags & SW_FLAG_QP_FAILED) return SW_WARN_QP;
+    if (jump) return SW_WARN_TIME_JUMP;
+    return rejected != SW_FAULT_NONE ? SW_WARN_FRAME_REJECTED : SW_OK;
 }
