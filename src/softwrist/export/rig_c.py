@@ -2,7 +2,7 @@
 
 ``softwrist_rig.c`` is one translation unit: the compiled plant's source
 (:func:`~softwrist.export.plant_c.plant_source`) followed by :data:`RIG_LOOP_C`, which includes
-the exported controller's header (``softwrist_controller.h``) and steps, per plant step k of
+the exported controller's header (``softwrist.h``) and steps, per plant step k of
 ``dt``, what :func:`~softwrist.simulation.rig_loop.simulate_rig` steps in Python:
 
 1. a camera exposure when due (``t >= next - 1e-12``, ``next += period``;
