@@ -54,6 +54,8 @@ def report(args: argparse.Namespace, outcome: RunOutcome) -> int:
     """Print the timing table and the metrics, write LOG.timing.json, the outcome in the log's
     metadata and ``--format``'s export; the exit status (:func:`final_status`)."""
     print(outcome.timing.table(simulated=bool(args.virtual and args.fast)))
+    if outcome.priority:
+        print(f"scheduling priority: {outcome.priority}")
     extra: dict[str, object] = {
         "reason": outcome.reason,
         "motors_disabled_confirmed": outcome.disabled,
@@ -63,6 +65,7 @@ def report(args: argparse.Namespace, outcome: RunOutcome) -> int:
         "warnings": list(outcome.warnings),
         "frames": outcome.frames,
         "valid_frames": outcome.valid_frames,
+        "priority": outcome.priority,
     }
     if outcome.link is not None:
         extra["link"] = vars(outcome.link)

@@ -254,6 +254,7 @@ class DelayedESO:
         self.theta = 0.0
         self.frame_error = np.zeros(2)  # e_bar [rad] (module docstring)
         self._history.clear()
+        self._t_next: float | None = None  # where the last predict advanced to [s]
         self.frame_check.reset()
 
     @property
@@ -276,9 +277,28 @@ class DelayedESO:
         """Damping injection torque -D_inj e_hat' (2,) [N m]."""
         return -self.d_inj * self.z[1] if self.dynamic else np.zeros(2)
 
+    def _catch_up(self, t: float) -> None:
+        """Advance by the whole periods that passed since the last :meth:`predict` beyond the
+        one it advanced (a late or skipped cycle of the loop), so that the estimate is that
+        of the measured time ``t`` [s] (at most ``_HISTORY`` periods)."""
+        if self._t_next is None:
+            return
+        n = min(round((t - self._t_next) / self.dt), _HISTORY)
+        for _ in range(n):
+            self._advance()
+        if n > 0:
+            self._t_next += n * self.dt
+
     def predict(self, t: float, u_plan: FloatArray) -> None:
-        """Advance one period from ``t`` [s]; record u_hat(t) = u_p(t) + e_hat(t)."""
+        """Advance one period from ``t`` [s] (first the periods a late call missed); record
+        u_hat(t) = u_p(t) + e_hat(t)."""
+        self._catch_up(t)
         self._history.append([t, *(u_plan + self.deviation)])
+        self._advance()
+        self._t_next = t + self.dt
+
+    def _advance(self) -> None:
+        """One period of the filter and of the smoothing of d0."""
         if self.dynamic:
             w = -self._filt[1] + self.injected()
             self.z = self._phi @ self.z + np.outer(self._gam, w)
@@ -334,6 +354,7 @@ class DelayedESO:
         docstring); None: the nominal gain.
         """
         s = self.settings
+        self._catch_up(t_now)
         t_ref = t_exposure if s.latency_s > 0 else t_now
         if not self._history or t_ref >= self._history[-1][0] + 0.5 * self.dt:
             # exposed now (exact feedback, or no latency compensation): the prior is the

@@ -2,10 +2,11 @@
 
 Structure (``docs/controller.md`` explains the choices):
 
-1. Outer loop every ``Ts_mpc``: one linear MPC per curvature axis on the double integrator
-   u'' = v (the paper's ID-MPC model, x = [u', u]) with reference preview. It runs on its own
-   predicted state (the plan u_p, u_p' is continuous), so the plan is a smooth, constrained
-   version of the reference;
+1. Outer loop every ``Ts_mpc`` of the measured time: one linear MPC per curvature axis on the
+   double integrator u'' = v (the paper's ID-MPC model, x = [u', u]) with reference preview.
+   It runs on its own predicted state (the plan u_p, u_p' is continuous), so the plan is a
+   smooth, constrained version of the reference; between steps the plan is the MPC's
+   predicted trajectory, evaluated at the time a cycle really runs (``docs/timing.md``);
 2. inner loop every ``Ts`` (1 kHz): inverse dynamics of the controller's model along the plan
    plus the observer's correction,
 
@@ -201,14 +202,12 @@ class RobustController:
         self.observer = DelayedESO(s.observer, m0, k_hold, damping_coefficient(model), s.Ts)
         ad, bd, c = double_integrator(s.mpc.Ts)
         self._mpcs = [LinearMPC(ad, bd, c, s.mpc.mpc_settings()) for _ in range(2)]
-        self._every = round(s.mpc.Ts / s.Ts)
         self.friction = model.tendons.friction if s.friction is None else s.friction
         #: b_max friction_error [m]: the tendon travel error that turns the compensation fully
         self.friction_error_scale = float(np.abs(self.B).max()) * s.friction_error
         self._b = [(float(bx), float(by)) for bx, by in self.B.T]  # per tendon, floats
         self._length_map = [tuple(float(v) for v in row) for row in model.tendons.length_map]
         self._path: PathLike | None = None
-        self._k = 0
         #: whole MPC periods of ``friction_lead``
         self.friction_lead_steps = round(s.friction_lead / s.mpc.Ts)
         self._ref_rate = np.zeros((s.mpc.p, 2))
@@ -218,11 +217,13 @@ class RobustController:
         self._path = path
         u0, ud0, _ = path(np.array([0.0]))
         self._plan0 = (_floats(u0[0], ud0[0], np.zeros(2)), 0.0)
+        self._moves: list[tuple[float, float]] = [(0.0, 0.0)]
+        self._knots: list[tuple[float, float, float, float]] = []
+        self._next_outer = -math.inf
         for i, mpc in enumerate(self._mpcs):
             mpc.reset(x0=np.array([ud0[0, i], u0[0, i]]), u_prev=np.zeros(1))
         self._ref_rate = np.zeros((self.settings.mpc.p, 2))
         self.observer.reset()
-        self._k = 0
         self._quantiser.reset()
 
     def follow(self, path: PathLike) -> None:
@@ -230,9 +231,18 @@ class RobustController:
         self._path = path
 
     def plan(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """The plan u_p, u_p', v at time ``t`` [s] (quadratic within an MPC period)."""
+        """The plan u_p, u_p', v at time ``t`` [s]: the MPC's predicted trajectory from its
+        last step, quadratic within each MPC period, with the period's predicted move
+        (``docs/timing.md``: a step that comes late finds the plan where the MPC meant it to
+        be then; beyond the horizon the last move is held)."""
         (ux, uy, vx, vy, ax, ay), t0 = self._plan0
         tau = t - t0
+        period = self.settings.mpc.Ts
+        j = min(math.ceil(tau / period - 1e-9) - 1, len(self._moves) - 1)
+        if j > 0:  # a later period of the prediction (only when a step came late)
+            ux, uy, vx, vy = self._knot(j)
+            ax, ay = self._moves[j]
+            tau -= j * period
         h = 0.5 * tau * tau
         return (
             np.array((ux + vx * tau + ax * h, uy + vy * tau + ay * h)),
@@ -248,13 +258,29 @@ class RobustController:
         self._ref_rate = np.asarray(ref_ud, dtype=float)
         v = np.zeros(2)
         res: MPCStepResult | None = None
+        moves = []
         for i, mpc in enumerate(self._mpcs):
             ref = np.column_stack([ref_ud[:, i], ref_u[:, i]])
             res = mpc.step(None, ref, x=np.array([ud[i], u[i]]))
             v[i] = float(res.u[0])
+            moves.append(res.u_pred[:, 0] if res.ok else np.full(p, v[i]))
         self._plan0 = (_floats(u, ud, v), t)
+        self._moves = [(float(a), float(b)) for a, b in zip(*moves, strict=True)]
+        self._knots = [(float(u[0]), float(u[1]), float(ud[0]), float(ud[1]))]
         assert res is not None
         return res
+
+    def _knot(self, j: int) -> tuple[float, float, float, float]:
+        """The predicted (ux, uy, ux', uy') at the start of the ``j``-th MPC period of the last
+        step (the double integrator with the predicted moves, exact)."""
+        knots, period = self._knots, self.settings.mpc.Ts
+        while len(knots) <= j:
+            ux, uy, vx, vy = knots[-1]
+            ax, ay = self._moves[len(knots) - 1]
+            h = 0.5 * period * period
+            knots.append((ux + vx * period + ax * h, uy + vy * period + ay * h,
+                          vx + ax * period, vy + ay * period))  # fmt: skip
+        return knots[j]
 
     def model_force(self, u: FloatArray, ud: FloatArray, v: FloatArray) -> FloatArray:
         """The model's torque along the plan, inverse dynamics plus gravity, (2,) [N m]."""
@@ -340,8 +366,10 @@ class RobustController:
 
     def update(self, t: float, frame: Frame | None) -> Command:
         """One inner step at time ``t`` [s] with the newest camera frame (or None)."""
-        res = self._outer(t) if self._k % self._every == 0 else None
-        self._k += 1
+        res = None
+        if t >= self._next_outer - 0.5 * self.Ts:  # the MPC period, on the measured time
+            res = self._outer(t)
+            self._next_outer = t + self.settings.mpc.Ts
         u, ud, v = self.plan(t)
         if frame is not None:
             self.observer.correct(t, frame.t_exposure, frame.u, u, ud, frame.cov)

@@ -209,7 +209,7 @@ def robust_design(ctrl: RobustController) -> RobustDesign:
         mpc=mpc_tables(ctrl._mpcs[0]), observer=_observer_tables(ctrl),
         B=np.ascontiguousarray(ctrl.B, dtype=float), pairs=pairs, near=near, near0=(n_m0, n_w0),
         far=far, far0=(f_m0, f_w0), sliding=cw.sliding, kb=float(cw.kb), beta=float(cw.beta),
-        Ts_outer=float(s.mpc.Ts), Ts_inner=float(s.Ts), every=int(ctrl._every), settings=s,
+        Ts_outer=float(s.mpc.Ts), Ts_inner=float(s.Ts), every=round(s.mpc.Ts / s.Ts), settings=s,
         fmax=float(ctrl._fmax), friction=float(ctrl.friction),
         friction_error_scale=float(ctrl.friction_error_scale),
         friction_lead_steps=int(ctrl.friction_lead_steps),

@@ -58,6 +58,7 @@ from softwrist.hardware.loop_types import (
     next_cycle,
     stop_cause,
 )
+from softwrist.hardware.realtime import RealtimeGuard
 from softwrist.hardware.safe_stop import SafeStop
 from softwrist.hardware.safety import (
     SafetySupervisor,
@@ -65,6 +66,7 @@ from softwrist.hardware.safety import (
     pretension_steps,
 )
 from softwrist.hardware.tracking import TrackResult
+from softwrist.hardware.tracking_worker import TrackingWorker
 from softwrist.io import rig_log
 from softwrist.io.logs import tendon_order
 from softwrist.io.rig_log import RigLogWriter, log_columns
@@ -145,6 +147,7 @@ class RigLoop(SafeStop):
         self._frames = self._valid = 0
         self.warnings: list[str] = []
         self._log_failed = False
+        self._worker: TrackingWorker | None = None  # real time: tracking off the loop's thread
         self._alpha_ok = 0.0  # the last finite estimate [rad] (the safe stop's pose)
 
     # -- the run ------------------------------------------------------------------------------
@@ -159,28 +162,36 @@ class RigLoop(SafeStop):
                                   self.reference.t0)  # fmt: skip
         self._stage = "controller"
         k, reason, signum = 0, "completed", None
-        try:
-            self._reset_controller()
-            self.estimator.reset(0.0)
-            self._targets = pretension_steps(0.0, np.zeros(2), *self._act())
-            self._stage = "link"
-            self.rig.link.enable()
-            n = round(self.config.duration_s * self.config.rate_hz)
-            every = max(round(0.5 * self.config.rate_hz), 1)
-            while k < n:
-                self._timed(k * self.dt, self._cycle)
-                if self.progress is not None and k % every == 0:
-                    self.progress(k * self.dt)
-                k = self._next_index(k + 1)
-            k -= 1
-        except (Exception, KeyboardInterrupt, StopSignal) as exc:
-            reason, signum = stop_cause(self._stage, exc)
-        stop_t, stop_mono = self.clock.now(), time.monotonic()
-        ramped, disabled, problem = self._safe_stop((k + 1) * self.dt, reason)
+        realtime = self.clock.realtime
+        with RealtimeGuard(realtime) as guard:
+            self._worker = TrackingWorker(self.tracker) if realtime else None
+            try:
+                self._reset_controller()
+                self.estimator.reset(0.0)
+                self._targets = pretension_steps(0.0, np.zeros(2), *self._act())
+                self._stage = "link"
+                self.rig.link.enable()
+                n = round(self.config.duration_s * self.config.rate_hz)
+                every = max(round(0.5 * self.config.rate_hz), 1)
+                while k < n:
+                    self._timed(k * self.dt, self._cycle)
+                    if self.progress is not None and k % every == 0:
+                        self.progress(k * self.dt)
+                    k = self._next_index(k + 1)
+                    guard.idle(k * self.dt - self.clock.now())
+                k -= 1
+            except (Exception, KeyboardInterrupt, StopSignal) as exc:
+                reason, signum = stop_cause(self._stage, exc)
+            stop_t, stop_mono = self.clock.now(), time.monotonic()
+            ramped, disabled, problem = self._safe_stop((k + 1) * self.dt, reason)
+        if self._worker is not None:
+            self._worker.close()
+            self._worker = None
         return RunOutcome(reason, self.timing.cycles, stop_t, stop_mono, disabled, self._frames,
                           self._valid, self.timing, self.rig.link.counters, ramped, problem,
                           self.log.error if self.log is not None else None, tuple(self.warnings),
-                          signum, self.metrics.metrics() if self.metrics.n else None)  # fmt: skip
+                          signum, self.metrics.metrics() if self.metrics.n else None,
+                          guard.priority)  # fmt: skip
 
     def _within_limit(self, ref: Reference) -> Reference:
         """``ref`` with its target (table: its values) clamped to the bending limit less
@@ -238,7 +249,7 @@ class RigLoop(SafeStop):
         (if it can) and the work runs: no hook, no camera, no tracker."""
         self.clock.sleep_until(t_sched)
         start = self.clock.now()
-        cyc = Cycle(t=t_sched, jitter=start - t_sched)
+        cyc = Cycle(t=start, jitter=start - t_sched)  # the cycle runs at the time it started
         w0 = time.perf_counter()
         retries = self._retries()
         try:
@@ -255,7 +266,7 @@ class RigLoop(SafeStop):
             self._stage = "camera"
             frame = None if stopping else self.rig.frame(start)
             w0 = time.perf_counter()
-            if frame is not None:
+            if not stopping:
                 self._track(cyc, frame)
             work(cyc)
         finally:
@@ -289,10 +300,21 @@ class RigLoop(SafeStop):
 
     # -- one cycle ----------------------------------------------------------------------------
 
-    def _track(self, cyc: Cycle, frame: tuple[float, Image]) -> None:
-        t_frame, image = frame
+    def _track(self, cyc: Cycle, frame: tuple[float, Image] | None) -> None:
+        """Track ``frame`` (in real time: hand it to the worker and take the newest frame it
+        has tracked) and use the result."""
         self._stage = "tracker"
-        res = self.tracker.update(image, t_frame)
+        if self._worker is not None:
+            if frame is not None:
+                self._worker.submit(frame)
+            done = self._worker.latest()
+            if done is None:
+                return
+            t_frame, res = done
+        elif frame is not None:
+            t_frame, res = frame[0], self.tracker.update(frame[1], frame[0])
+        else:
+            return
         cyc.track, cyc.flags = res, cyc.flags | rig_log.FLAG_FRAME
         self._frames += 1
         if res.valid:

@@ -136,6 +136,9 @@ class RunOutcome:
         The signal that stopped the run (SIGINT for Ctrl-C), or None.
     metrics : Metrics or None
         The tracking metrics of the run's rows (the safe stop left out); None if no row.
+    priority : str
+        Whether the loop's scheduling priority was raised, and how
+        (:class:`~.realtime.RealtimeGuard`).
     """
 
     reason: str
@@ -153,6 +156,7 @@ class RunOutcome:
     warnings: tuple[str, ...] = ()
     interrupted_by: int | None = None
     metrics: Metrics | None = None
+    priority: str = ""
 
     @property
     def completed(self) -> bool:

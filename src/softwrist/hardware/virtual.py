@@ -2,7 +2,8 @@
 
 :class:`VirtualPlant` is a wrist of the plant interface (a
 :class:`~softwrist.simulation.plant.Plant`: the constant-curvature
-:class:`~softwrist.simulation.plant.CCPlant` by default, or the MuJoCo twin) driven by tendon
+:class:`~softwrist.simulation.plant.CCPlant` by default, its step compiled
+(:func:`compiled_cc_plant`), or the MuJoCo twin) driven by tendon
 displacement: each motor reels in ``travel_i = steps_i / steps_per_metre`` and the
 series-elastic tendon pulls with
 
@@ -36,16 +37,19 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from softwrist.errors import DeviceError
+from softwrist.export.compiled_plant import CompiledCCPlant
+from softwrist.export.errors import ExportError
 from softwrist.hardware.camera_model import CameraCalibration, MarkerConfig, RigidTransform
 from softwrist.hardware.codec import StatusReply
 from softwrist.hardware.emulator import DeviceEmulator, EmulatorConfig, Faults
+from softwrist.hardware.realtime import as_worker
 from softwrist.hardware.render import RenderSettings, render_frame
 from softwrist.hardware.serial_link import LinkConfig, SerialLink
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig, step_towards
 from softwrist.model.params import WristParams
 from softwrist.simulation.plant import CCPlant, Drive, Plant
 
-__all__ = ["VirtualCamera", "VirtualPlant", "VirtualRig"]
+__all__ = ["VirtualCamera", "VirtualPlant", "VirtualRig", "compiled_cc_plant"]
 
 FloatArray = NDArray[np.float64]
 Image = NDArray[np.uint8]
@@ -76,7 +80,7 @@ class VirtualPlant:
         spring: TendonSpringConfig,
         rate_hz: float = 2000.0,
     ) -> None:
-        self.plant: Plant = CCPlant(plant) if isinstance(plant, WristParams) else plant
+        self.plant: Plant = compiled_cc_plant(plant) if isinstance(plant, WristParams) else plant
         self.plant.reset()
         self.params, self.stepper, self.spring = self.plant.params, stepper, spring
         self.h = 1.0 / rate_hz
@@ -176,6 +180,17 @@ class VirtualPlant:
     def alpha(self) -> float:
         """True bending angle |u| [rad]."""
         return math.hypot(float(self.x[0]), float(self.x[1]))
+
+
+def compiled_cc_plant(params: WristParams) -> Plant:
+    """The constant-curvature wrist of ``params`` with its RK4 step in C
+    (:class:`~softwrist.export.compiled_plant.CompiledCCPlant`, the campaigns' compiled plant:
+    equal to :class:`~softwrist.simulation.plant.CCPlant` to rounding, a fraction of its cost
+    in every cycle of a real-time run); the Python :class:`CCPlant` where no C compiler is."""
+    try:
+        return CompiledCCPlant(params)
+    except ExportError:
+        return CCPlant(params)
 
 
 def _between(start: list[float], end: list[float], w: float) -> tuple[float, ...]:
@@ -278,7 +293,9 @@ class VirtualRig:
         )
         self.emulator = DeviceEmulator(cfg, rng, faults)
         self._link_config = link_config or LinkConfig(reply_timeout_s=0.05, retries=1)
-        self._pool = ThreadPoolExecutor(1, "softwrist-camera") if realtime else None
+        self._pool = (
+            ThreadPoolExecutor(1, "softwrist-camera", initializer=as_worker) if realtime else None
+        )
         self._pending: Future[tuple[float, Image]] | None = None
         self._next_frame = 0.0
         self.link: SerialLink = _TappedLink("")
