@@ -1,7 +1,7 @@
 """The real-time rig loop beside CPU hogs: does it hold the move, how late are its cycles?
 
 Run:  .venv/bin/python benchmarks/bench_loop_under_load.py [--runs 10] [--hogs 4]
-      [--rates 100 200] [--json docs/figures/loop_under_load.json]
+      [--rates 100 200] [--write-figures]
 
 Starts ``--hogs`` CPU-bound processes (``python3 -c 'while True: pass'``), then runs
 ``softwrist run --virtual --motion ulnar --rate R`` in real time (the default design and move,
@@ -11,6 +11,8 @@ ramp left out), whether the run completed (no limit tripped), the deadline-miss 
 skipped cycles, the loop's compute time per cycle (mean, p99) and whether the loop's scheduling
 priority was raised. The done-criterion of the load test: every run within 2e-3 rad of the
 target, RMSE <= 1e-2 rad, completed. The machine's own load adds to the hogs' (printed).
+``--write-figures`` writes the summary per rate to ``docs/figures/loop-under-load.json``
+(``docs/timing.md`` quotes it).
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from figures import write_figure
 
 FINAL_MAX = 2e-3  #: the final error a run must stay within [rad]
 RMSE_MAX = 1e-2  #: the RMSE a run must stay within [rad]
@@ -92,15 +96,42 @@ def table(rows: list[dict[str, object]]) -> str:
             f"{r['compute_mean_ms']:>7.2f}ms {r['compute_p99_ms']:>6.2f}ms {r['frames']:>6}  "
             f"{r['priority']}"
         )
-    for rate in sorted({float(r["rate"]) for r in rows}):  # type: ignore[arg-type]
-        of = [r for r in rows if r["rate"] == rate]
-        ok = sum(held(r) for r in of)
-        misses = [float(r["miss_rate"]) for r in of if "miss_rate" in r]  # type: ignore[arg-type]
-        mean_miss = 100 * sum(misses) / max(len(misses), 1)
-        lines.append(f"{rate:g} Hz: {ok} of {len(of)} runs held (final <= {FINAL_MAX:g} rad, "
-                     f"RMSE <= {RMSE_MAX:g} rad, no limit tripped); mean deadline-miss rate "
-                     f"{mean_miss:.1f} %")  # fmt: skip
+    for row in summary(rows):
+        lines.append(f"{row[0]}: {row[1]} runs held (final <= {FINAL_MAX:g} rad, RMSE <= "
+                     f"{RMSE_MAX:g} rad, no limit tripped); final error max {row[2]} rad, RMSE "
+                     f"max {row[3]} rad, deadline misses {row[4]}, skipped cycles max {row[5]}, "
+                     f"compute mean / p99 {row[6]} ms; priority {row[7]}")  # fmt: skip
     return "\n".join(lines)
+
+
+COLUMNS = ["rate", "runs held", "final error max [rad]", "RMSE max [rad]",
+           "deadline misses (mean, max)", "skipped cycles (max)",
+           "compute mean / p99 [ms] (worst run)", "priority"]  # fmt: skip
+
+
+def summary(rows: list[dict[str, object]]) -> list[list[str]]:
+    """One row per rate: runs held, worst final error and RMSE, miss rates, skipped cycles,
+    compute time of the worst run, the priority reported."""
+    out = []
+    for rate in sorted({float(r["rate"]) for r in rows}):  # type: ignore[arg-type]
+        of = [r for r in rows if r["rate"] == rate and "miss_rate" in r]
+        n = len([r for r in rows if r["rate"] == rate])
+        if not of:
+            out.append([f"{rate:g} Hz", f"0 of {n}", "-", "-", "-", "-", "-", "-"])
+            continue
+        num = [(float(r["final_error_rad"] or "nan"), float(r["rmse_rad"] or "nan"),  # type: ignore[arg-type]
+                float(r["miss_rate"]), int(r["skipped"]), float(r["compute_mean_ms"]),  # type: ignore[arg-type]
+                float(r["compute_p99_ms"])) for r in of]  # type: ignore[arg-type]  # fmt: skip
+        misses = [x[2] for x in num]
+        worst = max(num, key=lambda x: x[5])
+        out.append([
+            f"{rate:g} Hz", f"{sum(held(r) for r in of)} of {n}",
+            f"{max(x[0] for x in num):.1e}", f"{max(x[1] for x in num):.1e}",
+            f"{100 * sum(misses) / len(misses):.1f} %, {100 * max(misses):.1f} %",
+            str(max(x[3] for x in num)), f"{worst[4]:.2f} / {worst[5]:.2f}",
+            "; ".join(sorted({str(r["priority"]) for r in of})),
+        ])  # fmt: skip
+    return out
 
 
 def main() -> None:
@@ -109,7 +140,8 @@ def main() -> None:
     ap.add_argument("--hogs", type=int, default=4)
     ap.add_argument("--rates", type=float, nargs="+", default=[100.0, 200.0])
     ap.add_argument("--duration", type=float, default=6.0)
-    ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
+    ap.add_argument("--write-figures", action="store_true",
+                    help="write docs/figures/loop-under-load.json")  # fmt: skip
     args = ap.parse_args()
     hogs = start_hogs(args.hogs)
     rows: list[dict[str, object]] = []
@@ -127,8 +159,16 @@ def main() -> None:
     print(f"\n{args.hogs} CPU hogs beside the loop on {os.cpu_count()} cores; load average "
           f"{load:.1f} at the start, {load_end:.1f} at the end")  # fmt: skip
     print(table(rows))
-    if args.json is not None:
-        args.json.write_text(json.dumps({"hogs": args.hogs, "runs": rows}, indent=1) + "\n")
+    if args.write_figures:
+        rates = " ".join(f"{r:g}" for r in args.rates)
+        cmd = (f"benchmarks/bench_loop_under_load.py --runs {args.runs} --hogs {args.hogs} "
+               f"--rates {rates} --write-figures")  # fmt: skip
+        note = (f"{args.runs} real-time runs per rate of softwrist run --virtual --motion ulnar "
+                f"(default design, 35 degrees, {args.duration:g} s) beside {args.hogs} CPU hogs "
+                "on the 2-core machine shared with other work")  # fmt: skip
+        path = write_figure("loop-under-load", cmd, columns=COLUMNS, rows=summary(rows),
+                            note=note, load_at_start=f"{load:.1f}")  # fmt: skip
+        print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -278,35 +278,37 @@ class DelayedESO:
         return -self.d_inj * self.z[1] if self.dynamic else np.zeros(2)
 
     def _catch_up(self, t: float) -> None:
-        """Advance by the whole periods that passed since the last :meth:`predict` beyond the
-        one it advanced (a late or skipped cycle of the loop), so that the estimate is that
-        of the measured time ``t`` [s] (at most ``_HISTORY`` periods)."""
-        if self._t_next is None:
-            return
-        n = min(round((t - self._t_next) / self.dt), _HISTORY)
-        for _ in range(n):
-            self._advance()
-        if n > 0:
-            self._t_next += n * self.dt
+        """Advance from where the last :meth:`predict` left the estimate to ``t`` [s] when that
+        is later (a late or skipped cycle of the loop; at most ``_HISTORY`` periods), so that
+        the estimate is the one of the measured time."""
+        if self._t_next is not None and t > self._t_next + 1e-12:
+            self._advance(min((t - self._t_next) / self.dt, float(_HISTORY)))
+            self._t_next = t
 
     def predict(self, t: float, u_plan: FloatArray) -> None:
-        """Advance one period from ``t`` [s] (first the periods a late call missed); record
-        u_hat(t) = u_p(t) + e_hat(t)."""
+        """Record u_hat(t) = u_p(t) + e_hat(t), then advance to ``t`` + one period: one period
+        on time, less when the last call left the estimate beyond ``t`` (a cycle that came
+        early after a late one), first the time a late call missed (:meth:`_catch_up`)."""
         self._catch_up(t)
         self._history.append([t, *(u_plan + self.deviation)])
-        self._advance()
-        self._t_next = t + self.dt
+        share = 1.0 if self._t_next is None else (t + self.dt - self._t_next) / self.dt
+        if share > 1e-9:
+            self._advance(share)
+            self._t_next = t + self.dt
 
-    def _advance(self) -> None:
-        """One period of the filter and of the smoothing of d0."""
+    def _advance(self, periods: float) -> None:
+        """``periods`` periods of the filter (the dynamic one in whole periods) and of the
+        smoothing of d0 (exactly the nominal step for one period)."""
         if self.dynamic:
-            w = -self._filt[1] + self.injected()
-            self.z = self._phi @ self.z + np.outer(self._gam, w)
+            for _ in range(round(periods)):
+                w = -self._filt[1] + self.injected()
+                self.z = self._phi @ self.z + np.outer(self._gam, w)
         tau = self.settings.smoothing_s
         if tau <= 0:
             self._filt[:] = self.z[2]
             return
-        k = min(self.dt / tau, 1.0)
+        h = self.dt if abs(periods - 1.0) < 1e-9 else periods * self.dt
+        k = min(h / tau, 1.0)
         self._filt[0] += k * (self.z[2] - self._filt[0])
         self._filt[1] += k * (self._filt[0] - self._filt[1])
 
