@@ -45,6 +45,8 @@ from softwrist.model.params import WristParams, check_range
 __all__ = ["RobustController", "RobustSettings", "inverse_dynamics_u"]
 
 FloatArray = NDArray[np.float64]
+#: a step later than this many periods after the last one is a stall of the loop
+STALL_PERIODS = 2.5
 
 
 @dataclass(frozen=True)
@@ -220,6 +222,10 @@ class RobustController:
         self._moves: list[tuple[float, float]] = [(0.0, 0.0)]
         self._knots: list[tuple[float, float, float, float]] = []
         self._next_outer = -math.inf
+        #: (t, u_p, u_p') one period after the last step: where this step's command is meant
+        #: to have the wrist at the next step on time
+        self._commanded: tuple[float, FloatArray, FloatArray] | None = None
+        self._stale_until = -math.inf  # frames exposed before this do not correct [s]
         for i, mpc in enumerate(self._mpcs):
             mpc.reset(x0=np.array([ud0[0, i], u0[0, i]]), u_prev=np.zeros(1))
         self._ref_rate = np.zeros((self.settings.mpc.p, 2))
@@ -371,8 +377,22 @@ class RobustController:
             res = self._outer(t)
             self._next_outer = t + self.settings.mpc.Ts
         u, ud, v = self.plan(t)
+        if self._commanded is not None and t - self._commanded[0] > STALL_PERIODS * self.Ts:
+            # a stall: the motors catch up with the plan for about as long again, and a frame
+            # meanwhile measures that lag, not a torque the model misses (docs/timing.md)
+            self._stale_until = t + 2.0 * (t - self._commanded[0] + self.Ts)
+        if frame is not None and frame.t_exposure < self._stale_until:
+            frame = None
         if frame is not None:
-            self.observer.correct(t, frame.t_exposure, frame.u, u, ud, frame.cov)
+            # the prior of a frame is the plan the command in force was computed for: the one
+            # at the last step plus one period when the cycle came late (docs/timing.md)
+            u_c, ud_c = u, ud
+            if (
+                self._commanded is not None
+                and frame.t_exposure > self._commanded[0] + 0.5 * self.Ts
+            ):
+                _, u_c, ud_c = self._commanded
+            self.observer.correct(t, frame.t_exposure, frame.u, u_c, ud_c, frame.cov)
         q_model = self.model_force(u, ud, v)
         q = self._correct(q_model, u)
         f = self.allocate(q)
@@ -388,4 +408,6 @@ class RobustController:
         travel = self._quantiser(travel)
         u_est = u + self.observer.deviation
         self.observer.predict(t, u)
+        u1, ud1, _ = self.plan(t + self.Ts)
+        self._commanded = (t + self.Ts, u1, ud1)
         return Command(tensions=f, travel=travel, u_est=u_est, v=v, mpc=res)
