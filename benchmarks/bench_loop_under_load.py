@@ -94,7 +94,7 @@ def table(rows: list[dict[str, object]]) -> str:
             f"{r['rate']:>5g} {i:>3} {r['final_error_rad']:>11.2e} {r['rmse_rad']:>10.2e} "
             f"{outcome:>10} {100 * float(r['miss_rate']):>6.1f}% {r['skipped']:>7} "  # type: ignore[arg-type]
             f"{r['compute_mean_ms']:>7.2f}ms {r['compute_p99_ms']:>6.2f}ms {r['frames']:>6}  "
-            f"{r['priority']}"
+            f"{r['priority']}" + ("" if r["reason"] == "completed" else f" [{r['reason']}]")
         )
     for row in summary(rows):
         lines.append(f"{row[0]}: {row[1]} runs held (final <= {FINAL_MAX:g} rad, RMSE <= "

@@ -3,13 +3,15 @@
 :class:`RealtimeGuard` is entered around a real-time run of :class:`~.loop.RigLoop`
 (``docs/timing.md``):
 
-* **priority**: where the platform allows it, every thread of the process (the loop, the
-  link's, the virtual rig's emulated device) is put in the ``SCHED_FIFO`` class at
+* **priority**: where the platform allows it, every Python thread of the process (the loop,
+  the link's, the virtual rig's emulated device) is put in the ``SCHED_FIFO`` class at
   :data:`FIFO_PRIORITY` (Linux, with ``CAP_SYS_NICE`` or root); the workers that render and track
-  the camera's frames, started during the run, call :func:`as_worker` and drop to
-  :data:`WORKER_PRIORITY`, below it, so that a frame (several milliseconds of work that a FIFO
-  thread does not share) never keeps the loop or the device from a core; else the process's
-  nice value is lowered to :data:`NICE` (``os.setpriority``); else nothing is changed.
+  the camera's frames, started during the run, call :func:`as_worker` and go back to the
+  normal class at nice :data:`NICE`, ahead of normal programs: a frame is several milliseconds
+  of work that a FIFO thread does not share, and real-time threads together may use only part
+  of each second (the kernel's ``sched_rt_runtime_us``), which the loop and the device need;
+  else the process's nice value is lowered to :data:`NICE` (``os.setpriority``); else nothing is
+  changed.
   :attr:`RealtimeGuard.priority` says which (the run report prints it); on exit the previous
   classes and nice value are restored;
 * **garbage collection**: everything allocated in the set-up is moved out of the collector's
@@ -23,16 +25,14 @@ from __future__ import annotations
 
 import gc
 import os
+import threading
 from types import TracebackType
 
-__all__ = ["FIFO_PRIORITY", "IDLE_MARGIN_S", "NICE", "WORKER_PRIORITY", "RealtimeGuard",
-           "as_worker"]  # fmt: skip
+__all__ = ["FIFO_PRIORITY", "IDLE_MARGIN_S", "NICE", "RealtimeGuard", "as_worker"]
 
 #: SCHED_FIFO priority of the loop's threads (1..99; low: above every normal process, below
 #: the kernel's own real-time threads)
 FIFO_PRIORITY = 20
-#: SCHED_FIFO priority of the frame workers (render, tracking)
-WORKER_PRIORITY = 10
 #: nice value asked for when SCHED_FIFO is refused
 NICE = -10
 #: a collection runs only when at least this much time is left before the next deadline [s]
@@ -43,22 +43,22 @@ MIDDLE_EVERY = 50
 
 def as_worker() -> None:
     """Called first in a worker thread started during a run: a thread that inherited the
-    loop's SCHED_FIFO priority drops to :data:`WORKER_PRIORITY` (anything else: nothing)."""
+    loop's SCHED_FIFO class leaves it for the normal class at nice :data:`NICE` (anything
+    else: nothing)."""
     fifo = getattr(os, "SCHED_FIFO", None)
     try:
         if fifo is not None and os.sched_getscheduler(0) == fifo:
-            if os.sched_getparam(0).sched_priority > WORKER_PRIORITY:
-                os.sched_setscheduler(0, fifo, os.sched_param(WORKER_PRIORITY))
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            os.setpriority(os.PRIO_PROCESS, 0, NICE)  # this thread (Linux)
     except OSError:
-        pass  # lowering one's own priority is always allowed; nothing else to do
+        pass  # leaving the real-time class is always allowed; a refused nice changes nothing
 
 
 def _threads() -> list[int]:
-    """The kernel thread ids of this process (Linux), or [0] (the calling thread)."""
-    try:
-        return [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:
-        return [0]
+    """The kernel thread ids of this process's Python threads (the loop, the link's, the
+    emulated device's): not the pools of native libraries (OpenCV, BLAS), whose workers spin
+    while they wait for work and would keep a real-time thread's core."""
+    return [t.native_id for t in threading.enumerate() if t.native_id is not None]
 
 
 class RealtimeGuard:
@@ -115,7 +115,7 @@ class RealtimeGuard:
                     os.sched_setscheduler(tid, fifo, os.sched_param(FIFO_PRIORITY))
                     saved.append((tid, policy, prio.sched_priority))
                 self._saved = saved
-                return f"raised: SCHED_FIFO priority {FIFO_PRIORITY} (workers {WORKER_PRIORITY})"
+                return f"raised: SCHED_FIFO priority {FIFO_PRIORITY} (frame workers nice {NICE})"
             except OSError as exc:
                 self._saved = saved
                 self._restore()
