@@ -220,7 +220,8 @@ class RobustController:
         u0, ud0, _ = path(np.array([0.0]))
         self._plan0 = (_floats(u0[0], ud0[0], np.zeros(2)), 0.0)
         self._moves: list[tuple[float, float]] = [(0.0, 0.0)]
-        self._knots: list[tuple[float, float, float, float]] = []
+        ux0, uy0, vx0, vy0, _, _ = self._plan0[0]
+        self._knots: list[tuple[float, float, float, float]] = [(ux0, uy0, vx0, vy0)]
         self._next_outer = -math.inf
         #: (t, u_p, u_p') one period after the last step: where this step's command is meant
         #: to have the wrist at the next step on time
@@ -240,11 +241,14 @@ class RobustController:
         """The plan u_p, u_p', v at time ``t`` [s]: the MPC's predicted trajectory from its
         last step, quadratic within each MPC period, with the period's predicted move
         (``docs/timing.md``: a step that comes late finds the plan where the MPC meant it to
-        be then; beyond the horizon the last move is held)."""
+        be then; beyond the horizon the plan rests at the horizon's end)."""
         (ux, uy, vx, vy, ax, ay), t0 = self._plan0
         tau = t - t0
         period = self.settings.mpc.Ts
-        j = min(math.ceil(tau / period - 1e-9) - 1, len(self._moves) - 1)
+        j = math.ceil(tau / period - 1e-9) - 1
+        if j >= len(self._moves):  # beyond the horizon: its end, at rest
+            ux, uy, _, _ = self._knot(len(self._moves))
+            return np.array((ux, uy)), np.zeros(2), np.zeros(2)
         if j > 0:  # a later period of the prediction (only when a step came late)
             ux, uy, vx, vy = self._knot(j)
             ax, ay = self._moves[j]

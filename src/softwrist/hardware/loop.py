@@ -169,6 +169,7 @@ class RigLoop(SafeStop):
                 self._reset_controller()
                 self.estimator.reset(0.0)
                 self._targets = pretension_steps(0.0, np.zeros(2), *self._act())
+                self._tensions = np.full(self.model.tendons.count, self.config.pretension)
                 self._stage = "link"
                 self.rig.link.enable()
                 n = round(self.config.duration_s * self.config.rate_hz)
@@ -331,19 +332,20 @@ class RigLoop(SafeStop):
         """Step the controller with the newest valid frame; its travel becomes the motor
         targets, held while the marker is lost; the supervisor checks, the targets go out."""
         est = self._predict(cyc)
+        if est.holding:  # marker lost: the motors and the controller wait (docs/timing.md)
+            cyc.flags |= rig_log.FLAG_HOLD
+            cyc.targets = self._targets.copy()
+            self._supervise(cyc, est, 0.0, self._tensions)
+            return
         self._stage = "controller"
         cmd = self.ctrl.update(cyc.t, self._frame)
         self._frame = None
         cyc.v = float(self.e @ cmd.v)
-        cyc.tensions = np.asarray(cmd.tensions, dtype=float)
+        cyc.tensions = self._tensions = np.asarray(cmd.tensions, dtype=float)
         if cmd.mpc is not None:
             cyc.solve_s, cyc.qp_ok = float(cmd.mpc.solve_time_s), bool(cmd.mpc.ok)
             cyc.flags |= rig_log.FLAG_OUTER
-        if est.holding:
-            cyc.flags |= rig_log.FLAG_HOLD
-            cyc.targets = self._targets.copy()
-        else:
-            cyc.targets = np.asarray(cmd.travel, dtype=float) * self.config.stepper.steps_per_metre
+        cyc.targets = np.asarray(cmd.travel, dtype=float) * self.config.stepper.steps_per_metre
         self._supervise(cyc, est, cyc.v, cyc.tensions)
 
     def _predict(self, cyc: Cycle) -> AngleEstimate:

@@ -6,12 +6,11 @@
 * **priority**: where the platform allows it, every Python thread of the process (the loop,
   the link's, the virtual rig's emulated device) is put in the ``SCHED_FIFO`` class at
   :data:`FIFO_PRIORITY` (Linux, with ``CAP_SYS_NICE`` or root); the workers that render and track
-  the camera's frames, started during the run, call :func:`as_worker` and go back to the
-  normal class at nice :data:`NICE`, ahead of normal programs: a frame is several milliseconds
-  of work that a FIFO thread does not share, and real-time threads together may use only part
-  of each second (the kernel's ``sched_rt_runtime_us``), which the loop and the device need;
-  else the process's nice value is lowered to :data:`NICE` (``os.setpriority``); else nothing is
-  changed.
+  the camera's frames, started during the run, call :func:`as_worker` and drop to
+  :data:`WORKER_PRIORITY`, below it (a frame is several milliseconds of work that a FIFO thread
+  does not share); OpenCV's own thread pool, whose workers spin while they wait for work, is
+  reduced to one thread for the run; else the process's nice value is lowered to :data:`NICE`
+  (``os.setpriority``); else nothing is changed.
   :attr:`RealtimeGuard.priority` says which (the run report prints it); on exit the previous
   classes and nice value are restored;
 * **garbage collection**: everything allocated in the set-up is moved out of the collector's
@@ -25,14 +24,18 @@ from __future__ import annotations
 
 import gc
 import os
+import sys
 import threading
 from types import TracebackType
 
-__all__ = ["FIFO_PRIORITY", "IDLE_MARGIN_S", "NICE", "RealtimeGuard", "as_worker"]
+__all__ = ["FIFO_PRIORITY", "IDLE_MARGIN_S", "NICE", "WORKER_PRIORITY", "RealtimeGuard",
+           "as_worker"]  # fmt: skip
 
 #: SCHED_FIFO priority of the loop's threads (1..99; low: above every normal process, below
 #: the kernel's own real-time threads)
 FIFO_PRIORITY = 20
+#: SCHED_FIFO priority of the frame workers (render, tracking), below the loop's
+WORKER_PRIORITY = 10
 #: nice value asked for when SCHED_FIFO is refused
 NICE = -10
 #: a collection runs only when at least this much time is left before the next deadline [s]
@@ -43,15 +46,14 @@ MIDDLE_EVERY = 50
 
 def as_worker() -> None:
     """Called first in a worker thread started during a run: a thread that inherited the
-    loop's SCHED_FIFO class leaves it for the normal class at nice :data:`NICE` (anything
-    else: nothing)."""
+    loop's SCHED_FIFO priority drops to :data:`WORKER_PRIORITY` (anything else: nothing)."""
     fifo = getattr(os, "SCHED_FIFO", None)
     try:
         if fifo is not None and os.sched_getscheduler(0) == fifo:
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-            os.setpriority(os.PRIO_PROCESS, 0, NICE)  # this thread (Linux)
+            if os.sched_getparam(0).sched_priority > WORKER_PRIORITY:
+                os.sched_setscheduler(0, fifo, os.sched_param(WORKER_PRIORITY))
     except OSError:
-        pass  # leaving the real-time class is always allowed; a refused nice changes nothing
+        pass  # lowering one's own priority is always allowed; nothing else to do
 
 
 def _threads() -> list[int]:
@@ -77,11 +79,16 @@ class RealtimeGuard:
         self._nice: int | None = None
         self._idle = 0
         self._gc_was_on = False
+        self._cv_threads: int | None = None
 
     def __enter__(self) -> RealtimeGuard:
         if not self.enabled:
             return self
         self.priority = self._raise()
+        cv2 = sys.modules.get("cv2")
+        self._cv_threads = cv2.getNumThreads() if cv2 is not None else None
+        if cv2 is not None:
+            cv2.setNumThreads(1)
         gc.collect()
         gc.freeze()
         self._gc_was_on = gc.isenabled()
@@ -99,6 +106,9 @@ class RealtimeGuard:
         if self._gc_was_on:
             gc.enable()
         gc.unfreeze()
+        cv2 = sys.modules.get("cv2")
+        if cv2 is not None and self._cv_threads is not None:
+            cv2.setNumThreads(self._cv_threads)
         self._restore()
 
     def _raise(self) -> str:
@@ -115,7 +125,9 @@ class RealtimeGuard:
                     os.sched_setscheduler(tid, fifo, os.sched_param(FIFO_PRIORITY))
                     saved.append((tid, policy, prio.sched_priority))
                 self._saved = saved
-                return f"raised: SCHED_FIFO priority {FIFO_PRIORITY} (frame workers nice {NICE})"
+                return (
+                    f"raised: SCHED_FIFO priority {FIFO_PRIORITY} (frame workers {WORKER_PRIORITY})"
+                )
             except OSError as exc:
                 self._saved = saved
                 self._restore()
