@@ -17,6 +17,7 @@ from softwrist.io.config import load_wrist
 from softwrist.io.rig_log import RigLogWriter, log_columns, read_rig_log
 from softwrist.io.run_stats import TimingStats
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
+from softwrist.model.dynamics import actuation_matrix
 from softwrist.simulation.metrics import compute_metrics
 
 
@@ -63,7 +64,7 @@ def test_virtual_plant_settles_where_tendon_and_backbone_balance() -> None:
     plant.command([0, 0, 300, 300], True)  # pull the two ulnar tendons (5 and 4)
     plant.advance_to(1.5)
     f = plant.tensions()
-    q_alpha = float(plant.plant.fast.B[0] @ f)
+    q_alpha = float(actuation_matrix(p)[0] @ f)  # the plant is compiled: the model's B
     assert plant.x[0] > 0.05 and abs(plant.x[1]) < 1e-9
     assert math.isclose(q_alpha, p.stiffness * plant.x[0], rel_tol=0.02)  # statics: Q = kb u
     assert np.allclose(plant.motor_pos, [0, 0, 300, 300])
