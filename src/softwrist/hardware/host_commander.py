@@ -57,6 +57,12 @@ class HostCommander:
 
     def command(self, loop: RigLoop, cyc: Cycle, frame: Frame | None) -> None:
         """Step the controller; its travel becomes the targets, held while the marker is lost."""
+        assert cyc.est is not None
+        if cyc.est.holding:  # marker lost: the motors and the controller wait (docs/timing.md)
+            cyc.flags |= rig_log.FLAG_HOLD
+            cyc.targets = loop._targets.copy()
+            cyc.tensions = loop._tensions
+            return
         loop._stage = "controller"
         cmd = self.ctrl.update(cyc.t, frame)
         health = getattr(self.ctrl, "health", None)  # a design's gates (docs/health.md)
@@ -67,12 +73,7 @@ class HostCommander:
         if cmd.mpc is not None:
             cyc.solve_s, cyc.qp_ok = float(cmd.mpc.solve_time_s), bool(cmd.mpc.ok)
             cyc.flags |= rig_log.FLAG_OUTER
-        assert cyc.est is not None
-        if cyc.est.holding:
-            cyc.flags |= rig_log.FLAG_HOLD
-            cyc.targets = loop._targets.copy()
-        else:
-            cyc.targets = np.asarray(cmd.travel, dtype=float) * loop.config.stepper.steps_per_metre
+        cyc.targets = np.asarray(cmd.travel, dtype=float) * loop.config.stepper.steps_per_metre
 
     def send(self, loop: RigLoop, cyc: Cycle) -> None:
         """The checked targets go out."""
