@@ -24,6 +24,7 @@ from softwrist.hardware.camera_model import (
     load_transform,
 )
 from softwrist.hardware.clock import LateClock
+from softwrist.hardware.host_commander import HostCommander
 from softwrist.hardware.loop import LoopConfig, RigLoop, RunOutcome
 from softwrist.hardware.serial_link import LinkConfig
 from softwrist.hardware.tracking import ArcTracker
@@ -85,7 +86,8 @@ def late_run(
     path = tmp_path / f"{plant}.csv"
     log = RigLogWriter(path, MODEL.tendons.labels, {"gamma": 0.0, "motion_start": 0.3})
     ctrl = make_controller("robust", MODEL, 0.0, stepper=stepper, spring=spring)
-    loop = RigLoop(rig, ArcTracker(CALIB, BASE, MARKER), ctrl, MODEL, ref, cfg, clock, log)
+    commander = HostCommander(ctrl, RATE)
+    loop = RigLoop(rig, ArcTracker(CALIB, BASE, MARKER), commander, MODEL, ref, cfg, clock, log)
     try:
         outcome = loop.run()
     finally:

@@ -153,6 +153,7 @@ def health_limits(
     tendon_stiffness: float,
     noise_std: float = CAMERA_NOISE_SIGMA,
     frame_age_max: float = FRAME_AGE_MAX_S,
+    plan_span: float | None = None,
 ) -> HealthLimits:
     """The limits of a design (``docs/health.md``, Section 1).
 
@@ -172,6 +173,9 @@ def health_limits(
         Camera noise the design assumes [rad].
     frame_age_max : float
         Largest age of a frame [s].
+    plan_span : float, optional
+        How far ahead of its last outer step the design's plan stays valid [s] (the robust
+        design follows the MPC's whole predicted sequence: its horizon); default ``outer_Ts``.
     """
     arms = np.hypot(B[0], B[1])
     t = model.tendons
@@ -187,7 +191,7 @@ def health_limits(
         frame_future=Ts,
         frame_age_max=frame_age_max,
         time_max=TIME_MAX_S,
-        time_jump_max=outer_Ts + 2 * Ts,
+        time_jump_max=(outer_Ts if plan_span is None else plan_span) + 2 * Ts,
         theta_min=(lo - 1.0) * kb,
         theta_max=(hi - 1.0) * kb,
         disturbance_max=q_max,

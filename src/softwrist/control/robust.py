@@ -313,6 +313,7 @@ class RobustController:
             model, self.B, m0, Ts=s.Ts, outer_Ts=s.mpc.Ts, tendon_stiffness=s.tendon_stiffness,
             noise_std=s.observer.noise_std,
             frame_age_max=min(FRAME_AGE_MAX_S, self.observer.history_span),
+            plan_span=s.mpc.p * s.mpc.Ts,  # the plan follows the MPC's predicted sequence
         )  # fmt: skip
         self._clock = Clock(self.limits, s.Ts, self.health)
         self.observer.gate = FrameGate(self.limits, self.health)
