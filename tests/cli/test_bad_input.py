@@ -578,6 +578,13 @@ def _log_text(rows: int = 400, alpha: Callable[[float], float] | None = None) ->
     return out.getvalue()
 
 
+def _cut_row(text: str, k: int) -> str:
+    """``text`` with row ``k`` (0: the header) missing its last value."""
+    lines = text.splitlines()
+    lines[k] = lines[k].rsplit(",", 1)[0]
+    return "\n".join(lines) + "\n"
+
+
 #: Stiffness of the default wrist [N m/rad], which :func:`_log_text` logs.
 KB = 0.5
 
@@ -591,7 +598,8 @@ def identify_cases() -> Iterator[Case]:
         "latin-1": (b"t,alpha,gamma,F1,F2,F4,F5\n" + b"\xe9\xe8,1\n" * 30, "reject", "log.csv"),
         "never moves": (_log_text(alpha=lambda t: 0.0), "reject", "move"),
         "constant angle": (_log_text(alpha=lambda t: 0.2), "reject", "move"),
-        "last row cut": (cut, "ok", ""),
+        "last row cut": (cut, "reject", "truncated"),
+        "a row missing a column": (_cut_row(good, 100), "reject", "truncated"),
         "empty": ("", "reject", "log.csv"),
         "header only": ("t,alpha,gamma,F1,F2,F4,F5\n", "reject", "log.csv"),
         "missing F5": (good.replace(",F5", ",G5"), "reject", "F5"),
@@ -635,8 +643,9 @@ def track_cases() -> Iterator[Case]:
         expect="ok",
     )
     yield Case(
-        "track", "track only unreadable images", argv, (("frames/a.png", b"junk"),), expect="ok"
-    )
+        "track", "track only unreadable images", argv, (("frames/a.png", b"junk"),),
+        names="no readable image",
+    )  # fmt: skip
     yield Case(
         "track", "track folder without images", argv, (("frames/x.txt", "x"),), names="frames"
     )
@@ -1063,25 +1072,21 @@ def test_track_flags_an_unreadable_image_and_goes_on(assets: Path, tmp_path: Pat
     assert "3 frames, 2 valid, 1 unreadable" in err.getvalue()
 
 
-def test_identify_fits_the_complete_rows_of_a_cut_log(tmp_path: Path) -> None:
+def test_identify_refuses_a_cut_log(tmp_path: Path) -> None:
+    """A log cut short (a row without its last values) is refused, where the whole is fitted."""
     from softwrist.io.config import load_wrist
     from softwrist.io.identify import read_log
 
     text = _log_text()
     (tmp_path / "whole.csv").write_text(text)
     (tmp_path / "cut.csv").write_text(text[: text.rstrip("\n").rfind(",")])
-    whole = read_log(tmp_path / "whole.csv", load_wrist())
-    cut = read_log(tmp_path / "cut.csv", load_wrist())
-    assert (whole.dropped, cut.dropped) == (0, 1)
-    assert cut.t.size == whole.t.size - 1 == 399
-    np.testing.assert_array_equal(cut.tensions, whole.tensions[:-1])
-    out = io.StringIO()
+    assert read_log(tmp_path / "whole.csv", load_wrist()).t.size == 400
+    err = io.StringIO()
     argv = ["identify", "--log", str(tmp_path / "cut.csv"), "--out", str(tmp_path / "f.toml")]
-    with contextlib.redirect_stdout(out):
-        assert cli_main.main(argv) == 0
-    assert "left out 1 incomplete row(s)" in out.getvalue()
-    fitted = load_wrist(tmp_path / "f.toml")
-    assert abs(fitted.stiffness - KB) < 0.01 * KB
+    with contextlib.redirect_stderr(err):
+        assert cli_main.main(argv) == 2
+    assert err.getvalue().count("\n") == 1 and "1 row(s) have fewer values" in err.getvalue()
+    assert not (tmp_path / "f.toml").exists()
 
 
 def test_identify_reads_a_run_log(assets: Path) -> None:

@@ -65,7 +65,7 @@ def test_export_checks_the_output_before_anything(tmp_path: Path) -> None:
 
 
 def test_twin_settings_start_from_the_preset() -> None:
-    s = twin_settings("paper-rig", ["friction=0.05", "disc_contact=off"])
+    s = twin_settings("paper-rig", ["friction=0.05", "disc_contact=false"])
     assert s.friction == 0.05 and not s.disc_contact
     assert s.stiffness_scale == twin_settings("paper-rig", []).stiffness_scale
     assert twin_settings("ideal", []).friction == 0.0

@@ -98,8 +98,6 @@ def run(args: argparse.Namespace) -> int:
         fit_friction=args.fit_friction,
         window_s=args.window,
     )
-    if log.dropped:
-        print(f"{args.log}: left out {log.dropped} incomplete row(s) at the end (cut by a crash?)")
     print(f"samples {fit.samples}   residual RMS {fit.residual_rms:.3e} N m")
     values = {
         "stiffness": (fit.stiffness, "N m/rad"),

@@ -160,6 +160,21 @@ def _frames(source: Any) -> Frames:
             yield t, image, ""
 
 
+def _until_readable(frames: Frames, source: Any, spec: str) -> list[tuple[float, Any, str]]:
+    """The frames up to the first readable image (nothing is written before it); ConfigError
+    if the source ends without one (every file of a folder unreadable, an empty video)."""
+    buffered = []
+    for frame in frames:
+        buffered.append(frame)
+        if frame[1] is not None:
+            return buffered
+    if isinstance(source, ImageDirSource):
+        raise ConfigError(f"--source {spec}: {source.summary()}")
+    if not spec.isdigit():
+        raise ConfigError(f"--source {spec}: the video has no frame")
+    raise DeviceError(f"--source {spec}: the camera gave no frame")
+
+
 def _calibrate_base(
     frames: Frames, spec: BaseMarkerSpec, calib: CameraCalibration, marker: MarkerConfig, n: int
 ) -> tuple[RigidTransform, list[tuple[float, np.ndarray | None, str]]]:
@@ -281,6 +296,7 @@ def run(args: argparse.Namespace) -> int:
         frames: Frames = _frames(source)
         if args.max_frames is not None:
             frames = itertools.islice(frames, args.max_frames)
+        frames = itertools.chain(_until_readable(frames, source, args.source), frames)
         buffered: list[tuple[float, np.ndarray | None, str]] = []
         if isinstance(base, BaseMarkerSpec):
             base, buffered = _calibrate_base(frames, base, calib, marker, args.base_frames)
@@ -303,6 +319,8 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"softwrist track: {n_frames} frames, {n_valid} valid{bad} -> {args.out}", file=sys.stderr
     )
+    if isinstance(source, ImageDirSource) and source.unreadable:
+        print(f"softwrist track: {source.summary()}", file=sys.stderr)
     if refused:
         kinds = ", ".join(f"{n} {kind}" for kind, n in refused.most_common())
         print(f"softwrist track: refused: {kinds} (tone curve {tracker.tone})", file=sys.stderr)

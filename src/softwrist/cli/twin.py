@@ -15,7 +15,7 @@ from typing import Any
 
 from softwrist.cli.options import add_wrist_option, check_output_file
 from softwrist.errors import ConfigError
-from softwrist.io.config import load_wrist, parse_assignments
+from softwrist.io.config import load_wrist, parse_assignments, parse_bool
 from softwrist.simulation.mjcf import TWIN_PRESETS, TwinSettings, twin_preset
 from softwrist.simulation.study import with_payload
 
@@ -23,7 +23,6 @@ __all__ = ["TWIN_SETTINGS", "add_twin_options", "register", "run", "twin_setting
 
 #: The names ``--twin-set`` accepts (the fields of TwinSettings).
 TWIN_SETTINGS = tuple(f.name for f in dataclasses.fields(TwinSettings))
-_TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
 
 
 def add_twin_options(p: argparse.ArgumentParser) -> None:
@@ -51,9 +50,7 @@ def _value(name: str, raw: str, field: dataclasses.Field[Any]) -> object:
     if name in ("torsion_ratio", "damping_ratio") and word == "none":
         return None
     if field.type in ("bool", bool):
-        if word not in _TRUE + _FALSE:
-            raise ConfigError(f"--twin-set {name}={raw!r}: the value must be true or false")
-        return word in _TRUE
+        return parse_bool(f"--twin-set {name}", raw)
     if field.type in ("str", str):
         return raw.strip()
     try:

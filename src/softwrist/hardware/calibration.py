@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from softwrist.errors import ConfigError, DeviceError, SolverError
 from softwrist.hardware.aruco import BaseMarkerEstimator, detect_markers, make_detector, to_gray
 from softwrist.hardware.camera_model import CameraCalibration, RigidTransform
+from softwrist.hardware.image_files import image_problem, read_image
 from softwrist.hardware.tone_fit import EdgeSamples, ToneFit, board_edge_samples, fit_tone
 from softwrist.hardware.video import VideoFileSource
 
@@ -82,11 +83,13 @@ def image_files(folder: str | Path) -> list[Path]:
 
 
 def read_gray(path: Path) -> GrayImage:
-    """A grey image; ConfigError if the file cannot be decoded."""
-    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    """A grey image; ConfigError if the file cannot be decoded or claims a huge size
+    (:func:`~softwrist.hardware.image_files.read_image`)."""
+    img = read_image(path, cv2.IMREAD_GRAYSCALE)
     if img is None:
-        raise ConfigError(f"{path}: cannot read as an image")
-    return np.asarray(img, dtype=np.uint8)
+        why = image_problem(path) or "cannot be decoded"
+        raise ConfigError(f"{path}: cannot read as an image: {why}")
+    return img
 
 
 def read_frames(source: str | Path) -> Iterator[GrayImage]:

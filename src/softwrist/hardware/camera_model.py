@@ -401,14 +401,26 @@ def load_transform(path: str | Path, key: str = "camera_T_base") -> RigidTransfo
     """Load the 4x4 transform ``key`` from a YAML/XML/JSON file.
 
     If ``key`` is absent but its inverse is stored (``base_T_camera`` for ``camera_T_base``:
-    names read ``target_T_source``), the inverse is returned.
+    names read ``target_T_source``), the inverse is returned. A ``camera_T_*`` transform must
+    put its origin in front of the camera (z > 0 in the camera frame).
     """
     data = read_config_file(path)
     if key not in data and "_T_" in key:
         a, b = key.split("_T_", 1)
         if f"{b}_T_{a}" in data:
-            return _transform(data, f"{b}_T_{a}", path).inverse()
-    return _transform(data, key, path)
+            return _in_front(_transform(data, f"{b}_T_{a}", path).inverse(), key, path)
+    return _in_front(_transform(data, key, path), key, path)
+
+
+def _in_front(t: RigidTransform, key: str, path: str | Path) -> RigidTransform:
+    """``t``; a ``camera_T_*`` whose origin is not in front of the camera (z <= 0: behind it,
+    where no marker on the wrist can ever be seen) raises ConfigError."""
+    if key.startswith("camera_T_") and not t.translation[2] > 0.0:
+        raise ConfigError(
+            f"{path}: {key} puts the {key[9:]} origin at z = {t.translation[2]:.4g} m, behind "
+            "the camera (its optical axis is +z: z must be > 0)"
+        )
+    return t
 
 
 def load_marker_config(path: str | Path) -> MarkerConfig:

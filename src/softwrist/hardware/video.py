@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.errors import ConfigError, DeviceError
+from softwrist.hardware.image_files import image_problem, read_image
 
 __all__ = [
     "IMAGE_SUFFIXES",
@@ -83,11 +84,34 @@ class ImageDirSource(_Closable):
         )
         if not self.files:
             raise ConfigError(f"image directory {self.path} has no image files")
+        #: Why each file that could not be read was not (file name -> reason), as read.
+        self.unreadable: dict[str, str] = {}
+        for f in self.files:  # every header first: a file claiming a huge image refuses all
+            problem = image_problem(f)
+            if problem is not None:
+                self.unreadable[f.name] = problem
+        if len(self.unreadable) == len(self.files):
+            raise ConfigError(f"image directory {self.path}: {self.summary()}")
+
+    def summary(self) -> str:
+        """What could not be read: ``no readable image of N: a.png: empty; ...`` or ``K
+        unreadable of N: ...`` (the first five files named, with why)."""
+        names = [f"{name}: {why}" for name, why in self.unreadable.items()]
+        more = f" and {len(names) - 5} more" if len(names) > 5 else ""
+        n = len(self.unreadable)
+        head = "no readable image" if n == len(self.files) else f"{n} unreadable"
+        return f"{head} of {len(self.files)}: {'; '.join(names[:5])}{more}"
 
     def read(self, index: int) -> Image | None:
-        """Image number ``index`` (sorted by name), or None if the file cannot be read."""
-        image = cv2.imread(str(self.files[index]), cv2.IMREAD_UNCHANGED)
-        return None if image is None else np.asarray(image, dtype=np.uint8)
+        """Image number ``index`` (sorted by name), or None if the file cannot be read (its
+        reason in :attr:`unreadable`)."""
+        f = self.files[index]
+        if f.name in self.unreadable:
+            return None
+        image = read_image(f)
+        if image is None:
+            self.unreadable[f.name] = image_problem(f) or "cannot be decoded: a corrupt file"
+        return image
 
     def __iter__(self) -> Iterator[tuple[float, Image]]:
         for i, f in enumerate(self.files):
@@ -158,7 +182,13 @@ class CameraSource(_CaptureSource):
     """
 
     def __init__(self, index: int, size: tuple[int, int] | None = None) -> None:
-        super().__init__(cv2.VideoCapture(int(index)), f"camera {index}")
+        level = cv2.utils.logging.getLogLevel()
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)  # no camera: 1 line
+        try:
+            capture = cv2.VideoCapture(int(index))
+        finally:
+            cv2.utils.logging.setLogLevel(level)
+        super().__init__(capture, f"camera {index}")
         if size is not None:
             self._cap.set(cv2.CAP_PROP_FRAME_WIDTH, size[0])
             self._cap.set(cv2.CAP_PROP_FRAME_HEIGHT, size[1])

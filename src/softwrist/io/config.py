@@ -34,6 +34,7 @@ __all__ = [
     "apply_overrides",
     "load_wrist",
     "parse_assignments",
+    "parse_bool",
     "preset_path",
     "read_toml",
     "save_wrist",
@@ -270,7 +271,13 @@ OVERRIDE_UNITS = {
 }
 
 
-_TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
+def parse_bool(name: str, raw: str) -> bool:
+    """The boolean ``NAME=VALUE`` item ``raw``: ``true`` or ``false`` (any case), as in TOML;
+    ``yes``, ``1``, ``on`` ... raise ConfigError naming ``name`` (one spelling, no guessing)."""
+    word = raw.strip().lower()
+    if word not in ("true", "false"):
+        raise ConfigError(f"{name}={raw!r}: the value must be true or false")
+    return word == "true"
 
 
 def parse_assignments(items: Sequence[str], option: str = "--plant-set") -> dict[str, str]:
@@ -293,7 +300,7 @@ def parse_assignments(items: Sequence[str], option: str = "--plant-set") -> dict
 def apply_overrides(p: WristParams, settings: Mapping[str, str]) -> WristParams:
     """A copy of ``p`` with ``NAME=VALUE`` overrides (names from :data:`OVERRIDE_ALIASES`).
 
-    ``gravity_on`` takes true/false (1/0, yes/no, on/off); every other value must be a number
+    ``gravity_on`` takes true or false (:func:`parse_bool`); every other value must be a number
     in the field's range. Raises ConfigError naming the override.
     """
     out = p
@@ -302,10 +309,7 @@ def apply_overrides(p: WristParams, settings: Mapping[str, str]) -> WristParams:
             raise ConfigError(f"unknown parameter {name!r}; allowed: {', '.join(OVERRIDE_ALIASES)}")
         target = OVERRIDE_ALIASES[name]
         if target == "gravity_on":
-            word = raw.strip().lower()
-            if word not in _TRUE + _FALSE:
-                raise ConfigError(f"{name}={raw!r}: the value must be true or false")
-            out = replace(out, gravity_on=word in _TRUE)
+            out = replace(out, gravity_on=parse_bool(name, raw))
             continue
         try:
             value = float(raw)

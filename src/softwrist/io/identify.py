@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from scipy.signal import savgol_filter
 
 from softwrist.errors import ConfigError
-from softwrist.io.logs import FLAG_STOPPING, read_table
+from softwrist.io.logs import FLAG_STOPPING, LogTable, read_table
 from softwrist.model.actuation import step_towards
 from softwrist.model.dynamics import damping_coefficient
 from softwrist.model.params import WristParams
@@ -88,8 +88,6 @@ class TrajectoryLog:
     alpha: FloatArray
     gamma: FloatArray
     tensions: FloatArray
-    dropped: int = 0
-    """Incomplete rows left out at the end of the file (a crash while it was written)."""
 
 
 @dataclass(frozen=True)
@@ -130,11 +128,10 @@ def read_log(path: str | Path, wrist: WristParams) -> TrajectoryLog:
     A ``trajectory.csv`` of ``softwrist simulate``, a log of ``softwrist run`` (the one format,
     :func:`softwrist.io.logs.read_log`: the estimate where the true angle is unknown, the safe
     stop left out) or any CSV with the columns ``t, alpha, gamma, F<label>``. Rows cut short
-    (a crash while logging) are dropped and counted in :attr:`TrajectoryLog.dropped`; any
-    other bad row, a file that is not UTF-8 text, or fewer than 20 finite samples raise
-    ConfigError.
+    (a truncated or damaged file), any other bad row, a file that is not UTF-8 text, or fewer
+    than 20 finite samples raise ConfigError.
     """
-    table = read_table(path)
+    table = _complete_table(path)
     r = table.result()
     labels = list(r.tendon_labels)
     missing = [f"F{k}" for k in wrist.tendons.labels if k not in labels]
@@ -146,7 +143,20 @@ def read_log(path: str | Path, wrist: WristParams) -> TrajectoryLog:
         raise ConfigError(
             f"{table.path}: need >= 20 rows of finite numbers, got {data.shape[0]} rows"
         )
-    return TrajectoryLog(data[:, 0], data[:, 1], data[:, 2], data[:, 3:], table.dropped)
+    return TrajectoryLog(data[:, 0], data[:, 1], data[:, 2], data[:, 3:])
+
+
+def _complete_table(path: str | Path) -> LogTable:
+    """The log ``path`` (:func:`~softwrist.io.logs.read_table`); ConfigError if a row is cut
+    short: a fit of a truncated file would pass for a fit of the whole run."""
+    table = read_table(path)
+    if table.dropped:
+        raise ConfigError(
+            f"{table.path}: {table.dropped} row(s) have fewer values than the header (a "
+            "truncated or damaged log); identify fits complete logs only: remove the cut row(s) "
+            "to fit the rest"
+        )
+    return table
 
 
 @dataclass(frozen=True, eq=False)
@@ -195,9 +205,9 @@ def read_length_log(path: str | Path, wrist: WristParams) -> LengthLog:
     ------
     ConfigError
         A missing column or sidecar setting (a simulation's ``trajectory.csv`` has no motor
-        positions).
+        positions), a row cut short.
     """
-    table = read_table(path)
+    table = _complete_table(path)
     r = table.result()
     pos = [f"motor_F{k}_pos" for k in wrist.tendons.labels]
     tgt = [f"motor_F{k}_target" for k in wrist.tendons.labels]
