@@ -194,3 +194,95 @@ def test_target_beyond_the_bending_limit_is_clamped_with_a_warning(
     timing = json.loads(log.with_suffix(".timing.json").read_text())
     assert timing["reason"] == "completed" and timing["warnings"]
     assert os.path.getsize(log) > 0
+
+
+def test_ctrl_c_while_the_report_is_written_exits_130_with_the_log_whole(tmp_path: Path) -> None:
+    """A real SIGINT at a moment the test holds: LOG.timing.json is a FIFO, so the report, past
+    its timing table (read from the unbuffered stdout), waits in opening it until the test
+    reads it. The run had completed: the log is whole, the sidecar gets the outcome, and the
+    exit status is 130 with one line (it was killed by SIGINT, -2, or exited 0)."""
+    log = tmp_path / "run.csv"
+    fifo = log.with_suffix(".timing.json")
+    os.mkfifo(fifo)
+    proc = subprocess.Popen(
+        [*SOFTWRIST, "run", "--virtual", "--fast", "--duration", "1", "--log", str(log)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )  # fmt: skip
+    assert proc.stdout is not None
+    table = [proc.stdout.readline()]
+    assert table[0].startswith("timing:"), (table, proc.communicate())
+    proc.send_signal(signal.SIGINT)  # the report is between its table and the timing file
+    with fifo.open() as fh:  # lets the report go on
+        timing = json.loads(fh.read())
+    out, err = proc.communicate(timeout=120)
+    err = messages(err)
+    assert proc.returncode == 130, err
+    assert err == (
+        "softwrist run: completed; interrupted (Ctrl-C) while the report was written; the log "
+        "and its sidecar are complete\n"
+    )
+    assert timing["reason"] == "completed" and timing["motors_disabled_confirmed"] is True
+    side = json.loads(log.with_suffix(".json").read_text())
+    assert side["outcome"]["reason"] == "completed" and side["outcome"]["ramp_completed"]
+    assert "tracking RMSE" in out  # the rest of the report was printed
+    assert read_rig_log(log).t.size == 100  # 1 s at 100 Hz, every row
+    assert stop_events(log)[-1] == "motors disabled: confirmed by the device"
+
+
+#: ``softwrist run`` as a program, held at a moment of its shutdown the test chooses: in an exit
+#: handler registered after the command (HOLD=atexit: it waits on the FIFO argv[1]), or in the
+#: module teardown that follows the exit handlers (HOLD=teardown: a global's __del__, run
+#: after Python has put SIGINT back to its default action).
+_HELD_PROGRAM = """
+import atexit, os, sys, time
+from softwrist.cli.main import main
+
+class Hold:
+    def __del__(self):
+        os.write(1, b"teardown\\n")
+        time.sleep(60)
+
+def wait(path=sys.argv.pop(1)):
+    os.write(1, b"atexit\\n")
+    open(path).read()
+
+if os.environ["HOLD"] == "teardown":
+    hold = Hold()
+status = main()
+if os.environ["HOLD"] == "atexit":
+    atexit.register(wait)
+sys.exit(status)
+"""
+
+
+@pytest.mark.parametrize("hold", ["atexit", "teardown"])
+def test_ctrl_c_in_the_shutdown_after_the_report_exits_130_not_killed(
+    tmp_path: Path, hold: str
+) -> None:
+    """A Ctrl-C while the exit handlers run ends the process with 130 (it was 0: Python
+    ignored the KeyboardInterrupt there); the module teardown, where SIGINT used to kill the
+    process (-2), is never reached: the program ends after its exit handlers."""
+    script, fifo = tmp_path / "held.py", tmp_path / "hold"
+    script.write_text(_HELD_PROGRAM)
+    os.mkfifo(fifo)
+    proc = subprocess.Popen(
+        [sys.executable, str(script), str(fifo), "run", "--virtual", "--fast", "--duration",
+         "0.3", "--log", str(tmp_path / "run.csv")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1", "HOLD": hold},
+    )  # fmt: skip
+    assert proc.stdout is not None
+    lines = []
+    for line in proc.stdout:
+        lines.append(line)
+        if line in ("atexit\n", "teardown\n"):
+            proc.send_signal(signal.SIGINT)
+            break
+    _, err = proc.communicate(timeout=120)
+    assert any(line.startswith("frames:") for line in lines), lines  # the whole report
+    if hold == "atexit":
+        assert lines[-1] == "atexit\n" and proc.returncode == 130, (proc.returncode, err)
+    else:
+        assert "teardown\n" not in lines and proc.returncode == 0, (proc.returncode, err)
+    assert messages(err) == ""

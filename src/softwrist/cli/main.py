@@ -10,10 +10,13 @@ device, a solver, the file system, or a bug) exits 1; Ctrl-C exits 130.
 from __future__ import annotations
 
 import argparse
+import atexit
+import contextlib
 import copy
 import importlib
 import os
 import re
+import signal
 import sys
 import warnings
 from collections.abc import Callable, Iterator, Sequence
@@ -152,7 +155,47 @@ def _warning_printer(name: str, default: Callable[..., None]) -> Callable[..., N
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status (:data:`EXIT_STATUSES`)."""
+    """Run the command line; returns the exit status (:data:`EXIT_STATUSES`).
+
+    As the program (``argv`` None: the ``softwrist`` script, ``python -m``), the process ends
+    with that status right after the interpreter's exit handlers (:mod:`atexit`), without the
+    second of module teardown in which a Ctrl-C used to kill it (Python puts SIGINT back to its
+    default action for that); a Ctrl-C after the command has returned exits 130. stdout and
+    stderr are flushed first, so nothing the command wrote is lost.
+    """
+    if argv is None:
+        atexit.register(_end_process)  # registered first: runs after every library's handler
+    status = _main(argv)
+    if argv is None:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        except KeyboardInterrupt:
+            status = 130
+        finally:
+            signal.signal(signal.SIGINT, _exit_interrupted)
+            _STATUS.append(status)
+    return status
+
+
+#: The program's exit status, once :func:`main` has it (for :func:`_end_process`).
+_STATUS: list[int] = []
+
+
+def _exit_interrupted(signum: int, frame: object) -> None:
+    os._exit(128 + signum)  # everything was written and flushed; only the shutdown is left
+
+
+def _end_process() -> None:
+    if not _STATUS:  # main did not return (a usage error, --help): the usual shutdown
+        return
+    with contextlib.suppress(OSError, ValueError):
+        sys.stdout.flush()
+        sys.stderr.flush()
+    os._exit(_STATUS[-1])
+
+
+def _main(argv: Sequence[str] | None) -> int:
     try:
         parser = build_parser()  # imports every subcommand (numpy, scipy, OpenCV): seconds
     except KeyboardInterrupt:

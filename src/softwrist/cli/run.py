@@ -12,7 +12,8 @@ or SIGHUP. The log and the timing file record the stop, its cause and whether th
 confirmed the motors disabled (``motors_disabled_confirmed``); when the host could not command
 the stop, the device's watchdog disables them and the message says so. Exit status: 0 completed,
 1 after a safe stop or a warning (a target clamped to the bending limit), 2 bad input, 128 + the
-signal after Ctrl-C (130), SIGTERM (143) or SIGHUP (129).
+signal after Ctrl-C (130), SIGTERM (143) or SIGHUP (129); a signal once the loop has ended lets
+the report finish (the log and its sidecar complete) and then gives the same status.
 
 The controller is the robust design by default (``--design robust``); ``--design paper`` runs
 the paper's ID-MPC, both from the one registry of designs (``softwrist simulate`` takes the same
@@ -173,7 +174,9 @@ def run(args: argparse.Namespace) -> int:
     """
     try:
         with stop_signals() as signals:
-            return _run(args, signals)
+            status = _run(args, signals)
+            # a signal after the report decided the status, before the handlers are restored
+            return 128 + signals.pending if signals.pending and status < 128 else status
     except (KeyboardInterrupt, StopSignal) as exc:
         name = "Ctrl-C" if isinstance(exc, KeyboardInterrupt) else str(exc)[13:-1]
         print(f"softwrist run: interrupted ({name}) while starting; the motors were not "
@@ -206,7 +209,7 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
             rig = VirtualRig(plant, cam, rng, realtime=not args.fast, link_config=link_cfg)
         with rig:
             outcome = _execute(args, rig, clock, model, cfg, tracker, signals)
-        return report(args, outcome)
+        return report(args, outcome, signals)
     link = (OnboardLink if args.onboard else SerialLink)(args.port, link_cfg)
     link.open()
     clock = RealTimeClock()
@@ -216,4 +219,4 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
     finally:
         camera.close()
         link.close()
-    return report(args, outcome)
+    return report(args, outcome, signals)

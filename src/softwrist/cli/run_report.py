@@ -8,6 +8,7 @@ clean run gets one line on stderr (exit status: :mod:`softwrist.cli.run`).
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -19,6 +20,7 @@ from softwrist.hardware.loop import (
     LoopConfig,
     RunOutcome,
 )
+from softwrist.hardware.safety import StopSignals
 from softwrist.io.export import Format, export_log
 from softwrist.io.rig_log import record_outcome
 from softwrist.model.params import WristParams
@@ -50,9 +52,13 @@ def log_meta(
     }
 
 
-def report(args: argparse.Namespace, outcome: RunOutcome) -> int:
+def report(args: argparse.Namespace, outcome: RunOutcome, signals: StopSignals) -> int:
     """Print the timing table and the metrics, write LOG.timing.json, the outcome in the log's
-    metadata and ``--format``'s export; the exit status (:func:`final_status`)."""
+    metadata and ``--format``'s export; the exit status (:func:`final_status`).
+
+    ``signals`` is deferred (the motors are off): a Ctrl-C, SIGTERM or SIGHUP while the report
+    is written is recorded, the report finished (the log and its sidecar complete), and the
+    exit status is then 128 + the signal."""
     print(outcome.timing.table(simulated=bool(args.virtual and args.fast)))
     extra: dict[str, object] = {
         "reason": outcome.reason,
@@ -83,7 +89,8 @@ def report(args: argparse.Namespace, outcome: RunOutcome) -> int:
             f"alpha) {m.rmse_rad:.4f} rad, settling {settle}, final error "
             f"{m.steady_state_error_rad:.4f} rad; log {args.log}"
         )
-    return final_status(outcome, saved)
+    sys.stdout.flush()  # the report is out before the status is decided
+    return final_status(outcome, saved, signals.pending)
 
 
 def _export(log: Path, fmt: Format) -> str:
@@ -95,20 +102,33 @@ def _export(log: Path, fmt: Format) -> str:
     return ""
 
 
-def final_status(outcome: RunOutcome, saved: str) -> int:
-    """One line on stderr for anything but a clean run; the exit status (module docstring)."""
+def final_status(outcome: RunOutcome, saved: str, pending: int | None = None) -> int:
+    """One line on stderr for anything but a clean run; the exit status (module docstring).
+
+    ``pending``: a signal that came after the loop, while the report was written: 128 + it (a
+    run stopped by a signal keeps that signal's status), named at the end of the line."""
     log = f"; {outcome.log_error}" if outcome.log_error and outcome.completed else ""
-    if outcome.completed and not outcome.warnings and not saved and not log:
+    late = ""
+    if pending and not outcome.interrupted_by:
+        name = "Ctrl-C" if pending == signal.SIGINT else signal.Signals(pending).name
+        late = f"interrupted ({name}) while the report was written; the log and its sidecar " \
+               "are complete"  # fmt: skip
+    status = 128 + pending if late and pending else 1
+    if outcome.completed and not (outcome.warnings or saved or log):
+        if late:
+            print(f"softwrist run: completed; {late}", file=sys.stderr)
+            return status
         return 0
+    late = f"; {late}" if late else ""
     if outcome.completed:
         warned = "; ".join(outcome.warnings) or "completed"
-        print(f"softwrist run: warning: {warned}{log}{saved}", file=sys.stderr)
-        return 1
+        print(f"softwrist run: warning: {warned}{log}{saved}{late}", file=sys.stderr)
+        return status
     motors = "motors disabled (confirmed by the device)"
     if not outcome.disabled:
         motors = (
             f"motors_disabled_confirmed: false ({outcome.stop_problem}): the host could not "
             "command the ramp, the device watchdog is relied on to disable the motors"
         )
-    print(f"softwrist run: safe stop: {outcome.reason}; {motors}{saved}", file=sys.stderr)
-    return 128 + outcome.interrupted_by if outcome.interrupted_by else 1
+    print(f"softwrist run: safe stop: {outcome.reason}; {motors}{saved}{late}", file=sys.stderr)
+    return 128 + outcome.interrupted_by if outcome.interrupted_by else status
