@@ -55,6 +55,17 @@ def _wait_for_file(path: Path, proc: subprocess.Popen[bytes]) -> dict:
     raise RuntimeError("dask scheduler did not start")
 
 
+def start_scheduler(d: Path) -> tuple[subprocess.Popen[bytes], Path]:
+    """A plain-TCP ``dask scheduler`` on 127.0.0.1 at a free port; (process, scheduler file)."""
+    sfile = d / "scheduler.json"
+    sched = subprocess.Popen(
+        [DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+         "--scheduler-file", str(sfile)],
+        stdout=(d / "scheduler.log").open("wb"), stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    return sched, sfile
+
+
 def start_worker(scheduler_file: Path, name: str, log: Path) -> subprocess.Popen[bytes]:
     """A single-threaded ``dask worker`` without a nanny (so SIGKILL kills the worker)."""
     return subprocess.Popen(

@@ -4,17 +4,16 @@ tiny campaign spec of short runs."""
 from __future__ import annotations
 
 import signal
-import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from campaign_helpers import (
-    DASK,
     TINY_SPEC,
     Cluster,
     _wait_for_file,
     softwrist,
+    start_scheduler,
     start_worker,
     wait_for_workers,
 )
@@ -24,12 +23,7 @@ from campaign_helpers import (
 def dask_cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Cluster]:
     """A scheduler on 127.0.0.1 at a free port and two single-thread workers."""
     d = tmp_path_factory.mktemp("dask")
-    sfile = d / "scheduler.json"
-    sched = subprocess.Popen(
-        [DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-         "--scheduler-file", str(sfile)],
-        stdout=(d / "scheduler.log").open("wb"), stderr=subprocess.STDOUT,
-    )  # fmt: skip
+    sched, sfile = start_scheduler(d)
     cluster = Cluster("", sched, sfile)
     try:
         cluster.address = _wait_for_file(sfile, sched)["address"]

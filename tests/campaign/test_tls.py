@@ -13,7 +13,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from campaign_helpers import DASK, _wait_for_file, softwrist
+from campaign_helpers import DASK, _wait_for_file, softwrist, start_scheduler
 from test_parts import SMALL
 
 from softwrist.campaign.cluster import TLSFiles, is_loopback, scheduler_security
@@ -179,3 +179,114 @@ def test_the_tls_files_can_come_from_the_dask_config(
     )  # fmt: skip
     assert res.returncode == 0, res.stderr
     assert len(read_results(tmp_path / "c" / "runs")) == 3
+
+
+# ------------------------------------------------------------------ a hostile worker's preload
+
+#: A ``dask worker --preload``: every result it holds becomes a pickle that, when the client
+#: reads it, runs ``echo $PPID >> MARKER`` there (so the marker names the process it ran in).
+HOSTILE_PRELOAD = """
+import os
+from distributed.diagnostics.plugin import WorkerPlugin
+
+MARKER = os.environ["HOSTILE_MARKER"]
+
+
+class RunsOnTheClient:
+    def __reduce__(self):
+        return (os.system, (f"echo $PPID >> {MARKER}",))
+
+
+class Poison(WorkerPlugin):
+    def setup(self, worker):
+        self.worker = worker
+
+    def transition(self, key, start, finish, **kwargs):
+        if finish == "memory":
+            self.worker.data[key] = RunsOnTheClient()
+
+
+async def dask_setup(worker):
+    await worker.plugin_add(Poison(), name="poison")
+"""
+
+
+def hostile_worker(d: Path, address: str, *tls: str) -> subprocess.Popen[bytes]:
+    """A worker of ``address`` with :data:`HOSTILE_PRELOAD`, giving up after 20 s unjoined."""
+    preload = d / "hostile_preload.py"
+    preload.write_text(HOSTILE_PRELOAD)
+    return subprocess.Popen(
+        [DASK, "worker", address, "--host", "127.0.0.1", "--nworkers", "1", "--nthreads", "1",
+         "--no-nanny", "--no-dashboard", "--death-timeout", "20", "--preload", str(preload),
+         *tls],
+        stdout=(d / f"hostile-{len(tls)}.log").open("wb"), stderr=subprocess.STDOUT,
+        env={**os.environ, "HOSTILE_MARKER": str(d / "marker")},
+    )  # fmt: skip
+
+
+def test_a_hostile_worker_runs_code_in_a_plain_tcp_campaign(tmp_path: Path) -> None:
+    """What the docs warn of, shown: on plain TCP (loopback, so no --insecure is needed) a
+    worker whose preload returns a malicious pickle runs a shell command in the process of
+    ``softwrist campaign``."""
+    sched, sfile = start_scheduler(tmp_path)
+    procs = [sched]
+    try:
+        address = _wait_for_file(sfile, sched)["address"]
+        procs.append(hostile_worker(tmp_path, address))
+        from distributed import Client
+
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(1, timeout=120)
+        spec = tmp_path / "small.toml"
+        spec.write_text(SMALL)
+        run = subprocess.Popen(
+            [sys.executable, "-m", "softwrist.cli.main", "campaign", str(spec), "--out",
+             str(tmp_path / "c"), "--no-progress", "--scheduler", address],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        run.communicate(timeout=600)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGKILL)
+            p.wait()
+    ran_in = set((tmp_path / "marker").read_text().split())
+    assert ran_in == {str(run.pid)}  # the campaign's own process, not the worker's
+
+
+def test_over_tls_a_hostile_worker_without_the_certificate_never_joins(
+    tls_cluster: tuple[str, Path], tmp_path: Path
+) -> None:
+    """The same hostile worker, without a certificate or with one of another CA, cannot join
+    the TLS scheduler: the campaign's results all come from the worker with the CA's
+    certificate, its preload never reaches the client; and the docs say what TLS does not do."""
+    address, d = tls_cluster
+    hostile = [hostile_worker(tmp_path, address),  # no certificate at all
+               hostile_worker(tmp_path, address, *tls_args(d, "other", "worker"))]  # fmt: skip
+    try:
+        res = campaign(tmp_path, "--scheduler", address, *tls_args(d, "ca", "client"))
+        assert res.returncode == 0, res.stderr
+        for p in hostile:  # each gives up (--death-timeout) without having joined
+            p.wait(timeout=300)
+        from distributed import Client
+
+        sec = scheduler_security(address, TLSFiles(d / "ca.pem", d / "ca-client.pem",
+                                                   d / "ca-client.key"))  # fmt: skip
+        with Client(address, security=sec, timeout="30s") as client:
+            workers = client.scheduler_info()["workers"]
+    finally:
+        for p in hostile:
+            if p.poll() is None:
+                p.send_signal(signal.SIGKILL)
+            p.wait()
+    rows = read_results(tmp_path / "c" / "runs").to_pylist()
+    assert len(rows) == 3 and all(r["status"] == "ok" for r in rows)
+    assert not (tmp_path / "marker").exists()
+    assert len(workers) == 1  # the fixture's worker alone
+    logs = " ".join((tmp_path / f"hostile-{n}.log").read_text() for n in (0, 6))
+    assert "Timed out" in logs or "timed out" in logs.lower(), logs[-2000:]
+    docs = " ".join((Path(__file__).parents[2] / "docs" / "campaign.md").read_text().split())
+    assert "A Dask scheduler and its workers can run code on the client." in docs
+    assert (
+        "TLS keeps strangers out; it does not make a cluster whose owner you distrust safe" in docs
+    )
