@@ -9,6 +9,7 @@ context manager. A missing or unopenable source raises a one-line
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -161,6 +162,9 @@ class VideoFileSource(_CaptureSource):
         p = Path(path)
         if not p.is_file():
             raise ConfigError(f"video file {p} not found")
+        # FFmpeg's own messages ("moov atom not found" ...) stay out of the one-line errors;
+        # OPENCV_FFMPEG_LOGLEVEL set by the user wins
+        os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
         super().__init__(cv2.VideoCapture(str(p)), f"video file {p}")
         fps = float(self._cap.get(cv2.CAP_PROP_FPS))
         self.fps = fps if fps > 0 else 30.0
