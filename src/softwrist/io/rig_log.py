@@ -18,7 +18,8 @@ crash of the program loses nothing), and a thread forces them to disk every ``fs
 time whether or not rows arrive (a stalled loop leaves nothing unsynced for longer).
 
 A full disk: the writer sets aside ``reserve_bytes`` in a ballast file next to the log when it
-opens; the first failed write frees it, completes the row, records the error in
+opens (its name removed at once, so that no file is left however the program ends); the first
+failed write frees it, completes the row, records the error in
 :attr:`RigLogWriter.error` and raises, so that the loop can stop and still log its safe stop.
 
 On hardware the true angle is unknown and its columns are NaN; :func:`read_rig_log` (the one
@@ -164,13 +165,13 @@ class RigLogWriter:
         self.syncs = 0  #: forced writes to disk done
         self.error: str | None = None  #: the first failure to write or sync, one line
         self._partial = False  # a failed write left part of a row in the file
-        self._reserve = self.path.with_name(self.path.name + ".reserve") if reserve_bytes else None
+        self._reserve: int | None = None  # the ballast's descriptor (its file has no name)
         self._fd = -1
         try:
             self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC,
                                0o644)  # fmt: skip
-            if self._reserve is not None:
-                self._reserve.write_bytes(bytes(reserve_bytes))
+            if reserve_bytes:
+                self._reserve = _ballast(self.path, reserve_bytes)
             self._put(self._line(self.columns).encode())
             write_sidecar(self.path, {
                 "format": "softwrist log", "version": FORMAT_VERSION, "source": "rig",
@@ -284,10 +285,28 @@ class RigLogWriter:
         if reserve is None:
             return False
         try:
-            reserve.unlink()
+            os.close(reserve)  # its file has no name: closing it frees the space
         except OSError:
             return False
         return True
+
+
+def _ballast(log: Path, size: int) -> int:
+    """An open descriptor of ``size`` zero bytes on the log's file system, in a file whose name
+    is removed at once: the space is held while the writer runs and freed when the descriptor
+    closes, however the process ends (a SIGKILL leaves no LOG.csv.reserve behind)."""
+    name = log.with_name(log.name + ".reserve")
+    fd = os.open(name, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC, 0o600)
+    try:
+        name.unlink()
+        data = memoryview(bytes(size))
+        while data:
+            data = data[os.write(fd, data) :]
+    except BaseException:
+        os.close(fd)
+        name.unlink(missing_ok=True)
+        raise
+    return fd
 
 
 def record_outcome(path: str | Path, outcome: Mapping[str, Any]) -> str:
