@@ -32,6 +32,10 @@ __all__ = [
     "open_source",
 ]
 
+# FFmpeg's own messages ("moov atom not found" ...) stay out of the one-line errors; read by
+# OpenCV when it first opens a capture, so set before any; a value the user set wins
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+
 Image = NDArray[np.uint8]
 #: File name endings read by :class:`ImageDirSource` (case-insensitive).
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm")
@@ -162,9 +166,6 @@ class VideoFileSource(_CaptureSource):
         p = Path(path)
         if not p.is_file():
             raise ConfigError(f"video file {p} not found")
-        # FFmpeg's own messages ("moov atom not found" ...) stay out of the one-line errors;
-        # OPENCV_FFMPEG_LOGLEVEL set by the user wins
-        os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
         super().__init__(cv2.VideoCapture(str(p)), f"video file {p}")
         fps = float(self._cap.get(cv2.CAP_PROP_FPS))
         self.fps = fps if fps > 0 else 30.0
