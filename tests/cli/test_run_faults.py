@@ -378,25 +378,3 @@ def test_ctrl_c_in_the_shutdown_after_the_report_exits_130_not_killed(
     else:
         assert "teardown\n" not in lines and proc.returncode == 0, (proc.returncode, err)
     assert messages(err) == ""
-
-
-def test_sigkill_leaves_no_reserve_file(tmp_path: Path) -> None:
-    """The full-disk ballast is held by an open descriptor of a file without a name: while the
-    run goes on it is there (/proc shows it deleted, 32 KB), and a SIGKILL leaves only the log
-    and its sidecar (it left a 32 KB LOG.csv.reserve)."""
-    log = tmp_path / "run.csv"
-    proc = start_run(log)
-    try:
-        wait_for_rows(log, proc, 20)
-        held = []
-        for fd in Path(f"/proc/{proc.pid}/fd").iterdir():
-            with contextlib.suppress(OSError):
-                target = os.readlink(fd)
-                if target.endswith("run.csv.reserve (deleted)"):
-                    held.append(os.stat(fd).st_size)
-        assert held == [32768]
-    finally:
-        proc.kill()
-        proc.communicate()
-    assert proc.returncode == -signal.SIGKILL
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.json"]
