@@ -80,20 +80,22 @@ EXPORT    := $(BUILD)/arm/export-$(DESIGN)-gamma$(GAMMA)
 ARM_OUT   := $(BUILD)/arm/$(DESIGN)-gamma$(GAMMA)
 ARM_LIB   := $(EXPORT)/build/cortex-m4f/libsoftwrist_controller.a
 ARM_SRC   := arm/softwrist_arm.c arm/board.h
+# The firmware compiles clean under gcc's full warning set (the library's own strict set).
+ARM_WARN  := -Wall -Wextra -Wpedantic -Wconversion -Wshadow -Wdouble-promotion -Werror
 
 arm: $(ARM_OUT)/softwrist_mps2_an386.elf
 nucleo: $(ARM_OUT)/softwrist_nucleo_f446.elf
 
-$(EXPORT)/include/softwrist_controller.h:
+$(EXPORT)/include/softwrist.h:
 	$(SOFTWRIST) export --design $(DESIGN) --precision single --gamma $(GAMMA) --out $(EXPORT)
 
-$(ARM_LIB): $(EXPORT)/include/softwrist_controller.h
+$(ARM_LIB): $(EXPORT)/include/softwrist.h
 	@$(MAKE) -s -C $(EXPORT) TARGET=cortex-m4f CC=$(ARM_CC) AR=arm-none-eabi-ar \
 	  ARCH="$(ARM_ARCH)" all
 
 $(ARM_OUT)/softwrist_%.elf: $(ARM_SRC) arm/board_%.c arm/%.ld $(ARM_LIB) Makefile
 	@mkdir -p $(@D)
-	$(ARM_CC) -O2 -std=c99 -Wall -Wextra -Werror $(ARM_ARCH) -DDAQP_SINGLE_PRECISION \
+	$(ARM_CC) -O2 -std=c99 $(ARM_WARN) $(ARM_ARCH) -DSW_SINGLE -DDAQP_SINGLE_PRECISION \
 	  -I$(EXPORT)/include -I$(EXPORT)/src -I$(EXPORT)/third_party/daqp/csrc/include -Iarm arm/softwrist_arm.c arm/board_$*.c -nostartfiles \
 	  --specs=nano.specs --specs=nosys.specs -Tarm/$*.ld -Wl,--gc-sections $(ARM_LIB) -lm -o $@
 	@arm-none-eabi-size $@ | tail -1

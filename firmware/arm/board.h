@@ -40,6 +40,15 @@ void fw_step_isr(void);
 void fw_control_isr(void);
 int fw_main(void);
 
+/* A Cortex-M vector table of n entries: the initial stack pointer (entry 0), then the handlers of
+ * exceptions 1..n-1 (entry 16 + k is IRQ k; handler[15 + k]). Kept apart so that ISO C never
+ * converts a function pointer to an object pointer. */
+#define BOARD_VECTOR_TABLE(n)                                                                      \
+    struct {                                                                                       \
+        uint32_t *stack;                                                                           \
+        void (*handler[(n) - 1])(void);                                                            \
+    }
+
 static inline void board_irq_off(void) { __asm__ volatile("cpsid i" ::: "memory"); }
 static inline void board_irq_on(void) { __asm__ volatile("cpsie i" ::: "memory"); }
 #endif

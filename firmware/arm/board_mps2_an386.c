@@ -146,13 +146,14 @@ void Fault_Handler(void)
 extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _estack;
 void Reset_Handler(void);
 
-__attribute__((section(".isr_vector"), used)) static const void *const vectors[16 + 10] = {
-    &_estack, (const void *)Reset_Handler, (const void *)Fault_Handler,
-    (const void *)Fault_Handler, (const void *)Fault_Handler, (const void *)Fault_Handler,
-    (const void *)Fault_Handler, 0, 0, 0, 0, 0, 0, 0, 0, 0,
-    [16 + IRQ_UART0_RX] = (const void *)Uart0Rx_Handler,
-    [16 + IRQ_TIMER0] = (const void *)Timer0_Handler,
-    [16 + IRQ_TIMER1] = (const void *)Timer1_Handler,
+__attribute__((section(".isr_vector"), used)) static const BOARD_VECTOR_TABLE(16 + 10) vectors = {
+    &_estack,
+    {
+        Reset_Handler, Fault_Handler, Fault_Handler, Fault_Handler, Fault_Handler, Fault_Handler,
+        [15 + IRQ_UART0_RX] = Uart0Rx_Handler,
+        [15 + IRQ_TIMER0] = Timer0_Handler,
+        [15 + IRQ_TIMER1] = Timer1_Handler,
+    },
 };
 
 void Reset_Handler(void)

@@ -222,13 +222,14 @@ void Fault_Handler(void)
 extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _estack;
 void Reset_Handler(void);
 
-__attribute__((section(".isr_vector"), used)) static const void *const vectors[16 + 39] = {
-    &_estack, (const void *)Reset_Handler, (const void *)Fault_Handler,
-    (const void *)Fault_Handler, (const void *)Fault_Handler, (const void *)Fault_Handler,
-    (const void *)Fault_Handler, 0, 0, 0, 0, 0, 0, 0, 0, 0,
-    [16 + IRQ_TIM2] = (const void *)TIM2_Handler,
-    [16 + IRQ_TIM3] = (const void *)TIM3_Handler,
-    [16 + IRQ_USART2] = (const void *)USART2_Handler,
+__attribute__((section(".isr_vector"), used)) static const BOARD_VECTOR_TABLE(16 + 39) vectors = {
+    &_estack,
+    {
+        Reset_Handler, Fault_Handler, Fault_Handler, Fault_Handler, Fault_Handler, Fault_Handler,
+        [15 + IRQ_TIM2] = TIM2_Handler,
+        [15 + IRQ_TIM3] = TIM3_Handler,
+        [15 + IRQ_USART2] = USART2_Handler,
+    },
 };
 
 void Reset_Handler(void)

@@ -31,7 +31,7 @@
 #include <string.h>
 
 #include "board.h"
-#include "softwrist_controller.h"
+#include "softwrist.h"
 
 /* ---- configuration (keep consistent with softwrist.model.actuation.StepperConfig) -------- */
 #define PROTOCOL_MAX 3
@@ -53,7 +53,7 @@
 #define MAX_BODY (MAX_FRAME - 2)
 #define MAX_FIELDS 8
 enum { F_ENABLED = 1, F_MOVING = 2, F_WATCHDOG = 4, F_ESTOP = 8, F_STALLED = 16, F_ONBOARD = 32 };
-enum { NACK_OUT_OF_RANGE = 2, NACK_WRONG_MODE = 3 };
+enum { NACK_OUT_OF_RANGE = 2, NACK_WRONG_MODE = 3, NACK_NO_CONTROLLER = 4 };
 
 /* ---- motion state (shared with the interrupts) ---------------------------------------------- */
 static volatile int32_t position[4]; /* microsteps, written by the step ISR */
@@ -222,18 +222,18 @@ static void bounded_pose(int64_t t_us, float u[2])
     }
 }
 
-/* ==== adapter: every call into the controller library (softwrist_controller.h) ================
+/* ==== adapter: every call into the controller library (softwrist.h) ==========================
  * The firmware gives the controller its time in microseconds and single-precision poses, and
- * gets four tensions [N] and travels [m] back; nothing outside this section names a library
- * type, constant or function. */
-#define CTL_BAD_INPUT (-1) /* ctl_update: the input was refused, nothing updated */
-static sw_controller ctrl;
-static sw_output out;
-static sw_frame mailbox;             /* the newest frame, for the next update */
+ * gets four tensions [N], travels [m] and the update's flags back; nothing outside this section
+ * names a library type, constant or function. */
+static sw_controller_t ctrl;
+static sw_output_t ctl_out;
+static sw_frame_t mailbox;           /* the newest frame, for the next update */
 static volatile uint8_t mailbox_full;
-static c_float ref_u[2 * SW_P], ref_ud[2 * SW_P];
+static sw_real ref_u[2 * SW_P], ref_ud[2 * SW_P];
 
-static int ctl_init(void) { return sw_init(&ctrl); }
+/* 0 once the controller is set up, -1 if it cannot be. */
+static int ctl_init(void) { return sw_init(&ctrl) == SW_OK ? 0 : -1; }
 
 /* Motors the controller drives (the first SW_NT of the four). */
 static int ctl_tendons(void) { return SW_NT < 4 ? SW_NT : 4; }
@@ -241,26 +241,31 @@ static int ctl_tendons(void) { return SW_NT < 4 ? SW_NT : 4; }
 /* Controller time [s] of t_us, the library's time type. */
 static double ctl_time(int64_t t_us) { return (double)t_us * 1e-6; }
 
-static void ctl_reset(void)
+/* Restart at rest (straight, no rate); 0, or -1 if the library refused. */
+static int ctl_reset(void)
 {
-    static const c_float zero[2] = {0.0f, 0.0f};
-    sw_reset(&ctrl, zero, zero);
+    static const sw_real zero[2] = {0.0f, 0.0f};
     mailbox_full = 0;
+    return sw_reset(&ctrl, zero, zero) == SW_OK ? 0 : -1;
 }
 
 /* A camera frame exposed at t_us: handed to the next update (call with interrupts off). */
 static void ctl_frame(int64_t t_us, float ux, float uy)
 {
     mailbox.t_exposure = ctl_time(t_us);
-    mailbox.u[0] = (c_float)ux;
-    mailbox.u[1] = (c_float)uy;
+    mailbox.u[0] = (sw_real)ux;
+    mailbox.u[1] = (sw_real)uy;
     mailbox_full = 1;
 }
 
-/* One update at t_us; the status bits (0-255), or CTL_BAD_INPUT with them in *bits. */
-static int ctl_update(int64_t t_us, float tensions[4], float travel[4], uint8_t *bits)
+/* One update at t_us (later than the last one's): tensions [N] and travel [m] of the first
+ * ctl_tendons() motors, the step's output or, when the library refused the update, its safe
+ * output (the last valid travel). Returns the update's flag bits (the low 8 of SW_FLAG_*), with
+ * SW_FLAG_REFUSED also when the preview or the pose before it was refused. */
+static uint8_t ctl_update(int64_t t_us, float tensions[4], float travel[4])
 {
-    const sw_frame *frame = 0;
+    const sw_frame_t *frame = 0;
+    uint32_t bits = 0;
     if (mailbox_full) {
         frame = &mailbox;
         mailbox_full = 0;
@@ -272,28 +277,27 @@ static int ctl_update(int64_t t_us, float tensions[4], float travel[4], uint8_t 
             float u[2], ud[2];
             segment_at(t_us + (k + 1) * step_us, u, ud);
             for (int j = 0; j < 2; j++) {
-                ref_u[2 * k + j] = (c_float)u[j];
-                ref_ud[2 * k + j] = (c_float)ud[j];
+                ref_u[2 * k + j] = (sw_real)u[j];
+                ref_ud[2 * k + j] = (sw_real)ud[j];
             }
         }
-        sw_set_reference(&ctrl, ref_u, ref_ud);
+        if (sw_set_reference(&ctrl, ref_u, ref_ud) != SW_OK) bits |= SW_FLAG_REFUSED;
     }
     float pose[2];
     bounded_pose(t_us, pose);
-    const c_float ur[2] = {(c_float)pose[0], (c_float)pose[1]};
-    sw_set_pose(&ctrl, ur);
+    const sw_real ur[2] = {(sw_real)pose[0], (sw_real)pose[1]};
+    if (sw_set_pose(&ctrl, ur) != SW_OK) bits |= SW_FLAG_REFUSED;
     uint32_t c0 = board_cycles();
-    int status = sw_update(&ctrl, t, frame, &out);
+    sw_error_t e = sw_update(&ctrl, t, frame, &ctl_out); /* e < 0: ctl_out is the safe output */
     uint32_t used = (board_cycles() - c0) & 0xFFFFFFu;
     fw_update_cycles_sum += used;
     if (used > fw_update_cycles_max) fw_update_cycles_max = used;
-    *bits = (uint8_t)status;
-    if (status & SW_STATUS_BAD_INPUT) return CTL_BAD_INPUT;
+    if (e < 0) bits |= SW_FLAG_REFUSED;
     for (int i = 0; i < ctl_tendons(); i++) {
-        tensions[i] = (float)out.tensions[i];
-        travel[i] = (float)out.travel[i];
+        tensions[i] = (float)ctl_out.tensions[i];
+        travel[i] = (float)ctl_out.travel[i];
     }
-    return status;
+    return (uint8_t)((ctl_out.flags | bits) & 0xFFu);
 }
 /* ==== end of the adapter ======================================================================= */
 
@@ -307,11 +311,8 @@ static int32_t clamp_steps(float steps)
 static void control_step(void)
 {
     float tensions[4], travel[4];
-    uint8_t bits;
-    int status = ctl_update(now_us(), tensions, travel, &bits);
-    control_status |= bits; /* reported and cleared by the next $O */
+    control_status |= ctl_update(now_us(), tensions, travel); /* reported, cleared by $O */
     tick++;
-    if (status == CTL_BAD_INPUT) return; /* nothing was updated: keep the targets */
     for (int i = 0; i < ctl_tendons(); i++) {
         float mn = tensions[i] * 1000.0f;
         tension_mn[i] = (uint16_t)(mn <= 0.0f ? 0 : (mn >= 65535.0f ? 65535 : lrintf(mn)));
@@ -536,7 +537,11 @@ static int handle_v3(char tag, int64_t seq, char **f, int n)
             segment.u1[j] = (float)(int32_t)v[4 + j] * 1e-6f;
         }
     } else if (tag == 'M' && v[0] == 1 && !onboard) {
-        ctl_reset();
+        if (ctl_reset() != 0) { /* the library refused the reset: no controller to run */
+            board_irq_on();
+            send_nack(seq, NACK_NO_CONTROLLER);
+            return 1;
+        }
         memset(&segment, 0, sizeof segment);
         t_base_us = (uint32_t)v[1];
         tick = 0;
