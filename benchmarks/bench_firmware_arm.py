@@ -57,6 +57,17 @@ def footprint(elf: Path) -> tuple[int, int]:
     return text + data, data + bss
 
 
+def object_bytes(elf: Path, name: str) -> int:
+    """Size [bytes] of the firmware's object ``name`` (``arm-none-eabi-nm -S``)."""
+    out = subprocess.run(["arm-none-eabi-nm", "-S", str(elf)], capture_output=True, text=True,
+                         check=True).stdout  # fmt: skip
+    sizes = [int(p[1], 16) for p in (line.split() for line in out.splitlines())
+             if len(p) == 4 and p[3] == name]  # fmt: skip
+    if len(sizes) != 1:
+        raise AssertionError(f"{elf.name} has {len(sizes)} objects named {name}")
+    return sizes[0]
+
+
 def symbols(elf: Path) -> dict[str, int]:
     out = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True,
                          check=True).stdout  # fmt: skip
@@ -142,6 +153,9 @@ def main() -> None:
         values |= {f"{name}_flash": f"{flash:,}", f"{name}_ram": f"{ram:,}",
                    f"{name}_flash_kB": f"{flash / 1e3:.1f}", f"{name}_ram_kB": f"{ram / 1e3:.1f}"}  # fmt: skip
         print(f"{name:16s} {flash:10d} {ram:9d}")
+    ctrl = object_bytes(elves["mps2_an386"], "ctrl")  # the firmware's sw_controller_t
+    values["controller_kB"] = f"{ctrl / 1e3:.1f}"
+    print(f"the controller (sw_controller_t): {ctrl} B")
     with tempfile.TemporaryDirectory() as tmp:
         v = run_qemu(elves["mps2_an386"], Path(tmp))
     per_count = 200_000 / v["fw_calibration"]  # instructions per SysTick count
@@ -159,9 +173,9 @@ def main() -> None:
         from figures import write_figure
 
         note = ("paper design, single precision: flash (text + data) and static RAM (data + bss) "
-                "[bytes]; instructions per 1 kHz tick under QEMU (-icount shift=0), mean and max; "
-                "*_mhz: the clock [MHz] the max needs to fit one 1 ms tick, *_f446: the max's share "
-                "of a 180 MHz tick")  # fmt: skip
+                "[bytes], controller_kB the sw_controller_t in it [kB]; instructions per 1 kHz "
+                "tick under QEMU (-icount shift=0), mean and max; *_mhz: the clock [MHz] the max "
+                "needs to fit one 1 ms tick, *_f446: its share of a 180 MHz tick")  # fmt: skip
         path = write_figure("firmware-arm", "benchmarks/bench_firmware_arm.py --write-figures",
                             values=values, note=note)  # fmt: skip
         print(f"\nwrote {path}")

@@ -25,6 +25,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Iterator
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -168,14 +169,15 @@ def test_a_version2_host_drives_the_motors(qemu: QemuBoard) -> None:
 def test_onboard_targets_match_the_emulated_board(paper_qemu: QemuBoard) -> None:
     """Open loop on the reference (no frames): the paper firmware's targets at its reported
     times against the emulated board's side (the paper design) tick by tick, within a
-    microstep."""
+    microstep, and the ``control`` bits of each status (the OR of the library's flags over the
+    ticks since the previous status) equal to the emulated board's over the same ticks."""
     ref = Reference(start=0.0, target=0.5, t0=0.3, duration=1.0)
     samples: list[codec.OnboardStatus] = []
     with OnboardLink(paper_qemu.port, QEMU_LINK) as link:
         assert link.hello is not None and link.hello.version == 3
         link.enable()
         link.set_mode(codec.Mode.ONBOARD, 0.0)
-        link.send_segment(ref, 0.0)
+        samples.append(link.send_segment(ref, 0.0))
         deadline = time.monotonic() + 30.0
         while time.monotonic() < deadline and (not samples or samples[-1].t_us < 1_600_000):
             samples.append(link.get_status())
@@ -187,16 +189,28 @@ def test_onboard_targets_match_the_emulated_board(paper_qemu: QemuBoard) -> None
     state.max_lag = math.inf  # run every tick at once (no lost ticks)
     state.receive(codec.PathSegment(1, 300_000, 1_000_000, (0, 0), (500_000, 0)))
     end = max(st.t_us for st in samples) * 1e-6 + 0.01
-    truth = list(state.run_until(end, lambda t: None))
+    truth, bits = [], []
+    for targets in state.run_until(end, lambda t: None):
+        truth.append(targets)
+        bits.append(state.control)  # this tick's bits (the emulator ORs them until a status)
+        state.control = 0
     compared = worst = 0
-    for st in samples:
+    control_seen = 0
+    for before, st in pairwise(samples):
         k = st.t_us // 1000 - 1  # the tick whose targets the status carries
         if k >= 0:
             compared += 1
             worst = max(worst, int(np.max(np.abs(np.array(st.targets) - truth[k]))))
-    print(f"{compared} statuses compared, worst {worst} microsteps")
+            window = bits[max(before.t_us // 1000, 0) : k + 1]  # the ticks since `before`
+            expected = 0
+            for b in window:
+                expected |= b
+            assert st.control == expected, f"control at {st.t_us} us"
+            control_seen |= st.control
+    print(f"{compared} statuses compared, worst {worst} microsteps, control bits {control_seen}")
     assert compared > 10 and max(abs(p) for p in samples[-1].targets) > 300
     assert worst <= 1
+    assert control_seen & 1, "no outer MPC step was reported"  # the outer step every 100 ms
 
 
 class _ClockedLink(_TappedOnboardLink):

@@ -114,7 +114,7 @@ class OnboardStatus(_SeqMessage):
     controller commands [microsteps] (+-999999), ``tensions_mn`` its tendon tensions [mN]
     (0..65535), ``flags`` the :class:`StatusFlag` bits, ``overruns`` the 1 kHz updates that
     missed their tick since on-board mode began (modulo 65536), ``control`` the controller's
-    status bits of its last update (the exported library's ``SW_STATUS_*``).
+    flags since the previous status (the low 8 of the exported library's ``SW_FLAG_*``).
     """
 
     t_us: int = 0
