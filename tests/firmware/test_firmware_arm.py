@@ -213,6 +213,37 @@ def test_onboard_targets_match_the_emulated_board(paper_qemu: QemuBoard) -> None
     assert control_seen & 1, "no outer MPC step was reported"  # the outer step every 100 ms
 
 
+def test_a_refused_preview_is_reported_and_the_board_runs_on(qemu: QemuBoard) -> None:
+    """A segment of 1 rad over 1 ms centred on t = 1 s: the outer steps whose preview samples it
+    there ask for u' = 1875 rad/s, beyond the library's SW_UD_MAX (1000 rad/s), so the library
+    refuses those previews; the default firmware reports the refusal (16) and the outer step on
+    the previous preview (32, a stale reference) in ``control``, its clock runs on, and once no
+    preview reaches into the 1 ms no status carries 16 any more."""
+    ref = Reference(start=0.0, target=1.0, t0=0.9995, duration=0.001)
+    assert ref.target * 30 / 16 / ref.duration > 1000.0  # the quintic's peak rate [rad/s]
+    samples: list[codec.OnboardStatus] = []
+    with OnboardLink(qemu.port, QEMU_LINK) as link:
+        link.enable()
+        link.set_mode(codec.Mode.ONBOARD, 0.0)
+        samples.append(link.send_segment(ref, 0.0))
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and samples[-1].t_us < 1_400_000:
+            samples.append(link.get_status())
+            time.sleep(0.03)
+        link.set_mode(codec.Mode.HOST_TARGETS, 0.0)
+        assert not link.disable().enabled
+    assert samples[-1].t_us >= 1_400_000, "the board's clock stalled"
+    before = [st.control for st in samples if st.t_us <= 1_000_000]
+    refused = 0
+    for b in before:
+        refused |= b
+    assert refused & 16 and refused & 32, f"control bits {refused} before the refused sample"
+    # A status whose window began after t = 1 s covers no preview of the segment's 1 ms
+    later = [st for prev, st in pairwise(samples) if prev.t_us > 1_000_000]
+    assert later and all(not st.control & 16 for st in later), [st.control for st in later]
+    assert all(st.flags & int(codec.StatusFlag.ONBOARD) for st in samples)
+
+
 class _ClockedLink(_TappedOnboardLink):
     """The tapped link that also notes each on-board status's board time against the loop's
     clock, so the test can read the run on the board's clock, and ends the run (once) when
