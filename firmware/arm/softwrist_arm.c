@@ -75,7 +75,7 @@ static volatile uint8_t onboard;
 static volatile uint32_t tick;        /* control ticks since on-board mode began */
 static uint32_t t_base_us;            /* controller time at tick 0 [us, modulo 2^32] */
 static volatile uint16_t overruns;
-static volatile uint8_t control_status; /* the library's status bits since the last $O */
+static volatile uint8_t control_status; /* the library's flags (low 8) since the last $O */
 static volatile uint16_t tension_mn[4];
 /* The reference segment: times in controller microseconds (t_base_us + 1000 tick, unwrapped). */
 static struct { int64_t t0_us, dur_us; float u0[2], u1[2]; } segment;
