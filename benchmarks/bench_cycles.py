@@ -45,7 +45,6 @@ from softwrist.export.cycle_trace import (
     trace_calls,
     window_cycles,
 )
-from softwrist.export.daqp_source import daqp_csrc
 from softwrist.export.generate import write_library
 from softwrist.export.registry import exported_design
 from softwrist.export.replay import Recorder, parse_replay
@@ -100,7 +99,7 @@ def suite_worst(design: str, duration: float, work: Path) -> tuple[dict[str, flo
         simulate_rig(sc["plant"], rec, sc["path"], RIG, duration, sc.get("disturbance"))
         r = rec.recording
         folder = work / design / name.replace(" ", "-")
-        lib = write_library(d, folder / "lib", daqp_csrc(), "single")
+        lib = write_library(d, folder / "lib", "single")
         elf = build_firmware(lib, r, folder)
         out = run_qemu(elf)
         calib = next(float(x[2:]) for x in out.splitlines() if x.startswith("c "))

@@ -34,7 +34,6 @@ import numpy as np
 from softwrist.control.command import Command, Controller2D, Frame, PathLike
 from softwrist.control.paths import LinePath
 from softwrist.export.ctypes_controller import c_controller
-from softwrist.export.daqp_source import daqp_csrc
 from softwrist.export.generate import Design, write_library
 from softwrist.export.registry import EXPORTED, exported_design
 from softwrist.export.replay import Recorder, Recording, parse_replay
@@ -97,10 +96,9 @@ def _design_rows(name: str, model: WristParams, rig: RigSettings, duration: floa
     simulate_rig(model, py, path, rig, duration)
     cc = Timed(c_controller(model, precision="double", design=d))
     simulate_rig(model, cc, path, rig, duration)
-    csrc = daqp_csrc()
     c_ns = {}
     for prec in ("double", "single"):
-        lib = write_library(d, work / name / prec, csrc, prec)  # type: ignore[arg-type]
+        lib = write_library(d, work / name / prec, prec)  # type: ignore[arg-type]
         c_ns[prec] = parse_replay(run_host_replay(lib, r, work / name / prec), prec, 4)[2]  # type: ignore[arg-type]
     for prec in ("double", "single"):
         ns = c_ns[prec]
@@ -118,7 +116,7 @@ def _design_rows(name: str, model: WristParams, rig: RigSettings, duration: floa
 
 def cortex(name: str, d: Design, r: Recording, work: Path) -> dict[str, str]:
     """Print the Cortex-M4F figures of design ``name``; returns those the docs quote."""
-    lib = write_library(d, work / name / "m4f", daqp_csrc(), "single")
+    lib = write_library(d, work / name / "m4f", "single")
     fp = footprint(lib, work / name / "m4f")
     out = run_qemu(build_firmware(lib, r, work / name / "m4f"))
     calib = next(float(x[2:]) for x in out.splitlines() if x.startswith("c "))

@@ -75,7 +75,7 @@ GAMMA     ?= 0
 DESIGN    ?= robust
 ARM_CC    := arm-none-eabi-gcc
 ARM_ARCH  := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -ffunction-sections \
-             -fdata-sections
+             -fdata-sections -fno-math-errno
 EXPORT    := $(BUILD)/arm/export-$(DESIGN)-gamma$(GAMMA)
 ARM_OUT   := $(BUILD)/arm/$(DESIGN)-gamma$(GAMMA)
 ARM_LIB   := $(EXPORT)/build/cortex-m4f/libsoftwrist_controller.a
@@ -93,8 +93,8 @@ $(ARM_LIB): $(EXPORT)/include/softwrist_controller.h
 
 $(ARM_OUT)/softwrist_%.elf: $(ARM_SRC) arm/board_%.c arm/%.ld $(ARM_LIB) Makefile
 	@mkdir -p $(@D)
-	$(ARM_CC) -O2 -std=c99 -Wall -Wextra -Werror $(ARM_ARCH) -DDAQP_SINGLE_PRECISION \
-	  -I$(EXPORT)/include -I$(EXPORT)/src -I$(EXPORT)/third_party/daqp/csrc/include -Iarm arm/softwrist_arm.c arm/board_$*.c -nostartfiles \
+	$(ARM_CC) -O2 -std=c99 -Wall -Wextra -Werror $(ARM_ARCH) \
+	  -I$(EXPORT)/include -I$(EXPORT)/src -Iarm arm/softwrist_arm.c arm/board_$*.c -nostartfiles \
 	  --specs=nano.specs --specs=nosys.specs -Tarm/$*.ld -Wl,--gc-sections $(ARM_LIB) -lm -o $@
 	@arm-none-eabi-size $@ | tail -1
 

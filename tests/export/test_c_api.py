@@ -12,6 +12,7 @@ from __future__ import annotations
 import ctypes
 import importlib.resources
 import math
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -27,13 +28,13 @@ from softwrist.export.build import build_shared, compile_objects
 from softwrist.export.ctypes_controller import CController
 from softwrist.export.design import paper_design
 from softwrist.export.generate import Design, Precision, design_sources, write_library
-from softwrist.export.project_files import DAQP_INCLUDE, STRICT_FLAGS, precision_flags
+from softwrist.export.project_files import STRICT_FLAGS, precision_flags
 from softwrist.export.robust_design import RobustDesign, robust_design
 from softwrist.model.params import WristParams
 
 MODEL = WristParams()
 CSRC = Path(str(importlib.resources.files("softwrist.export") / "csrc"))
-FIXED = ("softwrist.h", "sw_qp.h", "sw_design.h", "sw_daqp_alloc.h", "sw_api.c", "sw_qp.c")
+FIXED = ("softwrist.h", "sw_qp.h", "sw_design.h", "sw_api.c", "sw_qp.c")
 SW_OK, SW_ERR_NOT_INIT, SW_ERR_NULL, SW_ERR_NONFINITE, SW_ERR_RANGE = 0, -1, -2, -3, -4
 SW_ERR_TIME = -5
 REFUSED = 16  # SW_FLAG_REFUSED
@@ -47,25 +48,27 @@ def _design(name: str) -> Design:
 def ctrl(
     request: pytest.FixtureRequest,
     build_cache: Path,
-    csrc: Path,
+    compiler: str,
     tmp_path_factory: pytest.TempPathFactory,
 ) -> CController:
     d = _design(request.param)
-    lib = write_library(d, tmp_path_factory.mktemp(request.param), csrc, "double")
+    lib = write_library(d, tmp_path_factory.mktemp(request.param), "double")
     return CController(d, build_shared(lib, build_cache), "double")
 
 
-def test_fixed_c_ships_as_package_files_and_export_copies_them(csrc: Path, tmp_path: Path) -> None:
+def test_fixed_c_ships_as_package_files_and_export_copies_them(
+    compiler: str, tmp_path: Path
+) -> None:
     names = {p.name for p in CSRC.iterdir()}
     assert {*FIXED, "sw_paper.c", "sw_robust.c"} <= names
     for design in ("paper", "robust"):
         d = _design(design)
-        lib = write_library(d, tmp_path / design, csrc, "double")
+        lib = write_library(d, tmp_path / design, "double")
         written = {p.relative_to(lib.root).as_posix() for p in lib.root.glob("[is]*/*")}
         step = "sw_robust.c" if isinstance(d, RobustDesign) else "sw_paper.c"
         assert written == {
             "include/softwrist.h", "include/sw_qp.h", "include/sw_data.h", "src/sw_design.h",
-            "src/sw_daqp_alloc.h", "src/sw_api.c", f"src/{step}", "src/sw_qp.c", "src/sw_data.c",
+            "src/sw_api.c", f"src/{step}", "src/sw_qp.c", "src/sw_data.c",
         }  # fmt: skip
         for name in (*FIXED, step):  # byte for byte the package's files
             folder = "include" if name in ("softwrist.h", "sw_qp.h") else "src"
@@ -73,13 +76,19 @@ def test_fixed_c_ships_as_package_files_and_export_copies_them(csrc: Path, tmp_p
         assert design_sources(d) == lib.sources
 
 
-def test_only_sw_qp_c_includes_daqp(csrc: Path) -> None:
-    daqp_headers = {p.name for p in (csrc / "include").iterdir()}
+def test_the_library_includes_only_its_own_headers_and_libc(compiler: str, tmp_path: Path) -> None:
+    own = {p.name for p in CSRC.iterdir()} | {"sw_data.h"}
+    libc = {"math.h", "stddef.h", "stdint.h"}
     for path in CSRC.iterdir():
         lines = [ln.split()[1].strip('"<>') for ln in path.read_text().splitlines()
                  if ln.startswith("#include")]  # fmt: skip
-        uses = bool(set(lines) & daqp_headers)
-        assert uses == (path.name == "sw_qp.c"), path.name
+        assert set(lines) <= own | libc, (path.name, set(lines) - own - libc)
+    lib = write_library(_design("robust"), tmp_path / "lib", "double")
+    assert sorted(p.name for p in lib.root.iterdir()) == [
+        "CMakeLists.txt", "Makefile", "README.md", "include", "src",
+    ]  # fmt: skip
+    text = "".join(p.read_text() for p in lib.root.rglob("*") if p.is_file())
+    assert re.findall(r"\b(?:daqp|DAQP)_\w+|third_party|api\.h", text) == []  # no DAQP code
 
 
 def _writable_symbols(obj: Path) -> set[str]:
@@ -91,13 +100,11 @@ def _writable_symbols(obj: Path) -> set[str]:
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="no nm")
 @pytest.mark.parametrize("design", ["paper", "robust"])
-def test_no_writable_statics_in_the_library(design: str, csrc: Path, tmp_path: Path) -> None:
-    lib = write_library(_design(design), tmp_path / "lib", csrc, "double")
+def test_no_writable_statics_in_the_library(design: str, compiler: str, tmp_path: Path) -> None:
+    lib = write_library(_design(design), tmp_path / "lib", "double")
     objs = compile_objects(lib, tmp_path / "obj", "cc")
-    own = {o.stem: _writable_symbols(o) for o in objs if not o.stem.startswith("daqp_")}
+    own = {o.stem: _writable_symbols(o) for o in objs}
     assert set(own) == {Path(s).stem for s in lib.sources}
-    # the DAQP shim's one pointer, set only during sw_qp_setup (leaves with DAQP)
-    assert own.pop("sw_qp") <= {"sw_setup_arena"}
     assert all(not names for names in own.values()), own
 
 
@@ -301,22 +308,21 @@ def _strict_cases() -> list[tuple[str, str, str]]:
 
 @pytest.mark.parametrize(("cc", "design", "precision"), _strict_cases())
 def test_strict_warning_build(
-    cc: str, design: str, precision: Precision, csrc: Path, tmp_path: Path
+    cc: str, design: str, precision: Precision, compiler: str, tmp_path: Path
 ) -> None:
-    lib = write_library(_design(design), tmp_path / "lib", csrc, precision)
+    lib = write_library(_design(design), tmp_path / "lib", precision)
     flags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", *STRICT_FLAGS]
     flags += [*precision_flags(precision), f"-I{lib.root / 'include'}"]
     for src in lib.own_sources:
-        extra = [f"-I{lib.root / DAQP_INCLUDE}"] if src.name == "sw_qp.c" else []
         run = subprocess.run(
-            [cc, *flags, *extra, "-c", str(src), "-o", str(tmp_path / f"{src.stem}.o")],
+            [cc, *flags, "-c", str(src), "-o", str(tmp_path / f"{src.stem}.o")],
             capture_output=True, text=True, check=False,
         )  # fmt: skip
         assert run.returncode == 0 and not run.stderr, run.stderr
 
 
-def test_precision_mismatch_does_not_compile(csrc: Path, tmp_path: Path) -> None:
-    lib = write_library(_design("paper"), tmp_path / "lib", csrc, "single")
+def test_precision_mismatch_does_not_compile(compiler: str, tmp_path: Path) -> None:
+    lib = write_library(_design("paper"), tmp_path / "lib", "single")
     src = lib.root / "src" / "sw_api.c"
     run = subprocess.run(
         ["cc", "-std=c99", f"-I{lib.root / 'include'}", "-c", str(src), "-o", str(tmp_path / "o")],

@@ -14,7 +14,7 @@ from softwrist.cli.main import main
 
 @pytest.mark.skipif(shutil.which("make") is None, reason="no make")
 def test_robust_export_builds_with_its_makefile(
-    tmp_path: Path, csrc: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, compiler: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "robust"
     assert main(["export", "--design", "robust", "--out", str(out)]) == 0
@@ -24,6 +24,23 @@ def test_robust_export_builds_with_its_makefile(
     run = subprocess.run(["make", "-C", str(out)], capture_output=True, text=True, check=False)
     assert run.returncode == 0, run.stderr
     assert (out / "build/host/libsoftwrist_controller.a").stat().st_size > 10_000
+
+
+def test_the_deprecated_daqp_options_warn_once_and_change_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    plain, old = tmp_path / "plain", tmp_path / "old"
+    assert main(["export", "--out", str(plain)]) == 0
+    capsys.readouterr()
+    argv = ["--daqp-sdist", str(tmp_path / "gone.tar.gz"), "--daqp-sha256", "not-hex"]
+    assert main(["export", "--out", str(old), *argv]) == 0
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "deprecated and ignored" in err
+    assert "--daqp-sdist and --daqp-sha256" in err
+    files = sorted(p.relative_to(plain) for p in plain.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(old) for p in old.rglob("*") if p.is_file())
+    assert all((plain / f).read_bytes() == (old / f).read_bytes() for f in files)
+    assert not (old / "third_party").exists()
 
 
 @pytest.mark.parametrize(

@@ -25,10 +25,10 @@ def _export_err(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, st
     return code, capsys.readouterr().err.strip()
 
 
-@pytest.mark.parametrize("link", ["third_party", "README.md", "src/sw_qp.c", "include"])
+@pytest.mark.parametrize("link", ["Makefile", "README.md", "src/sw_qp.c", "include"])
 def test_a_link_in_the_output_is_refused_and_its_target_untouched(
     design: PaperDesign,
-    csrc: Path,
+    compiler: str,
     tmp_path: Path,
     capsys: pytest.CaptureFixture[str],
     link: str,
@@ -42,28 +42,22 @@ def test_a_link_in_the_output_is_refused_and_its_target_untouched(
     assert code == 2 and len(err.splitlines()) == 1
     assert f"{out / link} is a symbolic link" in err
     with pytest.raises(ConfigError, match="symbolic link"):
-        write_library(design, out, csrc)
+        write_library(design, out)
     assert (target / "daqp/keep.txt").read_text() == "mine\n"
     assert sorted(p.name for p in target.rglob("*")) == ["daqp", "keep.txt"]
 
 
 def test_a_second_export_replaces_each_file_whole(
-    design: PaperDesign, csrc: Path, tmp_path: Path
+    design: PaperDesign, compiler: str, tmp_path: Path
 ) -> None:
     out = tmp_path / "out"
-    write_library(design, out, csrc)
+    write_library(design, out)
     readme = out / "README.md"
     readme.write_text("old\n")
     os.link(readme, tmp_path / "readme-link")  # the same inode under another name
-    stray = out / "third_party/daqp/csrc/src/stray.c"
-    stray.write_text("int stray;\n")
-    write_library(design, out, csrc)
+    write_library(design, out)
     assert (tmp_path / "readme-link").read_text() == "old\n"  # not written in place
     assert readme.read_text().startswith("# softwrist exported controller")
-    assert not stray.exists()  # DAQP's folder replaced as a whole
-    assert (out / "third_party/daqp/csrc/src/daqp.c").read_bytes() == (
-        csrc / "src/daqp.c"
-    ).read_bytes()
     assert [p for p in out.rglob("*") if p.name.startswith(".")] == []
 
 

@@ -31,10 +31,8 @@ from softwrist.simulation.rig_loop import simulate_rig
 MODEL = WristParams()
 
 
-def _compiled(
-    design: PaperDesign, precision: Precision, cache: Path, csrc: Path, tmp: Path
-) -> CController:
-    lib = write_library(design, tmp / f"lib-{precision}", csrc, precision)
+def _compiled(design: PaperDesign, precision: Precision, cache: Path, tmp: Path) -> CController:
+    lib = write_library(design, tmp / f"lib-{precision}", precision)
     return CController(design, build_shared(lib, cache), precision)
 
 
@@ -69,9 +67,9 @@ CASES = {
 
 @pytest.fixture(scope="module")
 def c_double(
-    build_cache: Path, csrc: Path, tmp_path_factory: pytest.TempPathFactory
+    build_cache: Path, compiler: str, tmp_path_factory: pytest.TempPathFactory
 ) -> CController:
-    return _compiled(paper_design(MODEL), "double", build_cache, csrc, tmp_path_factory.mktemp("d"))
+    return _compiled(paper_design(MODEL), "double", build_cache, tmp_path_factory.mktemp("d"))
 
 
 @pytest.mark.parametrize("case", list(CASES))
@@ -85,29 +83,29 @@ def test_double_matches_python_at_every_step(case: str, c_double: CController) -
     assert max(ls.errors) < 1e-9, f"max relative difference {max(ls.errors):.3g}"
 
 
-def test_single_precision_tracks_double(build_cache: Path, csrc: Path, tmp_path: Path) -> None:
-    c = _compiled(paper_design(MODEL), "single", build_cache, csrc, tmp_path)
+def test_single_precision_tracks_double(build_cache: Path, compiler: str, tmp_path: Path) -> None:
+    c = _compiled(paper_design(MODEL), "single", build_cache, tmp_path)
     ls = _run(c, ideal_preset(), LinePath(), MODEL, 3.0)
     assert max(ls.errors) < 1e-5, f"max relative difference {max(ls.errors):.3g}"
 
 
 def test_one_perturbed_matrix_entry_breaks_parity(
-    build_cache: Path, csrc: Path, tmp_path: Path
+    build_cache: Path, compiler: str, tmp_path: Path
 ) -> None:
     d = paper_design(MODEL)
     k = d.mpc.K_hot.copy()
     i, j = np.unravel_index(np.argmax(np.abs(k[: d.mpc.nz])), k[: d.mpc.nz].shape)
     k[i, j] *= 1 + 1e-6  # one entry of the linear-term map f = F theta
     bad = replace(d, mpc=replace(d.mpc, K_hot=k))
-    c = _compiled(bad, "double", build_cache, csrc, tmp_path)
+    c = _compiled(bad, "double", build_cache, tmp_path)
     ls = _run(c, ideal_preset(), LinePath(), MODEL, 1.0)
     assert max(ls.errors) > 1e-9
 
 
-def test_other_plane_and_printed_model(build_cache: Path, csrc: Path, tmp_path: Path) -> None:
+def test_other_plane_and_printed_model(build_cache: Path, compiler: str, tmp_path: Path) -> None:
     model = replace(MODEL, variant="paper-printed")
     gamma = math.pi / 2
-    c = _compiled(paper_design(model, gamma=gamma), "double", build_cache, csrc, tmp_path)
+    c = _compiled(paper_design(model, gamma=gamma), "double", build_cache, tmp_path)
     py = make_controller("paper", model, gamma, ideal_preset())
     ls = Lockstep(py, c)
     simulate_rig(MODEL, ls, LinePath(gamma=gamma), ideal_preset(), 2.0)
@@ -116,7 +114,7 @@ def test_other_plane_and_printed_model(build_cache: Path, csrc: Path, tmp_path: 
 
 @pytest.mark.parametrize("pose", ["estimated", "predicted", "reference-clipped"])
 def test_every_pose_policy_matches_python(
-    pose: str, build_cache: Path, csrc: Path, tmp_path: Path
+    pose: str, build_cache: Path, compiler: str, tmp_path: Path
 ) -> None:
     """The exported pose policies other than the default (and the default's bound), on the
     camera rig with a move to 50 degrees (beyond the clipped pose's bound)."""
@@ -127,7 +125,7 @@ def test_every_pose_policy_matches_python(
         py = make_controller("paper", MODEL, 0.0, rig, pose=pose)  # type: ignore[arg-type]
     s = py.settings  # type: ignore[attr-defined]
     d = paper_design(MODEL, py.ctrl.settings, pose=s.pose, pose_bound=s.pose_bound)  # type: ignore[attr-defined]
-    ls = Lockstep(py, _compiled(d, "double", build_cache, csrc, tmp_path))
+    ls = Lockstep(py, _compiled(d, "double", build_cache, tmp_path))
     simulate_rig(MODEL, ls, path, rig, 1.5)
     assert ls.frames > 20 and max(ls.errors) < 1e-9, f"{max(ls.errors):.3g}"
 

@@ -39,10 +39,8 @@ MISMATCHED = replace(MODEL, stiffness=1.3 * MODEL.stiffness, disc_mass=1.5 * MOD
 IDENTIFIED = replace(MODEL, tendons=replace(MODEL.tendons, friction=0.15))
 
 
-def _compiled(
-    design: RobustDesign, precision: Precision, cache: Path, csrc: Path, tmp: Path
-) -> CController:
-    lib = write_library(design, tmp / f"lib-{precision}", csrc, precision)
+def _compiled(design: RobustDesign, precision: Precision, cache: Path, tmp: Path) -> CController:
+    lib = write_library(design, tmp / f"lib-{precision}", precision)
     return CController(design, build_shared(lib, cache), precision)
 
 
@@ -77,10 +75,10 @@ CASES = {
 }  # fmt: skip
 
 
-def _run(case: str, precision: Precision, cache: Path, csrc: Path, tmp: Path) -> Lockstep:
+def _run(case: str, precision: Precision, cache: Path, tmp: Path) -> Lockstep:
     model, rig, path, plant, duration, push, friction = CASES[case]
     design = robust_design(_python(model, rig, friction))
-    c = _compiled(design, precision, cache, csrc, tmp)
+    c = _compiled(design, precision, cache, tmp)
     ls = Lockstep(_python(model, rig, friction), c)
     simulate_rig(plant, ls, path, rig, duration, disturbance=push)
     return ls
@@ -88,10 +86,10 @@ def _run(case: str, precision: Precision, cache: Path, csrc: Path, tmp: Path) ->
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_double_matches_python_at_every_step(
-    case: str, build_cache: Path, csrc: Path, tmp_path: Path
+    case: str, build_cache: Path, compiler: str, tmp_path: Path
 ) -> None:
     duration = CASES[case][4]
-    ls = _run(case, "double", build_cache, csrc, tmp_path)
+    ls = _run(case, "double", build_cache, tmp_path)
     assert len(ls.errors) == 2 * (round(duration / 1e-3) + 1)
     assert ls.outer == round(duration / 0.01) + 1
     if CASES[case][1].sensor.rate_hz is not None:
@@ -108,8 +106,8 @@ def test_the_cases_reach_every_path_of_the_step() -> None:
     assert robust_settings(rig_preset()).stepper_accel > 0  # the stopping lead
 
 
-def test_single_precision_tracks_double(build_cache: Path, csrc: Path, tmp_path: Path) -> None:
-    ls = _run("paper-move", "single", build_cache, csrc, tmp_path)
+def test_single_precision_tracks_double(build_cache: Path, compiler: str, tmp_path: Path) -> None:
+    ls = _run("paper-move", "single", build_cache, tmp_path)
     # float rounding moves a travel command by a microstep now and then (1.6e-5 m of ~7 mm)
     assert max(ls.errors) < 1e-2, f"max relative difference {max(ls.errors):.3g}"
 
@@ -137,7 +135,7 @@ def test_balanced_tables_are_the_same_problem(design: str) -> None:
 
 @pytest.mark.parametrize("what", ["K_hot", "observer"])
 def test_one_perturbed_entry_breaks_parity(
-    what: str, build_cache: Path, csrc: Path, tmp_path: Path
+    what: str, build_cache: Path, compiler: str, tmp_path: Path
 ) -> None:
     rig = rig_preset(seed=3)
     d = robust_design(_python(MODEL, rig))
@@ -148,17 +146,17 @@ def test_one_perturbed_entry_breaks_parity(
         bad = replace(d, mpc=replace(d.mpc, K_hot=k))
     else:
         bad = replace(d, observer=replace(d.observer, K=d.observer.K * (1 + 1e-6)))
-    c = _compiled(bad, "double", build_cache, csrc, tmp_path)
+    c = _compiled(bad, "double", build_cache, tmp_path)
     ls = Lockstep(_python(MODEL, rig), c)
     simulate_rig(MODEL, ls, LinePath(), rig, 1.0)
     assert max(ls.errors) > 1e-9
 
 
 def test_non_finite_frame_is_rejected_and_the_step_runs(
-    build_cache: Path, csrc: Path, tmp_path: Path
+    build_cache: Path, compiler: str, tmp_path: Path
 ) -> None:
     d = robust_design(_python(MODEL, rig_preset()))
-    c = _compiled(d, "double", build_cache, csrc, tmp_path)
+    c = _compiled(d, "double", build_cache, tmp_path)
     c.reset(LinePath())
     c.update(0.0, Frame(0.0, np.zeros(2)))
     cmd = c.update(1e-3, Frame(1e-3, np.array([math.nan, 0.0])))

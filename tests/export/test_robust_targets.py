@@ -58,16 +58,16 @@ def recording(design: RobustDesign) -> Recording:
 
 @pytest.fixture(scope="module")
 def single(
-    design: RobustDesign, csrc: Path, tmp_path_factory: pytest.TempPathFactory
+    design: RobustDesign, compiler: str, tmp_path_factory: pytest.TempPathFactory
 ) -> GeneratedLibrary:
-    return write_library(design, tmp_path_factory.mktemp("rs") / "lib", csrc, "single")
+    return write_library(design, tmp_path_factory.mktemp("rs") / "lib", "single")
 
 
 def test_host_replay_double_is_the_python_design(
-    design: RobustDesign, csrc: Path, recording: Recording, tmp_path: Path
+    design: RobustDesign, compiler: str, recording: Recording, tmp_path: Path
 ) -> None:
     assert np.all(recording.start[0] != 0) and np.all(recording.start[1] != 0)
-    lib = write_library(design, tmp_path / "lib", csrc, "double")
+    lib = write_library(design, tmp_path / "lib", "double")
     tens, trav, ns = parse_replay(run_host_replay(lib, recording, tmp_path), "double", 4)
     py_t, py_x = np.array(recording.tensions), np.array(recording.travel)
     assert tens.shape == py_t.shape == (len(recording.t), 4)

@@ -68,9 +68,9 @@ def test_soft_double_calls_name_the_function_and_the_line(tmp_path: Path) -> Non
 
 
 @pytest.fixture(scope="module")
-def robust_single(csrc: Path, tmp_path_factory: pytest.TempPathFactory) -> GeneratedLibrary:
+def robust_single(compiler: str, tmp_path_factory: pytest.TempPathFactory) -> GeneratedLibrary:
     d = exported_design("robust", WristParams(), 0.0, rig_preset(seed=3))
-    return write_library(d, tmp_path_factory.mktemp("rs") / "lib", csrc, "single")
+    return write_library(d, tmp_path_factory.mktemp("rs") / "lib", "single")
 
 
 @needs_arm

@@ -39,8 +39,8 @@ def recording() -> Recording:
 
 
 @pytest.fixture(scope="module")
-def single(csrc: Path, tmp_path_factory: pytest.TempPathFactory) -> GeneratedLibrary:
-    return write_library(paper_design(MODEL), tmp_path_factory.mktemp("s") / "lib", csrc, "single")
+def single(compiler: str, tmp_path_factory: pytest.TempPathFactory) -> GeneratedLibrary:
+    return write_library(paper_design(MODEL), tmp_path_factory.mktemp("s") / "lib", "single")
 
 
 @pytest.fixture(scope="module")
@@ -53,9 +53,9 @@ def host_single(
 
 
 def test_host_replay_double_is_the_python_design(
-    csrc: Path, recording: Recording, tmp_path: Path
+    compiler: str, recording: Recording, tmp_path: Path
 ) -> None:
-    lib = write_library(paper_design(MODEL), tmp_path / "lib", csrc, "double")
+    lib = write_library(paper_design(MODEL), tmp_path / "lib", "double")
     tens, trav, ns = parse_replay(run_host_replay(lib, recording, tmp_path), "double", 4)
     py_t, py_x = np.array(recording.tensions), np.array(recording.travel)
     assert tens.shape == py_t.shape == (len(recording.t), 4)
@@ -64,22 +64,27 @@ def test_host_replay_double_is_the_python_design(
     assert ns.shape == (len(recording.t),) and np.all(ns >= 0)
 
 
-def test_no_heap_calls_in_the_objects(csrc: Path, tmp_path: Path) -> None:
+def test_no_heap_calls_in_the_objects(compiler: str, tmp_path: Path) -> None:
     if shutil.which("nm") is None:
         pytest.skip("no nm")
-    lib = write_library(paper_design(MODEL), tmp_path / "lib", csrc, "double")
+    lib = write_library(paper_design(MODEL), tmp_path / "lib", "double")
     objs = compile_objects(lib, tmp_path / "obj", "cc")
     undefined = subprocess.run(["nm", "-u", *map(str, objs)], capture_output=True, text=True).stdout
     names = {line.split()[-1] for line in undefined.splitlines() if line.strip().startswith("U")}
+    defined = subprocess.run(["nm", "--defined-only", *map(str, objs)], capture_output=True,
+                             text=True).stdout  # fmt: skip
+    names -= {line.split()[-1] for line in defined.splitlines() if len(line.split()) == 3}
     assert not names & {"malloc", "calloc", "realloc", "free"}, names
-    assert "sw_daqp_malloc" in names  # DAQP's setup goes to the arena
+    # what the library needs from outside: libm (and the compiler's memset/memcpy), no solver
+    libm = {"sqrt", "fabs", "exp", "tanh", "cos", "sin", "atan2", "hypot", "fmax", "fmin"}
+    assert names <= libm | {f + "f" for f in libm} | {"memset", "memcpy"}, names
 
 
 @pytest.mark.skipif(not ARM, reason="arm-none-eabi-gcc not installed")
 def test_cortex_m4f_build_and_footprint(single: GeneratedLibrary, tmp_path: Path) -> None:
     fp = footprint(single, tmp_path)  # compiles with -Wall -Wextra -Werror for the M4F
     assert 10_000 < fp.flash < 256_000
-    assert 4_000 < fp.ram < 64_000
+    assert 1_000 < fp.ram < 64_000  # the controller with its three QPs, the stack
 
 
 @pytest.mark.skipif(not (ARM and QEMU), reason="arm-none-eabi-gcc or qemu-system-arm missing")
@@ -93,7 +98,7 @@ def test_qemu_run_matches_the_host(
     tens, trav, ticks = parse_replay(out, "single", 4)
     h_tens, h_trav, _ = host_single
     assert tens.shape == h_tens.shape
-    # the same float arithmetic up to DAQP's reassociated sums: one rounding at most
+    # the same float arithmetic (no contraction on either side): a few roundings at most
     assert np.max(np.abs(tens - h_tens)) <= 4 * np.finfo(np.float32).eps * np.max(np.abs(h_tens))
     assert np.max(np.abs(trav - h_trav)) <= 4 * np.finfo(np.float32).eps * np.max(np.abs(h_trav))
     calib = [float(line[2:]) for line in out.splitlines() if line.startswith("c ")]

@@ -8,8 +8,6 @@ from pathlib import Path
 
 from softwrist.cli.options import AZIMUTH, add_wrist_option, check_output_dir
 from softwrist.errors import ConfigError
-from softwrist.export.daqp_source import check_daqp_sdist, daqp_csrc, expected_sha256
-from softwrist.export.errors import ExportError
 from softwrist.export.generate import check_output, write_library
 from softwrist.export.registry import EXPORTED, exported_design
 from softwrist.export.robust_design import RobustDesign
@@ -31,9 +29,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="write a controller as a C99 library for the prosthesis' embedded board",
         description=(
             "Generate a self-contained C99 library of a controller design with its settings "
-            "and the wrist model baked in (condensed MPC, allocation, inertia series), DAQP's "
-            "C sources beside it, a Makefile, a CMakeLists.txt and a README. Static memory "
-            "only; depends on math.h and DAQP."
+            "and the wrist model baked in (condensed MPC, allocation, inertia series, its own "
+            "bounded QP solver), a Makefile, a CMakeLists.txt and a README. Static memory "
+            "only; depends on math.h only."
         ),
     )
     p.add_argument("--design", choices=EXPORTED, default=DEFAULT_CONTROLLER,
@@ -64,42 +62,28 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         metavar="ANGLE",
         help="bending-plane azimuth of the paper's design, e.g. 90deg (bare: rad; default 0)",
     )
-    p.add_argument(
-        "--daqp-sdist",
-        metavar="daqp-X.tar.gz",
-        help="DAQP's source archive, used offline (default: downloaded from pip's index); its "
-        "sha256 must be the pinned one",
-    )
-    p.add_argument(
-        "--daqp-sha256",
-        metavar="HEX",
-        help="accept DAQP's source archive with this sha256 instead of the pinned one (a "
-        "patched DAQP; the C sources must still match the installed daqp's version; default: the "
-        "pinned sha256 of the installed daqp's version)",
-    )
+    # Deprecated: the library no longer ships DAQP's C sources (accepted, ignored, warned).
+    p.add_argument("--daqp-sdist", metavar="daqp-X.tar.gz", help=argparse.SUPPRESS)
+    p.add_argument("--daqp-sha256", metavar="HEX", help=argparse.SUPPRESS)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Generate the library; 0 on success, 1 when DAQP's sources cannot be had."""
+    """Generate the library; 0 on success."""
     out = Path(args.out)
+    old = [o for o, v in (("--daqp-sdist", args.daqp_sdist), ("--daqp-sha256", args.daqp_sha256))
+           if v is not None]  # fmt: skip
+    if old:
+        print(f"softwrist export: warning: {' and '.join(old)} deprecated and ignored (the "
+              "library has its own QP solver, no DAQP sources)", file=sys.stderr)  # fmt: skip
     check_output_dir(out, "--out")
     check_output(out)
-    if args.daqp_sdist is not None:
-        check_daqp_sdist(args.daqp_sdist, args.daqp_sha256)
-    else:
-        expected_sha256(args.daqp_sha256)
     model = load_wrist(args.wrist)
     settings = load_controller(args.controller).controller if args.controller else None
     if settings is not None and args.design != "paper":
         raise ConfigError("--controller (MPC settings) applies to --design paper only")
     design = exported_design(args.design, model, args.gamma, RIGS[args.preset](), settings)
-    try:
-        csrc = daqp_csrc(args.daqp_sdist, sha256=args.daqp_sha256)
-    except ExportError as exc:
-        print(f"softwrist export: error: {exc}", file=sys.stderr)
-        return 1
-    lib = write_library(design, out, csrc, args.precision)
+    lib = write_library(design, out, args.precision)
     what = "the robust design" if isinstance(design, RobustDesign) else "the paper design"
     print(
         f"wrote {lib.root}: {what} ({args.precision}), {design.n_tendons} tendons, "

@@ -14,13 +14,21 @@ the solver adapter (set up once with the fixed matrices ``H`` and ``A``, then on
 
 Constraint indexing, used for the active set and the multipliers, follows DAQP: the ``n`` simple
 bounds come first, then the ``mc`` rows of ``A``.
+
+:func:`qp_backend` swaps the ``daqp.Model`` behind every :class:`DaqpSolver` built inside a
+``with`` block for another object with its interface (``setup``, ``update``, ``solve``,
+``settings``): the one seam through which a test runs a whole controller on another solver,
+e.g. the exported C solver (:class:`softwrist.export.qp_solver.CQPModel`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import daqp
 import numpy as np
@@ -28,12 +36,38 @@ from numpy.typing import ArrayLike, NDArray
 
 from softwrist.errors import ConfigError, SolverError
 
-__all__ = ["DAQP_INF", "DaqpSolver", "QPSolution", "QPStatus", "QuadraticProgram"]
+__all__ = [
+    "DAQP_INF", "DaqpSolver", "QPSolution", "QPStatus", "QuadraticProgram", "qp_backend",
+]  # fmt: skip
 
 FloatArray = NDArray[np.float64]
 
 DAQP_INF = 1e30
 """Magnitude DAQP treats as an infinite bound; infinite bounds are clipped to it."""
+
+
+#: What :class:`DaqpSolver` builds its model with (``daqp.Model`` outside :func:`qp_backend`).
+_backend: list[Callable[[], Any]] = [daqp.Model]
+
+
+@contextlib.contextmanager
+def qp_backend(factory: Callable[[], Any]) -> Iterator[None]:
+    """Build every :class:`DaqpSolver` made inside the block on ``factory()`` instead of
+    ``daqp.Model()``.
+
+    Parameters
+    ----------
+    factory : callable
+        Returns an object with ``daqp.Model``'s interface: ``setup(H, f, A, bupper, blower,
+        sense) -> (flag, time)``, ``update(f=, bupper=, blower=, sense=)``, ``solve() -> (x,
+        fval, flag, info)`` with ``info["iterations"]`` and ``info["lam"]``, and a ``settings``
+        dict property (``primal_tol``, ``iter_limit``).
+    """
+    _backend.append(factory)
+    try:
+        yield
+    finally:
+        _backend.pop()
 
 
 class QPStatus(enum.Enum):
@@ -279,7 +313,7 @@ class DaqpSolver:
         self._bupper = np.clip(np.concatenate((qp.ub, qp.upper)), -DAQP_INF, DAQP_INF)
         self._blower = np.clip(np.concatenate((qp.lb, qp.lower)), -DAQP_INF, DAQP_INF)
         self._cold_sense = np.zeros(self._n + self._mc, dtype=np.intc)
-        self._model = daqp.Model()
+        self._model = _backend[-1]()
         flag, _ = self._model.setup(
             np.array(qp.H, order="C"),
             self._f,
@@ -305,7 +339,7 @@ class DaqpSolver:
         return self._mc
 
     @property
-    def model(self) -> daqp.Model:
+    def model(self) -> Any:
         """The underlying ``daqp.Model``, for a caller's own hot loop.
 
         A caller that drives ``update``/``solve`` on it directly bypasses the shape checks and

@@ -18,18 +18,10 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-from softwrist.export.daqp_source import cache_root
 from softwrist.export.errors import ExportError
 from softwrist.export.generate import GeneratedLibrary
-from softwrist.export.project_files import (
-    DAQP_FLAGS,
-    DAQP_INCLUDE,
-    OWN_FLAGS,
-    QP_SOURCE,
-    WARNING_FLAGS,
-    precision_flags,
-)
-from softwrist.export.safe_files import exclusive_lock, replace_dir
+from softwrist.export.project_files import OWN_FLAGS, WARNING_FLAGS, precision_flags
+from softwrist.export.safe_files import cache_root, exclusive_lock, replace_dir
 
 __all__ = ["build_shared", "compile_objects", "find_compiler"]
 
@@ -57,18 +49,10 @@ def compile_objects(
     out.mkdir(parents=True, exist_ok=True)
     inc = [f"-I{d}" for d in lib.include_dirs]
     common = [*WARNING_FLAGS, *precision_flags(lib.precision), *inc, *arch]
-    daqp_inc = f"-I{lib.root / DAQP_INCLUDE}"
-    alloc = str(lib.root / "src/sw_daqp_alloc.h")
     objs = []
     for src in lib.own_sources:
         obj = out / f"{src.stem}.o"
-        qp = [daqp_inc] if src.name == QP_SOURCE else []
-        _run([cc, *OWN_FLAGS, *common, *qp, "-c", str(src), "-o", str(obj)])
-        objs.append(obj)
-    for src in lib.daqp_sources:
-        obj = out / f"daqp_{src.stem}.o"
-        cmd = [cc, *DAQP_FLAGS, *common, daqp_inc, "-include", alloc]
-        _run([*cmd, "-c", str(src), "-o", str(obj)])
+        _run([cc, *OWN_FLAGS, *common, "-c", str(src), "-o", str(obj)])
         objs.append(obj)
     return objs
 
@@ -92,7 +76,7 @@ def build_shared(
         When there is no compiler or a file does not compile warning-free.
     """
     cc = find_compiler(compiler)
-    key = hashlib.sha256(f"{lib.digest}|{cc}|{OWN_FLAGS}|{DAQP_FLAGS}".encode()).hexdigest()
+    key = hashlib.sha256(f"{lib.digest}|{cc}|{OWN_FLAGS}".encode()).hexdigest()
     root = cache or cache_root()
     folder = root / f"build-{key[:20]}"
     so = folder / "libsoftwrist_controller.so"

@@ -37,7 +37,7 @@ def paper_data(d: PaperDesign, precision: Precision) -> DesignData:
         "SW_NT": nt, "SW_P": m.p, "SW_NZ": m.nz, "SW_MC": m.mc, "SW_NB": m.nz + m.mc,
         "SW_NTH": m.n_theta, "SW_NHOT": m.K_hot.shape[0], "SW_NV": m.v0.size,
         "SW_QP_NMAX": max(m.nz, nt), "SW_QP_MMAX": max(m.nz + m.mc, nt + 2),
-        "SW_QP_PRIMAL_TOL": repr(float(m.primal_tol)),
+        "SW_QP_PRIMAL_TOL": lit(m.primal_tol),
         "SW_TS_OUTER": repr(float(d.Ts_outer)), "SW_TS_INNER": repr(float(d.Ts_inner)),
         "SW_NNEAR": d.near.shape[0], "SW_NFAR": d.far.shape[0], "SW_NPM": d.printed_m.size,
         "SW_NPC": d.printed_c.size, "SW_NSETS": a.inverses.shape[0],

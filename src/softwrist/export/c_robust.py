@@ -43,7 +43,7 @@ def robust_data(d: RobustDesign, precision: Precision) -> DesignData:
         "SW_NTH": m.n_theta, "SW_NHOT": m.K_hot.shape[0], "SW_NV": m.v0.size,
         "SW_HIST": d.observer.history, "SW_EVERY": d.every,
         "SW_QP_NMAX": m.nz, "SW_QP_MMAX": m.nz + m.mc,
-        "SW_QP_PRIMAL_TOL": repr(float(m.primal_tol)),
+        "SW_QP_PRIMAL_TOL": lit(m.primal_tol),
         "SW_TS_OUTER": repr(float(d.Ts_outer)), "SW_TS_INNER": repr(float(d.Ts_inner)),
         "SW_NHR": rows.size, "SW_NHC": cols.size,
         "SW_NNEAR": d.near.shape[0], "SW_NFAR": d.far.shape[0], "SW_NPAIRS": d.pairs.shape[0],

@@ -53,7 +53,7 @@ _SOURCE = "softwrist_plant.c"
 @dataclass(frozen=True)
 class PlantLibrary(GeneratedLibrary):
     """The generated plant source as :func:`~softwrist.export.build.build_shared` builds it:
-    one C file, no DAQP."""
+    one C file."""
 
     @property
     def include_dirs(self) -> tuple[Path, ...]:
@@ -64,11 +64,6 @@ class PlantLibrary(GeneratedLibrary):
     def own_sources(self) -> tuple[Path, ...]:
         """The one C file."""
         return (self.root / _SOURCE,)
-
-    @property
-    def daqp_sources(self) -> tuple[Path, ...]:
-        """None."""
-        return ()
 
 
 _LOADED: dict[Path | None, ctypes.CDLL] = {}

@@ -4,8 +4,8 @@
 compiled plant (:class:`~softwrist.export.compiled_plant.CompiledCCPlant`) and an exported C
 controller (:class:`~softwrist.export.ctypes_controller.CController`, the robust or the paper
 design) in C (:mod:`~softwrist.export.rig_c`): one shared library holds the design's generated
-sources (:func:`~softwrist.export.generate.write_library`, DAQP fetched into the cache as for
-``softwrist export``) and ``softwrist_rig.c`` (the plant's C and the loop), built by
+sources (:func:`~softwrist.export.generate.write_library`, as ``softwrist export`` writes them)
+and ``softwrist_rig.c`` (the plant's C and the loop), built by
 :func:`~softwrist.export.build.build_shared` and cached by the hash of every source.
 
 What stays in Python, each a few calls a run: the camera's random draws, pre-drawn in the order
@@ -34,7 +34,6 @@ from softwrist.control.command import PathLike
 from softwrist.errors import ConfigError
 from softwrist.export.build import build_shared
 from softwrist.export.ctypes_controller import CController
-from softwrist.export.daqp_source import daqp_csrc
 from softwrist.export.design import PaperDesign
 from softwrist.export.errors import ExportError
 from softwrist.export.generate import GeneratedLibrary, write_library
@@ -86,13 +85,12 @@ def fused_library(controller: CController, cache: Path | None = None) -> Path:
     Raises
     ------
     ExportError
-        No C compiler, no DAQP sources, or a source that does not compile.
+        No C compiler, or a source that does not compile.
     """
     key = (controller.library, cache)
     if key not in _FUSED:
-        csrc = daqp_csrc(None, cache)
         with tempfile.TemporaryDirectory(prefix="softwrist-rig-") as tmp:
-            lib = write_library(controller.design, tmp, csrc, controller.precision)
+            lib = write_library(controller.design, tmp, controller.precision)
             source = rig_source()
             (lib.root / "src" / _SOURCE).write_text(source)
             digest = hashlib.sha256(f"rig\0{lib.digest}\0{source}".encode()).hexdigest()

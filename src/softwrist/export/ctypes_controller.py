@@ -21,7 +21,6 @@ from softwrist.control.command import Command, Frame, PathLike
 from softwrist.control.paths import LinePath
 from softwrist.errors import ConfigError
 from softwrist.export.build import build_shared
-from softwrist.export.daqp_source import daqp_csrc
 from softwrist.export.design import PaperDesign, paper_design
 from softwrist.export.generate import Design, Precision, write_library
 from softwrist.export.robust_design import RobustDesign
@@ -214,7 +213,6 @@ def c_controller(
     precision: Precision = "double",
     cache: Path | None = None,
     design: Design | None = None,
-    daqp_sdist: Path | None = None,
 ) -> CController:
     """A design generated, compiled (cached) and loaded (default: the paper's for ``model``).
 
@@ -226,16 +224,13 @@ def c_controller(
         Bending-plane azimuth [rad].
     precision : {"double", "single"}
     cache : Path or None
-        Cache folder of DAQP's sources and of the builds (default ``~/.cache/softwrist``).
+        Cache folder of the builds (default ``~/.cache/softwrist``).
     design : PaperDesign or RobustDesign or None
         A design to use instead of the paper's with the default settings
         (:func:`~softwrist.export.robust_design.robust_design` of a RobustController).
-    daqp_sdist : Path or None
-        DAQP's source archive, if it is not to be downloaded.
     """
     d = design or paper_design(model, gamma=gamma)
-    csrc = daqp_csrc(daqp_sdist, cache)
     with tempfile.TemporaryDirectory(prefix="softwrist-export-") as tmp:
-        lib = write_library(d, tmp, csrc, precision)
+        lib = write_library(d, tmp, precision)
         so = build_shared(lib, cache)
     return CController(d, so, precision)

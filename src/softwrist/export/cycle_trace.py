@@ -24,8 +24,8 @@ from numpy.typing import NDArray
 
 from softwrist.export.build import find_compiler
 from softwrist.export.cycle_model import Flash, Program, WindowCycles, count
-from softwrist.export.daqp_source import cache_root
 from softwrist.export.errors import ExportError
+from softwrist.export.safe_files import cache_root
 
 _CALL = re.compile(r"^\s*([0-9a-f]+):\s+((?:[0-9a-f]{4} ?){1,2})\s+bl\S*\s+[0-9a-f]+ <(\S+)>")
 

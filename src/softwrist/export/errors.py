@@ -1,4 +1,5 @@
-"""The export's runtime error (a missing compiler or DAQP source: exit status 1 on the CLI)."""
+"""The export's runtime error (a missing compiler, a file that does not compile: exit
+status 1 on the CLI)."""
 
 from __future__ import annotations
 

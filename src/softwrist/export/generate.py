@@ -3,16 +3,13 @@
 The fixed C (the public header ``softwrist.h``, the API, each design's step, the QP) are files
 of the package (``softwrist/export/csrc``, :data:`CSRC`) copied as they are; only
 ``sw_data.h`` / ``sw_data.c`` are generated (:func:`~softwrist.export.c_data.data_files`).
-DAQP's C sources are copied from the cache into ``third_party/daqp`` of the output (used by
-``src/sw_qp.c`` only; the library's only dependency besides ``math.h``).
+The library depends on ``math.h`` only (its QP solver is ``src/sw_qp.c``).
 """
 
 from __future__ import annotations
 
 import hashlib
 import importlib.resources
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -23,7 +20,7 @@ from softwrist.export.c_robust import robust_data
 from softwrist.export.design import PaperDesign
 from softwrist.export.project_files import cmake_lists, makefile, readme
 from softwrist.export.robust_design import RobustDesign
-from softwrist.export.safe_files import refuse_symlinks, replace_dir, write_text_atomic
+from softwrist.export.safe_files import refuse_symlinks, write_text_atomic
 
 __all__ = [
     "CSRC",
@@ -45,15 +42,11 @@ Design = PaperDesign | RobustDesign
 #: design steps, the API and the QP (into ``src/``).
 CSRC: Traversable = importlib.resources.files("softwrist.export") / "csrc"
 HEADERS = ("softwrist.h", "sw_qp.h")
-_PRIVATE = ("sw_design.h", "sw_daqp_alloc.h")
+_PRIVATE = ("sw_design.h",)
 #: The step file of each design.
 _STEP = {PaperDesign: "sw_paper.c", RobustDesign: "sw_robust.c"}
-DAQP_SOURCES = (
-    "api.c", "auxiliary.c", "avi.c", "bnb.c", "daqp.c", "daqp_prox.c", "eq_elim.c",
-    "factorization.c", "hierarchical.c", "presolve.c", "utils.c",
-)  # fmt: skip
 #: What an export writes at the top of its output folder (the folders wholly its own).
-OUTPUT_NAMES = ("include", "src", "third_party", "Makefile", "CMakeLists.txt", "README.md")
+OUTPUT_NAMES = ("include", "src", "Makefile", "CMakeLists.txt", "README.md")
 
 
 @dataclass(frozen=True)
@@ -66,7 +59,7 @@ class GeneratedLibrary:
         The output directory.
     precision : {"double", "single"}
     digest : str
-        SHA-256 of every generated source and of DAQP's (keys the build cache).
+        SHA-256 of every written source (keys the build cache).
     starts_on_path : bool
         The design resets on the path's start (the robust design) rather than at rest at 0.
     """
@@ -79,18 +72,13 @@ class GeneratedLibrary:
 
     @property
     def include_dirs(self) -> tuple[Path, ...]:
-        """Header directories of the library's API (DAQP's are for ``src/sw_qp.c`` only)."""
+        """Header directories of the library's API."""
         return (self.root / "include",)
 
     @property
     def own_sources(self) -> tuple[Path, ...]:
         """The library's C files."""
         return tuple(self.root / "src" / s for s in self.sources)
-
-    @property
-    def daqp_sources(self) -> tuple[Path, ...]:
-        """DAQP's C files."""
-        return tuple(self.root / "third_party/daqp/csrc/src" / s for s in DAQP_SOURCES)
 
 
 def design_sources(design: Design) -> tuple[str, ...]:
@@ -131,28 +119,13 @@ def check_output(root: Path) -> None:
     refuse_symlinks(root, OUTPUT_NAMES)
 
 
-def _copy_daqp(csrc: Path, dest: Path) -> None:
-    """DAQP's ``csrc`` and its LICENSE into ``dest``, through a temporary folder beside it."""
-    tmp = Path(tempfile.mkdtemp(prefix=".daqp.", suffix=".part", dir=dest.parent))
-    try:
-        shutil.copytree(csrc, tmp / "csrc", symlinks=True)
-        lic = csrc.parent / "LICENSE"
-        if lic.is_file():
-            shutil.copyfile(lic, tmp / "LICENSE")
-        tmp.chmod(0o755)
-        replace_dir(tmp, dest)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
 def write_library(
-    design: Design, out: str | Path, daqp_csrc: Path, precision: Precision = "double"
+    design: Design, out: str | Path, precision: Precision = "double"
 ) -> GeneratedLibrary:
     """Write the C library of ``design`` into ``out`` (created; existing files replaced).
 
-    Every file is written under a temporary name and moved in place (``os.replace``), and
-    ``third_party/daqp`` is replaced as a whole; nothing is written through a symbolic link
-    inside ``out``.
+    Every file is written under a temporary name and moved in place (``os.replace``); nothing
+    is written through a symbolic link inside ``out``.
 
     Parameters
     ----------
@@ -161,10 +134,9 @@ def write_library(
         :func:`~softwrist.export.robust_design.robust_design`).
     out : path
         Output directory.
-    daqp_csrc : Path
-        DAQP's ``csrc`` directory (:func:`~softwrist.export.daqp_source.daqp_csrc`).
     precision : {"double", "single"}
-        Floating type of the controller and of DAQP (``sw_real``; ``-DSW_SINGLE`` in single).
+        Floating type of the controller and its QP solver (``sw_real``; ``-DSW_SINGLE`` in
+        single).
 
     Returns
     -------
@@ -189,14 +161,13 @@ def write_library(
     files |= {
         "include/sw_data.h": data_h,
         "src/sw_data.c": data_c,
-        "Makefile": makefile(precision, sources, DAQP_SOURCES),
-        "CMakeLists.txt": cmake_lists(precision, sources, DAQP_SOURCES),
+        "Makefile": makefile(precision, sources),
+        "CMakeLists.txt": cmake_lists(precision, sources),
         "README.md": _readme(design, precision),
     }
     check_output(root)
-    for folder in ("include", "src", "third_party"):
+    for folder in ("include", "src"):
         (root / folder).mkdir(parents=True, exist_ok=True)
-    _copy_daqp(daqp_csrc, root / "third_party/daqp")
     for name, text in files.items():
         write_text_atomic(root / name, text)
     robust = isinstance(design, RobustDesign)

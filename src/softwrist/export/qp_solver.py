@@ -3,7 +3,9 @@
 :data:`CSRC` is the folder of the package's fixed C files; :func:`build_qp_shared` compiles
 ``sw_qp.c`` (and optional extra files, e.g. a timing harness) warning-free into a shared
 object; :class:`CQPSolver` calls it through ctypes with DAQP's stacked bound vectors, so the
-same recorded problem runs through DAQP and through the C solver.
+same recorded problem runs through DAQP and through the C solver. :class:`CQPModel` gives it
+``daqp.Model``'s interface, so that a whole Python controller runs on the C solver inside
+:func:`softwrist.control.qp.qp_backend` (the strict C-vs-Python translation check).
 """
 
 from __future__ import annotations
@@ -19,10 +21,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.export.build import find_compiler
+from softwrist.export.c_data import c_literal
 from softwrist.export.errors import ExportError
 from softwrist.export.project_files import OWN_FLAGS, WARNING_FLAGS
 
-__all__ = ["CSRC", "STRICT_FLAGS", "CQPResult", "CQPSolver", "build_qp_shared", "qp_flags"]
+__all__ = [
+    "CSRC", "STRICT_FLAGS", "CQPModel", "CQPResult", "CQPSolver", "build_qp_shared", "qp_flags",
+]  # fmt: skip
 
 FloatArray = NDArray[np.float64]
 
@@ -34,12 +39,19 @@ STRICT_FLAGS = (
 )  # fmt: skip
 #: ``sw_qp_status_t`` names by value.
 STATUS = {1: "optimal", -1: "iter-limit", -2: "infeasible", -3: "nonfinite", -4: "bad-setup"}
+#: DAQP's exit flag of each ``sw_qp_status_t`` (non-finite data: DAQP's "unknown" -100).
+DAQP_FLAG = {1: 1, -1: -4, -2: -1, -3: -100, -4: -100}
 
 
-def qp_flags(precision: str, nmax: int = 8, mmax: int = 16) -> tuple[str, ...]:
-    """Flags selecting the precision (``-DSW_SINGLE``) and the sizes ``SW_QP_NMAX``/``MMAX``."""
+def qp_flags(
+    precision: str, nmax: int = 8, mmax: int = 16, primal_tol: float | None = None
+) -> tuple[str, ...]:
+    """Flags building ``sw_qp.c`` outside a library (``-DSW_QP_STANDALONE``: no ``sw_data.h``),
+    selecting the precision (``-DSW_SINGLE``), the sizes ``SW_QP_NMAX``/``MMAX`` and, if
+    given, ``SW_QP_PRIMAL_TOL`` (else sw_qp.h's default)."""
     single = ("-DSW_SINGLE",) if precision == "single" else ()
-    return (*single, f"-DSW_QP_NMAX={nmax}", f"-DSW_QP_MMAX={mmax}")
+    tol = () if primal_tol is None else (f"-DSW_QP_PRIMAL_TOL={c_literal(primal_tol, precision)}",)  # type: ignore[arg-type]
+    return ("-DSW_QP_STANDALONE", *single, f"-DSW_QP_NMAX={nmax}", f"-DSW_QP_MMAX={mmax}", *tol)
 
 
 def build_qp_shared(
@@ -48,6 +60,7 @@ def build_qp_shared(
     *,
     nmax: int = 8,
     mmax: int = 16,
+    primal_tol: float | None = None,
     extra: Sequence[Path] = (),
     compiler: str | None = None,
 ) -> Path:
@@ -61,7 +74,8 @@ def build_qp_shared(
     cc = find_compiler(compiler)
     out.mkdir(parents=True, exist_ok=True)
     so = out / "libsw_qp.so"
-    cmd = [cc, *STRICT_FLAGS, *OWN_FLAGS, *qp_flags(precision, nmax, mmax), "-fPIC", "-shared",
+    flags = qp_flags(precision, nmax, mmax, primal_tol)
+    cmd = [cc, *STRICT_FLAGS, *OWN_FLAGS, *flags, "-fPIC", "-shared",
            f"-I{CSRC}", str(CSRC / "sw_qp.c"), *map(str, extra), "-o", str(so), "-lm"]  # fmt: skip
     run = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if run.returncode != 0:
@@ -148,6 +162,85 @@ class CQPSolver:
     def cold(self) -> None:
         """Forget the working set (``sw_qp_cold``)."""
         self._lib.sw_qp_cold(self._q)
+
+
+class CQPModel:
+    """``daqp.Model``'s interface over :class:`CQPSolver`: the object
+    :func:`softwrist.control.qp.qp_backend` builds a :class:`~softwrist.control.qp.DaqpSolver`
+    on, so a Python controller solves its QPs with the exported C solver.
+
+    Parameters
+    ----------
+    so : Path
+        A library from :func:`build_qp_shared` (double precision).
+    nmax : int
+        Its ``SW_QP_NMAX``.
+    primal_tol : float
+        Its ``SW_QP_PRIMAL_TOL`` (compiled in: a ``settings`` with another one is refused).
+    """
+
+    def __init__(self, so: Path, nmax: int, primal_tol: float = 1e-9) -> None:
+        self._so, self._nmax, self._tol = so, nmax, primal_tol
+        self._iter_limit = 1000
+        self._solver: CQPSolver | None = None
+        self._H = self._A = np.zeros((0, 0))
+        self._ms = 0
+        self._f = self._bu = self._bl = np.zeros(0)
+
+    def setup(self, H: FloatArray, f: FloatArray, A: FloatArray, bupper: FloatArray,
+              blower: FloatArray, sense: NDArray[Any]) -> tuple[int, float]:  # fmt: skip
+        """Set up (``sense`` must be all zero: a cold start); returns ``(1, 0.0)``."""
+        if np.any(sense):
+            raise ExportError("CQPModel.setup starts cold only (sense all zero)")
+        self._H, self._A = np.array(H), np.reshape(A, (-1, np.shape(H)[0]))
+        self._ms = int(np.size(bupper)) - int(self._A.shape[0])
+        self._f, self._bu, self._bl = (np.array(v, dtype=np.float64) for v in (f, bupper, blower))
+        self._setup()
+        return 1, 0.0
+
+    def _setup(self) -> None:
+        self._solver = CQPSolver(self._so, self._H, self._A, self._ms, self._iter_limit,
+                                 self._nmax)  # fmt: skip
+
+    @property
+    def settings(self) -> dict[str, float]:
+        """``primal_tol`` and ``iter_limit``."""
+        return {"primal_tol": self._tol, "iter_limit": self._iter_limit}
+
+    @settings.setter
+    def settings(self, value: dict[str, float]) -> None:
+        tol = value.get("primal_tol", self._tol)
+        if tol != self._tol:
+            raise ExportError(f"the C solver was built with primal_tol {self._tol}, not {tol}")
+        self._iter_limit = int(value.get("iter_limit", self._iter_limit))
+        self._setup()  # the iteration bound is a setup argument of sw_qp
+
+    def update(
+        self,
+        f: FloatArray | None = None,
+        bupper: FloatArray | None = None,
+        blower: FloatArray | None = None,
+        sense: NDArray[Any] | None = None,
+    ) -> None:
+        """Replace the vectors given; a ``sense`` (all zero) forgets the working set."""
+        if f is not None:
+            self._f = np.array(f, dtype=np.float64)
+        if bupper is not None:
+            self._bu = np.array(bupper, dtype=np.float64)
+        if blower is not None:
+            self._bl = np.array(blower, dtype=np.float64)
+        if sense is not None:
+            if np.any(sense):
+                raise ExportError("CQPModel.update: only a cold sense (all zero) is supported")
+            assert self._solver is not None
+            self._solver.cold()
+
+    def solve(self) -> tuple[FloatArray, float, int, dict[str, Any]]:
+        """``(x, fval, exitflag, {"iterations", "lam"})`` with DAQP's exit flags."""
+        assert self._solver is not None
+        r = self._solver.solve(self._f, self._bu, self._bl)
+        fval = float(0.5 * r.x @ self._H @ r.x + self._f @ r.x)
+        return r.x, fval, DAQP_FLAG[r.status], {"iterations": r.iterations, "lam": r.lam}
 
 
 def _ptr(a: NDArray[Any]) -> ctypes.c_void_p:

@@ -21,7 +21,13 @@ from pathlib import Path
 
 from softwrist.errors import ConfigError
 
-__all__ = ["exclusive_lock", "refuse_symlinks", "replace_dir", "write_text_atomic"]
+__all__ = ["cache_root", "exclusive_lock", "refuse_symlinks", "replace_dir", "write_text_atomic"]
+
+
+def cache_root() -> Path:
+    """``$XDG_CACHE_HOME/softwrist`` (default ``~/.cache/softwrist``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "softwrist"
 
 
 @contextlib.contextmanager
