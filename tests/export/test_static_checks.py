@@ -1,22 +1,26 @@
 """Static checks of the Cortex-M4F build: soft-double references and the library's flash.
 
 Truth: small C sources written here, whose double operations (and their lines) are known, and
-the link map's own arithmetic (a table of a known size). The goals of issue 20 that the
-exported library does not meet yet are strict xfails: they fail loudly once it does.
+the link map's own arithmetic (a table of a known size), gcc's call-graph files for the stack.
+The robust single library on the M4F: at most 2 kB of stack and no recursion, at most 64 kB of
+flash of its own, and double arithmetic only where the API's time ``t`` (a double) is used.
 """
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 from pathlib import Path
 
 import pytest
 
+from softwrist.export.build import compile_objects
 from softwrist.export.float_check import is_soft_double, soft_double_calls
 from softwrist.export.generate import GeneratedLibrary, write_library
 from softwrist.export.project_files import CORTEX_M4F_FLAGS
 from softwrist.export.registry import exported_design
+from softwrist.export.stack_usage import stack_usage
 from softwrist.export.targets import footprint, map_flash
 from softwrist.model.params import WristParams
 from softwrist.simulation.rig import rig_preset
@@ -80,7 +84,7 @@ def test_the_firmware_does_double_arithmetic_only_for_the_librarys_time(
     inc = [f"-I{d}" for d in robust_single.include_dirs] + [f"-I{FIRMWARE}"]
     src = tmp_path / "softwrist_arm.c"
     src.write_text((FIRMWARE / "softwrist_arm.c").read_text())
-    calls = soft_double_calls([compile_m4f(src, "-std=c99", "-DDAQP_SINGLE_PRECISION", *inc)])
+    calls = soft_double_calls([compile_m4f(src, "-std=c99", *inc)])
     # the library's API takes the time as a double: the adapter's one conversion (ctl_time,
     # inlined into its callers), nothing else
     lines = src.read_text().splitlines()
@@ -91,15 +95,47 @@ def test_the_firmware_does_double_arithmetic_only_for_the_librarys_time(
     }
 
 
-@needs_arm
-@pytest.mark.xfail(strict=True, reason="issue 20: time as double, libm double calls, DAQP's sqrt")
-def test_the_single_precision_library_does_no_double_arithmetic(
-    robust_single: GeneratedLibrary, tmp_path: Path
-) -> None:
-    from softwrist.export.build import compile_objects
+#: The public API's entry points (softwrist.h).
+API = ("sw_init", "sw_reset", "sw_reference_due", "sw_set_reference", "sw_set_pose", "sw_update",
+       "sw_health")  # fmt: skip
+#: A source line that works with time: the API's ``t`` (double), the anchored ``tau``, a frame's
+#: ``t_exposure``, the observer history's ``->t``, the plan's ``t0``, sw_api.c's time step ``d``.
+TIME = re.compile(r"\bt\b|\btau\w*|\bt_\w+|->t\b|plan_t0|\bd\b")
 
-    objs = compile_objects(robust_single, tmp_path, "arm-none-eabi-gcc", arch=CORTEX_M4F_FLAGS)
-    assert soft_double_calls(objs) == []
+
+@pytest.fixture(scope="module")
+def robust_m4f(robust_single: GeneratedLibrary, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The robust single library's objects for the M4F, with line info and call graphs."""
+    out = tmp_path_factory.mktemp("m4f")
+    arch = (*CORTEX_M4F_FLAGS, "-g", "-fcallgraph-info=su")
+    compile_objects(robust_single, out, "arm-none-eabi-gcc", arch=arch)
+    return out
+
+
+@needs_arm
+def test_the_single_library_does_double_arithmetic_only_with_time(
+    robust_single: GeneratedLibrary, robust_m4f: Path
+) -> None:
+    calls = soft_double_calls(sorted(robust_m4f.glob("*.o")))
+    # no libm double function (sqrt, fabs, ...): the solver and the step are float throughout
+    assert {c.symbol for c in calls} <= {"__aeabi_dadd", "__aeabi_dsub", "__aeabi_d2f",
+        "__aeabi_dcmpgt", "__aeabi_dcmplt", "__aeabi_dcmpge", "__aeabi_dcmple", "__aeabi_dcmpun",
+        "__aeabi_dcmpeq"}, calls  # fmt: skip
+    assert not [c for c in calls if c.obj.startswith(("sw_qp", "sw_data"))]
+    for c in calls:  # every remaining one is on a line that works with the double time
+        name, line = c.line.rsplit(":", 1)
+        text = (robust_single.root / "src" / Path(name).name).read_text().splitlines()
+        assert TIME.search(text[int(line) - 1]), (c, text[int(line) - 1])
+    print("soft-double references (time only):", sorted({(c.function, c.line) for c in calls}))
+
+
+@needs_arm
+def test_the_library_stack_is_bounded_by_2_kb(robust_m4f: Path) -> None:
+    use = stack_usage(sorted(robust_m4f.glob("*.ci")), API)  # refuses recursion
+    print(f"robust single on the M4F: {use.bytes} B of stack along {' > '.join(use.path)}")
+    assert 0 < use.bytes <= 2048
+    assert use.bytes == sum(use.frames[f] for f in use.path)
+    assert "sw_qp_solve" in use.frames  # the solver is part of the graph
 
 
 @needs_arm
@@ -134,7 +170,6 @@ def test_the_robust_library_footprint(robust_single: GeneratedLibrary, tmp_path:
 
 
 @needs_arm
-@pytest.mark.xfail(strict=True, reason="issue 20: the whole DAQP solver is linked (~50 kB)")
 def test_the_robust_library_fits_64_kb(robust_single: GeneratedLibrary, tmp_path: Path) -> None:
     assert footprint(robust_single, tmp_path).library <= 64_000
 
