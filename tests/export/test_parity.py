@@ -2,27 +2,33 @@
 
 Independent truth: the Python controller (PlanarAdapter around IDMPC) that the simulator runs.
 The C library is driven with the very same inputs at every step (the Python one drives the
-plant) and must give the same tendon tensions and travels to 1e-9 relative in double.
+plant). The translation check runs the Python design on the C QP solver (``qp_backend``): the
+same tendon tensions and travels to 1e-15 relative in double. Against the Python design on
+DAQP the difference is bounded by the QP's conditioning, eps cond(H).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-from lockstep import Lockstep
+from lockstep import Lockstep, conditioning_bound
 
 from softwrist.control.command import Frame
 from softwrist.control.paths import CirclePath, LinePath
+from softwrist.control.qp import qp_backend
 from softwrist.control.reference import Reference
 from softwrist.errors import ConfigError
 from softwrist.export.build import build_shared
 from softwrist.export.ctypes_controller import CController
 from softwrist.export.design import PaperDesign, paper_design
 from softwrist.export.generate import Precision, write_library
+from softwrist.export.qp_solver import CQPModel
 from softwrist.model.params import WristParams
 from softwrist.simulation.controllers import make_controller
 from softwrist.simulation.rig import RigSettings, ideal_preset, rig_preset
@@ -37,9 +43,16 @@ def _compiled(design: PaperDesign, precision: Precision, cache: Path, tmp: Path)
 
 
 def _run(
-    c: CController, rig: RigSettings, path: object, plant: WristParams, duration: float
+    c: CController,
+    rig: RigSettings,
+    path: object,
+    plant: WristParams,
+    duration: float,
+    qp: Callable[[], CQPModel] | None = None,
 ) -> Lockstep:
-    py = make_controller("paper", MODEL, c.design.gamma, rig)
+    """``c`` beside the Python design (its QPs on ``qp``'s solver if given, else DAQP)."""
+    with qp_backend(qp) if qp is not None else contextlib.nullcontext():
+        py = make_controller("paper", MODEL, c.design.gamma, rig)
     ls = Lockstep(py, c)
     simulate_rig(plant, ls, path, rig, duration)  # type: ignore[arg-type]
     return ls
@@ -73,19 +86,31 @@ def c_double(
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_double_matches_python_at_every_step(case: str, c_double: CController) -> None:
+def test_double_is_the_python_design_on_the_c_solver(
+    case: str, c_double: CController, c_qp: Callable[[], CQPModel]
+) -> None:
     rig, path, plant, duration = CASES[case]
-    ls = _run(c_double, rig, path, plant, duration)
+    ls = _run(c_double, rig, path, plant, duration, c_qp)
     assert len(ls.errors) == 2 * (round(duration / c_double.Ts) + 1)
     assert ls.outer == round(duration / c_double.design.Ts_outer) + 1
     if rig.sensor.rate_hz is not None:
         assert ls.frames > 50 and ls.missing > ls.frames  # camera slower than the loop
-    assert max(ls.errors) < 1e-9, f"max relative difference {max(ls.errors):.3g}"
+    assert max(ls.errors) <= 1e-15, f"max relative difference {max(ls.errors):.3g}"
 
 
-def test_single_precision_tracks_double(build_cache: Path, compiler: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize("case", list(CASES))
+def test_double_against_daqp_is_within_the_conditioning(case: str, c_double: CController) -> None:
+    """sw_qp in C, DAQP in Python: two exact solvers, apart by at most eps cond(H) per solve."""
+    rig, path, plant, duration = CASES[case]
+    ls = _run(c_double, rig, path, plant, duration)
+    assert max(ls.errors) <= conditioning_bound(c_double.design.mpc.H), f"{max(ls.errors):.3g}"
+
+
+def test_single_precision_tracks_double(
+    build_cache: Path, c_qp: Callable[[], CQPModel], tmp_path: Path
+) -> None:
     c = _compiled(paper_design(MODEL), "single", build_cache, tmp_path)
-    ls = _run(c, ideal_preset(), LinePath(), MODEL, 3.0)
+    ls = _run(c, ideal_preset(), LinePath(), MODEL, 3.0, c_qp)
     assert max(ls.errors) < 1e-5, f"max relative difference {max(ls.errors):.3g}"
 
 

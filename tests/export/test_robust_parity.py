@@ -2,21 +2,26 @@
 
 Independent truth: the Python controller the simulator runs (``make_controller("robust")``).
 The C library is driven with the very same inputs at every step (the Python one drives the
-plant) and must give the same tendon tensions and travel commands to 1e-9 relative in double.
+plant). Two checks: the translation, with the Python design solving its QPs with the C solver
+(``qp_backend``): the same tensions and travel to 2e-12 relative in double, one microstep in
+single; and the library against the Python design on DAQP, to eps cond(H) (two exact solvers).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-from lockstep import Lockstep
+from lockstep import Lockstep, conditioning_bound
 
 from softwrist.control.command import Frame
 from softwrist.control.paths import CirclePath, LinePath
+from softwrist.control.qp import qp_backend
 from softwrist.control.reference import Reference
 from softwrist.control.robust import RobustController
 from softwrist.errors import ConfigError
@@ -25,6 +30,7 @@ from softwrist.export.ctypes_controller import CController
 from softwrist.export.design import paper_design
 from softwrist.export.generate import Precision, write_library
 from softwrist.export.mpc_scaling import balanced
+from softwrist.export.qp_solver import CQPModel
 from softwrist.export.robust_design import RobustDesign, robust_design
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.controllers import make_controller, robust_settings
@@ -75,26 +81,47 @@ CASES = {
 }  # fmt: skip
 
 
-def _run(case: str, precision: Precision, cache: Path, tmp: Path) -> Lockstep:
+def _run(
+    case: str,
+    precision: Precision,
+    cache: Path,
+    tmp: Path,
+    qp: Callable[[], CQPModel] | None = None,
+) -> Lockstep:
+    """The C library beside the Python design (its QPs on ``qp``'s solver if given, else DAQP)."""
     model, rig, path, plant, duration, push, friction = CASES[case]
     design = robust_design(_python(model, rig, friction))
     c = _compiled(design, precision, cache, tmp)
-    ls = Lockstep(_python(model, rig, friction), c)
+    with qp_backend(qp) if qp is not None else contextlib.nullcontext():
+        py = _python(model, rig, friction)
+    ls = Lockstep(py, c)
     simulate_rig(plant, ls, path, rig, duration, disturbance=push)
     return ls
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_double_matches_python_at_every_step(
-    case: str, build_cache: Path, compiler: str, tmp_path: Path
+def test_double_is_the_python_design_on_the_c_solver(
+    case: str, build_cache: Path, c_qp: Callable[[], CQPModel], tmp_path: Path
 ) -> None:
+    """The strict translation check: the same QP code on both sides, so what is left is the
+    order of the step's sums (numpy against C loops), 1e-13 to 1.1e-12 over the cases."""
     duration = CASES[case][4]
-    ls = _run(case, "double", build_cache, tmp_path)
+    ls = _run(case, "double", build_cache, tmp_path, c_qp)
     assert len(ls.errors) == 2 * (round(duration / 1e-3) + 1)
     assert ls.outer == round(duration / 0.01) + 1
     if CASES[case][1].sensor.rate_hz is not None:
         assert ls.frames > 50 and ls.missing > ls.frames  # camera slower than the loop
-    assert max(ls.errors) < 1e-9, f"max relative difference {max(ls.errors):.3g}"
+    assert max(ls.errors) <= 2e-12, f"max relative difference {max(ls.errors):.3g}"
+
+
+@pytest.mark.parametrize("case", ["paper-move", "camera", "push"])
+def test_double_against_daqp_is_within_the_conditioning(
+    case: str, build_cache: Path, compiler: str, tmp_path: Path
+) -> None:
+    """sw_qp in C, DAQP in Python: two exact solvers, apart by at most eps cond(H) per solve."""
+    ls = _run(case, "double", build_cache, tmp_path)
+    h = robust_design(_python(CASES[case][0], CASES[case][1], CASES[case][6])).mpc.H
+    assert max(ls.errors) <= conditioning_bound(h), f"{max(ls.errors):.3g}"
 
 
 def test_the_cases_reach_every_path_of_the_step() -> None:
@@ -106,9 +133,14 @@ def test_the_cases_reach_every_path_of_the_step() -> None:
     assert robust_settings(rig_preset()).stepper_accel > 0  # the stopping lead
 
 
-def test_single_precision_tracks_double(build_cache: Path, compiler: str, tmp_path: Path) -> None:
-    ls = _run("paper-move", "single", build_cache, tmp_path)
+def test_single_precision_tracks_double(
+    build_cache: Path, c_qp: Callable[[], CQPModel], tmp_path: Path
+) -> None:
+    ls = _run("paper-move", "single", build_cache, tmp_path, c_qp)
     # float rounding moves a travel command by a microstep now and then (1.6e-5 m of ~7 mm)
+    step = robust_settings(ideal_preset()).step_size
+    # one microstep, plus float32's rounding of a travel of ~7 mm (4e-10 m)
+    assert max(ls.travel) <= step + 1e-9, f"{max(ls.travel):.3g} m, microstep {step:.3g}"
     assert max(ls.errors) < 1e-2, f"max relative difference {max(ls.errors):.3g}"
 
 
