@@ -202,7 +202,7 @@ def main() -> None:
     ap.add_argument("--write-figures", action="store_true",
                     help="write docs/figures/cycles-m4f.json (the numbers the docs quote)")  # fmt: skip
     args = ap.parse_args()
-    from figures import load, write_figure
+    from figures import load, print_table, write_figure
 
     start_load = load()
     flash = Flash()
@@ -249,9 +249,7 @@ def main() -> None:
             "[cycles, ART]", "worst 1 kHz tick [cycles, conservative]",
             "share of 1 ms at 180 MHz, conservative", "ART",
             "clock for <= 50 %, conservative [MHz]", "ART [MHz]"]  # fmt: skip
-    print("\n| " + " | ".join(cols) + " |")
-    for r in rows:
-        print("| " + " | ".join(r) + " |")
+    print_table(cols, rows)
     if args.write_figures:
         note = (f"closed-loop suite (paper move, circle, mismatch, push, friction; "
                 f"{args.duration:g} s each, rig preset seed 3), single precision on QEMU "

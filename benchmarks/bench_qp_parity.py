@@ -61,7 +61,7 @@ def main() -> None:
     ap.add_argument("--write-figures", action="store_true",
                     help="write docs/figures/qp-parity.json (the numbers the docs quote)")  # fmt: skip
     args = ap.parse_args()
-    from figures import load, sci, write_figure
+    from figures import load, print_table, sci, write_figure
 
     start_load = load()
     rows, values = [], {}
@@ -79,9 +79,7 @@ def main() -> None:
                        f"{design}_c_solver": sci(w["c_solver"]), f"{design}_daqp": sci(w["daqp"])}  # fmt: skip
     cols = ["design (double)", "cond(H)", "eps cond(H)", "C vs Python on sw_qp",
             "C vs Python on DAQP"]  # fmt: skip
-    print("\n| " + " | ".join(cols) + " |")
-    for r in rows:
-        print("| " + " | ".join(r) + " |")
+    print_table(cols, rows)
     if args.write_figures:
         note = (f"largest relative difference of tensions and travels per step, the C library "
                 f"shadowing the Python design in closed loop, the paper's move on the ideal and "

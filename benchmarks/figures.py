@@ -77,6 +77,13 @@ def fixed_span(xs: list[float], fmt: str) -> str:
     return lo if lo == hi else f"{lo}-{hi}"
 
 
+def print_table(columns: list[str], rows: list[list[str]]) -> None:
+    """Print a Markdown table (a blank line, the header, the rows) as the benchmarks show it."""
+    print("\n| " + " | ".join(columns) + " |")
+    for r in rows:
+        print("| " + " | ".join(r) + " |")
+
+
 def write_figure(
     name: str,
     command: str,
