@@ -430,3 +430,31 @@ def test_m4f_stack_bound(arm_gcc: str, tmp_path: Path) -> None:
     _compile(arm_gcc, tmp_path, flags)
     use = stack_usage(list(tmp_path.glob("*.ci")), ["sw_qp_solve"])
     assert 0 < use.bytes <= 512
+
+
+def test_a_design_built_inside_qp_backend_solves_on_the_c_solver(so: Path) -> None:
+    """The seam routes: the MPC built in the block runs on CQPModel, one built after on DAQP;
+    both give DAQP's minimiser (the truth) on the same step, the C one through sw_qp."""
+    from softwrist.control.qp import DaqpSolver, QuadraticProgram, qp_backend
+    from softwrist.export.qp_solver import CQPModel
+
+    rng = np.random.default_rng(11)
+    n, mc = 5, 7
+    g = rng.normal(size=(n, n))
+    qp = QuadraticProgram(g @ g.T + n * np.eye(n), 20 * rng.normal(size=n), rng.normal(size=(mc, n)),
+                          -np.full(mc, 0.3), np.full(mc, 0.3), -np.ones(n), np.ones(n))  # fmt: skip
+    with qp_backend(lambda: CQPModel(so, NMAX)):
+        c = DaqpSolver(qp)
+    d = DaqpSolver(qp)
+    assert isinstance(c.model, CQPModel) and isinstance(d.model, daqp.Model)
+    for _ in range(3):  # warm starts, then new vectors
+        sc, sd = c.solve(), d.solve()
+        assert sc.status.ok and sd.status.ok and sd.active_set.size > 0
+        assert np.allclose(sc.z, sd.z, rtol=0, atol=1e-12)
+        assert np.array_equal(sc.active_set, sd.active_set)
+        f = 20 * rng.normal(size=n)
+        c.update(f=f)
+        d.update(f=f)
+    with pytest.raises(ExportError, match="primal_tol"):
+        with qp_backend(lambda: CQPModel(so, NMAX)):
+            DaqpSolver(qp, primal_tol=1e-6)  # the C solver's tolerance is compiled in
