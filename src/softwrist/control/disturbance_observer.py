@@ -343,6 +343,7 @@ class DelayedESO:
         self.theta = 0.0
         self.frame_error = np.zeros(2)  # e_bar [rad] (module docstring)
         self._history.clear()
+        self._t_next: float | None = None  # where the last predict advanced to [s]
         self.frame_check.reset()
         if self.gate is not None:
             self.gate.reset()
@@ -372,17 +373,39 @@ class DelayedESO:
         """Damping injection torque -D_inj e_hat' (2,) [N m]."""
         return -self.d_inj * self.z[1] if self.dynamic else np.zeros(2)
 
+    def _catch_up(self, t: float) -> None:
+        """Advance from where the last :meth:`predict` left the estimate to ``t`` [s] when that
+        is later (a late or skipped cycle of the loop; at most ``_HISTORY`` periods), so that
+        the estimate is the one of the measured time."""
+        if self._t_next is not None and t > self._t_next + 1e-12:
+            self._advance(min((t - self._t_next) / self.dt, float(_HISTORY)))
+            self._t_next = t
+
     def predict(self, t: float, u_plan: FloatArray) -> None:
-        """Advance one period from ``t`` [s]; record u_hat(t) = u_p(t) + e_hat(t)."""
+        """Record u_hat(t) = u_p(t) + e_hat(t), then advance to ``t`` + one period: one period
+        on time, less when the last call left the estimate beyond ``t`` (a cycle that came
+        early after a late one), first the time a late call missed (:meth:`_catch_up`)."""
+        self._catch_up(t)
         self._history.append([t, *(u_plan + self.deviation)])
+        share = 1.0 if self._t_next is None else (t + self.dt - self._t_next) / self.dt
+        if share > 1e-9:
+            self._advance(share)
+            self._t_next = t + self.dt
+
+    def _advance(self, periods: float) -> None:
+        """``periods`` periods of the filter (the dynamic one in whole periods) and of the
+        smoothing of d0 (exactly the nominal step for one period)."""
         tab = self.table
         if tab.dynamic:
-            w = -self._filt[1] + self.injected()
-            self.z = tab.phi @ self.z + np.outer(tab.gam, w)
+            for _ in range(round(periods)):
+                w = -self._filt[1] + self.injected()
+                self.z = tab.phi @ self.z + np.outer(tab.gam, w)
         k = tab.smooth_k
         if k <= 0:
             self._filt[:] = self.z[2]
             return
+        if abs(periods - 1.0) >= 1e-9:
+            k = min(periods * tab.dt / self.settings.smoothing_s, 1.0)
         self._filt[0] += k * (self.z[2] - self._filt[0])
         self._filt[1] += k * (self._filt[0] - self._filt[1])
 
@@ -431,6 +454,7 @@ class DelayedESO:
         :attr:`gate` rejects the frame's innovation (``docs/health.md``, Section 3.4).
         """
         s = self.settings
+        self._catch_up(t_now)
         t_ref = t_exposure if s.latency_s > 0 else t_now
         if not self._history or t_ref >= self._history[-1][0] + 0.5 * self.dt:
             # exposed now (exact feedback, or no latency compensation): the prior is the

@@ -2,10 +2,11 @@
 
 Structure (``docs/controller.md`` explains the choices):
 
-1. Outer loop every ``Ts_mpc``: one linear MPC per curvature axis on the double integrator
-   u'' = v (the paper's ID-MPC model, x = [u', u]) with reference preview. It runs on its own
-   predicted state (the plan u_p, u_p' is continuous), so the plan is a smooth, constrained
-   version of the reference;
+1. Outer loop every ``Ts_mpc`` of the measured time: one linear MPC per curvature axis on the
+   double integrator u'' = v (the paper's ID-MPC model, x = [u', u]) with reference preview.
+   It runs on its own predicted state (the plan u_p, u_p' is continuous), so the plan is a
+   smooth, constrained version of the reference; between steps the plan is the MPC's
+   predicted trajectory, evaluated at the time a cycle really runs (``docs/timing.md``);
 2. inner loop every ``Ts`` (1 kHz): inverse dynamics of the controller's model along the plan
    plus the observer's correction,
 
@@ -63,6 +64,8 @@ from softwrist.model.table import frozen_array
 __all__ = ["RobustController", "RobustSettings", "RobustTable", "inverse_dynamics_u"]
 
 FloatArray = NDArray[np.float64]
+#: a step later than this many periods after the last one is a stall of the loop
+STALL_PERIODS = 2.5
 
 
 @dataclass(frozen=True)
@@ -302,7 +305,6 @@ class RobustController:
             friction_lead_steps=round(s.friction_lead / s.mpc.Ts),  # whole MPC periods
         )
         self._path: PathLike | None = None
-        self._k = 0
         self._ref_rate = np.zeros((s.mpc.p, 2))
         #: what the health gates found (``docs/health.md``)
         self.health = HealthRecord()
@@ -311,6 +313,7 @@ class RobustController:
             model, self.B, m0, Ts=s.Ts, outer_Ts=s.mpc.Ts, tendon_stiffness=s.tendon_stiffness,
             noise_std=s.observer.noise_std,
             frame_age_max=min(FRAME_AGE_MAX_S, self.observer.history_span),
+            plan_span=s.mpc.p * s.mpc.Ts,  # the plan follows the MPC's predicted sequence
         )  # fmt: skip
         self._clock = Clock(self.limits, s.Ts, self.health)
         self.observer.gate = FrameGate(self.limits, self.health)
@@ -365,11 +368,18 @@ class RobustController:
             raise
         self._path = path
         self._plan0 = (_floats(u0[0], ud0[0], np.zeros(2)), 0.0)
+        self._moves: list[tuple[float, float]] = [(0.0, 0.0)]
+        ux0, uy0, vx0, vy0, _, _ = self._plan0[0]
+        self._knots: list[tuple[float, float, float, float]] = [(ux0, uy0, vx0, vy0)]
+        self._next_outer = -math.inf
+        #: (t, u_p, u_p') one period after the last step: where this step's command is meant
+        #: to have the wrist at the next step on time
+        self._commanded: tuple[float, FloatArray, FloatArray] | None = None
+        self._stale_until = -math.inf  # frames exposed before this do not correct [s]
         for i, mpc in enumerate(self._mpcs):
             mpc.reset(x0=np.array([ud0[0, i], u0[0, i]]), u_prev=np.zeros(1))
         self._ref_rate = np.zeros((self.settings.mpc.p, 2))
         self.observer.reset()
-        self._k = 0
         self._quantiser.reset()
         self._clock.reset()
         self.health.clear_last()
@@ -380,9 +390,21 @@ class RobustController:
         self._path = path
 
     def plan(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """The plan u_p, u_p', v at time ``t`` [s] (quadratic within an MPC period)."""
+        """The plan u_p, u_p', v at time ``t`` [s]: the MPC's predicted trajectory from its
+        last step, quadratic within each MPC period, with the period's predicted move
+        (``docs/timing.md``: a step that comes late finds the plan where the MPC meant it to
+        be then; beyond the horizon the plan rests at the horizon's end)."""
         (ux, uy, vx, vy, ax, ay), t0 = self._plan0
         tau = t - t0
+        period = self.settings.mpc.Ts
+        j = math.ceil(tau / period - 1e-9) - 1
+        if j >= len(self._moves):  # beyond the horizon: its end, at rest
+            ux, uy, _, _ = self._knot(len(self._moves))
+            return np.array((ux, uy)), np.zeros(2), np.zeros(2)
+        if j > 0:  # a later period of the prediction (only when a step came late)
+            ux, uy, vx, vy = self._knot(j)
+            ax, ay = self._moves[j]
+            tau -= j * period
         h = 0.5 * tau * tau
         return (
             np.array((ux + vx * tau + ax * h, uy + vy * tau + ay * h)),
@@ -398,13 +420,29 @@ class RobustController:
         self._ref_rate = np.asarray(ref_ud, dtype=float)
         v = np.zeros(2)
         res: MPCStepResult | None = None
+        moves = []
         for i, mpc in enumerate(self._mpcs):
             ref = np.column_stack([ref_ud[:, i], ref_u[:, i]])
             res = mpc.step(None, ref, x=np.array([ud[i], u[i]]))
             v[i] = float(res.u[0])
+            moves.append(res.u_pred[:, 0] if res.ok else np.full(p, v[i]))
         self._plan0 = (_floats(u, ud, v), t)
+        self._moves = [(float(a), float(b)) for a, b in zip(*moves, strict=True)]
+        self._knots = [(float(u[0]), float(u[1]), float(ud[0]), float(ud[1]))]
         assert res is not None
         return res
+
+    def _knot(self, j: int) -> tuple[float, float, float, float]:
+        """The predicted (ux, uy, ux', uy') at the start of the ``j``-th MPC period of the last
+        step (the double integrator with the predicted moves, exact)."""
+        knots, period = self._knots, self.settings.mpc.Ts
+        while len(knots) <= j:
+            ux, uy, vx, vy = knots[-1]
+            ax, ay = self._moves[len(knots) - 1]
+            h = 0.5 * period * period
+            knots.append((ux + vx * period + ax * h, uy + vy * period + ay * h,
+                          vx + ax * period, vy + ay * period))  # fmt: skip
+        return knots[j]
 
     def model_force(self, u: FloatArray, ud: FloatArray, v: FloatArray) -> FloatArray:
         """The model's torque along the plan, inverse dynamics plus gravity, (2,) [N m]."""
@@ -507,15 +545,28 @@ class RobustController:
         assert gate is not None
         if frame is not None and not gate.check(frame, t, self._clock.map(frame.t_exposure)):
             frame = None
-        res = self._outer(t) if self._k % self.table.every == 0 else None
-        self._k += 1
+        res = None
+        if t >= self._next_outer - 0.5 * self.Ts:  # the MPC period, on the measured time
+            res = self._outer(t)
+            self._next_outer = t + self.settings.mpc.Ts
         u, ud, v = self.plan(t)
         if not (finite(u, ud, v) and math.hypot(float(u[0]), float(u[1])) <= self.limits.bend_max):
             self._restart_plan(t)
             u, ud, v = self.plan(t)
+        if self._commanded is not None and t - self._commanded[0] > STALL_PERIODS * self.Ts:
+            # a stall: the motors catch up with the plan for about as long again, and a frame
+            # meanwhile measures that lag, not a torque the model misses (docs/timing.md)
+            self._stale_until = t + 2.0 * (t - self._commanded[0] + self.Ts)
+        t_e = math.nan if frame is None else self._clock.map(frame.t_exposure)
+        if frame is not None and t_e < self._stale_until:
+            frame = None
         if frame is not None:
-            t_e = self._clock.map(frame.t_exposure)
-            self.observer.correct(t, t_e, frame.u, u, ud, frame.cov)
+            # the prior of a frame is the plan the command in force was computed for: the one
+            # at the last step plus one period when the cycle came late (docs/timing.md)
+            u_c, ud_c = u, ud
+            if self._commanded is not None and t_e > self._commanded[0] + 0.5 * self.Ts:
+                _, u_c, ud_c = self._commanded
+            self.observer.correct(t, t_e, frame.u, u_c, ud_c, frame.cov)
         q_model = self.model_force(u, ud, v)
         q = self._correct(q_model, u)
         f = self.allocate(q)
@@ -536,6 +587,8 @@ class RobustController:
         f, travel = clamp_outputs(f, travel, self.limits, self.health)
         u_est = u + self.observer.deviation
         self.observer.predict(t, u)
+        u1, ud1, _ = self.plan(t + self.Ts)
+        self._commanded = (t + self.Ts, u1, ud1)
         self._held = Command(tensions=f, travel=travel, u_est=u_est, v=v, mpc=res)
         return self._held
 
