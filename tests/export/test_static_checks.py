@@ -84,7 +84,7 @@ def test_the_firmware_does_double_arithmetic_only_for_the_librarys_time(
     inc = [f"-I{d}" for d in robust_single.include_dirs] + [f"-I{FIRMWARE}"]
     src = tmp_path / "softwrist_arm.c"
     src.write_text((FIRMWARE / "softwrist_arm.c").read_text())
-    calls = soft_double_calls([compile_m4f(src, "-std=c99", *inc)])
+    calls = soft_double_calls([compile_m4f(src, "-std=c99", "-DSW_SINGLE", *inc)])
     # the library's API takes the time as a double: the adapter's one conversion (ctl_time,
     # inlined into its callers), nothing else
     lines = src.read_text().splitlines()
