@@ -45,7 +45,6 @@ from softwrist.export.cycle_trace import (
     trace_calls,
     window_cycles,
 )
-from softwrist.export.daqp_source import daqp_csrc
 from softwrist.export.generate import write_library
 from softwrist.export.registry import exported_design
 from softwrist.export.replay import Recorder, parse_replay
@@ -100,7 +99,7 @@ def suite_worst(design: str, duration: float, work: Path) -> tuple[dict[str, flo
         simulate_rig(sc["plant"], rec, sc["path"], RIG, duration, sc.get("disturbance"))
         r = rec.recording
         folder = work / design / name.replace(" ", "-")
-        lib = write_library(d, folder / "lib", daqp_csrc(), "single")
+        lib = write_library(d, folder / "lib", "single")
         elf = build_firmware(lib, r, folder)
         out = run_qemu(elf)
         calib = next(float(x[2:]) for x in out.splitlines() if x.startswith("c "))
@@ -203,7 +202,7 @@ def main() -> None:
     ap.add_argument("--write-figures", action="store_true",
                     help="write docs/figures/cycles-m4f.json (the numbers the docs quote)")  # fmt: skip
     args = ap.parse_args()
-    from figures import load, write_figure
+    from figures import load, print_table, write_figure
 
     start_load = load()
     flash = Flash()
@@ -250,9 +249,7 @@ def main() -> None:
             "[cycles, ART]", "worst 1 kHz tick [cycles, conservative]",
             "share of 1 ms at 180 MHz, conservative", "ART",
             "clock for <= 50 %, conservative [MHz]", "ART [MHz]"]  # fmt: skip
-    print("\n| " + " | ".join(cols) + " |")
-    for r in rows:
-        print("| " + " | ".join(r) + " |")
+    print_table(cols, rows)
     if args.write_figures:
         note = (f"closed-loop suite (paper move, circle, mismatch, push, friction; "
                 f"{args.duration:g} s each, rig preset seed 3), single precision on QEMU "
