@@ -15,7 +15,9 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["DesignData", "Precision", "c_array", "c_literal", "data_files"]
+from softwrist.control.health import HealthLimits
+
+__all__ = ["DesignData", "Precision", "c_array", "c_literal", "data_files", "limit_macros"]
 
 Precision = Literal["double", "single"]
 
@@ -49,6 +51,16 @@ def c_array(name: str, values: ArrayLike, precision: Precision, integer: bool = 
     body = list(items) or ["0"]
     lines = [", ".join(body[i : i + 6]) for i in range(0, len(body), 6)]
     return f"{ctype} {name}[{len(body)}] = {{\n    " + ",\n    ".join(lines) + "\n};\n"
+
+
+def limit_macros(limits: HealthLimits, precision: Precision) -> dict[str, str]:
+    """The health gates' thresholds (``docs/health.md``, Section 1) as ``SW_LIM_<FIELD>``
+    macros: times as double literals (the C clock is a double), the rest as ``sw_real``."""
+    times = {"frame_future", "frame_age_max", "time_max", "time_jump_max"}
+    return {
+        f"SW_LIM_{name.upper()}": repr(float(v)) if name in times else c_literal(v, precision)
+        for name, v in vars(limits).items()
+    }
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from softwrist.control.planar_adapter import POSE_POLICIES
-from softwrist.export.c_data import DesignData, Precision, c_literal
+from softwrist.export.c_data import DesignData, Precision, c_literal, limit_macros
 from softwrist.export.design import PaperDesign
 from softwrist.export.mpc_scaling import balanced
 
@@ -49,4 +49,5 @@ def paper_data(d: PaperDesign, precision: Precision) -> DesignData:
         "SW_POSE": POSE_POLICIES.index(d.pose), "SW_POSE_CLIP": int(math.isfinite(d.pose_bound)),
         "SW_POSE_BOUND": lit(d.pose_bound if math.isfinite(d.pose_bound) else 0.0),
     }  # fmt: skip
+    macros.update(limit_macros(d.limits, precision))
     return DesignData("the paper's ID-MPC", 1, macros, arrays, ints)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from softwrist.control.disturbance_observer import FRAME_ERROR_GAIN
-from softwrist.export.c_data import DesignData, Precision, c_literal
+from softwrist.export.c_data import DesignData, Precision, c_literal, limit_macros
 from softwrist.export.mpc_scaling import balanced
 from softwrist.export.robust_design import RobustDesign
 
@@ -63,4 +63,5 @@ def robust_data(d: RobustDesign, precision: Precision) -> DesignData:
         "SW_STIFF_RATE2": lit(o.stiffness_rate**2), "SW_SMOOTH_K": lit(o.smooth_k),
         "SW_OBS_MOVING2": lit(o.moving_speed**2),
     }  # fmt: skip
+    macros.update(limit_macros(d.limits, precision))
     return DesignData("the robust ID-MPC", 2, macros, arrays, ints)

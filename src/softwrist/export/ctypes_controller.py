@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.control.command import Command, Frame, PathLike
+from softwrist.control.health import Fault
 from softwrist.control.paths import LinePath
 from softwrist.errors import ConfigError
 from softwrist.export.build import build_shared
@@ -98,10 +99,16 @@ class CController:
         The compiled shared object (:func:`~softwrist.export.build.build_shared`).
     precision : {"double", "single"}
         Its floating type.
+    strict : bool
+        A refused ``sw_update`` raises ConfigError (True) or, as the Python designs do,
+        returns the library's safe output, counted in :meth:`health` (False).
     """
 
-    def __init__(self, design: Design, library: Path, precision: Precision) -> None:
+    def __init__(
+        self, design: Design, library: Path, precision: Precision, strict: bool = True
+    ) -> None:
         self.design, self.library = design, library
+        self.strict = strict
         self.Ts = design.Ts_inner
         self.precision = precision
         real = ctypes.c_double if precision == "double" else ctypes.c_float
@@ -127,6 +134,7 @@ class CController:
         lib.sw_reference_due.argtypes = [vp, ctypes.c_double]
         lib.sw_set_pose.argtypes = [vp, vp]
         lib.sw_update.argtypes = [vp, ctypes.c_double, vp, vp]
+        lib.sw_health.argtypes = [vp, vp]
         self._state = (ctypes.c_double * (lib.sw_controller_size() // 8 + 1))()
         self._frame, self._out = Frame(), Output()
         self._frame_p, self._out_p = ctypes.byref(self._frame), ctypes.byref(self._out)
@@ -157,6 +165,19 @@ class CController:
     def lib(self) -> ctypes.CDLL:
         """The loaded library (its ``sw_*`` functions with their argument types set)."""
         return self._lib
+
+    def health(self) -> dict[Fault, int]:
+        """How often each fault fired since ``sw_init`` (the library's ``sw_health_t``)."""
+
+        class Health(ctypes.Structure):
+            _fields_ = [
+                ("counts", ctypes.c_uint32 * len(Fault)), ("last", ctypes.c_int),
+                ("last_time", ctypes.c_double),
+            ]  # fmt: skip
+
+        h = Health()
+        self._check("sw_health", self._lib.sw_health(self._state, ctypes.byref(h)))
+        return {f: int(h.counts[f]) for f in Fault}
 
     @staticmethod
     def _check(call: str, error: int) -> None:
@@ -189,7 +210,9 @@ class CController:
             self._ref_d[...] = ud
             error = lib.sw_set_reference(state, self._ref.ctypes.data, self._ref_d.ctypes.data)
             self._check("sw_set_reference", error)
-        if isinstance(self.design, PaperDesign) and self.design.pose == "reference":
+        robust = isinstance(self.design, RobustDesign)  # its plan restarts on the pose
+        reference = isinstance(self.design, PaperDesign) and self.design.pose == "reference"
+        if math.isfinite(t) and (robust or reference):
             self._pose[...] = self._path(np.array([t]))[0][0]
             self._check("sw_set_pose", lib.sw_set_pose(state, self._pose.ctypes.data))
         fp = None
@@ -197,7 +220,9 @@ class CController:
             self._frame.t_exposure = frame.t_exposure
             self._frame.u[0], self._frame.u[1] = float(frame.u[0]), float(frame.u[1])
             fp = self._frame_p
-        self._check("sw_update", lib.sw_update(state, t, fp, self._out_p))
+        error = lib.sw_update(state, t, fp, self._out_p)
+        if self.strict:
+            self._check("sw_update", error)
         o = self._out
         info = None
         if o.flags & 1:

@@ -23,9 +23,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from softwrist.control.allocation import TendonAllocator
+from softwrist.control.health import HealthLimits
 from softwrist.control.inverse_dynamics import IDMPC, IDMPCSettings
 from softwrist.control.mpc import LinearMPC
-from softwrist.control.planar_adapter import DEFAULT_POSE, POSE_POLICIES, PosePolicy
+from softwrist.control.planar_adapter import (
+    DEFAULT_POSE,
+    POSE_POLICIES,
+    PlanarAdapter,
+    PlanarSettings,
+    PosePolicy,
+)
 from softwrist.control.qp import DAQP_INF
 from softwrist.errors import ConfigError
 from softwrist.model.params import WristParams
@@ -148,6 +155,9 @@ class PaperDesign:
         Linearise at the MPC's predicted state.
     settings : IDMPCSettings
         The settings the tables came from.
+    limits : HealthLimits
+        The health gates' thresholds (``PlanarAdapter.limits`` of the adapter every loop runs
+        the design through, ``docs/health.md``).
     """
 
     mpc: MPCTables
@@ -170,6 +180,7 @@ class PaperDesign:
     beta: float
     predicted: bool
     settings: IDMPCSettings
+    limits: HealthLimits
 
     @property
     def n_tendons(self) -> int:
@@ -262,6 +273,8 @@ def paper_design(
         near, far = cw.table.near.rows[:, [0, 2]], cw.table.far.rows[:, [0, 2]]
         near0, far0 = cw.table.near.m0, cw.table.far.m0
     tab = ctrl.table
+    planar = PlanarSettings(Ts=float(Ts_inner), tendon_stiffness=float(tendon_stiffness))
+    limits = PlanarAdapter(ctrl, model, planar).limits
     return PaperDesign(
         mpc=mpc_tables(ctrl.mpc), alloc=_allocation_tables(ctrl.allocator), Ts_outer=s.Ts,
         Ts_inner=float(Ts_inner), gamma=tab.gamma, tendon_stiffness=float(tendon_stiffness),
@@ -269,6 +282,7 @@ def paper_design(
         inertia="series" if cw is not None else "printed", near=near, near0=float(near0),
         far=far, far0=float(far0), printed_m=tab.printed_m, printed_c=tab.printed_c,
         m_tendons=tab.m_tendons, kb=tab.kb, beta=tab.beta, predicted=tab.predicted, settings=s,
+        limits=limits,
     )  # fmt: skip
 
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from softwrist.control.health import HealthLimits
 from softwrist.control.robust import RobustController, RobustSettings
 from softwrist.errors import ConfigError
 from softwrist.export.design import MPCTables, mpc_tables
@@ -115,6 +116,8 @@ class RobustDesign:
     friction_lead_steps : int
         ``friction_lead`` in MPC periods: the reference preview's sample (and the next) whose
         rate anticipates each tendon's reversal (0: off).
+    limits : HealthLimits
+        The health gates' thresholds (``RobustController.limits``, ``docs/health.md``).
     """
 
     mpc: MPCTables
@@ -133,6 +136,7 @@ class RobustDesign:
     every: int
     settings: RobustSettings
     fmax: float
+    limits: HealthLimits
     friction: float = 0.0
     friction_error_scale: float = 0.0
     friction_lead_steps: int = 0
@@ -206,5 +210,5 @@ def robust_design(ctrl: RobustController) -> RobustDesign:
         far0=(cw.far.m0, cw.far.w0), sliding=cw.sliding, kb=cw.kb, beta=cw.beta,
         Ts_outer=float(s.mpc.Ts), Ts_inner=float(s.Ts), every=t.every, settings=s, fmax=t.fmax,
         friction=t.friction, friction_error_scale=t.friction_error_scale,
-        friction_lead_steps=t.friction_lead_steps,
+        friction_lead_steps=t.friction_lead_steps, limits=ctrl.limits,
     )  # fmt: skip

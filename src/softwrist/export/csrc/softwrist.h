@@ -32,15 +32,23 @@ typedef double sw_real;
  *   SW_ERR_TIME, and the clock re-anchors so that the next call continues one tick on); a gap
  *   beyond SW_TIME_JUMP_MAX is taken as one tick SW_TS_INNER and the clock re-anchored
  *   (SW_WARN_TIME_JUMP, SW_FLAG_TIME_REANCHORED): no catch-up burst.
- * - a frame: finite, hypot(ux, uy) <= SW_BEND_MAX, exposed at most SW_TS_INNER after t and at
- *   most SW_FRAME_AGE_MAX before it, not before the last accepted frame; else the frame is
- *   rejected (SW_WARN_FRAME_REJECTED, SW_FLAG_FRAME_REJECTED) and the step runs without it.
+ * - a frame: finite, hypot(ux, uy) <= SW_BEND_MAX, exposed at most SW_LIM_FRAME_FUTURE after t
+ *   and at most SW_FRAME_AGE_MAX before it, not before the last accepted frame, and no farther
+ *   from the design's prediction than SW_LIM_FRAME_RADIUS0 + SW_LIM_ACCEL_MAX h^2 (h: the time
+ *   since the last accepted frame); else the frame is rejected (SW_WARN_FRAME_REJECTED,
+ *   SW_FLAG_FRAME_REJECTED) and the step runs without it.
+ * - outputs: tensions clipped to [SW_LIM_TENSION_MIN, SW_LIM_TENSION_MAX], travel to
+ *   +-SW_LIM_TRAVEL_MAX (SW_FLAG_OUTPUT_CLAMPED); the robust design's estimates are held in
+ *   their bands (SW_LIM_THETA_MIN..MAX, +-SW_LIM_DISTURBANCE_MAX: SW_FLAG_ESTIMATE_CLAMPED) and
+ *   a plan beyond the bending range restarts at rest on the reference (SW_FLAG_PLAN_RESET).
  * - a reference preview, a pose, a reset: |u_i| <= SW_U_MAX, |u'_i| <= SW_UD_MAX, finite
  *   (else refused with SW_ERR_NONFINITE or SW_ERR_RANGE); a reset also |u0| <= SW_BEND_MAX. */
-#define SW_T_MAX 1.0e9                  /* largest |t| [s] (31.7 years) */
-#define SW_TIME_JUMP_MAX (SW_TS_OUTER + 2 * SW_TS_INNER) /* largest gap that is a late tick [s] */
-#define SW_BEND_MAX 1.5707963267948966  /* largest bend |u| of a frame or a reset [rad] */
-#define SW_FRAME_AGE_MAX (400 * SW_TS_INNER < 0.4 ? 400 * SW_TS_INNER : 0.4) /* [s] */
+/* The health gates' thresholds are the design's HealthLimits (SW_LIM_* of sw_data.h, written
+ * from softwrist.control.health by the exporter; docs/health.md section 1 gives each formula). */
+#define SW_T_MAX SW_LIM_TIME_MAX                 /* largest |t| [s] */
+#define SW_TIME_JUMP_MAX SW_LIM_TIME_JUMP_MAX    /* largest gap that is a late tick [s] */
+#define SW_BEND_MAX SW_LIM_BEND_MAX              /* largest bend |u| of a frame or a reset [rad] */
+#define SW_FRAME_AGE_MAX SW_LIM_FRAME_AGE_MAX    /* largest age of a frame [s] */
 #define SW_U_MAX 6.283185307179586      /* largest |u_i| of a reference or a pose [rad] */
 #define SW_UD_MAX 1000.0                /* largest |u'_i| of a reference or a reset [rad/s] */
 
@@ -71,13 +79,13 @@ typedef enum {
     SW_FAULT_FRAME_NONFINITE = 5,  /* a frame rejected: not finite */
     SW_FAULT_FRAME_RANGE = 6,      /* a frame rejected: bend beyond SW_BEND_MAX */
     SW_FAULT_FRAME_TIME = 7,       /* a frame rejected: future, stale or out of order */
-    SW_FAULT_FRAME_RATE = 8,       /* (the rate gate: not in this library yet) */
-    SW_FAULT_STIFFNESS_BAND = 9,   /* (the estimate bands: not in this library yet) */
-    SW_FAULT_DISTURBANCE_BAND = 10,
-    SW_FAULT_PLAN_RESET = 11,
+    SW_FAULT_FRAME_RATE = 8,       /* a frame rejected: farther from the prediction than it can move */
+    SW_FAULT_STIFFNESS_BAND = 9,   /* the stiffness estimate's step cut to its band (robust) */
+    SW_FAULT_DISTURBANCE_BAND = 10, /* the disturbance estimate clipped to +-its bound (robust) */
+    SW_FAULT_PLAN_RESET = 11,      /* the plan restarted at rest on the reference (robust) */
     SW_FAULT_OUTPUT_NONFINITE = 12, /* the step's output not finite: the safe output */
-    SW_FAULT_TENSION_CLAMP = 13,
-    SW_FAULT_TRAVEL_CLAMP = 14,
+    SW_FAULT_TENSION_CLAMP = 13,   /* a tension clipped to the tendons' range */
+    SW_FAULT_TRAVEL_CLAMP = 14,    /* a travel clipped to +-SW_LIM_TRAVEL_MAX */
     SW_FAULT_RESET_REFUSED = 15,   /* sw_reset refused */
     SW_FAULT_COUNT = 16
 } sw_fault_t;
@@ -100,6 +108,7 @@ typedef struct {
 #define SW_FLAG_TIME_REANCHORED 256u  /* a time jump was refused and the clock re-anchored */
 #define SW_FLAG_ESTIMATE_CLAMPED 512u /* an online estimate was held inside its band */
 #define SW_FLAG_OUTPUT_CLAMPED 1024u  /* a travel or tension was clamped to its limit */
+#define SW_FLAG_PLAN_RESET 2048u      /* the plan restarted at rest on the reference */
 
 /* SW_POSE (paper design, sw_data.h): where the travel x = B^T (a_pose e) + F / k_t takes a_pose */
 #define SW_POSE_ESTIMATED 0 /* the measured angle */
@@ -141,6 +150,8 @@ typedef struct { /* the robust design's state (sw_robust.c) */
     sw_real obs_err[2];                  /* the frames' filtered innovation e_bar [rad] */
     sw_record_t hist[SW_HIST];           /* ring of u_hat records */
     int hist_start, hist_n;
+    sw_real pose_ref[2];                 /* the reference now (sw_set_pose) [rad] */
+    int pose_fresh;                      /* sw_set_pose since the last update */
     sw_real held[SW_NT];                 /* the quantiser's held command [steps] */
     int have_held;
     int ref_fresh;
@@ -164,6 +175,9 @@ typedef struct { /* the paper design's state (sw_paper.c) */
     int have_last;
     double last_t;
     sw_real last_a;
+    int gate_n;                  /* accepted frames the rate gate predicts from (0..2) */
+    double gate_t[2];            /* their exposures [s], newest last */
+    sw_real gate_a[2];           /* their in-plane angles [rad] */
     int ref_fresh;
     int last_iterations, last_status;
 } sw_state_t;

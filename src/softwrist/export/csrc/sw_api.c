@@ -1,6 +1,7 @@
 /* The public API (softwrist.h) of every design: the instance guard, the input ranges, the
- * clock and frame gates of softwrist's docs/health.md (sections 2, 3.1-3.3, 5.3), the safe
- * output and the health record; the step itself is the design's (sw_design.h). */
+ * clock and frame gates of softwrist's docs/health.md (sections 2, 3.1-3.3, 5.3-5.5), the safe
+ * output and the health record; the step itself, with the rate gate (3.4), the estimate bands
+ * (4) and the plan's restart (5.2), is the design's (sw_design.h). */
 #include "sw_design.h"
 
 #define SW_MAGIC 0x53574331u /* "SWC1" */
@@ -93,10 +94,39 @@ static sw_fault_t sw_frame_gate(const sw_controller_t *c, double tau, double tau
     if (!isfinite(f->t_exposure) || !isfinite(f->u[0]) || !isfinite(f->u[1]))
         return SW_FAULT_FRAME_NONFINITE;
     if (SW_HYPOT(f->u[0], f->u[1]) > (sw_real)SW_BEND_MAX) return SW_FAULT_FRAME_RANGE;
-    if (tau_e > tau + SW_TS_INNER || tau - tau_e > SW_FRAME_AGE_MAX ||
+    if (tau_e > tau + SW_LIM_FRAME_FUTURE || tau - tau_e > SW_FRAME_AGE_MAX ||
         (c->have_frame && tau_e < c->tau_frame))
         return SW_FAULT_FRAME_TIME;
     return SW_FAULT_NONE;
+}
+
+/* clamp_outputs (docs/health.md 5.4, 5.5): tensions into the tendons' range, travel within
+ * +-SW_LIM_TRAVEL_MAX, each counted once per call */
+static uint32_t sw_clamp(sw_controller_t *c, double t, sw_output_t *out)
+{
+    const sw_real lo = SW_LIM_TENSION_MIN, hi = SW_LIM_TENSION_MAX, x = SW_LIM_TRAVEL_MAX;
+    uint32_t flags = 0;
+    int i, over = 0;
+    for (i = 0; i < SW_NT; i++)
+        if (out->tensions[i] < lo || out->tensions[i] > hi) over = 1;
+    if (over) {
+        sw_count(c, SW_FAULT_TENSION_CLAMP, t);
+        for (i = 0; i < SW_NT; i++) {
+            sw_real f = out->tensions[i];
+            out->tensions[i] = f < lo ? lo : (f > hi ? hi : f);
+        }
+        flags = SW_FLAG_OUTPUT_CLAMPED;
+    }
+    over = 0;
+    for (i = 0; i < SW_NT; i++)
+        if (SW_FABS(out->travel[i]) > x) over = 1;
+    if (over) {
+        sw_count(c, SW_FAULT_TRAVEL_CLAMP, t);
+        for (i = 0; i < SW_NT; i++)
+            out->travel[i] = out->travel[i] < -x ? -x : (out->travel[i] > x ? x : out->travel[i]);
+        flags = SW_FLAG_OUTPUT_CLAMPED;
+    }
+    return flags;
 }
 
 sw_error_t sw_init(sw_controller_t *c)
@@ -178,8 +208,8 @@ sw_error_t sw_update(sw_controller_t *c, double t, const sw_frame_t *frame, sw_o
     sw_fault_t rejected = SW_FAULT_NONE;
     sw_frame_t mapped;
     const sw_frame_t *fp = NULL;
-    uint32_t flags = 0;
-    double tau, tau_e = 0.0;
+    uint32_t flags = 0, step;
+    double tau, tau_e = 0.0, age = -1.0;
     int i, jump, finite = 1;
     if (out == NULL) return SW_ERR_NULL;
     if (c == NULL || !sw_ready(c)) {
@@ -215,14 +245,32 @@ sw_error_t sw_update(sw_controller_t *c, double t, const sw_frame_t *frame, sw_o
             mapped.u[0] = frame->u[0];
             mapped.u[1] = frame->u[1];
             fp = &mapped;
-            c->have_frame = 1;
-            c->tau_frame = tau_e;
+            if (c->have_frame) age = tau_e - c->tau_frame;
         }
     }
-    flags |= sw_design_update(&c->s, tau, fp, out);
+    step = sw_design_update(&c->s, tau, fp, age, out);
+    flags |= step & ~SW_DF_MASK;
     c->have_t = 1;
     c->tau_last = tau;
-    for (i = 0; i < SW_NT; i++)
+    if (step & SW_DF_PLAN) {
+        sw_count(c, SW_FAULT_PLAN_RESET, t);
+        c->have_frame = 0; /* the observer and its gate restarted */
+    }
+    if (step & SW_DF_RATE) {
+        rejected = SW_FAULT_FRAME_RATE;
+        flags |= SW_FLAG_FRAME_REJECTED;
+        sw_count(c, SW_FAULT_FRAME_RATE, t);
+    } else if (fp != NULL) {
+        c->have_frame = 1;
+        c->tau_frame = tau_e;
+    }
+    if (step & SW_DF_STIFFNESS) sw_count(c, SW_FAULT_STIFFNESS_BAND, t);
+    if (step & SW_DF_DISTURBANCE) sw_count(c, SW_FAULT_DISTURBANCE_BAND, t);
+    if (step & SW_DF_NONFINITE) {
+        c->have_frame = 0; /* the design recovered: its frame gate starts again */
+        finite = 0;
+    }
+    for (i = 0; i < SW_NT && finite; i++)
         if (!isfinite(out->tensions[i]) || !isfinite(out->travel[i])) finite = 0;
     if (!finite || !isfinite(out->u_est[0]) || !isfinite(out->u_est[1])) {
         int iterations = out->qp_iterations, status = out->qp_status;
@@ -232,6 +280,7 @@ sw_error_t sw_update(sw_controller_t *c, double t, const sw_frame_t *frame, sw_o
         out->qp_status = status;
         return SW_WARN_OUTPUT;
     }
+    flags |= sw_clamp(c, t, out);
     for (i = 0; i < SW_NT; i++) {
         c->safe_tensions[i] = out->tensions[i];
         c->safe_travel[i] = out->travel[i];

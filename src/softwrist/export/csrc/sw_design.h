@@ -48,8 +48,27 @@ int sw_design_due(const sw_state_t *c, double t);
 void sw_design_set_reference(sw_state_t *c, const sw_real *u_ref, const sw_real *ud_ref);
 /* Take the reference u(t) of the next update. */
 void sw_design_set_pose(sw_state_t *c, const sw_real u_ref[2]);
-/* One step: writes out's tensions, travel, u_est, v, qp_*; returns the SW_FLAG_* bits. */
-uint32_t sw_design_update(sw_state_t *c, double t, const sw_frame_t *frame, sw_output_t *out);
+/* What a step tells sw_api.c beyond the public SW_FLAG_* bits (it counts them as faults) */
+#define SW_DF_RATE (1u << 20)      /* the frame failed the rate gate: the step ran without it */
+#define SW_DF_STIFFNESS (1u << 21) /* the stiffness step was cut to its band */
+#define SW_DF_DISTURBANCE (1u << 22) /* the disturbance estimate was clipped */
+#define SW_DF_PLAN (1u << 23)      /* the plan restarted (the observer and its gate reset) */
+#define SW_DF_NONFINITE (1u << 24) /* the output was not finite: the design recovered, the
+                                      caller writes the safe output */
+#define SW_DF_MASK (SW_DF_RATE | SW_DF_STIFFNESS | SW_DF_DISTURBANCE | SW_DF_PLAN | SW_DF_NONFINITE)
+
+/* One step: writes out's tensions, travel, u_est, v, qp_*; returns the SW_FLAG_* and SW_DF_*
+ * bits. age: the frame's exposure less the last accepted frame's [s] (< 0: no accepted frame
+ * since the gate's reset, the rate gate is off). */
+uint32_t sw_design_update(sw_state_t *c, double t, const sw_frame_t *frame, double age,
+                          sw_output_t *out);
+
+/* The rate gate's radius [rad] at age [s] since the last accepted frame (docs/health.md 3.4) */
+static inline sw_real sw_frame_radius(double age)
+{
+    sw_real h = (sw_real)age;
+    return (sw_real)SW_LIM_FRAME_RADIUS0 + (sw_real)SW_LIM_ACCEL_MAX * h * h;
+}
 /* The output at rest at the pose u0 [rad]: pretensions and their travel. */
 void sw_design_rest(const sw_real u0[2], sw_real *tensions, sw_real *travel);
 #endif

@@ -70,6 +70,7 @@ void sw_design_reset(sw_state_t *c, const sw_real u0[2], const sw_real ud0[2])
     c->pose_ref = 0;
     c->pose_fresh = 0;
     c->have_last = 0;
+    c->gate_n = 0;
     c->next = 0.0;
     c->t_step = 0.0;
     c->ref_fresh = 0;
@@ -230,12 +231,52 @@ static uint32_t sw_allocate(sw_state_t *c, sw_real qx, sw_real qy, sw_real *f)
     return SW_FLAG_UNREACHABLE;
 }
 
+/* PlanarAdapter._admit's rate gate (FrameGate.predict, FrameGate.admits): 1 when the frame's
+ * in-plane angle fa [rad] exposed at t_e [s] is accepted (and recorded) */
+static int sw_rate_gate(sw_state_t *c, double t_e, sw_real fa)
+{
+    if (c->gate_n > 0) {
+        double t1 = c->gate_t[1];
+        sw_real a1 = c->gate_a[1], pred = a1;
+        if (c->gate_n > 1 && c->gate_t[0] != t1)
+            pred = a1 + (a1 - c->gate_a[0]) * (sw_real)(t_e - t1) / (sw_real)(t1 - c->gate_t[0]);
+        if (!(SW_FABS(fa - pred) <= sw_frame_radius(t_e - t1))) return 0;
+    }
+    c->gate_t[0] = c->gate_t[1];
+    c->gate_a[0] = c->gate_a[1];
+    c->gate_t[1] = t_e;
+    c->gate_a[1] = fa;
+    if (c->gate_n < 2) c->gate_n++;
+    return 1;
+}
+
+/* PlanarAdapter._recover: the MPC and the rate estimate restart at rest at the last accepted
+ * angle (0 when none or beyond the range), the outer step runs next, the gate forgets */
+static void sw_recover(sw_state_t *c, double t)
+{
+    sw_real a = c->gate_n > 0 ? c->gate_a[1] : 0, u0[2], zero[2] = {0, 0};
+    if (!(isfinite(a) && SW_FABS(a) <= (sw_real)SW_LIM_BEND_MAX)) a = 0;
+    u0[0] = a * sw_e[0];
+    u0[1] = a * sw_e[1];
+    sw_design_reset(c, u0, zero);
+    c->meas_a = a;
+    c->next = t;
+    c->t_step = t;
+}
+
 /* PlanarAdapter.update */
-uint32_t sw_design_update(sw_state_t *c, double t, const sw_frame_t *frame, sw_output_t *out)
+uint32_t sw_design_update(sw_state_t *c, double t, const sw_frame_t *frame, double age,
+                          sw_output_t *out)
 {
     int i;
     uint32_t status = 0;
     sw_real a, ad, q, pose;
+    (void)age; /* this design's gate predicts from its own last two accepted frames */
+    if (frame != NULL &&
+        !sw_rate_gate(c, frame->t_exposure, sw_e[0] * frame->u[0] + sw_e[1] * frame->u[1])) {
+        status |= SW_DF_RATE;
+        frame = NULL;
+    }
     if (frame != NULL) {
         sw_real fa = sw_e[0] * frame->u[0] + sw_e[1] * frame->u[1];
         sw_real rate = c->meas_rate;
@@ -257,6 +298,10 @@ uint32_t sw_design_update(sw_state_t *c, double t, const sw_frame_t *frame, sw_o
         c->step_ad = ad;
         c->next = t + SW_TS_OUTER;
         c->ref_fresh = 0;
+    }
+    if (!(isfinite(a) && isfinite(ad) && isfinite(c->mv))) {
+        sw_recover(c, t);
+        return status | SW_DF_NONFINITE;
     }
     q = sw_force(c, a, ad, (sw_real)(t - c->t_step), &status);
     status |= sw_allocate(c, q * sw_e[0], q * sw_e[1], out->tensions);

@@ -47,10 +47,22 @@ void sw_design_rest(const sw_real u0[2], sw_real *tensions, sw_real *travel)
     sw_travel(tensions, u0, travel);
 }
 
+/* DelayedESO.reset (its frame gate is sw_api.c's: the caller clears it on SW_DF_PLAN and
+ * SW_DF_NONFINITE) */
+static void sw_obs_reset(sw_state_t *c)
+{
+    int i;
+    for (i = 0; i < 3; i++) c->obs_z[i][0] = c->obs_z[i][1] = 0;
+    for (i = 0; i < 2; i++) c->filt[i][0] = c->filt[i][1] = 0;
+    c->obs_theta = 0;
+    c->obs_err[0] = c->obs_err[1] = 0;
+    c->hist_start = c->hist_n = 0;
+}
+
 /* RobustController.reset (LinearMPC.reset, DelayedESO.reset, TravelQuantiser.reset) */
 void sw_design_reset(sw_state_t *c, const sw_real u0[2], const sw_real ud0[2])
 {
-    int i, j;
+    int j;
     for (j = 0; j < 2; j++) {
         c->theta[j][SW_TH_UP] = 0;
         c->theta[j][SW_TH_X] = ud0[j];
@@ -62,13 +74,12 @@ void sw_design_reset(sw_state_t *c, const sw_real u0[2], const sw_real ud0[2])
     }
     c->plan_t0 = 0.0;
     c->k = 0;
-    for (i = 0; i < 3; i++) c->obs_z[i][0] = c->obs_z[i][1] = 0;
-    for (i = 0; i < 2; i++) c->filt[i][0] = c->filt[i][1] = 0;
-    c->obs_theta = 0;
-    c->obs_err[0] = c->obs_err[1] = 0;
-    c->hist_start = c->hist_n = 0;
+    sw_obs_reset(c);
     c->have_held = 0;
     c->ref_fresh = 0;
+    c->pose_fresh = 0;
+    c->pose_ref[0] = u0[0];
+    c->pose_ref[1] = u0[1];
 }
 
 int sw_design_due(const sw_state_t *c, double t)
@@ -77,11 +88,13 @@ int sw_design_due(const sw_state_t *c, double t)
     return c->k % SW_EVERY == 0;
 }
 
-/* this design evaluates the travel at its own plan u_p: the pose is only checked (sw_api.c) */
+/* this design evaluates the travel at its own plan u_p: the pose is where a plan that left the
+ * bending range restarts (RobustController._restart_plan reads the path at t) */
 void sw_design_set_pose(sw_state_t *c, const sw_real u_ref[2])
 {
-    (void)c;
-    (void)u_ref;
+    c->pose_ref[0] = u_ref[0];
+    c->pose_ref[1] = u_ref[1];
+    c->pose_fresh = 1;
 }
 
 void sw_design_set_reference(sw_state_t *c, const sw_real *u_ref, const sw_real *ud_ref)
@@ -371,24 +384,51 @@ static void sw_revise(sw_state_t *c, int after, sw_real delta[3][2])
 }
 
 /* DelayedESO._track_stiffness */
-static void sw_track_stiffness(sw_state_t *c, const sw_real u[2], const sw_real ud[2])
+static uint32_t sw_track_stiffness(sw_state_t *c, const sw_real u[2], const sw_real ud[2])
 {
-    sw_real n2 = u[0] * u[0] + u[1] * u[1], gain = SW_STIFF_GAIN, dtheta;
+    sw_real n2 = u[0] * u[0] + u[1] * u[1], gain = SW_STIFF_GAIN, dtheta, next;
+    uint32_t status = 0;
     int j;
-    if (!(SW_STIFF_GAIN > 0) || n2 < SW_STIFF_MIN_A2) return;
+    if (!(SW_STIFF_GAIN > 0) || n2 < SW_STIFF_MIN_A2) return 0;
     if (SW_STIFF_RATE2 > 0) gain /= 1 + (ud[0] * ud[0] + ud[1] * ud[1]) / SW_STIFF_RATE2;
     dtheta = -gain * (c->obs_z[2][0] * u[0] + c->obs_z[2][1] * u[1]) / n2;
+    next = c->obs_theta + dtheta; /* DelayedESO._banded (docs/health.md 4) */
+    if (!(next >= SW_LIM_THETA_MIN && next <= SW_LIM_THETA_MAX)) {
+        status = SW_DF_STIFFNESS | SW_FLAG_ESTIMATE_CLAMPED;
+        next = next < SW_LIM_THETA_MIN ? SW_LIM_THETA_MIN : next;
+        next = next > SW_LIM_THETA_MAX ? SW_LIM_THETA_MAX : next;
+        dtheta = next - c->obs_theta;
+    }
     c->obs_theta += dtheta;
     for (j = 0; j < 2; j++) {
         c->obs_z[2][j] += dtheta * u[j];
         c->filt[0][j] += dtheta * u[j];
         c->filt[1][j] += dtheta * u[j];
     }
+    return status;
 }
 
-/* DelayedESO.correct (with the plan u_p, u_p' now) */
-static void sw_correct(sw_state_t *c, double t_now, const sw_frame_t *fr, const sw_real u[2],
-                       const sw_real ud[2])
+/* DelayedESO._bound_disturbance: d0 and the smoothing stages within +-SW_LIM_DISTURBANCE_MAX */
+static uint32_t sw_bound_disturbance(sw_state_t *c)
+{
+    const sw_real d = SW_LIM_DISTURBANCE_MAX;
+    int i, j, over = 0;
+    for (i = 0; i < 2; i++)
+        if (SW_FABS(c->obs_z[2][i]) > d || SW_FABS(c->filt[0][i]) > d || SW_FABS(c->filt[1][i]) > d)
+            over = 1;
+    if (!over) return 0;
+    for (i = 0; i < 2; i++) {
+        c->obs_z[2][i] = c->obs_z[2][i] < -d ? -d : (c->obs_z[2][i] > d ? d : c->obs_z[2][i]);
+        for (j = 0; j < 2; j++)
+            c->filt[j][i] = c->filt[j][i] < -d ? -d : (c->filt[j][i] > d ? d : c->filt[j][i]);
+    }
+    return SW_DF_DISTURBANCE | SW_FLAG_ESTIMATE_CLAMPED;
+}
+
+/* DelayedESO.correct (with the plan u_p, u_p' now) with the rate gate at age [s] since the
+ * last accepted frame (< 0: off): SW_DF_RATE when rejected (nothing changed) */
+static uint32_t sw_correct(sw_state_t *c, double t_now, const sw_frame_t *fr, double age,
+                           const sw_real u[2], const sw_real ud[2])
 {
     double t_ref = SW_OBS_LATENCY ? fr->t_exposure : t_now;
     sw_real past[2], delta[3][2], innov[2];
@@ -407,10 +447,10 @@ static void sw_correct(sw_state_t *c, double t_now, const sw_frame_t *fr, const 
         past[1] = best->u[1];
         after = c->hist_n - 1 - j;
     }
-    for (i = 0; i < 2; i++) {
-        innov[i] = fr->u[i] - past[i];
+    for (i = 0; i < 2; i++) innov[i] = fr->u[i] - past[i];
+    if (age >= 0 && !(SW_HYPOT(innov[0], innov[1]) <= sw_frame_radius(age))) return SW_DF_RATE;
+    for (i = 0; i < 2; i++)
         c->obs_err[i] = c->obs_err[i] + SW_FRAME_ERR_GAIN * (innov[i] - c->obs_err[i]);
-    }
     if (SW_OBS_DYNAMIC) {
         sw_real carry[9];
         double ratio = rint((t_now - t_ref) / SW_OBS_DT);
@@ -432,7 +472,7 @@ static void sw_correct(sw_state_t *c, double t_now, const sw_frame_t *fr, const 
         }
     }
     if (SW_OBS_LATENCY) sw_revise(c, after, delta);
-    sw_track_stiffness(c, u, ud);
+    return sw_track_stiffness(c, u, ud) | sw_bound_disturbance(c);
 }
 
 /* DelayedESO.predict */
@@ -474,7 +514,39 @@ static void sw_predict(sw_state_t *c, double t, const sw_real u[2])
 }
 
 /* RobustController.update */
-uint32_t sw_design_update(sw_state_t *c, double t, const sw_frame_t *frame, sw_output_t *out)
+/* RobustController._restart_plan: at rest on the reference now (sw_set_pose's, 0 when not
+ * valid), both MPCs restarted, a fresh observer */
+static void sw_restart_plan(sw_state_t *c, double t)
+{
+    sw_real u[2];
+    int j;
+    u[0] = c->pose_ref[0];
+    u[1] = c->pose_ref[1];
+    if (!(isfinite(u[0]) && isfinite(u[1]) && SW_HYPOT(u[0], u[1]) <= (sw_real)SW_LIM_BEND_MAX))
+        u[0] = u[1] = 0;
+    for (j = 0; j < 2; j++) {
+        c->plan[j] = u[j];
+        c->plan[2 + j] = 0;
+        c->plan[4 + j] = 0;
+        c->theta[j][SW_TH_UP] = 0;
+        c->theta[j][SW_TH_X] = 0;
+        c->theta[j][SW_TH_X + 1] = u[j];
+        sw_qp_cold(&c->mpc[j]);
+    }
+    c->plan_t0 = t;
+    sw_obs_reset(c);
+}
+
+static int sw_finite(const sw_real *x, int n)
+{
+    int i;
+    for (i = 0; i < n; i++)
+        if (!isfinite(x[i])) return 0;
+    return 1;
+}
+
+uint32_t sw_design_update(sw_state_t *c, double t, const sw_frame_t *frame, double age,
+                          sw_output_t *out)
 {
     int i, j;
     uint32_t status = 0;
@@ -488,7 +560,17 @@ uint32_t sw_design_update(sw_state_t *c, double t, const sw_frame_t *frame, sw_o
     sw_plan(c, t, u, ud);
     v[0] = c->plan[4];
     v[1] = c->plan[5];
-    if (frame != NULL) sw_correct(c, t, frame, u, ud);
+    if (!(sw_finite(u, 2) && sw_finite(ud, 2) && sw_finite(v, 2) &&
+          SW_HYPOT(u[0], u[1]) <= (sw_real)SW_LIM_BEND_MAX)) {
+        sw_restart_plan(c, t);
+        status |= SW_DF_PLAN | SW_FLAG_PLAN_RESET;
+        sw_plan(c, t, u, ud);
+        v[0] = c->plan[4];
+        v[1] = c->plan[5];
+        age = -1; /* the gate was reset with the observer */
+    }
+    c->pose_fresh = 0;
+    if (frame != NULL) status |= sw_correct(c, t, frame, age, u, ud);
     sw_inverse_dynamics(u, ud, v, q_model, &status);
     for (j = 0; j < 2; j++) {
         sw_real inj = SW_OBS_DYNAMIC ? -SW_OBS_DINJ * c->obs_z[1][j] : 0;
@@ -503,6 +585,12 @@ uint32_t sw_design_update(sw_state_t *c, double t, const sw_frame_t *frame, sw_o
         sw_travel(out->tensions, u, out->travel);
     }
     for (i = 0; i < SW_NT; i++) out->travel[i] = out->travel[i] + lead[i];
+    out->qp_iterations = c->last_iterations;
+    out->qp_status = c->last_status;
+    if (!(sw_finite(out->tensions, SW_NT) && sw_finite(out->travel, SW_NT))) {
+        sw_obs_reset(c); /* the observer's state is what went wrong; the plan is kept */
+        return status | SW_DF_NONFINITE;
+    }
     sw_quantise(c, out->travel);
     sw_deviation(c, e);
     out->u_est[0] = u[0] + e[0];
