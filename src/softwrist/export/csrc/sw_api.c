@@ -272,7 +272,7 @@ sw_error_t sw_update(sw_controller_t *c, double t, const sw_frame_t *frame, sw_o
     }
     for (i = 0; i < SW_NT && finite; i++)
         if (!isfinite(out->tensions[i]) || !isfinite(out->travel[i])) finite = 0;
-    if (!finite || !isfinite(out->u_est[0]) || !isfinite(out->u_est[1])) {
+    if (!finite) { /* docs/health.md 5.3: tensions and travel (u_est is an estimate, as in Python) */
         int iterations = out->qp_iterations, status = out->qp_status;
         sw_count(c, SW_FAULT_OUTPUT_NONFINITE, t);
         sw_safe(c, out, flags | SW_FLAG_OUTPUT_CLAMPED); /* never command a NaN */
