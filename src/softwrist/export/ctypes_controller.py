@@ -45,6 +45,7 @@ FLAG_BITS = {
     256: "time-reanchored",
     512: "estimate-clamped",
     1024: "output-clamped",
+    2048: "plan-reset",
 }
 #: What each ``sw_error_t`` of softwrist.h means.
 ERRORS = {

@@ -216,8 +216,9 @@ int sw_reference_due(const sw_controller_t *c, double t);
  * SW_FLAG_STALE_REF. */
 sw_error_t sw_set_reference(sw_controller_t *c, const sw_real *u_ref, const sw_real *ud_ref);
 /* The reference u(t) [rad] (|u_i| <= SW_U_MAX) at the time t of the next sw_update: the travel's
- * pose of the paper design when SW_POSE is SW_POSE_REFERENCE (call it before every sw_update;
- * checked and otherwise ignored by the other designs). */
+ * pose of the paper design when SW_POSE is SW_POSE_REFERENCE (call it before every sw_update),
+ * and where the robust design's plan restarts when it left the bending range (the last pose
+ * given; the reset pose without one). Checked and otherwise ignored. */
 sw_error_t sw_set_pose(sw_controller_t *c, const sw_real u_ref[2]);
 /* One inner step at time t [s] with the newest frame (NULL: none since the last step); t and the
  * frame pass the gates above. Always writes *out (unless out is NULL): the step's output, or on
