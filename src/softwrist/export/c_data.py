@@ -9,7 +9,7 @@ scalars as macros, arrays as ``const`` definitions.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Literal
 
 import numpy as np
@@ -59,7 +59,7 @@ def limit_macros(limits: HealthLimits, precision: Precision) -> dict[str, str]:
     times = {"frame_future", "frame_age_max", "time_max", "time_jump_max"}
     return {
         f"SW_LIM_{name.upper()}": repr(float(v)) if name in times else c_literal(v, precision)
-        for name, v in vars(limits).items()
+        for name, v in asdict(limits).items()
     }
 
 
