@@ -103,13 +103,13 @@ _LIBS: dict[str, tuple[Design, Path, dict[str, int]]] = {}
 
 @pytest.fixture(scope="module")
 def libraries(
-    build_cache: Path, csrc: Path, tmp_path_factory: pytest.TempPathFactory
+    build_cache: Path, compiler: str, tmp_path_factory: pytest.TempPathFactory
 ) -> dict[str, tuple[Design, Path, dict[str, int]]]:
     """The design, its compiled library and its field offsets, by design name."""
     for name in ("paper", "robust"):
         d = exported_design(name, MODEL, rig=RIG)
         folder = tmp_path_factory.mktemp(f"faults-{name}")
-        lib = write_library(d, folder / "lib", csrc, "double")
+        lib = write_library(d, folder / "lib", "double")
         _LIBS[name] = (d, build_shared(lib, build_cache), offsets(lib, name, folder))
     return _LIBS
 

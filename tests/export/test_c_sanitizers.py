@@ -34,9 +34,9 @@ SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-o
 DESIGNS = ("paper", "robust")
 
 
-def _library(name: str, csrc: Path, folder: Path) -> GeneratedLibrary:
+def _library(name: str, folder: Path) -> GeneratedLibrary:
     design = exported_design(name, WristParams(), rig=rig_preset())
-    return write_library(design, folder / "lib", csrc, "double")
+    return write_library(design, folder / "lib", "double")
 
 
 def _driver(lib: GeneratedLibrary, folder: Path, flags: list[str]) -> Path:
@@ -65,9 +65,9 @@ def sanitisers(tmp_path_factory: pytest.TempPathFactory) -> None:
 
 @pytest.mark.parametrize("name", DESIGNS)
 def test_fault_driver_is_clean_under_asan_and_ubsan(
-    name: str, sanitisers: None, csrc: Path, tmp_path: Path
+    name: str, sanitisers: None, compiler: str, tmp_path: Path
 ) -> None:
-    exe = _driver(_library(name, csrc, tmp_path), tmp_path, SANITIZE)
+    exe = _driver(_library(name, tmp_path), tmp_path, SANITIZE)
     env = {**os.environ, "ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0"}
     run = subprocess.run([str(exe)], capture_output=True, text=True, env=env, check=False)
     assert run.returncode == 0, run.stdout + run.stderr
@@ -76,12 +76,12 @@ def test_fault_driver_is_clean_under_asan_and_ubsan(
 
 
 @pytest.mark.parametrize("name", DESIGNS)
-def test_fault_driver_is_clean_under_valgrind(name: str, csrc: Path, tmp_path: Path) -> None:
+def test_fault_driver_is_clean_under_valgrind(name: str, compiler: str, tmp_path: Path) -> None:
     if shutil.which("valgrind") is None:
         pytest.skip("valgrind is not installed")
     if shutil.which("gcc") is None:
         pytest.skip("no gcc")
-    exe = _driver(_library(name, csrc, tmp_path), tmp_path, [])
+    exe = _driver(_library(name, tmp_path), tmp_path, [])
     cmd = ["valgrind", "-q", "--error-exitcode=99", "--leak-check=full", str(exe)]
     run = subprocess.run(cmd, capture_output=True, text=True, check=False)
     assert run.returncode == 0, run.stdout + run.stderr
@@ -101,7 +101,7 @@ import test_c_faults as t
 warnings.simplefilter("ignore")
 so, lib_root, name = Path({so!r}), None, {name!r}
 design = t.exported_design(name, t.MODEL, rig=t.RIG)
-lib = write_library(design, Path({folder!r}) / "hdr", Path({csrc!r}), "double")
+lib = write_library(design, Path({folder!r}) / "hdr", "double")
 at = t.offsets(lib, name, Path({folder!r}))
 done = 0
 for case in [None] + [c for c in t.FAULT_CASES if name in c.designs]:
@@ -116,9 +116,9 @@ print("closed-loop runs", done)
 
 @pytest.mark.parametrize("name", DESIGNS)
 def test_closed_loop_fault_suite_is_clean_under_asan_and_ubsan(
-    name: str, sanitisers: None, csrc: Path, tmp_path: Path
+    name: str, sanitisers: None, compiler: str, tmp_path: Path
 ) -> None:
-    lib = _library(name, csrc, tmp_path)
+    lib = _library(name, tmp_path)
     objs = compile_objects(lib, tmp_path / "obj", "gcc", arch=("-fPIC", "-g", *SANITIZE))
     so = tmp_path / "libsoftwrist_asan.so"
     link = ["gcc", "-shared", *SANITIZE, "-o", str(so), *map(str, objs), "-lm"]
@@ -128,8 +128,7 @@ def test_closed_loop_fault_suite_is_clean_under_asan_and_ubsan(
     ).stdout.strip()
     if not Path(asan).exists():
         pytest.skip("gcc's libasan.so is not installed")
-    script = CLOSED_LOOP.format(here=str(HERE), so=str(so), name=name, folder=str(tmp_path),
-                                csrc=str(csrc))  # fmt: skip
+    script = CLOSED_LOOP.format(here=str(HERE), so=str(so), name=name, folder=str(tmp_path))
     env = {**os.environ, "LD_PRELOAD": asan, "ASAN_OPTIONS": "detect_leaks=0"}
     run = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, env=env, check=False

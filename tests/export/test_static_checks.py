@@ -99,8 +99,8 @@ def test_the_firmware_does_double_arithmetic_only_for_the_librarys_time(
 API = ("sw_init", "sw_reset", "sw_reference_due", "sw_set_reference", "sw_set_pose", "sw_update",
        "sw_health")  # fmt: skip
 #: A source line that works with time: the API's ``t`` (double), the anchored ``tau``, a frame's
-#: ``t_exposure``, the observer history's ``->t``, the plan's ``t0``, sw_api.c's time step ``d``.
-TIME = re.compile(r"\bt\b|\btau\w*|\bt_\w+|->t\b|plan_t0|\bd\b")
+#: ``t_exposure``, the observer history's ``->t``, the plan's ``t0``, sw_api.c's time step ``d``, a frame's ``age`` (a time difference).
+TIME = re.compile(r"\bt\b|\btau\w*|\bt_\w+|->t\b|plan_t0|\bd\b|\bage\b")
 
 
 @pytest.fixture(scope="module")

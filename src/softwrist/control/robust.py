@@ -548,7 +548,7 @@ class RobustController:
         res = None
         if t >= self._next_outer - 0.5 * self.Ts:  # the MPC period, on the measured time
             res = self._outer(t)
-            self._next_outer = t + self.settings.mpc.Ts
+            self._next_outer = t + self.table.every * self.Ts  # the table's MPC period
         u, ud, v = self.plan(t)
         if not (finite(u, ud, v) and math.hypot(float(u[0]), float(u[1])) <= self.limits.bend_max):
             self._restart_plan(t)
