@@ -140,12 +140,13 @@ def run_qemu(elf: Path, work: Path) -> dict[str, int]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("build", nargs="?", type=Path,
-                    default=Path(tempfile.gettempdir()) / "softwrist-bench-fw", help="build folder")  # fmt: skip
+    ap.add_argument("build", nargs="?", type=Path, default=None,
+                    help="build folder (default: a fresh one; make rebuilds only what is stale)")  # fmt: skip
     ap.add_argument("--write-figures", action="store_true",
                     help="write docs/figures/firmware-arm.json (the numbers the docs quote)")  # fmt: skip
     args = ap.parse_args()
-    elves = build(args.build)
+    fresh = tempfile.TemporaryDirectory(prefix="softwrist-bench-fw-")
+    elves = build(args.build if args.build is not None else Path(fresh.name))
     values: dict[str, str] = {}
     print("firmware          flash [B]   RAM [B] (static; stack not counted)")
     for name, elf in elves.items():
