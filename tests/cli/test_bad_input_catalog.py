@@ -395,15 +395,6 @@ def identify_cases() -> Iterator[Case]:
 def export_cases() -> Iterator[Case]:
     cat = "export options"
     for label, extra, files, names in (
-        ("--daqp-sdist missing", ("--daqp-sdist", "{tmp}/missing.tar.gz"), (), "missing.tar.gz"),
-        ("--daqp-sdist a folder", ("--daqp-sdist", "{tmp}/d"), (("d/x", "x"),), "not a file"),
-        (
-            "--daqp-sdist of another hash",
-            ("--daqp-sdist", "{tmp}/x.tar.gz"),
-            (("x.tar.gz", b"\x1f\x8b" + b"\0" * 50),),
-            "sha256",
-        ),
-        ("--daqp-sha256 not hex", ("--daqp-sha256", "xyz"), (), "--daqp-sha256"),
         ("--gamma nan", ("--gamma", "nan"), (), "--gamma"),
         ("--gamma 1e9", ("--gamma", "1e9"), (), "--gamma"),
         ("--precision quad", ("--precision", "quad"), (), "--precision"),

@@ -267,6 +267,7 @@ def test_every_option_that_takes_a_value_states_its_default() -> None:
         if action.option_strings
         and action.nargs != 0
         and not action.required
+        and action.help is not argparse.SUPPRESS  # a deprecated no-op, hidden from the help
         and "default" not in (parser._get_formatter()._get_help_string(action) or "")
     ]
     assert not missing, missing
