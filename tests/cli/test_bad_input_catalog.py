@@ -603,6 +603,8 @@ def run_signal(case: SignalCase, tmp: Path) -> str:
                 time.sleep(0.05)
             proc.send_signal(case.sig)
         _, err = proc.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        return "timed out"
     finally:
         if proc.poll() is None:
             proc.kill()
