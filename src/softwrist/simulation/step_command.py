@@ -1,0 +1,193 @@
+"""Step commands without preview: a live target jumps at a random instant, through the shaper.
+
+A :class:`StepTrial` is a target of 10-45 degrees in a random direction, given at a random
+time to a wrist at rest at zero bend. :class:`TargetDriven` wraps a design in the one
+controller contract: at the first controller step at or after the command time it hands the
+target to the :class:`~softwrist.control.target_shaper.TargetShaper` (the design's path), then
+steps the design, so the design learns of the step when a live source would tell it, and plans
+on the shaper's prediction from then on. :func:`score_step` measures the run against the step:
+the motion s(t) = (u(t) - u_0) . e / d along the step (e its direction, d its size), the
+time to 10 % and 95 % of it after the command, the overshoot max s - 1 and the largest
+tendon tension.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from softwrist.control.command import Command, Controller2D, Frame, PathLike
+from softwrist.control.target_shaper import TargetShaper
+from softwrist.errors import ConfigError
+from softwrist.model.params import WristParams
+from softwrist.simulation.plant import Plant
+from softwrist.simulation.results import SimResult
+from softwrist.simulation.rig import RigSettings
+from softwrist.simulation.rig_loop import simulate_rig
+
+__all__ = [
+    "STEP_SIZES",
+    "StepScore",
+    "StepTrial",
+    "TargetDriven",
+    "run_step",
+    "score_step",
+    "step_trials",
+]
+
+FloatArray = NDArray[np.float64]
+#: Range of the step sizes [rad]: 10 to 45 degrees.
+STEP_SIZES = (math.radians(10.0), math.radians(45.0))
+#: Range of the command time after the run's start [s].
+COMMAND_TIMES = (0.2, 0.6)
+#: Time the run goes on after the command [s].
+AFTER_COMMAND = 1.5
+
+
+@dataclass(frozen=True)
+class StepTrial:
+    """One step command.
+
+    Attributes
+    ----------
+    target : tuple of float
+        (ux*, uy*) [rad], from rest at zero bend.
+    t_command : float
+        When the command is given [s].
+    seed : int
+        The camera's seed.
+    """
+
+    target: tuple[float, float]
+    t_command: float
+    seed: int = 0
+
+    @property
+    def size(self) -> float:
+        """|u*| [rad]."""
+        return math.hypot(*self.target)
+
+
+def step_trials(
+    rng: np.random.Generator, count: int, sizes: tuple[float, ...] | None = None
+) -> list[StepTrial]:
+    """``count`` steps in random directions at random times in ``COMMAND_TIMES``, of sizes
+    cycling through ``sizes`` [rad] (None: uniform in :data:`STEP_SIZES`)."""
+    out = []
+    for k in range(count):
+        phi = float(rng.uniform(0.0, 2.0 * math.pi))
+        t = float(rng.uniform(*COMMAND_TIMES))
+        size = float(rng.uniform(*STEP_SIZES)) if sizes is None else sizes[k % len(sizes)]
+        seed = int(rng.integers(2**31))
+        out.append(StepTrial((size * math.cos(phi), size * math.sin(phi)), t, seed))
+    return out
+
+
+class TargetDriven:
+    """A design whose path is a shaper that a step command reaches at its time (module
+    docstring).
+
+    Parameters
+    ----------
+    design : Controller2D
+        The controller.
+    shaper : TargetShaper
+        Its path.
+    trial : StepTrial
+        The command.
+    """
+
+    def __init__(self, design: Controller2D, shaper: TargetShaper, trial: StepTrial) -> None:
+        self.design = design
+        self.shaper = shaper
+        self.trial = trial
+        self.Ts = design.Ts
+        self._sent = False
+
+    def reset(self, path: PathLike) -> None:
+        """Restart the shaper (no target) and the design on it (``path`` must be it)."""
+        if path is not self.shaper:
+            raise ConfigError("a target-driven design runs on its own shaper")
+        self.shaper.reset()
+        self._sent = False
+        self.design.reset(path)
+
+    def follow(self, path: PathLike) -> None:
+        """Not supported: the shaper is the only path (ConfigError)."""
+        raise ConfigError("a target-driven design follows its shaper only")
+
+    def update(self, t: float, frame: Frame | None) -> Command:
+        """Hand the target to the shaper at the first step at or after its time, then step
+        the design."""
+        if not self._sent and t >= self.trial.t_command - 1e-12:
+            self.shaper.command(t, self.trial.target)
+            self._sent = True
+        return self.design.update(t, frame)
+
+
+@dataclass(frozen=True)
+class StepScore:
+    """A step's outcome (module docstring).
+
+    Attributes
+    ----------
+    t10, t95 : float
+        Time from the command to 10 % and to 95 % of the step [s] (NaN: not reached).
+    t10_reference : float
+        Time from the command to 10 % of the step of the shaped reference [s] (the shaper's
+        share of ``t10``; the rest is the controller's and the tendons').
+    overshoot : float
+        max s - 1 after the command (0 if never past the target).
+    tension_max : float
+        Largest tendon tension of the run [N].
+    diverged : bool
+        The run was stopped as diverged.
+    """
+
+    t10: float
+    t95: float
+    t10_reference: float
+    overshoot: float
+    tension_max: float
+    diverged: bool
+
+
+def _first(t: FloatArray, mask: NDArray[np.bool_]) -> float:
+    k = np.flatnonzero(mask)
+    return float(t[k[0]]) if k.size else math.nan
+
+
+def score_step(result: SimResult, trial: StepTrial) -> StepScore:
+    """The step's score from the true bending of ``result`` (module docstring)."""
+    goal = np.asarray(trial.target, dtype=float)
+    d = float(np.linalg.norm(goal))
+    after = result.t >= trial.t_command
+    s = (result.ux * goal[0] + result.uy * goal[1]) / (d * d)
+    t = result.t[after] - trial.t_command
+    s = s[after]
+    s_ref = (result.u_ref[after] @ goal) / (d * d)
+    return StepScore(
+        t10=_first(t, s >= 0.1),
+        t95=_first(t, s >= 0.95),
+        t10_reference=_first(t, s_ref >= 0.1),
+        overshoot=max(float(s.max()) - 1.0, 0.0) if s.size else math.nan,
+        tension_max=float(np.max(result.tensions)),
+        diverged=result.diverged_at is not None,
+    )
+
+
+def run_step(
+    design: Controller2D,
+    plant: WristParams | Plant,
+    rig: RigSettings,
+    shaper: TargetShaper,
+    trial: StepTrial,
+) -> tuple[SimResult, StepScore]:
+    """Run ``trial`` on ``plant`` with ``rig``'s actuation and camera: ``design`` on the
+    ``shaper`` (reset, no target) until :data:`AFTER_COMMAND` after the command."""
+    driven = TargetDriven(design, shaper, trial)
+    result = simulate_rig(plant, driven, shaper, rig, trial.t_command + AFTER_COMMAND)
+    return result, score_step(result, trial)
