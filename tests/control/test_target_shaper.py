@@ -154,7 +154,7 @@ def motor_travel(u: np.ndarray, model: WristParams, spring: TendonSpringConfig) 
 
 def test_the_derived_bounds_are_the_motors_limits() -> None:
     stepper, spring = StepperConfig(), TendonSpringConfig()
-    lim = shaper_limits(WRIST, stepper, spring, margin=1.0, jerk_time=1e-3)
+    lim = shaper_limits(WRIST, stepper, spring, margin=1.0, jerk_time=1e-3, braking=1.0)
     v_m = stepper.max_speed_steps_s / stepper.steps_per_metre
     a_m = stepper.max_accel_steps_s2 / stepper.steps_per_metre
     for gamma in (WRIST.tendons.angles[0], WRIST.tendons.angles[0] + 0.4, 0.0):
@@ -186,8 +186,47 @@ def test_the_motors_minimum_is_their_trapezoid() -> None:
         math.sqrt(2 * 0.1 * travel / a_m)
     )
     # the shaper at the full limits and an abrupt jerk takes no less
-    lim = shaper_limits(WRIST, stepper, spring, margin=1.0, jerk_time=1e-4)
+    lim = shaper_limits(WRIST, stepper, spring, margin=1.0, jerk_time=1e-4, braking=1.0)
     shaper = TargetShaper(lim)
     shaper.command(0.0, d)
     assert shaper.duration == pytest.approx(whole, rel=1e-3)
     assert shaper.duration >= whole
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_a_move_brakes_at_its_braking_bound_in_either_direction(sign: float) -> None:
+    v, a, b, j, d = 1.0, 8.0, 2.0, 1e6, 0.6
+    lim = ShaperLimits(velocity=v, acceleration=a, jerk=j, bend_max=1.5, frame=0.2, braking=b)
+    shaper = TargetShaper(lim)
+    shaper.command(0.0, sign * d * axis(lim, 0))
+    # the trapezoid of acceleration a and deceleration b (the jerk phases vanish with j)
+    assert shaper.duration == pytest.approx(d / v + v / (2 * a) + v / (2 * b), rel=1e-4)
+    _, wd, wdd = sampled(shaper, np.linspace(0.0, shaper.duration, 2001))
+    speeding = wdd[:, 0] * wd[:, 0] > 0
+    assert np.abs(wdd[speeding, 0]).max() == pytest.approx(a, rel=1e-6)
+    assert np.abs(wdd[~speeding, 0]).max() <= b * (1 + 1e-9)
+
+
+def test_the_first_motion_bound_is_the_pair_driven_at_full_acceleration() -> None:
+    from scipy.integrate import solve_ivp
+
+    from softwrist.control.target_shaper import first_motion_time
+    from softwrist.model.dynamics import dynamics_terms
+
+    stepper, spring = StepperConfig(), TendonSpringConfig()
+    r, k, kb = WRIST.tendons.radius, spring.k_t_n_per_m, WRIST.stiffness
+    M = float(dynamics_terms(np.array([1e-3, 0.0]), np.zeros(2), WRIST).M[0, 0])
+    a_m = stepper.max_accel_steps_s2 / stepper.steps_per_metre
+    phi0 = WRIST.tendons.angles[0]
+    d = 0.6 * np.array([math.cos(phi0), math.sin(phi0)])
+
+    def rhs(t: float, y: np.ndarray) -> list[float]:  # both motors of the pair at a_m
+        return [y[1], (r * k * a_m * t * t - (2 * r * r * k + kb) * y[0]) / M]
+
+    sol = solve_ivp(rhs, (0.0, 0.3), [0.0, 0.0], dense_output=True, rtol=1e-10, atol=1e-12)
+    t = np.linspace(0.0, 0.3, 30001)
+    crossing = t[np.argmax(sol.sol(t)[0] >= 0.06)]
+    assert first_motion_time(WRIST, stepper, spring, d, 0.1) == pytest.approx(crossing, abs=2e-5)
+    # slower than the wrist without inertia, and undefined past half the mode's period
+    assert crossing > motor_minimum_time(WRIST, stepper, spring, d, 0.1)
+    assert math.isnan(first_motion_time(WRIST, stepper, spring, d, 1.0))

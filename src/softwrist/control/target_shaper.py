@@ -36,11 +36,13 @@ from softwrist.model.dynamics import dynamics_terms
 from softwrist.model.params import WristParams
 
 __all__ = [
+    "DEFAULT_BRAKING",
     "DEFAULT_JERK_TIME",
     "DEFAULT_MARGIN",
     "SHAPER_BEND_MAX",
     "ShaperLimits",
     "TargetShaper",
+    "first_motion_time",
     "motor_minimum_time",
     "shaper_limits",
 ]
@@ -49,11 +51,15 @@ FloatArray = NDArray[np.float64]
 Clamp = Callable[[FloatArray], FloatArray]
 #: The bending limit of the shaped reference [rad] (45 degrees, the live sources' limit).
 SHAPER_BEND_MAX = math.radians(45.0)
-#: Fraction of the motors' speed and acceleration and of the tension headroom the plan uses:
-#: the rest is the feedback's (disturbances, the hand's inertia stretching the tendons).
+#: Fraction of the motors' speed and of the tension headroom the plan uses: the rest is the
+#: feedback's (disturbances, the hand's inertia stretching the tendons). A move starts at the
+#: motors' full acceleration (the steppers' own profile enforces it anyway).
 DEFAULT_MARGIN = 0.8
+#: Fraction of the acceleration bound a move brakes with: braking at the motors' full
+#: acceleration rings the hand's mode on its tendons past the target (docs/shaper.md).
+DEFAULT_BRAKING = 0.4
 #: Time the acceleration takes to build up to its bound [s] (jerk = acceleration / this).
-DEFAULT_JERK_TIME = 0.02
+DEFAULT_JERK_TIME = 0.05
 
 
 @dataclass(frozen=True)
@@ -68,6 +74,9 @@ class ShaperLimits:
         Largest |u| [rad] of a target and of the plan.
     frame : float
         Angle of the first planning axis from ux [rad] (the first tendon's angle).
+    braking : float or None
+        Bound on the deceleration towards the target on each axis [rad/s^2] (None: the
+        acceleration bound): a move may start harder than it stops.
     """
 
     velocity: float
@@ -75,9 +84,12 @@ class ShaperLimits:
     jerk: float
     bend_max: float = SHAPER_BEND_MAX
     frame: float = 0.0
+    braking: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("velocity", "acceleration", "jerk"):
+        if self.braking is None:
+            object.__setattr__(self, "braking", self.acceleration)
+        for name in ("velocity", "acceleration", "jerk", "braking"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"shaper {name} = {value!r} must be a finite number > 0")
@@ -153,6 +165,56 @@ def motor_minimum_time(
     return total - math.sqrt(max(2.0 * (D - s) / a, 0.0))
 
 
+def first_motion_time(
+    model: WristParams,
+    stepper: StepperConfig,
+    spring: TendonSpringConfig,
+    displacement: ArrayLike,
+    fraction: float = 0.1,
+) -> float:
+    """The least time [s] in which the motors' limits move the wrist, hand and all, from rest
+    through ``fraction`` of ``displacement`` (2,) [rad] (``docs/shaper.md``, "The motors'
+    minimum"); NaN beyond half the mode's period, where this bound no longer holds.
+
+    Along an axis the wrist is the inertia M (at zero bend) on its antagonist pair: the
+    agonist's motor reels in x_1, the antagonist's pays out x_2, and with both tendons taut
+    M w'' = r k_t (x_1 + x_2) - (2 r^2 k_t + kb) w, a mode of omega^2 = (2 r^2 k_t + kb) / M.
+    Letting the antagonist's tension go below zero (it cannot: it goes slack) only adds
+    authority, so this model's least time is a lower bound. Its impulse response is >= 0 up to
+    pi / omega, and a motor from rest is nowhere ahead of its full acceleration a_m, so until
+    then no move is ahead of w(t) = (2 a_m r k_t / (2 r^2 k_t + kb)) (t^2 / 2 - (1 - cos omega
+    t) / omega^2), solved here for w = fraction D (D the longer axis's share).
+    """
+    if not 0.0 < fraction <= 1.0:
+        raise ConfigError(f"fraction = {fraction!r} must be in (0, 1]")
+    frame, spread = _frame(model)
+    c, s_ = math.cos(frame), math.sin(frame)
+    d = np.asarray(displacement, dtype=float).reshape(2)
+    D = max(abs(c * d[0] + s_ * d[1]), abs(-s_ * d[0] + c * d[1])) * spread
+    kb, _ = _travel_gain(model, spring)
+    r, k = model.tendons.radius, spring.k_t_n_per_m
+    _, a_m = _motor_limits(stepper)
+    M = float(dynamics_terms(np.array([1e-3, 0.0]), np.zeros(2), model).M[0, 0])
+    spring_rate = 2.0 * r * r * k + kb
+    omega = math.sqrt(spring_rate / M)
+    gain = spring_rate / (2.0 * r * k)  # [m of the pair's mean travel / rad]
+    t_half = math.pi / omega
+    t_speed = _motor_limits(stepper)[0] / a_m
+
+    def reach(t: float) -> float:
+        return a_m / gain * (0.5 * t * t - (1.0 - math.cos(omega * t)) / omega**2)
+
+    end = min(t_half, t_speed)
+    goal = fraction * D
+    if reach(end) < goal:
+        return math.nan
+    lo, hi = 0.0, end
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if reach(mid) < goal else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
 def shaper_limits(
     model: WristParams,
     stepper: StepperConfig,
@@ -160,6 +222,7 @@ def shaper_limits(
     bend_max: float = SHAPER_BEND_MAX,
     margin: float = DEFAULT_MARGIN,
     jerk_time: float = DEFAULT_JERK_TIME,
+    braking: float = DEFAULT_BRAKING,
 ) -> ShaperLimits:
     """The shaper's bounds from the actuators (``docs/shaper.md``, "Bounds").
 
@@ -168,8 +231,9 @@ def shaper_limits(
     a radian of bend costs g = r + kb / (r k_t) metres of travel. The motors' speed v_m and
     acceleration a_m [m/s, m/s^2] bound w' by v_m / g and w'' by a_m / g; the tendon limit
     bounds w'' at the bending limit by (r (F_max - F_pre) - kb bend_max) / M (F_pre the
-    tension_min floor of 1 N, M the largest inertia on the way). Each takes ``margin``;
-    jerk = acceleration / ``jerk_time``.
+    tension_min floor of 1 N, M the largest inertia on the way). The speed and the tension
+    bound take ``margin``, braking ``braking`` of the acceleration bound; jerk = acceleration
+    / ``jerk_time``.
 
     Parameters
     ----------
@@ -182,9 +246,11 @@ def shaper_limits(
     bend_max : float
         Bending limit [rad].
     margin : float
-        Fraction in (0, 1] of each bound used.
+        Fraction in (0, 1] of the motors' speed and of the tension headroom used.
     jerk_time : float
         Build-up time of the acceleration [s], > 0.
+    braking : float
+        Fraction in (0, 1] of the acceleration bound used to brake.
 
     Returns
     -------
@@ -192,6 +258,8 @@ def shaper_limits(
     """
     if not 0.0 < margin <= 1.0:
         raise ConfigError(f"shaper margin = {margin!r} must be in (0, 1]")
+    if not 0.0 < braking <= 1.0:
+        raise ConfigError(f"shaper braking = {braking!r} must be in (0, 1]")
     if not (math.isfinite(jerk_time) and jerk_time > 0):
         raise ConfigError(f"shaper jerk_time = {jerk_time!r} s must be > 0")
     t = model.tendons
@@ -210,11 +278,12 @@ def shaper_limits(
             f"the tendons cannot hold bend_max = {math.degrees(bend_max):.1f} deg "
             f"(tension_max {t.tension_max:g} N at radius {r:g} m)"
         )
-    acc = margin * min(a_m / gain, headroom / inertia) / spread
+    acc = min(a_m / gain, margin * headroom / inertia) / spread
     return ShaperLimits(
         velocity=margin * v_m / gain / spread,
         acceleration=acc,
         jerk=acc / jerk_time,
+        braking=braking * acc,
         bend_max=bend_max,
         frame=frame,
     )
@@ -265,6 +334,7 @@ class TargetShaper:
         """Back at rest at the start pose, no target."""
         self._t0: list[float] = []
         self._plans: list[object] = []
+        self._frames: list[FloatArray] = []  # u -> the plan's coordinates
         self.target = self.start.copy()
 
     def command(self, t: float, target: ArrayLike) -> None:
@@ -279,7 +349,11 @@ class TargetShaper:
             goal = np.asarray(self.clamp(goal), dtype=float).reshape(2)
         goal = self._disc(goal)
         u, ud, udd = self._state(float(t))
-        rk, lim, R = self._rk, self.limits, self._R
+        rk, lim = self._rk, self.limits
+        # each axis is planned in the direction it moves, so that the acceleration bound
+        # starts the move and the braking bound ends it
+        sign = np.where(self._R @ (goal - u) < 0.0, -1.0, 1.0)
+        R = sign[:, None] * self._R
         inp = rk.InputParameter(2)  # type: ignore[attr-defined]
         inp.current_position = (R @ u).tolist()
         inp.current_velocity = (R @ ud).tolist()
@@ -289,6 +363,7 @@ class TargetShaper:
         inp.target_acceleration = [0.0, 0.0]
         inp.max_velocity = [lim.velocity] * 2
         inp.max_acceleration = [lim.acceleration] * 2
+        inp.min_acceleration = [-float(lim.braking or lim.acceleration)] * 2
         inp.max_jerk = [lim.jerk] * 2
         inp.synchronization = rk.Synchronization.Phase  # type: ignore[attr-defined]
         plan = rk.Trajectory(2)  # type: ignore[attr-defined]
@@ -296,10 +371,11 @@ class TargetShaper:
         if result not in (rk.Result.Working, rk.Result.Finished):  # type: ignore[attr-defined]
             raise ConfigError(f"the shaper found no trajectory to {goal.tolist()!r} ({result})")
         if self._t0 and t == self._t0[-1]:
-            self._plans[-1] = plan
+            self._plans[-1], self._frames[-1] = plan, R
         else:
             self._t0.append(float(t))
             self._plans.append(plan)
+            self._frames.append(R)
         self.target = goal
 
     @property
@@ -320,7 +396,7 @@ class TargetShaper:
         plan = self._plans[i]
         tau = min(t - self._t0[i], float(plan.duration))  # type: ignore[attr-defined]
         p, v, a = plan.at_time(tau)  # type: ignore[attr-defined]
-        R = self._R
+        R = self._frames[i]
         return R.T @ np.asarray(p), R.T @ np.asarray(v), R.T @ np.asarray(a)
 
     def _state(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
