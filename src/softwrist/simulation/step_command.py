@@ -4,8 +4,9 @@ A :class:`StepTrial` is a target of 10-45 degrees in a random direction, given a
 time to a wrist at rest at zero bend. :class:`TargetDriven` wraps a design in the one
 controller contract: at the first controller step at or after the command time it hands the
 target to the :class:`~softwrist.control.target_shaper.TargetShaper` (the design's path), then
-steps the design, so the design learns of the step when a live source would tell it, and plans
-on the shaper's prediction from then on. :func:`score_step` measures the run against the step:
+steps the design (a stream of targets, :func:`path_commands`, the same way), so the design
+learns of the step when a live source would tell it, and plans on the shaper's prediction from
+then on. :func:`score_step` measures the run against the step:
 the motion s(t) = (u(t) - u_0) . e / d along the step (e its direction, d its size), the
 time to 10 % and 95 % of it after the command, the overshoot max s - 1 and the largest
 tendon tension.
@@ -14,10 +15,11 @@ tendon tension.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from softwrist.control.command import Command, Controller2D, Frame, PathLike
 from softwrist.control.target_shaper import TargetShaper
@@ -33,6 +35,7 @@ __all__ = [
     "StepScore",
     "StepTrial",
     "TargetDriven",
+    "path_commands",
     "run_step",
     "score_step",
     "step_trials",
@@ -70,6 +73,10 @@ class StepTrial:
         """|u*| [rad]."""
         return math.hypot(*self.target)
 
+    def commands(self) -> list[tuple[float, tuple[float, float]]]:
+        """The one command: (t_command, target)."""
+        return [(self.t_command, self.target)]
+
 
 def step_trials(
     rng: np.random.Generator, count: int, sizes: tuple[float, ...] | None = None
@@ -87,7 +94,7 @@ def step_trials(
 
 
 class TargetDriven:
-    """A design whose path is a shaper that a step command reaches at its time (module
+    """A design whose path is a shaper that live targets reach at their times (module
     docstring).
 
     Parameters
@@ -96,23 +103,29 @@ class TargetDriven:
         The controller.
     shaper : TargetShaper
         Its path.
-    trial : StepTrial
-        The command.
+    commands : sequence of (float, array_like)
+        The targets (2,) [rad] and the times [s] they are given, in time order: one for a
+        step (:meth:`StepTrial.commands`), a stream for a live source (:func:`path_commands`).
     """
 
-    def __init__(self, design: Controller2D, shaper: TargetShaper, trial: StepTrial) -> None:
+    def __init__(
+        self,
+        design: Controller2D,
+        shaper: TargetShaper,
+        commands: Sequence[tuple[float, ArrayLike]],
+    ) -> None:
         self.design = design
         self.shaper = shaper
-        self.trial = trial
+        self.commands = list(commands)
         self.Ts = design.Ts
-        self._sent = False
+        self._next = 0
 
     def reset(self, path: PathLike) -> None:
         """Restart the shaper (no target) and the design on it (``path`` must be it)."""
         if path is not self.shaper:
             raise ConfigError("a target-driven design runs on its own shaper")
         self.shaper.reset()
-        self._sent = False
+        self._next = 0
         self.design.reset(path)
 
     def follow(self, path: PathLike) -> None:
@@ -120,12 +133,25 @@ class TargetDriven:
         raise ConfigError("a target-driven design follows its shaper only")
 
     def update(self, t: float, frame: Frame | None) -> Command:
-        """Hand the target to the shaper at the first step at or after its time, then step
-        the design."""
-        if not self._sent and t >= self.trial.t_command - 1e-12:
-            self.shaper.command(t, self.trial.target)
-            self._sent = True
+        """Hand the newest target due to the shaper at the first step at or after its time,
+        then step the design."""
+        due = None
+        while self._next < len(self.commands) and self.commands[self._next][0] <= t + 1e-12:
+            due = self.commands[self._next][1]
+            self._next += 1
+        if due is not None:
+            self.shaper.command(t, due)
         return self.design.update(t, frame)
+
+
+def path_commands(
+    path: PathLike, rate_hz: float, duration: float
+) -> list[tuple[float, FloatArray]]:
+    """A live source streaming the poses of ``path`` as targets at ``rate_hz`` [Hz] for
+    ``duration`` [s]: each says where the path is now and nothing of where it goes."""
+    t = np.arange(0.0, duration + 1e-12, 1.0 / rate_hz)
+    u, _, _ = path(t)
+    return [(float(tk), u[k]) for k, tk in enumerate(t)]
 
 
 @dataclass(frozen=True)
@@ -188,6 +214,6 @@ def run_step(
 ) -> tuple[SimResult, StepScore]:
     """Run ``trial`` on ``plant`` with ``rig``'s actuation and camera: ``design`` on the
     ``shaper`` (reset, no target) until :data:`AFTER_COMMAND` after the command."""
-    driven = TargetDriven(design, shaper, trial)
+    driven = TargetDriven(design, shaper, trial.commands())
     result = simulate_rig(plant, driven, shaper, rig, trial.t_command + AFTER_COMMAND)
     return result, score_step(result, trial)
