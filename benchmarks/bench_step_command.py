@@ -1,8 +1,10 @@
 """Step commands without preview: each design on the shaper's prediction of a live target.
 
-Run:  .venv/bin/python benchmarks/bench_step_command.py [--steps N] [--designs A,B] [--write-figures]
+Run:  .venv/bin/python benchmarks/bench_step_command.py [--steps N] [--designs A,B]
+      [--plant cc|twin] [--write-figures]
 
-The rig preset with the hand on the CC plant. Each design is given, at a random time (0.2-0.6
+The rig preset with the hand on the CC plant (``--plant twin``: on the MuJoCo twin,
+``WristTwin`` at its default settings, the design's model still the CC one). Each design is given, at a random time (0.2-0.6
 s) and with no preview, a target in a random direction (``step_trials(rng(23), N)``): N steps
 of 35 degrees and N of sizes uniform in 10-45 degrees, through the
 :class:`~softwrist.control.target_shaper.TargetShaper` at its default bounds; the design plans
@@ -14,7 +16,7 @@ that the motors' full acceleration puts on the wrist with its hand on the tendon
 the shaper plus the controller add is the measured time less the second, and the shaper's own
 share is its reference's time to 10 % less the first (what it adds to a profile the motors
 could run). ``--write-figures`` writes ``docs/figures/step-command.json``
-(docs/shaper.md).
+(``step-command-twin.json`` on the twin; docs/shaper.md).
 """
 
 from __future__ import annotations
@@ -39,13 +41,17 @@ from softwrist.simulation.controllers import make_controller
 from softwrist.simulation.rig import rig_preset
 from softwrist.simulation.step_command import StepScore, StepTrial, run_step, step_trials
 from softwrist.simulation.study import with_payload
+from softwrist.simulation.twin import WristTwin
 
 DESIGNS = ["robust", "paper", "pi-travel", "computed-torque", "sliding-mode", "mrac"]
 WRIST = with_payload(WristParams(), True)
 
 
-def scores(design: str, trials: list[StepTrial]) -> tuple[list[StepScore], list[float]]:
-    """The scores of ``design`` on ``trials`` and each trial's two 10 % minima [s]."""
+def scores(
+    design: str, trials: list[StepTrial], twin: bool = False
+) -> tuple[list[StepScore], list[float]]:
+    """The scores of ``design`` on ``trials`` (on the twin if ``twin``) and each trial's
+    least time to 10 % [s]."""
     out, minima = [], []
     for trial in trials:
         rig = rig_preset(trial.seed)
@@ -53,7 +59,8 @@ def scores(design: str, trials: list[StepTrial]) -> tuple[list[StepScore], list[
         gamma = math.atan2(trial.target[1], trial.target[0])  # the planar designs' plane
         ctrl = make_controller(design, WRIST, gamma, rig=rig)
         shaper = TargetShaper(shaper_limits(WRIST, st, sp))
-        _, score = run_step(ctrl, WRIST, rig, shaper, trial)
+        plant = WristTwin(WRIST) if twin else WRIST
+        _, score = run_step(ctrl, plant, rig, shaper, trial)
         out.append(score)
         minima.append(first_motion_time(WRIST, st, sp, trial.target, 0.1))
     return out, minima
@@ -93,6 +100,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=8, help="steps per set and design (default 8)")
     ap.add_argument("--designs", default=",".join(DESIGNS), help="comma-separated designs")
+    ap.add_argument("--plant", choices=("cc", "twin"), default="cc", help="plant (default cc)")
     ap.add_argument("--write-figures", action="store_true", help="write step-command.json")
     args = ap.parse_args()
     start = load()
@@ -110,17 +118,19 @@ def main() -> None:
         warnings.simplefilter("ignore")  # the mismatch warnings of ringing runs
         for design in args.designs.split(","):
             for label, trials in sets:
-                s, m10 = scores(design, trials)
+                s, m10 = scores(design, trials, args.plant == "twin")
                 rows.append(row(design, label, trials, s, m10))
                 print(" | ".join(rows[-1]), flush=True)
     print_table(columns, rows)
     print(f"{time.perf_counter() - t0:.0f} s")
     if args.write_figures:
         lim = shaper_limits(WRIST, rig_preset().actuation.stepper, rig_preset().actuation.spring)
+        twin = args.plant == "twin"
         write_figure(
-            "step-command",
+            "step-command-twin" if twin else "step-command",
             f"benchmarks/bench_step_command.py --steps {args.steps}"
             + ("" if args.designs == ",".join(DESIGNS) else f" --designs {args.designs}")
+            + (" --plant twin" if twin else "")
             + " --write-figures",
             columns=columns,
             rows=rows,
@@ -131,7 +141,7 @@ def main() -> None:
                 "jerk": f"{lim.jerk:.0f}",
             },
             note="step commands through the target shaper, no preview, rig preset with the "
-            "hand, CC plant",
+            + ("hand, MuJoCo twin" if twin else "hand, CC plant"),
             load_at_start=start,
         )
 

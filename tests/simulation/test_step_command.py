@@ -46,3 +46,50 @@ def test_the_default_design_meets_the_step_command_criterion(k: int) -> None:
     assert score.tension_max <= WRIST.tendons.tension_max
     least = first_motion_time(WRIST, st, sp, trial.target, 0.1)
     assert least <= score.t10 <= least + 0.040
+
+
+class Recorder:
+    """A stand-in design that records what its path says of the next 0.2 s at each step."""
+
+    Ts = 0.01
+
+    def __init__(self) -> None:
+        self.seen: list[tuple[float, np.ndarray, np.ndarray, float]] = []
+        self.path: TargetShaper | None = None
+
+    def reset(self, path: TargetShaper) -> None:
+        self.path = path
+
+    def follow(self, path: TargetShaper) -> None:
+        self.path = path
+
+    def update(self, t: float, frame: object) -> object:
+        assert self.path is not None
+        plan = self.path(t + 0.01 * np.arange(1, 21))[0]
+        self.seen.append((t, plan, self.path.target.copy(), self.path.arrival))
+        return None
+
+
+def test_a_stream_of_targets_reaches_the_design_only_when_given() -> None:
+    from softwrist.control.paths import LinePath
+    from softwrist.control.reference import Reference
+    from softwrist.simulation.step_command import TargetDriven, path_commands
+
+    move = LinePath(Reference(t0=0.1, duration=0.5), 0.3)
+    commands = path_commands(move, 50.0, 1.0)
+    assert [c[0] for c in commands] == pytest.approx(np.arange(0.0, 1.0 + 1e-9, 0.02))
+    np.testing.assert_allclose(commands[10][1], move(np.array([0.2]))[0][0])
+    rig = rig_preset(0)
+    shaper = TargetShaper(shaper_limits(WRIST, rig.actuation.stepper, rig.actuation.spring))
+    design = Recorder()
+    driven = TargetDriven(design, shaper, commands)  # type: ignore[arg-type]
+    driven.reset(shaper)
+    for k in range(100):
+        driven.update(0.01 * k, None)
+    for t, preview, target, arrival in design.seen:
+        given = max(c[0] for c in commands if c[0] <= t + 1e-12)
+        newest = next(c[1] for c in commands if c[0] == given)
+        np.testing.assert_allclose(target, newest)  # the newest target given, none later
+        if t + 0.2 >= arrival:  # the preview ends at it, at rest
+            np.testing.assert_allclose(preview[-1], newest, atol=1e-9)
+        assert np.hypot(*preview.T).max() <= np.hypot(*newest) + 1e-9  # never beyond it
