@@ -1,0 +1,131 @@
+"""Live commands: velocity integrated in closed form, poses held or approached at a speed, the
+bending limit, the held preview, and pushes from threads while the path is read."""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+import pytest
+
+from softwrist.control.live_command import LiveCommand, LiveCommands
+from softwrist.control.live_preview import held_preview, is_live
+from softwrist.errors import ConfigError
+
+
+def test_velocity_commands_integrate_to_the_piecewise_linear_closed_form() -> None:
+    path = LiveCommands(1.0)
+    path.velocity(0.1, (0.2, -0.1))
+    path.velocity(0.6, (-0.4, 0.3))
+    t = np.array([0.0, 0.05, 0.1, 0.35, 0.6, 0.8, 1.1])
+    u, ud, udd = path(t)
+    # by hand: rest until 0.1; then (0.2, -0.1) t'; from 0.6 on (0.1, -0.05) + (-0.4, 0.3) t''
+    at_06 = np.array([0.2, -0.1]) * 0.5
+    want = [np.zeros(2), np.zeros(2), np.zeros(2), np.array([0.2, -0.1]) * 0.25, at_06,
+            at_06 + np.array([-0.4, 0.3]) * 0.2, at_06 + np.array([-0.4, 0.3]) * 0.5]  # fmt: skip
+    assert np.allclose(u, np.array(want), atol=1e-15)
+    assert np.allclose(ud[3], (0.2, -0.1)) and np.allclose(ud[-1], (-0.4, 0.3))
+    assert np.all(udd == 0.0)
+    assert is_live(path)
+
+
+def test_a_pose_is_held_and_its_rate_is_zero() -> None:
+    path = LiveCommands(1.0)
+    path.velocity(0.0, (1.0, 0.0))
+    path.pose(0.3, (-0.2, 0.4))
+    u, ud, _ = path(np.array([0.2, 0.3, 5.0]))
+    assert np.allclose(u[0], (0.2, 0.0))
+    assert np.allclose(u[1:], (-0.2, 0.4)) and np.all(ud[1:] == 0.0)
+    # the design's preview of it: the pose at the step's instant, held, at rest
+    pu, pud = held_preview(path, 0.31, 5)
+    assert np.allclose(pu, (-0.2, 0.4)) and np.all(pud == 0.0)
+
+
+def test_a_pose_is_approached_in_a_straight_line_at_the_pose_rate() -> None:
+    path = LiveCommands(1.0, pose_rate=0.5)
+    path.pose(1.0, (0.3, 0.4))  # 0.5 rad away: 1 s at 0.5 rad/s
+    u, ud, _ = path(np.array([1.0, 1.5, 2.0, 3.0]))
+    assert np.allclose(u, [[0, 0], [0.15, 0.2], [0.3, 0.4], [0.3, 0.4]], atol=1e-15)
+    assert np.allclose(ud[1], (0.3, 0.4)) and np.all(ud[2:] == 0.0)
+    # a new command ends the approach where it was: from (0.15, 0.2) at t = 1.5
+    path.velocity(1.5, (0.0, 0.0))
+    u, ud, _ = path(np.array([1.5, 4.0]))
+    assert np.allclose(u, [[0.15, 0.2], [0.15, 0.2]]) and np.all(ud == 0.0)
+    # a velocity command after an approach that ended starts from the target
+    path.pose(2.0, (0.0, 0.2))  # 0.15 away: reached at 2.3
+    path.velocity(3.0, (0.1, 0.0))
+    u, _, _ = path(np.array([2.3, 3.0, 3.5]))
+    assert np.allclose(u, [[0.0, 0.2], [0.0, 0.2], [0.05, 0.2]])
+
+
+def test_the_bending_limit_stops_the_pose_radially() -> None:
+    path = LiveCommands(0.5)
+    path.velocity(0.0, (0.3, 0.4))  # |w| = 0.5 rad/s: at the limit after 1 s
+    u, ud, _ = path(np.array([0.5, 1.0, 3.0]))
+    assert np.allclose(np.hypot(u[:, 0], u[:, 1]), [0.25, 0.5, 0.5])
+    assert np.allclose(u[2], (0.3, 0.4)) and np.all(ud[2] == 0.0)
+    path.velocity(3.0, (-0.3, 0.0))  # from the limit back inside
+    u, _, _ = path(np.array([4.0]))
+    assert np.allclose(u[0], (0.0, 0.4))
+    path.pose(5.0, (3.0, 4.0))  # a target beyond it: the limit along its direction
+    assert np.allclose(path(np.array([5.0]))[0][0], (0.3, 0.4))
+    assert path.now[0] == 5.0 and np.allclose(path.now[1], (0.3, 0.4))
+
+
+def test_commands_are_validated() -> None:
+    with pytest.raises(ConfigError, match="kind"):
+        LiveCommand(0.0, "jump", (0.0, 0.0))  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="finite"):
+        LiveCommand(0.0, "pose", (math.nan, 0.0))
+    with pytest.raises(ConfigError, match="bend_max"):
+        LiveCommands(0.0)
+    with pytest.raises(ConfigError, match="pose_rate"):
+        LiveCommands(0.5, pose_rate=-1.0)
+
+
+def test_an_early_stamp_takes_effect_at_the_newest_time() -> None:
+    path = LiveCommands(1.0)
+    path.velocity(1.0, (0.1, 0.0))
+    path.velocity(0.9, (0.0, 0.0))  # a thread stamped it before the newest: now, at 1.0
+    u, ud, _ = path(np.array([1.0, 2.0]))
+    assert np.allclose(u, 0.0) and np.all(ud == 0.0)
+
+
+def test_pushes_from_threads_while_the_path_is_read() -> None:
+    """Four source threads push 500 velocity commands each while the loop's thread reads the
+    path: no evaluation sees a half-written segment, every command is counted, and the pose is
+    the integral of what was pushed, summed here from the threads' own record."""
+    path = LiveCommands(3.0)
+    errors: list[BaseException] = []
+    stamps = iter(np.arange(1, 2001) * 1e-3)  # one clock: stamps handed out in order
+    lock = threading.Lock()
+    pushed: list[tuple[float, float]] = []
+
+    def source(sign: float) -> None:
+        try:
+            for k in range(500):
+                rate = sign * (1.0 if k % 2 else -0.5)
+                with lock:  # stamp and push together, as a source stamping on arrival does
+                    t = float(next(stamps))
+                    pushed.append((t, rate))
+                    path.velocity(t, (rate, 0.0))
+        except BaseException as exc:  # pragma: no cover - the failure being tested for
+            errors.append(exc)
+
+    threads = [threading.Thread(target=source, args=(s,)) for s in (1.0, -1.0, 0.5, -0.25)]
+    for th in threads:
+        th.start()
+    reads = 0
+    while any(th.is_alive() for th in threads) or reads == 0:
+        u, ud, _ = path(np.linspace(0.0, 2.5, 64))
+        assert u.shape == ud.shape == (64, 2) and np.all(np.isfinite(u))
+        reads += 1
+    for th in threads:
+        th.join()
+    assert not errors and path.received == 2000
+    t = np.array([p[0] for p in pushed])
+    w = np.array([p[1] for p in pushed])
+    truth = float(np.sum(w[:-1] * np.diff(t)))  # the integral up to the last command
+    assert path(np.array([t[-1]]))[0][0, 0] == pytest.approx(truth, abs=1e-12)
+    assert path.now[0] == t[-1] and path.now[2][0] == w[-1]
