@@ -493,6 +493,26 @@ def run_option_cases() -> Iterator[Case]:
                names="exists")  # fmt: skip
     yield Case(cat, "run --plant-set on hardware", ("run", "--port", "{tmp}/tty", "--log",
                "{tmp}/run.csv", "--plant-set", "kb=0.4"), names="--plant-set")  # fmt: skip
+    for extra, names in (
+        (("--live", "moon"), "--live"),
+        (("--live", "file:"), "--live"),
+        (("--live", "ros:node"), "--live"),
+        (("--live", "file:{tmp}/none.csv"), "none.csv"),
+        (("--live", "serial:{tmp}/tty"), "--fast"),
+        (("--live", "ros"), "--fast"),
+    ):
+        yield Case(cat, f"run {' '.join(extra)}", (*RUN, *extra), names=names)
+    for label, text, names in (
+        ("without its header", "0,pose,0,0\n", "header"),
+        ("with a NaN time", "t,kind,ux,uy\nnan,pose,0,0\n", "t = 'nan'"),
+        ("with time going back", "t,kind,ux,uy\n1,pose,0,0\n0,pose,0,0\n", ":3: t = 0 s"),
+        ("with an unknown kind", "t,kind,ux,uy\n0,jump,0,0\n", "kind 'jump'"),
+        ("with a pose beyond pi/2", "t,kind,ux,uy\n0,pose,3,0\n", "ux = 3 rad"),
+        ("with a huge rate", "t,kind,ux,uy\n0,velocity,0,1e308\n", "uy = 1e+308 rad/s"),
+        ("with a missing field", "t,kind,ux,uy\n0,pose,0\n", "3 fields"),
+    ):
+        yield Case(cat, f"run --live file: {label}", (*RUN, "--live", "file:{tmp}/cmd.csv"),
+                   (("cmd.csv", text),), names=names)  # fmt: skip
 
 
 def all_cases() -> list[Case]:

@@ -22,6 +22,11 @@ wrist differ from the controller's model; ``--plant twin`` makes it the MuJoCo t
 discs, an independent physics; ``--twin PRESET``, ``--twin-set NAME=VALUE``) instead of the
 constant-curvature wrist.
 
+``--live SOURCE`` replaces the ``--target`` move by live commands, target poses or velocity
+commands in (ux, uy) with no preview (docs/live.md): ``ros`` (the bridge's ``live_pose`` and
+``live_velocity`` topics), ``serial:PORT`` (an EMG front-end's ``$U`` frames) or
+``file:PATH`` (a recorded CSV of ``t,kind,ux,uy`` replayed against the loop's clock).
+
 ``--onboard`` runs the controller on the board (protocol version 3, ``firmware/arm``): the
 exported paper design at 1 kHz on the board's clock, the host only tracking the marker and
 sending the frames and the reference (docs/protocol.md); with ``--virtual`` the
@@ -47,11 +52,13 @@ from softwrist.cli.run_options import (
     add_run_arguments,
     check_arguments,
     link_config,
+    live_source,
     loop_config,
     occlusions,
     virtual_wrist,
 )
 from softwrist.cli.run_report import log_meta, report
+from softwrist.control.live_command import LiveCommands
 from softwrist.control.reference import Reference
 from softwrist.hardware.camera_model import (
     default_base_path,
@@ -64,7 +71,15 @@ from softwrist.hardware.camera_model import (
 from softwrist.hardware.emulated_controller import board_controller
 from softwrist.hardware.host_commander import HostCommander
 from softwrist.hardware.live import CameraThread, HardwareRig
+from softwrist.hardware.live_sources import (
+    POSE_RATE_RAD_S,
+    CommandSource,
+    FileReplay,
+    LiveDrive,
+    SerialCommands,
+)
 from softwrist.hardware.loop import (
+    POSE_MARGIN,
     Clock,
     Commander,
     LoopConfig,
@@ -131,12 +146,15 @@ def _execute(
         )
         commander, design = HostCommander(ctrl, cfg.rate_hz), args.design
     bridge = RosBridge(model.length, args.ros) if args.ros else None
+    drive = _live_drive(args, cfg)
     log = RigLogWriter(args.log, model.tendons.labels, log_meta(args, model, cfg, design),
                        command=invocation(args))  # fmt: skip
     try:
         loop = RigLoop(rig, tracker, commander, model, ref, cfg, clock, log)
         if bridge is not None:
             bridge.attach(loop)
+        if drive is not None:
+            drive.attach(loop)  # after the bridge: its hook runs first
         with Progress(cfg.duration_s, "run", unit="s") as bar:
             loop.progress = bar.update_to
             outcome = loop.run()  # every failure and signal in it ends in its safe stop
@@ -144,8 +162,24 @@ def _execute(
         return outcome
     finally:
         log.close()
+        if drive is not None:
+            drive.close()
         if bridge is not None:
             bridge.close()
+
+
+def _live_drive(args: argparse.Namespace, cfg: LoopConfig) -> LiveDrive | None:
+    """The live path of ``--live`` and its source (the ROS bridge feeds it itself)."""
+    if args.live is None:
+        return None
+    kind, where = live_source(args.live)
+    path = LiveCommands(cfg.limits.alpha_max - POSE_MARGIN, pose_rate=POSE_RATE_RAD_S)
+    sources: list[CommandSource] = []
+    if kind == "file":
+        sources.append(FileReplay(args.live_commands))
+    elif kind == "serial":
+        sources.append(SerialCommands(where))
+    return LiveDrive(path, sources)
 
 
 def run(args: argparse.Namespace) -> int:

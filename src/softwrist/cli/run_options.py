@@ -36,6 +36,7 @@ from softwrist.hardware.loop import (
 )
 from softwrist.hardware.safety import SafetyLimits
 from softwrist.hardware.serial_link import LinkConfig
+from softwrist.io.command_file import read_command_file
 from softwrist.io.export import FORMATS, check_format
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import MAX_TENSION, WristParams
@@ -47,7 +48,9 @@ __all__ = [
     "add_rig_arguments",
     "add_run_arguments",
     "check_arguments",
+    "check_live",
     "link_config",
+    "live_source",
     "loop_config",
     "occlusions",
     "virtual_wrist",
@@ -273,6 +276,17 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         "std_msgs/Float64 [rad] received on NODE/alpha_ref (node name default softwrist; "
         "needs the ros extra; default: no ROS)",
     )
+    p.add_argument(
+        "--live",
+        default=None,
+        metavar="SOURCE",
+        help="follow live commands, target poses or velocity commands in (ux, uy), with no "
+        "preview (docs/live.md): 'ros' (NODE/live_pose and NODE/live_velocity, "
+        "geometry_msgs/Vector3Stamped; implies --ros), 'serial:PORT' (an EMG front-end's $U "
+        "frames, docs/protocol.md) or 'file:PATH' (a CSV of t,kind,ux,uy replayed against "
+        "the loop's clock); ros and serial need real time (no --fast); the host's design only "
+        "(no --onboard); default: the --target move",
+    )
 
 
 def occlusions(specs: list[str]) -> tuple[tuple[float, float], ...]:
@@ -320,8 +334,35 @@ def check_arguments(args: argparse.Namespace, model: WristParams) -> None:
     if args.onboard and (args.fast or args.ros or args.design not in (DEFAULT_CONTROLLER, "paper")):
         raise ConfigError("--onboard runs the board's exported paper design in real time: "
                           "it takes no --fast, --ros or --design")  # fmt: skip
+    if args.live is not None:
+        check_live(args)
     if args.port is not None and args.port.startswith("/") and not Path(args.port).exists():
         raise ConfigError(f"cannot open serial port {args.port}: no such device")
+
+
+def live_source(text: str) -> tuple[str, str]:
+    """``--live`` as (kind, where): ("ros", ""), ("serial", PORT) or ("file", PATH)."""
+    kind, sep, where = text.partition(":")
+    if (kind == "ros" and not sep) or (kind in ("serial", "file") and where):
+        return kind, where
+    raise ConfigError(f"--live {text!r}: expected ros, serial:PORT or file:PATH")
+
+
+def check_live(args: argparse.Namespace) -> None:
+    """``--live``: its spelling, its file (read and validated: :attr:`live_commands`), and
+    the options it cannot go with."""
+    kind, where = live_source(args.live)
+    if args.onboard:
+        raise ConfigError("--live runs the host's design: it takes no --onboard")
+    if kind != "file" and args.fast:
+        raise ConfigError(f"--live {kind} takes commands in real time: it takes no --fast "
+                          "(--live file:PATH replays in simulated time too)")  # fmt: skip
+    if kind == "serial" and where.startswith("/") and not Path(where).exists():
+        raise ConfigError(f"--live serial:{where}: no such device")
+    if kind == "file":
+        args.live_commands = read_command_file(where)
+    if kind == "ros" and args.ros is None:
+        args.ros = "softwrist"
 
 
 def virtual_wrist(args: argparse.Namespace, model: WristParams) -> WristParams | Plant:

@@ -18,6 +18,7 @@ import re
 from collections.abc import Iterable
 from dataclasses import fields
 
+from softwrist.hardware.command_messages import UserCommand
 from softwrist.hardware.messages import (
     ONBOARD_VERSION,
     PROTOCOL_VERSION,
@@ -45,6 +46,7 @@ from softwrist.hardware.onboard_messages import (
 
 __all__ = [
     "DEVICE_TO_HOST",
+    "FRONT_END_TO_HOST",
     "HOST_TO_DEVICE",
     "MAX_FRAME_BYTES",
     "ONBOARD_TYPES",
@@ -70,6 +72,7 @@ __all__ = [
     "StatusFlag",
     "StatusReply",
     "Target",
+    "UserCommand",
     "crc16",
     "encode",
 ]
@@ -130,6 +133,7 @@ Message = (
     | SetMode
     | GetStatus
     | OnboardStatus
+    | UserCommand
 )
 """Any protocol message."""
 
@@ -144,7 +148,12 @@ HOST_TO_DEVICE: tuple[type[Message], ...] = (
 DEVICE_TO_HOST: tuple[type[Message], ...] = (StatusReply, Nack, HelloReply, Banner, OnboardStatus)
 """The message types a device sends."""
 
-_TYPES: dict[str, type[Message]] = {cls.TAG: cls for cls in HOST_TO_DEVICE + DEVICE_TO_HOST}
+FRONT_END_TO_HOST: tuple[type[Message], ...] = (UserCommand,)
+"""The types an EMG front-end sends the host (``$U``, :mod:`.command_messages`); a wrist board
+rejects them like any type it does not accept."""
+_TYPES: dict[str, type[Message]] = {
+    cls.TAG: cls for cls in HOST_TO_DEVICE + DEVICE_TO_HOST + FRONT_END_TO_HOST
+}
 
 
 def _flat_fields(msg: Message) -> list[str]:
@@ -191,6 +200,7 @@ _FIELD_COUNTS: dict[type[Message], tuple[int, ...]] = {
     PathSegment: (7,),
     SetMode: (3,),
     OnboardStatus: (13,),
+    UserCommand: (4,),
 }
 
 
@@ -250,9 +260,11 @@ class Decoder:
     Parameters
     ----------
     accept : tuple of message types, optional
-        The types this receiver accepts; every type by default. A device passes
+        The types this receiver accepts; every wrist type by default (those of
+        :data:`HOST_TO_DEVICE` and :data:`DEVICE_TO_HOST`). A device passes
         :data:`HOST_TO_DEVICE` (its own replies echoed back are then rejected and counted), a
-        host :data:`DEVICE_TO_HOST`.
+        host :data:`DEVICE_TO_HOST`, a host's reader of an EMG front-end
+        :data:`FRONT_END_TO_HOST`.
 
     Attributes
     ----------

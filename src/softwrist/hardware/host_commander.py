@@ -51,8 +51,10 @@ class HostCommander:
         self.ctrl = controller
 
     def reset(self, loop: RigLoop) -> None:
-        """The controller starts on the reference's path."""
-        self.ctrl.reset(LinePath(loop.reference, loop.config.gamma))
+        """The controller starts on the reference's path, or on the loop's live path
+        (``loop.live``, ``hardware/live_sources.py``)."""
+        self.ctrl.reset(loop.live if loop.live is not None else
+                        LinePath(loop.reference, loop.config.gamma))  # fmt: skip
 
     def start(self, loop: RigLoop) -> str:
         """The host already commands the motors; a board that can is told to shape their

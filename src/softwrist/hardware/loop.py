@@ -49,7 +49,7 @@ from softwrist.control.angle_estimator import (
     AngleEstimator,
     inplane_angle,
 )
-from softwrist.control.command import Frame
+from softwrist.control.command import Frame, PathLike
 from softwrist.control.reference import Reference
 from softwrist.hardware.clock import Clock, RealTimeClock, SimulatedClock
 from softwrist.hardware.loop_types import (
@@ -139,6 +139,9 @@ class RigLoop(SafeStop):
         self.supervisor = SafetySupervisor(config.limits, config.stepper)
         self.e = np.array([math.cos(config.gamma), math.sin(config.gamma)])
         self.on_cycle: Callable[[RigLoop, float], None] | None = None  # the ROS bridge's hook
+        #: a live 2-D path (``hardware/live_sources.py``) the host's controller follows instead
+        #: of ``reference``; the log's alpha_ref is then its in-plane value
+        self.live: PathLike | None = None
         self.progress: Callable[[float], None] | None = None  # called with t [s] every 0.5 s
         self.timing = TimingStats(self.dt)
         self._event = ""
@@ -398,11 +401,20 @@ class RigLoop(SafeStop):
 
         return self._log_row(row)
 
+    def _reference_at(self, t: float) -> tuple[float, float]:
+        """alpha_ref, alpha_dot_ref [rad, rad/s] at ``t`` [s]: the reference's, or the live
+        path's in-plane value (along the loop's azimuth)."""
+        if self.live is None:
+            ref, dref = self.reference(t)
+            return float(ref), float(dref)
+        u, du, _ = self.live(np.array([t]))
+        return float(self.e @ u[0]), float(self.e @ du[0])
+
     def _row(self, cyc: Cycle) -> list[object]:
         """The log row of a cycle; the model's tendon arrays mapped to the log's sorted order."""
         n_t = self.model.tendons.count
         order = tendon_order(self.model.tendons.labels)
-        ref, dref = (float(x) for x in self.reference(cyc.t))
+        ref, dref = self._reference_at(cyc.t)
         truth = self.rig.truth()
         x, f_true = truth if truth is not None else (np.full(4, NAN), np.full(n_t, NAN))
         a = math.hypot(x[0], x[1])

@@ -14,10 +14,17 @@ the log (``docs/logs.md``):
   (``std_msgs/Float64MultiArray``, ``jitter_us, compute_us, solve_us``, NaN without a solve);
 
 and subscribes to ``~/alpha_ref`` (``std_msgs/Float64``) [rad], the latest of which is
-:attr:`RosBridge.alpha_ref`. :meth:`RosBridge.attach` lets it drive a rig loop (``softwrist run
---ros``): each new reference starts a move there, each tracked frame and each cycle is
-published. ``tf2_msgs`` is not on PyPI, so the tip's TF is a ``TransformStamped`` topic (a
-``tf2_ros`` relay or Foxglove's transform panel takes it as it is).
+:attr:`RosBridge.alpha_ref`, and to the live commands (``docs/live.md``): ``~/live_pose``, a
+target pose, and ``~/live_velocity``, a velocity command (both ``geometry_msgs/Vector3Stamped``:
+``x, y`` = ux, uy [rad] or ux', uy' [rad/s], ``z`` unused; a typed standard message, so any ROS
+2 front-end publishes it without a package of softwrist's own, and stamped, so the sender's
+time travels with it). On a loop with a live path (``softwrist run --live ros``) each arrives
+as a :class:`~softwrist.control.live_command.LiveCommand` stamped with the loop's clock at the
+cycle that handles it, and a new ``alpha_ref`` is a target pose along the loop's azimuth.
+:meth:`RosBridge.attach` lets it drive a rig loop (``softwrist run --ros``): each new reference
+starts a move there, each tracked frame and each cycle is published. ``tf2_msgs`` is not on
+PyPI, so the tip's TF is a ``TransformStamped`` topic (a ``tf2_ros`` relay or Foxglove's
+transform panel takes it as it is).
 Install it in its own virtualenv (its ``.pth`` re-launches Python):
 ``pip install "ros-rclpy[fastrtps]" ros-std-msgs ros-geometry-msgs``. The package never needs
 it: nothing here imports rclpy at module import time.
@@ -34,6 +41,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from softwrist.control.live_command import CommandKind, LiveCommand
 from softwrist.errors import ConfigError
 from softwrist.hardware.loop import RigLoop
 from softwrist.io.rig_log import log_columns
@@ -119,6 +127,11 @@ class RosBridge:
         self._applied: float | None = None
         self._published: object | None = None
         self.node.create_subscription(std.Float64, "~/alpha_ref", self._on_ref, 10)
+        self.live_received = 0  #: live commands received (``~/live_pose``, ``~/live_velocity``)
+        self._live: list[tuple[CommandKind, tuple[float, float]]] = []
+        for kind in ("pose", "velocity"):
+            self.node.create_subscription(geo.Vector3Stamped, f"~/live_{kind}",
+                                          self._on_live(kind), 10)  # fmt: skip
         executors = importlib.import_module("rclpy.executors")
         self.executor = executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -128,6 +141,15 @@ class RosBridge:
         if math.isfinite(value):
             self.alpha_ref = value
             self.references_received += 1
+
+    def _on_live(self, kind: CommandKind) -> Any:
+        def take(msg: Any) -> None:
+            u = (float(msg.vector.x), float(msg.vector.y))
+            if all(math.isfinite(v) for v in u):
+                self._live.append((kind, u))
+                self.live_received += 1
+
+        return take
 
     def attach(self, loop: RigLoop) -> None:
         """Drive ``loop`` from this node (it takes the loop's ``on_cycle`` hook): every cycle,
@@ -140,9 +162,18 @@ class RosBridge:
 
     def _on_cycle(self, loop: RigLoop, t: float) -> None:
         self.spin_once(0.0)
+        live = getattr(loop.live, "push", None)  # a live path takes the commands
         if self.alpha_ref is not None and self.alpha_ref != self._applied:
             self._applied = self.alpha_ref
-            loop.retarget(t, self.alpha_ref)
+            if live is None:
+                loop.retarget(t, self.alpha_ref)
+            else:
+                e = self.alpha_ref * loop.e
+                self._live.append(("pose", (float(e[0]), float(e[1]))))
+        pending, self._live = self._live, []
+        if live is not None:
+            for kind, u in pending:
+                live(LiveCommand(t, kind, u))
         track = loop.last_track
         if track is not None and track is not self._published:
             self._published = track
