@@ -67,9 +67,9 @@ def live_run(
     with rig:
         loop = RigLoop(rig, ArcTracker(calib, base, marker), HostCommander(ctrl, cfg.rate_hz),
                        model, Reference(target=0.0), cfg, clock, log)  # fmt: skip
-        drive.attach(loop)
         if before is not None:
-            before(loop)
+            before(loop)  # e.g. the ROS bridge's attach, whose hook the drive's then follows
+        drive.attach(loop)
         try:
             outcome = loop.run()
         finally:

@@ -152,3 +152,124 @@ def test_softwrist_run_with_ros_moves_to_a_published_reference(tmp_path: Path) -
     logged = [[float(r[f"F{k}"]) for k in (1, 2, 4, 5)] for r in running]
     assert tensions and all(len(f) == 4 for f in tensions)
     assert any(np.allclose(tensions[-1], f, rtol=1e-8) for f in logged)  # a logged cycle's
+
+
+def test_a_ros_topic_drives_the_virtual_rig_through_a_tac_trial(tmp_path: Path) -> None:
+    """A simulated myoelectric user publishes its velocity commands on NODE/live_velocity
+    (geometry_msgs/Vector3Stamped) at its decoder's rate, seeing the newest tracked pose; the
+    bridge hands them to the loop's live path and the trial, scored by score_trial, reaches
+    its target. The loop's clock waits until the bridge has each message (a clock the test
+    controls: DDS delivery in wall time does not decide the outcome)."""
+    rclpy = pytest.importorskip("rclpy")
+    geo = pytest.importorskip("geometry_msgs.msg")
+    from live_rig import GatedClock, live_run
+
+    from softwrist.control.live_command import LiveCommands
+    from softwrist.hardware.live_sources import LiveDrive
+    from softwrist.hardware.loop import RigLoop
+    from softwrist.hardware.ros_bridge import RosBridge
+    from softwrist.simulation.user import MyoelectricUser, TargetTrial, UserSettings, score_trial
+
+    r, phi = math.radians(25.0), math.radians(-40.0)
+    trial = TargetTrial((r * math.cos(phi), r * math.sin(phi)), timeout=4.0)
+    bridge = RosBridge(0.075, "softwrist_live")
+    peer = rclpy.create_node("emg_front_end", context=bridge.context)
+    pub = peer.create_publisher(geo.Vector3Stamped, "/softwrist_live/live_velocity", 10)
+    user = MyoelectricUser(UserSettings(), np.random.default_rng(5))
+    user.aim(trial.target)
+    state: dict[str, object] = {"loop": None, "next": 0.0}
+    sent: list[tuple[float, float, float]] = []
+
+    def publish(w: np.ndarray) -> None:
+        msg = geo.Vector3Stamped()
+        msg.vector.x, msg.vector.y = float(w[0]), float(w[1])
+        pub.publish(msg)
+
+    def wait_for(count: int, seconds: float) -> bool:
+        deadline = time.monotonic() + seconds
+        while bridge.live_received < count and time.monotonic() < deadline:
+            bridge.spin_once(0.005)
+        return bridge.live_received >= count
+
+    # discovery: a zero command until one arrives, then whatever is still in flight drains
+    deadline = time.monotonic() + 20.0
+    while not wait_for(1, 0.05):
+        assert time.monotonic() < deadline, "no discovery in 20 s"
+        publish(np.zeros(2))
+    wait_for(10**9, 0.3)
+    base = bridge.live_received
+
+    def gate(t: float) -> None:
+        loop = state["loop"]
+        while float(state["next"]) <= t + 1e-9:  # type: ignore[arg-type]
+            track = loop.last_track if isinstance(loop, RigLoop) else None
+            seen = (np.zeros(2) if track is None else
+                    track.alpha * np.array([math.cos(track.gamma), math.sin(track.gamma)]))  # fmt: skip
+            w = user.step(float(state["next"]), seen)  # type: ignore[arg-type]
+            publish(w)
+            sent.append((t, float(w[0]), float(w[1])))
+            state["next"] = float(state["next"]) + user.period  # type: ignore[arg-type]
+        assert wait_for(base + len(sent), 20.0), "the bridge lost a live command"
+
+    def before(loop: RigLoop) -> None:
+        state["loop"] = loop
+        bridge.attach(loop)
+
+    drive = LiveDrive(LiveCommands(math.pi / 4 - 0.03))
+    try:
+        outcome, result, _ = live_run(tmp_path, drive, trial.timeout, GatedClock(gate),
+                                      before=before)  # fmt: skip
+    finally:
+        peer.destroy_node()
+        bridge.close()
+    assert outcome.completed, outcome.reason
+    assert bridge.live_received == base + len(sent)
+    score = score_trial(result, trial)
+    assert score.completed and not score.diverged, score
+    # the path the loop followed: the integral of the published rates, each from its cycle
+    truth = LiveCommands(math.pi / 4 - 0.03)
+    for t, wx, wy in sent:
+        truth.velocity(t, (wx, wy))
+    assert np.allclose(result.u_ref, truth(result.t)[0], rtol=0, atol=1e-12)
+
+
+def test_softwrist_run_live_ros_moves_to_a_published_target_pose(tmp_path: Path) -> None:
+    """``softwrist run --virtual --live ros``: a peer's NODE/live_pose (a target off the
+    loop's plane) is approached and held; the log's alpha_ref is its in-plane value."""
+    rclpy = pytest.importorskip("rclpy")
+    geo = pytest.importorskip("geometry_msgs.msg")
+    from softwrist.cli.main import main
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    peer = rclpy.create_node("peer_live", context=ctx)
+    pose = peer.create_publisher(geo.Vector3Stamped, "/softwrist_live_run/live_pose", 10)
+    stop = threading.Event()
+
+    def talk() -> None:  # a front-end that repeats its target every 50 ms
+        msg = geo.Vector3Stamped()
+        msg.vector.x, msg.vector.y = 0.25, 0.1
+        while not stop.is_set():
+            pose.publish(msg)
+            time.sleep(0.05)
+
+    talker = threading.Thread(target=talk, daemon=True)
+    talker.start()
+    log = tmp_path / "run.csv"
+    try:  # 50 Hz beside the peer in one process, as the alpha_ref test above
+        status = main(["run", "--virtual", "--duration", "6", "--rate", "50", "--live", "ros",
+                       "--ros", "softwrist_live_run", "--log", str(log)])  # fmt: skip
+    finally:
+        stop.set()
+        talker.join(timeout=5.0)
+        peer.destroy_node()
+        rclpy.shutdown(context=ctx)
+    assert status == 0
+    with log.open(newline="") as fh:
+        data = list(csv.DictReader(fh))
+    running = [r for r in data if not int(float(r["flags"])) & 16]  # before the safe stop
+    moved = [r for r in running if float(r["alpha_ref"]) > 0.0]
+    assert moved and float(moved[0]["t"]) < 4.0  # discovery took less than the run
+    assert float(running[-1]["alpha_ref"]) == pytest.approx(0.25, abs=1e-12)
+    end = running[-1]
+    assert math.hypot(float(end["ux"]) - 0.25, float(end["uy"]) - 0.1) < 0.02

@@ -190,7 +190,7 @@ class SerialCommands:
     def _run(self, path: LiveCommands, clock: Clock) -> None:
         try:
             while not self._stop.is_set():
-                chunk = self._serial.read(256)
+                chunk = self._serial.read(self._serial.in_waiting or 1)  # what is there, now
                 for msg in self._decoder.feed(chunk):
                     assert isinstance(msg, codec.UserCommand)
                     self.take(path, clock.now(), msg)
