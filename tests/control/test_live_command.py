@@ -34,6 +34,8 @@ def test_a_pose_is_held_and_its_rate_is_zero() -> None:
     path = LiveCommands(1.0)
     path.velocity(0.0, (1.0, 0.0))
     path.pose(0.3, (-0.2, 0.4))
+    latest = path.latest  # what a shaper of live targets reads: the command as received
+    assert latest is not None and (latest.t, latest.kind, latest.u) == (0.3, "pose", (-0.2, 0.4))
     u, ud, _ = path(np.array([0.2, 0.3, 5.0]))
     assert np.allclose(u[0], (0.2, 0.0))
     assert np.allclose(u[1:], (-0.2, 0.4)) and np.all(ud[1:] == 0.0)

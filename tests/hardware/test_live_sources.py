@@ -177,3 +177,33 @@ def test_a_file_replay_pushes_each_command_at_its_own_time() -> None:
     replay.poll(0.4)  # late by 0.05 s: pushed with its own time
     assert path.received == 2 and path.now[0] == 0.35
     assert np.allclose(path(np.array([0.35]))[0][0], (0.0, 0.2))
+
+
+def test_a_command_port_that_dies_stops_the_loop_safely(tmp_path: Path) -> None:
+    """The front-end's end of the line closes mid-run (a cable pulled): the reader fails, the
+    loop's next cycle raises, and the one safe stop follows (motors ramped, disabled)."""
+    master, slave = os.openpty()
+    source = SerialCommands(os.ttyname(slave))
+    drive = LiveDrive(LiveCommands(BEND_MAX), [source])
+    closed: list[float] = []
+
+    def gate(t: float) -> None:
+        if t >= 0.3 and not closed:
+            os.write(master, codec.encode(user_command(0, "velocity", (0.2, 0.0))))
+            deadline = time.monotonic() + 20.0
+            while source.received < 1:
+                assert time.monotonic() < deadline
+                time.sleep(1e-3)
+            os.close(master)  # the slave's reads now fail (EIO)
+            closed.append(t)
+            while source.error is None:
+                assert time.monotonic() < deadline, "the reader did not notice"
+                time.sleep(1e-3)
+
+    try:
+        outcome, _, _ = live_run(tmp_path, drive, 2.0, GatedClock(gate))
+    finally:
+        os.close(slave)
+    assert not outcome.completed and outcome.disabled and outcome.ramped
+    assert "command port" in outcome.reason and closed == [pytest.approx(0.3)]
+    assert outcome.t_stop < 0.3 + 0.05  # the cycle after the failure

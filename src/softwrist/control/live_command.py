@@ -105,12 +105,13 @@ class LiveCommands:
 
     def reset(self) -> None:
         """Back at the start pose at t = 0, no command."""
-        with getattr(self, "_lock", threading.Lock()):
+        with self._lock:
             self._t = [0.0]
             self._u = [self.start.copy()]
             self._w = [np.zeros(2)]
             self._arrived = 0.0  # the newest command's time
             self.received = 0  #: commands pushed since the reset
+            self.latest: LiveCommand | None = None  #: the newest command as received
 
     def _limit(self, u: FloatArray) -> FloatArray:
         a = math.hypot(float(u[0]), float(u[1]))
@@ -123,7 +124,7 @@ class LiveCommands:
         value = np.asarray(command.u, dtype=float).reshape(2)
         with self._lock:
             t = max(float(command.t), self._arrived)
-            self._arrived = t
+            self._arrived, self.latest = t, command
             while len(self._t) > 1 and self._t[-1] > t:  # a planned arrival not yet reached
                 del self._t[-1], self._u[-1], self._w[-1]
             i = len(self._t) - 1
