@@ -57,6 +57,9 @@ __all__ = [
 ]
 
 
+#: The ``--target`` move's options and their defaults (``--live`` replaces the move).
+MOVE_DEFAULTS = {"target": math.radians(35.0), "start": 0.5, "move_time": 1.3}
+
 #: The options of the virtual rig only (and ``--plant twin``), refused with ``--port``.
 VIRTUAL_ONLY = ("plant_set", "fast", "occlude")
 
@@ -155,21 +158,21 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--target",
         type=Angle(-math.pi / 2, math.pi / 2),
-        default=math.radians(35.0),
+        default=MOVE_DEFAULTS["target"],
         metavar="ANGLE",
         help="final bending angle, e.g. 35deg or 0.61rad (bare: rad; default 35deg)",
     )
     p.add_argument(
         "--move-time",
         type=Number(float, 0.0, 600.0, low_open=True, unit="s"),
-        default=1.3,
+        default=MOVE_DEFAULTS["move_time"],
         metavar="S",
         help="quintic move duration [s] (default 1.3)",
     )
     p.add_argument(
         "--start",
         type=Number(float, 0.0, 600.0, unit="s"),
-        default=0.5,
+        default=MOVE_DEFAULTS["start"],
         metavar="S",
         help="move start time [s] (default 0.5)",
     )
@@ -352,6 +355,9 @@ def check_live(args: argparse.Namespace) -> None:
     """``--live``: its spelling, its file (read and validated: :attr:`live_commands`), and
     the options it cannot go with."""
     kind, where = live_source(args.live)
+    moved = [f"--{k.replace('_', '-')}" for k, v in MOVE_DEFAULTS.items() if getattr(args, k) != v]
+    if moved:
+        raise ConfigError(f"--live replaces the --target move: it takes no {', '.join(moved)}")
     if args.onboard:
         raise ConfigError("--live runs the host's design: it takes no --onboard")
     if kind != "file" and args.fast:
