@@ -21,6 +21,7 @@ from softwrist.hardware.camera_model import (
 from softwrist.hardware.host_commander import HostCommander
 from softwrist.hardware.live_sources import LiveDrive, live_result
 from softwrist.hardware.loop import Clock, LoopConfig, RigLoop, RunOutcome, SimulatedClock
+from softwrist.hardware.safety import SafetyLimits
 from softwrist.hardware.serial_link import LinkConfig
 from softwrist.hardware.tracking import ArcTracker
 from softwrist.hardware.virtual import VirtualCamera, VirtualPlant, VirtualRig
@@ -48,6 +49,7 @@ class GatedClock(SimulatedClock):
 def live_run(
     tmp_path: Path, drive: LiveDrive, duration: float, clock: Clock | None = None,
     design: str = "robust", before: Callable[[RigLoop], None] | None = None,
+    limits: SafetyLimits | None = None,
 ) -> tuple[RunOutcome, SimResult, RigLoop]:  # fmt: skip
     """The robust design on the virtual rig (CC wrist, steppers, rendered frames, simulated
     time) following ``drive``'s live path for ``duration`` [s]; the outcome, the log read back
@@ -60,7 +62,7 @@ def live_run(
     clock = clock if clock is not None else SimulatedClock()
     rig = VirtualRig(plant, VirtualCamera(calib, base, marker), np.random.default_rng(1),
                      link_config=LinkConfig(reply_timeout_s=0.5, retries=3))  # fmt: skip
-    cfg = LoopConfig(duration_s=duration)
+    cfg = LoopConfig(duration_s=duration, limits=limits or SafetyLimits())
     ctrl = make_controller(design, model, 0.0, stepper=stepper, spring=spring)
     path = tmp_path / "live.csv"
     log = RigLogWriter(path, model.tendons.labels, {"gamma": 0.0, "motion_start": 0.0})

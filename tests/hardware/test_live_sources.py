@@ -207,3 +207,24 @@ def test_a_command_port_that_dies_stops_the_loop_safely(tmp_path: Path) -> None:
     assert not outcome.completed and outcome.disabled and outcome.ramped
     assert "command port" in outcome.reason and closed == [pytest.approx(0.3)]
     assert outcome.t_stop < 0.3 + 0.05  # the cycle after the failure
+
+
+def test_a_live_path_off_the_loops_plane_is_held_to_the_bending_limit(tmp_path: Path) -> None:
+    """A target at 90 degrees to the loop's plane (its in-plane angle stays near 0) beyond a
+    0.3 rad limit: the tracked |u| crossing the limit stops the run safely."""
+    from softwrist.hardware.safety import SafetyLimits
+
+    drive = LiveDrive(LiveCommands(BEND_MAX, pose_rate=POSE_RATE_RAD_S))
+    gate_done: list[float] = []
+
+    def gate(t: float) -> None:
+        if t >= 0.1 and not gate_done:
+            drive.command("pose", (0.0, 0.5))
+            gate_done.append(t)
+
+    outcome, result, _ = live_run(tmp_path, drive, 2.0, GatedClock(gate),
+                                  limits=SafetyLimits(alpha_max=0.3))  # fmt: skip
+    assert not outcome.completed and outcome.disabled
+    assert "|u| =" in outcome.reason and "off the loop's plane" in outcome.reason
+    assert np.all(np.abs(result.alpha) < 0.1)  # the in-plane angle never saw it
+    assert np.hypot(result.ux, result.uy).max() < 0.3 + 0.1  # stopped soon after the limit

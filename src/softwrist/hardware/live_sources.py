@@ -15,7 +15,9 @@
   (:class:`~.ros_bridge.RosBridge`, which handles them in its own cycle hook).
 
 A source's failure (the port gone, a thread's error) stops the loop safely: :meth:`poll`
-raises in the loop's thread, the loop's safe stop follows.
+raises in the loop's thread, the loop's safe stop follows. The loop's supervisor watches the
+in-plane angle along its azimuth; a live path leaves that plane, so the drive also stops the
+loop when a tracked frame's whole bending |u| is beyond the supervisor's limit.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from softwrist.control.live_command import CommandKind, LiveCommand, LiveCommand
 from softwrist.errors import DeviceError
 from softwrist.hardware import codec
 from softwrist.hardware.clock import Clock
+from softwrist.hardware.loop_types import LoopStop
 from softwrist.simulation.results import SimResult
 
 if TYPE_CHECKING:
@@ -99,8 +102,19 @@ class LiveDrive:
                 before(lp, t)
             for source in self.sources:
                 source.poll(t)
+            self._check_bending(lp)
 
         loop.on_cycle = hook
+
+    @staticmethod
+    def _check_bending(loop: RigLoop) -> None:
+        """Stop (:class:`~.loop_types.LoopStop`) when the newest tracked bending |u| is beyond
+        the limit: the loop's own check watches its in-plane angle, and a live path leaves the
+        plane."""
+        track, limit = loop.last_track, loop.config.limits.alpha_max
+        if track is not None and abs(track.alpha) > limit:
+            raise LoopStop(f"bending limit: |u| = {abs(track.alpha):.4f} rad > {limit:.4f} rad "
+                           "(tracked, a live path off the loop's plane)")  # fmt: skip
 
     def command(self, kind: CommandKind, u: ArrayLike) -> None:
         """A command from Python (any thread): a ``"pose"`` (ux, uy) [rad] or a
