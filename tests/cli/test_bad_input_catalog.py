@@ -259,6 +259,20 @@ def plant_twin_cases() -> Iterator[Case]:
     yield Case(cat, "simulate --gyro-damping with a planar design",
                (*SIM, "--preset", "ideal", "--payload", "--design", "paper", "--gyro-damping"),
                names="robust")  # fmt: skip
+    yield Case(cat, "simulate --feedback with an unknown source",
+               (*SIM, "--preset", "rig", "--payload", "--feedback", "lidar"),
+               names="--feedback")  # fmt: skip
+    yield Case(cat, "simulate --feedback imu without the hand",
+               (*SIM, "--preset", "rig", "--feedback", "imu"), names="--payload")  # fmt: skip
+    yield Case(cat, "simulate --feedback imu on an ideal tension source",
+               (*SIM, "--preset", "ideal", "--payload", "--feedback", "imu"),
+               names="--preset rig")  # fmt: skip
+    yield Case(cat, "simulate --feedback imu on the paper's loop",
+               (*SIM, "--payload", "--feedback", "imu"), names="--preset rig")  # fmt: skip
+    yield Case(cat, "simulate --feedback imu with one IMU",
+               (*SIM, "--preset", "rig", "--payload", "--feedback", "imu", "--wrist",
+                "{tmp}/w.toml"), (("w.toml", f'{DEFAULT_WRIST}\n[sensors]\nimus = ["hand"]\n'),),
+               names="sensors.imus")  # fmt: skip
     yield Case(cat, "simulate --mode with an unknown mode",
                (*SIM, "--preset", "ideal", "--mode", "level"), names="--mode")  # fmt: skip
     yield Case(cat, "simulate --gravity-ff on the paper's loop",

@@ -43,6 +43,7 @@ from softwrist.model.forearm import FOREARM_MOTIONS, forearm_motion
 from softwrist.model.params import MAX_HELD_MASS, with_held_object
 from softwrist.simulation.controllers import CONTROLLERS, DEFAULT_CONTROLLER
 from softwrist.simulation.metrics import Metrics
+from softwrist.simulation.rig import FEEDBACKS
 from softwrist.simulation.scenarios import MOTIONS, PAPER_DURATION
 from softwrist.simulation.study import (
     Case,
@@ -239,6 +240,15 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "default: off; docs/damping.md)",
     )
     p.add_argument(
+        "--feedback",
+        choices=list(FEEDBACKS),
+        default="camera",
+        help="what the design is fed: camera (the rig's camera, default) or imu (the "
+        "proprioceptive estimate of the two IMUs and the motor step counts, no camera; the "
+        "camera is still logged as ground truth; needs --preset rig and --payload; the IMUs "
+        "are the [sensors] table's; docs/imu-feedback.md)",
+    )
+    p.add_argument(
         "--sensors",
         action="store_true",
         help="also write DIR/sensors.csv: the onboard IMU streams (gyro rad/s, accelerometer "
@@ -334,13 +344,14 @@ def build_case(args: argparse.Namespace) -> Case:
             "--preset ideal (ideal source, exact measurement)"
         )
     twin = twin_settings(args.twin, args.twin_set) if args.plant == "twin" else None
+    onboard = args.gyro_damping is not None or args.feedback == "imu"
     return Case(
         "circle" if args.circle else args.motion, args.motion, wrist, model, settings.controller,
         reference, args.duration,
         args.disturbance, args.preset, args.design, gamma, args.circle, args.seed, twin,
         forearm=args.forearm, gyro_damping=gyro_damping(args),
-        imus=load_sensors(args.wrist) if args.gyro_damping is not None else None,
-        gravity_ff=args.gravity_ff, gravity_mode=args.mode,
+        imus=load_sensors(args.wrist) if onboard else None,
+        gravity_ff=args.gravity_ff, gravity_mode=args.mode, feedback=args.feedback,
     )  # fmt: skip
 
 
@@ -408,6 +419,7 @@ def run(args: argparse.Namespace) -> int:
         extra["twin"] = dataclasses.asdict(case.twin)
     if case.gyro_damping is not None:
         extra["gyro_damping"] = dataclasses.asdict(case.gyro_damping)
+    extra["feedback"] = case.feedback
     circle = circle_direction_rmse(result, case)
     if circle is not None:
         extra["tip_direction_rmse_deg"] = circle
@@ -470,7 +482,8 @@ _NAME_MAX = 100  #: longest default folder name before its tail becomes a hash [
 
 def default_out(args: argparse.Namespace, case: Case) -> Path:
     """One folder per run, named from every setting that changes it: the motion, preset and
-    design, the twin and its changes, the hand, the circle and the disturbance, the azimuth,
+    design, the twin and its changes, the hand, the circle, the IMU feedback and the
+    disturbance, the azimuth,
     the seed, the backend and every plant change (``--plant-set``, in order); the other
     settings (the wrist and controller files, the duration, the reference) by a short hash
     of the resolved case. A name longer than 100 characters keeps the motion, preset and
@@ -487,6 +500,7 @@ def default_out(args: argparse.Namespace, case: Case) -> Path:
     parts += ["gravity-ff"] * bool(args.gravity_ff)
     parts += [f"mode-{args.mode}"] * (args.mode is not None)
     parts += ["circle"] * bool(args.circle)
+    parts += ["imu"] * (args.feedback == "imu")
     parts += ["push"] * bool(args.disturbance)
     if case.gamma is not None:
         parts.append(f"gamma{math.degrees(case.gamma):.6g}deg")
@@ -499,6 +513,8 @@ def default_out(args: argparse.Namespace, case: Case) -> Path:
     for key in ("gravity_ff", "gravity_mode"):  # and without them as before they existed
         if not resolved[key]:
             del resolved[key]
+    if resolved["feedback"] == "camera":
+        del resolved["feedback"]
     digest = settings_hash(resolved)
     hashed = args.duration != PAPER_DURATION or any(getattr(args, k) is not None for k in _HASHED)
     name = "-".join(head + parts + [digest] * hashed).replace(" ", "")

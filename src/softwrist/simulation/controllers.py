@@ -36,7 +36,7 @@ from softwrist.control.rate_damping import RateDampingSettings
 from softwrist.control.robust import RobustController, RobustSettings
 from softwrist.errors import ConfigError
 from softwrist.model.params import WristParams
-from softwrist.simulation.rig import RigSettings, default_rig
+from softwrist.simulation.rig import RigSettings, default_rig, feedback_sensor
 
 __all__ = [
     "CONTROLLERS",
@@ -75,7 +75,8 @@ def robust_settings(
     pretension: float | None = None,
     **observer: float,
 ) -> RobustSettings:
-    """Robust-controller settings matched to the rig's actuation and camera and the loop rate.
+    """Robust-controller settings matched to the rig's actuation, its measurement (the camera,
+    or the IMU estimate: :func:`~softwrist.simulation.rig.feedback_sensor`) and the loop rate.
 
     At the simulator's 1 kHz these are ``RobustSettings()`` with the rig's camera, tendons and
     motors. Below it (the rig loop's 100 Hz, what a 115200-baud link carries) the MPC period is
@@ -86,7 +87,7 @@ def robust_settings(
     0.03 rad inside that bending limit; ``pretension`` [N] replaces the default.
     """
     base = RobustSettings()
-    s = rig.sensor
+    s = feedback_sensor(rig)
     inner = 1.0 / rate_hz
     slow = inner > base.Ts * (1 + 1e-9)
     obs = ObserverSettings(
@@ -213,7 +214,7 @@ def baseline_rig(
     rig: RigSettings, rate_hz: float = 1000.0, pretension: float | None = None
 ) -> BaselineRig:
     """The rig's numbers as the baselines of :mod:`softwrist.control.baselines` take them."""
-    s, st = rig.sensor, rig.actuation.stepper
+    s, st = feedback_sensor(rig), rig.actuation.stepper
     stepper = rig.actuation.mode == "stepper"
     base = BaselineRig()
     return BaselineRig(

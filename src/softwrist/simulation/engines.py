@@ -53,8 +53,10 @@ class Engine:
         How the plant is stepped between events (``"c"``: inside the compiled loop).
     sensors : tuple of str
         The sensors it feeds the controller with: ``"camera"`` (rate, latency, noise, drops),
-        ``"exact"`` (the true bending every update) and ``"gyro"`` (the onboard gyros every
-        update, :class:`~softwrist.simulation.sensors.gyro_feed.GyroFeed`).
+        ``"exact"`` (the true bending every update), ``"gyro"`` (the onboard gyros every
+        update, :class:`~softwrist.simulation.sensors.gyro_feed.GyroFeed`) and ``"imu"`` (the
+        proprioceptive estimate of the IMUs and step counts in place of the camera,
+        :class:`~softwrist.simulation.sensors.imu_feed.ImuFeedback`).
     gravity : bool
         Whether it runs a wrist with gravity on.
     moving_base : bool
@@ -66,7 +68,7 @@ class Engine:
     controller: str
     loop: str
     steps: str
-    sensors: tuple[str, ...] = ("camera", "exact", "gyro")
+    sensors: tuple[str, ...] = ("camera", "exact", "gyro", "imu")
     gravity: bool = True
     moving_base: bool = True
 
@@ -105,6 +107,8 @@ def _fits(
     row: Engine, plant: Plant, controller: Controller2D, rig: RigSettings, gyro: bool
 ) -> bool:
     sensor = "camera" if rig.sensor.rate_hz is not None else "exact"
+    if rig.feedback == "imu":
+        sensor = "imu"
     return (
         row.plant in (plant_kind(plant), "*")
         and row.controller in (controller_kind(controller), "*")
@@ -125,5 +129,6 @@ def choose_engine(
 ) -> Engine:
     """The first row of :data:`ENGINES` that runs ``plant`` with ``controller`` on ``rig``
     (not one of ``skip``: a compiled row whose controller has no loop for this plant;
-    ``gyro``: one that feeds the controller the onboard gyros)."""
+    ``gyro``: one that feeds the controller the onboard gyros; ``rig.feedback`` "imu": one
+    that feeds it the proprioceptive estimate)."""
     return next(r for r in ENGINES if r not in skip and _fits(r, plant, controller, rig, gyro))

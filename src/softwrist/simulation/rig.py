@@ -20,6 +20,13 @@ component, drops a frame with probability ``dropout`` and delivers it ``latency_
 
 :func:`rig_preset` is the rig: steppers, 2000 N/m tendons, a 30 Hz camera with 33 ms latency,
 1 mrad noise and 2 % dropped frames.
+
+Feedback (``RigSettings.feedback``): ``"camera"`` feeds the controller the camera's frames (or
+the exact bending where the rig has no camera); ``"imu"`` feeds it the proprioceptive estimate of
+the onboard IMUs and the motor step counts instead
+(:class:`~softwrist.simulation.sensors.imu_feed.ImuFeedback`, docs/imu-feedback.md), the camera
+still exposed and logged as ground truth but never read by the controller.
+:func:`feedback_sensor` is what the design is matched to for either source.
 """
 
 from __future__ import annotations
@@ -43,11 +50,14 @@ from softwrist.simulation.scenarios import SensorSettings
 __all__ = [
     "CAMERA_LATENCY_S",
     "CAMERA_NOISE_STD",
+    "FEEDBACKS",
+    "IMU_BLOCK",
     "ActuationSettings",
     "Camera",
     "RigSettings",
     "StepperBank",
     "default_rig",
+    "feedback_sensor",
     "ideal_preset",
     "rig_preset",
 ]
@@ -60,6 +70,11 @@ CAMERA_NOISE_STD = CAMERA_NOISE_SIGMA
 #: The rig camera's latency, exposure to frame at the controller [s].
 CAMERA_LATENCY_S = 0.033
 ActuationMode = Literal["tension", "stepper"]
+#: The measurement sources of the rig loop (module docstring).
+FEEDBACKS = ("camera", "imu")
+#: IMU samples per step of the proprioceptive estimator: at the 1 kHz ODR an estimate every
+#: 10 ms (:class:`~softwrist.control.proprioception.ProprioceptiveEstimator`'s default block).
+IMU_BLOCK = 10
 
 
 @dataclass(frozen=True)
@@ -99,15 +114,36 @@ class RigSettings:
         Fixed step of the plant integrator (classical RK4) [s].
     name : str
         Name of the preset.
+    feedback : {"camera", "imu"}
+        What the controller is fed (module docstring).
     """
 
     actuation: ActuationSettings = field(default_factory=ActuationSettings)
     sensor: SensorSettings = field(default_factory=SensorSettings)
     dt: float = 5e-4
     name: str = "ideal"
+    feedback: str = "camera"
 
     def __post_init__(self) -> None:
         check_range("rig.dt", self.dt, 0.0, 0.01, low_open=True, unit="s")
+        if self.feedback not in FEEDBACKS:
+            raise ConfigError(
+                f"rig.feedback = {self.feedback!r}; allowed {', '.join(map(repr, FEEDBACKS))}"
+            )
+
+
+def feedback_sensor(rig: RigSettings, odr_hz: float = 1000.0) -> SensorSettings:
+    """The measurement a design on ``rig`` is matched to: the camera's (``rig.sensor``), or for
+    ``feedback = "imu"`` the proprioceptive estimate's, every ``IMU_BLOCK`` samples of the IMUs'
+    ``odr_hz`` [Hz] (100 Hz at 1 kHz). Its latency is zero: the estimate of a block holds at
+    the block's last sample (the rotation is integrated up to it) and is handed over at that
+    sample's controller step. Its nominal noise is the camera's: each frame carries the
+    estimator's own covariance, which weights the observer's gain
+    (:attr:`~softwrist.control.command.Frame.cov`), so the nominal only sets the steady-state
+    prior the weighting starts from."""
+    if rig.feedback == "camera":
+        return rig.sensor
+    return SensorSettings(rate_hz=odr_hz / IMU_BLOCK, noise_std=CAMERA_NOISE_STD)
 
 
 def rig_preset(seed: int = 0) -> RigSettings:

@@ -40,6 +40,7 @@ from softwrist.simulation.rig import Camera, RigSettings, StepperBank
 from softwrist.simulation.scenarios import Disturbance
 from softwrist.simulation.sensors.config import SensorSet
 from softwrist.simulation.sensors.gyro_feed import GyroFeed
+from softwrist.simulation.sensors.imu_feed import ImuFeedback
 
 __all__ = [
     "FusedLoop",
@@ -142,6 +143,7 @@ def simulate_rig(
     motion_start: float = 0.0,
     progress: Callable[[float], None] | None = None,
     imus: SensorSet | None = None,
+    model: WristParams | None = None,
 ) -> SimResult:
     """Run ``controller`` on ``plant`` with the actuation and camera of ``rig``.
 
@@ -170,7 +172,12 @@ def simulate_rig(
     imus : SensorSet or None
         Onboard IMUs whose gyros are measured before every controller step and handed to a
         controller that takes them (:class:`~softwrist.control.rate_damping.GyroFed` with
-        ``wants_gyro``; :class:`~softwrist.simulation.sensors.gyro_feed.GyroFeed`); None: none.
+        ``wants_gyro``; :class:`~softwrist.simulation.sensors.gyro_feed.GyroFeed`); with
+        ``rig.feedback`` "imu" also the source of the controller's measurement
+        (:class:`~softwrist.simulation.sensors.imu_feed.ImuFeedback`; None: the default set).
+    model : WristParams or None
+        The controller's model, which the proprioceptive estimator of ``rig.feedback`` "imu"
+        runs on (None: the plant's parameters).
 
     Returns
     -------
@@ -182,7 +189,8 @@ def simulate_rig(
     Raises
     ------
     ConfigError
-        For a duration that is not positive.
+        For a duration that is not positive, or IMU feedback without what it reads
+        (:class:`~softwrist.simulation.sensors.imu_feed.ImuFeedback`).
     """
     if not duration > 0:
         raise ConfigError(f"duration = {duration!r} s must be > 0")
@@ -200,9 +208,14 @@ def simulate_rig(
     n = round(duration / dt)
     report_every = max(round(0.1 / dt), 1) if progress is not None else n + 1
     controller.reset(path)
-    gyro = imus is not None and isinstance(controller, GyroFed) and controller.wants_gyro
+    wants = isinstance(controller, GyroFed) and controller.wants_gyro
+    gyro = imus is not None and wants
     feed = GyroFeed(cc, imus) if gyro and imus is not None else None
-    engine, fused = _engine(cc, controller, rig, gyro)
+    imu = None
+    if rig.feedback == "imu":
+        feed = GyroFeed(cc, imus or SensorSet())
+        imu = ImuFeedback(feed, model or params, rig, bank, every * dt)
+    engine, fused = _engine(cc, controller, rig, gyro or imu is not None)
     if fused is not None:
         plan = LoopPlan(n, every, log_every, report_every if progress is not None else 0,
                         _push_window(disturbance, dt, n), dt)  # fmt: skip
@@ -221,10 +234,8 @@ def simulate_rig(
         if camera is not None and camera.due(t):
             camera.expose(t, x[:2].copy())
         if k % every == 0:
-            frame = camera.receive(t) if camera is not None else Frame(t, x[:2].copy())
+            frame = _measure(t, x, drive, camera, feed, imu, controller if wants else None)
             first = cmd is None
-            if feed is not None:
-                controller.gyro(*feed.read(t, drive))  # type: ignore[attr-defined]
             cmd = controller.update(t, frame)
             drive = _apply(bank, cmd, first) or drive
             if cmd.mpc is not None:
@@ -254,6 +265,31 @@ def simulate_rig(
             break
     s = np.asarray(steps, dtype=float).reshape(-1, 5)
     return _finish(np.asarray(rows), s, stop, path, params, disturbance, motion_start)
+
+
+def _measure(
+    t: float,
+    x: FloatArray,
+    drive: Drive,
+    camera: Camera | None,
+    feed: GyroFeed | None,
+    imu: ImuFeedback | None,
+    gyro_fed: Controller2D | None,
+) -> Frame | None:
+    """The measurement the controller is given at time ``t`` [s], the one place that picks its
+    source: the proprioceptive estimate (``imu``; the camera's frames are still received, for
+    the log, and dropped), else the newest camera frame, else the exact bending of the state
+    ``x``. The gyros of the same sample go to a controller that takes them (``gyro_fed``)."""
+    frame = camera.receive(t) if camera is not None else Frame(t, x[:2].copy())
+    gyros: tuple[FloatArray, FloatArray | None] | None = None
+    if imu is not None:
+        frame, gh, gb = imu.read(t, drive)
+        gyros = (gh, gb)
+    elif feed is not None:
+        gyros = feed.read(t, drive)
+    if gyro_fed is not None and gyros is not None:
+        gyro_fed.gyro(*gyros)  # type: ignore[attr-defined]
+    return frame
 
 
 def _engine(

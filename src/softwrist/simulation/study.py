@@ -119,14 +119,18 @@ class Case:
         Damp the hand's S-bend mode from the hand gyro (robust designs in the rig loop,
         :mod:`~softwrist.control.rate_damping`); None: off.
     imus : SensorSet or None
-        The onboard IMUs that feed ``gyro_damping`` (None: the default set, seeded by
-        ``seed``).
+        The onboard IMUs that feed ``gyro_damping`` and the ``imu`` feedback (None: the
+        default set, seeded by ``seed``).
     gravity_ff : bool
         The robust design with the gravity feed-forward from the socket IMU and the held mass
         (:mod:`~softwrist.control.gravity_control`, docs/gravity-control.md).
     gravity_mode : {"relative", "hand-level"} or None
         The reference held under gravity, with the holdable clamp; None: the reference as it is
         (relative, clamped if ``gravity_ff``).
+    feedback : {"camera", "imu"}
+        What the controller is fed (:attr:`~softwrist.simulation.rig.RigSettings.feedback`):
+        the camera, or the proprioceptive estimate of the IMUs and step counts (rig loop,
+        stepper rig).
     """
 
     name: str
@@ -151,13 +155,15 @@ class Case:
 
     @property
     def gyro_imus(self) -> SensorSet | None:
-        """The IMUs that feed the controller's gyro damping (None: damping off)."""
-        if self.gyro_damping is None:
+        """The IMUs read in the loop, for the gyro damping or the IMU feedback (None:
+        neither)."""
+        if self.gyro_damping is None and self.feedback != "imu":
             return None
         return self.imus or SensorSet(seed=self.seed)
 
     gravity_ff: bool = False
     gravity_mode: str | None = None
+    feedback: str = "camera"
 
 
 def with_payload(p: WristParams, payload: bool) -> WristParams:
@@ -188,13 +194,14 @@ def _run_rig(
                                      gyro_damping=case.gyro_damping)  # fmt: skip
     path = CirclePath(gamma0=gamma) if case.circle else LinePath(case.reference, gamma)
     cc = case_plant(case)
-    if case.gyro_damping is not None and isinstance(cc, WristParams):
+    if case.gyro_imus is not None and isinstance(cc, WristParams):
         cc = CCPlant(cc)  # the gyros read the CC plant's own equations of motion
     gc = _gravity_control(case, controller)
     result = simulate_rig(
         plant(cc) if plant is not None and isinstance(cc, WristParams) else cc,
         controller if gc is None else gc, path, rig, case.duration, disturbance,
         motion_start=case.reference.t0, progress=progress, imus=case.gyro_imus,
+        model=case.model,
     )  # fmt: skip
     if gc is None:
         return result
@@ -243,7 +250,8 @@ def case_rig(case: Case) -> RigSettings | None:
 
     if _paper_loop(case):
         return None
-    return case.rig or (rig_preset(case.seed) if case.preset == "rig" else ideal_preset())
+    rig = case.rig or (rig_preset(case.seed) if case.preset == "rig" else ideal_preset())
+    return rig if case.feedback == rig.feedback else replace(rig, feedback=case.feedback)
 
 
 def case_plant(case: Case) -> WristParams | Plant:
@@ -274,11 +282,12 @@ def circle_direction_rmse(result: SimResult, case: Case) -> float | None:
 
 
 def check_gyro_case(case: Case, compiled: bool = False) -> None:
-    """Refuse a case whose gyro damping has no place to run (ConfigError): the paper's
-    continuous-time loop, an exported C controller (``compiled``), a design other than the
-    robust ones, a model without the hand."""
+    """Refuse a case whose gyro damping or IMU feedback has no place to run (ConfigError): the
+    paper's continuous-time loop, an exported C controller (``compiled``), a design other than
+    the robust ones (damping), a model without the hand, a rig without steppers (feedback)."""
     from softwrist.simulation.controllers import DEFAULT_CONTROLLER, check_gyro_damping
 
+    _check_feedback(case, compiled)
     if case.gyro_damping is None:
         return
     if _paper_loop(case) or compiled:
@@ -290,6 +299,28 @@ def check_gyro_case(case: Case, compiled: bool = False) -> None:
     if case.model.payload is None:
         raise ConfigError("gyro damping needs the hand on the controller's model (--payload): "
                           "the bare wrist has no S-bend mode")  # fmt: skip
+
+
+def _check_feedback(case: Case, compiled: bool) -> None:
+    """Refuse IMU feedback where it has nothing to run on (ConfigError): the paper's loop or an
+    exported C controller, a rig without stepper motors (the estimator reads their step
+    counts), a controller's model without the hand (the estimator's load model)."""
+    from softwrist.simulation.rig import FEEDBACKS
+    from softwrist.simulation.sensors.imu_feed import check_imu_feedback
+
+    if case.feedback not in FEEDBACKS:
+        raise ConfigError(f"feedback {case.feedback!r}; allowed: {', '.join(FEEDBACKS)}")
+    if case.feedback == "camera":
+        return
+    if _paper_loop(case) or compiled:
+        raise ConfigError("--feedback imu runs in the rig loop with the Python design: use "
+                          "--preset rig and --backend python")  # fmt: skip
+    rig, imus = case_rig(case), case.gyro_imus
+    assert rig is not None and imus is not None  # the rig loop; the feedback's IMUs
+    check_imu_feedback(imus, rig)
+    if case.model.payload is None:
+        raise ConfigError("--feedback imu needs the hand on the controller's model (--payload): "
+                          "the estimator's load model is the hand's")  # fmt: skip
 
 
 def run_case(

@@ -51,10 +51,10 @@ class GyroFeed:
         self.plant, self.sensors = plant, sensors
         self.imus = OnboardImus(plant.params, sensors)
 
-    def read(self, t: float, drive: Drive) -> tuple[FloatArray, FloatArray | None]:
-        """One measured sample at time ``t`` [s] under ``drive`` (the CC plant's u''): the hand
-        gyro (3,) and the socket gyro (3,) or None where none is fitted [rad/s], each in its
-        IMU's frame."""
+    def sample(self, t: float, drive: Drive) -> dict[str, tuple[FloatArray, FloatArray]]:
+        """One measured sample of every IMU at time ``t`` [s] under ``drive`` (the CC plant's
+        u''): {where: (gyro (3,) [rad/s], accelerometer (3,) [m/s^2])}, each in its IMU's
+        frame."""
         if self._twin:
             truth = self.plant.imu_truth()  # type: ignore[attr-defined]
             rows = {"hand": (truth[0], truth[1]), "base": (truth[2], truth[3])}
@@ -62,8 +62,15 @@ class GyroFeed:
             assert isinstance(self.plant, CCPlant)
             u, ud, udd = cc_plant_jet(self.plant, t, drive)
             rows = {w: (x.gyro[0], x.accel[0]) for w, x in self.imus.truth(t, u, ud, udd).items()}
-        out: dict[str, FloatArray] = {}
+        out: dict[str, tuple[FloatArray, FloatArray]] = {}
         for where, sampler in self.imus.samplers.items():
-            g, a = rows[where]
-            out[where] = sampler.measure(g, a)[0][0]
-        return out["hand"], out.get("base")
+            g, a = sampler.measure(*rows[where])
+            out[where] = (g[0], a[0])
+        return out
+
+    def read(self, t: float, drive: Drive) -> tuple[FloatArray, FloatArray | None]:
+        """The gyros of one :meth:`sample`: the hand's (3,) and the socket's (3,) or None where
+        none is fitted [rad/s]."""
+        out = self.sample(t, drive)
+        base = out.get("base")
+        return out["hand"][0], None if base is None else base[0]
