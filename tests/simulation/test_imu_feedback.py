@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from softwrist.cli.main import main
 from softwrist.control.command import Frame
 from softwrist.control.paths import LinePath
 from softwrist.control.reference import Reference
@@ -109,3 +112,14 @@ def test_imu_feedback_refuses_an_ideal_tension_source() -> None:
 def test_a_rig_names_its_feedback() -> None:
     with pytest.raises(ConfigError, match="rig.feedback"):
         RigSettings(feedback="lidar")
+
+
+def test_simulate_records_the_feedback_source(tmp_path: Path) -> None:
+    """``softwrist simulate --feedback imu`` runs and says so in metrics.json; the default run
+    says camera."""
+    for source in ("imu", "camera"):
+        out = tmp_path / source
+        argv = ["simulate", "--preset", "rig", "--payload", "--duration", "0.2", "--no-plots",
+                "--feedback", source, "--out", str(out)]  # fmt: skip
+        assert main(argv) == 0
+        assert json.loads((out / "metrics.json").read_text())["feedback"] == source
