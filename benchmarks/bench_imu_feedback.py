@@ -20,6 +20,14 @@ from MuJoCo's own gyro and accelerometer sensors on the twin and from the kinema
 plant, every 1 ms; the motor step counts are the steppers'.
 
     .venv/bin/python benchmarks/bench_imu_feedback.py [--hold S] [--write-figures]
+    .venv/bin/python benchmarks/bench_imu_feedback.py --statics [--write-figures]
+
+``--statics``: why the estimate is off where it is. With gravity off (every preset) nothing in
+the socket or the hand measures the bend absolutely but the tendons: the estimator's only anchor
+is the model's statics of the step counts (``quasi_static_bending``, the bend at which the motors'
+travel holds the controller's model). Per plant: the camera-fed move and hold (5 s, the gyro
+damping on, so the undamped twin comes to rest), then that statics of the motors' final travel
+against the plant's true bend at the end: the bias an estimate anchored on the model inherits.
 
 The eight runs go two at a time; the 60 s twin runs with the IMU feedback cost about 2-3 CPU
 minutes each.
@@ -36,12 +44,14 @@ from typing import Any
 import numpy as np
 
 from figures import load, print_table, sci, write_figure
+from softwrist.control.proprioception import quasi_static_bending
 from softwrist.control.rate_damping import RateDampingSettings
 from softwrist.control.reference import Reference
 from softwrist.io.controller_config import load_controller
 from softwrist.model.params import PayloadParams, WristParams
 from softwrist.simulation.mjcf import twin_preset
 from softwrist.simulation.plant import Drive
+from softwrist.simulation.rig import StepperBank, rig_preset
 from softwrist.simulation.sensors import imu_feed
 from softwrist.simulation.study import Case, run_case
 
@@ -93,13 +103,62 @@ def run(plant: str, feedback: str, springs: float = 1.0, hold: float = 0.0) -> d
     }
 
 
+STATICS_COLUMNS = ["plant", "springs", "true bend at the end [rad]",
+                   "model statics of the step counts [rad]", "difference [rad]"]  # fmt: skip
+STATICS_PLANTS = (("cc", 1.0), ("default", 1.0), ("ideal", 1.0), ("ideal", 0.7))
+
+
+def statics(plant: str, springs: float) -> list[str]:
+    """A ``--statics`` row (module docstring)."""
+    banks: list[StepperBank] = []
+    reset = StepperBank.reset
+
+    def spy(self: StepperBank, travel: Any) -> None:
+        banks.append(self)
+        reset(self, travel)
+
+    StepperBank.reset = spy  # type: ignore[method-assign]
+    cs = load_controller(None)
+    ref = Reference(kind="quintic", target=cs.reference.target, duration=cs.reference.move_time)
+    wrist = replace(HAND, stiffness=springs * HAND.stiffness)
+    case = Case(plant, "ulnar", wrist, HAND, cs.controller, ref, 5.0, preset="rig",
+                twin=None if plant == "cc" else twin_preset(plant),
+                gyro_damping=RateDampingSettings(zeta=ZETA))  # fmt: skip
+    r, _ = run_case(case)
+    rig = rig_preset(0)
+    spm, k_t = rig.actuation.stepper.steps_per_metre, rig.actuation.spring.k_t_n_per_m
+    u = np.array([r.ux[-1], r.uy[-1]])
+    steps = np.asarray(banks[-1].travel) * spm
+    model = quasi_static_bending(HAND, steps, spm, k_t, u0=u)
+    label = "CC" if plant == "cc" else f"twin ({plant})"
+    return [label, f"{springs:.1f}x", f"{np.hypot(*u):.4f}", f"{np.hypot(*model):.4f}",
+            sci(float(np.linalg.norm(model - u)))]  # fmt: skip
+
+
 def main() -> None:
     """Run (a) and (b), print the tables (and write the figure)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--hold", type=float, default=60.0, help="hold after the move [s]")
     parser.add_argument("--write-figures", action="store_true")
+    parser.add_argument("--statics", action="store_true", help="the model statics' bias only")
     args = parser.parse_args()
     start = load()
+    if args.statics:
+        with ProcessPoolExecutor(2) as pool:
+            srows = list(pool.map(statics, *zip(*STATICS_PLANTS, strict=True)))
+        print_table(STATICS_COLUMNS, srows)
+        if args.write_figures:
+            values = {f"{p}_{round(10 * k):02d}": r[-1]
+                      for (p, k), r in zip(STATICS_PLANTS, srows, strict=True)}  # fmt: skip
+            path = write_figure(
+                "imu-feedback-statics", "benchmarks/bench_imu_feedback.py --statics "
+                "--write-figures", values=values, columns=STATICS_COLUMNS, rows=srows,
+                note="camera-fed 35 deg move and hold, 5 s, gyro damping zeta 0.1, rig preset, "
+                "the hand; the controller's model's statics of the motors' final travel",
+                load_at_start=start,
+            )  # fmt: skip
+            print(f"wrote {path}")
+        return
     moves = [(p, f) for p in ("cc", "default") for f in ("camera", "imu")]
     holds = [(k, f) for k in SPRINGS for f in ("camera", "imu")]
     with ProcessPoolExecutor(2) as pool:
