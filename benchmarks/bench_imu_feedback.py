@@ -21,6 +21,7 @@ plant, every 1 ms; the motor step counts are the steppers'.
 
     .venv/bin/python benchmarks/bench_imu_feedback.py [--hold S] [--write-figures]
     .venv/bin/python benchmarks/bench_imu_feedback.py --statics [--write-figures]
+    .venv/bin/python benchmarks/bench_imu_feedback.py --trace [--write-figures]
 
 ``--statics``: why the estimate is off where it is. With gravity off (every preset) nothing in
 the socket or the hand measures the bend absolutely but the tendons: the estimator's only anchor
@@ -28,6 +29,11 @@ is the model's statics of the step counts (``quasi_static_bending``, the bend at
 travel holds the controller's model). Per plant: the camera-fed move and hold (5 s, the gyro
 damping on, so the undamped twin comes to rest), then that statics of the motors' final travel
 against the plant's true bend at the end: the bias an estimate anchored on the model inherits.
+
+``--trace``: how the 0.7x IMU-fed hold of (b) diverges. The estimator's state along the run (its
+public attributes): the estimate's error, the held mass it believes, the load changes its
+innovation test has declared, the norm of its hand-gyro bias and of its hand accelerometer's
+bias, at a few instants.
 
 The eight runs go two at a time; the 60 s twin runs with the IMU feedback cost about 2-3 CPU
 minutes each.
@@ -135,14 +141,59 @@ def statics(plant: str, springs: float) -> list[str]:
             sci(float(np.linalg.norm(model - u)))]  # fmt: skip
 
 
+TRACE_COLUMNS = ["t [s]", "estimate error [rad]", "true bend [rad]", "held mass [kg]",
+                 "load changes", "hand gyro bias [rad/s]", "hand accel bias [m/s^2]"]  # fmt: skip
+TRACE_TIMES = (0.5, 1.5, 3.0, 5.0, 12.0, 20.0, 26.0)
+
+
+def trace() -> list[list[str]]:
+    """The ``--trace`` rows (module docstring)."""
+    rows: list[list[str]] = []
+    read = imu_feed.ImuFeedback.read
+
+    def spy(self: imu_feed.ImuFeedback, t: float, drive: Drive) -> Any:
+        out = read(self, t, drive)
+        due = [x for x in TRACE_TIMES if x <= t + 1e-9 and x > t - 0.01 + 1e-9]
+        if out[0] is not None and due:
+            u, e = self.feed.plant.state()[:2], self.estimator
+            rows.append([f"{t:.2f}", sci(float(np.linalg.norm(out[0].u - u))),
+                         f"{np.hypot(*u):.3f}", f"{e.mass:+.2f}", str(e.load_changes),
+                         sci(float(np.linalg.norm(e.bias_h))),
+                         sci(float(np.linalg.norm(e.accel_bias)))])  # fmt: skip
+        return out
+
+    imu_feed.ImuFeedback.read = spy  # type: ignore[method-assign]
+    cs = load_controller(None)
+    ref = Reference(kind="quintic", target=cs.reference.target, duration=cs.reference.move_time)
+    wrist = replace(HAND, stiffness=0.7 * HAND.stiffness)
+    case = Case("trace", "ulnar", wrist, HAND, cs.controller, ref, max(TRACE_TIMES) + 0.5,
+                preset="rig", twin=twin_preset("ideal"), feedback="imu",
+                gyro_damping=RateDampingSettings(zeta=ZETA))  # fmt: skip
+    run_case(case)
+    return rows
+
+
 def main() -> None:
     """Run (a) and (b), print the tables (and write the figure)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--hold", type=float, default=60.0, help="hold after the move [s]")
     parser.add_argument("--write-figures", action="store_true")
     parser.add_argument("--statics", action="store_true", help="the model statics' bias only")
+    parser.add_argument("--trace", action="store_true", help="the 0.7x IMU-fed hold's estimator")
     args = parser.parse_args()
     start = load()
+    if args.trace:
+        trows = trace()
+        print_table(TRACE_COLUMNS, trows)
+        if args.write_figures:
+            path = write_figure(
+                "imu-feedback-trace", "benchmarks/bench_imu_feedback.py --trace --write-figures",
+                columns=TRACE_COLUMNS, rows=trows, load_at_start=start,
+                note="twin ideal, springs 0.7x, the hand, IMU feedback with gyro damping zeta "
+                "0.1; the estimator's state along the run",
+            )  # fmt: skip
+            print(f"wrote {path}")
+        return
     if args.statics:
         with ProcessPoolExecutor(2) as pool:
             srows = list(pool.map(statics, *zip(*STATICS_PLANTS, strict=True)))

@@ -269,6 +269,9 @@ def plant_twin_cases() -> Iterator[Case]:
                names="--preset rig")  # fmt: skip
     yield Case(cat, "simulate --feedback imu on the paper's loop",
                (*SIM, "--payload", "--feedback", "imu"), names="--preset rig")  # fmt: skip
+    yield Case(cat, "simulate --feedback imu on a moving CC plant",
+               (*SIM, "--preset", "rig", "--payload", "--feedback", "imu", "--forearm",
+                "walking"), names="--plant twin")  # fmt: skip
     yield Case(cat, "simulate --feedback imu with one IMU",
                (*SIM, "--preset", "rig", "--payload", "--feedback", "imu", "--wrist",
                 "{tmp}/w.toml"), (("w.toml", f'{DEFAULT_WRIST}\n[sensors]\nimus = ["hand"]\n'),),

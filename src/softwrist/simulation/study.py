@@ -304,7 +304,8 @@ def check_gyro_case(case: Case, compiled: bool = False) -> None:
 def _check_feedback(case: Case, compiled: bool) -> None:
     """Refuse IMU feedback where it has nothing to run on (ConfigError): the paper's loop or an
     exported C controller, a rig without stepper motors (the estimator reads their step
-    counts), a controller's model without the hand (the estimator's load model)."""
+    counts), a moving base on the CC plant (its IMUs are read on a fixed base), a controller's
+    model without the hand (the estimator's load model)."""
     from softwrist.simulation.rig import FEEDBACKS
     from softwrist.simulation.sensors.imu_feed import check_imu_feedback
 
@@ -318,6 +319,9 @@ def _check_feedback(case: Case, compiled: bool) -> None:
     rig, imus = case_rig(case), case.gyro_imus
     assert rig is not None and imus is not None  # the rig loop; the feedback's IMUs
     check_imu_feedback(imus, rig)
+    if case.forearm is not None and case.twin is None:
+        raise ConfigError("--feedback imu with --forearm runs on the twin (--plant twin): the CC "
+                          "plant's IMUs are read on a fixed base only")  # fmt: skip
     if case.model.payload is None:
         raise ConfigError("--feedback imu needs the hand on the controller's model (--payload): "
                           "the estimator's load model is the hand's")  # fmt: skip
