@@ -123,3 +123,43 @@ def test_simulate_records_the_feedback_source(tmp_path: Path) -> None:
                 "--feedback", source, "--out", str(out)]  # fmt: skip
         assert main(argv) == 0
         assert json.loads((out / "metrics.json").read_text())["feedback"] == source
+
+
+def test_on_the_twin_the_imus_are_mujocos_own_sensors(monkeypatch: pytest.MonkeyPatch) -> None:
+    """On the twin every IMU sample the estimator gets is read from MuJoCo's gyro and
+    accelerometer sensors at the hand and socket sites (one read per controller step), and the
+    twin's true signals reach it through the part's error model (measured != true)."""
+    pytest.importorskip("mujoco")
+    from softwrist.simulation.mjcf import twin_ideal
+    from softwrist.simulation.twin import WristTwin
+
+    sensors = SensorSet(seed=0)
+    twin = WristTwin(HAND, twin_ideal(), imu=(sensors.hand_offset, sensors.base_offset))
+    truths: list[np.ndarray] = []
+    measured: list[np.ndarray] = []
+    truth = WristTwin.imu_truth
+    read = imu_feed.ImuFeedback.read
+
+    def spy_truth(self: WristTwin) -> np.ndarray:
+        out = truth(self)
+        truths.append(out)
+        return out
+
+    def spy_read(self: imu_feed.ImuFeedback, t: float, drive: Drive) -> tuple:  # type: ignore[type-arg]
+        out = read(self, t, drive)
+        measured.append(out[1])
+        return out
+
+    monkeypatch.setattr(WristTwin, "imu_truth", spy_truth)
+    monkeypatch.setattr(imu_feed.ImuFeedback, "read", spy_read)
+    rig = replace(rig_preset(0), feedback="imu")
+    controller = make_controller("robust", HAND, 0.0, rig)
+    simulate_rig(twin, controller, LinePath(MOVE, 0.0), rig, 0.1, imus=sensors, model=HAND)
+    assert len(truths) == len(measured) == 101  # one sample per 1 ms controller step
+    hand_true = np.array([x[0] for x in truths])
+    hand_meas = np.array(measured)
+    assert not np.array_equal(hand_true, hand_meas)
+    # the measurement is the truth within the ICM-42688-P's errors: 0.5 dps (8.7e-3 rad/s) of
+    # bias, 1.25 % cross-axis and 0.5 % scale of rates below 2 rad/s, 5 sigma of 1.5e-3 rad/s
+    # white noise per sample: below 0.05 rad/s
+    assert np.max(np.abs(hand_meas - hand_true)) < 0.05
