@@ -85,6 +85,7 @@ BASE_ARGV: dict[str, tuple[str, ...]] = {
     "run": ("run", "--virtual", "--fast", "--log", "{tmp}/run.csv"),
     "export": ("export", "--design", "paper", "--out", "{tmp}/exp"),
     "campaign": ("campaign", "mismatch", "--out", "{tmp}/camp", "--no-progress"),
+    "tac": ("tac", "--trials", "1", "--workers", "1", "--out", "{tmp}/tac", "--no-plots"),
     "calibrate board": (
         "calibrate",
         "board",
@@ -125,7 +126,7 @@ BASE_ARGV: dict[str, tuple[str, ...]] = {
 #: Commands whose accepted cases would run a simulation, a rig loop, an export (it fetches
 #: DAQP's sources) or a campaign: parsed, not run.
 EXPENSIVE = ("simulate", "reproduce", "run", "export", "campaign", "calibrate camera",
-             "calibrate base")  # fmt: skip
+             "calibrate base", "tac")  # fmt: skip
 SWEEP = ("0", "-1", "nan", "inf", "-inf", "1e308")
 
 #: (command, option) -> the sweep values that are physically valid for it.
@@ -149,6 +150,8 @@ VALID_NUMBERS: dict[tuple[str, str], set[str]] = {
     ("run", "--target"): {"0", "-1"},  # signed in the bending plane (rad)
     ("run", "--start"): {"0"},
     ("run", "--pretension"): {"0"},  # slack tendons are allowed, negative tension is not
+    ("tac", "--seed"): {"0"},
+    ("tac", "--dwell"): {"0"},  # reaching the target completes the trial
 }
 
 

@@ -41,6 +41,7 @@ CATEGORIES = (
     "logs for identify",
     "export options",
     "run options",
+    "tac options",
     "signals",
 )
 
@@ -53,6 +54,7 @@ TRACK = ("track", "--source", "{tmp}/frames", "--out", "{tmp}/poses.csv")
 IDENTIFY = ("identify", "--log", "{tmp}/log.csv", "--out", "{tmp}/fit.toml")
 EXPORT = ("export", "--design", "paper", "--out", "{tmp}/exp")
 CAMPAIGN = ("campaign", "{tmp}/spec.toml", "--out", "{tmp}/camp", "--no-progress")
+TAC = ("tac", "--trials", "1", "--workers", "1", "--out", "{tmp}/tac", "--no-plots")
 
 
 def wrist(key: str, value: str) -> str:
@@ -495,10 +497,56 @@ def run_option_cases() -> Iterator[Case]:
                "{tmp}/run.csv", "--plant-set", "kb=0.4"), names="--plant-set")  # fmt: skip
 
 
+def tac_cases() -> Iterator[Case]:
+    cat = "tac options"
+    for extra, names in (
+        (("--design", "nope"), "nope"),
+        (("--design", "all", "--design", "nope"), "nope"),
+        (("--plant", "moon"), "--plant"),
+        (("--twin", "ideal"), "--plant twin"),
+        (("--twin-set", "friction=0.1"), "--plant twin"),
+        (("--plant", "twin", "--twin-set", "friction=-1"), "twin.friction"),
+        (("--trials", "0"), "--trials"),
+        (("--trials", "1.5"), "--trials"),
+        (("--distances", "50"), "--distances"),
+        (("--distances", "15,abc"), "--distances"),
+        (("--distances", "0"), "--distances"),
+        (("--sizes", "nan"), "--sizes"),
+        (("--sizes", "30"), "--sizes"),
+        (("--dwell", "-1"), "--dwell"),
+        (("--timeout", "0"), "--timeout"),
+        (("--timeout", "1e9"), "--timeout"),
+        (("--dwell", "2", "--timeout", "1"), "--timeout"),
+        (("--seed", "-1"), "--seed"),
+        (("--workers", "0"), "--workers"),
+        (("--user", "slow"), "--user"),
+        (("--user", "{tmp}/none.toml"), "none.toml"),
+        (("--wrist", "{tmp}/none.toml"), "none.toml"),
+    ):
+        yield Case(cat, f"tac {' '.join(extra)}", (*TAC, *extra), names=names)
+    for body, names in (
+        ("effort = 2.0\n", "user.effort"),
+        ("effort = nan\n", "user.effort"),
+        ("effort = '0.5'\n", "user.effort"),
+        ("effort = true\n", "user.effort"),
+        ("colour = 1\n", "colour"),
+        ("[decoder]\ngain = 0\n", "decoder.gain"),
+        ("[decoder]\ndelay = 5\n", "decoder.delay"),
+        ("[decoder]\nwindow = 1\n", "decoder.window"),
+        ("[emg]\ncv = -0.1\n", "emg.cv"),
+        ("[emg]\ntau_act = inf\n", "emg.tau_act"),
+        ("emg = 3\n", "[emg]"),
+        ("effort = \n", "invalid TOML"),
+    ):
+        yield Case(cat, f"tac --user file {body.strip()!r}", (*TAC, "--user", "{tmp}/u.toml"),
+                   (("u.toml", body),), names=names)  # fmt: skip
+
+
 def all_cases() -> list[Case]:
     """Every case of the table (ids unique)."""
     cases = [*wrist_file_cases(), *tendon_cases(), *plant_twin_cases(), *campaign_cases(),
-             *source_cases(), *identify_cases(), *export_cases(), *run_option_cases()]  # fmt: skip
+             *source_cases(), *identify_cases(), *export_cases(), *run_option_cases(),
+             *tac_cases()]  # fmt: skip
     assert len({c.id for c in cases}) == len(cases)
     return cases
 

@@ -166,8 +166,9 @@ def _result(t: np.ndarray, u: np.ndarray, u_ref: np.ndarray) -> SimResult:
 
 
 def test_trial_score_of_a_known_run() -> None:
-    """A ramp into the target at a known time, held: completion at the entry time, the lag and
-    ringing of a constant offset, and a ringing run counted as diverged."""
+    """A ramp into the target at a known time, held: completion at the entry time, the lag of
+    a constant offset and no ringing (a steady offset, even beyond the ringing bound, is a
+    static error, not an oscillation), and a ringing run counted as diverged."""
     trial = TargetTrial((0.3, 0.0), tolerance=0.05, dwell=0.5, timeout=4.0)
     t = np.linspace(0.0, 4.0, 4001)
     x = np.minimum(0.3 * t, 0.3)  # enters the target at t = 0.25 / 0.3 s
@@ -176,7 +177,10 @@ def test_trial_score_of_a_known_run() -> None:
     s = score_trial(_result(t, u, ref), trial)
     assert s.completed and not s.diverged
     assert s.time_to_target == pytest.approx(0.25 / 0.3, abs=1e-3)
-    assert s.max_lag == pytest.approx(0.01) and s.ringing == pytest.approx(0.01)
+    assert s.max_lag == pytest.approx(0.01) and s.ringing == pytest.approx(0.0, abs=1e-12)
+    offset = score_trial(_result(t, u, u + np.array([0.0, math.radians(3.0)])), trial)
+    assert offset.completed and not offset.diverged
+    assert offset.max_lag == pytest.approx(math.radians(3.0)) and offset.ringing < 1e-12
     ring = u + np.column_stack([0.1 * np.sin(2 * np.pi * 3 * t), np.zeros_like(t)])
     s = score_trial(_result(t, ring, u), trial)
     assert s.diverged and not s.completed  # RMS 0.1 / sqrt(2) rad > 2 degrees

@@ -74,7 +74,8 @@ def check_extras(args: argparse.Namespace) -> None:
     fmt, design = getattr(args, "format", None), getattr(args, "design", None)
     if fmt in FORMAT_EXTRAS:
         require_extra(FORMAT_EXTRAS[fmt], f"--format {fmt}")
-    if design in DESIGN_EXTRAS:
-        require_extra(DESIGN_EXTRAS[design], f"--design {design}")
+    for name in design if isinstance(design, list) else [design]:  # repeatable in tac
+        if name in DESIGN_EXTRAS:
+            require_extra(DESIGN_EXTRAS[name], f"--design {name}")
     if getattr(args, "ros", None):
         require_extra("ros", "--ros")

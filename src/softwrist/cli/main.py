@@ -40,6 +40,7 @@ SUBCOMMANDS = (
     "run",
     "export",
     "campaign",
+    "tac",
     "twin",
     "rerun",
 )

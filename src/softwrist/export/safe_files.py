@@ -97,7 +97,7 @@ def refuse_symlinks(root: Path, names: Iterable[str]) -> None:
 def _refuse_link(path: Path) -> None:
     if path.is_symlink():
         raise ConfigError(
-            f"{path} is a symbolic link: the export writes nothing through a link "
+            f"{path} is a symbolic link: nothing is written through a link "
             "(remove it or choose another --out)"
         )
 

@@ -88,8 +88,9 @@ class TrialScore:
     max_lag : float
         Largest distance [rad] of the wrist from the live reference, |u - u_ref|.
     ringing : float
-        RMS of |u - u_ref| [rad] over the trial's second half (the user holds the target:
-        what is left is the loop's own oscillation).
+        RMS [rad] of u - u_ref about its mean over the trial's second half (the user holds
+        the target: what is left is the loop's own oscillation; a steady offset of the wrist
+        from the reference, a design's static error, is not ringing).
     peak_error : float
         Largest distance [rad] of the wrist from the target after the completed dwell began
         (the overshoot and any oscillation while held; NaN if not completed).
@@ -129,8 +130,10 @@ def score_trial(result: SimResult, trial: TargetTrial) -> TrialScore:
     ref = result.u_ref
     dist = np.hypot(result.ux - ref[:, 0], result.uy - ref[:, 1])
     lag = float(dist.max())
-    late = dist[result.t >= 0.5 * trial.timeout]
-    ringing = float(np.sqrt(np.mean(late**2))) if late.size else math.nan
+    gap = np.column_stack([result.ux - ref[:, 0], result.uy - ref[:, 1]])
+    late = gap[result.t >= 0.5 * trial.timeout]
+    wobble = late - late.mean(axis=0) if late.size else late
+    ringing = float(np.sqrt(np.mean(np.sum(wobble**2, axis=1)))) if late.size else math.nan
     diverged = result.diverged_at is not None or lag > LAG_DIVERGED_RAD
     diverged = diverged or ringing > RINGING_DIVERGED_RAD
     done, when = False, math.nan
