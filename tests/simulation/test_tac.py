@@ -16,7 +16,8 @@ import pytest
 from softwrist.errors import ConfigError
 from softwrist.model.params import WristParams
 from softwrist.simulation.study import with_payload
-from softwrist.simulation.user import UserSettings
+from softwrist.simulation.user import TrialScore, UserSettings
+from softwrist.simulation.user.live import Preview
 from softwrist.simulation.user.tac import (
     TacOutcome,
     TacTask,
@@ -105,3 +106,45 @@ def test_default_design_completes_a_trial_on_the_twin() -> None:
     assert o.ringing < math.radians(0.5)
     # the path kept for the plots ends near the target
     assert math.dist(o.path[-1], trial.target) < trial.tolerance
+
+
+def _trial(
+    design: str, k: int, user: UserSettings, preview: Preview = "extrapolate", hand: bool = True
+) -> TrialScore:
+    from softwrist.simulation.controllers import make_controller
+    from softwrist.simulation.rig import rig_preset
+    from softwrist.simulation.user import run_trial
+
+    trial = tac_trials(np.random.default_rng(23), 12)[k]
+    wrist = with_payload(WristParams(), hand)
+    rig = rig_preset(trial.seed)
+    gamma = math.atan2(trial.target[1], trial.target[0])
+    design_ = make_controller(design, wrist, gamma, rig=rig)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, score = run_trial(design_, wrist, rig, trial, preview, math.radians(45.0), user)
+    return score
+
+
+def test_the_papers_static_offset_is_not_ringing() -> None:
+    """docs/user.md, Section 5: the paper's design on trial 5 of the draw sits degrees off the
+    live reference (its static error on the rig preset, which the user aims out) without
+    oscillating about it: completed, not diverged."""
+    s = _trial("paper", 5, UserSettings())
+    assert s.max_lag > math.radians(2.0)
+    assert s.ringing < math.radians(0.5)
+    assert s.completed and not s.diverged
+
+
+def test_pi_travel_rings_in_the_fast_users_loop_not_from_the_preview() -> None:
+    """docs/user.md, Section 5: pi-travel with the fast user rings at the hand's mode whether
+    the live reference is extrapolated or held (it previews nothing), and not without the
+    hand."""
+    from softwrist.simulation.user import fast_user
+
+    previews: tuple[Preview, ...] = ("extrapolate", "hold")
+    for preview in previews:
+        s = _trial("pi-travel", 0, fast_user(), preview)
+        assert s.diverged and s.ringing > math.radians(2.0)
+    light = _trial("pi-travel", 0, fast_user(), hand=False)
+    assert light.completed and not light.diverged and light.ringing < math.radians(1.0)
