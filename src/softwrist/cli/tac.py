@@ -1,8 +1,8 @@
 """``softwrist tac``: the Target Achievement Control test with a simulated myoelectric user.
 
 Each design runs the same trials (targets in the 2-D bending space at a few distances and
-sizes, a dwell, a timeout; :mod:`softwrist.simulation.user.tac`) on the rig preset with the
-hand, on the CC plant or the MuJoCo twin, spread over ``--workers`` processes. Per design it
+sizes, a dwell, a timeout) on the rig preset with the hand, on the CC plant or the MuJoCo
+twin, spread over ``--workers`` processes. Per design it
 prints and writes the completion rate, the median completion time, path efficiency and
 overshoot and the diverged count (DIR/summary.json), every trial (DIR/trials.csv) and, unless
 ``--no-plots``, each design's paths in the bending plane and a bar chart (docs/user.md).
