@@ -12,8 +12,8 @@ present pose), the default design planning on the extrapolated preview (the desi
 issue 23: the reference not announced live), the paper's design and the ``pi-travel``
 baseline (the planar paper design in the target's plane). Columns: diverged (the run's
 divergence, the wrist 15 degrees off the live reference, or ringing above 2 degrees),
-completed, median time to target and median ringing (RMS of |u - u_ref| over the second
-half). ``--write-figures`` writes ``docs/figures/live-user.json`` (docs/user.md).
+completed, median time to target and median ringing (RMS of u - u_ref about its mean over
+the second half). ``--write-figures`` writes ``docs/figures/live-user.json`` (docs/user.md).
 """
 
 from __future__ import annotations
