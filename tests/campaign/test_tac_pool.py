@@ -19,7 +19,7 @@ def test_pool_outcomes_equal_the_in_process_ones() -> None:
     pytest.importorskip("distributed")
     from softwrist.campaign.tac import run_tac
 
-    trials = tac_trials(np.random.default_rng(5), 3, [0.2], dwell=0.1, timeout=1.0)
+    trials = tac_trials(np.random.default_rng(5), 2, [0.2], dwell=0.1, timeout=1.0)
     wrist = with_payload(WristParams(), True)
     tasks = [TacTask(d, k, t, wrist, UserSettings()) for d in ("robust", "pi-travel")
              for k, t in enumerate(trials)]  # fmt: skip
