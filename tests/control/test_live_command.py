@@ -1,5 +1,6 @@
-"""Live commands: velocity integrated in closed form, poses held or approached at a speed, the
-bending limit, the held preview, and pushes from threads while the path is read."""
+"""Live commands: velocity integrated in closed form, poses held or followed through the
+shaper (its plan, continuous across every switch), the bending limit, the held preview, and
+pushes from threads while the path is read."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import pytest
 
 from softwrist.control.live_command import LiveCommand, LiveCommands
 from softwrist.control.live_preview import held_preview, is_live
+from softwrist.control.target_shaper import ShaperLimits, TargetShaper
 from softwrist.errors import ConfigError
 
 
@@ -44,21 +46,52 @@ def test_a_pose_is_held_and_its_rate_is_zero() -> None:
     assert np.allclose(pu, (-0.2, 0.4)) and np.all(pud == 0.0)
 
 
-def test_a_pose_is_approached_in_a_straight_line_at_the_pose_rate() -> None:
-    path = LiveCommands(1.0, pose_rate=0.5)
-    path.pose(1.0, (0.3, 0.4))  # 0.5 rad away: 1 s at 0.5 rad/s
-    u, ud, _ = path(np.array([1.0, 1.5, 2.0, 3.0]))
-    assert np.allclose(u, [[0, 0], [0.15, 0.2], [0.3, 0.4], [0.3, 0.4]], atol=1e-15)
-    assert np.allclose(ud[1], (0.3, 0.4)) and np.all(ud[2:] == 0.0)
-    # a new command ends the approach where it was: from (0.15, 0.2) at t = 1.5
-    path.velocity(1.5, (0.0, 0.0))
-    u, ud, _ = path(np.array([1.5, 4.0]))
-    assert np.allclose(u, [[0.15, 0.2], [0.15, 0.2]]) and np.all(ud == 0.0)
-    # a velocity command after an approach that ended starts from the target
-    path.pose(2.0, (0.0, 0.2))  # 0.15 away: reached at 2.3
-    path.velocity(3.0, (0.1, 0.0))
-    u, _, _ = path(np.array([2.3, 3.0, 3.5]))
-    assert np.allclose(u, [[0.0, 0.2], [0.0, 0.2], [0.05, 0.2]])
+LIMITS = ShaperLimits(velocity=1.0, acceleration=5.0, jerk=100.0, braking=2.0, bend_max=1.0)
+
+
+def test_a_pose_through_the_shaper_is_the_shapers_plan_and_is_previewed() -> None:
+    """From rest a shaped pose is what a shaper of its own plans for that target at that time
+    (the shaper is the one way a target is followed), and the path says it is not live while
+    the plan is in force: its future is the plan, a preview."""
+    path = LiveCommands(1.0, shaper=TargetShaper(LIMITS))
+    path.pose(1.0, (0.3, 0.4))
+    alone = TargetShaper(LIMITS)
+    alone.command(1.0, (0.3, 0.4))
+    t = np.linspace(0.0, 3.0, 301)
+    for a, b in zip(path(t), alone(t), strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)
+    assert not is_live(path)
+    assert np.allclose(path(np.array([3.0]))[0], (0.3, 0.4))
+    path.velocity(3.0, (0.1, 0.0))  # a velocity command: integrated, the preview held again
+    assert is_live(path)
+    assert np.allclose(path(np.array([3.5]))[0], (0.35, 0.4))
+
+
+def test_a_switch_between_commands_is_continuous_in_pose_velocity_and_acceleration() -> None:
+    """A pose while a velocity command is in force, a new pose mid-move, then a velocity
+    command mid-move: the path's pose is continuous everywhere, its rate and acceleration are
+    where the shaper takes over (the finite difference of the pose across each switch)."""
+    path = LiveCommands(1.0, shaper=TargetShaper(LIMITS))
+    path.velocity(0.0, (0.2, -0.1))
+    path.pose(0.5, (-0.3, 0.5))  # from (0.1, -0.05) moving at (0.2, -0.1)
+    path.pose(0.8, (0.4, 0.2))  # mid-move
+    path.velocity(1.1, (0.0, 0.3))  # mid-move again: from where the plan is, at that rate
+    h = 1e-6
+    for ts in (0.5, 0.8):
+        u, ud, udd = path(np.array([ts - h, ts, ts + h]))
+        np.testing.assert_allclose(u[2] - u[0], 2 * h * ud[1], atol=1e-9)
+        np.testing.assert_allclose(ud[2] - ud[0], 2 * h * udd[1], atol=1e-5)
+    u, ud, _ = path(np.array([0.5 - h, 0.5]))
+    np.testing.assert_allclose(ud[1], (0.2, -0.1), atol=1e-9)  # the velocity command's rate
+    u, ud, _ = path(np.array([1.1 - h, 1.1, 1.6]))
+    np.testing.assert_allclose(u[1], u[0], atol=1e-5)  # continuous into the velocity command
+    np.testing.assert_allclose(u[2], u[1] + 0.5 * np.array([0.0, 0.3]), atol=1e-12)
+    assert path.received == 4 and path.now[0] == 1.1
+
+
+def test_a_shaper_wider_than_the_path_is_refused() -> None:
+    with pytest.raises(ConfigError, match="bend_max"):
+        LiveCommands(0.5, shaper=TargetShaper(LIMITS))
 
 
 def test_the_bending_limit_stops_the_pose_radially() -> None:
@@ -82,8 +115,6 @@ def test_commands_are_validated() -> None:
         LiveCommand(0.0, "pose", (math.nan, 0.0))
     with pytest.raises(ConfigError, match="bend_max"):
         LiveCommands(0.0)
-    with pytest.raises(ConfigError, match="pose_rate"):
-        LiveCommands(0.5, pose_rate=-1.0)
 
 
 def test_an_early_stamp_takes_effect_at_the_newest_time() -> None:

@@ -3,12 +3,14 @@ the ROS ones): imported by name, the test folder being on the path."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from softwrist.cli.run_controllers import make_controller
+from softwrist.control.live_command import LiveCommands, shaped_commands
 from softwrist.control.reference import Reference
 from softwrist.hardware.camera_model import (
     default_base_path,
@@ -20,7 +22,14 @@ from softwrist.hardware.camera_model import (
 )
 from softwrist.hardware.host_commander import HostCommander
 from softwrist.hardware.live_sources import LiveDrive, live_result
-from softwrist.hardware.loop import Clock, LoopConfig, RigLoop, RunOutcome, SimulatedClock
+from softwrist.hardware.loop import (
+    POSE_MARGIN,
+    Clock,
+    LoopConfig,
+    RigLoop,
+    RunOutcome,
+    SimulatedClock,
+)
 from softwrist.hardware.safety import SafetyLimits
 from softwrist.hardware.serial_link import LinkConfig
 from softwrist.hardware.tracking import ArcTracker
@@ -29,6 +38,16 @@ from softwrist.io.config import load_wrist
 from softwrist.io.rig_log import RigLogWriter, read_rig_log
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.simulation.results import SimResult
+
+#: The loop's bending limit less its pose margin [rad]: where a live path stops.
+BEND_MAX = math.pi / 4 - POSE_MARGIN
+
+
+def shaped_path() -> LiveCommands:
+    """The live path ``softwrist run --live`` makes on the virtual rig at its defaults: target
+    poses through the shaper of the default wrist, motors and tendons (the ones :func:`live_run`
+    simulates)."""
+    return shaped_commands(load_wrist(), StepperConfig(), TendonSpringConfig(), BEND_MAX)
 
 
 class GatedClock(SimulatedClock):

@@ -1,6 +1,7 @@
 """Live command sources end to end: an EMG front-end's ``$U`` frames on a real pseudo-terminal,
 a recorded command file through ``softwrist run --live file:``, and the Python API drive the
-virtual rig through a TAC trial, scored by :func:`score_trial`."""
+virtual rig through a TAC trial, scored by :func:`score_trial`; a target pose from any of them
+goes through the shaper."""
 
 from __future__ import annotations
 
@@ -12,13 +13,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from live_rig import GatedClock, live_run
+from live_rig import BEND_MAX, GatedClock, live_run, shaped_path
 
 from softwrist.cli.main import main
 from softwrist.control.live_command import LiveCommand, LiveCommands
+from softwrist.control.target_shaper import TargetShaper, shaper_limits
 from softwrist.hardware import codec
 from softwrist.hardware.live_sources import (
-    POSE_RATE_RAD_S,
     FileReplay,
     LiveDrive,
     SerialCommands,
@@ -27,10 +28,10 @@ from softwrist.hardware.live_sources import (
 )
 from softwrist.hardware.loop import RigLoop
 from softwrist.io.command_file import write_command_file
+from softwrist.io.config import load_wrist
 from softwrist.io.rig_log import read_rig_log
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.simulation.user import MyoelectricUser, TargetTrial, UserSettings, score_trial
-
-BEND_MAX = math.pi / 4 - 0.03  # the loop's bending limit less its pose margin [rad]
 
 
 def _trial(distance_deg: float, azimuth_deg: float, **kw: float) -> TargetTrial:
@@ -137,7 +138,7 @@ def test_a_recorded_command_file_replays_a_tac_trial_through_the_cli(tmp_path: P
     status = main(["run", "--virtual", "--fast", "--duration", str(trial.timeout), "--live",
                    f"file:{cmd}", "--log", str(log)])  # fmt: skip
     assert status == 0
-    truth = LiveCommands(BEND_MAX, pose_rate=POSE_RATE_RAD_S)  # the path the file makes
+    truth = shaped_path()  # the path the file makes
     for c in commands:
         truth.push(c)
     result = live_result(read_rig_log(log), truth)
@@ -149,10 +150,44 @@ def test_a_recorded_command_file_replays_a_tac_trial_through_the_cli(tmp_path: P
     assert 0.25 < score.time_to_target < 1.7 + 0.5
 
 
+def test_two_target_poses_in_a_command_file_are_followed_through_the_shaper(
+    tmp_path: Path,
+) -> None:
+    """``softwrist run --virtual --fast --live file:CMD.csv`` of two target poses, the second
+    while the wrist still moves to the first: the reference the loop logged is the plan a
+    shaper of its own makes for those targets at those times, its bounds from
+    :func:`shaper_limits` for the run's wrist, motors and tendons; its rate stays within them,
+    and the wrist gets to the second target."""
+    first, second = (0.35, 0.0), (-0.2, 0.0)  # in the loop's plane (gamma = 0): alpha = ux
+    cmd = tmp_path / "commands.csv"
+    write_command_file(cmd, [LiveCommand(0.2, "pose", first), LiveCommand(0.45, "pose", second)])
+    log = tmp_path / "run.csv"
+    status = main(["run", "--virtual", "--fast", "--duration", "2.5", "--live", f"file:{cmd}",
+                   "--log", str(log)])  # fmt: skip
+    assert status == 0
+    limits = shaper_limits(load_wrist(), StepperConfig(), TendonSpringConfig(), BEND_MAX)
+    truth = TargetShaper(limits)
+    truth.command(0.2, first)
+    truth.command(0.45, second)
+    result = read_rig_log(log)
+    u, ud, _ = truth(result.t)
+    assert np.allclose(result.alpha_ref, u[:, 0], rtol=0, atol=1e-8)  # the log's 8 decimals
+    assert np.allclose(result.alpha_dot_ref, ud[:, 0], rtol=0, atol=1e-8)
+    assert np.all(result.alpha_ref[result.t < 0.2] == 0.0)
+    moving = (result.t > 0.2) & (result.t < 0.45)
+    assert np.all(result.alpha_dot_ref[moving] > 0.0)  # on its way to the first
+    # the per-axis rate in the tendons' frame (at 225 degrees: ux' / sqrt 2 on each axis)
+    rate = np.abs(result.alpha_dot_ref) * abs(math.cos(limits.frame))
+    assert 0.5 * limits.velocity < rate.max() <= limits.velocity + 1e-8
+    late = result.t > 2.0
+    assert np.allclose(result.alpha_ref[late], second[0], atol=1e-8)
+    assert np.all(np.abs(result.ux[late] - second[0]) < math.radians(2.0))
+
+
 def test_python_api_commands_drive_the_loop(tmp_path: Path) -> None:
     """:meth:`LiveDrive.command` from the loop's clock: a target pose at 0.2 s, held."""
     trial = _trial(20.0, 135.0, timeout=2.5)
-    drive = LiveDrive(LiveCommands(BEND_MAX, pose_rate=POSE_RATE_RAD_S))
+    drive = LiveDrive(shaped_path())
     sent: list[float] = []
 
     def gate(t: float) -> None:
@@ -214,7 +249,7 @@ def test_a_live_path_off_the_loops_plane_is_held_to_the_bending_limit(tmp_path: 
     0.3 rad limit: the tracked |u| crossing the limit stops the run safely."""
     from softwrist.hardware.safety import SafetyLimits
 
-    drive = LiveDrive(LiveCommands(BEND_MAX, pose_rate=POSE_RATE_RAD_S))
+    drive = LiveDrive(shaped_path())
     gate_done: list[float] = []
 
     def gate(t: float) -> None:

@@ -25,7 +25,9 @@ constant-curvature wrist.
 ``--live SOURCE`` replaces the ``--target`` move by live commands, target poses or velocity
 commands in (ux, uy) with no preview (docs/live.md): ``ros`` (the bridge's ``live_pose`` and
 ``live_velocity`` topics), ``serial:PORT`` (an EMG front-end's ``$U`` frames) or
-``file:PATH`` (a recorded CSV of ``t,kind,ux,uy`` replayed against the loop's clock).
+``file:PATH`` (a recorded CSV of ``t,kind,ux,uy`` replayed against the loop's clock); a
+target pose is followed by the online shaper, its bounds from the wrist, the motors and the
+tendons (docs/shaper.md), a velocity command integrated.
 
 ``--onboard`` runs the controller on the board (protocol version 3, ``firmware/arm``): the
 exported paper design at 1 kHz on the board's clock, the host only tracking the marker and
@@ -58,7 +60,7 @@ from softwrist.cli.run_options import (
     virtual_wrist,
 )
 from softwrist.cli.run_report import log_meta, report
-from softwrist.control.live_command import LiveCommands
+from softwrist.control.live_command import shaped_commands
 from softwrist.control.reference import Reference
 from softwrist.hardware.camera_model import (
     default_base_path,
@@ -72,7 +74,6 @@ from softwrist.hardware.emulated_controller import board_controller
 from softwrist.hardware.host_commander import HostCommander
 from softwrist.hardware.live import CameraThread, HardwareRig
 from softwrist.hardware.live_sources import (
-    POSE_RATE_RAD_S,
     CommandSource,
     FileReplay,
     LiveDrive,
@@ -146,7 +147,7 @@ def _execute(
         )
         commander, design = HostCommander(ctrl, cfg.rate_hz), args.design
     bridge = RosBridge(model.length, args.ros) if args.ros else None
-    drive = _live_drive(args, cfg)
+    drive = _live_drive(args, cfg, model)
     log = RigLogWriter(args.log, model.tendons.labels, log_meta(args, model, cfg, design),
                        command=invocation(args))  # fmt: skip
     try:
@@ -168,12 +169,14 @@ def _execute(
             bridge.close()
 
 
-def _live_drive(args: argparse.Namespace, cfg: LoopConfig) -> LiveDrive | None:
-    """The live path of ``--live`` and its source (the ROS bridge feeds it itself)."""
+def _live_drive(args: argparse.Namespace, cfg: LoopConfig, model: WristParams) -> LiveDrive | None:
+    """The live path of ``--live`` and its source (the ROS bridge feeds it itself): a target
+    pose is followed by the shaper, its bounds from the run's wrist (its hand), motors and
+    tendons, its bending limit the loop's less its margin."""
     if args.live is None:
         return None
     kind, where = live_source(args.live)
-    path = LiveCommands(cfg.limits.alpha_max - POSE_MARGIN, pose_rate=POSE_RATE_RAD_S)
+    path = shaped_commands(model, cfg.stepper, cfg.spring, cfg.limits.alpha_max - POSE_MARGIN)
     sources: list[CommandSource] = []
     if kind == "file":
         sources.append(FileReplay(args.live_commands))

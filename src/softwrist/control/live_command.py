@@ -4,26 +4,28 @@ A live source (a Python caller, a ROS 2 topic, an EMG front-end on a serial line
 command file) gives the wrist commands as they come, each a :class:`LiveCommand` stamped
 with its arrival time on the loop's clock:
 
-* ``"pose"``: a target pose u* (2,) [rad], held until the next command: the path steps to it
-  (what the user wants, not a motion; a shaper between the command and the design makes the
-  motion of it) or, with ``pose_rate`` v [rad/s], goes to it in a straight line at that speed,
-
-      u(t) = u_k + min(v (t - t_k), d) (u* - u_k) / d,   d = |u* - u_k|,
-
-  then holds it (a stepper-driven wrist answers a 0.4 rad step with a ringing the ramp
-  avoids: ``docs/live.md``);
+* ``"pose"``: a target pose u* (2,) [rad], held until the next command. With a
+  :class:`~softwrist.control.target_shaper.TargetShaper` (``shaper``, its bounds from
+  :func:`~softwrist.control.target_shaper.shaper_limits`) the path from then on is the
+  shaper's jerk-limited plan to it, started from the path's own state (u, u', u'') at t_k, so
+  a replan or a switch from a velocity command is continuous in position, rate and
+  acceleration (``docs/shaper.md``); without one the path steps to it (what the user wants,
+  not a motion);
 * ``"velocity"``: a rate w (2,) [rad/s] in force until the next command, integrated,
 
       u(t) = u_k + w_k (t - t_k),  t_k <= t < t_{k+1},
 
-  and held where it meets the bending limit |u| = ``bend_max`` (the part of the rate along
-  the limit is not followed: the pose stops at the limit, radially scaled back to it).
+  from the pose the path is at when it arrives, and held where it meets the bending limit
+  |u| = ``bend_max`` (the part of the rate along the limit is not followed: the pose stops at
+  the limit, radially scaled back to it).
 
 :class:`LiveCommands` is the :class:`~softwrist.control.command.PathLike` of those commands:
-the past as it happened (piecewise linear), the present pose and rate, and beyond the newest
-command what a live source can know, :meth:`future` (held by default); it says it is live
-(:class:`~softwrist.control.live_preview.LiveSource`) so the designs preview it held. A lock
-makes :meth:`push` and the path's evaluation safe from a source thread while the loop reads.
+the past as it happened, the present pose and rate, and beyond the newest command what a live
+source can know: after a velocity command :meth:`future` (the rate carried on by default), and
+it says it is live (:class:`~softwrist.control.live_preview.LiveSource`) so the designs
+preview its present pose held; after a shaped pose the shaper's plan, a known near future, and
+it says it is not live, so the designs preview that plan like any path. A lock makes
+:meth:`push` and the path's evaluation safe from a source thread while the loop reads.
 """
 
 from __future__ import annotations
@@ -36,9 +38,12 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from softwrist.control.target_shaper import TargetShaper, shaper_limits
 from softwrist.errors import ConfigError
+from softwrist.model.actuation import StepperConfig, TendonSpringConfig
+from softwrist.model.params import WristParams
 
-__all__ = ["COMMAND_KINDS", "CommandKind", "LiveCommand", "LiveCommands"]
+__all__ = ["COMMAND_KINDS", "CommandKind", "LiveCommand", "LiveCommands", "shaped_commands"]
 
 FloatArray = NDArray[np.float64]
 Triple = tuple[FloatArray, FloatArray, FloatArray]
@@ -81,37 +86,48 @@ class LiveCommands:
         Largest |u| [rad] the path reaches, in (0, pi).
     start : array_like, shape (2,)
         Pose at t = 0 [rad].
-    pose_rate : float or None
-        Speed [rad/s] at which a target pose is approached (None: a step to it).
+    shaper : TargetShaper or None
+        What a target pose is followed with (None: a step to it); its ``bend_max`` must not
+        exceed the path's. The path resets it and commands it; share it with nothing else.
     """
 
     def __init__(
-        self, bend_max: float, start: ArrayLike = (0.0, 0.0), pose_rate: float | None = None
+        self,
+        bend_max: float,
+        start: ArrayLike = (0.0, 0.0),
+        shaper: TargetShaper | None = None,
     ) -> None:
         if not 0.0 < bend_max < math.pi:
             raise ConfigError(f"bend_max = {bend_max!r} rad must be in (0, pi)")
-        if pose_rate is not None and not (math.isfinite(pose_rate) and pose_rate > 0):
-            raise ConfigError(f"pose_rate = {pose_rate!r} rad/s must be finite and > 0")
+        if shaper is not None and shaper.limits.bend_max > bend_max + 1e-12:
+            raise ConfigError(
+                f"the shaper's bend_max = {shaper.limits.bend_max!r} rad exceeds the live "
+                f"path's {bend_max!r} rad"
+            )
         self.bend_max = float(bend_max)
-        self.pose_rate = pose_rate
+        self.shaper = shaper
         self.start = self._limit(np.asarray(start, dtype=float).reshape(2).copy())
         self._lock = threading.Lock()
         self.reset()
 
     @property
     def live(self) -> bool:
-        """True: the values after the newest command are not a preview."""
-        return True
+        """True: the values after the newest command are not a preview (False while a target
+        pose's shaped plan is in force: the plan is the path's known near future)."""
+        return not self._shaped[-1]
 
     def reset(self) -> None:
-        """Back at the start pose at t = 0, no command."""
+        """Back at the start pose at t = 0, no command (the shaper too)."""
         with self._lock:
             self._t = [0.0]
             self._u = [self.start.copy()]
             self._w = [np.zeros(2)]
+            self._shaped = [False]  # a segment whose values are the shaper's plan
             self._arrived = 0.0  # the newest command's time
             self.received = 0  #: commands pushed since the reset
             self.latest: LiveCommand | None = None  #: the newest command as received
+            if self.shaper is not None:
+                self.shaper.reset()
 
     def _limit(self, u: FloatArray) -> FloatArray:
         a = math.hypot(float(u[0]), float(u[1]))
@@ -119,35 +135,29 @@ class LiveCommands:
 
     def push(self, command: LiveCommand) -> None:
         """Take ``command`` (thread-safe). One stamped before the newest takes effect at the
-        newest's time (sources on several threads may stamp a few microseconds apart); it
-        ends a pose's approach still under way."""
+        newest's time (sources on several threads may stamp a few microseconds apart)."""
         value = np.asarray(command.u, dtype=float).reshape(2)
         with self._lock:
             t = max(float(command.t), self._arrived)
             self._arrived, self.latest = t, command
-            while len(self._t) > 1 and self._t[-1] > t:  # a planned arrival not yet reached
-                del self._t[-1], self._u[-1], self._w[-1]
-            i = len(self._t) - 1
-            u = self._limit(self._u[i] + self._w[i] * (t - self._t[i]))
+            u, ud, udd = (x[0] for x in self._evaluate(np.array([t])))
             self.received += 1
             if command.kind == "velocity":
-                self._append(t, u, value.copy())
-                return
-            goal = self._limit(value.copy())
-            d = math.hypot(*(goal - u))
-            if self.pose_rate is None or d == 0.0:
-                self._append(t, goal, np.zeros(2))
-                return
-            self._append(t, u, (goal - u) * (self.pose_rate / d))
-            self._append(t + d / self.pose_rate, goal, np.zeros(2))
+                self._append(t, u, value.copy(), shaped=False)
+            elif self.shaper is None:
+                self._append(t, self._limit(value.copy()), np.zeros(2), shaped=False)
+            else:
+                self.shaper.command(t, value, state=(u, ud, udd))
+                self._append(t, u, np.zeros(2), shaped=True)
 
-    def _append(self, t: float, u: FloatArray, w: FloatArray) -> None:
+    def _append(self, t: float, u: FloatArray, w: FloatArray, shaped: bool) -> None:
         if t == self._t[-1]:
-            self._u[-1], self._w[-1] = u, w
+            self._u[-1], self._w[-1], self._shaped[-1] = u, w, shaped
             return
         self._t.append(t)
         self._u.append(u)
         self._w.append(w)
+        self._shaped.append(shaped)
 
     def pose(self, t: float, u: ArrayLike) -> None:
         """A target pose (ux, uy) [rad] arriving at ``t`` [s] (:meth:`push`)."""
@@ -164,25 +174,28 @@ class LiveCommands:
         """(time of the newest command [s], pose then (2,) [rad], its rate (2,) [rad/s])."""
         with self._lock:
             t = self._arrived
-            i = max(k for k, tk in enumerate(self._t) if tk <= t)
-            u = self._limit(self._u[i] + self._w[i] * (t - self._t[i]))
-            return t, u, self._w[i].copy()
+            u, ud, _ = self._evaluate(np.array([t]))
+            return t, u[0], ud[0]
 
     def future(self, tau: FloatArray, rate: FloatArray) -> FloatArray:
-        """The rate [rad/s] the path assumes beyond the newest command, (n, 2), for times
-        ``tau`` [s] after it with the command's ``rate`` (n, 2): the rate itself (a velocity
-        command is in force until the next one arrives)."""
+        """The rate [rad/s] the path assumes beyond the newest velocity command, (n, 2), for
+        times ``tau`` [s] after it with the command's ``rate`` (n, 2): the rate itself (a
+        velocity command is in force until the next one arrives)."""
         return rate
 
     def __call__(self, t: ArrayLike) -> Triple:
         """u, u', u'' (n, 2) [rad, rad/s, rad/s^2] at the times ``t`` (n,) [s]."""
         tt = np.atleast_1d(np.asarray(t, dtype=float))
         with self._lock:
-            ts, us, ws = np.asarray(self._t), np.asarray(self._u), np.asarray(self._w)
+            return self._evaluate(tt)
+
+    def _evaluate(self, tt: FloatArray) -> Triple:
+        """:meth:`__call__` with the lock held."""
+        ts, us, ws = np.asarray(self._t), np.asarray(self._u), np.asarray(self._w)
         i = np.clip(np.searchsorted(ts, tt, side="right") - 1, 0, len(ts) - 1)
         tau = np.maximum(tt - ts[i], 0.0)
         rate = ws[i]
-        last = i == len(ts) - 1
+        last = (i == len(ts) - 1) & (not self._shaped[-1])
         if np.any(last):
             rate = rate.copy()
             rate[last] = self.future(tau[last], rate[last])
@@ -191,4 +204,26 @@ class LiveCommands:
         over = a > self.bend_max
         u[over] *= (self.bend_max / a[over])[:, None]
         rate = np.where(over[:, None], 0.0, rate)
-        return u, np.asarray(rate, dtype=float), np.zeros_like(u)
+        acc = np.zeros_like(u)
+        shaped = np.asarray(self._shaped)[i]
+        if np.any(shaped):
+            assert self.shaper is not None
+            su, sud, sudd = self.shaper(tt[shaped])
+            u[shaped], rate[shaped], acc[shaped] = su, sud, sudd
+        return u, np.asarray(rate, dtype=float), acc
+
+
+def shaped_commands(
+    model: WristParams,
+    stepper: StepperConfig,
+    spring: TendonSpringConfig,
+    bend_max: float,
+    start: ArrayLike = (0.0, 0.0),
+) -> LiveCommands:
+    """The live path of a run: its target poses followed by a
+    :class:`~softwrist.control.target_shaper.TargetShaper` whose bounds
+    :func:`~softwrist.control.target_shaper.shaper_limits` derives from ``model`` (the wrist,
+    its hand), the ``stepper`` motors and the ``spring`` tendons, both limited to ``bend_max``
+    [rad]; ``start`` (2,) [rad] the pose at t = 0."""
+    limits = shaper_limits(model, stepper, spring, bend_max=bend_max)
+    return LiveCommands(bend_max, start, shaper=TargetShaper(limits, start))

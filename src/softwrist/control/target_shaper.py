@@ -337,9 +337,16 @@ class TargetShaper:
         self._frames: list[FloatArray] = []  # u -> the plan's coordinates
         self.target = self.start.copy()
 
-    def command(self, t: float, target: ArrayLike) -> None:
+    def command(
+        self,
+        t: float,
+        target: ArrayLike,
+        state: tuple[ArrayLike, ArrayLike, ArrayLike] | None = None,
+    ) -> None:
         """A new target u* (2,) [rad] from time ``t`` [s] on (not before the last one): the
-        plan restarts from its own state at ``t`` towards the (clamped) target."""
+        plan restarts from its own state at ``t`` towards the (clamped) target, or from
+        ``state`` (u, u', u''), each (2,) [rad, rad/s, rad/s^2]: where a path that was not
+        this plan until ``t`` (a live path integrating velocity commands) hands over."""
         goal = np.asarray(target, dtype=float).reshape(2)
         if not np.all(np.isfinite(goal)):
             raise ConfigError(f"target = {goal.tolist()!r} must be finite (rad)")
@@ -348,7 +355,11 @@ class TargetShaper:
         if self.clamp is not None:
             goal = np.asarray(self.clamp(goal), dtype=float).reshape(2)
         goal = self._disc(goal)
-        u, ud, udd = self._state(float(t))
+        if state is None:
+            u, ud, udd = self._state(float(t))
+        else:
+            u, ud, udd = (np.asarray(x, dtype=float).reshape(2) for x in state)
+            u = self._disc(u)
         rk, lim = self._rk, self.limits
         # each axis is planned in the direction it moves, so that the acceleration bound
         # starts the move and the braking bound ends it

@@ -2,8 +2,10 @@
 
 :class:`LiveDrive` puts a :class:`~softwrist.control.live_command.LiveCommands` path in a
 :class:`~.loop.RigLoop`: the host's controller follows it instead of the loop's reference
-(``loop.live``; it says it is live, so the design previews it held) and the log's
-``alpha_ref`` is its in-plane value. Its sources feed that path:
+(``loop.live``: the design previews a target pose's shaped plan, a velocity command's
+present pose held) and the log's ``alpha_ref`` is its in-plane value. ``softwrist run
+--live`` makes it with :func:`~softwrist.control.live_command.shaped_commands`, so a target
+pose from any source goes through the run's shaper. Its sources feed that path:
 
 * the Python API, :meth:`LiveDrive.command` from any thread (stamped with the loop's clock);
 * :class:`FileReplay`, a recorded command file (:mod:`softwrist.io.command_file`) replayed in
@@ -53,11 +55,6 @@ __all__ = [
 ]
 
 URAD = 1e-6  #: one unit of a ``$U`` frame [rad or rad/s]
-#: Speed [rad/s] at which ``softwrist run --live`` approaches a target pose
-#: (:class:`~softwrist.control.live_command.LiveCommands`' ``pose_rate``): the robust design on
-#: the virtual rig follows a 1 rad/s ramp and settles, and rings about a 0.4 rad step
-#: (docs/live.md). An online shaper of the live target replaces it.
-POSE_RATE_RAD_S = 1.0
 
 
 class CommandSource(Protocol):
