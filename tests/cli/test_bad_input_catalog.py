@@ -513,7 +513,8 @@ def run_option_cases() -> Iterator[Case]:
     ):
         yield Case(cat, f"run --live file: {label}", (*RUN, "--live", "file:{tmp}/cmd.csv"),
                    (("cmd.csv", text),), names=names)  # fmt: skip
-    for extra in (("--target", "0.3"), ("--start", "1"), ("--move-time", "2")):
+    for extra in (("--target", "0.3"), ("--start", "1"), ("--move-time", "2"),
+                  ("--alpha-max", "0.03")):  # fmt: skip
         yield Case(cat, f"run --live file: with {extra[0]}", (*RUN, "--live",
                    "file:{tmp}/cmd.csv", *extra), (("cmd.csv", "t,kind,ux,uy\n0,pose,0,0\n"),),
                    names=extra[0])  # fmt: skip

@@ -62,6 +62,7 @@ from softwrist.cli.run_options import (
 from softwrist.cli.run_report import log_meta, report
 from softwrist.control.live_command import shaped_commands
 from softwrist.control.reference import Reference
+from softwrist.errors import ConfigError
 from softwrist.hardware.camera_model import (
     default_base_path,
     default_camera_path,
@@ -176,7 +177,11 @@ def _live_drive(args: argparse.Namespace, cfg: LoopConfig, model: WristParams) -
     if args.live is None:
         return None
     kind, where = live_source(args.live)
-    path = shaped_commands(model, cfg.stepper, cfg.spring, cfg.limits.alpha_max - POSE_MARGIN)
+    bend_max = cfg.limits.alpha_max - POSE_MARGIN
+    if bend_max <= 0.0:
+        raise ConfigError(f"--alpha-max {cfg.limits.alpha_max:g} rad leaves a live path no room "
+                          f"inside the loop's {POSE_MARGIN:g} rad pose margin")  # fmt: skip
+    path = shaped_commands(model, cfg.stepper, cfg.spring, bend_max)
     sources: list[CommandSource] = []
     if kind == "file":
         sources.append(FileReplay(args.live_commands))

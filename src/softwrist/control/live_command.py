@@ -140,7 +140,7 @@ class LiveCommands:
         with self._lock:
             t = max(float(command.t), self._arrived)
             self._arrived, self.latest = t, command
-            u, ud, udd = (x[0] for x in self._evaluate(np.array([t])))
+            u, ud, udd = (x[0] for x in self._evaluate(np.array([t]), future=False))
             self.received += 1
             if command.kind == "velocity":
                 self._append(t, u, value.copy(), shaped=False)
@@ -174,7 +174,7 @@ class LiveCommands:
         """(time of the newest command [s], pose then (2,) [rad], its rate (2,) [rad/s])."""
         with self._lock:
             t = self._arrived
-            u, ud, _ = self._evaluate(np.array([t]))
+            u, ud, _ = self._evaluate(np.array([t]), future=False)
             return t, u[0], ud[0]
 
     def future(self, tau: FloatArray, rate: FloatArray) -> FloatArray:
@@ -189,13 +189,14 @@ class LiveCommands:
         with self._lock:
             return self._evaluate(tt)
 
-    def _evaluate(self, tt: FloatArray) -> Triple:
-        """:meth:`__call__` with the lock held."""
+    def _evaluate(self, tt: FloatArray, future: bool = True) -> Triple:
+        """:meth:`__call__` with the lock held; ``future`` False: the newest velocity command
+        in force up to ``tt`` (what happened by a new command's arrival), not :meth:`future`."""
         ts, us, ws = np.asarray(self._t), np.asarray(self._u), np.asarray(self._w)
         i = np.clip(np.searchsorted(ts, tt, side="right") - 1, 0, len(ts) - 1)
         tau = np.maximum(tt - ts[i], 0.0)
         rate = ws[i]
-        last = (i == len(ts) - 1) & (not self._shaped[-1])
+        last = (i == len(ts) - 1) & (future and not self._shaped[-1])
         if np.any(last):
             rate = rate.copy()
             rate[last] = self.future(tau[last], rate[last])
