@@ -89,6 +89,20 @@ def test_a_switch_between_commands_is_continuous_in_pose_velocity_and_accelerati
     assert path.received == 4 and path.now[0] == 1.1
 
 
+def test_a_command_at_the_newest_ones_time_replaces_it() -> None:
+    """A velocity command and a pose pushed in one cycle (one stamp): the pose's plan starts
+    from the state before the velocity command, at rest here, as a shaper of its own plans."""
+    for t in (0.0, 0.4):
+        path = LiveCommands(1.0, shaper=TargetShaper(LIMITS))
+        path.velocity(t, (0.5, 0.5))
+        path.pose(t, (0.3, -0.2))
+        alone = TargetShaper(LIMITS)
+        alone.command(t, (0.3, -0.2))
+        tt = np.linspace(0.0, 2.0, 201)
+        for a, b in zip(path(tt), alone(tt), strict=True):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)
+
+
 def test_a_shaper_wider_than_the_path_is_refused() -> None:
     with pytest.raises(ConfigError, match="bend_max"):
         LiveCommands(0.5, shaper=TargetShaper(LIMITS))

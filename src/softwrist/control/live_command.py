@@ -135,11 +135,17 @@ class LiveCommands:
 
     def push(self, command: LiveCommand) -> None:
         """Take ``command`` (thread-safe). One stamped before the newest takes effect at the
-        newest's time (sources on several threads may stamp a few microseconds apart)."""
+        newest's time (sources on several threads may stamp a few microseconds apart); one at
+        the newest's time replaces it (the path goes on from the state before it)."""
         value = np.asarray(command.u, dtype=float).reshape(2)
         with self._lock:
             t = max(float(command.t), self._arrived)
             self._arrived, self.latest = t, command
+            if self._t[-1] == t:  # the newest lasted no time (one cycle's pushes): replaced
+                if len(self._t) > 1:
+                    del self._t[-1], self._u[-1], self._w[-1], self._shaped[-1]
+                else:
+                    self._u[0], self._w[0], self._shaped[0] = self.start.copy(), np.zeros(2), False
             u, ud, udd = (x[0] for x in self._evaluate(np.array([t]), future=False))
             self.received += 1
             if command.kind == "velocity":
