@@ -14,6 +14,8 @@ from softwrist.model.dynamics import actuation_matrix, gravity_gradient
 from softwrist.model.holdable import (
     BOUNDARY_TOL,
     STANDARD_GRAVITY,
+    DemandTable,
+    ForcePolygon,
     forearm_gravity,
     holdable_alpha,
     lp_feasibility,
@@ -144,3 +146,41 @@ def test_bad_pretension_and_step() -> None:
         lp_feasibility(HAND, 31.0)
     with pytest.raises(ConfigError, match="step"):
         holdable_alpha(HAND, 0.0, lp_feasibility(HAND, PRE), step=0.0)
+
+
+def test_force_polygon_answers_the_lp() -> None:
+    """The polygon's margin has the LP's answer on random forces, reduced limits and held
+    masses (forces within 1e-9 N m of an edge left out), and it is the slab form's."""
+    rng = np.random.default_rng(7)
+    for trial in range(4):
+        t = HAND.tendons
+        p = replace(HAND, tendons=replace(t, tension_max=t.tension_max - 2.0 * trial))
+        poly, lp = ForcePolygon(p, PRE), lp_feasibility(p, PRE)
+        qs = rng.normal(scale=0.5, size=(150, 2))
+        margins = poly.margin(qs)
+        np.testing.assert_allclose(margins, [-zonotope_margin(p, q, PRE) for q in qs], atol=1e-12)
+        for q, m in zip(qs, margins, strict=True):
+            if abs(m) > 1e-9:
+                assert (m > 0) == (lp(q) is not None), (trial, q, m)
+                assert (poly(q) is not None) == (m > 0)
+    with pytest.raises(ConfigError, match="pretension"):
+        ForcePolygon(HAND, 31.0)
+
+
+def test_demand_table_is_the_static_demand() -> None:
+    """At the nodes the table is static_demand to rounding; between them within 1e-6 N m
+    (linear interpolation of the smooth gravity profile, 0.25 deg apart)."""
+    rng = np.random.default_rng(8)
+    table = DemandTable(with_held_object(HAND, 0.3))
+    for _ in range(20):
+        po = oriented(with_held_object(HAND, 0.3), rng.uniform(-1.5, 1.5), rng.uniform(-3, 3))
+        g, gamma = np.asarray(po.gravity), rng.uniform(-math.pi, math.pi)
+        k = int(rng.integers(0, table.alpha.size))
+        node = float(table.alpha[k])
+        np.testing.assert_allclose(table.demand(node, gamma, g), static_demand(po, node, gamma),
+                                   rtol=1e-12, atol=1e-15)  # fmt: skip
+        a = rng.uniform(0.0, math.pi / 2)
+        np.testing.assert_allclose(table.demand(a, gamma, g), static_demand(po, a, gamma),
+                                   atol=1e-6)  # fmt: skip
+    both = table.demand(np.array([[0.1, 0.2]]), np.array([[0.3], [1.0]]), g)
+    assert both.shape == (2, 2, 2)

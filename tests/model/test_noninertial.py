@@ -129,3 +129,34 @@ def test_stiff_wrist_static_sag_closed_form(tilt_deg: float) -> None:
     expected = 9.81 * math.cos(th) * arm / p.stiffness
     assert u[0] == pytest.approx(0.0, abs=1e-15)
     assert u[1] == pytest.approx(expected, rel=2e-3, abs=1e-12)
+
+
+def _loop_form(p: WristParams, u, ud, g, w, wd) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """The module docstring's sum, mass by mass and body by body with np.cross."""
+    mp = mass_points(p, u)
+    inertia, jw, _ = body_frames(p, u)
+    g, w, wd, ud = (np.asarray(x, dtype=float) for x in (g, w, wd, ud))
+    q = np.zeros(2)
+    for m, r, jac in zip(mp.m, mp.r, mp.J, strict=True):
+        rd = jac @ ud
+        q += m * jac.T @ (g - np.cross(wd, r) - np.cross(w, np.cross(w, r)) - 2 * np.cross(w, rd))
+    for ib, jb in zip(inertia, jw, strict=True):
+        ob = jb @ ud
+        torque = ib @ (wd + np.cross(w, ob)) + np.cross(w, ib @ (w + ob)) + np.cross(ob, ib @ w)
+        q -= jb.T @ torque
+    return q
+
+
+@pytest.mark.parametrize("p", [RICH, WristParams(), WristParams(payload=PayloadParams())])
+def test_vectorised_force_is_the_loop_form(p: WristParams) -> None:
+    """base_generalised_force (all masses and bodies in a few array operations, the series of
+    all five functions as one product) equals the per-mass loop of the docstring to rounding,
+    from the straight wrist past the series' switch at 1 rad."""
+    rng = np.random.default_rng(5)
+    for scale in (1e-7, 0.2, 0.8, 1.6):
+        u = rng.normal(size=2) * scale
+        ud, w, wd = rng.normal(size=2), rng.normal(size=3), rng.normal(size=3)
+        g = 9 * rng.normal(size=3)
+        want = _loop_form(p, u, ud, g, w, wd)
+        got = base_generalised_force(p, u, ud, g, w, wd)
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15 * float(np.max(np.abs(want))))

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 
 from softwrist.control.gravity_control import GravityControl
-from softwrist.control.holdable_clamp import HoldableClamp
+from softwrist.control.holdable_clamp import TOLERANCE, HoldableClamp
 from softwrist.control.paths import LinePath
 from softwrist.control.reference import Reference
 from softwrist.control.robust import RobustController
 from softwrist.errors import ConfigError
 from softwrist.model.forearm import static_motion
-from softwrist.model.holdable import holdable_alpha, lp_feasibility, oriented
+from softwrist.model.holdable import holdable_alpha, lp_feasibility, oriented, tensions_for
 from softwrist.model.params import PayloadParams, WristParams, with_held_object
 from softwrist.simulation.controllers import robust_settings
 from softwrist.simulation.gravity_source import socket_gravity
@@ -149,3 +149,31 @@ def test_hand_level_keeps_the_hand_level_on_a_pitching_forearm() -> None:
     unleveled = float(np.sqrt(np.mean(np.square(forearm_tilt))))
     assert len(err) > 0.4 * np.count_nonzero(r.t >= 1.0)
     assert rms < 0.8 * unleveled
+
+
+def test_clamp_agrees_with_the_lp_on_random_cases() -> None:
+    """The clamp (the tension polygon on the tabulated demand, all poses at once) against the
+    LP: each pose's bend, or holdable_alpha by the LP in 1 deg steps up to it, within
+    TOLERANCE, on random forearm orientations, walking's 0.7-1.3 g, held masses, margins and
+    directions; a preview's poses are answered together as one by one."""
+    rng = np.random.default_rng(11)
+    clamped = 0
+    for _ in range(30):
+        mass, margin = rng.uniform(0.0, 0.5), rng.uniform(0.0, 3.0)
+        wrist = oriented(with_held_object(HAND, mass), rng.uniform(-1.5, 1.5), rng.uniform(-3, 3))
+        wrist = replace(wrist, gravity=tuple(rng.uniform(0.7, 1.3) * np.asarray(wrist.gravity)))
+        t = wrist.tendons
+        reduced = replace(wrist, tendons=replace(t, tension_max=t.tension_max - margin))
+        clamp = HoldableClamp(margin=margin)
+        gammas, alphas = rng.uniform(-math.pi, math.pi, 4), rng.uniform(0.0, 1.4, 4)
+        together = clamp.limits(wrist, gammas, alphas)
+        for gamma, alpha, fast in zip(gammas, alphas, together, strict=True):
+            if tensions_for(reduced, alpha, gamma, 2.0) is not None:
+                want = alpha
+            else:
+                want = holdable_alpha(reduced, gamma, lp_feasibility(reduced, 2.0),
+                                      math.radians(1.0), alpha)  # fmt: skip
+                clamped += 1
+            assert fast == pytest.approx(want, abs=TOLERANCE), (mass, margin, gamma, alpha)
+            assert clamp.limit(wrist, gamma, alpha) == fast
+    assert clamped > 20  # the boundary itself is what is compared, mostly

@@ -12,6 +12,16 @@ this small linear programme is feasible (:func:`tensions_for`, HiGHS through Sci
 holdable bend in direction gamma is the largest alpha reached from the straight wrist through
 holdable poses only (:func:`holdable_alpha`: a scan in steps, then bisection of the first
 unholdable step).
+
+The forces the box of tensions reaches, {B F : F_pre <= F_i <= F_max}, are a zonotope in the
+plane, a centrally symmetric polygon whose edges are parallel to the columns b_i of B. With n_i
+the unit normal of b_i, c = B (F_pre + F_max) / 2 its centre and h_i = sum_j |n_i . b_j|
+(F_max - F_pre) / 2 its half-width across n_i, the LP is feasible exactly when
+
+    |n_i . (Q - c)| <= h_i  for every i
+
+(:class:`ForcePolygon`: the same answer as the LP, without solving one). :class:`DemandTable`
+tabulates the gravity profile of the static demand over the bend, for many poses at once.
 """
 
 from __future__ import annotations
@@ -21,15 +31,18 @@ from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linprog
 
 from softwrist.model.dynamics import actuation_matrix, gravity_gradient
 from softwrist.model.forearm import GRAVITY_WORLD, rest_orientation
+from softwrist.model.inertia import gravity_profile
 from softwrist.model.params import WristParams, check_range
 
 __all__ = [
     "STANDARD_GRAVITY",
+    "DemandTable",
+    "ForcePolygon",
     "forearm_gravity",
     "holdable_alpha",
     "lp_feasibility",
@@ -43,6 +56,8 @@ FloatArray = NDArray[np.float64]
 STANDARD_GRAVITY = -GRAVITY_WORLD[2]
 #: Bisection of the boundary stops at this width [rad] (0.006 deg).
 BOUNDARY_TOL = 1e-4
+#: Node spacing of :class:`DemandTable` [rad] (0.25 deg).
+TABLE_STEP = math.radians(0.25)
 
 
 def forearm_gravity(pitch: float, roll: float, g: float = STANDARD_GRAVITY) -> FloatArray:
@@ -89,6 +104,96 @@ def lp_feasibility(p: WristParams, pretension: float) -> Callable[[FloatArray], 
         return np.asarray(res.x, dtype=float) if res.status == 0 else None
 
     return feasible
+
+
+class ForcePolygon:
+    """The generalised forces Q (2,) [N m] that tensions within [F_pre, F_max] reach, B F, as a
+    polygon (module docstring): the LP of :func:`lp_feasibility` answered in closed form.
+
+    Parameters
+    ----------
+    p : WristParams
+        The wrist (its tendons' ``tension_max`` is F_max).
+    pretension : float
+        F_pre [N].
+
+    Attributes
+    ----------
+    center : ndarray, shape (2,)
+        c [N m].
+    normals : ndarray, shape (N_t, 2)
+        The unit normals n_i of the columns of B.
+    half : ndarray, shape (N_t,)
+        The half-widths h_i [N m].
+    """
+
+    #: A margin this far below zero [N m] still counts as holdable (rounding on the boundary).
+    TOL = 1e-12
+
+    def __init__(self, p: WristParams, pretension: float) -> None:
+        t = p.tendons
+        check_range("pretension", pretension, t.tension_min, t.tension_max, unit="N")
+        b = actuation_matrix(p)
+        normals = np.column_stack([-b[1], b[0]])
+        self.normals = normals / np.linalg.norm(normals, axis=1)[:, None]
+        self.center = b.sum(axis=1) * 0.5 * (pretension + t.tension_max)
+        self.half = np.abs(self.normals @ b).sum(axis=1) * 0.5 * (t.tension_max - pretension)
+
+    def margin(self, q: ArrayLike) -> FloatArray:
+        """min_i (h_i - |n_i . (Q - c)|) [N m] for forces ``q`` (..., 2): >= 0 inside, the
+        distance to the nearest edge's line; shape (...)."""
+        d = (np.asarray(q, dtype=float) - self.center) @ self.normals.T
+        return np.asarray(np.min(self.half - np.abs(d), axis=-1), dtype=float)
+
+    def __call__(self, q: FloatArray) -> float | None:
+        """The margin of one force Q (2,) [N m], or None outside (a ``feasible`` test for
+        :func:`holdable_alpha`, like :func:`lp_feasibility`'s)."""
+        m = float(self.margin(q))
+        return m if m >= -self.TOL else None
+
+
+class DemandTable:
+    """The static demand Q of :func:`static_demand` for many poses and any gravity at once.
+
+    The gravity potential's profile (:func:`~softwrist.model.inertia.gravity_profile`: its
+    h, dh/a and dz/a, functions of the bend alone, the wrist's masses fixed) is evaluated at
+    nodes over [0, pi/2] every ``step`` and interpolated linearly between them; then, for
+    gravity g = (g_xy, g_z) and u = alpha (cos gamma, sin gamma),
+    Q = kb u - (h g_xy + (dh/a (g_xy . u) + g_z dz/a) u), the model's gravity gradient
+    (:func:`~softwrist.model.dynamics.gravity_gradient`). At the nodes it is
+    :func:`static_demand` to rounding; between them the profile's curvature over a step
+    (below 1e-5 of Q at 0.25 deg) is the error.
+
+    Parameters
+    ----------
+    p : WristParams
+        The wrist (its ``gravity`` is not used).
+    step : float
+        Node spacing [rad].
+    """
+
+    def __init__(self, p: WristParams, step: float = TABLE_STEP) -> None:
+        check_range("demand table step", step, 0.0, 0.5, low_open=True, unit="rad")
+        n = max(math.ceil(math.pi / 2 / step - 1e-9), 1)
+        self.alpha = np.linspace(0.0, math.pi / 2, n + 1)
+        prof = [gravity_profile(p, float(a)) for a in self.alpha]
+        self._h = np.array([g.h for g in prof])
+        self._dh = np.array([g.dh_over_a for g in prof])
+        self._dz = np.array([g.dz_over_a for g in prof])
+        self.stiffness = p.stiffness
+
+    def demand(self, alpha: ArrayLike, gamma: ArrayLike, gravity: ArrayLike) -> FloatArray:
+        """Q [N m], shape (..., 2), at bends ``alpha`` [rad] in [0, pi/2] and directions
+        ``gamma`` [rad] (broadcast together to (...)) under ``gravity`` (3,) [m/s^2]."""
+        a, gm = np.broadcast_arrays(np.asarray(alpha, dtype=float), np.asarray(gamma, float))
+        h = np.interp(a, self.alpha, self._h)
+        dh = np.interp(a, self.alpha, self._dh)
+        dz = np.interp(a, self.alpha, self._dz)
+        g = np.asarray(gravity, dtype=float)
+        ux, uy = a * np.cos(gm), a * np.sin(gm)
+        k = dh * (g[0] * ux + g[1] * uy) + g[2] * dz
+        kb = self.stiffness
+        return np.stack([kb * ux - (h * g[0] + k * ux), kb * uy - (h * g[1] + k * uy)], axis=-1)
 
 
 def tensions_for(

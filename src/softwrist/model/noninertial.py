@@ -37,13 +37,12 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from softwrist.model.functions import COSC, E1, SINC
+from softwrist.model.functions import COSC, E1, SERIES_SWITCH, SINC
 from softwrist.model.params import WristParams
 
 __all__ = ["MassPoints", "base_generalised_force", "body_frames", "mass_points"]
 
 FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.intp]
 #: Gauss-Legendre nodes along the backbone for its distributed mass.
 ROD_NODES = 8
 _S = np.array([[0.0, -1.0], [1.0, 0.0], [0.0, 0.0]])
@@ -66,15 +65,6 @@ def _cross_rows(a: FloatArray, b: FloatArray) -> FloatArray:
     )
 
 
-def _skew(v: FloatArray) -> FloatArray:
-    """[v]x for v of shape (k, 3): shape (k, 3, 3)."""
-    z = np.zeros(v.shape[0])
-    x, y, w = v[:, 0], v[:, 1], v[:, 2]
-    return np.stack(
-        [np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2
-    )
-
-
 class MassPoints:
     """The point masses of the wrist at one bending.
 
@@ -92,59 +82,130 @@ class MassPoints:
         self.m, self.r, self.J = m, r, jac
 
 
+class _Layout:
+    """What of the wrist's mass layout does not depend on the bending (one per wrist).
+
+    Attributes: arc lengths ``s`` (k,) [m] of the rod's nodes, the discs and the tip, their
+    arc fractions ``f`` and ``fs`` = f s [m], the masses ``m`` (k,) [kg] (the tip's the
+    hand's: it sits at the hand's centre of mass), the bodies' rows into s and their
+    principal inertia ``diag`` (nb, 3) [kg m^2], the tip's row and the hand's offset [m]
+    (None: no hand); ``coef`` (N, 5) stacks the Taylor coefficients of cosc, sinc, cosc'/x,
+    sinc'/x and e1, for all five series as one product with the powers of x^2
+    (:meth:`functions`).
+    """
+
+    def __init__(self, p: WristParams) -> None:
+        x, wq = np.polynomial.legendre.leggauss(ROD_NODES)
+        discs = np.asarray(p.disc_positions, dtype=float)
+        self.s = np.concatenate([0.5 * p.length * (x + 1.0), discs, [p.length]])
+        self.f = self.s / p.length
+        self.fs = self.f * self.s
+        m = np.concatenate([0.5 * wq * p.rod_mass, np.full(discs.size, p.disc_mass), [0.0]])
+        rows: list[int] = []
+        diag: list[tuple[float, float, float]] = []
+        if p.disc_inertia_x or p.disc_inertia_z:
+            rows += list(range(ROD_NODES, ROD_NODES + discs.size))
+            diag += [(p.disc_inertia_x, p.disc_inertia_x, p.disc_inertia_z)] * discs.size
+        self.tip = self.s.size - 1
+        self.offset: float | None = None
+        if p.payload is not None:
+            rows.append(self.tip)
+            h = p.payload
+            diag.append((h.inertia_x, h.inertia_x, h.inertia_z))
+            m[self.tip] = h.mass
+            self.offset = h.com_offset
+        self.m = m
+        self.rows = np.asarray(rows, dtype=np.intp)
+        self.fb = self.f[self.rows]
+        self.diag = np.asarray(diag, dtype=float).reshape(-1, 3)
+        n = max(len(fn.coeffs) for fn in _FUNCS)
+        coef = np.zeros((n, len(_FUNCS)))
+        for col, fn in enumerate(_FUNCS):
+            c = np.zeros(n)
+            c[: len(fn.coeffs)] = fn.coeffs
+            if col in _OVER_X:  # f'(x) / x = sum_k 2 (k + 1) c_(k+1) x^(2k)
+                c = np.append(2.0 * np.arange(1, n) * c[1:], 0.0)
+            coef[:, col] = c
+        self.coef = coef
+
+    def functions(self, th: FloatArray) -> FloatArray:
+        """cosc, sinc, cosc'/x, sinc'/x and e1 at ``th`` (k,): shape (k, 5), the series below
+        SERIES_SWITCH and the closed forms above (the functions' own branch rule)."""
+        out = np.vander(th * th, self.coef.shape[0], increasing=True) @ self.coef
+        big = th >= SERIES_SWITCH
+        if big.any():
+            xb = th[big]
+            out[big] = np.column_stack(
+                [
+                    COSC.closed(xb),
+                    SINC.closed(xb),
+                    COSC.closed_derivative(xb) / xb,
+                    SINC.closed_derivative(xb) / xb,
+                    E1.closed(xb),
+                ]
+            )
+        return out
+
+
+_FUNCS = (COSC, SINC, COSC, SINC, E1)
+_OVER_X = (2, 3)
+
+
 @lru_cache(maxsize=16)
-def _layout(p: WristParams) -> tuple[FloatArray, FloatArray, IntArray, FloatArray, int]:
-    """Arc lengths s (k,) [m] of the rod's nodes, the discs and the tip, their masses (k,)
-    [kg] (the tip's 0: the hand's mass sits at its centre of mass), the bodies' rows into s
-    and their principal inertia (nb, 3) [kg m^2], and the tip's row."""
-    x, wq = np.polynomial.legendre.leggauss(ROD_NODES)
-    discs = np.asarray(p.disc_positions, dtype=float)
-    s = np.concatenate([0.5 * p.length * (x + 1.0), discs, [p.length]])
-    m = np.concatenate([0.5 * wq * p.rod_mass, np.full(discs.size, p.disc_mass), [0.0]])
-    rows: list[int] = []
-    diag: list[tuple[float, float, float]] = []
-    if p.disc_inertia_x or p.disc_inertia_z:
-        rows += list(range(ROD_NODES, ROD_NODES + discs.size))
-        diag += [(p.disc_inertia_x, p.disc_inertia_x, p.disc_inertia_z)] * discs.size
-    if p.payload is not None:
-        rows.append(s.size - 1)
-        h = p.payload
-        diag.append((h.inertia_x, h.inertia_x, h.inertia_z))
-    return s, m, np.asarray(rows, dtype=np.intp), np.asarray(diag).reshape(-1, 3), s.size - 1
+def _layout(p: WristParams) -> _Layout:
+    return _Layout(p)
 
 
 class _Evaluated:
     """Everything the forces need at one bending u: the mass points and the bodies."""
 
     def __init__(self, p: WristParams, u: FloatArray) -> None:
-        s, m, rows, diag, tip = _layout(p)
-        f = s / p.length
-        v = f[:, None] * u[None, :]
-        th = np.hypot(v[:, 0], v[:, 1])
-        cc, sc = COSC(th), SINC(th)
-        dcc, dsc = COSC.derivative_over_x(th), SINC.derivative_over_x(th)
-        r = s[:, None] * np.column_stack([cc[:, None] * v, sc])
-        top = cc[:, None, None] * np.eye(2) + dcc[:, None, None] * (v[:, :, None] * v[:, None, :])
-        jac = (f * s)[:, None, None] * np.concatenate([top, (dsc[:, None] * v)[:, None]], axis=1)
-        hand = p.payload
-        if hand is not None:  # the tip row becomes the hand's centre of mass
-            a = float(th[tip])
-            axis = np.array([sc[tip] * u[0], sc[tip] * u[1], math.cos(a)])
-            daxis = np.vstack([sc[tip] * np.eye(2) + dsc[tip] * np.outer(u, u), -sc[tip] * u])
-            r[tip] += hand.com_offset * axis
-            jac[tip] += hand.com_offset * daxis
-            m = m.copy()
-            m[tip] = hand.mass
-        self.points = MassPoints(m, r, jac)
-        fb = f[rows]
-        phi = fb[:, None] * np.array([-u[1], u[0], 0.0])[None, :]
-        k = _skew(phi)
-        k2 = k @ k
-        tb = th[rows]
-        self.R = np.eye(3) + sc[rows, None, None] * k + cc[rows, None, None] * k2
-        jl = np.eye(3) + cc[rows, None, None] * k + E1(tb)[:, None, None] * k2
+        lay = _layout(p)
+        ux, uy = float(u[0]), float(u[1])
+        a = math.hypot(ux, uy)
+        th = lay.f * a
+        fn = lay.functions(th)
+        cc, sc, dcc, dsc = fn[:, 0], fn[:, 1], fn[:, 2], fn[:, 3]
+        v = lay.f[:, None] * u[None, :]
+        r = np.empty((th.size, 3))
+        r[:, :2] = (lay.s * cc)[:, None] * v
+        r[:, 2] = lay.s * sc
+        jac = np.empty((th.size, 3, 2))
+        jac[:, :2, :] = dcc[:, None, None] * (v[:, :, None] * v[:, None, :])
+        jac[:, 0, 0] += cc
+        jac[:, 1, 1] += cc
+        jac[:, 2, :] = dsc[:, None] * v
+        jac *= lay.fs[:, None, None]
+        if lay.offset is not None:  # the tip row becomes the hand's centre of mass
+            t, d = lay.tip, lay.offset
+            st, dst = float(sc[t]), float(dsc[t])
+            r[t] += d * np.array([st * ux, st * uy, math.cos(a)])
+            jac[t] += d * np.array(
+                [[st + dst * ux * ux, dst * ux * uy], [dst * ux * uy, st + dst * uy * uy],
+                 [-st * ux, -st * uy]]
+            )  # fmt: skip
+        self.points = MassPoints(lay.m, r, jac)
+        fb, rows = lay.fb, lay.rows
+        # phi = fb (-uy, ux, 0): K = [phi]x, K^2 = phi phi^T - |phi|^2 I
+        px, py = -fb * uy, fb * ux
+        nb = fb.size
+        k = np.zeros((nb, 3, 3))
+        k[:, 0, 2], k[:, 2, 0] = py, -py
+        k[:, 1, 2], k[:, 2, 1] = -px, px
+        phi = np.column_stack([px, py, np.zeros(nb)])
+        k2 = phi[:, :, None] * phi[:, None, :]
+        n2 = px * px + py * py
+        k2[:, 0, 0] -= n2
+        k2[:, 1, 1] -= n2
+        k2[:, 2, 2] -= n2
+        scb, ccb, e1b = sc[rows, None, None], cc[rows, None, None], fn[rows, 4, None, None]
+        self.R = _EYE + scb * k + ccb * k2
+        jl = _EYE + ccb * k + e1b * k2
         self.Jw = fb[:, None, None] * (jl @ _S)
-        self.inertia = (self.R * diag[:, None, :]) @ np.swapaxes(self.R, 1, 2)
+        self.inertia = (self.R * lay.diag[:, None, :]) @ np.swapaxes(self.R, 1, 2)
+
+
+_EYE = np.eye(3)
 
 
 def mass_points(p: WristParams, u: ArrayLike) -> MassPoints:
@@ -202,16 +263,14 @@ def base_generalised_force(
     # per mass: g_e - (w' x r + w x (w x r) + 2 w x r'), row by row ([w]x r = w x r)
     big_w = _cross_matrix(om)
     acc = mp.r @ (_cross_matrix(al) + big_w @ big_w).T + 2.0 * (mp.J @ v) @ big_w.T
-    q = np.einsum("k,kij,ki->j", mp.m, mp.J, np.asarray(gravity, dtype=float) - acc)
+    force = mp.m[:, None] * (np.asarray(gravity, dtype=float) - acc)
+    q = (mp.J * force[:, :, None]).sum(axis=(0, 1))
     inertia, jw = ev.inertia, ev.Jw
     if inertia.shape[0]:
         omb = jw @ v  # (nb, 3): the bodies' angular velocities relative to the base
-        iw = inertia @ om
-        torque = (
-            inertia @ al
-            + np.einsum("kij,kj->ki", inertia, omb @ big_w.T)
-            + np.einsum("kij,kj->ki", inertia, om + omb) @ big_w.T
-            - _cross_rows(iw, omb)
-        )
-        q = q - np.einsum("kij,ki->j", jw, torque)
+        # I (w' + w x omb) + w x I (w + omb) - (I w) x omb, with I (nb, 3, 3)
+        torque = (inertia @ (al + omb @ big_w.T)[:, :, None])[:, :, 0]
+        torque += (inertia @ (om + omb)[:, :, None])[:, :, 0] @ big_w.T
+        torque -= _cross_rows(inertia @ om, omb)
+        q = q - (jw * torque[:, :, None]).sum(axis=(0, 1))
     return np.asarray(q, dtype=float)
