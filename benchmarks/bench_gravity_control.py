@@ -4,7 +4,9 @@ the two modes and the holdable clamp (docs/gravity-control.md).
 Every run is the constant-curvature plant on a moving base (docs/model.md Section 12) with the
 hand and, where said, a held object, on the rig preset (steppers, series-elastic tendons, the
 30 Hz camera with 33 ms latency as feedback), the gravity read from the socket IMU (the
-ICM-42688-P error model, seeded) and the held mass known. The estimator is not in the loop.
+ICM-42688-P error model, seeded) and the held mass known (with the feed-forward, the design's
+model holds it: its inertia in M, its weight in the feed-forward). The estimator is not in the
+loop.
 
 * hold: the wrist held at 20 deg of flexion relative to the forearm, 0.2 kg held (holdable to
   more than 50 deg over the sweep), the forearm sweeping +-60 deg at 0.5 Hz (and with walking
@@ -55,12 +57,15 @@ def run(
     motion: ForearmMotion, mass: float, alpha: float, gamma: float, *, ff: bool, mode: str,
     clamp: bool, duration: float,
 ) -> tuple[SimResult, GravityControl]:  # fmt: skip
-    """One run of the default design (``ff``: with the feed-forward) on the CC plant."""
+    """One run of the default design (``ff``: with the feed-forward, the held object in its
+    model: its inertia in M and its gravity in the feed-forward) on the CC plant."""
     rig = rig_preset(0)
     plant = CCPlant(with_held_object(HAND, mass), motion)
-    ctrl = RobustController(HAND, replace(robust_settings(rig), gravity_feedforward=ff))
+    model = with_held_object(HAND, mass) if ff and mass > 0 else HAND
+    ctrl = RobustController(model, replace(robust_settings(rig), gravity_feedforward=ff))
     gc = GravityControl(ctrl, socket_gravity(HAND, motion), mode,
-                        HoldableClamp() if clamp else None, held_mass=mass)  # fmt: skip
+                        HoldableClamp() if clamp else None,
+                        held_mass=0.0 if model is not HAND else mass)  # fmt: skip
     path = LinePath(Reference(target=alpha, duration=MOVE), gamma)
     return simulate_rig(plant, gc, path, rig, duration), gc
 

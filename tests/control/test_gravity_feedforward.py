@@ -127,3 +127,24 @@ def test_a_turning_socket_adds_the_frames_forces() -> None:
     zero_rate = -base_generalised_force(with_held_object(HAND, 0.2), u, ud, g, 0 * w, 0 * wd)
     np.testing.assert_allclose(still, zero_rate, rtol=1e-9)  # the two evaluations of grad V
     assert float(np.linalg.norm(want - still)) > 0.05 * float(np.linalg.norm(still))
+
+
+def test_torque_ahead_is_at_the_gravity_of_the_turned_socket() -> None:
+    """``ahead`` tau: the feed-forward at the gravity a socket turning at w sees tau later,
+    the world's gravity in the base frame turned by the matrix exponential exp(-[w]x tau)
+    (scipy's expm, not Rodrigues); at rest, or tau 0, the present gravity."""
+    from scipy.linalg import expm
+
+    g = forearm_gravity(0.4, -0.2)
+    w, wd = np.array([0.3, -1.6, 0.2]), np.array([1.0, 4.0, 0.0])
+    u, ud, tau = np.array([0.1, 0.35]), np.array([0.2, -0.4]), 0.03
+    ff = GravityFeedforward(HAND, held_mass=0.2)
+    ff.measure(g, rate=w, rate_dot=wd)
+    turned = expm(-np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]]) * tau) @ g
+    later = GravityFeedforward(HAND, held_mass=0.2)
+    later.measure(turned, rate=w, rate_dot=wd)
+    np.testing.assert_allclose(ff.torque(u, ud, tau), later.torque(u, ud), rtol=1e-10)
+    assert not np.allclose(ff.torque(u, ud, tau), ff.torque(u, ud), rtol=1e-3)
+    np.testing.assert_allclose(ff.torque(u, ud, 0.0), ff.torque(u, ud), rtol=0)
+    ff.measure(g)
+    np.testing.assert_allclose(ff.torque(u, ud, tau), ff.torque(u, ud), rtol=0)

@@ -44,6 +44,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from softwrist.control.hand_level import predict_gravity
 from softwrist.errors import ConfigError
 from softwrist.model.dynamics import gravity_gradient
 from softwrist.model.noninertial import base_generalised_force
@@ -130,15 +131,23 @@ class GravityFeedforward:
     @property
     def wrist(self) -> WristParams:
         """The model with the held mass and the last measured gravity on."""
-        g = self.gravity
+        return self._wrist_at(self.gravity)
+
+    def _wrist_at(self, g: FloatArray) -> WristParams:
         return replace(self._wrist, gravity=(float(g[0]), float(g[1]), float(g[2])))
 
-    def torque(self, u: ArrayLike, ud: ArrayLike | None = None) -> FloatArray:
+    def torque(self, u: ArrayLike, ud: ArrayLike | None = None, ahead: float = 0.0) -> FloatArray:
         """Q_ff [N m], shape (2,), at the bend ``u`` (2,) [rad] and its rate ``ud`` (2,)
         [rad/s] (None: at rest): the generalised force the tendons must add to hold u against
-        gravity and the base's motion (module docstring; zero before a measurement)."""
+        gravity and the base's motion (module docstring; zero before a measurement).
+        ``ahead`` [s] > 0: at the gravity predicted that far ahead from the socket's rate,
+        Exp(-[w]x ahead) g_b (:func:`~softwrist.control.hand_level.predict_gravity`), for a
+        torque the drive delivers late."""
+        g = self.gravity
+        if ahead > 0.0 and np.any(self.rate):
+            g = predict_gravity(g, self.rate, [ahead])[0]
         if not (np.any(self.rate) or np.any(self.rate_dot)):
-            return np.asarray(gravity_gradient(self.wrist, u), dtype=float)
+            return np.asarray(gravity_gradient(self._wrist_at(g), u), dtype=float)
         v = np.zeros(2) if ud is None else ud
-        q = base_generalised_force(self._wrist, u, v, self.gravity, self.rate, self.rate_dot)
+        q = base_generalised_force(self._wrist, u, v, g, self.rate, self.rate_dot)
         return np.asarray(-q, dtype=float)

@@ -154,6 +154,10 @@ class RobustSettings:
         (:class:`~softwrist.control.gravity_feedforward.GravityFeedforward`, the controller's
         ``gravity``; docs/gravity-control.md) instead of the model's fixed ``gravity``. Off by
         default; the C export refuses it.
+    gravity_lead : bool
+        With ``gravity_feedforward``, the stepper lead's torque one period ahead uses the
+        gravity predicted from the socket's rate then, so that the drive leads gravity's turn
+        as it leads the plan's (docs/gravity-control.md); False: the present gravity.
     """
 
     Ts: float = 1e-3
@@ -176,6 +180,7 @@ class RobustSettings:
     friction_lead: float = 0.1
     gyro_damping: RateDampingSettings | None = None
     gravity_feedforward: bool = False
+    gravity_lead: bool = True
 
     def __post_init__(self) -> None:
         check_range("robust.Ts", self.Ts, 0.0, 0.1, low_open=True, unit="s")
@@ -530,9 +535,11 @@ class RobustController:
                           vx + ax * period, vy + ay * period))  # fmt: skip
         return knots[j]
 
-    def model_force(self, u: FloatArray, ud: FloatArray, v: FloatArray) -> FloatArray:
+    def model_force(
+        self, u: FloatArray, ud: FloatArray, v: FloatArray, ahead: float = 0.0
+    ) -> FloatArray:
         """The model's torque along the plan, inverse dynamics plus gravity (the model's, or
-        the measured one of :attr:`gravity`), (2,) [N m]."""
+        the measured one of :attr:`gravity`, predicted ``ahead`` [s]), (2,) [N m]."""
         ux, uy = u.tolist()
         vx, vy = ud.tolist()
         ax, ay = v.tolist()
@@ -540,7 +547,7 @@ class RobustController:
         if self.model.gravity_on:
             q = q + gravity_gradient(self.model, u)
         elif self.gravity is not None:
-            q = q + self.gravity.torque(u, ud)
+            q = q + self.gravity.torque(u, ud, ahead)
         return q
 
     def generalized_force(self, u: FloatArray, ud: FloatArray, v: FloatArray) -> FloatArray:
@@ -597,7 +604,7 @@ class RobustController:
         """
         h = self.Ts
         u1, ud1, v1 = self.plan(t + h)
-        dq = self.model_force(u1, ud1, v1) - q0
+        dq = self.model_force(u1, ud1, v1, h if self.settings.gravity_lead else 0.0) - q0
         dq = dq - (self.observer.torque(u1) - self.observer.torque(u0))
         f1 = self.allocate(q + dq)
         k_t = self.settings.tendon_stiffness
