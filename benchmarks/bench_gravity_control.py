@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -157,6 +159,12 @@ def clamp_rows(duration: float) -> tuple[list[list[str]], dict[str, str]]:
     return rows, values
 
 
+def _part(
+    part: Callable[[float], tuple[list[list[str]], dict[str, str]]], duration: float
+) -> tuple[list[list[str]], dict[str, str]]:
+    return part(duration)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0, help="length of each run [s]")
@@ -167,12 +175,13 @@ def main() -> None:
 
     start = load()
     rows, values = [], {}
-    for part in (hold_rows, level_rows, clamp_rows):
-        r, v = part(args.duration)
-        rows += r
-        values |= v
-        print_table(COLUMNS, r)
-        print()
+    parts = (hold_rows, level_rows, clamp_rows)
+    with ProcessPoolExecutor(len(parts)) as pool:  # the three parts side by side
+        for r, v in pool.map(_part, parts, [args.duration] * len(parts)):
+            rows += r
+            values |= v
+            print_table(COLUMNS, r)
+            print()
     if args.write_figures:
         note = ("CC plant on a moving base, the 0.4 kg hand, rig preset (camera feedback), "
                 "gravity from the seeded socket IMU, the held mass known; "

@@ -170,7 +170,7 @@ class GravityControl:
         if self.mode == "hand-level":
             g = predict_gravity(self.load.gravity, self._w, np.maximum(times - self._t, 0.0))
             tilts = [hand_tilt(ui, self._g0) for ui in u]
-            u = np.array([level_bend(a, gi) for a, gi in zip(tilts, g, strict=True)])
+            u = np.array([level_bend(a, gi, ui) for a, gi, ui in zip(tilts, g, u, strict=True)])
         if self.clamp is not None:
             u = self.clamp.clamp(self.load.wrist, u)
         return u

@@ -66,23 +66,67 @@ def hand_tilt(u: ArrayLike, gravity: ArrayLike) -> FloatArray:
     return np.asarray(r.T @ _unit(gravity), dtype=float)
 
 
-def level_bend(tilt: ArrayLike, gravity: ArrayLike) -> FloatArray:
+def level_bend(tilt: ArrayLike, gravity: ArrayLike, prior: ArrayLike | None = None) -> FloatArray:
     """The bend u (2,) [rad] with R(u) a = b: the hand keeps the tilt ``tilt`` (a, gravity's
     direction in the hand frame) under the socket's gravity ``gravity`` (b, socket frame;
-    both any magnitude). Closed form of the module docstring."""
+    both any magnitude). Closed form of the module docstring; where it is ill conditioned
+    (:data:`LEVER_MIN`), the least-squares bend near ``prior`` (2,) [rad] (None: straight;
+    :func:`_nearest_bend`) when that holds the tilt within :data:`TILT_TOL`."""
     a, b = _unit(tilt), _unit(gravity)
+    u, lever = _closed_form(a, b)
+    if lever >= LEVER_MIN:
+        return u
+    p = np.zeros(2) if prior is None else np.asarray(prior, dtype=float)
+    near = _nearest_bend(a, b, p)
+    r = rotation_from_curvature(float(near[0]), float(near[1]))
+    return near if float(np.linalg.norm(r @ a - b)) < TILT_TOL else u
+
+
+#: The closed form's lever |a_perp| below which its bend is ill conditioned [1]: theta grows
+#: as |a - b| / |a_perp|. A tilt with gravity across the hand's axis (a_z = 0, the forearm
+#: horizontal) cannot be turned about that axis, which the wrist cannot twist: a reading's
+#: noise across it would ask for a large bend.
+LEVER_MIN = 0.25
+#: The tilt error [rad] a least-squares bend may leave instead of the ill-conditioned exact one.
+TILT_TOL = math.radians(0.5)
+#: Weight of the bend's distance from the prior in :func:`_nearest_bend` [1/rad].
+BEND_WEIGHT = 0.1
+_FD = 1e-7  # [rad] the difference step of the least squares' Jacobian
+
+
+def _closed_form(a: FloatArray, b: FloatArray) -> tuple[FloatArray, float]:
+    """The closed form's bend (2,) [rad] for unit a, b and its lever |a_perp| (1: none
+    needed)."""
     d = a - b
     axis = np.cross(_Z, d)
     if float(np.linalg.norm(axis)) < 1e-12:
         if float(np.linalg.norm(d)) < 1e-12:
-            return np.zeros(2)
+            return np.zeros(2), 1.0
         axis = np.cross(_Z, a)  # a and b differ only in z: turn about a's horizontal normal
         if float(np.linalg.norm(axis)) < 1e-12:
             axis = np.array([1.0, 0.0, 0.0])
     n = axis / float(np.linalg.norm(axis))
     ap, bp = a - float(n @ a) * n, b - float(n @ b) * n
     theta = math.atan2(float(n @ np.cross(ap, bp)), float(ap @ bp))
-    return np.array([theta * n[1], -theta * n[0]])
+    return np.array([theta * n[1], -theta * n[0]]), float(np.linalg.norm(ap))
+
+
+def _nearest_bend(a: FloatArray, b: FloatArray, prior: FloatArray) -> FloatArray:
+    """min_u |R(u) a - b|^2 + w^2 |u - prior|^2 (w = :data:`BEND_WEIGHT`) by Gauss-Newton
+    from the prior: the tilt error the wrist can remove, without the bend the direction it
+    cannot would ask for."""
+    u = prior.astype(float, copy=True)
+    for _ in range(8):
+        pts = u + np.array([[0.0, 0.0], [_FD, 0.0], [0.0, _FD]])
+        ra = rotation_from_curvature(pts[:, 0], pts[:, 1]) @ a
+        jac = (ra[1:] - ra[0]).T / _FD  # (3, 2)
+        res = np.concatenate([ra[0] - b, BEND_WEIGHT * (u - prior)])
+        big = np.vstack([jac, BEND_WEIGHT * np.eye(2)])
+        step = np.linalg.lstsq(big, -res, rcond=None)[0]
+        u = u + step
+        if float(np.max(np.abs(step))) < 1e-10:
+            break
+    return np.asarray(u, dtype=float)
 
 
 def predict_gravity(gravity: ArrayLike, w: ArrayLike, tau: ArrayLike) -> FloatArray:
