@@ -31,7 +31,7 @@ from dataclasses import replace
 import numpy as np
 
 from softwrist.control.gravity_control import GravityControl
-from softwrist.control.hand_level import hand_tilt
+from softwrist.control.hand_level import hand_tilt, level_bend
 from softwrist.control.holdable_clamp import HoldableClamp
 from softwrist.control.paths import LinePath
 from softwrist.control.reference import Reference
@@ -112,6 +112,22 @@ def hold_rows(duration: float) -> tuple[list[list[str]], dict[str, str]]:
     return rows, values
 
 
+def level_holdable(motion: ForearmMotion, mass: float, margin: float, duration: float) -> float:
+    """The share of the time from SETTLE on [1] the straight hand's exact level bend (at the
+    true effective gravity, every 10 ms) is holdable with the tendons ``margin`` [N] below
+    their limit: whether the clamp's clamping is the target's or the margin's."""
+    wrist = with_held_object(HAND, mass) if mass > 0 else HAND
+    g0 = motion.at(0.0).effective_gravity(GRAVITY_WORLD)
+    tilt = hand_tilt(np.zeros(2), g0)
+    clamp = HoldableClamp(margin=margin)
+    held = []
+    for t in np.arange(SETTLE, duration, 0.01):
+        g = motion.at(float(t)).effective_gravity(GRAVITY_WORLD)
+        clamp.clamp(replace(wrist, gravity=tuple(g), gravity_on=True), level_bend(tilt, g)[None])
+        held.append(not clamp.clamped)
+    return float(np.mean(held))
+
+
 def level_rows(duration: float) -> tuple[list[list[str]], dict[str, str]]:
     """The straight hand kept level, the forearm sweeping +-30 deg at 0.5 Hz."""
     rows, values = [], {}
@@ -135,6 +151,11 @@ def level_rows(duration: float) -> tuple[list[list[str]], dict[str, str]]:
             values[f"{key}_{'ff' if ff else 'default'}"] = f"{rms:.2f}"
             if ff:
                 values[f"{key}_holdable"] = f"{100 * np.mean(~clamped[after]):.0f} %"
+        for margin in (0.0, 1.0):
+            share = level_holdable(motion, mass, margin, duration)
+            values[f"level_{round(mass * 1000)}g_unholdable_margin{margin:g}"] = (
+                f"{100 * (1 - share):.0f} %"
+            )
     return rows, values
 
 
