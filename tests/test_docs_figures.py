@@ -169,3 +169,32 @@ def test_sbend_model_figures_recomputed() -> None:
     through the band-pass and the motors' authority (deterministic, no simulation)."""
     values = bench("bench_sbend").model_values()
     assert values == figures.read_figure("sbend-model")["values"]
+
+
+def _gravity_control() -> tuple[ModuleType, dict, float]:  # type: ignore[type-arg]
+    fig = figures.read_figure("gravity-control")
+    argv = shlex.split(fig["command"])
+    return bench("bench_gravity_control"), fig, float(argv[argv.index("--duration") + 1])
+
+
+def test_gravity_control_holdable_shares_recomputed() -> None:
+    """(c) docs/gravity-control.md: how much of the pitch sweep the exact level bend is beyond
+    the holdable set, at margin 0 and at the clamp's (deterministic: no simulation)."""
+    from softwrist.model.forearm import forearm_motion
+
+    b, fig, duration = _gravity_control()
+    for mass in (0.0, 0.2):
+        for margin in (0.0, 1.0):
+            share = b.level_holdable(forearm_motion("pitch-30"), mass, margin, duration)
+            key = f"level_{round(mass * 1000)}g_unholdable_margin{margin:g}"
+            assert fig["values"][key] == f"{100 * (1 - share):.0f} %", key
+
+
+@pytest.mark.slow
+def test_gravity_control_clamp_figures_recomputed() -> None:
+    """(c) docs/gravity-control.md: the 35 deg ulnar runs, chased and clamped, recomputed at
+    the figure's duration (seeded: the rig preset and the socket IMU; no timing)."""
+    b, fig, duration = _gravity_control()
+    rows, values = b.clamp_rows(duration)
+    assert rows == [row for row in fig["rows"] if row[0] == "35 deg ulnar"]
+    assert {k: fig["values"][k] for k in values} == values
