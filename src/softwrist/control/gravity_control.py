@@ -12,8 +12,9 @@ frame: gravity is minus the accelerometer's specific force, or the estimator's g
 2. turns the user's reference into the bend to hold: ``"relative"`` holds the wrist's bend
    against the forearm (the reference is the bend); ``"hand-level"`` holds the hand's tilt in
    the world (:mod:`softwrist.control.hand_level`: the reference bend at the forearm's starting
-   orientation fixes the tilt, the bend follows the measured gravity, predicted over the MPC's
-   preview with the socket's gyro);
+   orientation fixes the tilt, the bend follows the measured gravity, turned by the socket's
+   gyro between readings and over the MPC's preview and pulled to the accelerometer over
+   :data:`LEVEL_FILTER_S`);
 3. clamps that bend to the holdable set at the measured gravity and mass
    (:class:`~softwrist.control.holdable_clamp.HoldableClamp`), so that a target the tendons
    cannot hold ends at the nearest holdable pose instead of saturating a tendon.
@@ -47,6 +48,10 @@ MODES = ("relative", "hand-level")
 _H = 1e-3  # [s] the difference step of the derived reference's rate
 #: Time constant of the low-pass on the differenced gyro, w' [s].
 RATE_FILTER_S = 0.02
+#: Time constant [s] with which hand-level's gravity follows the accelerometer, between
+#: readings turned by the gyro (a complementary filter: the reading's noise averaged, no lag
+#: from the turn).
+LEVEL_FILTER_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -122,6 +127,7 @@ class GravityControl:
         self._w = np.zeros(3)
         self._wd = np.zeros(3)
         self._w_seen = False
+        self._level_g = np.zeros(3)
         self._t = 0.0
         self.log: list[tuple[float, float, float, bool, float]] = []
 
@@ -132,6 +138,11 @@ class GravityControl:
         if self._w_seen and dt > 0:
             k = dt / (RATE_FILTER_S + dt)
             self._wd = self._wd + k * ((w - self._w) / dt - self._wd)
+            # the level's gravity: turned with the gyro, pulled to the reading over LEVEL_FILTER_S
+            ahead = predict_gravity(self._level_g, 0.5 * (w + self._w), [dt])[0]
+            self._level_g = ahead + dt / (LEVEL_FILTER_S + dt) * (np.asarray(g, float) - ahead)
+        else:
+            self._level_g = np.asarray(g, dtype=float).copy()
         self._w_seen = True
         self.load.measure(g, self.held_mass, w, self._wd)
         self._w, self._t = w, float(t)
@@ -142,7 +153,7 @@ class GravityControl:
         self.log = []
         self._wd, self._w_seen, self._t = np.zeros(3), False, 0.0
         self._read(0.0)
-        self._g0 = self.load.gravity.copy()
+        self._g0 = self._level_g.copy()
         self.inner.reset(self.reference)
 
     def follow(self, path: PathLike) -> None:
@@ -168,7 +179,7 @@ class GravityControl:
         assert self._user is not None
         u = np.asarray(self._user(times)[0], dtype=float)
         if self.mode == "hand-level":
-            g = predict_gravity(self.load.gravity, self._w, np.maximum(times - self._t, 0.0))
+            g = predict_gravity(self._level_g, self._w, np.maximum(times - self._t, 0.0))
             tilts = [hand_tilt(ui, self._g0) for ui in u]
             u = np.array([level_bend(a, gi, ui) for a, gi, ui in zip(tilts, g, u, strict=True)])
         if self.clamp is not None:
