@@ -4,7 +4,9 @@ the two modes and the holdable clamp (docs/gravity-control.md).
 Every run is the constant-curvature plant on a moving base (docs/model.md Section 12) with the
 hand and, where said, a held object, on the rig preset (steppers, series-elastic tendons, the
 30 Hz camera with 33 ms latency as feedback), the gravity read from the socket IMU (the
-ICM-42688-P error model, seeded) and the held mass known. The estimator is not in the loop.
+ICM-42688-P error model, seeded) and the held mass known (with the feed-forward, the design's
+model holds it: its inertia in M, its weight in the feed-forward). The estimator is not in the
+loop.
 
 * hold: the wrist held at 20 deg of flexion relative to the forearm, 0.2 kg held (holdable to
   more than 50 deg over the sweep), the forearm sweeping +-60 deg at 0.5 Hz (and with walking
@@ -22,12 +24,14 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
 import numpy as np
 
 from softwrist.control.gravity_control import GravityControl
-from softwrist.control.hand_level import hand_tilt
+from softwrist.control.hand_level import hand_tilt, level_bend
 from softwrist.control.holdable_clamp import HoldableClamp
 from softwrist.control.paths import LinePath
 from softwrist.control.reference import Reference
@@ -55,12 +59,15 @@ def run(
     motion: ForearmMotion, mass: float, alpha: float, gamma: float, *, ff: bool, mode: str,
     clamp: bool, duration: float,
 ) -> tuple[SimResult, GravityControl]:  # fmt: skip
-    """One run of the default design (``ff``: with the feed-forward) on the CC plant."""
+    """One run of the default design (``ff``: with the feed-forward, the held object in its
+    model: its inertia in M and its gravity in the feed-forward) on the CC plant."""
     rig = rig_preset(0)
     plant = CCPlant(with_held_object(HAND, mass), motion)
-    ctrl = RobustController(HAND, replace(robust_settings(rig), gravity_feedforward=ff))
+    model = with_held_object(HAND, mass) if ff and mass > 0 else HAND
+    ctrl = RobustController(model, replace(robust_settings(rig), gravity_feedforward=ff))
     gc = GravityControl(ctrl, socket_gravity(HAND, motion), mode,
-                        HoldableClamp() if clamp else None, held_mass=mass)  # fmt: skip
+                        HoldableClamp() if clamp else None,
+                        held_mass=0.0 if model is not HAND else mass)  # fmt: skip
     path = LinePath(Reference(target=alpha, duration=MOVE), gamma)
     return simulate_rig(plant, gc, path, rig, duration), gc
 
@@ -105,6 +112,22 @@ def hold_rows(duration: float) -> tuple[list[list[str]], dict[str, str]]:
     return rows, values
 
 
+def level_holdable(motion: ForearmMotion, mass: float, margin: float, duration: float) -> float:
+    """The share of the time from SETTLE on [1] the straight hand's exact level bend (at the
+    true effective gravity, every 10 ms) is holdable with the tendons ``margin`` [N] below
+    their limit: whether the clamp's clamping is the target's or the margin's."""
+    wrist = with_held_object(HAND, mass) if mass > 0 else HAND
+    g0 = motion.at(0.0).effective_gravity(GRAVITY_WORLD)
+    tilt = hand_tilt(np.zeros(2), g0)
+    clamp = HoldableClamp(margin=margin)
+    held = []
+    for t in np.arange(SETTLE, duration, 0.01):
+        g = motion.at(float(t)).effective_gravity(GRAVITY_WORLD)
+        clamp.clamp(replace(wrist, gravity=tuple(g), gravity_on=True), level_bend(tilt, g)[None])
+        held.append(not clamp.clamped)
+    return float(np.mean(held))
+
+
 def level_rows(duration: float) -> tuple[list[list[str]], dict[str, str]]:
     """The straight hand kept level, the forearm sweeping +-30 deg at 0.5 Hz."""
     rows, values = [], {}
@@ -128,6 +151,11 @@ def level_rows(duration: float) -> tuple[list[list[str]], dict[str, str]]:
             values[f"{key}_{'ff' if ff else 'default'}"] = f"{rms:.2f}"
             if ff:
                 values[f"{key}_holdable"] = f"{100 * np.mean(~clamped[after]):.0f} %"
+        for margin in (0.0, 1.0):
+            share = level_holdable(motion, mass, margin, duration)
+            values[f"level_{round(mass * 1000)}g_unholdable_margin{margin:g}"] = (
+                f"{100 * (1 - share):.0f} %"
+            )
     return rows, values
 
 
@@ -152,6 +180,12 @@ def clamp_rows(duration: float) -> tuple[list[list[str]], dict[str, str]]:
     return rows, values
 
 
+def _part(
+    part: Callable[[float], tuple[list[list[str]], dict[str, str]]], duration: float
+) -> tuple[list[list[str]], dict[str, str]]:
+    return part(duration)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0, help="length of each run [s]")
@@ -162,12 +196,13 @@ def main() -> None:
 
     start = load()
     rows, values = [], {}
-    for part in (hold_rows, level_rows, clamp_rows):
-        r, v = part(args.duration)
-        rows += r
-        values |= v
-        print_table(COLUMNS, r)
-        print()
+    parts = (hold_rows, level_rows, clamp_rows)
+    with ProcessPoolExecutor(len(parts)) as pool:  # the three parts side by side
+        for r, v in pool.map(_part, parts, [args.duration] * len(parts)):
+            rows += r
+            values |= v
+            print_table(COLUMNS, r)
+            print()
     if args.write_figures:
         note = ("CC plant on a moving base, the 0.4 kg hand, rig preset (camera feedback), "
                 "gravity from the seeded socket IMU, the held mass known; "
