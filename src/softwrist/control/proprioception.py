@@ -3,19 +3,21 @@ IMUs and the motor step counts, with no camera (docs/estimation.md).
 
 An error-state (multiplicative) extended Kalman filter on the relative rotation R of the hand
 (top disc) against the socket (base), R = Exp(theta), theta = (-uy, ux, 0) on the
-constant-curvature wrist. Its error state, 16 components::
+constant-curvature wrist. Its error state, 25 components::
 
-    dx = [dtheta (3), b_h (3), b_b (3), c_h (3), c_b (3), m (1)]
+    dx = [dtheta (3), b_h (3), b_b (3), c_h (3), c_b (3), m (1), E_h (9)]
 
 dtheta the right error of R (R = R_hat Exp(dtheta)), b_h and b_b the gyro biases of the hand
 and socket IMUs [rad/s], c_h and c_b their accelerometer biases [m/s^2], m the held object's
-mass [kg].
+mass [kg], E_h the hand gyro's scale and cross-axis error (its gain is I + E_h, row-major) [-].
 
 * **Propagation**, once per block of ``block`` samples on their means: the relative rate in the
-  hand frame ``w = (g_h - b_h) - R^T (g_b - b_b)`` turns R by Exp(w block dt); the covariance
-  follows ``dtheta' = -([w]x + [R^T w_b]x) dtheta - b_h + R^T b_b`` with the gyros' white
-  noise, the biases' random walks and the mass's random walk; the accelerometer biases also
-  walk with the change of their specific force (their scale and cross-axis errors).
+  hand frame ``w = (I - E_h)(g_h - b_h) - R^T (g_b - b_b)`` turns R by Exp(w block dt); the
+  covariance follows ``dtheta' = -([w]x + [R^T w_b]x) dtheta - b_h + R^T b_b - dE_h w_h`` with
+  the gyros' white noise, the biases' random walks and the mass's random walk (the gain error is
+  a constant of the part: a move of the hand by an angle a leaves ``E_h a`` in R, which the
+  tendon channel and the accelerometers then correct, and so learn E_h); the accelerometer
+  biases also walk with the change of their specific force (their scale and cross-axis errors).
 * **Tendon kinematics and the model's load**: the step counts give each tendon's travel x_i;
   the series-elastic tendon ``T_i = k_t max(x_i - b_i . u, 0)`` and the equation of motion give
   the residual ``r = B T(x, u) - (M u'' + c(u, u') + kb u + beta u' + grad V(u; g, m))``, zero
@@ -61,9 +63,10 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-_N = 16
+_N = 25
 _TH, _BH, _BB, _CH, _CB, _M = (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12),
                                 slice(12, 15), 15)  # fmt: skip
+_GH = slice(16, 25)
 
 
 def _skew(v: FloatArray) -> FloatArray:
@@ -143,6 +146,11 @@ class ProprioceptionNoise:
     gyro_bias0, accel_bias0, mass0, angle0 : float
         Initial standard deviations: gyro bias [rad/s], accelerometer bias [m/s^2], held mass
         [kg], relative rotation [rad].
+    gyro_scale, gyro_cross_axis : float
+        Initial standard deviations of the hand gyro's gain error E_h [-]: its diagonal (the
+        sensitivity error) and its off-diagonal (the cross-axis sensitivity). The defaults are
+        the ICM-42688-P's tolerances (+-0.5 %, +-1.25 %) as uniform distributions, half-width
+        over sqrt(3).
     """
 
     gyro_white: float = 4.9e-5
@@ -160,6 +168,8 @@ class ProprioceptionNoise:
     accel_bias0: float = 0.3
     mass0: float = 0.01
     angle0: float = 0.05
+    gyro_scale: float = 0.005 / math.sqrt(3.0)
+    gyro_cross_axis: float = 0.0125 / math.sqrt(3.0)
 
     def __post_init__(self) -> None:
         for name, v in self.__dict__.items():
@@ -323,9 +333,13 @@ class ProprioceptiveEstimator:
         self.mass = 0.0
         self.load_changes = 0
         n = self.noise
+        gain0 = np.full((3, 3), n.gyro_cross_axis**2)
+        np.fill_diagonal(gain0, n.gyro_scale**2)
         self.P = np.diag(
             [n.angle0**2] * 3 + [n.gyro_bias0**2] * 6 + [n.accel_bias0**2] * 6 + [n.mass0**2]
-        )
+            + list(gain0.ravel())
+        )  # fmt: skip
+        self.gyro_gain = np.zeros((3, 3))
         self.ud = np.zeros(2)
         self._udd = np.zeros(2)
         self._f_last: tuple[FloatArray, FloatArray] | None = None
@@ -408,7 +422,9 @@ class ProprioceptiveEstimator:
             self._start(fb, st)
         n, dt_b = self.noise, self.block * self.dt
         wb = gb - self.bias_b
-        w = (gh - self.bias_h) - self.rot.T @ wb
+        wh = gh - self.bias_h
+        wh = wh - self.gyro_gain @ wh
+        w = wh - self.rot.T @ wb
         self.rot = self.rot @ exp_so3(w * dt_b)
         rt = self.rot.T
         # propagate the covariance over the block
@@ -416,6 +432,7 @@ class ProprioceptiveEstimator:
         f[_TH, _TH] = -_skew(w) - _skew(rt @ wb)
         f[_TH, _BH] = -np.eye(3)
         f[_TH, _BB] = rt
+        f[_TH, _GH] = -np.kron(np.eye(3), wh)
         phi = np.eye(_N) + f * dt_b
         q = np.zeros(_N)
         q[_TH] = 2 * n.gyro_white**2 * dt_b
@@ -477,6 +494,7 @@ class ProprioceptiveEstimator:
         self.accel_bias += dx[_CH]
         self.accel_bias_base += dx[_CB]
         self.mass += float(dx[_M])
+        self.gyro_gain += dx[_GH].reshape(3, 3)
 
     def run(
         self,
