@@ -7,10 +7,11 @@ plant with gravity, the hand and a 0.2 kg object picked up at 0.5 s, stepper-dri
 (whole microsteps) and both ICM-42688-P IMUs with their full error model (bias random walk on),
 on the forearm pitched 45 degrees up in both conventions (palm up, palm down): the 35 degree
 move (6 s) on the still forearm and walking (0.4 g vertical at 1.9 Hz), the circle (10 s)
-walking, and a hold of ``--hold`` seconds after the move on the still forearm; then the walking
-move again on a wrist with a damping ratio of 0.7 (what an actively damped wrist would move
-like; the open-loop wrist of the other rows, damping ratio 0.1, resonates near the walking
-frequency). Prints, per run and method (the estimator, the Mahony pair, the step-count
+walking, and a hold of ``--hold`` seconds after the move on the still forearm. The still rows
+are the open-loop wrist (damping ratio 0.1); the walking rows are a wrist damped to a ratio of
+``scoring.WALKING_DAMPING`` (0.7), the stand-in for the controlled wrist the issue scores on
+(the open-loop wrist resonates near the walking frequency). The runs go on two worker
+processes. Prints, per run and method (the estimator, the Mahony pair, the step-count
 inverse), the alpha error RMS and maximum, the gamma error RMS where alpha > 0.2 rad, the error
 at the end (for the hold, the drift), and for the estimator its held mass at the end and its
 mean NEES (2 for a consistent filter). ``--write-figures`` writes docs/figures/estimation.json.
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -33,6 +35,7 @@ from softwrist.simulation.sensors.scoring import (
     FOREARMS,
     HELD_MASS,
     METHODS,
+    WALKING_DAMPING,
     estimate_all,
     nees,
     scenario_model,
@@ -66,6 +69,11 @@ def rows_for(
     return out
 
 
+def _rows(spec: tuple[str, float, int, str, bool, float]) -> list[list[str]]:
+    name, duration, seed, palm, walking, damping = spec
+    return rows_for(name, duration, seed, palm, walking, damping)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hold", type=float, default=600.0, help="hold length [s]")
@@ -73,14 +81,16 @@ def main() -> None:
     ap.add_argument("--write-figures", action="store_true", help="write docs/figures/*.json")
     args = ap.parse_args()
     start = load()
-    rows: list[list[str]] = []
+    runs = []
     for palm in FOREARMS:
-        rows += rows_for("move", 6.0, args.seed, palm, walking=False)
-        rows += rows_for("move", 6.0, args.seed, palm, walking=True)
-        rows += rows_for("circle", 10.0, args.seed, palm, walking=True)
-        rows += rows_for("hold", args.hold, args.seed, palm, walking=False)
-    for palm in FOREARMS:
-        rows += rows_for("move", 6.0, args.seed, palm, walking=True, damping=0.7)
+        runs += [("hold", args.hold, args.seed, palm, False, 0.1),
+                 ("move", 6.0, args.seed, palm, False, 0.1),
+                 ("move", 6.0, args.seed, palm, True, WALKING_DAMPING),
+                 ("circle", 10.0, args.seed, palm, True, WALKING_DAMPING)]  # fmt: skip
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        done = list(pool.map(_rows, runs))
+    order = [1, 2, 3, 0]  # per convention: the move, still and walking, the circle, the hold
+    rows = [r for p in range(len(FOREARMS)) for i in order for r in done[4 * p + i]]
     cols = ["scenario", "method", "alpha RMS (rad)", "alpha max (rad)", "gamma RMS (deg)",
             "final error (rad)", f"held mass at the end (kg; true {HELD_MASS:g})",
             "mean NEES (2 if consistent)"]  # fmt: skip

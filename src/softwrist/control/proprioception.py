@@ -126,7 +126,8 @@ class ProprioceptionNoise:
         fixed specific force they are a constant, which the bias states hold (``accel_gain``).
     accel_gain : float
         RMS of a row of an accelerometer's scale and cross-axis error [-]: the bias states
-        walk by ``accel_gain |f_k - f_(k-1)|`` per correction, the part of the gain error's
+        walk by ``accel_gain |f - f_ref|`` once f has moved from f_ref (where they last
+        walked) by more than the block means' white noise explains, the part of the gain error's
         constant that a change of the specific force f moves.
     mass_walk : float
         Random walk of the held mass [kg/sqrt(s)]. Small: a held object does not change but
@@ -342,7 +343,7 @@ class ProprioceptiveEstimator:
         self.gyro_gain = np.zeros((3, 3))
         self.ud = np.zeros(2)
         self._udd = np.zeros(2)
-        self._f_last: tuple[FloatArray, FloatArray] | None = None
+        self._f_ref: list[FloatArray] | None = None
         self._gravity = np.zeros(3)
         self._sum = np.zeros(12)  # g_h, f_h, g_b, f_b summed over the block
         self._count = 0
@@ -439,10 +440,17 @@ class ProprioceptiveEstimator:
         q[3:9] = n.gyro_bias_walk**2 * dt_b
         q[9:15] = n.accel_bias_walk**2 * dt_b
         q[_M] = n.mass_walk**2 * dt_b
-        if self._f_last is not None:  # the gain errors' share of the bias moves with f
-            q[_CH] += (n.accel_gain * float(np.linalg.norm(fh - self._f_last[0]))) ** 2
-            q[_CB] += (n.accel_gain * float(np.linalg.norm(fb - self._f_last[1]))) ** 2
-        self._f_last = (fh.copy(), fb.copy())
+        # the gain errors' share of the bias moves with the specific force f, once f has moved
+        # from where the bias last walked by more than a block mean's white noise explains
+        # (5 sd of the difference of two block means): at rest the bias walks by its own walk
+        gate = 5.0 * math.sqrt(2.0) * n.accel_white / math.sqrt(dt_b)
+        if self._f_ref is None:
+            self._f_ref = [fh.copy(), fb.copy()]
+        for i, (f_now, block) in enumerate(((fh, _CH), (fb, _CB))):
+            moved = float(np.linalg.norm(f_now - self._f_ref[i]))
+            if moved > gate:
+                q[block] += (n.accel_gain * moved) ** 2
+                self._f_ref[i] = f_now.copy()
         self.P = phi @ self.P @ phi.T + np.diag(q)
         # rates
         th = log_so3(self.rot)

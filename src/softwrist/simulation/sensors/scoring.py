@@ -34,6 +34,7 @@ __all__ = [
     "FOREARMS",
     "METHODS",
     "SCENARIOS",
+    "WALKING_DAMPING",
     "EstimationScore",
     "estimate_all",
     "nees",
@@ -60,6 +61,12 @@ WALKING = ("move", "circle")
 #: across the bending plane); in both, part of it is along the forearm.
 FOREARM_PITCH = math.radians(45.0)
 FOREARMS = {"palm up": math.pi, "palm down": 0.0}
+#: The damping ratio of the wrist on a walking forearm: the stand-in for a controlled wrist
+#: (issue 22 scores the estimator with the default design holding the wrist, and the controller
+#: damps what the hand's gyro sees). The open-loop wrist with the hand and the object, at the
+#: default 0.1, resonates near the walking frequency and swings tens of degrees at several rad/s,
+#: a motion a controlled wrist does not make; 0.7 is a well-damped closed loop.
+WALKING_DAMPING = 0.7
 #: The held object [kg], picked up at t = 0.5 s.
 HELD_MASS, HELD_FROM = 0.2, 0.5
 
