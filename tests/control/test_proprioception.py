@@ -39,6 +39,8 @@ from softwrist.simulation.sensors.scoring import (
 )
 
 HAND = replace(load_wrist(), payload=PayloadParams())
+#: The test's hold [s] (the move ends at 3 s); the 10-minute hold is the benchmark's.
+HOLD, LAST = 30.0, 20.0
 MODEL = scenario_model(HAND)
 MODELS = {palm: scenario_model(HAND, palm) for palm in FOREARMS}
 
@@ -59,7 +61,7 @@ def circle():  # type: ignore[no-untyped-def]
 @pytest.fixture(scope="module", params=list(FOREARMS))
 def hold(request):  # type: ignore[no-untyped-def]
     model = MODELS[request.param]
-    run = scenario_run("hold", model, 120.0, SensorSet(seed=3), request.param)
+    run = scenario_run("hold", model, HOLD, SensorSet(seed=3), request.param)
     return run, *estimate_all(run, model)
 
 
@@ -106,16 +108,21 @@ def test_circle_tracks_alpha_and_gamma(circle) -> None:  # type: ignore[no-untyp
 
 
 def test_hold_does_not_drift_where_the_mahony_pair_does(hold) -> None:  # type: ignore[no-untyped-def]
-    # two minutes held in each forearm convention, the bias random walks on: the error at the
-    # end against the plant's truth, and its spread over the last minute (a drift shows as a
-    # spread; the Mahony pair's rotation about gravity integrates its gyros' biases)
+    # a hold in each forearm convention, the bias random walks on, against the plant's truth.
+    # The issue's bound is 3e-3 rad at the end of 10 minutes; what can move the estimate at
+    # rest is a random walk (the sensors' biases, the held mass), which moves as sqrt(time),
+    # so an estimate that keeps within 3e-3 over 600 s moves by no more than
+    # 3e-3 sqrt(LAST / 600) (5.5e-4 rad) over the last LAST seconds: the error's change there
+    # is held to that, and the error at the end to the issue's 3e-3. The Mahony pair's rotation
+    # about gravity integrates its gyros' biases.
     run, index, est, _ = hold
     e, m = score(est["estimator"], run.u[index]), score(est["mahony"], run.u[index])
-    late = index > index[-1] - 60_000
-    err = np.hypot(*(est["estimator"][late] - run.u[index][late]).T)
-    print(f"hold final {e.final:.2e} spread {np.max(err) - np.min(err):.2e} mahony {m.final:.2e}")
-    assert e.final < 1e-2
-    assert np.max(err) - np.min(err) < 6e-3
+    late = run.t[index] > run.t[index[-1]] - LAST
+    err = est["estimator"][late] - run.u[index][late]
+    moved = float(np.max(np.hypot(*(err - err[0]).T)))
+    print(f"hold final {e.final:.2e} moved {moved:.2e} mahony {m.final:.2e}")
+    assert e.final < 3e-3
+    assert moved < 3e-3 * math.sqrt(LAST / 600.0)
     assert m.final > 3 * e.final
 
 

@@ -42,14 +42,14 @@ filter takes plain arrays (the control layer does not know the simulated sensors
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from softwrist.errors import ConfigError
 from softwrist.model.compiled import CompiledWrist
-from softwrist.model.dynamics import actuation_matrix, gravity_gradient
+from softwrist.model.dynamics import actuation_matrix, gravity_matrix
 from softwrist.model.params import WristParams, check_int, check_range, with_held_object
 
 __all__ = [
@@ -212,24 +212,30 @@ class _Load:
         heavy = with_held_object(model, 1.0)
         self.fast, self.fast1 = CompiledWrist(model), CompiledWrist(heavy)
         self.b = actuation_matrix(model)
-        axes = [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)]
-        self._p0 = [replace(model, gravity=e, gravity_on=True) for e in axes]
-        self._p1 = [replace(heavy, gravity=e, gravity_on=True) for e in axes]
+        self._model, self._heavy = model, heavy
+        self._memo: dict[tuple[float, float], tuple[FloatArray, FloatArray]] = {}
+
+    def _gravity_matrices(self, u: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """G(u) (2, 3) of the model and its change per kg held (grad V = G g, linear in m);
+        memoised for the few poses of one correction."""
+        key = (float(u[0]), float(u[1]))
+        if key not in self._memo:
+            if len(self._memo) > 8:
+                self._memo.clear()
+            g0 = gravity_matrix(self._model, u)
+            self._memo[key] = (g0, gravity_matrix(self._heavy, u) - g0)
+        return self._memo[key]
 
     def gravity(self, u: FloatArray, g: FloatArray) -> tuple[FloatArray, FloatArray]:
         """grad V(u; g) of the model and its derivative in the held mass, each (2,) [N m]."""
-        g0 = sum(gk * gravity_gradient(p, u) for gk, p in zip(g, self._p0, strict=True))
-        g1 = sum(gk * gravity_gradient(p, u) for gk, p in zip(g, self._p1, strict=True))
-        return np.asarray(g0, dtype=float), np.asarray(g1 - g0, dtype=float)
+        g0, dg = self._gravity_matrices(u)
+        return np.asarray(g0 @ g, dtype=float), np.asarray(dg @ g, dtype=float)
 
     def gravity_jacobian(self, u: FloatArray, m: float) -> FloatArray:
         """d r / d c_b (2, 3) [m s^2]: the residual's change with the socket accelerometer's bias
         c_b, through g = -(f_b - c_b) (r has -grad V, linear in g)."""
-        cols = [
-            gravity_gradient(p0, u) + m * (gravity_gradient(p1, u) - gravity_gradient(p0, u))
-            for p0, p1 in zip(self._p0, self._p1, strict=True)
-        ]
-        return -np.column_stack(cols)
+        g0, dg = self._gravity_matrices(u)
+        return np.asarray(-(g0 + m * dg), dtype=float)
 
     def inertial_change(self, u: FloatArray, dudd: FloatArray, m: float) -> FloatArray:
         """M(u; m) dudd (2,) [N m]: the inertial force of a change ``dudd`` of u'' [rad/s^2]."""

@@ -36,6 +36,7 @@ __all__ = [
     "energies",
     "forward_dynamics",
     "gravity_gradient",
+    "gravity_matrix",
     "sliding_inertia",
     "tip_jacobian",
 ]
@@ -107,11 +108,19 @@ def gravity_gradient(p: WristParams, u: ArrayLike) -> FloatArray:
     force is -grad V (zeros when ``p.gravity_on`` is off)."""
     if not p.gravity_on:
         return np.zeros(2)
+    return np.asarray(gravity_matrix(p, u) @ np.asarray(p.gravity, dtype=float), dtype=float)
+
+
+def gravity_matrix(p: WristParams, u: ArrayLike) -> FloatArray:
+    """grad V(u) per unit of each gravity component, shape (2, 3) [N m / (m/s^2)]: grad V is
+    linear in the gravity vector g (3,) [m/s^2] of the base frame, ``grad V = G(u) g``
+    (:func:`gravity_gradient` is ``G(u) p.gravity``; ``p.gravity`` and ``p.gravity_on`` are
+    not read here)."""
     uu = np.asarray(u, dtype=float)
     gp = gravity_profile(p, math.hypot(float(uu[0]), float(uu[1])))
-    gxy = np.asarray(p.gravity[:2], dtype=float)
-    gz = float(p.gravity[2])
-    return -(gp.h * gxy + (gp.dh_over_a * float(gxy @ uu) + gz * gp.dz_over_a) * uu)
+    plane = np.array([[gp.h, 0.0, 0.0], [0.0, gp.h, 0.0]])
+    row = np.array([gp.dh_over_a * uu[0], gp.dh_over_a * uu[1], gp.dz_over_a])
+    return np.asarray(-(plane + np.outer(uu, row)), dtype=float)
 
 
 def dynamics_terms(q: ArrayLike, qd: ArrayLike, p: WristParams) -> DynamicsTerms:
