@@ -3,19 +3,21 @@ IMUs and the motor step counts, with no camera (docs/estimation.md).
 
 An error-state (multiplicative) extended Kalman filter on the relative rotation R of the hand
 (top disc) against the socket (base), R = Exp(theta), theta = (-uy, ux, 0) on the
-constant-curvature wrist. Its error state, 16 components::
+constant-curvature wrist. Its error state, 25 components::
 
-    dx = [dtheta (3), b_h (3), b_b (3), c_h (3), c_b (3), m (1)]
+    dx = [dtheta (3), b_h (3), b_b (3), c_h (3), c_b (3), m (1), E_h (9)]
 
 dtheta the right error of R (R = R_hat Exp(dtheta)), b_h and b_b the gyro biases of the hand
 and socket IMUs [rad/s], c_h and c_b their accelerometer biases [m/s^2], m the held object's
-mass [kg].
+mass [kg], E_h the hand gyro's scale and cross-axis error (its gain is I + E_h, row-major) [-].
 
 * **Propagation**, once per block of ``block`` samples on their means: the relative rate in the
-  hand frame ``w = (g_h - b_h) - R^T (g_b - b_b)`` turns R by Exp(w block dt); the covariance
-  follows ``dtheta' = -([w]x + [R^T w_b]x) dtheta - b_h + R^T b_b`` with the gyros' white
-  noise, the biases' random walks and the mass's random walk; the accelerometer biases also
-  walk with the change of their specific force (their scale and cross-axis errors).
+  hand frame ``w = (I - E_h)(g_h - b_h) - R^T (g_b - b_b)`` turns R by Exp(w block dt); the
+  covariance follows ``dtheta' = -([w]x + [R^T w_b]x) dtheta - b_h + R^T b_b - dE_h w_h`` with
+  the gyros' white noise, the biases' random walks and the mass's random walk (the gain error is
+  a constant of the part: a move of the hand by an angle a leaves ``E_h a`` in R, which the
+  tendon channel and the accelerometers then correct, and so learn E_h); the accelerometer
+  biases also walk with the change of their specific force (their scale and cross-axis errors).
 * **Tendon kinematics and the model's load**: the step counts give each tendon's travel x_i;
   the series-elastic tendon ``T_i = k_t max(x_i - b_i . u, 0)`` and the equation of motion give
   the residual ``r = B T(x, u) - (M u'' + c(u, u') + kb u + beta u' + grad V(u; g, m))``, zero
@@ -40,14 +42,14 @@ filter takes plain arrays (the control layer does not know the simulated sensors
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from softwrist.errors import ConfigError
 from softwrist.model.compiled import CompiledWrist
-from softwrist.model.dynamics import actuation_matrix, gravity_gradient
+from softwrist.model.dynamics import actuation_matrix, gravity_matrix
 from softwrist.model.params import WristParams, check_int, check_range, with_held_object
 
 __all__ = [
@@ -61,9 +63,10 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-_N = 16
+_N = 25
 _TH, _BH, _BB, _CH, _CB, _M = (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12),
                                 slice(12, 15), 15)  # fmt: skip
+_GH = slice(16, 25)
 
 
 def _skew(v: FloatArray) -> FloatArray:
@@ -123,7 +126,8 @@ class ProprioceptionNoise:
         fixed specific force they are a constant, which the bias states hold (``accel_gain``).
     accel_gain : float
         RMS of a row of an accelerometer's scale and cross-axis error [-]: the bias states
-        walk by ``accel_gain |f_k - f_(k-1)|`` per correction, the part of the gain error's
+        walk by ``accel_gain |f - f_ref|`` once f has moved from f_ref (where they last
+        walked) by more than the block means' white noise explains, the part of the gain error's
         constant that a change of the specific force f moves.
     mass_walk : float
         Random walk of the held mass [kg/sqrt(s)]. Small: a held object does not change but
@@ -143,6 +147,11 @@ class ProprioceptionNoise:
     gyro_bias0, accel_bias0, mass0, angle0 : float
         Initial standard deviations: gyro bias [rad/s], accelerometer bias [m/s^2], held mass
         [kg], relative rotation [rad].
+    gyro_scale, gyro_cross_axis : float
+        Initial standard deviations of the hand gyro's gain error E_h [-]: its diagonal (the
+        sensitivity error) and its off-diagonal (the cross-axis sensitivity). The defaults are
+        the ICM-42688-P's tolerances (+-0.5 %, +-1.25 %) as uniform distributions, half-width
+        over sqrt(3).
     """
 
     gyro_white: float = 4.9e-5
@@ -160,6 +169,8 @@ class ProprioceptionNoise:
     accel_bias0: float = 0.3
     mass0: float = 0.01
     angle0: float = 0.05
+    gyro_scale: float = 0.005 / math.sqrt(3.0)
+    gyro_cross_axis: float = 0.0125 / math.sqrt(3.0)
 
     def __post_init__(self) -> None:
         for name, v in self.__dict__.items():
@@ -201,24 +212,30 @@ class _Load:
         heavy = with_held_object(model, 1.0)
         self.fast, self.fast1 = CompiledWrist(model), CompiledWrist(heavy)
         self.b = actuation_matrix(model)
-        axes = [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)]
-        self._p0 = [replace(model, gravity=e, gravity_on=True) for e in axes]
-        self._p1 = [replace(heavy, gravity=e, gravity_on=True) for e in axes]
+        self._model, self._heavy = model, heavy
+        self._memo: dict[tuple[float, float], tuple[FloatArray, FloatArray]] = {}
+
+    def _gravity_matrices(self, u: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """G(u) (2, 3) of the model and its change per kg held (grad V = G g, linear in m);
+        memoised for the few poses of one correction."""
+        key = (float(u[0]), float(u[1]))
+        if key not in self._memo:
+            if len(self._memo) > 8:
+                self._memo.clear()
+            g0 = gravity_matrix(self._model, u)
+            self._memo[key] = (g0, gravity_matrix(self._heavy, u) - g0)
+        return self._memo[key]
 
     def gravity(self, u: FloatArray, g: FloatArray) -> tuple[FloatArray, FloatArray]:
         """grad V(u; g) of the model and its derivative in the held mass, each (2,) [N m]."""
-        g0 = sum(gk * gravity_gradient(p, u) for gk, p in zip(g, self._p0, strict=True))
-        g1 = sum(gk * gravity_gradient(p, u) for gk, p in zip(g, self._p1, strict=True))
-        return np.asarray(g0, dtype=float), np.asarray(g1 - g0, dtype=float)
+        g0, dg = self._gravity_matrices(u)
+        return np.asarray(g0 @ g, dtype=float), np.asarray(dg @ g, dtype=float)
 
     def gravity_jacobian(self, u: FloatArray, m: float) -> FloatArray:
         """d r / d c_b (2, 3) [m s^2]: the residual's change with the socket accelerometer's bias
         c_b, through g = -(f_b - c_b) (r has -grad V, linear in g)."""
-        cols = [
-            gravity_gradient(p0, u) + m * (gravity_gradient(p1, u) - gravity_gradient(p0, u))
-            for p0, p1 in zip(self._p0, self._p1, strict=True)
-        ]
-        return -np.column_stack(cols)
+        g0, dg = self._gravity_matrices(u)
+        return np.asarray(-(g0 + m * dg), dtype=float)
 
     def inertial_change(self, u: FloatArray, dudd: FloatArray, m: float) -> FloatArray:
         """M(u; m) dudd (2,) [N m]: the inertial force of a change ``dudd`` of u'' [rad/s^2]."""
@@ -323,12 +340,16 @@ class ProprioceptiveEstimator:
         self.mass = 0.0
         self.load_changes = 0
         n = self.noise
+        gain0 = np.full((3, 3), n.gyro_cross_axis**2)
+        np.fill_diagonal(gain0, n.gyro_scale**2)
         self.P = np.diag(
             [n.angle0**2] * 3 + [n.gyro_bias0**2] * 6 + [n.accel_bias0**2] * 6 + [n.mass0**2]
-        )
+            + list(gain0.ravel())
+        )  # fmt: skip
+        self.gyro_gain = np.zeros((3, 3))
         self.ud = np.zeros(2)
         self._udd = np.zeros(2)
-        self._f_last: tuple[FloatArray, FloatArray] | None = None
+        self._f_ref: list[FloatArray] | None = None
         self._gravity = np.zeros(3)
         self._sum = np.zeros(12)  # g_h, f_h, g_b, f_b summed over the block
         self._count = 0
@@ -408,7 +429,9 @@ class ProprioceptiveEstimator:
             self._start(fb, st)
         n, dt_b = self.noise, self.block * self.dt
         wb = gb - self.bias_b
-        w = (gh - self.bias_h) - self.rot.T @ wb
+        wh = gh - self.bias_h
+        wh = wh - self.gyro_gain @ wh
+        w = wh - self.rot.T @ wb
         self.rot = self.rot @ exp_so3(w * dt_b)
         rt = self.rot.T
         # propagate the covariance over the block
@@ -416,16 +439,24 @@ class ProprioceptiveEstimator:
         f[_TH, _TH] = -_skew(w) - _skew(rt @ wb)
         f[_TH, _BH] = -np.eye(3)
         f[_TH, _BB] = rt
+        f[_TH, _GH] = -np.kron(np.eye(3), wh)
         phi = np.eye(_N) + f * dt_b
         q = np.zeros(_N)
         q[_TH] = 2 * n.gyro_white**2 * dt_b
         q[3:9] = n.gyro_bias_walk**2 * dt_b
         q[9:15] = n.accel_bias_walk**2 * dt_b
         q[_M] = n.mass_walk**2 * dt_b
-        if self._f_last is not None:  # the gain errors' share of the bias moves with f
-            q[_CH] += (n.accel_gain * float(np.linalg.norm(fh - self._f_last[0]))) ** 2
-            q[_CB] += (n.accel_gain * float(np.linalg.norm(fb - self._f_last[1]))) ** 2
-        self._f_last = (fh.copy(), fb.copy())
+        # the gain errors' share of the bias moves with the specific force f, once f has moved
+        # from where the bias last walked by more than a block mean's white noise explains
+        # (5 sd of the difference of two block means): at rest the bias walks by its own walk
+        gate = 5.0 * math.sqrt(2.0) * n.accel_white / math.sqrt(dt_b)
+        if self._f_ref is None:
+            self._f_ref = [fh.copy(), fb.copy()]
+        for i, (f_now, block) in enumerate(((fh, _CH), (fb, _CB))):
+            moved = float(np.linalg.norm(f_now - self._f_ref[i]))
+            if moved > gate:
+                q[block] += (n.accel_gain * moved) ** 2
+                self._f_ref[i] = f_now.copy()
         self.P = phi @ self.P @ phi.T + np.diag(q)
         # rates
         th = log_so3(self.rot)
@@ -477,6 +508,7 @@ class ProprioceptiveEstimator:
         self.accel_bias += dx[_CH]
         self.accel_bias_base += dx[_CB]
         self.mass += float(dx[_M])
+        self.gyro_gain += dx[_GH].reshape(3, 3)
 
     def run(
         self,
