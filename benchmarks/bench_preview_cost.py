@@ -6,7 +6,8 @@ The paper's move (the quintic 0 -> 35 degrees in 1.35 s from t = 0.5 s, ulnar), 
 with the hand, CC plant, 4 s. "preview": the design follows the quintic as a known path (its
 MPC previews the next 10-20 steps of it). "none": a live source streams the quintic's present
 pose as a target at 100 Hz (``path_commands``), through the
-:class:`~softwrist.control.target_shaper.TargetShaper` at its default bounds; the design plans
+shaped live path (:func:`~softwrist.control.live_command.shaped_commands`, the
+:class:`~softwrist.control.target_shaper.TargetShaper` at its default bounds); the design plans
 on the shaper's prediction. Per design and case: the RMSE of the true bend against the quintic
 over the run, and the settling time into 2 % of the move around 35 degrees from the move's
 start. ``--write-figures`` writes ``docs/figures/preview-cost.json`` (docs/controller.md).
@@ -20,9 +21,10 @@ import warnings
 import numpy as np
 
 from figures import load, print_table, write_figure
+from softwrist.control.live_command import shaped_commands
 from softwrist.control.paths import LinePath
 from softwrist.control.reference import Reference
-from softwrist.control.target_shaper import TargetShaper, shaper_limits
+from softwrist.control.target_shaper import SHAPER_BEND_MAX
 from softwrist.model.params import WristParams
 from softwrist.simulation.controllers import make_controller
 from softwrist.simulation.metrics import settling_time
@@ -44,9 +46,9 @@ def run(design: str, preview: bool) -> SimResult:
     ctrl = make_controller(design, WRIST, 0.0, rig=rig)
     if preview:
         return simulate_rig(WRIST, ctrl, MOVE, rig, DURATION, motion_start=T0)
-    shaper = TargetShaper(shaper_limits(WRIST, rig.actuation.stepper, rig.actuation.spring))
-    driven = TargetDriven(ctrl, shaper, path_commands(MOVE, SOURCE_HZ, DURATION))
-    return simulate_rig(WRIST, driven, shaper, rig, DURATION, motion_start=T0)
+    path = shaped_commands(WRIST, rig.actuation.stepper, rig.actuation.spring, SHAPER_BEND_MAX)
+    driven = TargetDriven(ctrl, path, path_commands(MOVE, SOURCE_HZ, DURATION))
+    return simulate_rig(WRIST, driven, path, rig, DURATION, motion_start=T0)
 
 
 def scores(result: SimResult) -> tuple[float, float | None]:

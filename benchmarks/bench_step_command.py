@@ -30,8 +30,9 @@ import warnings
 import numpy as np
 
 from figures import load, print_table, write_figure
+from softwrist.control.live_command import shaped_commands
 from softwrist.control.target_shaper import (
-    TargetShaper,
+    SHAPER_BEND_MAX,
     first_motion_time,
     motor_minimum_time,
     shaper_limits,
@@ -58,9 +59,9 @@ def scores(
         st, sp = rig.actuation.stepper, rig.actuation.spring
         gamma = math.atan2(trial.target[1], trial.target[0])  # the planar designs' plane
         ctrl = make_controller(design, WRIST, gamma, rig=rig)
-        shaper = TargetShaper(shaper_limits(WRIST, st, sp))
+        path = shaped_commands(WRIST, st, sp, SHAPER_BEND_MAX)
         plant = WristTwin(WRIST) if twin else WRIST
-        _, score = run_step(ctrl, plant, rig, shaper, trial)
+        _, score = run_step(ctrl, plant, rig, path, trial)
         out.append(score)
         minima.append(first_motion_time(WRIST, st, sp, trial.target, 0.1))
     return out, minima

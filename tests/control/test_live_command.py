@@ -142,8 +142,9 @@ def test_an_early_stamp_takes_effect_at_the_newest_time() -> None:
 def test_pushes_from_threads_while_the_path_is_read() -> None:
     """Four source threads push 500 velocity commands each while the loop's thread reads the
     path: no evaluation sees a half-written segment, every command is counted, and the pose is
-    the integral of what was pushed, summed here from the threads' own record."""
-    path = LiveCommands(3.0)
+    the integral of what was pushed, summed here from the threads' own record (the path keeps
+    all 2000 segments, to be read back from t = 0)."""
+    path = LiveCommands(3.0, keep=4096)
     errors: list[BaseException] = []
     stamps = iter(np.arange(1, 2001) * 1e-3)  # one clock: stamps handed out in order
     lock = threading.Lock()
@@ -176,3 +177,49 @@ def test_pushes_from_threads_while_the_path_is_read() -> None:
     truth = float(np.sum(w[:-1] * np.diff(t)))  # the integral up to the last command
     assert path(np.array([t[-1]]))[0][0, 0] == pytest.approx(truth, abs=1e-12)
     assert path.now[0] == t[-1] and path.now[2][0] == w[-1]
+
+
+def test_a_long_session_holds_a_bounded_history_and_the_window_that_matters() -> None:
+    """100,000 commands (poses through the shaper and velocity commands, 1-50 ms apart, in
+    simulated time, about 40 minutes of it): the path never holds more than its ``keep``
+    segments, nor its shaper more plans, and over what its readers can ask for (from the oldest
+    segment held through the present to a second of preview after it) it equals, bit for bit,
+    a path that keeps everything; a time before that is refused."""
+    keep, count = 64, 100_000
+    bounded = LiveCommands(1.0, shaper=TargetShaper(LIMITS, keep=keep), keep=keep)
+    everything = LiveCommands(1.0, shaper=TargetShaper(LIMITS, keep=count), keep=count)
+    rng = np.random.default_rng(23)
+    gaps = rng.uniform(1e-3, 0.05, count)
+    poses = rng.random(count) < 0.2
+    values = rng.uniform(-0.8, 0.8, (count, 2))
+    t, most = 0.0, 0
+    for k in range(count):
+        t += float(gaps[k])
+        kind = "pose" if poses[k] else "velocity"
+        command = LiveCommand(t, kind, (float(values[k, 0]), float(values[k, 1])))
+        bounded.push(command)
+        everything.push(command)
+        assert bounded.shaper is not None
+        most = max(most, bounded.held, bounded.shaper.held)
+        if k % 2500 == 0 or k == count - 1:
+            since = max(bounded.held_since, 0.0)
+            tt = np.concatenate([np.linspace(since, t, 25), t + np.linspace(0.0, 1.0, 25)])
+            for a, b in zip(bounded(tt), everything(tt), strict=True):
+                np.testing.assert_array_equal(a, b)
+    assert most == keep  # the bound is reached and never passed
+    assert everything.held == count  # the reference kept every segment
+    assert bounded.received == count
+    with pytest.raises(ConfigError, match="oldest segment held"):
+        bounded(np.array([bounded.held_since - 1e-3]))
+
+
+def test_the_shaper_refuses_a_time_before_its_oldest_plan_once_one_was_let_go() -> None:
+    shaper = TargetShaper(LIMITS, keep=2)
+    for k in range(3):
+        shaper.command(0.5 * k, (0.1 * (k + 1), 0.0))
+    assert shaper.held == 2
+    shaper(np.array([0.5]))  # the oldest plan held
+    with pytest.raises(ConfigError, match="oldest plan held"):
+        shaper(np.array([0.4]))
+    with pytest.raises(ConfigError, match="keep"):
+        LiveCommands(1.0, shaper=TargetShaper(LIMITS, keep=8), keep=16)

@@ -16,7 +16,8 @@ import warnings
 import numpy as np
 import pytest
 
-from softwrist.control.target_shaper import TargetShaper, first_motion_time, shaper_limits
+from softwrist.control.live_command import LiveCommands, shaped_commands
+from softwrist.control.target_shaper import SHAPER_BEND_MAX, first_motion_time
 from softwrist.model.params import WristParams
 from softwrist.simulation.controllers import make_controller
 from softwrist.simulation.rig import rig_preset
@@ -32,10 +33,10 @@ def test_the_default_design_meets_the_step_command_criterion(k: int) -> None:
     trial = TRIALS[k]
     rig = rig_preset(trial.seed)
     st, sp = rig.actuation.stepper, rig.actuation.spring
-    shaper = TargetShaper(shaper_limits(WRIST, st, sp))
+    path = shaped_commands(WRIST, st, sp, SHAPER_BEND_MAX)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result, score = run_step(make_controller("robust", WRIST, rig=rig), WRIST, rig, shaper,
+        result, score = run_step(make_controller("robust", WRIST, rig=rig), WRIST, rig, path,
                                  trial)  # fmt: skip
     assert not score.diverged
     # the design did not move before the command: it had no preview of it
@@ -55,18 +56,19 @@ class Recorder:
 
     def __init__(self) -> None:
         self.seen: list[tuple[float, np.ndarray, np.ndarray, float]] = []
-        self.path: TargetShaper | None = None
+        self.path: LiveCommands | None = None
 
-    def reset(self, path: TargetShaper) -> None:
+    def reset(self, path: LiveCommands) -> None:
         self.path = path
 
-    def follow(self, path: TargetShaper) -> None:
+    def follow(self, path: LiveCommands) -> None:
         self.path = path
 
     def update(self, t: float, frame: object) -> object:
-        assert self.path is not None
+        assert self.path is not None and self.path.shaper is not None
         plan = self.path(t + 0.01 * np.arange(1, 21))[0]
-        self.seen.append((t, plan, self.path.target.copy(), self.path.arrival))
+        shaper = self.path.shaper
+        self.seen.append((t, plan, shaper.target.copy(), shaper.arrival))
         return None
 
 
@@ -80,10 +82,10 @@ def test_a_stream_of_targets_reaches_the_design_only_when_given() -> None:
     assert [c[0] for c in commands] == pytest.approx(np.arange(0.0, 1.0 + 1e-9, 0.02))
     np.testing.assert_allclose(commands[10][1], move(np.array([0.2]))[0][0])
     rig = rig_preset(0)
-    shaper = TargetShaper(shaper_limits(WRIST, rig.actuation.stepper, rig.actuation.spring))
+    path = shaped_commands(WRIST, rig.actuation.stepper, rig.actuation.spring, SHAPER_BEND_MAX)
     design = Recorder()
-    driven = TargetDriven(design, shaper, commands)  # type: ignore[arg-type]
-    driven.reset(shaper)
+    driven = TargetDriven(design, path, commands)  # type: ignore[arg-type]
+    driven.reset(path)
     for k in range(100):
         driven.update(0.01 * k, None)
     for t, preview, target, arrival in design.seen:

@@ -26,10 +26,20 @@ it says it is live (:class:`~softwrist.control.live_preview.LiveSource`) so the 
 preview its present pose held; after a shaped pose the shaper's plan, a known near future, and
 it says it is not live, so the designs preview that plan like any path. A lock makes
 :meth:`push` and the path's evaluation safe from a source thread while the loop reads.
+
+Its memory is bounded: it keeps the newest ``keep`` segments (one a command at its own time;
+:data:`~softwrist.control.target_shaper.HISTORY` by default) and its shaper the plans of those,
+because its readers only ask for the present and after it (the designs' preview reaches
+forward from now, a loop's log reads the present). It answers for any time from the start of
+the oldest segment it holds; an earlier one, once a segment was let go, is a ConfigError. A
+run that wants the whole reference afterwards records it as it goes
+(:func:`~softwrist.simulation.rig_loop.simulate_rig` does; ``docs/live.md``, "Bounded
+memory").
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 import threading
 from dataclasses import dataclass
@@ -38,7 +48,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from softwrist.control.target_shaper import TargetShaper, shaper_limits
+from softwrist.control.target_shaper import HISTORY, TargetShaper, shaper_limits
 from softwrist.errors import ConfigError
 from softwrist.model.actuation import StepperConfig, TendonSpringConfig
 from softwrist.model.params import WristParams
@@ -88,7 +98,10 @@ class LiveCommands:
         Pose at t = 0 [rad].
     shaper : TargetShaper or None
         What a target pose is followed with (None: a step to it); its ``bend_max`` must not
-        exceed the path's. The path resets it and commands it; share it with nothing else.
+        exceed the path's, and it must keep at least ``keep`` plans. The path resets it and
+        commands it; share it with nothing else.
+    keep : int
+        Segments kept, >= 2: the newest ``keep`` (module docstring).
     """
 
     def __init__(
@@ -96,9 +109,17 @@ class LiveCommands:
         bend_max: float,
         start: ArrayLike = (0.0, 0.0),
         shaper: TargetShaper | None = None,
+        keep: int = HISTORY,
     ) -> None:
         if not 0.0 < bend_max < math.pi:
             raise ConfigError(f"bend_max = {bend_max!r} rad must be in (0, pi)")
+        if not (isinstance(keep, int) and keep >= 2):
+            raise ConfigError(f"live path keep = {keep!r} segments must be an integer >= 2")
+        if shaper is not None and shaper.keep < keep:
+            raise ConfigError(
+                f"the shaper keeps {shaper.keep} plans, fewer than the live path's {keep} segments"
+            )
+        self.keep = keep
         if shaper is not None and shaper.limits.bend_max > bend_max + 1e-12:
             raise ConfigError(
                 f"the shaper's bend_max = {shaper.limits.bend_max!r} rad exceeds the live "
@@ -123,6 +144,7 @@ class LiveCommands:
             self._u = [self.start.copy()]
             self._w = [np.zeros(2)]
             self._shaped = [False]  # a segment whose values are the shaper's plan
+            self._dropped = False  # segments before the oldest held were let go
             self._arrived = 0.0  # the newest command's time
             self.received = 0  #: commands pushed since the reset
             self.latest: LiveCommand | None = None  #: the newest command as received
@@ -164,6 +186,22 @@ class LiveCommands:
         self._u.append(u)
         self._w.append(w)
         self._shaped.append(shaped)
+        if len(self._t) > self.keep:
+            del self._t[0], self._u[0], self._w[0], self._shaped[0]
+            self._dropped = True
+
+    @property
+    def held(self) -> int:
+        """Segments held now (at most :attr:`keep`)."""
+        with self._lock:
+            return len(self._t)
+
+    @property
+    def held_since(self) -> float:
+        """The earliest time [s] the path answers for: the oldest segment's start once one was
+        let go, else -inf (from the start on)."""
+        with self._lock:
+            return self._t[0] if self._dropped else -math.inf
 
     def pose(self, t: float, u: ArrayLike) -> None:
         """A target pose (ux, uy) [rad] arriving at ``t`` [s] (:meth:`push`)."""
@@ -198,21 +236,28 @@ class LiveCommands:
     def _evaluate(self, tt: FloatArray, future: bool = True) -> Triple:
         """:meth:`__call__` with the lock held; ``future`` False: the newest velocity command
         in force up to ``tt`` (what happened by a new command's arrival), not :meth:`future`."""
-        ts, us, ws = np.asarray(self._t), np.asarray(self._u), np.asarray(self._w)
-        i = np.clip(np.searchsorted(ts, tt, side="right") - 1, 0, len(ts) - 1)
-        tau = np.maximum(tt - ts[i], 0.0)
-        rate = ws[i]
-        last = (i == len(ts) - 1) & (future and not self._shaped[-1])
+        if self._dropped and tt.size and float(tt.min()) < self._t[0]:
+            raise ConfigError(
+                f"t = {float(tt.min())!r} s is before the live path's oldest segment held, at "
+                f"{self._t[0]!r} s (it keeps its last {self.keep})"
+            )
+        n = len(self._t)  # the segment in force at each time, found in O(log n)
+        idx = [min(max(bisect.bisect_right(self._t, x) - 1, 0), n - 1) for x in tt.tolist()]
+        i = np.array(idx, dtype=np.intp)
+        tau = np.maximum(tt - np.array([self._t[j] for j in idx], dtype=float), 0.0)
+        us = np.array([self._u[j] for j in idx], dtype=float).reshape(-1, 2)
+        rate = np.array([self._w[j] for j in idx], dtype=float).reshape(-1, 2)
+        last = (i == n - 1) & (future and not self._shaped[-1])
         if np.any(last):
             rate = rate.copy()
             rate[last] = self.future(tau[last], rate[last])
-        u = us[i] + rate * tau[:, None]
+        u = us + rate * tau[:, None]
         a = np.hypot(u[:, 0], u[:, 1])
         over = a > self.bend_max
         u[over] *= (self.bend_max / a[over])[:, None]
         rate = np.where(over[:, None], 0.0, rate)
         acc = np.zeros_like(u)
-        shaped = np.asarray(self._shaped)[i]
+        shaped = np.array([self._shaped[j] for j in idx], dtype=bool)
         if np.any(shaped):
             assert self.shaper is not None
             su, sud, sudd = self.shaper(tt[shaped])
@@ -226,11 +271,12 @@ def shaped_commands(
     spring: TendonSpringConfig,
     bend_max: float,
     start: ArrayLike = (0.0, 0.0),
+    keep: int = HISTORY,
 ) -> LiveCommands:
     """The live path of a run: its target poses followed by a
     :class:`~softwrist.control.target_shaper.TargetShaper` whose bounds
     :func:`~softwrist.control.target_shaper.shaper_limits` derives from ``model`` (the wrist,
     its hand), the ``stepper`` motors and the ``spring`` tendons, both limited to ``bend_max``
-    [rad]; ``start`` (2,) [rad] the pose at t = 0."""
+    [rad]; ``start`` (2,) [rad] the pose at t = 0; ``keep`` the segments (and plans) held."""
     limits = shaper_limits(model, stepper, spring, bend_max=bend_max)
-    return LiveCommands(bend_max, start, shaper=TargetShaper(limits, start))
+    return LiveCommands(bend_max, start, shaper=TargetShaper(limits, start, keep=keep), keep=keep)

@@ -19,10 +19,16 @@ A target first passes the optional ``clamp`` (a hook for the holdable set, e.g.
 |u*| <= ``bend_max``; a plan from rest to a target inside the disc is a straight segment, so it
 stays inside; a replan from a moving state can bow past it, so the planned pose is projected
 back radially onto the disc (its rate and acceleration set to 0 there).
+
+The shaper keeps its newest ``keep`` plans (:data:`HISTORY` by default), not every plan of the
+run: its memory is bounded however long a live session goes on. It answers for any time from
+the start of the oldest plan it holds (before the first target: the start pose); an earlier
+time, once a plan was let go, is a ConfigError (``docs/live.md``, "Bounded memory").
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -39,6 +45,7 @@ __all__ = [
     "DEFAULT_BRAKING",
     "DEFAULT_JERK_TIME",
     "DEFAULT_MARGIN",
+    "HISTORY",
     "SHAPER_BEND_MAX",
     "ShaperLimits",
     "TargetShaper",
@@ -60,6 +67,8 @@ DEFAULT_MARGIN = 0.8
 DEFAULT_BRAKING = 0.4
 #: Time the acceleration takes to build up to its bound [s] (jerk = acceleration / this).
 DEFAULT_JERK_TIME = 0.05
+#: Plans the shaper keeps (and segments a live path keeps): its memory bound.
+HISTORY = 1024
 
 
 @dataclass(frozen=True)
@@ -310,11 +319,20 @@ class TargetShaper:
         Pose at rest before the first target [rad].
     clamp : callable, optional
         u* (2,) -> the pose (2,) [rad] the reference may go to (the holdable set's hook).
+    keep : int
+        Plans kept, >= 2: the newest ``keep`` (module docstring).
     """
 
     def __init__(
-        self, limits: ShaperLimits, start: ArrayLike = (0.0, 0.0), clamp: Clamp | None = None
+        self,
+        limits: ShaperLimits,
+        start: ArrayLike = (0.0, 0.0),
+        clamp: Clamp | None = None,
+        keep: int = HISTORY,
     ) -> None:
+        if not (isinstance(keep, int) and keep >= 2):
+            raise ConfigError(f"shaper keep = {keep!r} plans must be an integer >= 2")
+        self.keep = keep
         self.limits = limits
         self.start = self._disc(np.asarray(start, dtype=float).reshape(2))
         self.clamp = clamp
@@ -335,7 +353,13 @@ class TargetShaper:
         self._t0: list[float] = []
         self._plans: list[object] = []
         self._frames: list[FloatArray] = []  # u -> the plan's coordinates
+        self._dropped = False  # plans before the oldest held were let go
         self.target = self.start.copy()
+
+    @property
+    def held(self) -> int:
+        """Plans held now (at most :attr:`keep`)."""
+        return len(self._plans)
 
     def command(
         self,
@@ -387,6 +411,9 @@ class TargetShaper:
             self._t0.append(float(t))
             self._plans.append(plan)
             self._frames.append(R)
+            if len(self._plans) > self.keep:
+                del self._t0[0], self._plans[0], self._frames[0]
+                self._dropped = True
         self.target = goal
 
     @property
@@ -402,8 +429,13 @@ class TargetShaper:
     def _plan_state(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """The unclamped (u, u', u'') of the plans at time ``t``, each (2,)."""
         if not self._t0 or t < self._t0[0]:
+            if self._dropped:
+                raise ConfigError(
+                    f"t = {t!r} s is before the shaper's oldest plan held, at "
+                    f"{self._t0[0]!r} s (it keeps its last {self.keep})"
+                )
             return self.start.copy(), np.zeros(2), np.zeros(2)
-        i = int(np.searchsorted(self._t0, t, side="right")) - 1
+        i = bisect.bisect_right(self._t0, t) - 1
         plan = self._plans[i]
         tau = min(t - self._t0[i], float(plan.duration))  # type: ignore[attr-defined]
         p, v, a = plan.at_time(tau)  # type: ignore[attr-defined]

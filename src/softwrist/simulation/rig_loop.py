@@ -219,8 +219,9 @@ def simulate_rig(
     if fused is not None:
         plan = LoopPlan(n, every, log_every, report_every if progress is not None else 0,
                         _push_window(disturbance, dt, n), dt)  # fmt: skip
-        out = fused.run(path, plan, push, progress)
-        return _finish(out.rows, out.steps, out.stop, path, params, disturbance, motion_start)
+        out = fused.run(path, plan, push, progress)  # a compiled path: nothing pushed into it
+        ref = path(out.rows[:, 0])[:2] if len(out.rows) else (np.zeros((0, 2)),) * 2
+        return _finish(out.rows, out.steps, out.stop, ref, params, disturbance, motion_start)
     x = cc.state()
     rows: list[list[float]] = []
     steps: list[tuple[float, float, float, int, bool]] = []
@@ -228,6 +229,7 @@ def simulate_rig(
     drive = Drive(tensions=(0.0,) * params.tendons.count)
     stop: tuple[float, str] | None = None
     multi = engine.steps == "step_many"
+    refs: list[tuple[FloatArray, FloatArray]] = []  # the reference as it was at each step
     k = 0
     while True:
         t = k * dt
@@ -238,6 +240,9 @@ def simulate_rig(
             first = cmd is None
             cmd = controller.update(t, frame)
             drive = _apply(bank, cmd, first) or drive
+            logged = np.arange(-(-k // log_every) * log_every, min(k + every, n + 1), log_every)
+            if logged.size:  # the rows up to the next step: this step's reference
+                refs.append(path(logged * dt)[:2])
             if cmd.mpc is not None:
                 m = cmd.mpc
                 steps.append((t, m.solve_time_s, m.eps, m.iterations, m.ok))
@@ -264,7 +269,9 @@ def simulate_rig(
             stop = ((k - 1) * dt + dt, why)
             break
     s = np.asarray(steps, dtype=float).reshape(-1, 5)
-    return _finish(np.asarray(rows), s, stop, path, params, disturbance, motion_start)
+    r = np.asarray(rows)
+    ur, udr = (np.concatenate([x[j] for x in refs])[: len(r)] for j in (0, 1))
+    return _finish(r, s, stop, (ur, udr), params, disturbance, motion_start)
 
 
 def _measure(
@@ -314,13 +321,14 @@ def _finish(
     rows: FloatArray,
     steps: FloatArray,
     stop: tuple[float, str] | None,
-    path: PathLike,
+    ref: tuple[FloatArray, FloatArray],
     params: WristParams,
     disturbance: Disturbance | None,
     motion_start: float,
 ) -> SimResult:
-    """The result of the logged rows and outer steps, marked diverged at ``stop``."""
-    result = _result(rows, steps, path, params, disturbance, motion_start)
+    """The result of the logged rows, the reference u_ref, u_ref' (rows, 2) at their times
+    [rad, rad/s] and the outer steps, marked diverged at ``stop``."""
+    result = _result(rows, steps, ref, params, disturbance, motion_start)
     if stop is None:
         return result
     return replace(result, diverged_at=stop[0], divergence=stop[1])
@@ -412,12 +420,12 @@ def _row(
 def _result(
     r: FloatArray,
     s: FloatArray,
-    path: PathLike,
+    ref: tuple[FloatArray, FloatArray],
     plant: WristParams,
     disturbance: Disturbance | None,
     motion_start: float,
 ) -> SimResult:
-    ur, udr, _ = path(r[:, 0])
+    ur, udr = ref
     ar = np.hypot(ur[:, 0], ur[:, 1])
     safe = np.where(ar > 0, ar, 1.0)
     r[:, 6] = ar

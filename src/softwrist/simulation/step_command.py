@@ -2,11 +2,13 @@
 
 A :class:`StepTrial` is a target of 10-45 degrees in a random direction, given at a random
 time to a wrist at rest at zero bend. :class:`TargetDriven` wraps a design in the one
-controller contract: at the first controller step at or after the command time it hands the
-target to the :class:`~softwrist.control.target_shaper.TargetShaper` (the design's path), then
-steps the design (a stream of targets, :func:`path_commands`, the same way), so the design
-learns of the step when a live source would tell it, and plans on the shaper's prediction from
-then on. :func:`score_step` measures the run against the step:
+controller contract: at the first controller step at or after the command time it pushes the
+target into the design's path, a shaped
+:class:`~softwrist.control.live_command.LiveCommands` (the one entry point of every live
+target, :func:`~softwrist.control.live_command.shaped_commands`), then steps the design (a
+stream of targets, :func:`path_commands`, the same way), so the design learns of the step when
+a live source would tell it, and plans on the shaper's prediction from then on.
+:func:`score_step` measures the run against the step:
 the motion s(t) = (u(t) - u_0) . e / d along the step (e its direction, d its size), the
 time to 10 % and 95 % of it after the command, the overshoot max s - 1 and the largest
 tendon tension.
@@ -22,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from softwrist.control.command import Command, Controller2D, Frame, PathLike
-from softwrist.control.target_shaper import TargetShaper
+from softwrist.control.live_command import LiveCommands
 from softwrist.errors import ConfigError
 from softwrist.model.params import WristParams
 from softwrist.simulation.plant import Plant
@@ -94,15 +96,15 @@ def step_trials(
 
 
 class TargetDriven:
-    """A design whose path is a shaper that live targets reach at their times (module
+    """A design whose path is a shaped live path that targets reach at their times (module
     docstring).
 
     Parameters
     ----------
     design : Controller2D
         The controller.
-    shaper : TargetShaper
-        Its path.
+    path : LiveCommands
+        Its path, with a shaper (:func:`~softwrist.control.live_command.shaped_commands`).
     commands : sequence of (float, array_like)
         The targets (2,) [rad] and the times [s] they are given, in time order: one for a
         step (:meth:`StepTrial.commands`), a stream for a live source (:func:`path_commands`).
@@ -111,36 +113,38 @@ class TargetDriven:
     def __init__(
         self,
         design: Controller2D,
-        shaper: TargetShaper,
+        path: LiveCommands,
         commands: Sequence[tuple[float, ArrayLike]],
     ) -> None:
+        if path.shaper is None:
+            raise ConfigError("a target-driven design needs a shaped live path (shaped_commands)")
         self.design = design
-        self.shaper = shaper
+        self.path = path
         self.commands = list(commands)
         self.Ts = design.Ts
         self._next = 0
 
     def reset(self, path: PathLike) -> None:
-        """Restart the shaper (no target) and the design on it (``path`` must be it)."""
-        if path is not self.shaper:
-            raise ConfigError("a target-driven design runs on its own shaper")
-        self.shaper.reset()
+        """Restart the live path (no command) and the design on it (``path`` must be it)."""
+        if path is not self.path:
+            raise ConfigError("a target-driven design runs on its own live path")
+        self.path.reset()
         self._next = 0
         self.design.reset(path)
 
     def follow(self, path: PathLike) -> None:
-        """Not supported: the shaper is the only path (ConfigError)."""
-        raise ConfigError("a target-driven design follows its shaper only")
+        """Not supported: the live path is the only path (ConfigError)."""
+        raise ConfigError("a target-driven design follows its live path only")
 
     def update(self, t: float, frame: Frame | None) -> Command:
-        """Hand the newest target due to the shaper at the first step at or after its time,
-        then step the design."""
+        """Push the newest target due into the live path at the first step at or after its
+        time, then step the design."""
         due = None
         while self._next < len(self.commands) and self.commands[self._next][0] <= t + 1e-12:
             due = self.commands[self._next][1]
             self._next += 1
         if due is not None:
-            self.shaper.command(t, due)
+            self.path.pose(t, due)
         return self.design.update(t, frame)
 
 
@@ -209,11 +213,11 @@ def run_step(
     design: Controller2D,
     plant: WristParams | Plant,
     rig: RigSettings,
-    shaper: TargetShaper,
+    path: LiveCommands,
     trial: StepTrial,
 ) -> tuple[SimResult, StepScore]:
     """Run ``trial`` on ``plant`` with ``rig``'s actuation and camera: ``design`` on the
-    ``shaper`` (reset, no target) until :data:`AFTER_COMMAND` after the command."""
-    driven = TargetDriven(design, shaper, trial.commands())
-    result = simulate_rig(plant, driven, shaper, rig, trial.t_command + AFTER_COMMAND)
+    shaped live ``path`` (reset, no command) until :data:`AFTER_COMMAND` after the command."""
+    driven = TargetDriven(design, path, trial.commands())
+    result = simulate_rig(plant, driven, path, rig, trial.t_command + AFTER_COMMAND)
     return result, score_step(result, trial)
