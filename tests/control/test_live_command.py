@@ -207,6 +207,8 @@ def test_a_long_session_holds_a_bounded_history_and_the_window_that_matters() ->
             for a, b in zip(bounded(tt), everything(tt), strict=True):
                 np.testing.assert_array_equal(a, b)
     assert most == keep  # the bound is reached and never passed
+    # the shaper lets go with the path: the plans of about one command in five held, no more
+    assert bounded.shaper is not None and bounded.shaper.held <= keep // 2
     assert everything.held == count  # the reference kept every segment
     assert bounded.received == count
     with pytest.raises(ConfigError, match="oldest segment held"):

@@ -189,6 +189,8 @@ class LiveCommands:
         if len(self._t) > self.keep:
             del self._t[0], self._u[0], self._w[0], self._shaped[0]
             self._dropped = True
+            if self.shaper is not None:  # and the plans of no segment held
+                self.shaper.forget(self._t[0])
 
     @property
     def held(self) -> int:

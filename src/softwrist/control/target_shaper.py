@@ -416,6 +416,13 @@ class TargetShaper:
                 self._dropped = True
         self.target = goal
 
+    def forget(self, before: float) -> None:
+        """Let go of the plans no longer in force at or after ``before`` [s] (the plan in force
+        at ``before`` stays): a live path drops its own history with this."""
+        while len(self._t0) > 1 and self._t0[1] <= before:
+            del self._t0[0], self._plans[0], self._frames[0]
+            self._dropped = True
+
     @property
     def duration(self) -> float:
         """Time [s] the plan in force takes from its start (0 with no target)."""
