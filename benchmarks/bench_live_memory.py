@@ -71,6 +71,7 @@ def main() -> None:
     columns = ["commands", "path", "segments held", "plans held", "memory held [KiB]",
                "per push [us]"]  # fmt: skip
     rows = []
+    measure(commands(100), 100)  # a warm-up: the one-time allocations of a first path and plan
     for count in (int(c) for c in args.counts.split(",")):
         session = commands(count)
         for label, keep in ((f"bounded (keep {HISTORY})", HISTORY), ("every command", count)):
