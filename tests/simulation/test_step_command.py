@@ -18,6 +18,7 @@ import pytest
 
 from softwrist.control.live_command import LiveCommands, shaped_commands
 from softwrist.control.target_shaper import SHAPER_BEND_MAX, first_motion_time
+from softwrist.errors import ConfigError
 from softwrist.model.params import WristParams
 from softwrist.simulation.controllers import make_controller
 from softwrist.simulation.rig import rig_preset
@@ -95,3 +96,39 @@ def test_a_stream_of_targets_reaches_the_design_only_when_given() -> None:
         if t + 0.2 >= arrival:  # the preview ends at it, at rest
             np.testing.assert_allclose(preview[-1], newest, atol=1e-9)
         assert np.hypot(*preview.T).max() <= np.hypot(*newest) + 1e-9  # never beyond it
+
+
+def test_a_run_longer_than_the_live_history_records_its_reference_as_it_goes() -> None:
+    """A stream of 151 targets through a live path that keeps 8 segments: the run cannot
+    re-read its old plans at the end, so it records the reference as it goes, and that record,
+    the run and the design's commands equal those of the same run on a path that keeps
+    everything, and equal that path read back afterwards at the logged times (what a run did
+    before the bound); the reference ends at the move's end pose."""
+    from softwrist.control.paths import LinePath
+    from softwrist.control.reference import Reference
+    from softwrist.simulation.rig_loop import simulate_rig
+    from softwrist.simulation.step_command import TargetDriven, path_commands
+
+    rig = rig_preset(0)
+    act = rig.actuation
+    move = LinePath(Reference(t0=0.1, duration=0.8), 0.4)
+    commands = path_commands(move, 100.0, 1.5)
+    runs, paths = [], []
+    for keep in (8, len(commands) + 1):
+        path = shaped_commands(WRIST, act.stepper, act.spring, SHAPER_BEND_MAX, keep=keep)
+        design = make_controller("pi-travel", WRIST, rig=rig)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            runs.append(simulate_rig(WRIST, TargetDriven(design, path, commands), path, rig, 1.5))
+        assert path.held <= keep
+        paths.append(path)
+    bounded, everything = runs
+    for name in ("ux_ref", "uy_ref", "alpha_dot_ref", "ux", "uy", "v"):
+        np.testing.assert_array_equal(getattr(bounded, name), getattr(everything, name))
+    read_back, _, _ = paths[1](bounded.t)
+    np.testing.assert_array_equal(bounded.ux_ref, read_back[:, 0])
+    np.testing.assert_array_equal(bounded.uy_ref, read_back[:, 1])
+    with pytest.raises(ConfigError, match="oldest segment held"):
+        paths[0](bounded.t)  # the bounded path no longer holds the run's start
+    end, _, _ = move(np.array([1.5]))
+    np.testing.assert_allclose([bounded.ux_ref[-1], bounded.uy_ref[-1]], end[0], atol=1e-9)
