@@ -20,7 +20,7 @@ from softwrist.control.target_shaper import TargetShaper, first_motion_time, sha
 from softwrist.model.params import WristParams
 from softwrist.simulation.controllers import make_controller
 from softwrist.simulation.rig import rig_preset
-from softwrist.simulation.step_command import run_step, step_trials
+from softwrist.simulation.step_command import StepTrial, run_step, step_trials
 from softwrist.simulation.study import with_payload
 
 WRIST = with_payload(WristParams(), True)
@@ -46,6 +46,27 @@ def test_the_default_design_meets_the_step_command_criterion(k: int) -> None:
     assert score.tension_max <= WRIST.tendons.tension_max
     least = first_motion_time(WRIST, st, sp, trial.target, 0.1)
     assert least <= score.t10 <= least + 0.040
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="short moves overshoot: the stepper lead is computed from the travel's rate inside "
+    "one MPC period, which misses the inertial tension's steps at the periods' boundaries "
+    "(docs/shaper.md, 'Why short moves overshoot')",
+)
+def test_the_default_design_holds_its_overshoot_on_a_12_degree_step() -> None:
+    # the 35 degree criterion, on the short move of issue 23's measurement: 12 degrees, 0.7 rad
+    # from ux, at 0.3 s (benchmarks/bench_small_step.py isolates the same step)
+    goal = math.radians(12.0) * np.array([math.cos(0.7), math.sin(0.7)])
+    trial = StepTrial((float(goal[0]), float(goal[1])), 0.3, 1)
+    rig = rig_preset(trial.seed)
+    shaper = TargetShaper(shaper_limits(WRIST, rig.actuation.stepper, rig.actuation.spring))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, score = run_step(make_controller("robust", WRIST, rig=rig), WRIST, rig, shaper, trial)
+    assert not score.diverged
+    assert score.t95 <= 0.8
+    assert score.overshoot <= 0.05
 
 
 class Recorder:
