@@ -51,8 +51,9 @@ def test_the_default_design_meets_the_step_command_criterion(k: int) -> None:
 @pytest.mark.xfail(
     strict=True,
     reason="short moves overshoot: the stepper lead is computed from the travel's rate inside "
-    "one MPC period, which misses the inertial tension's steps at the periods' boundaries "
-    "(docs/shaper.md, 'Why short moves overshoot')",
+    "one MPC period, which misses the inertial tension's steps at the periods' boundaries; "
+    "the observer's disturbance gain while the plan moves adds the rest (docs/shaper.md, "
+    "'Why short moves overshoot')",
 )
 def test_the_default_design_holds_its_overshoot_on_a_12_degree_step() -> None:
     # the 35 degree criterion, on the short move of issue 23's measurement: 12 degrees, 0.7 rad
