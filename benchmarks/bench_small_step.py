@@ -35,8 +35,9 @@ import numpy as np
 
 from figures import load, print_table, write_figure
 from softwrist.control.command import Command, Frame
+from softwrist.control.live_command import shaped_commands
 from softwrist.control.robust import RobustController
-from softwrist.control.target_shaper import TargetShaper, shaper_limits
+from softwrist.control.target_shaper import SHAPER_BEND_MAX
 from softwrist.model.actuation import tendon_travel
 from softwrist.model.params import WristParams
 from softwrist.simulation.controllers import robust_settings
@@ -73,9 +74,11 @@ def measure(size_deg: float) -> list[str]:
     settings = robust_settings(rig)
     ctrl = Recorded(WRIST, settings)
     st, sp = rig.actuation.stepper, rig.actuation.spring
-    shaper = TargetShaper(shaper_limits(WRIST, st, sp))
+    path = shaped_commands(WRIST, st, sp, SHAPER_BEND_MAX)
+    shaper = path.shaper
+    assert shaper is not None
     goal = math.radians(size_deg) * np.array([math.cos(DIRECTION), math.sin(DIRECTION)])
-    result, score = run_step(ctrl, WRIST, rig, shaper, StepTrial(tuple(goal), T_COMMAND, SEED))
+    result, score = run_step(ctrl, WRIST, rig, path, StepTrial(tuple(goal), T_COMMAND, SEED))
     t = np.array([row[0] for row in ctrl.log])
     plan = np.array([row[1] for row in ctrl.log])
     travel = np.array([row[2] for row in ctrl.log])

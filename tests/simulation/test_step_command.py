@@ -52,6 +52,7 @@ def test_the_default_design_meets_the_step_command_criterion(k: int) -> None:
 
 @pytest.mark.xfail(
     strict=True,
+    raises=AssertionError,
     reason="short moves overshoot: the stepper lead is computed from the travel's rate inside "
     "one MPC period, which misses the inertial tension's steps at the periods' boundaries; "
     "the observer's disturbance gain while the plan moves adds the rest (docs/shaper.md, "
@@ -63,10 +64,10 @@ def test_the_default_design_holds_its_overshoot_on_a_12_degree_step() -> None:
     goal = math.radians(12.0) * np.array([math.cos(0.7), math.sin(0.7)])
     trial = StepTrial((float(goal[0]), float(goal[1])), 0.3, 1)
     rig = rig_preset(trial.seed)
-    shaper = TargetShaper(shaper_limits(WRIST, rig.actuation.stepper, rig.actuation.spring))
+    path = shaped_commands(WRIST, rig.actuation.stepper, rig.actuation.spring, SHAPER_BEND_MAX)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        _, score = run_step(make_controller("robust", WRIST, rig=rig), WRIST, rig, shaper, trial)
+        _, score = run_step(make_controller("robust", WRIST, rig=rig), WRIST, rig, path, trial)
     assert not score.diverged
     assert score.t95 <= 0.8
     assert score.overshoot <= 0.05
