@@ -351,6 +351,29 @@ def campaign_cases() -> Iterator[Case]:
         ("unknown preset", 'preset = "moon"\ndesigns = ["robust"]\n', "moon"),
     ):
         yield Case(cat, f"campaign spec {label}", CAMPAIGN, (("spec.toml", text),), names=names)
+    tac = 'designs = ["robust"]\n[tac]\ntrials = 2\n'
+    for label, text, names in (
+        ("tac trials 0", 'designs = ["robust"]\n[tac]\ntrials = 0', "tac.trials"),
+        ("tac unknown key", tac + "targets = 3", "tac.targets"),
+        ("tac plant cc-c", tac + 'plants = ["cc-c"]', "tac.plants"),
+        ("tac distance 50 deg", tac + "distances_deg = [20, 50]", "tac.distances_deg"),
+        ("tac size 0", tac + "sizes_deg = [0]", "tac.sizes_deg"),
+        ("tac timeout below dwell", tac + "dwell_s = 2.0\ntimeout_s = 1.0", "timeout_s"),
+        ("tac unknown user", tac + 'user = "expert"', "tac.user"),
+        ("tac with motions", 'motions = ["ulnar"]\n' + tac, "motions"),
+        ("tac on the ideal preset", 'preset = "ideal"\n' + tac, "preset"),
+        ("tac of 2e6 trials", 'designs = ["robust", "paper"]\n[tac]\ntrials = 1000000', "runs"),
+        ("tac grid user_gain 500", tac + "[grid]\nuser_gain = [1.0, 500.0]", "grid.user_gain"),
+        ("tac grid user_cv -0.1", tac + "[grid]\nuser_cv = [-0.1]", "grid.user_cv"),
+        ("tac grid user_ unknown", tac + "[grid]\nuser_mood = [1.0]", "user_mood"),
+        ("tac grid kb negative", tac + "[grid]\nkb = [-0.5]", "grid.kb = -0.5"),
+        ("tac distribution user_delay below 0",
+         tac + "[distributions]\nuser_delay = { uniform = [-0.1, 0.1] }\n[sample]\nn = 4",
+         "distributions.user_delay"),
+        ("user_gain without [tac]", SPEC_HEAD + "[grid]\nuser_gain = [1.0]", "user_gain"),
+    ):  # fmt: skip
+        yield Case(cat, f"campaign spec {label}", CAMPAIGN, (("spec.toml", text + "\n"),),
+                   names=names)  # fmt: skip
     yield Case(cat, "campaign spec missing", CAMPAIGN, names="spec.toml")
     yield Case(cat, "campaign --scheduler plain TCP off this machine",
                (*CAMPAIGN, "--scheduler", "tcp://192.0.2.7:8786"),

@@ -13,6 +13,9 @@ the study's true/false grid values:
 * then all the lows together and all the highs together (the coupled rules, such as a wrist
   left without moving mass).
 
+A TAC study's values go through :func:`~softwrist.campaign.runs.tac_wrists` instead (the wrist
+with the hand on, and the user's settings with their own ranges).
+
 Each failure is a :class:`~softwrist.errors.ConfigError` of one line naming the key, the value
 and the allowed range.
 """
@@ -23,7 +26,7 @@ import itertools
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-from softwrist.campaign.runs import run_wrists
+from softwrist.campaign.runs import run_wrists, tac_wrists
 from softwrist.campaign.sampling import quantile, unit_points
 from softwrist.campaign.spec import BOOL_PARAMETERS, CampaignSpec, StudySpec
 from softwrist.errors import ConfigError
@@ -108,6 +111,14 @@ def _flag_sets(study: StudySpec) -> list[dict[str, bool]]:
     return [{}, *combos] if names else combos
 
 
+def _build(study: StudySpec, values: list[tuple[str, float | bool]]) -> None:
+    """Build what a run of ``study`` with ``values`` builds (ConfigError if it cannot)."""
+    if study.tac is None:
+        run_wrists(study.wrist, values)
+    else:
+        tac_wrists(study, values)
+
+
 def _check_corners(study: StudySpec, values: list[_Value], flags: dict[str, bool]) -> None:
     """All lows together and all highs together (the coupled rules)."""
     by_name: dict[str, list[float]] = {}
@@ -116,7 +127,7 @@ def _check_corners(study: StudySpec, values: list[_Value], flags: dict[str, bool
     for pick in (min, max):
         corner = {k: pick(xs) for k, xs in by_name.items()}
         try:
-            run_wrists(study.wrist, [*flags.items(), *corner.items()])
+            _build(study, [*flags.items(), *corner.items()])
         except ConfigError as exc:
             where = ", ".join(f"{k} = {x:g}" for k, x in corner.items())
             where += "".join(f", {k} = {str(b).lower()}" for k, b in flags.items())
@@ -138,7 +149,7 @@ def _check_study(spec: CampaignSpec, s: int, study: StudySpec) -> None:
     for flags in _flag_sets(study):
         for v in values:
             try:
-                run_wrists(study.wrist, [*flags.items(), (v.name, v.value)])
+                _build(study, [*flags.items(), (v.name, v.value)])
             except ConfigError as exc:
                 raise ConfigError(_message(v, exc, flags)) from None
         _check_corners(study, values, flags)

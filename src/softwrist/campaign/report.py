@@ -10,7 +10,9 @@
 * which parameters drive the tracking error: Sobol indices (first order S1 and total ST, SALib)
   for studies sampled with ``method = "saltelli"``, Spearman rank correlations of each varied
   parameter with the RMSE otherwise (a diverged run ranks as the worst);
-* the grid tables of the studies sampled on a grid alone (:mod:`~softwrist.campaign.tables`).
+* the grid tables of the studies sampled on a grid alone (:mod:`~softwrist.campaign.tables`);
+* a TAC study's completion rate and median completion time per cell
+  (:mod:`~softwrist.campaign.tac_report`).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from scipy import stats
 from softwrist.campaign.results import read_results
 from softwrist.campaign.spec import CampaignSpec, load_spec
 from softwrist.campaign.tables import grid_tables
+from softwrist.campaign.tac_report import tac_tables
 from softwrist.errors import ConfigError
 
 __all__ = ["METRICS_SHOWN", "rerun_command", "write_report"]
@@ -247,6 +250,9 @@ def write_report(folder: Path) -> Path:
         tables = grid_tables(rows, spec)
         if tables:
             md += ["## Grid tables", "", *tables]
+        tac = tac_tables(rows, spec)
+        if tac:
+            md += ["## TAC cells", "", *tac]
     path = folder / "report.md"
     path.write_text("\n".join(md) + "\n")
     return path

@@ -12,7 +12,8 @@ files and loses only the runs that had not been written. A part that cannot be r
 Parquet, or not this campaign's columns: :func:`read_part`) is set aside by ``--resume`` as
 ``part-....parquet.corrupt`` (kept, no longer read) and its runs are run again. Every part has
 the same schema (from the spec), one row per run, one column per field of
-:func:`~softwrist.campaign.runs.execute_run`.
+:func:`~softwrist.campaign.runs.execute_run` (a spec with a TAC study: also
+:data:`~softwrist.campaign.tac_spec.TAC_COLUMNS`).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ import pyarrow.parquet as pq
 
 from softwrist.campaign.runs import METRIC_COLUMNS
 from softwrist.campaign.spec import BOOL_PARAMETERS, CampaignSpec
+from softwrist.campaign.tac_spec import TAC_COLUMNS
 from softwrist.errors import ConfigError
 
 __all__ = [
@@ -52,11 +54,11 @@ CORRUPT_SUFFIX = ".corrupt"
 
 
 def row_schema(spec: CampaignSpec) -> pa.Schema:
-    """The Parquet schema of the rows of ``spec``."""
-    return _schema(spec.parameters)
+    """The Parquet schema of the rows of ``spec`` (with the TAC columns if a study is TAC)."""
+    return _schema(spec.parameters, any(s.tac is not None for s in spec.studies))
 
 
-def _schema(parameters: tuple[str, ...]) -> pa.Schema:
+def _schema(parameters: tuple[str, ...], tac: bool = False) -> pa.Schema:
     cols: list[tuple[str, pa.DataType]] = [
         ("run_id", pa.string()), ("index", pa.int64()), ("study", pa.string()),
         ("design", pa.string()), ("motion", pa.string()), ("plant", pa.string()),
@@ -68,6 +70,9 @@ def _schema(parameters: tuple[str, ...]) -> pa.Schema:
     for m in METRIC_COLUMNS:
         kind = pa.bool_() if m == "diverged" else pa.int64() if m in _INT_METRICS else None
         cols.append((m, kind or pa.float64()))
+    if tac:
+        kinds = {"trial": pa.int64(), "tac_completed": pa.bool_()}
+        cols += [(c, kinds.get(c, pa.float64())) for c in TAC_COLUMNS]
     cols += [("status", pa.string()), ("error", pa.string()), ("duration_s", pa.float64()),
              ("wall_time_s", pa.float64()), ("cpu_time_s", pa.float64()),
              ("versions", pa.string())]  # fmt: skip

@@ -90,7 +90,8 @@ class CampaignOutcome:
 
 def _check(spec: CampaignSpec, out: Path, resume: bool) -> tuple[set[str], list[tuple[Path, str]]]:
     for study in spec.studies:
-        check_plant(study.plant)
+        for plant in study.tac.plants if study.tac else (study.plant,):
+            check_plant(plant)
     check_values(spec)
     stored = out / "spec.toml"
     if stored.exists():

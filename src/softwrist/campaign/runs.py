@@ -5,7 +5,8 @@ The row has every parameter (``param_NAME``), every metric of
 :class:`~softwrist.simulation.metrics.Metrics`, the circle's tip-direction RMSE and the peak
 error after the pulse where they apply, the status (``ok``, or ``error`` with the one-line
 message of the error the run raised), the diverged flag, the wall and CPU time and the
-versions. Only ``wall_time_s``, ``cpu_time_s`` and the QP solve times are measured clocks;
+versions; a TAC study's row (:func:`tac_row`) has its trial's measures instead of the metrics.
+Only ``wall_time_s``, ``cpu_time_s`` and the QP solve times are measured clocks;
 every other value is a function of the spec alone.
 """
 
@@ -15,6 +16,7 @@ import functools
 import math
 import platform
 import time
+import warnings
 from collections.abc import Iterable
 from dataclasses import replace
 from importlib import metadata
@@ -24,7 +26,8 @@ import numpy as np
 import scipy
 
 from softwrist.campaign.sampling import Run
-from softwrist.campaign.spec import C_DESIGNS, check_plant
+from softwrist.campaign.spec import C_DESIGNS, StudySpec, check_plant
+from softwrist.campaign.tac_spec import split_user, user_settings
 from softwrist.control.inverse_dynamics import IDMPCSettings
 from softwrist.errors import ConfigError
 from softwrist.io.config import apply_overrides
@@ -40,6 +43,8 @@ from softwrist.simulation.study import (
     run_case,
     with_payload,
 )
+from softwrist.simulation.user.tac import TacTask, run_tac_trial
+from softwrist.simulation.user.user import UserSettings
 
 __all__ = [
     "METRIC_COLUMNS",
@@ -51,6 +56,8 @@ __all__ = [
     "run_wrists",
     "scale_inertia",
     "simulate",
+    "tac_row",
+    "tac_wrists",
     "versions",
 ]
 
@@ -99,6 +106,32 @@ def run_wrists(
     if "stiffness_scale" in params:
         plant = replace(plant, stiffness=model.stiffness * float(params.pop("stiffness_scale")))
     return model, apply_overrides(plant, {k: repr(v) for k, v in params.items()})
+
+
+def tac_wrists(
+    study: StudySpec, values: Iterable[tuple[str, Any]]
+) -> tuple[WristParams, WristParams, UserSettings]:
+    """A TAC run's model, plant (:func:`run_wrists` with the hand on unless the grid takes it
+    off) and user (:func:`~softwrist.campaign.tac_spec.user_settings`) from its ``values``."""
+    assert study.tac is not None
+    wrist, user = split_user(values)
+    model, plant = run_wrists(study.wrist, [("hand", True), *wrist])
+    return model, plant, user_settings(study.tac.user, user)
+
+
+def tac_row(run: Run) -> dict[str, Any]:
+    """The measures of a TAC run's trial (:data:`~softwrist.campaign.tac_spec.TAC_COLUMNS`
+    and ``diverged``; the completion time and path efficiency None when not completed)."""
+    assert run.tac is not None
+    model, plant, user = tac_wrists(run.study, run.params)
+    twin = TwinSettings() if run.tac.plant == "twin" else None
+    task = TacTask(run.design, run.tac.index, run.tac.trial, plant, user, twin, model=model)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a ringing design's observer warns of a mismatch
+        o = run_tac_trial(task)
+    return {"tac_completed": o.completed, "tac_time_s": _finite_or_none(o.time),
+            "tac_path_efficiency": _finite_or_none(o.path_efficiency),
+            "tac_overshoot_pct": _finite_or_none(o.overshoot), "diverged": o.diverged}  # fmt: skip
 
 
 def build_case(run: Run) -> Case:
@@ -176,15 +209,23 @@ def execute_run(run: Run) -> dict[str, Any]:
     }  # fmt: skip
     row |= {f"param_{k}": v for k, v in run.params}
     row |= dict.fromkeys(METRIC_COLUMNS)
+    if run.tac is not None:
+        row |= {"plant": run.tac.plant, "trial": run.tac.index,
+                "tac_target_ux_rad": run.tac.trial.target[0],
+                "tac_target_uy_rad": run.tac.trial.target[1]}  # fmt: skip
     try:
-        case = build_case(run)
-        result, metrics = simulate(case, run.study.plant, run.study.backend)
-        row |= {k: _finite_or_none(v) for k, v in metrics.__dict__.items()}
-        row |= _extras(result, case)
+        if run.tac is not None:
+            row |= tac_row(run)
+        else:
+            case = build_case(run)
+            result, metrics = simulate(case, run.study.plant, run.study.backend)
+            row |= {k: _finite_or_none(v) for k, v in metrics.__dict__.items()}
+            row |= _extras(result, case)
         row["status"], row["error"] = "ok", ""
     except Exception as exc:  # a run's own failure is a result, not the campaign's end
         row["status"], row["error"] = "error", f"{type(exc).__name__}: {exc}".splitlines()[0]
-    row["duration_s"] = run.motion.duration_s or run.study.duration_s
+    tac = run.study.tac
+    row["duration_s"] = tac.timeout if tac else run.motion.duration_s or run.study.duration_s
     row["wall_time_s"] = time.perf_counter() - t0
     row["cpu_time_s"] = time.process_time() - c0
     row["versions"] = versions()

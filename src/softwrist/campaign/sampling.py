@@ -32,6 +32,7 @@ from scipy import stats
 from scipy.stats import qmc
 
 from softwrist.campaign.spec import CampaignSpec, Distribution, MotionSpec, StudySpec
+from softwrist.campaign.tac_spec import TacTrial
 
 __all__ = ["CHUNK", "Run", "iter_runs", "quantile", "unit_points"]
 
@@ -63,7 +64,9 @@ class Run:
     sample : int
         Sample index j (0 without distributions).
     camera_seed : int
-        Seed of the camera noise and dropped frames.
+        Seed of the camera noise and dropped frames (a TAC trial's: the trial's seed).
+    tac : TacTrial or None
+        A TAC study's run: its plant and trial (None: a motion's run).
     """
 
     run_id: str
@@ -74,6 +77,7 @@ class Run:
     params: tuple[tuple[str, float | bool], ...]
     sample: int
     camera_seed: int
+    tac: TacTrial | None = None
 
 
 def quantile(d: Distribution, u: FloatArray) -> FloatArray:
@@ -121,21 +125,25 @@ def unit_points(study: StudySpec, seed: int, study_index: int, start: int, stop:
 
 
 def _study_key(study: StudySpec) -> str:
-    """What of a study enters its runs' ids: name, plant, preset, duration, wrist, and the
-    controller backend when it is not the Python one."""
+    """What of a study enters its runs' ids: name, plant, preset, duration, wrist, the
+    controller backend when it is not the Python one, and a TAC study's [tac] table."""
     doc = [study.name, study.plant, study.preset, repr(study.duration_s), repr(study.wrist)]
     if study.backend != "python":
         doc.append(study.backend)
+    if study.tac is not None:
+        doc.append(repr(study.tac))
     return hashlib.sha256(json.dumps(doc).encode()).hexdigest()
 
 
 def _run_id(study_key: str, design: str, motion: MotionSpec, params: dict, sample: int,
-            camera_seed: int) -> str:  # fmt: skip
-    doc = {
+            camera_seed: int, tac: TacTrial | None = None) -> str:  # fmt: skip
+    doc: dict = {
         "study": study_key, "design": design, "motion": repr(motion),
         "params": {k: repr(v) for k, v in params.items()}, "sample": sample,
         "camera_seed": camera_seed,
     }  # fmt: skip
+    if tac is not None:
+        doc["tac"] = repr(tac)
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -149,8 +157,19 @@ def _camera_seed(study: StudySpec, seed: int, motion: MotionSpec, params: dict,
     return int(hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:8], 16)
 
 
+def _cases(spec: CampaignSpec, study: StudySpec) -> list[tuple[MotionSpec, TacTrial | None]]:
+    """The motions of a study, or a TAC study's (plant, trial) pairs under the motion
+    ``tac`` (its targets from the spec's seed, the same in every cell)."""
+    if study.tac is None:
+        return [(m, None) for m in study.motions]
+    trials = study.tac.trial_set(spec.seed)
+    motion = MotionSpec("tac")
+    return [(motion, TacTrial(p, k, t)) for p in study.tac.plants for k, t in enumerate(trials)]
+
+
 def _study_runs(spec: CampaignSpec, s: int, first: int) -> Iterator[Run]:
     study = spec.studies[s]
+    cases = _cases(spec, study)
     grid_names = [k for k, _ in study.grid]
     grid_points = list(itertools.product(*(v for _, v in study.grid)))
     key = _study_key(study)
@@ -164,11 +183,13 @@ def _study_runs(spec: CampaignSpec, s: int, first: int) -> Iterator[Run]:
                 params: dict[str, float | bool] = dict(zip(grid_names, point, strict=True))
                 for c, (name, _) in enumerate(study.distributions):
                     params[name] = float(values[c][j - start])
-                for motion in study.motions:
+                for motion, tac in cases:
                     cam = _camera_seed(study, spec.seed, motion, params, j)
+                    cam = cam if tac is None else tac.trial.seed
                     for design in study.designs:
-                        rid = _run_id(key, design, motion, params, j, cam)
-                        yield Run(rid, index, study, design, motion, tuple(params.items()), j, cam)
+                        rid = _run_id(key, design, motion, params, j, cam, tac)
+                        yield Run(rid, index, study, design, motion, tuple(params.items()), j,
+                                  cam, tac)  # fmt: skip
                         index += 1
 
 

@@ -14,6 +14,9 @@ Parameters (plant only unless said otherwise): every name of
 stiffness = model stiffness x value), ``inertia_scale`` (every moving mass and inertia of the
 plant x value) and ``hand`` (true: the 0.4 kg hand on the plant *and* the controller's model).
 
+A study with a ``[tac]`` table runs the TAC test instead of the motions, one run per trial,
+and may also vary the simulated user (:mod:`~softwrist.campaign.tac_spec`).
+
 Every error is a :class:`~softwrist.errors.ConfigError` of one line naming the field.
 """
 
@@ -30,6 +33,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from softwrist.campaign.names import name_list
+from softwrist.campaign.tac_spec import USER_PARAMETERS, TacSpec, parse_tac
 from softwrist.errors import ConfigError
 from softwrist.io.config import OVERRIDE_ALIASES, PRESETS, load_wrist, read_toml
 from softwrist.model.params import WristParams
@@ -80,9 +85,11 @@ MAX_RUNS = 1_000_000
 SHIPPED_SPECS = ("mismatch", "monte-carlo")
 
 _STUDY_KEYS = {"name", "designs", "motions", "plant", "backend", "preset", "wrist", "duration_s"}
-_STUDY_KEYS |= {"camera_seed", "grid", "distributions", "sample"}
+_STUDY_KEYS |= {"camera_seed", "grid", "distributions", "sample", "tac"}
 _INHERITED: tuple[str, ...] = ("designs", "motions", "plant", "backend", "preset", "wrist")
-_INHERITED += ("duration_s", "camera_seed")
+_INHERITED += ("duration_s", "camera_seed", "tac")
+#: Keys a TAC study does not take (its [tac] table says its plants; its runs are trials).
+_NOT_TAC = ("motions", "plant", "backend", "duration_s", "camera_seed")
 _TOP_KEYS = _STUDY_KEYS | {"seed", "study", "description"}
 
 
@@ -140,6 +147,8 @@ class StudySpec:
     method: str
     n: int
     backend: str = "python"
+    #: The TAC test the study runs instead of its motions (None: the motions).
+    tac: TacSpec | None = None
     #: How error messages name the study's keys ("" or "study[i].").
     prefix: str = dataclasses.field(default="", compare=False)
 
@@ -163,9 +172,15 @@ class StudySpec:
         return self.n
 
     @property
+    def n_cases(self) -> int:
+        """Runs of one grid and sample point and design: the motions, or a TAC study's plants
+        x trials."""
+        return len(self.motions) if self.tac is None else len(self.tac.plants) * self.tac.trials
+
+    @property
     def n_runs(self) -> int:
-        """Number of runs of the study."""
-        return self.n_grid * self.n_samples * len(self.motions) * len(self.designs)
+        """Number of runs of the study (a TAC study's: its trials)."""
+        return self.n_grid * self.n_samples * self.n_cases * len(self.designs)
 
 
 @dataclass(frozen=True)
@@ -246,17 +261,23 @@ def _check_backend(field: str, backend: object, designs: tuple[str, ...]) -> str
     return str(backend)
 
 
-def _check_parameter(field: str, name: str) -> None:
-    if name not in PARAMETERS:
-        raise ConfigError(f"{field}: unknown parameter {name!r}; allowed: {', '.join(PARAMETERS)}")
+def _check_parameter(field: str, name: str, tac: bool = False) -> None:
+    allowed = PARAMETERS + USER_PARAMETERS if tac else PARAMETERS
+    if name not in allowed:
+        more = "; a [tac] study also takes user_FIELD" if not tac else ""
+        raise ConfigError(
+            f"{field}: unknown parameter {name!r}; allowed: {', '.join(allowed)}{more}"
+        )
 
 
-def _parse_grid(field: str, grid: Any) -> tuple[tuple[str, tuple[float | bool, ...]], ...]:
+def _parse_grid(
+    field: str, grid: Any, tac: bool = False
+) -> tuple[tuple[str, tuple[float | bool, ...]], ...]:
     if not isinstance(grid, Mapping):
         raise ConfigError(f"{field} must be a table of NAME = [values]")
     out = []
     for name, values in grid.items():
-        _check_parameter(f"{field}.{name}", name)
+        _check_parameter(f"{field}.{name}", name, tac)
         if not isinstance(values, list) or not values:
             raise ConfigError(f"{field}.{name} = {values!r} must be a non-empty list")
         if name in BOOL_PARAMETERS:
@@ -311,16 +332,7 @@ def _parse_sample(field: str, sample: Any, has_dists: bool) -> tuple[str, int]:
 def _parse_designs(field: str, designs: Any) -> tuple[str, ...]:
     if designs == "all":
         return tuple(CONTROLLERS)
-    if isinstance(designs, str):
-        designs = [designs]
-    if not isinstance(designs, list) or not designs:
-        raise ConfigError(f"{field} = {designs!r} must be a list of designs or 'all'")
-    for d in designs:
-        if d not in CONTROLLERS:
-            raise ConfigError(f"{field}: unknown design {d!r}; allowed: {', '.join(CONTROLLERS)}")
-    if len(set(designs)) != len(designs):
-        raise ConfigError(f"{field} = {designs!r} repeats a design")
-    return tuple(designs)
+    return name_list(field, designs, tuple(CONTROLLERS), "design", " or 'all'")
 
 
 def _parse_wrist(field: str, wrist: Any, base: Path) -> WristParams:
@@ -335,12 +347,25 @@ def _parse_study(field: str, doc: Mapping[str, Any], base: Path) -> StudySpec:
             raise ConfigError(
                 f"unknown key {field}{key}; allowed: {', '.join(sorted(_STUDY_KEYS))}"
             )
+    tac = None if "tac" not in doc else parse_tac(f"{field}tac", doc["tac"])
+    if tac is not None:
+        for key in _NOT_TAC:
+            if key in doc:
+                raise ConfigError(f"{field}{key}: a [tac] study takes no {key} (its runs are "
+                                  "TAC trials on [tac] plants, Python designs)")  # fmt: skip
+        for p in tac.plants:
+            try:
+                check_plant(p)
+            except ConfigError as exc:
+                raise ConfigError(f"{field}tac.plants: {exc}") from None
     plant = doc.get("plant", "cc")
     try:
         check_plant(plant)
     except ConfigError as exc:
         raise ConfigError(f"{field}{exc}") from None
     preset = doc.get("preset", "rig")
+    if tac is not None and preset != "rig":
+        raise ConfigError(f"{field}preset = {preset!r}: a [tac] study runs on the rig preset")
     if preset not in _SIM_PRESETS:
         raise ConfigError(f"{field}preset = {preset!r}; allowed: {', '.join(_SIM_PRESETS)}")
     duration = check_duration(f"{field}duration_s", doc.get("duration_s", 10.0))
@@ -353,13 +378,13 @@ def _parse_study(field: str, doc: Mapping[str, Any], base: Path) -> StudySpec:
     ms = tuple(_parse_motion(f"{field}motions[{i}]", m) for i, m in enumerate(motions))
     if len({m.name for m in ms}) != len(ms):
         raise ConfigError(f"{field}motions: two motions share a name")
-    grid = _parse_grid(f"{field}grid", doc.get("grid", {}))
+    grid = _parse_grid(f"{field}grid", doc.get("grid", {}), tac is not None)
     dists_doc = doc.get("distributions", {})
     if not isinstance(dists_doc, Mapping):
         raise ConfigError(f"{field}distributions must be a table of NAME = {{ kind = [a, b] }}")
     dists = []
     for name, d in dists_doc.items():
-        _check_parameter(f"{field}distributions.{name}", name)
+        _check_parameter(f"{field}distributions.{name}", name, tac is not None)
         if name in BOOL_PARAMETERS or any(name == g for g, _ in grid):
             raise ConfigError(f"{field}distributions.{name}: a true/false or grid parameter")
         dists.append((str(name), _parse_distribution(f"{field}distributions.{name}", d)))
@@ -372,7 +397,8 @@ def _parse_study(field: str, doc: Mapping[str, Any], base: Path) -> StudySpec:
     return StudySpec(
         name, designs, ms, plant,
         preset, _parse_wrist(f"{field}wrist", doc.get("wrist", "default"), base), duration,
-        None if cam == "per-run" else int(cam), grid, tuple(dists), method, n, backend, field,
+        None if cam == "per-run" else int(cam), grid, tuple(dists), method, n, backend, tac,
+        field,
     )  # fmt: skip
 
 
@@ -413,7 +439,7 @@ def parse_spec(
         counts = ", ".join(f"study {s.name}: {s.n_runs:,}" for s in studies)
         raise ConfigError(
             f"the spec has {spec.n_runs:,} runs ({counts}); at most {MAX_RUNS:,} a campaign: "
-            "split it or lower its grid, n, motions or designs"
+            "split it or lower its grid, n, motions, [tac] trials or designs"
         )
     return spec
 

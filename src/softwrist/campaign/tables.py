@@ -82,6 +82,6 @@ def grid_tables(rows: list[Row], spec: CampaignSpec) -> list[str]:
     """The Markdown lines of every grid study's tables (module docstring)."""
     out: list[str] = []
     for study in spec.studies:
-        if study.grid and not study.distributions:
+        if study.tac is None and study.grid and not study.distributions:
             out += _study_tables(rows, study)
     return out

@@ -49,11 +49,16 @@ def _summary(spec: CampaignSpec) -> str:
     def durations(s: StudySpec) -> str:
         return ", ".join(sorted({f"{m.duration_s or s.duration_s:g}" for m in s.motions}))
 
-    studies = "; ".join(
-        f"study {s.name}: {len(s.designs)} designs x {len(s.motions)} motions x {s.n_grid} grid "
-        f"points x {s.n_samples} samples, plant {s.plant}, runs of {durations(s)} s"
-        for s in spec.studies
-    )
+    def cases(s: StudySpec) -> str:
+        if s.tac is not None:
+            plants = ", ".join(s.tac.plants)
+            return (f"{len(s.tac.plants)} plants ({plants}) x {s.tac.trials} TAC trials x "
+                    f"{s.n_grid} grid points x {s.n_samples} samples")  # fmt: skip
+        return (f"{len(s.motions)} motions x {s.n_grid} grid points x {s.n_samples} samples, "
+                f"plant {s.plant}, runs of {durations(s)} s")  # fmt: skip
+
+    studies = "; ".join(f"study {s.name}: {len(s.designs)} designs x {cases(s)}"
+                        for s in spec.studies)  # fmt: skip
     return f"\nSPEC {spec.source or spec.name}: {spec.n_runs:,} runs ({studies}).\n"
 
 
@@ -148,6 +153,12 @@ def _only(args: argparse.Namespace, out: Path) -> int:
     run_ = next((r for r in iter_runs(spec) if r.run_id == args.only), None)
     if run_ is None:
         raise ConfigError(f"--only {args.only}: no run of {args.spec} has this id")
+    if run_.tac is not None:
+        from softwrist.campaign.runs import execute_run
+
+        row = execute_run(run_)  # a TAC trial: its row (softwrist tac plots trials)
+        print(json.dumps({k: v for k, v in row.items() if v is not None}, indent=1))
+        return 1 if row["diverged"] or row["status"] != "ok" else 0
     case = build_case(run_)
     result, metrics = simulate(case, run_.study.plant, run_.study.backend)
     try:

@@ -129,13 +129,15 @@ class TacTask:
     trial : TargetTrial
         The target, its size, dwell, timeout and the user's and camera's seed.
     wrist : WristParams
-        The wrist (plant and model), the hand on.
+        The wrist (the plant, and the design's model unless ``model`` is given), the hand on.
     user : UserSettings
         The simulated user.
     twin : TwinSettings or None
         The MuJoCo twin's imperfections (None: the CC plant).
     bend_max : float
         The live reference's bending limit [rad].
+    model : WristParams or None
+        The wrist the design is built on, when it is not ``wrist`` (a mismatched plant).
     """
 
     design: str
@@ -145,6 +147,7 @@ class TacTask:
     user: UserSettings
     twin: TwinSettings | None = None
     bend_max: float = TAC_BEND_MAX
+    model: WristParams | None = None
 
     @property
     def plant(self) -> str:
@@ -222,7 +225,7 @@ def run_tac_trial(task: TacTask) -> TacOutcome:
     trial = task.trial
     rig = rig_preset(trial.seed)
     gamma = math.atan2(trial.target[1], trial.target[0])
-    design = make_controller(task.design, task.wrist, gamma, rig=rig)
+    design = make_controller(task.design, task.model or task.wrist, gamma, rig=rig)
     plant = task.wrist if task.twin is None else WristTwin(task.wrist, task.twin)
     start = time.process_time()
     result, _ = run_trial(design, plant, rig, trial, "extrapolate", task.bend_max, task.user)
