@@ -4,6 +4,7 @@ the Parquet rows, and ``--resume`` after a part lost and one cut short by a kill
 
 from __future__ import annotations
 
+import json
 import math
 import statistics
 from collections import Counter
@@ -141,3 +142,16 @@ def test_resume_after_a_killed_part_runs_only_the_lost_trials(
         assert {k: v for k, v in r.items() if k not in timed} == {
             k: v for k, v in before[rid].items() if k not in timed
         }
+
+
+def test_only_reruns_one_trial_and_prints_its_row(
+    campaign: tuple[Path, Path, Any], tmp_path: Path
+) -> None:
+    spec_file, out, _ = campaign
+    row = next(r for r in _rows(out) if r["param_user_gain"] == 1.0 and r["trial"] == 1)
+    res = softwrist("campaign", str(spec_file), f"--only={row['run_id']}", "--out",
+                    str(tmp_path / "one"))  # fmt: skip
+    assert res.returncode == (1 if row["diverged"] else 0), res.stderr
+    printed = json.loads(res.stdout)
+    for key in ("tac_completed", "tac_overshoot_pct", "tac_time_s", "trial", "plant"):
+        assert printed.get(key) == row[key]
