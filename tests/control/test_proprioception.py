@@ -117,14 +117,15 @@ def test_hold_beats_the_mahony_pair(hold) -> None:  # type: ignore[no-untyped-de
     assert m.final > 3 * e.final
 
 
-@pytest.mark.xfail(strict=True, reason="the hold ramps (docs/estimation.md, What is not done)")
 def test_hold_does_not_drift(hold) -> None:  # type: ignore[no-untyped-def]
     # a hold in each forearm convention, the bias random walks on, against the plant's truth.
     # The issue's bound is 3e-3 rad at the end of 10 minutes; what may move the estimate at
     # rest is a random walk (the sensors' biases, the held mass), which moves as sqrt(time),
     # so an estimate that keeps within 3e-3 over 600 s moves by no more than
     # 3e-3 sqrt(LAST / 600) (5.5e-4 rad) over the last LAST seconds: the error's change there
-    # is held to that, and the error at the end to the issue's 3e-3.
+    # is held to that, and the error at the end to the issue's 3e-3. (Without the still pose's
+    # unobservable subspace held out of the update the estimate ramped along it, 9.5e-4 rad
+    # over these 20 s on seed 2 palm up: benchmarks/bench_observability.py.)
     run, index, est, _ = hold
     e = score(est["estimator"], run.u[index])
     late = run.t[index] > run.t[index[-1]] - LAST

@@ -67,6 +67,8 @@ _N = 25
 _TH, _BH, _BB, _CH, _CB, _M = (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12),
                                 slice(12, 15), 15)  # fmt: skip
 _GH = slice(16, 25)
+#: The states a still pose's measurements see: dtheta, c_h, c_b, m (10 of the 25).
+_STATIC = np.r_[0:3, 9:15, 15]
 
 
 def _skew(v: FloatArray) -> FloatArray:
@@ -104,6 +106,8 @@ def jr_inv(th: FloatArray) -> FloatArray:
 
 #: theta = S^T u-ish: u = (theta_y, -theta_x) = S theta.
 _S = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+#: Blocks at rest in a row before the still pose's unobservable subspace is held.
+_STILL_BLOCKS = 50
 
 
 @dataclass(frozen=True)
@@ -352,6 +356,8 @@ class ProprioceptiveEstimator:
         self._f_ref: list[FloatArray] | None = None
         self._gravity = np.zeros(3)
         self._sum = np.zeros(12)  # g_h, f_h, g_b, f_b summed over the block
+        self._still = 0  # blocks at rest in a row
+        self._null: FloatArray | None = None  # the still pose's unobservable subspace (25, 4)
         self._count = 0
 
     @property
@@ -452,11 +458,16 @@ class ProprioceptiveEstimator:
         gate = 5.0 * math.sqrt(2.0) * n.accel_white / math.sqrt(dt_b)
         if self._f_ref is None:
             self._f_ref = [fh.copy(), fb.copy()]
+        rest = float(np.linalg.norm(w)) < 5.0 * math.sqrt(2.0) * n.gyro_white / math.sqrt(dt_b)
         for i, (f_now, block) in enumerate(((fh, _CH), (fb, _CB))):
             moved = float(np.linalg.norm(f_now - self._f_ref[i]))
             if moved > gate:
                 q[block] += (n.accel_gain * moved) ** 2
                 self._f_ref[i] = f_now.copy()
+                rest = False
+        self._still = self._still + 1 if rest else 0
+        if not rest:
+            self._null = None
         self.P = phi @ self.P @ phi.T + np.diag(q)
         # rates
         th = log_so3(self.rot)
@@ -492,6 +503,8 @@ class ProprioceptiveEstimator:
         dyn = self.model.length * (float(np.hypot(*self._udd)) + float(ud @ ud))
         white = 2 * n.accel_white**2 / dt_b
         rr[3:6, 3:6] = (white + n.accel_model**2 + dyn**2) * np.eye(3)
+        if self._still >= _STILL_BLOCKS:
+            h = self._constrained(h)
         s = h @ self.P @ h.T + rr
         nis = float(innov[0:2] @ np.linalg.solve(s[0:2, 0:2], innov[0:2]))
         if nis > n.load_change_nis:  # the load changed (an object picked up or put down)
@@ -509,6 +522,18 @@ class ProprioceptiveEstimator:
         self.accel_bias_base += dx[_CB]
         self.mass += float(dx[_M])
         self.gyro_gain += dx[_GH].reshape(3, 3)
+
+    def _constrained(self, h: FloatArray) -> FloatArray:
+        """The measurement Jacobian h (6, 25) with the still pose's unobservable subspace
+        projected out: the subspace is the null space of h's static columns at the first
+        estimate of the rest (first-estimates), kept while the wrist stays still, so that
+        the linearised filter cannot learn along it as its estimate moves."""
+        if self._null is None:
+            _, _, vt = np.linalg.svd(h[:, _STATIC])
+            null = np.zeros((_N, vt.shape[0] - 6))
+            null[_STATIC] = vt[6:].T
+            self._null = null
+        return np.asarray(h - (h @ self._null) @ self._null.T, dtype=float)
 
     def run(
         self,
