@@ -34,6 +34,13 @@ mass [kg], E_h the hand gyro's scale and cross-axis error (its gain is I + E_h, 
   length), so fast motion is trusted less.
 * **A load change** (an object picked up or put down): when the tendon residual's normalised
   innovation squared exceeds ``load_change_nis``, the mass's variance is raised.
+* **At rest, the unobservable subspace is held out** (an observability-constrained update):
+  after ``_STILL_BLOCKS`` blocks at rest (the relative rate within the gyros' noise, neither
+  accelerometer moved past its gate) the null space of the static columns (dtheta, c_h, c_b,
+  m) of the measurement Jacobian at that first estimate is projected out of the Jacobian's
+  rows until the wrist moves, so the update cannot learn along what a still pose does not
+  show as its estimate moves (without it a hold ramped along the common-mode accelerometer
+  bias, ``c_h = R^T c_b`` with the held mass).
 
 The rates u' come from the de-biased relative gyro rate, ``theta' = Jr(theta)^-1 w``. The
 filter takes plain arrays (the control layer does not know the simulated sensors).
